@@ -148,13 +148,3 @@ class Probe(PrivateNode):
     def client(self, service_type, name):
         return self.node.create_client(service_type, name)
 
-    def call(self, service_type, name, request=None, timeout=10.0):
-        """Call a service and return its response, waiting at most ``timeout`` s."""
-        client = self.client(service_type, name)
-        try:
-            self.wait_until(client.service_is_ready, timeout, f'service {name}')
-            future = client.call_async(request if request is not None else service_type.Request())
-            self.wait_until(future.done, timeout, f'a response from {name}')
-            return future.result()
-        finally:
-            self.node.destroy_client(client)

@@ -20,7 +20,7 @@ import os
 import termios
 import time
 from dataclasses import dataclass
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
 import dynamixel_sdk as sdk
@@ -71,8 +71,9 @@ class BusConfig:
         Current Limit(38) in mA (1 mA units), 0..1750.
     return_delay_time : int
         Return Delay Time(9) in 2 us units (0 = answer at once).
-    profile_velocity : int
-        Profile Velocity(112), 0.229 rpm units, 0 = Velocity Limit(44).
+    profile_velocity : int or tuple of int
+        Profile Velocity(112), 0.229 rpm units, 0 = Velocity Limit(44): one
+        for every servo, or one per servo in ID order (a stage has its own).
     profile_acceleration : int
         Profile Acceleration(108), 214.577 rev/min^2 units, 0 = unlimited.
     bus_watchdog : int
@@ -82,7 +83,7 @@ class BusConfig:
     operating_mode: ct.OperatingMode = ct.OperatingMode.CURRENT_BASED_POSITION
     current_limit: int = 1750
     return_delay_time: int = 0
-    profile_velocity: int = 0
+    profile_velocity: Union[int, tuple[int, ...]] = 0
     profile_acceleration: int = 0
     bus_watchdog: int = 5
 
@@ -95,8 +96,13 @@ class BusConfig:
                                 ('profile_velocity', 0, 32767),
                                 ('profile_acceleration', 0, 32767), ('bus_watchdog', 0, 127)):
             value = getattr(self, name)
-            if not low <= value <= high:
+            if not all(low <= v <= high for v in (value if isinstance(value, tuple) else [value])):
                 raise ValueError(f'{name} must be in [{low}, {high}], got {value}')
+
+    def profile_velocity_of(self, index: int) -> int:
+        """Profile Velocity(112) of the servo at ``index`` of the bus's IDs."""
+        pv = self.profile_velocity
+        return pv[index] if isinstance(pv, tuple) else pv
 
 
 def watchdog_counts(seconds: float) -> int:
@@ -293,7 +299,9 @@ class DynamixelBus:
         offset makes servos in extended position mode run away
         (DynamixelSDK#584); the calibration zero lives in the driver instead.
         """
-        for dxl_id in self.ids:
+        if isinstance(config.profile_velocity, tuple) and len(config.profile_velocity) != len(self.ids):
+            raise ValueError(f'{len(config.profile_velocity)} profile velocities for {len(self.ids)} servos')
+        for index, dxl_id in enumerate(self.ids):
             self.write_register(dxl_id, 'torque_enable', 0)
             # 0 first: clears a tripped watchdog (-1), which locks the goal registers
             self.write_register(dxl_id, 'bus_watchdog', 0)
@@ -303,7 +311,7 @@ class DynamixelBus:
             self.write_register(dxl_id, 'return_delay_time', config.return_delay_time)
             self.write_register(dxl_id, 'goal_current', config.current_limit)
             self.write_register(dxl_id, 'profile_acceleration', config.profile_acceleration)
-            self.write_register(dxl_id, 'profile_velocity', config.profile_velocity)
+            self.write_register(dxl_id, 'profile_velocity', config.profile_velocity_of(index))
             self.write_register(dxl_id, 'bus_watchdog', config.bus_watchdog)
 
     def set_torque(self, enabled: bool) -> None:

@@ -29,9 +29,10 @@ Times are seconds from the caller's clock.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Union
 
 import numpy as np
 
@@ -57,9 +58,11 @@ class DriverSettings:
 
     names: Sequence[str]
     ids: Sequence[int]
-    radius: float                 # pinion pitch radius, m
+    # m of rack (or stage) per rad of the servo: a pinion's pitch radius; one or per actuator
+    radius: Union[float, Sequence[float]]
     directions: Sequence[int]
-    travel: float                 # half rack travel, m
+    # goals stay in [-travel, travel] m, or per actuator in its own (lower, upper) m
+    travel: Union[float, Sequence[tuple[float, float]]]
     max_step: float               # largest goal lead over the present position, m
     bus_config: BusConfig
     operating_mode: str
@@ -69,6 +72,27 @@ class DriverSettings:
     estop_torque_off: bool = False
     backoff_initial: float = 0.25
     backoff_max: float = 4.0
+
+    def __post_init__(self):
+        self._limits()   # a bad travel fails here, not in the first cycle
+
+    @functools.cached_property
+    def lower(self) -> np.ndarray:
+        return self._limits()[0]
+
+    @functools.cached_property
+    def upper(self) -> np.ndarray:
+        return self._limits()[1]
+
+    def _limits(self) -> np.ndarray:
+        n = len(self.names)
+        if np.ndim(self.travel) == 0:
+            return np.array([[-self.travel] * n, [self.travel] * n], dtype=float)
+        limits = np.asarray(self.travel, dtype=float)
+        if limits.shape != (n, 2):
+            raise ValueError(f'travel: {limits.shape} for {n} actuators, expected one '
+                             '(lower, upper) pair each')
+        return limits.T.copy()
 
 
 @dataclass
@@ -155,11 +179,12 @@ class DriverCore:
         zeros = np.array(calibration.zeros_for(s.names), dtype=np.int64)
         shift = np.zeros(len(zeros), dtype=np.int64)
         converter = RackConverter(s.radius, s.directions, zeros)
-        travel_ticks = converter.travel_ticks(s.travel)
+        # the farther end of each actuator's travel from its zero
+        travel_ticks = converter.travel_ticks(np.maximum(np.abs(s.lower), np.abs(s.upper)))
         for index, dxl_id in enumerate(s.ids):
             present = int(self.raw.position[index])
             if dxl_id in power_cycled:
-                turns = resolve_turn_offset(present, int(zeros[index]), travel_ticks)
+                turns = resolve_turn_offset(present, int(zeros[index]), int(travel_ticks[index]))
                 if turns is None:
                     self._set_uncalibrated(
                         f'servo ID {dxl_id} ({s.names[index]}) was powered off since it was '
@@ -167,7 +192,7 @@ class DriverCore:
                         'straighten the catheter and call calibrate')
                     return
                 shift[index] = -turns * ct.TICKS_PER_REV
-            elif abs(present - int(zeros[index])) > travel_ticks + ct.TICKS_PER_REV // 2:
+            elif abs(present - int(zeros[index])) > travel_ticks[index] + ct.TICKS_PER_REV // 2:
                 self._set_uncalibrated(
                     f'servo ID {dxl_id} ({s.names[index]}) is {present - int(zeros[index])} '
                     'ticks from its calibrated zero, beyond the rack travel; recalibrate')
@@ -286,19 +311,19 @@ class DriverCore:
     # --- commands ---
     def command(self, rack_m: np.ndarray) -> list[int]:
         """Set the target (m, actuator order, finite); returns the indices clamped to travel."""
-        travel = self.settings.travel
-        clamped = [int(i) for i in np.flatnonzero(np.abs(rack_m) > travel)]
+        lower, upper = self.settings.lower, self.settings.upper
+        clamped = [int(i) for i in np.flatnonzero((rack_m < lower) | (rack_m > upper))]
         if clamped:
             self.counters.clamped_commands += 1
         if self.state == ENABLED:
-            self.target = np.clip(rack_m, -travel, travel)
+            self.target = np.clip(rack_m, lower, upper)
         return clamped
 
     def goal_ticks(self) -> np.ndarray:
         """The next goals: the target, at most ``max_step`` from the present position."""
         present = self.converter.ticks_to_rack(self.raw.position)
         step = np.clip(self.target - present, -self.settings.max_step, self.settings.max_step)
-        goal = np.clip(present + step, -self.settings.travel, self.settings.travel)
+        goal = np.clip(present + step, self.settings.lower, self.settings.upper)
         return self.converter.rack_to_ticks(goal)
 
     # --- the cycle ---

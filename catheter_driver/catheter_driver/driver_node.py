@@ -6,7 +6,8 @@ state machine, limits and faults) and :class:`catheter_driver.bus.DynamixelBus`
 
 Topics: subscribes ``rack_command`` (sensor_msgs/JointState, m); publishes
 ``joint_states`` (position m, velocity m/s, effort = motor current A, signed
-like the rack) at ``control_rate`` and ``diagnostics``.
+like the rack) at ``control_rate`` and ``diagnostics``. With ``stage_joint``
+set, an insertion stage servo is one more joint of both (m, m/s, A).
 Services: ``enable`` (std_srvs/SetBool: torque on, holding the measured
 positions / torque off), ``estop`` (Trigger: hold or torque off, per
 ``estop_action``; only ``enable`` true resumes), ``clear_fault`` (Trigger:
@@ -18,6 +19,7 @@ written to ``calibration_file``).
 from __future__ import annotations
 
 import functools
+import math
 import os
 import sys
 import time
@@ -108,6 +110,20 @@ PARAMETERS = {
     'estop_action': Param('hold', 'E-stop: hold (torque on at the present position) or torque_off.',
                           check=_choice('hold', 'torque_off')),
     'enable_on_start': Param(False, 'Enable torque once connected and calibrated.'),
+    # An optional linear insertion stage: one more servo on the same bus, a joint beside the racks.
+    'stage_joint': Param('', "Joint name of the insertion stage (e.g. insertion); '' when no "
+                         'stage is fitted (joint_states then has the racks only).'),
+    'stage_id': Param(5, 'Servo ID of the stage.', min=0, max=252),
+    'stage_direction': Param(1, '+1/-1: servo rotation sign that advances the stage.',
+                             check=lambda v: None if v in (1, -1) else 'must be 1 or -1'),
+    'stage_travel_per_rev': Param(0.008, 'Stage advance per servo revolution, m (lead screw '
+                                  'lead, or belt pinion circumference).', min=1e-4, max=0.2),
+    'stage_limits': Param([-0.05, 0.30], 'Stage travel [lower, upper], m from the calibrated '
+                          'pose; must contain 0.', check=lambda v: None if len(v) == 2 and
+                          v[0] <= 0.0 <= v[1] and v[0] < v[1] else
+                          'expected [lower, upper] with lower <= 0 <= upper, lower < upper'),
+    'stage_max_speed': Param(0.01, 'Stage speed limit, m/s, as Profile Velocity(112); '
+                             '0 = servo limit.', min=0.0, max=0.2),
 }
 
 
@@ -122,21 +138,39 @@ class DriverNode(Node):
             if len(getattr(p, name)) != len(self.names):
                 raise ConfigurationError(f"parameter '{name}': {len(getattr(p, name))} values for "
                                          f'{len(self.names)} actuator_names')
-        radius = pitch_radius(p.pinion_module, p.pinion_teeth)
+        ids, directions = list(p.ids), list(p.directions)
+        rack_radius = pitch_radius(p.pinion_module, p.pinion_teeth)
+        radii = [rack_radius] * len(ids)
+        travel = [(-p.travel, p.travel)] * len(ids)
+        speeds = [p.max_speed] * len(ids)
+        if p.stage_joint:
+            if p.stage_joint in self.names:
+                raise ConfigurationError(f"parameter 'stage_joint': {p.stage_joint!r} is also "
+                                         'an actuator name')
+            if p.stage_id in ids:
+                raise ConfigurationError(f"parameter 'stage_id': {p.stage_id} is also in 'ids'")
+            self.names.append(p.stage_joint)
+            ids.append(p.stage_id)
+            directions.append(p.stage_direction)
+            radii.append(p.stage_travel_per_rev / (2.0 * math.pi))
+            travel.append(tuple(p.stage_limits))
+            speeds.append(p.stage_max_speed)
+        self.ids = ids
         settings = core.DriverSettings(
-            names=self.names, ids=list(p.ids), radius=radius, directions=list(p.directions),
-            travel=p.travel, max_step=p.max_goal_step,
+            names=self.names, ids=ids, radius=radii, directions=directions,
+            travel=travel, max_step=p.max_goal_step,
             bus_config=BusConfig(
                 operating_mode=core.OPERATING_MODES[p.operating_mode],
                 current_limit=amps_to_current_counts(p.current_limit),
                 return_delay_time=p.return_delay // 2,
-                profile_velocity=rack_speed_to_profile_velocity(p.max_speed, radius),
+                profile_velocity=tuple(rack_speed_to_profile_velocity(v, r)
+                                       for v, r in zip(speeds, radii)),
                 bus_watchdog=watchdog_counts(p.watchdog_timeout)),
             operating_mode=p.operating_mode,
             calibration_file=os.path.expanduser(p.calibration_file),
             error_tolerance=p.error_tolerance, status_period=1.0 / p.status_rate,
             estop_torque_off=p.estop_action == 'torque_off')
-        self.bus = bus if bus is not None else DynamixelBus(p.port, p.baud, list(p.ids))
+        self.bus = bus if bus is not None else DynamixelBus(p.port, p.baud, ids)
         self.core = core.DriverCore(self.bus, settings, log=self._log)
 
         warning = latency_timer_warning(p.port)
@@ -146,7 +180,7 @@ class DriverNode(Node):
             self.core.connect(self._now())
         except BusError as error:
             # a missing or wrong servo at start is a configuration error: fail fast
-            raise ConfigurationError(f"parameter 'port' = {p.port!r} / 'ids' = {list(p.ids)}: "
+            raise ConfigurationError(f"parameter 'port' = {p.port!r} / 'ids' = {ids}: "
                                      f'{error}') from None
 
         self.diagnostics = Diagnostics(self)
@@ -166,7 +200,7 @@ class DriverNode(Node):
         if p.enable_on_start:
             ok, message = self.core.enable(True)
             self.get_logger().info(f'enable on start: {message}')
-        self.get_logger().info(f'driving {self.names} (IDs {list(p.ids)}) on {p.port} at '
+        self.get_logger().info(f'driving {self.names} (IDs {ids}) on {p.port} at '
                                f'{p.baud} bit/s, {p.control_rate:g} Hz; state {self.core.state}')
 
     # The bus timing (error tolerance, backoff) runs on the monotonic clock: a
@@ -197,8 +231,10 @@ class DriverNode(Node):
         clamped = self.core.command(target)
         if clamped:
             self.get_logger().warning(
-                f'rack_command beyond the travel of +/-{self.params.travel} m clamped for '
-                f'{[self.names[i] for i in clamped]}', throttle_duration_sec=1.0)
+                f'rack_command beyond the travel clamped for '
+                + ', '.join(f'{self.names[i]} to [{self.core.settings.lower[i]:g}, '
+                            f'{self.core.settings.upper[i]:g}] m' for i in clamped),
+                throttle_duration_sec=1.0)
 
     @_quiet_at_shutdown
     def on_cycle(self):
@@ -245,7 +281,7 @@ class DriverNode(Node):
             ('reconnects', counters.reconnects), ('clamped_commands', counters.clamped_commands)])]
         straining = c.at_current_limit()
         following = c.following_error()
-        for index, (name, dxl_id) in enumerate(zip(self.names, self.params.ids)):
+        for index, (name, dxl_id) in enumerate(zip(self.names, self.ids)):
             status = c.status.get(dxl_id)
             if status is None:
                 statuses.append(self.diagnostics.status(

@@ -38,8 +38,9 @@ class RackConverter:
 
     Parameters
     ----------
-    radius : float
-        Pinion pitch radius in m.
+    radius : float or sequence of float
+        Pitch radius in m (rack m per pinion rad), one for all actuators or
+        one per actuator (an insertion stage has its own).
     directions : sequence of int
         +1 or -1 per actuator: the sign of the servo's rotation that moves
         the rack in +x.
@@ -47,7 +48,7 @@ class RackConverter:
         Present Position(132) at the calibrated straight pose, per actuator.
     """
 
-    def __init__(self, radius: float, directions: Sequence[int], zero_ticks: Sequence[int]):
+    def __init__(self, radius, directions: Sequence[int], zero_ticks: Sequence[int]):
         directions = np.asarray(directions, dtype=np.int64)
         zero_ticks = np.asarray(zero_ticks, dtype=np.int64)
         if directions.shape != zero_ticks.shape or directions.ndim != 1:
@@ -55,14 +56,18 @@ class RackConverter:
                              'must be 1-D of the same length')
         if not np.all(np.abs(directions) == 1):
             raise ValueError(f'directions must be +1 or -1, got {directions.tolist()}')
-        if not (math.isfinite(radius) and radius > 0.0):
-            raise ValueError(f'radius must be positive, got {radius!r}')
-        self.radius = float(radius)
+        radius = np.asarray(radius, dtype=float)
+        if radius.ndim > 1 or (radius.ndim == 1 and radius.shape != directions.shape):
+            raise ValueError(f'radius {radius.shape} must be one value or one per actuator')
+        if not np.all(np.isfinite(radius) & (radius > 0.0)):
+            raise ValueError(f'radius must be positive, got {radius.tolist()!r}')
+        self.radius = np.broadcast_to(radius, directions.shape).copy()
         self.directions = directions
         self.zero_ticks = zero_ticks
 
     @property
-    def ticks_per_metre(self) -> float:
+    def ticks_per_metre(self) -> np.ndarray:
+        """Per actuator."""
         return 1.0 / (self.radius * RAD_PER_TICK)
 
     def rack_to_ticks(self, rack_m) -> np.ndarray:
@@ -84,9 +89,9 @@ class RackConverter:
         """Motor current in A for Present Current(126) counts, signed like the rack."""
         return np.asarray(current_counts, dtype=float) * self.directions * AMPS_PER_CURRENT_COUNT
 
-    def travel_ticks(self, travel_m: float) -> int:
-        """Ticks of pinion rotation for ``travel_m`` of rack motion."""
-        return int(math.ceil(abs(travel_m) * self.ticks_per_metre))
+    def travel_ticks(self, travel_m) -> np.ndarray:
+        """Ticks of pinion rotation for ``travel_m`` of rack motion, per actuator."""
+        return np.ceil(np.abs(travel_m) * self.ticks_per_metre).astype(np.int64)
 
 
 def rack_speed_to_profile_velocity(speed_m_s: float, radius: float) -> int:

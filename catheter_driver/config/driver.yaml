@@ -23,3 +23,10 @@
     safe_state_on_exit: hold
     estop_action: hold
     enable_on_start: false
+    # insertion stage: one more servo on the bus ('' = none fitted)
+    stage_joint: ''
+    stage_id: 5
+    stage_direction: 1
+    stage_travel_per_rev: 0.008   # m per servo revolution (lead)
+    stage_limits: [-0.05, 0.30]   # m from the calibrated pose
+    stage_max_speed: 0.01         # m/s

@@ -162,6 +162,31 @@ class PrivateNode:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=max(0.0, min(0.05, deadline - time.monotonic())))
 
+    def wait_until(self, condition, timeout, what):
+        """Spin until ``condition()`` is truthy and return its value; AssertionError
+        naming ``what`` after ``timeout`` seconds."""
+        deadline = time.monotonic() + timeout
+        while True:
+            value = condition()
+            if value:
+                return value
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=min(0.05, remaining))
+
+    def call(self, service_type, name, request=None, timeout=10.0):
+        """Call a service and return its response, waiting at most ``timeout`` s each
+        for the service and for the answer."""
+        client = self.node.create_client(service_type, name)
+        try:
+            self.wait_until(client.service_is_ready, timeout, f'service {name}')
+            future = client.call_async(request if request is not None else service_type.Request())
+            self.wait_until(future.done, timeout, f'a response from {name}')
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
     def close(self):
         self.executor.shutdown()
         self.node.destroy_node()

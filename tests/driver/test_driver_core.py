@@ -1,5 +1,6 @@
 """The driver's state machine through the SDK against the emulator (no ROS)."""
 
+import dataclasses
 import time
 
 import numpy as np
@@ -170,3 +171,17 @@ def test_a_servo_losing_power_while_enabled_is_a_fault(make_core, emulator):
     assert driver.state == core.FAULT and 'servo IDs [4] lost power' in driver.fault_reason
     assert not driver.calibrated and 'servo ID 4 (rack_4) was powered off' in driver.calibration_problem
     assert [emulator.bus.servo(i).get('torque_enable') for i in IDS] == [0] * 4
+
+
+def test_each_actuator_keeps_to_its_own_travel(make_core, emulator):
+    # rack_4 stands in for an insertion stage travelling [0, 0.01] m
+    driver = make_core(travel=[(-0.03, 0.03)] * 3 + [(0.0, 0.01)], max_step=0.05)
+    calibrated_enabled(driver, emulator)
+    clamped = driver.command(np.array([0.0, 0.0, 0.0, -0.002]))
+    assert clamped == [3]
+    assert driver.target[3] == 0.0
+    assert driver.command(np.array([0.0, 0.0, 0.0, 0.02])) == [3]
+    assert driver.target[3] == 0.01
+    assert driver.goal_ticks()[3] == 4000 - round(10 * TICKS_PER_MM)   # direction -1
+    with pytest.raises(ValueError, match='one \\(lower, upper\\) pair each'):
+        dataclasses.replace(driver.settings, travel=[(-1, 1)])

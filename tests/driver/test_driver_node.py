@@ -130,6 +130,48 @@ def test_missing_servo_fails_fast_naming_the_id(graph, probe, tmp_path):
     assert 'servo ID 3 does not answer' in driver.output()
 
 
+STAGE_TICKS_PER_MM = 4096 / 8.0     # an 8 mm-per-revolution stage
+
+
+def test_an_insertion_stage_is_one_more_joint_with_its_own_travel(graph, probe, tmp_path):
+    link, control = start_emulator(graph, tmp_path, '--ids', '1', '2', '3', '4', '5',
+                                   '--positions', '1000', '2000', '3000', '4000', '500')
+    start_driver(graph, tmp_path, link, stage_joint='insertion', stage_id=5,
+                 stage_limits=[-0.01, 0.05], stage_max_speed=0.01)
+    states = probe.collect('joint_states', JointState)
+    states.wait_for(timeout=30.0, what='the first joint_states')
+    assert list(states.latest.name) == NAMES + ['insertion']
+    assert probe.call(Trigger, 'calibrate', timeout=15.0).success
+    assert probe.call(SetBool, 'enable', SetBool.Request(data=True)).success
+    probe.wait_for_subscribers('rack_command')
+    commands = probe.publisher('rack_command', JointState)
+    commands.publish(rack_command([0.001, 0.0, 0.0, 0.0, 0.004], names=NAMES + ['insertion']))
+    states.wait_for(lambda m: abs(m.position[4] - 0.004) < 2e-5 and abs(m.position[0] - 0.001) < 2e-5,
+                    timeout=10.0, what='the stage at 4 mm and rack_1 at 1 mm')
+    assert servos(control)['5']['goal_position'] == 500 + round(4 * STAGE_TICKS_PER_MM)
+    commands.publish(rack_command([0.0, 0.0, 0.0, 0.0, -0.05], names=NAMES + ['insertion']))
+    states.wait_for(lambda m: abs(m.position[4] + 0.01) < 2e-5, timeout=10.0,
+                    what='the stage held at its lower limit, -10 mm')
+    # the racks alone are not a whole command for a driver with a stage
+    commands.publish(rack_command([0.002, 0.0, 0.0, 0.0]))
+    probe.spin_for(0.3)
+    assert servos(control)['1']['goal_position'] == 1000
+
+
+@pytest.mark.parametrize('params, parameter', [
+    ({'stage_joint': 'insertion', 'stage_id': 3}, 'stage_id'),
+    ({'stage_joint': 'rack_2'}, 'stage_joint'),
+    ({'stage_joint': 'insertion', 'stage_limits': [0.01, 0.3]}, 'stage_limits'),
+])
+def test_a_bad_stage_configuration_fails_fast_naming_the_parameter(graph, tmp_path, params,
+                                                                   parameter):
+    link, _ = start_emulator(graph, tmp_path)
+    driver = start_driver(graph, tmp_path, link, **params)
+    driver.expect_exit = True
+    assert driver.wait(timeout=30.0) == 2
+    assert f"parameter '{parameter}'" in driver.output()
+
+
 def test_fault_diagnostic_and_recovery_through_clear_fault(driven, probe):
     driver, control, states, commands = driven
     diagnostics = probe.collect('diagnostics', DiagnosticArray)

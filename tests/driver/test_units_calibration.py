@@ -39,6 +39,13 @@ def test_pitch_radius_and_ticks_of_one_millimetre():
     assert converter.ticks_to_rack([1000, 3000]).tolist() == [0.0, 0.0]
 
 
+def test_a_stage_has_its_own_radius_beside_the_racks():
+    stage_radius = 0.008 / (2 * np.pi)       # 8 mm per revolution
+    converter = RackConverter([RADIUS, stage_radius], [1, -1], [1000, 0])
+    assert converter.rack_to_ticks([0.001, 0.008]).tolist() == [1130, -4096]
+    assert converter.travel_ticks([0.03, 0.30]).tolist() == [3912, 153600]
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.floats(-0.03, 0.03), min_size=4, max_size=4),
        st.lists(st.sampled_from([1, -1]), min_size=4, max_size=4),
@@ -64,6 +71,8 @@ def test_velocity_current_and_profile_units():
     (dict(radius=0.0, directions=[1], zero_ticks=[0]), 'radius'),
     (dict(radius=0.005, directions=[2], zero_ticks=[0]), 'directions'),
     (dict(radius=0.005, directions=[1, 1], zero_ticks=[0]), 'same length'),
+    (dict(radius=[0.005, 0.005], directions=[1], zero_ticks=[0]), 'one per actuator'),
+    (dict(radius=[0.005, -1.0], directions=[1, 1], zero_ticks=[0, 0]), 'positive'),
 ])
 def test_converter_refuses_bad_setup(bad, match):
     with pytest.raises(ValueError, match=match):
@@ -127,3 +136,7 @@ def test_watchdog_counts_and_bus_config_ranges():
         BusConfig(current_limit=2000)
     with pytest.raises(ValueError, match='operating_mode'):
         BusConfig(operating_mode=3)
+    with pytest.raises(ValueError, match='profile_velocity'):
+        BusConfig(profile_velocity=(10, 40000))
+    assert BusConfig(profile_velocity=(10, 20)).profile_velocity_of(1) == 20
+    assert BusConfig(profile_velocity=7).profile_velocity_of(3) == 7

@@ -134,7 +134,7 @@ class DriverCore:
         self.raw: Optional[object] = None             # last Feedback
         self.status: dict[int, ServoStatus] = {}
         self.counters = Counters()
-        self._last_ok = None
+        self._failing_since = 0.0
         self._last_status = -math.inf
         self._resume_enabled = False
         self._backoff = settings.backoff_initial
@@ -163,7 +163,6 @@ class DriverCore:
             self.bus.close()
             raise
         self.state = CONFIGURED
-        self._last_ok = now
         self._last_status = -math.inf
         self.target = None
         self.log('info', f'connected to servos {list(s.ids)} on {self.bus.port_name} '
@@ -282,7 +281,6 @@ class DriverCore:
                                            self.converter.zero_ticks - turns * ct.TICKS_PER_REV)
         self.state, self.fault_reason = CONFIGURED, ''
         self.target = None
-        self._last_ok = now
         self.status = {}
         self.counters.consecutive_errors = 0
         return True, 'rebooted and re-configured; torque off, call enable to resume'
@@ -358,7 +356,6 @@ class DriverCore:
         except BusError as error:
             self._bus_failed(now, error)
             return None
-        self._last_ok = now
         self.counters.cycles += 1
         self.counters.consecutive_errors = 0
         return self.measurement()
@@ -405,10 +402,14 @@ class DriverCore:
     def _bus_failed(self, now: float, error: BusError) -> None:
         self.counters.bus_errors += 1
         self.counters.consecutive_errors += 1
+        if self.counters.consecutive_errors == 1:
+            # the tolerance runs from the first failed cycle: time without cycles
+            # (a slow start, a busy machine) is not time of a failing bus
+            self._failing_since = now
         self.log('warn', f'bus error ({self.counters.consecutive_errors} in a row): {error}')
         lost = isinstance(error, PortError)
-        if lost or now - (self._last_ok if self._last_ok is not None else now) >= \
-                self.settings.error_tolerance:
+        failing = now - self._failing_since
+        if lost or failing >= self.settings.error_tolerance:
             if not lost:
                 try:
                     silent = self.bus.find_silent()
@@ -416,7 +417,7 @@ class DriverCore:
                     silent = []
                 if silent:
                     error = BusError(f'{error}; not answering: servo IDs {silent}')
-            self._fault(f'bus failed for {now - self._last_ok:.2f} s: {error}' if not lost
+            self._fault(f'bus failed for {failing:.2f} s: {error}' if not lost
                         else str(error), resume=lost)
             if lost:
                 self.bus.close()

@@ -95,6 +95,24 @@ def test_a_silent_servo_is_a_fault_after_the_tolerance_window(make_core, emulato
     assert driver.state == core.CONFIGURED and driver.calibrated
 
 
+def test_one_failed_cycle_after_a_pause_is_not_a_fault(make_core, emulator):
+    # a slow start (or a busy machine) leaves time without cycles; that is not
+    # time of a failing bus: the tolerance counts from the first failed cycle
+    driver = make_core(error_tolerance=0.2)
+    calibrated_enabled(driver, emulator)
+    later = time.monotonic() + 5.0
+    emulator.bus.set_no_reply(3)
+    driver.cycle(later)
+    assert driver.state == core.ENABLED and driver.counters.consecutive_errors == 1
+    emulator.bus.set_no_reply(3, False)
+    driver.cycle(later + 0.01)
+    assert driver.state == core.ENABLED and driver.counters.consecutive_errors == 0
+    emulator.bus.set_no_reply(3)
+    driver.cycle(later + 0.02)
+    driver.cycle(later + 0.25)
+    assert driver.state == core.FAULT and 'bus failed for 0.23 s' in driver.fault_reason
+
+
 def test_hardware_error_faults_and_clear_fault_restarts_without_a_jump(make_core, emulator):
     driver = make_core()
     calibrated_enabled(driver, emulator)

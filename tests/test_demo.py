@@ -1,4 +1,5 @@
-"""`make demo` (catheter_demo): the whole graph on the simulator, headless, in bounded time.
+"""`make demo` (catheter_demo): the whole graph on the simulator (or the driver on the
+servo emulator), headless, in bounded time.
 
 Each run must reach every target, and leave a readable figure and a bag
 that an independent reader (rosbags) opens with the session's messages.
@@ -13,10 +14,12 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 
-@pytest.mark.parametrize('scene', ['aorta', 'rings'])
-def test_demo_reaches_every_target_headless(ros_domain, tmp_path, scene):
+@pytest.mark.parametrize('scene, hardware', [('aorta', 'sim'), ('rings', 'sim'),
+                                             ('aorta', 'emulator')])
+def test_demo_reaches_every_target_headless(ros_domain, tmp_path, scene, hardware):
     demo = Path(sys.executable).parent / 'catheter_demo'
-    result = subprocess.run([str(demo), '--scene', scene, '--domain-id', str(ros_domain),
+    result = subprocess.run([str(demo), '--scene', scene, '--hardware', hardware,
+                             '--domain-id', str(ros_domain),
                              '--output-dir', str(tmp_path), '--timeout', '120'],
                             capture_output=True, text=True, timeout=170, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]

@@ -2,7 +2,8 @@
 
 ``make demo`` (or ``catheter_demo`` in the venv) starts, as separate
 processes through their entry points, bag_record, sim_node (with the
-insertion stage), kinematics_node, task_node and an input: by default
+insertion stage; or, with ``--hardware emulator``, driver_node against
+emulated servos), kinematics_node, task_node and an input: by default
 scripted_operator, which steers into each target branch of the aortic
 scene; or you, on a gamepad or the keyboard. While it runs, one status line is refreshed in place; at the end it
 prints a summary table and writes a figure (backbone snapshots, tip path,
@@ -24,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 from catheter_msgs.msg import CatheterState, TaskProgress
+from std_srvs.srv import SetBool, Trigger
 
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.node_utils import PrivateNode
@@ -33,6 +35,7 @@ from catheter_sim.processes import ProcessGroup
 from catheter_sim.scene import load_scene
 
 DEFAULT_DOMAIN = 42
+EMULATOR_START_TIMEOUT = 30.0  # s for the emulator's link and the driver's services
 SNAPSHOT_PERIOD = 2.0  # s between backbone snapshots in the figure
 
 
@@ -86,11 +89,39 @@ class StatusLine:
             self.out.write('\n')
 
 
-def start_graph(graph, args, scene, bag):
+def start_emulated_handle(graph, output, scene):
+    """dxl_emulator (four rack servos and the stage's, IDs 1-5) and driver_node on it."""
+    link, control = output / 'ttyDXL', output / 'ttyDXL.sock'
+    graph.start('dxl_emulator', name='dxl_emulator',
+                args=['--ids', '1', '2', '3', '4', '5', '--link', str(link), '--control', str(control)])
+    deadline = time.monotonic() + EMULATOR_START_TIMEOUT
+    while not (link.exists() and control.exists()):
+        graph.check_alive()
+        if time.monotonic() > deadline:
+            raise AssertionError(f'the emulator made no link {link} within {EMULATOR_START_TIMEOUT:g} s')
+        time.sleep(0.05)
+    graph.start('driver_node', name='driver_node', params={
+        'port': str(link), 'calibration_file': str(output / 'calibration.yaml'),
+        'stage_joint': 'insertion', 'stage_id': 5, 'stage_limits': list(scene.insertion_limits)})
+
+
+def enable_emulated_handle(observer):
+    """What a user does at a real handle: calibrate at the straight pose, then enable."""
+    for service_type, name, request in [(Trigger, 'calibrate', None),
+                                        (SetBool, 'enable', SetBool.Request(data=True))]:
+        response = observer.call(service_type, name, request, timeout=EMULATOR_START_TIMEOUT)
+        if not response.success:
+            raise AssertionError(f'driver_node {name}: {response.message}')
+
+
+def start_graph(graph, args, scene, bag, output):
     """Start every process of the demo, the recorder first."""
     graph.start('bag_record', name='bag_record', args=['-o', str(bag)])  # every topic of the contract
     stage = {'insertion_joint': 'insertion', 'insertion_limits': list(scene.insertion_limits)}
-    graph.start('sim_node', name='sim_node', params=stage)
+    if args.hardware == 'emulator':
+        start_emulated_handle(graph, output, scene)
+    else:
+        graph.start('sim_node', name='sim_node', params=stage)
     graph.start('kinematics_node', name='kinematics_node', params=stage)
     graph.start('task_node', name='task_node', params={'scene': args.scene})
     if args.input == 'replay':
@@ -174,6 +205,9 @@ def parse_args(argv):
     parser.add_argument('--input', choices=['replay', 'gamepad', 'keyboard'], default='replay',
                         help='replay: the bundled scripted operator (default); gamepad or keyboard: you')
     parser.add_argument('--device', default='/dev/input/js0', help='joystick device for --input gamepad')
+    parser.add_argument('--hardware', choices=['sim', 'emulator'], default='sim',
+                        help='sim: sim_node stands in for the handle (default); emulator: driver_node '
+                             'through dynamixel-sdk against emulated XL330 servos on a pseudo-terminal')
     parser.add_argument('--timeout', type=float, default=None,
                         help='give up after this many seconds (default 150 for replay, none interactive)')
     parser.add_argument('--domain-id', type=int, default=DEFAULT_DOMAIN,
@@ -196,7 +230,7 @@ def main(argv=None):
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     output = args.output_dir or Path('demo_output') / datetime.now().strftime('%Y%m%d-%H%M%S')
     output.mkdir(parents=True, exist_ok=True)
-    print(f'catheter demo: scene {scene.name}, input {args.input}, '
+    print(f'catheter demo: scene {scene.name}, input {args.input}, handle {args.hardware}, '
           f'ROS domain {args.domain_id}; output in {output}')
 
     graph = ProcessGroup(args.domain_id, output / 'logs')
@@ -206,10 +240,12 @@ def main(argv=None):
     interrupted = False
     bag = output / 'session_bag'
     try:
-        start_graph(graph, args, scene, bag)
+        start_graph(graph, args, scene, bag, output)
         if args.input == 'keyboard':
             print('steer with the keyboard in this terminal: see catheter_teleop/README.md')
         observer = Observer(args.domain_id)
+        if args.hardware == 'emulator':
+            enable_emulated_handle(observer)
         start = time.monotonic()
         while time.monotonic() - start < args.timeout:
             graph.check_alive()

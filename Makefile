@@ -14,8 +14,9 @@ demo: setup
 test: setup
 	$(VPY) -m pytest $(PYTEST_ARGS)
 
+# BENCH_ARGS=--quick for a short run, --profile to py-spy the nodes (optional).
 bench: setup
-	$(VPY) bench/run_all.py
+	$(VPY) bench/run_all.py $(BENCH_ARGS)
 
 # Re-record the replay tests' golden bags after a deliberate change of behaviour.
 golden: setup

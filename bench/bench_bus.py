@@ -16,25 +16,25 @@ its replies would take on a real wire (10 bits per byte); the driver's own
 packets are not slowed. Real USB adds the FTDI latency timer on top (16 ms
 by default: see catheter_driver/README.md).
 
-Usage: bench/bench_bus.py [--servos 4] [--seconds 2]   (prints a table; no assertions)
+Usage: bench/bench_bus.py [--servos 4] [--seconds 2] [--quick] [--json FILE]
+(prints a table; no assertions)
 """
 
 import argparse
+import json
 import os
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 from catheter_driver.bus import BusConfig, CommunicationError, DynamixelBus
 from catheter_driver.emulator_pty import send_command
 
 
-def minimum_bytes(servos, fast=True):
-    sync_write = 14 + servos * (1 + 4)
-    request = 14 + servos
-    reply = 8 + servos * (10 + 4) if fast else servos * (11 + 10)
-    return sync_write + request + reply
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from stats import bus_bound_cycle_rate, cycle_minimum_bytes as minimum_bytes  # noqa: E402
 
 
 def run(servos, baud, seconds, wire_time, firmware, directory):
@@ -82,7 +82,12 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--servos', type=int, default=4)
     parser.add_argument('--seconds', type=float, default=2.0, help='per setting (median of three windows)')
+    parser.add_argument('--quick', action='store_true', help='0.6 s per setting')
+    parser.add_argument('--json', help='also write the results to this file')
     args = parser.parse_args()
+    if args.quick:
+        args.seconds = 0.6
+    results = []
     print(f'{args.servos} servos, {args.seconds:g} s per setting; one cycle = Sync Write of goals '
           '+ read of current/velocity/position')
     print(f'{"baud":>9} {"read":>14} {"wire time":>9} {"cycles/s":>9} {"B/cycle":>8} '
@@ -94,9 +99,16 @@ def main():
                     rate, wire, fast, failed = run(args.servos, baud, args.seconds, wire_time, firmware,
                                            directory)
                     minimum = minimum_bytes(args.servos, fast)
+                    bound = bus_bound_cycle_rate(baud, minimum)
                     print(f'{baud:>9} {"Fast Sync Read" if fast else "Sync Read":>14} '
                           f'{"yes" if wire_time else "no":>9} {rate:>9.0f} {wire:>8.1f} '
-                          f'{minimum:>9} {baud / (10 * minimum):>18.0f} {failed:>12}')
+                          f'{minimum:>9} {bound:>18.0f} {failed:>12}')
+                    results.append({'baud': baud, 'fast_sync_read': fast, 'wire_time': wire_time,
+                                    'cycles_per_s': rate, 'bytes_per_cycle': wire,
+                                    'minimum_bytes': minimum, 'bus_bound_cycles_per_s': bound,
+                                    'failed_reads': failed})
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
 
 
 if __name__ == '__main__':

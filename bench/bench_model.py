@@ -1,6 +1,6 @@
 """Cost of one resolved-rate step for 2, 4, 8 and 16 segments (prints numbers; not a test).
 
-    .venv/bin/python bench/bench_model.py [--steps N] [--repeats R]
+    .venv/bin/python bench/bench_model.py [--steps N] [--repeats R] [--quick] [--json FILE]
 
 Each robot has N segments of 120/N mm, two racks per segment at 0 / 90 deg
 and the 45 deg offset between segments. The steps run a closed loop: a tip
@@ -18,14 +18,20 @@ lowest CPU median (the least disturbed by other load).
 """
 
 import argparse
+import json
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from catheter_kinematics import robot as robot_module
 from catheter_kinematics.control import ResolvedRateController
 from catheter_kinematics.model import CatheterModel
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import stats  # noqa: E402
 
 
 def robot(n):
@@ -74,7 +80,12 @@ def main():
     parser.add_argument('--steps', type=int, default=1000)
     parser.add_argument('--repeats', type=int, default=3,
                         help='runs per size; the one with the lowest CPU median is shown')
+    parser.add_argument('--quick', action='store_true', help='300 steps, 2 repeats')
+    parser.add_argument('--json', help='also write the results to this file')
     args = parser.parse_args()
+    if args.quick:
+        args.steps, args.repeats = 300, 2
+    results = {}
     print('one resolved-rate step, microseconds (CPU = this thread, wall = elapsed)')
     print(f'{"segments":>8} {"CPU median":>10} {"free":>6} {"limited":>8} {"wall median":>11} '
           f'{"wall p95":>9} {"FK+J CPU":>9} {"steps limited":>14}')
@@ -83,6 +94,14 @@ def main():
         cpu, free, clipped, wall, p95, jacobian, limited = min(runs)
         print(f'{n:>8} {cpu:>10.1f} {free:>6.1f} {clipped:>8.1f} {wall:>11.1f} {p95:>9.1f} '
               f'{jacobian:>9.1f} {limited:>13.0%}')
+        results[n] = {'cpu_us': cpu, 'free_us': free, 'limited_us': clipped, 'wall_us': wall,
+                      'wall_p95_us': p95, 'fk_jacobian_us': jacobian, 'limited_share': limited}
+    sizes = sorted(results)
+    growth = stats.growth_exponent(sizes, [results[n]['cpu_us'] for n in sizes])
+    print(f'cost grows as N^{growth:.2f} (least squares in log-log over N = {sizes})')
+    if args.json:
+        Path(args.json).write_text(json.dumps({'steps': results, 'growth_exponent': growth},
+                                              indent=1, default=float))
 
 
 if __name__ == '__main__':

@@ -1,24 +1,199 @@
-"""`make bench`: run every benchmark script of this folder and print what each measured.
+"""`make bench`: run every benchmark of this folder, print one table, write one JSON file.
+
+    .venv/bin/python bench/run_all.py [--quick] [--out build/bench/results.json] [--profile]
 
 Benchmarks print numbers; nothing here asserts a time (the machines are
-shared and noisy: compare ratios measured in one run). Each script runs as
-its own process with this venv's python, one after the other.
+shared and noisy: compare ratios measured in one run, and read the load
+average printed beside them). Each script runs as its own process with this
+venv's python, one after the other, and writes its JSON into the output
+folder; this script joins them, with the machine and the load, into one file
+and prints the summary table (``BENCH_ARGS=--quick make bench`` for a short run).
 """
 
+import argparse
+import json
+import math
+import os
+import platform
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+SCRIPTS = ('bench_model.py', 'bench_bus.py', 'bench_graph.py')
+
+
+def machine():
+    model = ''
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                model = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {'cpu': model or platform.processor(), 'cores': os.cpu_count(),
+            'system': f'{platform.system()} {platform.release()}',
+            'python': platform.python_version()}
+
+
+def _ms(value):
+    return '-' if value is None or not math.isfinite(value) else f'{value * 1e3:.1f}'
+
+
+def _pct(value):
+    return '-' if value is None or not math.isfinite(value) else f'{value * 100:.1f} %'
+
+
+def _yes(condition):
+    return 'yes' if condition else 'NO'
+
+
+def table_rows(results):
+    """(item, what, value, goal, met) rows of the summary table."""
+    rows = []
+    graph, model, bus = results.get('graph'), results.get('model'), results.get('bus')
+    if graph:
+        latency, hop = graph['latency'], graph['hop']
+        period = 0.01
+        rack, goal = latency['to_rack_command'], latency['to_bus']
+        rows.append(('1 latency', f"command -> rack_command, p50 / p99 / max ms "
+                     f"({rack['n']} commands at 100 Hz)",
+                     f"{_ms(rack['p50'])} / {_ms(rack['p99'])} / {_ms(rack['max'])}",
+                     f'p99 <= {1.2 * period * 1e3:.0f} ms', _yes(rack['p99'] <= 1.2 * period)))
+        rows.append(('', '  late / too late / lost (> 2 ms / > 10 ms / never)',
+                     f"{rack['late']} / {rack['too_late']} / {rack['lost']}", '0 lost',
+                     _yes(rack['lost'] == 0)))
+        rows.append(('', '  superseded before a tick (reflected by the next command)',
+                     f"{latency['superseded']}", '', ''))
+        rows.append(('', 'command -> goal written on the bus, p50 / p99 / max ms',
+                     f"{_ms(goal['p50'])} / {_ms(goal['p99'])} / {_ms(goal['max'])}", '', ''))
+        rows.append(('', '  late / too late / lost',
+                     f"{goal['late']} / {goal['too_late']} / {goal['lost']}", '0 lost',
+                     _yes(goal['lost'] == 0)))
+        rows.append(('', f"bare rclpy one hop (same message), p50 / p99 / max ms ({hop['n']})",
+                     f"{_ms(hop['p50'])} / {_ms(hop['p99'])} / {_ms(hop['max'])}", '', ''))
+        rows.append(('', '  hop late / too late / lost',
+                     f"{hop['late']} / {hop['too_late']} / {hop['lost']}", '', ''))
+        ratio = rack['p50'] / hop['p50'] if hop['p50'] else math.nan
+        rows.append(('', 'pipeline / one hop, p50 and p99',
+                     f"{ratio:.1f} x / {rack['p99'] / hop['p99']:.1f} x", '', ''))
+        realtime = graph.get('realtime')
+        if realtime and realtime['applied']:
+            fifo = realtime['latency']['to_rack_command']
+            rows.append(('', 'the same, nodes and emulator SCHED_FIFO: p50 / p99 / max ms',
+                         f"{_ms(fifo['p50'])} / {_ms(fifo['p99'])} / {_ms(fifo['max'])}",
+                         f'p99 <= {1.2 * period * 1e3:.0f} ms', _yes(fifo['p99'] <= 1.2 * period)))
+            rows.append(('', '  late / too late / lost',
+                         f"{fifo['late']} / {fifo['too_late']} / {fifo['lost']}", '0 lost',
+                         _yes(fifo['lost'] == 0)))
+        bare_timer = hop.get('publisher_timer')
+        if bare_timer:
+            rows.append(('2 loop timing', 'bare rclpy 100 Hz timer (the hop publisher, single executor)',
+                         _pct(bare_timer['p99']), '', ''))
+        for rate in (100, 500):
+            timing = graph[f'loop_{rate}']
+            for name in ('kinematics_node', 'driver_node'):
+                entry = timing[name]
+                goal_text = '<= 5 %' if rate == 100 else ''
+                met = _yes(entry['p99'] <= 0.05) if rate == 100 else ''
+                rows.append(('2 loop timing' if not bare_timer and rate == 100
+                             and name == 'kinematics_node' else '',
+                             f'{name} at {rate} Hz: p99 |period - nominal| / nominal '
+                             f"(missed ticks {_pct(entry['missed'])})",
+                             _pct(entry['p99']), goal_text, met))
+        if realtime and realtime['applied']:
+            for name in ('kinematics_node', 'driver_node'):
+                entry = realtime['loop_100'][name]
+                rows.append(('', f'{name} at 100 Hz, SCHED_FIFO', _pct(entry['p99']), '<= 5 %',
+                             _yes(entry['p99'] <= 0.05)))
+        cpu = graph['cpu_100']
+        chosen, other = graph['executors']['chosen'], graph['executors']['other']
+        for index, name in enumerate(('kinematics_node', 'driver_node', 'dxl_emulator')):
+            if name in chosen:
+                value = (f"{_pct(cpu['chosen'][name])} {chosen[name]}, "
+                         f"{_pct(cpu['other'][name])} {other[name]}")
+                rows.append(('3 CPU at 100 Hz' if index == 0 else '',
+                             f'{name}, share of one core (chosen, other executor)', value,
+                             '<= 5 %', _yes(cpu['chosen'][name] <= 0.05)))
+            else:
+                rows.append(('', f'{name} (the servos\' side)', _pct(cpu['chosen'][name]), '', ''))
+        bare = graph['bare_timer_cpu']
+        rows.append(('', 'bare rclpy 100 Hz timer node (single, events); Iron anchor 16 %',
+                     f"{_pct(bare['single'])}, {_pct(bare['events'])}", '', ''))
+    if model:
+        steps = model['steps']
+        sizes = sorted(steps, key=int)
+        rows.append(('4 model cost', 'one resolved-rate step, CPU us, N = ' + ' / '.join(sizes),
+                     ' / '.join(f"{steps[n]['cpu_us']:.0f}" for n in sizes), '', ''))
+        rows.append(('', 'growth with N (cost ~ N^k)', f"k = {model['growth_exponent']:.2f}", '', ''))
+    if graph:
+        driver_bus = graph['bus_100']
+        rows.append(('5 bus', 'driver_node at 100 Hz: bytes per cycle / Protocol 2.0 minimum '
+                     f"({driver_bus['minimum']} B)",
+                     f"{driver_bus['bytes_per_cycle']:.1f} B = {driver_bus['ratio']:.3f}",
+                     '<= 1.05', _yes(driver_bus['ratio'] <= 1.05)))
+    if bus:
+        for baud in (1_000_000, 4_000_000):
+            for wire_time in (False, True):
+                entry = next((e for e in bus if e['baud'] == baud and e['fast_sync_read']
+                              and e['wire_time'] == wire_time), None)
+                if entry:
+                    rows.append(('', f'SDK cycles/s at {baud // 1_000_000} Mbps'
+                                 f"{', emulator waits the wire time' if wire_time else ''}"
+                                 ' (wire alone allows)',
+                                 f"{entry['cycles_per_s']:.0f} ({entry['bus_bound_cycles_per_s']:.0f})",
+                                 '', ''))
+    return rows
+
+
+def print_table(rows):
+    widths = [max(len(str(row[i])) for row in rows + [('item', 'measure', 'value', 'goal', 'met')])
+              for i in range(5)]
+    header = ('item', 'measure', 'value', 'goal', 'met')
+    line = ' | '.join(h.ljust(w) for h, w in zip(header, widths))
+    print(line)
+    print('-+-'.join('-' * w for w in widths))
+    for row in rows:
+        print(' | '.join(str(c).ljust(w) for c, w in zip(row, widths)))
 
 
 def main():
-    scripts = sorted(p for p in HERE.glob('bench_*.py'))
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='short runs (about two minutes in all)')
+    parser.add_argument('--profile', action='store_true',
+                        help='py-spy the nodes during the 100 Hz run (optional dependency)')
+    parser.add_argument('--out', default=str(ROOT / 'build' / 'bench' / 'results.json'))
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    results = {'command': 'make bench' + (' BENCH_ARGS=--quick' if args.quick else ''),
+               'machine': machine(), 'load_before': os.getloadavg(),
+               'started': time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime(started))}
     failed = []
-    for script in scripts:
-        print(f'=== {script.name}', flush=True)
-        if subprocess.run([sys.executable, str(script)], cwd=HERE.parent).returncode != 0:
-            failed.append(script.name)
+    for script in SCRIPTS:
+        key = script[len('bench_'):-len('.py')]
+        part = out.parent / f'{key}.json'
+        command = [sys.executable, str(HERE / script), '--json', str(part)]
+        command += ['--quick'] if args.quick else []
+        command += ['--profile'] if args.profile and script == 'bench_graph.py' else []
+        print(f'=== {script}', flush=True)
+        if subprocess.run(command, cwd=ROOT).returncode != 0 or not part.exists():
+            failed.append(script)
+            continue
+        results[key] = json.loads(part.read_text())
+    results['load_after'] = os.getloadavg()
+    results['seconds'] = time.time() - started
+    out.write_text(json.dumps(results, indent=1))
+    print()
+    print(f"=== summary ({results['machine']['cpu']}, {results['machine']['cores']} cores; "
+          f"load average {results['load_before'][0]:.2f} before, "
+          f"{results['load_after'][0]:.2f} after; {results['seconds']:.0f} s)")
+    print_table(table_rows(results))
+    print(f'\nresults: {out}')
     if failed:
         print(f'failed: {", ".join(failed)}', file=sys.stderr)
     return 1 if failed else 0

@@ -21,6 +21,27 @@ from harness import DomainAllocator, Graph, Probe  # noqa: E402
 _domains = DomainAllocator()
 
 
+def pytest_addoption(parser):
+    # tests/reliability: short in CI by default, longer on request
+    group = parser.getgroup('reliability', 'fault campaign and fuzzing (tests/reliability)')
+    group.addoption('--campaign-seconds', type=float,
+                    default=float(os.environ.get('CAMPAIGN_SECONDS', 30)),
+                    help='length of the fault campaign, s (env CAMPAIGN_SECONDS; default 30)')
+    group.addoption('--campaign-seed', type=int, default=int(os.environ.get('CAMPAIGN_SEED', 9)),
+                    help='seed of the fault campaign (env CAMPAIGN_SEED; default 9)')
+    group.addoption('--fuzz-examples', type=int, default=int(os.environ.get('FUZZ_EXAMPLES', 0)),
+                    help='hypothesis examples per fuzzed topic (env FUZZ_EXAMPLES; '
+                         '0: the short CI default)')
+
+
+def pytest_collection_modifyitems(config, items):
+    # a longer fault campaign needs a longer per-test timeout than pytest.ini's
+    seconds = config.getoption('--campaign-seconds')
+    for item in items:
+        if 'campaign_settings' in getattr(item, 'fixturenames', ()):
+            item.add_marker(pytest.mark.timeout(max(180.0, seconds + 150.0)))
+
+
 @pytest.fixture
 def ros_domain():
     """A ROS domain id held for this test only."""

@@ -106,8 +106,7 @@ class Probe(PrivateNode):
     """A test-side rclpy node in a private context."""
 
     def __init__(self, domain_id, graph=None, name='test_probe'):
-        super().__init__(name, domain_id)
-        self.graph = graph
+        super().__init__(name, domain_id, graph)
 
     def publisher(self, topic, message_type, qos=None):
         from catheter_kinematics.qos import COMMAND_QOS
@@ -117,25 +116,6 @@ class Probe(PrivateNode):
         collector = Collector(self, topic)
         self.node.create_subscription(message_type, topic, collector._on_message, qos or COLLECT_QOS)
         return collector
-
-    def wait_until(self, condition, timeout, what):
-        """Spin until ``condition()`` is truthy and return its value.
-
-        Raises AssertionError naming ``what`` after ``timeout`` seconds, or
-        at once when a process of the graph ended unexpectedly.
-        """
-        deadline = time.monotonic() + timeout
-        while True:
-            value = condition()
-            if value:
-                return value
-            if self.graph is not None:
-                self.graph.check_alive()
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                report = f'\n{self.graph.report()}' if self.graph is not None else ''
-                raise AssertionError(f'timed out after {timeout} s waiting for {what}{report}')
-            self.executor.spin_once(timeout_sec=min(0.05, remaining))
 
     def wait_for_publishers(self, topic, count=1, timeout=15.0):
         self.wait_until(lambda: self.node.count_publishers(topic) >= count, timeout,

@@ -30,6 +30,13 @@ from catheter_driver import control_table as ct
 
 REG = ct.REGISTERS
 
+# The SDK opens the port non-blocking (pyserial timeout 0) and polls it until a
+# reply is complete: a busy loop that takes a core from the servos' side (the
+# emulator) on a small machine. With a short read timeout each poll waits in
+# select() instead and returns as soon as the bytes are there; the SDK's own
+# packet timeout still decides when a reply is missing (2 ms later at most).
+READ_WAIT = 0.002
+
 
 class BusError(RuntimeError):
     """A bus operation failed; ``dxl_id`` names the servo when one is to blame."""
@@ -127,6 +134,7 @@ class ServoStatus:
     voltage: float         # Present Input Voltage(144), V
     temperature: float     # Present Temperature(146), degC
     power_cycled: bool = False   # RAM marker gone: powered off (or rebooted) since configure
+    watchdog_tripped: bool = False   # Bus Watchdog(98) reads -1: stopped, goals locked
 
     @property
     def errors(self) -> list[str]:
@@ -186,12 +194,15 @@ class DynamixelBus:
             raise PortError(f'cannot open {self.port_name} at {self.baudrate} bit/s: {error}')
         if not opened:
             raise PortError(f'cannot set {self.port_name} to {self.baudrate} bit/s')
+        if getattr(port, 'ser', None) is not None:
+            port.ser.timeout = READ_WAIT
         self._port = port
         self._sync_write = sdk.GroupSyncWrite(port, self._packet, REG['goal_position'].address, 4)
         self._feedback = self._group_read(ct.FEEDBACK_START, ct.FEEDBACK_LENGTH)
         self._error_read = self._group_read(REG['hardware_error_status'].address, 1)
         self._supply_read = self._group_read(REG['present_input_voltage'].address, 3)
         self._marker_read = self._group_read(REG[ct.POWER_ON_MARKER_REGISTER].address, 2)
+        self._watchdog_read = self._group_read(REG['bus_watchdog'].address, 1)
 
     def close(self) -> None:
         if self._port is not None:
@@ -379,6 +390,7 @@ class DynamixelBus:
         self._read_group(self._error_read, 'hardware_error_status')
         self._read_group(self._supply_read, 'input voltage and temperature')
         self._read_group(self._marker_read, 'the power-on marker')
+        self._read_group(self._watchdog_read, 'bus_watchdog')
         marker = REG[ct.POWER_ON_MARKER_REGISTER]
         status = {}
         for dxl_id in self.ids:
@@ -387,7 +399,8 @@ class DynamixelBus:
             status[dxl_id] = ServoStatus(
                 self._error_read.getData(dxl_id, REG['hardware_error_status'].address, 1),
                 voltage * REG['present_input_voltage'].unit, float(temperature),
-                self._marker_read.getData(dxl_id, marker.address, 2) != ct.POWER_ON_MARKER_VALUE)
+                self._marker_read.getData(dxl_id, marker.address, 2) != ct.POWER_ON_MARKER_VALUE,
+                self._watchdog_read.getData(dxl_id, REG['bus_watchdog'].address, 1) == 0xFF)
         return status
 
     def power_cycled(self) -> list[int]:

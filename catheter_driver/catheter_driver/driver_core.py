@@ -46,6 +46,9 @@ from catheter_driver.units import RackConverter
 UNCONFIGURED, CONFIGURED, ENABLED, ESTOP, FAULT = (
     'unconfigured', 'configured', 'enabled', 'estop', 'fault')
 
+#: m beyond its travel at which a measured rack means a wrong zero (overshoot is far less)
+OUT_OF_TRAVEL_MARGIN = 0.002
+
 OPERATING_MODES = {
     'current_based_position': ct.OperatingMode.CURRENT_BASED_POSITION,
     'extended_position': ct.OperatingMode.EXTENDED_POSITION,
@@ -176,7 +179,9 @@ class DriverCore:
             self._set_uncalibrated(str(error))
             return
         zeros = np.array(calibration.zeros_for(s.names), dtype=np.int64)
-        shift = np.zeros(len(zeros), dtype=np.int64)
+        # the turns resolved for servos that lost power before hold while the others keep power
+        shift = (self._turn_shift.copy() if self.calibrated and self._zero_file == zeros.tolist()
+                 else np.zeros(len(zeros), dtype=np.int64))
         converter = RackConverter(s.radius, s.directions, zeros)
         # the farther end of each actuator's travel from its zero
         travel_ticks = converter.travel_ticks(np.maximum(np.abs(s.lower), np.abs(s.upper)))
@@ -191,9 +196,9 @@ class DriverCore:
                         'straighten the catheter and call calibrate')
                     return
                 shift[index] = -turns * ct.TICKS_PER_REV
-            elif abs(present - int(zeros[index])) > travel_ticks[index] + ct.TICKS_PER_REV // 2:
+            elif abs(present - int(zeros[index] + shift[index])) > travel_ticks[index] + ct.TICKS_PER_REV // 2:
                 self._set_uncalibrated(
-                    f'servo ID {dxl_id} ({s.names[index]}) is {present - int(zeros[index])} '
+                    f'servo ID {dxl_id} ({s.names[index]}) is {present - int(zeros[index] + shift[index])} '
                     'ticks from its calibrated zero, beyond the rack travel; recalibrate')
                 return
         self._zero_file = zeros.tolist()
@@ -334,13 +339,17 @@ class DriverCore:
             return self._read_only(now)
         try:
             self.raw = self.bus.read_feedback()
-            if self.state == ENABLED and self.target is not None:
+            beyond = self.beyond_travel() if self.state == ENABLED else []
+            if beyond:
+                self._last_status = -math.inf   # a lost turn count? read the status now
+            elif self.state == ENABLED and self.target is not None:
                 self.bus.write_goals(self.goal_ticks().tolist())
             if now - self._last_status >= self.settings.status_period:
                 self._last_status = now
                 self.status = self.bus.read_status()
                 broken = {i: s for i, s in self.status.items() if s.hardware_error}
                 restarted = [i for i, s in self.status.items() if s.power_cycled]
+                tripped = [i for i, s in self.status.items() if s.watchdog_tripped]
                 if broken:
                     self._fault('hardware error: ' + '; '.join(
                         f'servo ID {i}: {", ".join(s.errors)}' for i, s in broken.items()))
@@ -350,6 +359,16 @@ class DriverCore:
                         self._check_calibration(restarted)
                     self._fault(f'servo IDs {restarted} lost power (RAM reset); '
                                 'clear_fault re-configures')
+                elif tripped:
+                    # the servos heard nothing for the watchdog time: stopped, and their
+                    # goal registers refuse every write until re-configured
+                    self._fault(f'servo IDs {tripped}: bus watchdog tripped (the bus was silent '
+                                'too long): stopped; clear_fault re-configures')
+            if beyond and self.state == ENABLED:
+                self._fault(f'{[self.settings.names[i] for i in beyond]} measured beyond the '
+                            'travel, which the goals never leave: a wrong zero or a forced '
+                            'rack; torque off, check and recalibrate')
+                self._set_uncalibrated('a rack was measured beyond its travel')
         except PortError as error:
             self._bus_failed(now, error)
             return None
@@ -373,6 +392,18 @@ class DriverCore:
                 self._schedule_reconnect(now)
             return None
         return self.measurement()
+
+    def beyond_travel(self) -> list[int]:
+        """Indices measured farther than OUT_OF_TRAVEL_MARGIN outside their travel.
+
+        Goals never leave the travel, so such a measurement means the zero is
+        wrong (whole turns lost at a power cycle, seen before the slower status
+        read says so) or the rack was forced: stepping from it would be a jump.
+        """
+        position = self.converter.ticks_to_rack(self.raw.position)
+        s = self.settings
+        return [int(i) for i in np.flatnonzero((position < s.lower - OUT_OF_TRAVEL_MARGIN)
+                                               | (position > s.upper + OUT_OF_TRAVEL_MARGIN))]
 
     def at_current_limit(self) -> list[int]:
         """Indices of servos pulling at their Current Limit(38): the tendon-tension limit.

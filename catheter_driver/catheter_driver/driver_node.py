@@ -18,7 +18,6 @@ written to ``calibration_file``).
 
 from __future__ import annotations
 
-import functools
 import math
 import os
 import sys
@@ -38,23 +37,12 @@ from catheter_driver.units import (amps_to_current_counts, pitch_radius,
                                    rack_speed_to_profile_velocity)
 from catheter_kinematics.joint_command import BadCommand, parse_joint_positions
 from catheter_kinematics.node_utils import (BadInputReporter, ConfigurationError, Diagnostics,
-                                            Param, declare_parameters, run)
+                                            Param, declare_parameters, quiet_at_shutdown, run)
 from catheter_kinematics.qos import COMMAND_QOS, STATE_QOS
 
 DEFAULT_ACTUATORS = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
-
-
-def _quiet_at_shutdown(callback):
-    """SIGTERM shuts the context down from another thread, possibly mid-callback:
-    a publish then raises; that is the end of the process, not an error."""
-    @functools.wraps(callback)
-    def wrapper(self, *args):
-        try:
-            return callback(self, *args)
-        except Exception:
-            if self.context.ok():
-                raise
-    return wrapper
+CONNECT_ATTEMPTS = 3        # at start, before a bus failure counts as a configuration error
+CONNECT_RETRY_DELAY = 0.2  # s
 
 
 def _distinct(values):
@@ -176,12 +164,18 @@ class DriverNode(Node):
         warning = latency_timer_warning(p.port)
         if warning:
             self.get_logger().warning(warning)
-        try:
-            self.core.connect(self._now())
-        except BusError as error:
-            # a missing or wrong servo at start is a configuration error: fail fast
-            raise ConfigurationError(f"parameter 'port' = {p.port!r} / 'ids' = {ids}: "
-                                     f'{error}') from None
+        for attempt in range(1, CONNECT_ATTEMPTS + 1):
+            try:
+                self.core.connect(self._now())
+                break
+            except BusError as error:
+                if attempt == CONNECT_ATTEMPTS:
+                    # a missing or wrong servo at start is a configuration error: fail fast
+                    raise ConfigurationError(f"parameter 'port' = {p.port!r} / 'ids' = {ids}: "
+                                             f'{error}') from None
+                # one garbled or late reply is not a missing servo
+                self._log('warn', f'connecting, attempt {attempt} of {CONNECT_ATTEMPTS}: {error}')
+                time.sleep(CONNECT_RETRY_DELAY)
 
         self.diagnostics = Diagnostics(self)
         self.command_input = BadInputReporter(self, 'rack_command', self.diagnostics)
@@ -231,12 +225,12 @@ class DriverNode(Node):
         clamped = self.core.command(target)
         if clamped:
             self.get_logger().warning(
-                f'rack_command beyond the travel clamped for '
+                'rack_command beyond the travel clamped for '
                 + ', '.join(f'{self.names[i]} to [{self.core.settings.lower[i]:g}, '
                             f'{self.core.settings.upper[i]:g}] m' for i in clamped),
                 throttle_duration_sec=1.0)
 
-    @_quiet_at_shutdown
+    @quiet_at_shutdown
     def on_cycle(self):
         measurement = self.core.cycle(self._now())
         if measurement is None:
@@ -261,7 +255,7 @@ class DriverNode(Node):
             return response
         return callback
 
-    @_quiet_at_shutdown
+    @quiet_at_shutdown
     def publish_diagnostics(self):
         c = self.core
         if c.state == core.FAULT:
@@ -316,7 +310,8 @@ class DriverNode(Node):
 
 
 def main(args=None):
-    return run(DriverNode, args)
+    # EventsExecutor: less CPU and timer jitter than the default (make bench; README, Performance)
+    return run(DriverNode, args, executor='events')
 
 
 if __name__ == '__main__':

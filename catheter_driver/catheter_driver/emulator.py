@@ -79,6 +79,10 @@ class VirtualServo:
         self.position = float(position)      # ticks, the true shaft position
         self.faults = Faults()
         self.registered: Optional[tuple[int, bytes]] = None
+        # Optional recording of applied Goal Position(116) writes (EmulatedBus.record_goals):
+        # (time s, ID, goal ticks, Present Position the master last read, true position)
+        self.goal_log: Optional[list] = None
+        self.last_read_position: Optional[int] = None
         self._stall_since: Optional[float] = None
         self.reset_ram(now)
 
@@ -196,6 +200,9 @@ class VirtualServo:
     def read(self, address: int, length: int) -> tuple[int, bytes]:
         if address + length > ct.TABLE_SIZE or length == 0:
             return ct.ERROR_ACCESS, b''
+        present = REG['present_position']
+        if address <= present.address and present.address + present.size <= address + length:
+            self.last_read_position = self.get('present_position')
         return 0, bytes(self.table[address:address + length])
 
     def write(self, address: int, data: bytes) -> int:
@@ -224,6 +231,9 @@ class VirtualServo:
             if self.shutdown:
                 return ct.ERROR_RESULT_FAIL
         self.table[:] = shadow
+        if self.goal_log is not None and REG['goal_position'] in touched:
+            self.goal_log.append((self.last_step, self.dxl_id, self.get('goal_position'),
+                                  self.last_read_position, self.position))
         return 0
 
     def _check_range(self, name: str, value: int) -> int:
@@ -343,6 +353,28 @@ class EmulatedBus:
         with self.lock:
             for servo in self.servos:
                 servo.faults = Faults()
+
+    def record_goals(self, enabled: bool = True) -> None:
+        """Start (afresh) or stop recording every applied Goal Position(116) write."""
+        with self.lock:
+            for servo in self.servos:
+                servo.goal_log = [] if enabled else None
+
+    def take_goal_log(self) -> list[dict]:
+        """The goal writes recorded since the last call, in time order (then forgotten).
+
+        Each: ``time`` (s, bus clock), ``id``, ``goal`` (ticks), ``read`` (the
+        Present Position the master last read from that servo: what it based
+        the goal on; None before any read) and ``position`` (true ticks).
+        """
+        with self.lock:
+            records = []
+            for servo in self.servos:
+                if servo.goal_log:
+                    records += servo.goal_log
+                    servo.goal_log = []
+        return [{'time': t, 'id': i, 'goal': g, 'read': r, 'position': x}
+                for t, i, g, r, x in sorted(records, key=lambda record: record[0])]
 
     def snapshot(self) -> dict[int, dict]:
         """State of every servo now (positions in ticks), for tests and the control channel."""

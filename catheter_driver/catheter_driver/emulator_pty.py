@@ -47,7 +47,14 @@ COMMANDS = {
     'clear': 'clear                remove every injected servo fault',
     'snapshot': 'snapshot             state of every servo',
     'stats': 'stats                bytes and packets seen on the wire',
+    'record': 'record on|off        record every applied Goal Position write (for tests)',
+    'goals': 'goals                the goal writes recorded since the last goals (then forgotten)',
 }
+
+
+#: A reply delayed at least this long (s) is the slow-servo fault, not a Return Delay
+#: Time (at most 508 us): what the master sends meanwhile is not heard.
+_BUSY_DELAY = 0.005
 
 
 class EmulatorError(ValueError):
@@ -108,6 +115,12 @@ def apply_command(emulator: 'PtyEmulator', line: str) -> dict:
             return {'ok': True, 'servos': {str(k): v for k, v in bus.snapshot().items()}}
         elif name == 'stats':
             return {'ok': True, **bus.stats()}
+        elif name == 'record':
+            if not args or args[0] not in ('on', 'off'):
+                raise EmulatorError(f'record: usage: {COMMANDS[name]}')
+            bus.record_goals(args[0] == 'on')
+        elif name == 'goals':
+            return {'ok': True, 'goals': bus.take_goal_log()}
         else:
             raise EmulatorError(f'unknown command {name!r}; commands: {", ".join(COMMANDS)}')
     except KeyError as error:
@@ -249,9 +262,11 @@ class PtyEmulator:
             except OSError:
                 return   # nobody has the slave open any more
             baud = self._line_speed()
+            late = False
             for packet in self._framer.feed(data):
                 for reply in self.bus.handle(packet, baud):
                     delay = reply.delay
+                    late |= reply.delay >= _BUSY_DELAY
                     if self.wire_time and baud:
                         delay += len(reply.data) * 10.0 / baud
                     if delay > 0:
@@ -260,6 +275,23 @@ class PtyEmulator:
                         os.write(master, reply.data)
                     except OSError:
                         return
+            if late:
+                self._drop_pending(master)
+
+    def _drop_pending(self, master: int) -> None:
+        """A servo busy with a late reply (the slow fault) heard nothing meanwhile.
+
+        What the master sent during the delay (its retries) is dropped, as on a
+        half-duplex bus, instead of queueing up: a backlog would never drain
+        while the master keeps polling, and would starve the control channel.
+        """
+        try:
+            while select.select([master], [], [], 0.0)[0]:
+                if not os.read(master, 4096):
+                    break
+        except OSError:
+            pass
+        self._framer = Framer()
 
     def _serve_client(self, client: socket.socket) -> None:
         try:

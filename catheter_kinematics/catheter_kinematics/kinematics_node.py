@@ -19,25 +19,29 @@ steps and limits are ``control.py``, the robot description is ``robot.py``,
 the insertion stage is ``insertion.py``.
 Nothing is commanded before the first joint_states; the commanded state
 starts from the measured racks, so there is no jump at start.
+After start and after a command timeout a non-zero command is ignored
+until a zero command arrives (a fresh deadman press): see ``loop.py``.
 """
+
+import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Pose, TwistStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from catheter_kinematics.control import FRAME_BASE
 from catheter_kinematics.joint_command import BadCommand, parse_joint_positions
-from catheter_kinematics.loop import MAX_STEP_PERIODS, build_loop
+from catheter_kinematics.loop import MAX_STEP_PERIODS, WAITING_FOR_ZERO, build_loop
 from catheter_kinematics.node_utils import (
     BadInputReporter,
     ConfigurationError,
     Diagnostics,
     Param,
     declare_parameters,
+    quiet_at_shutdown,
     run,
 )
 from catheter_kinematics.qos import COMMAND_QOS, STATE_QOS
@@ -100,6 +104,7 @@ class KinematicsNode(Node):
         self.limit_hits = 0
         self.started = self.get_clock().now()
         self.startup_warned = False
+        self.last_held_report = -float('inf')  # monotonic s of the last "waiting for a zero" line
 
         self.diagnostics = Diagnostics(self)
         self.inputs = {name: BadInputReporter(self, name, self.diagnostics)
@@ -122,13 +127,13 @@ class KinematicsNode(Node):
         linear = message.twist.linear
         refused = self.loop.accept_tip_velocity(
             [linear.x, linear.y, linear.z], message.header.frame_id,
-            Time.from_msg(message.header.stamp).nanoseconds, self._now_ns())
+            _stamp_ns(message.header.stamp), self._now_ns())
         self._report('tip_velocity', refused)
 
     def on_bend_velocity(self, message):
         refused = self.loop.accept_bend_velocity(
             message.u_rate, message.v_rate, message.insertion_rate,
-            Time.from_msg(message.header.stamp).nanoseconds, self._now_ns())
+            _stamp_ns(message.header.stamp), self._now_ns())
         self._report('bend_velocity', refused)
 
     def _now_ns(self):
@@ -141,9 +146,20 @@ class KinematicsNode(Node):
         for kind, detail in self.loop.events:
             if kind == 'refused':
                 self.inputs[detail[0]].refuse(detail[1])
+            elif kind == 'held':
+                self._report_held(*detail)
             else:
                 self.get_logger().info(detail)
         self.loop.events.clear()
+
+    def _report_held(self, input_name, reason):
+        """A non-zero command ignored while disarmed: one log line and diagnostic per second."""
+        now = time.monotonic()
+        if now - self.last_held_report < 1.0:
+            return
+        self.last_held_report = now
+        self.get_logger().warning(f'holding, ignored {input_name} ({self.loop.waiting} so far): {reason}')
+        self.publish_diagnostics()
 
     def on_joint_states(self, message):
         try:
@@ -154,7 +170,7 @@ class KinematicsNode(Node):
             return self.inputs['joint_states'].refuse(str(exc))
         if self.loop.measured is None:
             self.get_logger().info(f'first joint_states: {self.axis_names} at {measured.tolist()} m')
-        self.loop.set_measured(measured)
+        self.loop.set_measured(measured, self._now_ns())
 
     def on_home(self, request, response):
         if not self.loop.start_homing():
@@ -167,6 +183,7 @@ class KinematicsNode(Node):
 
     # -- the control loop ---------------------------------------------------
 
+    @quiet_at_shutdown
     def on_step(self):
         now = self.get_clock().now()
         tick = self.loop.step(now.nanoseconds)
@@ -210,6 +227,7 @@ class KinematicsNode(Node):
         message.mode = tick.mode
         self.state.publish(message)
 
+    @quiet_at_shutdown
     def publish_diagnostics(self):
         mode, active_limits = self.loop.mode, self.loop.active_limits
         if self.loop.measured is None:
@@ -225,10 +243,18 @@ class KinematicsNode(Node):
         else:
             level = DiagnosticStatus.WARN if 'following' in active_limits else DiagnosticStatus.OK
             text = f'{mode}; limits: {", ".join(active_limits)}' if active_limits else mode
+            if self.loop.waiting:  # commands come, and are ignored until a zero
+                level, text = DiagnosticStatus.WARN, f'{mode}; {WAITING_FOR_ZERO}'
             status = self.diagnostics.status('controller', level, text, [
                 ('mode', mode), ('active_limits', ' '.join(active_limits)),
-                ('steps_with_limits', self.limit_hits)])
+                ('steps_with_limits', self.limit_hits), ('armed', self.loop.armed),
+                ('ignored_while_disarmed', self.loop.ignored)])
         self.diagnostics.publish([status] + [r.diagnostic_status() for r in self.inputs.values()])
+
+
+def _stamp_ns(stamp):
+    """A header stamp in ns; a negative one (rclpy's Time refuses it) counts as unstamped."""
+    return max(0, stamp.sec * 1_000_000_000 + stamp.nanosec)
 
 
 def _segment_states(report):
@@ -247,7 +273,8 @@ def _pose(report):
 
 
 def main(args=None):
-    return run(KinematicsNode, args)
+    # EventsExecutor: less CPU and timer jitter than the default (make bench; README, Performance)
+    return run(KinematicsNode, args, executor='events')
 
 
 if __name__ == '__main__':

@@ -2,6 +2,16 @@
 timeout, the controller step, the following limits, the insertion stage, and
 what is published (rack_command positions and the catheter state).
 
+The re-arm rule: after start and after any command timeout the loop is
+*disarmed*: a non-zero command is ignored (the racks hold) until a fresh
+zero command arrives. Feedback that stops for longer than the timeout (a
+killed driver) disarms too, when the node passes the arrival times. A
+teleop sends one zero when its deadman is released and one when it is
+pressed (joystick_node, keyboard_node), so a command
+stream that comes back by itself (a restarted kinematics_node, a restored
+network link, the operator still holding the deadman) moves nothing until
+the operator lets go and presses again.
+
 kinematics_node feeds it what it receives (converted to arrays) and its
 clock, and publishes what a tick returns; the offline replay of a recorded
 session (tests/replay/offline.py) feeds it the same from a bag, so both run
@@ -22,7 +32,7 @@ from .insertion import InsertionAxis, InsertionLimits
 from .model import CatheterModel, quaternion_from_rotation
 
 __all__ = ['MODE_WAITING', 'MODE_HOLD', 'MODE_TIP', 'MODE_BEND', 'MODE_HOMING', 'MAX_STEP_PERIODS',
-           'Command', 'ConfigurationReport', 'Tick', 'ControlLoop', 'build_loop']
+           'WAITING_FOR_ZERO', 'Command', 'ConfigurationReport', 'Tick', 'ControlLoop', 'build_loop']
 
 # The values of catheter_msgs/CatheterState.MODE_* (a test checks they agree).
 MODE_WAITING = 'waiting'
@@ -32,6 +42,9 @@ MODE_BEND = 'bend'
 MODE_HOMING = 'homing'
 
 MAX_STEP_PERIODS = 5  # longest control step, in periods
+
+# Why a non-zero command is ignored while the loop is disarmed (log and diagnostic text).
+WAITING_FOR_ZERO = 'waiting for a fresh deadman press (a zero command) after start or a command timeout'
 
 _NS = 1e-9
 
@@ -123,7 +136,9 @@ class ControlLoop:
         Timer period, s: a step never integrates more than MAX_STEP_PERIODS
         of them (a stalled process or a clock jump, such as a looping bag).
     command_timeout : float
-        A command sampled longer ago than this (s) counts as zero: hold.
+        A command sampled longer ago than this (s) counts as zero: hold, and
+        disarm: motion resumes only after a fresh zero command (see the
+        module docstring).
     max_tip_speed : float
         A faster tip velocity or insertion rate (m/s) is refused as absurd.
     max_bend_rate : float
@@ -148,10 +163,14 @@ class ControlLoop:
         self.max_bend_rate = float(max_bend_rate)
         self.measured = None           # measured racks, m (None until the first joint_states)
         self.measured_insertion = 0.0  # m (0 without a stage)
+        self.measured_time = None      # ns of the newest feedback, if the caller says (set_measured)
         self.configuration = None      # commanded q, rad
         self.racks = None              # tendon-map racks of the commanded q, m
         self.insertion_axis = None     # InsertionAxis, from the first joint_states
         self.command = None            # the newest accepted Command
+        self.armed = False             # a fresh zero came since start or the last timeout
+        self.ignored = 0               # non-zero commands ignored while disarmed, in all
+        self.waiting = 0               # ... since the loop was last disarmed
         self.homing = False
         self.active_limits = ()
         self.mode = MODE_WAITING
@@ -210,14 +229,34 @@ class ControlLoop:
         return None
 
     def _accept(self, kind, values, frame, stamp, now):
-        self.command = Command(kind, values, frame, self.command_time(stamp, now))
-        if self.homing and np.any(values != 0.0):
+        command = Command(kind, values, frame, self.command_time(stamp, now))
+        moving = bool(np.any(values != 0.0))
+        if self.homing and moving:
             self.homing = False
             self.events.append(('info', 'homing interrupted by an operator command'))
+        if not self.armed:
+            if moving:
+                # a stream that came back by itself: hold until the operator lets go
+                self.ignored += 1
+                self.waiting += 1
+                self.events.append(('held', (f'{kind}_velocity', WAITING_FOR_ZERO)))
+                return
+            if (now - command.time) * _NS > self.command_timeout:
+                return  # a stale zero says nothing about the deadman now
+            self.armed = True
+            if self.waiting:
+                self.events.append(('info', f'zero command after {self.waiting} ignored: armed again'))
+            self.waiting = 0
+        self.command = command
 
-    def set_measured(self, positions):
-        """The newest measured joints (m): the racks in actuator order, then the stage if fitted."""
+    def set_measured(self, positions, now=None):
+        """The newest measured joints (m): the racks in actuator order, then the stage if fitted.
+
+        ``now`` (ns), when given, is when they arrived: feedback older than the
+        command timeout then holds and disarms (the driver stopped answering).
+        """
         positions = np.asarray(positions, dtype=float)
+        self.measured_time = now
         if self.stage:
             self.measured_insertion = float(positions[-1])
             positions = positions[:-1]
@@ -279,6 +318,18 @@ class ControlLoop:
         measured = self.backlash.tendon_racks(self.measured)
         fresh = (self.command is not None
                  and (now - self.command.time) * _NS <= self.command_timeout)
+        if (self.measured_time is not None and self.armed
+                and (now - self.measured_time) * _NS > self.command_timeout):
+            self.events.append(('info', 'no joint_states for longer than command_timeout: holding; '
+                                        'motion resumes after a zero command (a fresh deadman press)'))
+            self.command, self.armed, fresh = None, False, False
+        if self.command is not None and not fresh:
+            # the stream stopped (deadman released, teleop killed, link cut): hold and disarm
+            if np.any(self.command.values != 0.0):  # a released deadman ends on a zero: no news
+                self.events.append(('info', 'command timeout in motion: holding; motion resumes '
+                                            'after a zero command (a fresh deadman press)'))
+            self.command = None
+            self.armed = False
         try:
             if self.homing:  # the bends only: the stage stays where it is
                 self.mode = MODE_HOMING

@@ -7,7 +7,10 @@ logic it wraps lives in modules that do not.
 
 import argparse
 import dataclasses
+import functools
+import os
 import sys
+from pathlib import Path
 import time
 from types import SimpleNamespace
 
@@ -142,6 +145,20 @@ class BadInputReporter:
                                         [('refused', self.refused), ('last_reason', self.last_reason)])
 
 
+def quiet_at_shutdown(callback):
+    """For a node's timer callbacks: SIGINT/SIGTERM shut the context down from
+    another thread, possibly mid-callback; a publish then raises, and that is
+    the end of the process, not an error."""
+    @functools.wraps(callback)
+    def wrapper(self, *args):
+        try:
+            return callback(self, *args)
+        except Exception:
+            if self.context.ok():
+                raise
+    return wrapper
+
+
 class PrivateNode:
     """An rclpy node in a context of its own, spun by the caller.
 
@@ -149,7 +166,8 @@ class PrivateNode:
     the tests' probe) without touching the process-wide default context.
     """
 
-    def __init__(self, name, domain_id=None):
+    def __init__(self, name, domain_id=None, graph=None):
+        self.graph = graph   # a ProcessGroup whose processes the waits watch, or None
         self.context = Context()
         rclpy.init(context=self.context, **({} if domain_id is None else {'domain_id': domain_id}))
         self.node = rclpy.create_node(name, context=self.context)
@@ -163,16 +181,22 @@ class PrivateNode:
             self.executor.spin_once(timeout_sec=max(0.0, min(0.05, deadline - time.monotonic())))
 
     def wait_until(self, condition, timeout, what):
-        """Spin until ``condition()`` is truthy and return its value; AssertionError
-        naming ``what`` after ``timeout`` seconds."""
+        """Spin until ``condition()`` is truthy and return its value.
+
+        Raises AssertionError naming ``what`` after ``timeout`` seconds, or
+        at once when a process of ``graph`` ended unexpectedly.
+        """
         deadline = time.monotonic() + timeout
         while True:
             value = condition()
             if value:
                 return value
+            if self.graph is not None:
+                self.graph.check_alive()
             remaining = deadline - time.monotonic()
             if remaining <= 0:
-                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+                report = f'\n{self.graph.report()}' if self.graph is not None else ''
+                raise AssertionError(f'timed out after {timeout} s waiting for {what}{report}')
             self.executor.spin_once(timeout_sec=min(0.05, remaining))
 
     def call(self, service_type, name, request=None, timeout=10.0):
@@ -198,27 +222,94 @@ def stamp_now(node):
     return node.get_clock().now().to_msg()
 
 
-def run(node_factory, args=None, executor_factory=None):
+EXECUTORS = ('single', 'events')
+# rclpy 7.1.6's EventsExecutor.spin_once() without a timeout (what rclpy.spin
+# and Executor.spin call) busy-loops at a full core and never dispatches a
+# callback, nor notices SIGINT; with a timeout it works. So run() spins with one.
+SPIN_TIMEOUT = 0.5
+
+
+def make_executor(kind, context=None):
+    """A SingleThreadedExecutor ('single') or rclpy's experimental EventsExecutor ('events')."""
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == 'single':
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f'executor {kind!r}: expected one of {list(EXECUTORS)}')
+
+
+LOOPBACK_PROFILE = 'fastdds_loopback_only.xml'
+PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+
+def loopback_profile():
+    """Path of the Fast DDS loopback-only profile: the installed share/ copy, else the source."""
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+        try:
+            candidate = Path(get_package_share_directory('catheter_kinematics')) / 'config' / LOOPBACK_PROFILE
+            if candidate.is_file():
+                return candidate
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    return Path(__file__).resolve().parents[1] / 'config' / LOOPBACK_PROFILE
+
+
+def apply_discovery_default(environ=os.environ):
+    """Discovery on this machine only unless the user opted in to more (DESIGN.md, safety rules).
+
+    ROS_AUTOMATIC_DISCOVERY_RANGE unset means LOCALHOST. LOCALHOST without ROS_STATIC_PEERS
+    and without a profile of the user's also gets, for Fast DDS, the loopback-only profile:
+    Fast DDS's LOCALHOST alone still answers a host elsewhere that names this one in its
+    ROS_STATIC_PEERS. Returns what it set (name -> value).
+    """
+    chosen = {}
+    if not environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'):
+        chosen['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    local = (environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'LOCALHOST') == 'LOCALHOST'
+    if (local and not environ.get('ROS_STATIC_PEERS')
+            and not any(environ.get(name) for name in PROFILE_VARIABLES)
+            and environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') == 'rmw_fastrtps_cpp'):
+        profile = loopback_profile()
+        if profile.is_file():
+            chosen['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
+    environ.update(chosen)
+    return chosen
+
+
+def run(node_factory, args=None, executor_factory=None, executor='single'):
     """The Jazzy ``main()`` of every node; returns the process exit code.
 
     ``--domain-id N`` before ``--ros-args`` selects the DDS domain (as
-    ROS_DOMAIN_ID does). A ConfigurationError raised while the node is built
-    ends the process with exit code 2 and one line naming the parameter.
+    ROS_DOMAIN_ID does); ``--executor single|events`` overrides the node's
+    ``executor`` (each node's is chosen by measurement: README, Performance).
+    A ConfigurationError raised while the node is built ends the process
+    with exit code 2 and one line naming the parameter.
     """
     argv = list(sys.argv if args is None else args)
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument('--domain-id', type=int, default=None)
+    parser.add_argument('--executor', choices=EXECUTORS, default=executor)
     ros_start = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
     own, rest = parser.parse_known_args(argv[1:ros_start])
     argv = argv[:1] + rest + argv[ros_start:]
 
     init_kwargs = {} if own.domain_id is None else {'domain_id': own.domain_id}
+    apply_discovery_default()  # before init: the middleware reads the environment then
     rclpy.init(args=argv, **init_kwargs)
     node = None
     try:
         node = node_factory()
-        executor = executor_factory() if executor_factory else None
-        rclpy.spin(node, executor=executor)
+        spinner = executor_factory() if executor_factory else make_executor(own.executor)
+        spinner.add_node(node)
+        try:
+            while spinner.context.ok():
+                spinner.spin_once(timeout_sec=SPIN_TIMEOUT)
+        finally:
+            spinner.remove_node(node)
     except ConfigurationError as exc:
         name = getattr(node_factory, '__name__', 'node')
         print(f'[{name}] configuration error: {exc}', file=sys.stderr, flush=True)

@@ -50,7 +50,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMessage
 from std_srvs.srv import Trigger
 
-from catheter_kinematics.node_utils import ConfigurationError
+from catheter_kinematics.node_utils import ConfigurationError, apply_discovery_default
 from catheter_sim.bag_format import (CLOCK_TOPIC, BagError, absolute_topic, bag_info,
                                      message_class, read_messages)
 from catheter_sim.bag_qos import CLOCK_QOS, DEFAULT_QOS, contract_qos, from_bag_qos
@@ -247,6 +247,7 @@ def main(args=None):
     own, ros = split_ros_args(list(sys.argv if args is None else args))
     options = parse_options(own)
     init_kwargs = {} if options.domain_id is None else {'domain_id': options.domain_id}
+    apply_discovery_default()  # this machine only, unless the user opted in
     rclpy.init(args=ros, **init_kwargs)
     node = None
     try:

@@ -36,14 +36,15 @@ from catheter_sim.scene import load_scene
 
 DEFAULT_DOMAIN = 42
 EMULATOR_START_TIMEOUT = 30.0  # s for the emulator's link and the driver's services
+DEMO_WATCHDOG_TIMEOUT = 0.5    # s, the emulated servos' Bus Watchdog
 SNAPSHOT_PERIOD = 2.0  # s between backbone snapshots in the figure
 
 
 class Observer(PrivateNode):
     """The demo's own node: watches catheter_state and task_progress."""
 
-    def __init__(self, domain_id):
-        super().__init__('demo_observer', domain_id)
+    def __init__(self, domain_id, graph):
+        super().__init__('demo_observer', domain_id, graph)
         self.state = None
         self.progress = None
         self.samples = []  # (monotonic s, q, insertion)
@@ -102,7 +103,10 @@ def start_emulated_handle(graph, output, scene):
         time.sleep(0.05)
     graph.start('driver_node', name='driver_node', params={
         'port': str(link), 'calibration_file': str(output / 'calibration.yaml'),
-        'stage_joint': 'insertion', 'stage_id': 5, 'stage_limits': list(scene.insertion_limits)})
+        'stage_joint': 'insertion', 'stage_id': 5, 'stage_limits': list(scene.insertion_limits),
+        # the demo shares its machine (a CI runner, a laptop): a 100 ms stall of a process
+        # would trip the default 0.1 s watchdog, a fault that a real handle must stop on
+        'watchdog_timeout': DEMO_WATCHDOG_TIMEOUT})
 
 
 def enable_emulated_handle(observer):
@@ -243,7 +247,7 @@ def main(argv=None):
         start_graph(graph, args, scene, bag, output)
         if args.input == 'keyboard':
             print('steer with the keyboard in this terminal: see catheter_teleop/README.md')
-        observer = Observer(args.domain_id)
+        observer = Observer(args.domain_id, graph)
         if args.hardware == 'emulator':
             enable_emulated_handle(observer)
         start = time.monotonic()

@@ -5,6 +5,9 @@ Plans one pose per target at start (see ``catheter_sim.operator``), then at
 evaluator's ``task_progress`` into ``bend_velocity`` commands (segment mode,
 with the stage's insertion rate), as a surgeon with one stick per segment
 would. When every target is reached it sends one zero command and idles.
+Like a gamepad's deadman press, it starts with zero commands (they arm
+kinematics_node), and if kinematics_node holds while it commands motion (a
+command timeout on a starved machine disarmed it) it sends a zero again.
 """
 
 import numpy as np
@@ -25,6 +28,8 @@ PARAMETERS = {
     'max_insertion_rate': Param(0.01, 'Largest commanded insertion rate, m/s.', min=1e-4, max=0.1),
     'dwell_time': Param(0.5, 'Time held at each target, s.', min=0.0, max=10.0),
 }
+ARMING_TICKS = 5       # zero commands sent once kinematics_node listens, before the first motion
+REARM_AFTER = 0.3      # s of 'hold' while commanding motion before sending a zero again
 
 
 class OperatorNode(Node):
@@ -44,6 +49,9 @@ class OperatorNode(Node):
         self.state = None
         self.reached = set()
         self.finished = False
+        self.zeros_left = ARMING_TICKS
+        self.moving = False       # the last command published was not zero
+        self.held_since = None    # ns: kinematics_node holds although we command motion
         self.commands = self.create_publisher(BendVelocity, 'bend_velocity', COMMAND_QOS)
         self.create_subscription(CatheterState, 'catheter_state', self.on_state, STATE_QOS)
         self.create_subscription(TaskProgress, 'task_progress', self.on_progress, STATE_QOS)
@@ -61,8 +69,10 @@ class OperatorNode(Node):
         if state is None or state.mode in (CatheterState.MODE_WAITING, CatheterState.MODE_ESTOP) \
                 or self.finished:
             return
-        q = np.array([[s.u, s.v] for s in state.measured]).ravel()
         now = self.get_clock().now()
+        if self._send_zero(state, now):
+            return
+        q = np.array([[s.u, s.v] for s in state.measured]).ravel()
         before = self.operator.phase
         bend, stage = self.operator.step(now.nanoseconds * 1e-9, q, state.insertion_measured, self.reached)
         if self.operator.phase is not before:
@@ -71,9 +81,31 @@ class OperatorNode(Node):
         message = BendVelocity(u_rate=bend[0::2].tolist(), v_rate=bend[1::2].tolist(), insertion_rate=stage)
         message.header.stamp = now.to_msg()
         self.commands.publish(message)  # the last one, when done, is all zeros
+        self.moving = bool(np.any(bend) or stage)
         if self.operator.phase is Phase.DONE:
             self.finished = True
             self.get_logger().info('every target reached')
+
+
+    def _send_zero(self, state, now):
+        """Publish a zero instead of motion while arming kinematics_node; True if it did."""
+        if self.moving and state.mode == CatheterState.MODE_HOLD:
+            if self.held_since is None:
+                self.held_since = now.nanoseconds
+            elif (now.nanoseconds - self.held_since) * 1e-9 > REARM_AFTER:
+                self.get_logger().info('kinematics_node holds: sending a zero to arm it again')
+                self.zeros_left = 1
+        else:
+            self.held_since = None
+        if not self.zeros_left:
+            return False
+        if self.commands.get_subscription_count() > 0:  # a zero nobody hears arms nothing
+            self.zeros_left -= 1
+        zero = BendVelocity(u_rate=[0.0] * len(state.measured), v_rate=[0.0] * len(state.measured))
+        zero.header.stamp = now.to_msg()
+        self.commands.publish(zero)
+        self.moving, self.held_since = False, None
+        return True
 
 
 def main(args=None):

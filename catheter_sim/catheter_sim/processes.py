@@ -114,15 +114,16 @@ class ProcessGroup:
         return env
 
     def start(self, executable, params=None, args=(), ros_args=(), name=None, env=None,
-              expect_exit=False, stdin=subprocess.DEVNULL):
+              expect_exit=False, stdin=subprocess.DEVNULL, prefix=()):
         """Start a node executable by name (see find_executable) or path.
 
         ``params`` become a parameter file for every node of the process;
         ``args`` come before ``--ros-args``, ``ros_args`` after it. Returns
         the NodeProcess; ``expect_exit`` marks one a test expects to end.
+        ``prefix`` is a command that execs the node (``ip netns exec NS``).
         """
         name = name or f'{Path(executable).name}-{len(self.processes)}'
-        command = [find_executable(executable), *args]
+        command = [*prefix, find_executable(executable), *args]
         tail = list(ros_args)
         if params:
             params_file = self.log_dir / f'{name}.params.yaml'

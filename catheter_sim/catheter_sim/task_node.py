@@ -21,7 +21,8 @@ from catheter_msgs.msg import CatheterState, TaskProgress
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
-from catheter_kinematics.node_utils import ConfigurationError, Param, declare_parameters, run
+from catheter_kinematics.node_utils import (BadInputReporter, ConfigurationError, Diagnostics, Param,
+                                            declare_parameters, run)
 from catheter_kinematics.qos import STATE_QOS
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_sim.markers import catheter_markers, scene_markers
@@ -32,6 +33,7 @@ PARAMETERS = {
     'scene': Param('aorta', 'Task scene: a bundled name (aorta, rings) or a path to a scene YAML file.'),
     'rate': Param(20.0, 'Evaluation and marker rate, Hz.', min=1.0, max=200.0),
     'points_per_segment': Param(12, 'Backbone points drawn per segment.', min=1, max=200),
+    'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
 }
 
 
@@ -52,14 +54,26 @@ class TaskNode(Node):
         self.last_progress = None
         self.progress = self.create_publisher(TaskProgress, 'task_progress', STATE_QOS)
         self.markers = self.create_publisher(MarkerArray, 'visualization', STATE_QOS)
+        self.diagnostics = Diagnostics(self)
+        self.state_input = BadInputReporter(self, 'catheter_state', self.diagnostics)
+        self.create_timer(self.params.diagnostics_period,
+                          lambda: self.diagnostics.publish([self.state_input.diagnostic_status()]))
         self.create_subscription(CatheterState, 'catheter_state', self.on_state, STATE_QOS)
         self.create_timer(1.0 / self.params.rate, self.on_tick)
         self.create_timer(1.0, self.publish_progress)
         self.get_logger().info(f'scene {self.scene.name}: targets {self.scene.targets}')
 
     def on_state(self, message):
-        if len(message.measured) == self.model.n_segments:
-            self.state = message
+        if len(message.measured) != self.model.n_segments:
+            return self.state_input.refuse(f'{len(message.measured)} measured segments for '
+                                           f'{self.model.n_segments}')
+        values = [x for s in message.measured for x in (s.u, s.v)] + [message.insertion_measured]
+        if not all(math.isfinite(x) for x in values):
+            return self.state_input.refuse(f'measured u, v, insertion {values} not finite')
+        bend = max(math.hypot(s.u, s.v) for s in message.measured)
+        if bend > math.pi:   # no constant-curvature segment bends further; the model overflows
+            return self.state_input.refuse(f'measured bend angle {bend:.4g} rad is beyond pi')
+        self.state = message
 
     def on_tick(self):
         if self.state is None:

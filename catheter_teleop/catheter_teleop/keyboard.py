@@ -5,7 +5,9 @@ a release. So a motion key moves the catheter for ``key_timeout`` s after
 the first press, long enough to bridge the terminal's autorepeat delay
 (typically 0.25-0.66 s), and for only ``repeat_timeout`` s after each
 repeat, so motion stops promptly when the key is let go. The stop is one
-zero command, as on the gamepad.
+zero command, as on the gamepad; so is the start: the first press publishes
+a zero at once (it re-arms kinematics_node), the motion follows from the
+next tick.
 
 Keys (case-sensitive; see ``catheter_teleop/README.md``)::
 
@@ -131,6 +133,7 @@ class KeyboardTeleop:
         self._key: str | None = None  # the motion key in effect
         self._deadline = 0.0
         self._command: Command | None = None
+        self._arming = False  # a zero went out at the press: the next tick sends no motion
 
     @property
     def moving(self) -> bool:
@@ -148,9 +151,14 @@ class KeyboardTeleop:
                 out.notes.append(f'key {key!r}: no insertion stage (parameter insertion_enabled)')
                 return out
             command = self._motion_command(motion)
+            from_rest = self._command is None
             if self._command is not None and type(self._command) is not type(command):
                 self._stop(out)  # another topic: stop the old stream first
             repeat = key == self._key and self._command is not None
+            if from_rest:  # one zero first, alone in its tick
+                out.commands.append(TipCommand() if isinstance(command, TipCommand)
+                                    else BendCommand.zero(self.segments))
+                self._arming = True
             self._key, self._command = key, command
             self._deadline = now + (self.repeat_timeout if repeat else self.key_timeout)
         elif key == ESTOP_KEY:
@@ -183,6 +191,8 @@ class KeyboardTeleop:
             return out
         if now >= self._deadline:
             self._stop(out)
+        elif self._arming:
+            self._arming = False
         else:
             out.commands.append(self._command)
         return out
@@ -191,7 +201,7 @@ class KeyboardTeleop:
         if self._command is not None:
             out.commands.append(TipCommand() if isinstance(self._command, TipCommand)
                                 else BendCommand.zero(self.segments))
-        self._key, self._command = None, None
+        self._key, self._command, self._arming = None, None, False
 
     def _motion_command(self, motion: Motion) -> Command:
         scale = self.speed.scale

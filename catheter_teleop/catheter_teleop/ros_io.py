@@ -77,6 +77,9 @@ class CommandOutput:
             ACTION_CLEAR_FAULT: node.create_client(Trigger, params.clear_fault_service),
         }
         self.published = 0
+        # A zero sent before kinematics_node's subscription matched reached nobody, and
+        # without one it ignores motion (its re-arm rule): the next command becomes a zero.
+        self._unheard_zero = False
 
     def perform(self, out: StepOutput) -> None:
         """Publish a step's commands, call its services and log its notes, in order."""
@@ -88,6 +91,14 @@ class CommandOutput:
             self._node.get_logger().info(note)
 
     def publish(self, command: Command) -> None:
+        publisher = self._tip if isinstance(command, TipCommand) else self._bend
+        heard = publisher.get_subscription_count() > 0
+        if command.is_zero:
+            self._unheard_zero = not heard
+        elif self._unheard_zero and heard:
+            self._unheard_zero = False
+            command = TipCommand() if isinstance(command, TipCommand) else BendCommand(
+                (0.0,) * len(command.u_rates), (0.0,) * len(command.v_rates), 0.0)
         stamp = self._node.get_clock().now().to_msg()
         if isinstance(command, TipCommand):
             message = TwistStamped()
@@ -118,8 +129,12 @@ class CommandOutput:
         client = self._clients[action]
         logger = self._node.get_logger()
         if not client.service_is_ready():
-            log = logger.error if action == ACTION_ESTOP else logger.warning
-            log(f'{action}: service {client.srv_name} is not available; nothing was called')
+            # one call site per severity: rclpy refuses a call site whose severity changes
+            text = f'{action}: service {client.srv_name} is not available; nothing was called'
+            if action == ACTION_ESTOP:
+                logger.error(text)
+            else:
+                logger.warning(text)
             return
         logger.info(f'{action}: calling {client.srv_name}')
         client.call_async(Trigger.Request()).add_done_callback(

@@ -5,8 +5,10 @@
 returns the commands to publish and the services to call. Its rules:
 
 1. Motion needs the deadman *engaged*: pressed (a real press edge, see
-   :mod:`catheter_teleop.pad`) and held since. While engaged, every tick
-   yields a command, so the receiver's timeout catches a dead teleop.
+   :mod:`catheter_teleop.pad`) and held since. The tick of the press yields
+   one zero command, which re-arms kinematics_node after a timeout (it
+   ignores motion until a zero comes); every later tick while engaged yields
+   the sticks' command, so the receiver's timeout catches a dead teleop.
 2. Disengaging (deadman released, input lost or bad, e-stop, home, mode
    switch) yields exactly one zero command for the current mode at once;
    after that nothing is sent until the deadman is pressed again. So
@@ -168,14 +170,19 @@ class TeleopController:
             blocked = True
 
         deadman = button('deadman')
+        engaging = False
         if not pad.held(deadman):
             self._disengage(out, 'deadman released')
         elif pad.was_pressed(deadman) and not blocked and not self._engaged:
-            self._engaged = True
+            self._engaged = engaging = True
             out.notes.append(f'engaged, {self._mode} mode, speed scale {self.speed.scale:g}')
 
         self._arm_pedals(pad)
-        if self._engaged:
+        if engaging:
+            # alone in its tick: a newer sample would replace it in the receiver's
+            # keep-last-1 queue before kinematics_node saw it
+            out.commands.append(zero_command(self._mode, len(self.mapping.segments)))
+        elif self._engaged:
             out.commands.append(self._command(pad))
         return out
 

@@ -203,3 +203,17 @@ def test_each_actuator_keeps_to_its_own_travel(make_core, emulator):
     assert driver.goal_ticks()[3] == 4000 - round(10 * TICKS_PER_MM)   # direction -1
     with pytest.raises(ValueError, match='one \\(lower, upper\\) pair each'):
         dataclasses.replace(driver.settings, travel=[(-1, 1)])
+
+
+def test_a_rack_measured_beyond_its_travel_is_a_fault_before_any_goal(make_core, emulator):
+    # as a servo that lost its turn count looks until the status read says so
+    driver = make_core(status_period=10.0)
+    calibrated_enabled(driver, emulator)
+    driver.cycle(time.monotonic())
+    goal = emulator.bus.servo(2).get('goal_position')
+    emulator.bus.servo(2).position = float(2000 + 2 * ct.TICKS_PER_REV)    # 63 mm off
+    driver.cycle(time.monotonic())
+    assert driver.state == core.FAULT and "['rack_2'] measured beyond the travel" in driver.fault_reason
+    assert emulator.bus.servo(2).get('goal_position') == goal
+    assert emulator.bus.servo(2).get('torque_enable') == 0
+    assert not driver.calibrated and driver.enable(True)[0] is False

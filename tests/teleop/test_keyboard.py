@@ -28,7 +28,8 @@ def test_decoder_keeps_plain_keys_and_arrows_and_drops_other_escapes():
 
 
 def test_a_tap_moves_for_the_key_timeout_then_one_zero(keys):
-    assert keys.on_key('w', 0.0).commands == []
+    assert keys.on_key('w', 0.0).commands == [TipCommand()]  # a zero first: it re-arms kinematics_node
+    assert keys.tick(0.0).commands == []  # ... alone in its tick
     assert keys.tick(0.1).commands == [TipCommand(0.0, 0.005, 0.0)]
     assert keys.tick(0.59).commands == [TipCommand(0.0, 0.005, 0.0)]
     assert keys.tick(0.6).commands == [TipCommand()]
@@ -37,6 +38,7 @@ def test_a_tap_moves_for_the_key_timeout_then_one_zero(keys):
 
 def test_autorepeat_keeps_moving_and_stops_soon_after_release(keys):
     keys.on_key('d', 0.0)
+    keys.tick(0.0)
     for t in (0.5, 0.53, 0.56, 0.59):  # autorepeat after the terminal's delay
         keys.on_key('d', t)
     assert keys.tick(0.7).commands == [TipCommand(0.005, 0.0, 0.0)]
@@ -45,6 +47,7 @@ def test_autorepeat_keeps_moving_and_stops_soon_after_release(keys):
 
 def test_segment_and_insertion_keys(keys):
     keys.on_key('t', 0.0)
+    assert keys.tick(0.0).commands == []  # the tick of the zero
     assert keys.tick(0.0).commands == [BendCommand((0.0, 0.0), (pytest.approx(RATE), 0.0), 0.0)]
     keys.on_key('l', 0.1)
     assert keys.tick(0.1).commands == [BendCommand((0.0, pytest.approx(RATE)), (0.0, 0.0), 0.0)]
@@ -72,6 +75,7 @@ def test_estop_stop_and_home_stop_at_once(keys):
 
 def test_speed_steps_apply_to_the_live_motion(keys):
     keys.on_key('a', 0.0)
+    keys.tick(0.0)
     assert 'speed scale 0.5' in keys.on_key('-', 0.1).notes
     assert keys.tick(0.2).commands == [TipCommand(-0.0025, 0.0, 0.0)]
     keys.on_key('=', 0.3)

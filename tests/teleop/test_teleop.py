@@ -45,6 +45,13 @@ class Rig:
     def tick(self):
         return self.teleop.step(self.pad.take(), self.connected)
 
+    def engage_tick(self):
+        """The tick of a deadman press: one zero alone (it re-arms kinematics_node)."""
+        out = self.tick()
+        assert out.commands == [TipCommand() if self.teleop.mode == MODE_TIP else BendCommand.zero(2)]
+        assert self.teleop.engaged
+        return out
+
     def lose(self):
         self.connected = False
         out = self.tick()
@@ -57,6 +64,7 @@ def test_nothing_moves_without_the_deadman():
     rig.axis(LX, -FULL)
     assert rig.tick().commands == []
     rig.button(DEADMAN, True)
+    rig.engage_tick()
     out = rig.tick()
     assert out.commands == [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]  # stick left: -x
     assert rig.teleop.engaged
@@ -66,6 +74,7 @@ def test_tip_mode_maps_the_left_stick_to_the_tip_frame():
     rig = Rig()
     rig.button(DEADMAN, True)
     rig.axis(LX, FULL)  # stick right: Joy -1, scale -1 -> +x
+    rig.engage_tick()
     (command,) = rig.tick().commands
     assert command == TipCommand(pytest.approx(0.005), 0.0, 0.0)
     rig.axis(LX, 0)
@@ -80,6 +89,7 @@ def test_segment_mode_one_stick_per_segment():
     rig.button(DEADMAN, True)
     rig.axis(LY, -FULL)  # left up: segment 1 +v
     rig.axis(RX, FULL)  # right stick right: segment 2 +u
+    rig.engage_tick()
     (command,) = rig.tick().commands
     rate = math.radians(10.0)
     assert command == BendCommand((0.0, pytest.approx(rate)), (pytest.approx(rate), 0.0), 0.0)
@@ -97,6 +107,7 @@ def test_release_gives_one_zero_then_silence():
     rig = Rig()
     rig.button(DEADMAN, True)
     rig.axis(LX, FULL)
+    rig.engage_tick()
     assert rig.tick().commands[0].x > 0
     rig.button(DEADMAN, False)
     out = rig.tick()
@@ -121,6 +132,7 @@ def test_a_deadman_held_through_a_reconnect_does_not_resume():
     rig.button(DEADMAN, False)
     assert rig.tick().commands == []
     rig.button(DEADMAN, True)
+    rig.engage_tick()
     assert rig.tick().commands[0].x > 0
 
 
@@ -165,7 +177,7 @@ def test_mode_switch_stops_the_old_stream_and_needs_a_fresh_press():
     rig = Rig()
     rig.button(DEADMAN, True)
     rig.axis(LX, FULL)
-    rig.tick()
+    rig.engage_tick()
     rig.button(MODE, True)
     out = rig.tick()
     assert out.commands == [TipCommand()]
@@ -174,6 +186,7 @@ def test_mode_switch_stops_the_old_stream_and_needs_a_fresh_press():
     rig.button(DEADMAN, False)
     rig.tick()
     rig.button(DEADMAN, True)
+    rig.engage_tick()
     (command,) = rig.tick().commands
     assert isinstance(command, BendCommand) and command.u_rates[0] > 0
 
@@ -182,6 +195,7 @@ def test_speed_steps_scale_the_output():
     rig = Rig(steps=(0.25, 0.5, 1.0), initial_step=2)
     rig.button(DEADMAN, True)
     rig.axis(LX, FULL)
+    rig.engage_tick()
     assert rig.tick().commands[0].x == pytest.approx(0.005)
     rig.button(SLOWER, True)
     out = rig.tick()
@@ -197,6 +211,7 @@ def test_triggers_drive_insertion_in_both_modes():
     rig = Rig()
     rig.button(DEADMAN, True)
     rig.axis(RT, FULL)  # fully pressed
+    rig.engage_tick()
     assert rig.tick().commands == [TipCommand(0.0, 0.0, pytest.approx(0.002))]
     rig.axis(LT, FULL)
     assert rig.tick().commands == [TipCommand()]  # both: cancel
@@ -286,7 +301,10 @@ def test_motion_only_with_the_deadman_held_and_never_beyond_the_limits(sequence,
         rig.events(events)
         rig.connected = connected
         snapshot_held = rig.pad.take()
+        was_engaged = rig.teleop.engaged
         out = rig.teleop.step(snapshot_held, connected)
+        if rig.teleop.engaged and not was_engaged:  # a press: a zero first, alone
+            assert len(out.commands) == 1 and out.commands[0].is_zero
         if not connected:
             rig.pad.reset()
         for command in out.commands:

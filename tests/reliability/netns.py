@@ -53,6 +53,8 @@ class TwoHosts:
                                         (self.robot, self.robot_link, ROBOT_ADDRESS)):
                 _ip('-n', name, 'addr', 'add', f'{address}/24', 'dev', link)
                 _ip('-n', name, 'link', 'set', link, 'up')
+                # multicast discovery (SUBNET) needs a route: the link is this host's only one
+                _ip('-n', name, 'route', 'add', '224.0.0.0/4', 'dev', link)
         except BaseException:
             self.delete()
             raise
@@ -76,10 +78,11 @@ class TwoHosts:
 
 
 def dds_environment(peer_address):
-    """Discovery limited to the link: this host and the named peer, by unicast, over UDP only.
+    """Discovery limited to the link: multicast on its subnet (each namespace has no other
+    link) and the named peer by unicast, over UDP only.
 
     Fast DDS's shared-memory transport would cross namespaces (one /dev/shm), and a cut
     link would then not cut anything; UDPv4 only makes the link the only way.
     """
-    return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': peer_address,
+    return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_STATIC_PEERS': peer_address,
             'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}

@@ -23,6 +23,7 @@ sets the length, ``--campaign-seed`` the seed; the figures are printed
 (``pytest -s``) and written to ``fault_campaign.json`` in the test's tmp dir.
 """
 
+import contextlib
 import math
 import random
 import sys
@@ -134,20 +135,17 @@ def test_the_safety_counts_of_recorded_samples():
     assert tally.safety_violations == 1 and 'crc' in tally.table() and '"crc"' in tally.to_json()
 
 
-def test_a_tripped_bus_watchdog_is_a_fault_and_clear_fault_makes_the_servos_obey_again(tmp_path):
-    """Regression (found by the campaign): a driver silent for longer than the Bus
-    Watchdog (a stalled process, a USB hiccup, a slow servo) left the servos stopped
-    with their goal registers locked, while the driver still said "enabled": every
-    later command was lost, and neither clear_fault ("no fault") nor enable helped."""
-    import numpy as np
+@contextlib.contextmanager
+def emulated_driver(tmp_path, positions, bus_watchdog):
+    """A DriverCore on an emulated bus, no ROS; yields (bus, driver, cycles(seconds))."""
     from catheter_driver import driver_core as core
     from catheter_driver.bus import BusConfig, DynamixelBus
 
-    bus = EmulatedBus(IDS, positions=START_TICKS)
+    bus = EmulatedBus(IDS, positions=positions)
     with PtyEmulator(bus, link=str(tmp_path / 'tty'), control=str(tmp_path / 'sock')) as emulator:
         driver = core.DriverCore(DynamixelBus(emulator.port, 1_000_000, list(IDS)), core.DriverSettings(
             names=NAMES, ids=list(IDS), radius=RADIUS, directions=list(DIRECTIONS), travel=0.03,
-            max_step=0.002, bus_config=BusConfig(bus_watchdog=5),
+            max_step=0.002, bus_config=BusConfig(bus_watchdog=bus_watchdog),
             operating_mode='current_based_position',
             calibration_file=str(tmp_path / 'calibration.yaml'), status_period=0.0),
             log=lambda *a: None)
@@ -159,20 +157,32 @@ def test_a_tripped_bus_watchdog_is_a_fault_and_clear_fault_makes_the_servos_obey
                 time.sleep(0.01)
 
         try:
-            driver.connect(time.monotonic())
-            assert driver.calibrate()[0] and driver.enable(True)[0]
-            cycles(0.1)
-            time.sleep(0.3)                              # silent for 3 watchdog periods
-            assert bus.snapshot()[1]['bus_watchdog'] == -1
-            cycles(0.2)
-            assert driver.state == core.FAULT and 'watchdog' in driver.fault_reason
-            assert driver.clear_fault(time.monotonic())[0] and driver.enable(True)[0]
-            driver.command(np.array([0.001, 0.0, 0.0, 0.0]))
-            cycles(0.5)
-            assert driver.state == core.ENABLED
-            assert bus.snapshot()[1]['position'] > START_TICKS[0] + 100   # 1 mm: 130 ticks
+            yield bus, driver, cycles
         finally:
             driver.bus.close()
+
+
+def test_a_tripped_bus_watchdog_is_a_fault_and_clear_fault_makes_the_servos_obey_again(tmp_path):
+    """Regression (found by the campaign): a driver silent for longer than the Bus
+    Watchdog (a stalled process, a USB hiccup, a slow servo) left the servos stopped
+    with their goal registers locked, while the driver still said "enabled": every
+    later command was lost, and neither clear_fault ("no fault") nor enable helped."""
+    import numpy as np
+    from catheter_driver import driver_core as core
+
+    with emulated_driver(tmp_path, START_TICKS, bus_watchdog=5) as (bus, driver, cycles):
+        driver.connect(time.monotonic())
+        assert driver.calibrate()[0] and driver.enable(True)[0]
+        cycles(0.1)
+        time.sleep(0.3)                              # silent for 3 watchdog periods
+        assert bus.snapshot()[1]['bus_watchdog'] == -1
+        cycles(0.2)
+        assert driver.state == core.FAULT and 'watchdog' in driver.fault_reason
+        assert driver.clear_fault(time.monotonic())[0] and driver.enable(True)[0]
+        driver.command(np.array([0.001, 0.0, 0.0, 0.0]))
+        cycles(0.5)
+        assert driver.state == core.ENABLED
+        assert bus.snapshot()[1]['position'] > START_TICKS[0] + 100   # 1 mm: 130 ticks
 
 
 def test_a_turn_count_resolved_after_one_power_cycle_survives_the_next_of_another_servo(tmp_path):
@@ -183,46 +193,28 @@ def test_a_turn_count_resolved_after_one_power_cycle_survives_the_next_of_anothe
     recalibration, which the straight pose no longer allowed."""
     import numpy as np
     from catheter_driver import driver_core as core
-    from catheter_driver.bus import BusConfig, DynamixelBus
 
-    bus = EmulatedBus(IDS, positions=(1000, 2000, 3000, 4000))
-    with PtyEmulator(bus, link=str(tmp_path / 'tty'), control=str(tmp_path / 'sock')) as emulator:
-        driver = core.DriverCore(DynamixelBus(emulator.port, 1_000_000, list(IDS)), core.DriverSettings(
-            names=NAMES, ids=list(IDS), radius=RADIUS, directions=list(DIRECTIONS), travel=0.03,
-            max_step=0.002, bus_config=BusConfig(bus_watchdog=25),
-            operating_mode='current_based_position',
-            calibration_file=str(tmp_path / 'calibration.yaml'), status_period=0.0),
-            log=lambda *a: None)
-
-        def cycles(seconds):
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                driver.cycle(time.monotonic())
-                time.sleep(0.01)
-
+    with emulated_driver(tmp_path, (1000, 2000, 3000, 4000), bus_watchdog=25) as (bus, driver, cycles):
         def recover():
             assert driver.clear_fault(time.monotonic())[0]
             assert driver.enable(True) == (True, 'enabled, holding the measured positions')
 
-        try:
-            driver.connect(time.monotonic())
-            assert driver.calibrate()[0] and driver.enable(True)[0]
-            driver.command(np.array([0.0, 0.0, 0.0, -0.001]))   # servo 4: 4000 -> 4130 ticks
-            cycles(0.6)
-            assert bus.snapshot()[4]['position'] > 4096
-            bus.power_cycle(4)                                  # 4130 -> 34
-            cycles(0.1)
-            assert driver.state == core.FAULT and driver.calibrated
-            recover()
-            assert abs(driver.measurement().position[3] + 0.001) < 2e-5
-            bus.power_cycle(2)
-            cycles(0.1)
-            assert driver.state == core.FAULT
-            assert driver.calibrated, driver.calibration_problem
-            recover()
-            assert abs(driver.measurement().position[3] + 0.001) < 2e-5
-        finally:
-            driver.bus.close()
+        driver.connect(time.monotonic())
+        assert driver.calibrate()[0] and driver.enable(True)[0]
+        driver.command(np.array([0.0, 0.0, 0.0, -0.001]))   # servo 4: 4000 -> 4130 ticks
+        cycles(0.6)
+        assert bus.snapshot()[4]['position'] > 4096
+        bus.power_cycle(4)                                  # 4130 -> 34
+        cycles(0.1)
+        assert driver.state == core.FAULT and driver.calibrated
+        recover()
+        assert abs(driver.measurement().position[3] + 0.001) < 2e-5
+        bus.power_cycle(2)
+        cycles(0.1)
+        assert driver.state == core.FAULT
+        assert driver.calibrated, driver.calibration_problem
+        recover()
+        assert abs(driver.measurement().position[3] + 0.001) < 2e-5
 
 
 # --- the campaign -------------------------------------------------------------------------

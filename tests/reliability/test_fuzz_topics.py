@@ -21,8 +21,6 @@ FUZZ_EXAMPLES) runs N per topic. The cases run per topic are printed.
 """
 
 import math
-import os
-import time
 
 import numpy as np
 import pytest
@@ -30,7 +28,6 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from hypothesis import HealthCheck, example, given, settings
-from hypothesis import strategies as st
 from sensor_msgs.msg import JointState, Joy
 from std_srvs.srv import SetBool, Trigger
 

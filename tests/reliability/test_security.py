@@ -19,11 +19,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 import observer
 from harness import DomainAllocator
-from netns import OPERATOR_ADDRESS, ROBOT_ADDRESS, TwoHosts, cannot_create_namespaces, dds_environment
+from netns import OPERATOR_ADDRESS, ROBOT_ADDRESS, dds_environment
 
 REPOSITORY = Path(__file__).resolve().parents[2]
 VENV_LIB = Path(sys.prefix) / 'lib'
@@ -71,18 +70,6 @@ def _wait(graph, condition, timeout, what):
         if time.monotonic() > deadline:
             raise AssertionError(f'timed out after {timeout} s waiting for {what}\n{graph.report()}')
         time.sleep(0.05)
-
-
-@pytest.fixture
-def two_hosts():
-    reason = cannot_create_namespaces()
-    if reason:
-        pytest.skip(reason)
-    hosts = TwoHosts().create()
-    try:
-        yield hosts
-    finally:
-        hosts.delete()
 
 
 def _robot_and_intruder(graph, hosts, tmp_path, robot_env, tag):

@@ -1,14 +1,10 @@
 """Operator and robot on two hosts: two network namespaces joined by a veth pair.
 
-NOT collected by ``make test`` yet (its name does not start with test_): on the shared
-development machine, discovery across the link often did not happen within 75 s, even
-though it passed several times (see the report of issue #9). Run it by hand, as root:
-``.venv/bin/python -m pytest -s tests/reliability/two_hosts_check.py``.
-
 The robot namespace runs dxl_emulator, driver_node, kinematics_node and an observer (the
 test's eyes there: tests/reliability/observer.py writes what it receives to a file); the
 operator namespace runs joystick_node, reading the fake pad. Discovery is limited to the
-link (LOCALHOST plus the peer's address in ROS_STATIC_PEERS, UDP only). Teleop works
+link (SUBNET, the link being each namespace's only one, plus the peer's address in
+ROS_STATIC_PEERS; UDP only). Teleop works
 end to end across it; cutting the link makes the robot hold within the command timeout;
 restoring it resumes nothing until a fresh deadman press.
 """
@@ -18,11 +14,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 
 import observer
-from netns import OPERATOR_ADDRESS, ROBOT_ADDRESS, TwoHosts, cannot_create_namespaces, dds_environment
+from netns import OPERATOR_ADDRESS, ROBOT_ADDRESS, dds_environment
 from robot_graph import (AXIS_FULL, COMMAND_TIMEOUT, DEADMAN, HOLD_BOUND, KINEMATICS, LX, METRES_PER_TICK,
                          TRIGGERS_AT_REST, joystick_params, last_motion, start_robot)
 
@@ -30,19 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'teleop'))
 from fake_pad import FakePad  # noqa: E402
 
 MOVED = 20 * METRES_PER_TICK
-DISCOVERY_TIMEOUT = 75.0  # s
-
-
-@pytest.fixture
-def two_hosts():
-    reason = cannot_create_namespaces()
-    if reason:
-        pytest.skip(reason)
-    hosts = TwoHosts().create()
-    try:
-        yield hosts
-    finally:
-        hosts.delete()
+DISCOVERY_TIMEOUT = 30.0  # s (1-4 s measured)
 
 
 class RobotSide:
@@ -116,8 +99,7 @@ def test_teleop_across_a_link_holds_when_it_is_cut_and_resumes_only_on_a_fresh_p
         operator = RobotSide(graph, tmp_path / 'operator_side.jsonl')
         robot.wait(lambda: robot.records('rack_command'), 30.0, 'rack_command in the robot namespace')
         linking = time.monotonic()
-        # Bounded, but long: after other graph tests in the same pytest process, discovery
-        # across the link has taken more than 30 s (not understood; see the report of #9).
+        # Bounded, but long: LOCALHOST + static peers alone took over 75 s at times.
         operator.wait(lambda: operator.records('rack_command'), DISCOVERY_TIMEOUT,
                       "the robot's rack_command seen by the operator")
         # Started last, when the robot answers.
@@ -139,8 +121,8 @@ def test_teleop_across_a_link_holds_when_it_is_cut_and_resumes_only_on_a_fresh_p
         arrived = robot.records('bend_velocity', cut + 0.1)
         assert not arrived, f'{len(arrived)} commands crossed a cut link (shared memory?)'
         assert not operator.records('rack_command', cut + 0.1), 'rack_command crossed a cut link'
-        times = [t for t, _ in robot.records('joint_states', cut - 0.1)]
-        samples = [v for _, v in robot.records('joint_states', cut - 0.1)]
+        records = robot.records('joint_states', cut - 0.1)   # one read: the file grows
+        times, samples = [t for t, _ in records], [v for _, v in records]
         hold = last_motion(times, samples, cut, METRES_PER_TICK / 2) - cut
         print(f'\nHOLD after the link cut (ip link set {two_hosts.operator_link} down): '
               f'last rack motion {hold:.3f} s after the cut')

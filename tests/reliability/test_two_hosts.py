@@ -99,7 +99,6 @@ def test_teleop_across_a_link_holds_when_it_is_cut_and_resumes_only_on_a_fresh_p
         operator = RobotSide(graph, tmp_path / 'operator_side.jsonl')
         robot.wait(lambda: robot.records('rack_command'), 30.0, 'rack_command in the robot namespace')
         linking = time.monotonic()
-        # Bounded, but long: LOCALHOST + static peers alone took over 75 s at times.
         operator.wait(lambda: operator.records('rack_command'), DISCOVERY_TIMEOUT,
                       "the robot's rack_command seen by the operator")
         # Started last, when the robot answers.

@@ -86,7 +86,6 @@ class OperatorNode(Node):
             self.finished = True
             self.get_logger().info('every target reached')
 
-
     def _send_zero(self, state, now):
         """Publish a zero instead of motion while arming kinematics_node; True if it did."""
         if self.moving and state.mode == CatheterState.MODE_HOLD:

@@ -442,6 +442,9 @@ def test_fuzz_joystick_node_joy(graph, probe, request):
         bad = fs.joy_refused(axes, buttons)
         if bad:
             watch.wait_refused(name, before + 1)
+            # the refusal comes on diagnostics; a motion command published just before the
+            # bad Joy may still be on its way on bend_velocity: let it arrive, then watch
+            probe.spin_for(0.1)
             clear()
             probe.spin_for(0.15)
             # stopped: no motion command until a fresh deadman press

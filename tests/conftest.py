@@ -59,6 +59,17 @@ def ros_domain():
 
 
 @pytest.fixture
+def context(ros_domain):
+    """An rclpy context of this test's domain, for nodes built in the test process."""
+    import rclpy
+    from rclpy.context import Context
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
 def graph(request, ros_domain, tmp_path):
     """Start entry points as processes; all are stopped when the test ends."""
     graph = Graph(ros_domain, tmp_path)

@@ -3,8 +3,6 @@
 import math
 
 import pytest
-import rclpy
-from rclpy.context import Context
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
@@ -14,14 +12,6 @@ from catheter_kinematics.node_utils import ConfigurationError
 from driver_helpers import FakeBus
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
-
-
-@pytest.fixture
-def context(ros_domain):
-    context = Context()
-    rclpy.init(context=context, domain_id=ros_domain)
-    yield context
-    rclpy.try_shutdown(context=context)
 
 
 def make_node(context, tmp_path, **overrides):

@@ -17,9 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
-import rclpy
 import yaml
-from rclpy.context import Context
 from rclpy.parameter import Parameter
 
 from catheter_driver import driver_node
@@ -115,14 +113,6 @@ CHOSEN = [
     ('joystick_node', 'initial_speed_step', 5), ('joystick_node', 'initial_mode', 'fast'),
     ('keyboard_node', 'speed_steps', []), ('keyboard_node', 'home_service', ''),
 ]
-
-
-@pytest.fixture
-def context(ros_domain):
-    context = Context()
-    rclpy.init(context=context, domain_id=ros_domain)
-    yield context
-    rclpy.try_shutdown(context=context)
 
 
 def _refused(context, tmp_path, node, name, value):

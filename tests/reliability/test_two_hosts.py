@@ -107,7 +107,7 @@ def test_teleop_across_a_link_holds_when_it_is_cut_and_resumes_only_on_a_fresh_p
         robot.wait(lambda: any(v['bend_velocity'] >= 1 for _, v in robot.records('publishers')),
                    DISCOVERY_TIMEOUT, "joystick_node's bend_velocity publisher seen from the robot")
         print(f'\ndiscovery across the link: {time.monotonic() - linking:.1f} s')
-        time.sleep(1.0)  # joystick_node's writer matches kinematics_node's reader too
+        time.sleep(3.0)  # joystick_node's writer matches kinematics_node's reader too (1.7 s seen in CI)
 
         start = robot.racks()
         pressed = time.monotonic()

@@ -189,6 +189,8 @@ class DriverNode(Node):
         # The servos live in real time: with use_sim_time a paused or absent
         # /clock must not stop the loop (the bus watchdog would then trip).
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._last_cycle = None
+        self._late_cycle = max(0.1, 5.0 / p.control_rate)   # s between cycles worth a warning
         self.create_timer(1.0 / p.control_rate, self.on_cycle, clock=steady)
         self.create_timer(1.0 / p.diagnostics_rate, self.publish_diagnostics, clock=steady)
         if p.enable_on_start:
@@ -232,7 +234,13 @@ class DriverNode(Node):
 
     @quiet_at_shutdown
     def on_cycle(self):
-        measurement = self.core.cycle(self._now())
+        now = self._now()
+        if self._last_cycle is not None and now - self._last_cycle > self._late_cycle:
+            # say so: the servos stop after watchdog_timeout without a packet
+            self._log('warn', f'control cycle {now - self._last_cycle:.3f} s after the previous '
+                              'one: this process did not run (a loaded machine?)')
+        self._last_cycle = now
+        measurement = self.core.cycle(now)
         if measurement is None:
             return
         message = JointState()

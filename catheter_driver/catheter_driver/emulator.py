@@ -17,7 +17,8 @@ What is modelled, from the XL330-M288 control table (e-manual):
 - Bus Watchdog(98): with torque on, when no instruction reached the servo
   for the set time it stops at once, the register reads -1 and the Goal
   registers turn read-only (writes answer Data Range Error, 0x04) until 0 is
-  written (e-manual, "Bus Watchdog(98)");
+  written (e-manual, "Bus Watchdog(98)"); time the emulator's own process
+  did not run (:meth:`EmulatedBus.excuse_silence`) is not silence;
 - Shutdown(63): a Hardware Error Status(70) bit in the shutdown mask turns
   torque off, sets the Alert bit (0x80) in every status packet, and only
   REBOOT (0x08) clears it;
@@ -84,6 +85,7 @@ class VirtualServo:
         self.goal_log: Optional[list] = None
         self.last_read_position: Optional[int] = None
         self._stall_since: Optional[float] = None
+        self.on_event: Optional[Callable[[str], None]] = None   # a line for the emulator's log
         self.reset_ram(now)
 
     # --- table access (internal: no access rules) ---
@@ -148,6 +150,9 @@ class VirtualServo:
             trip_time = self.last_contact + watchdog * REG['bus_watchdog'].unit
             self._move(max(self.last_step, min(trip_time, now)))
             self.set('bus_watchdog', -1)
+            if self.on_event is not None:
+                self.on_event(f'servo ID {self.dxl_id}: bus watchdog tripped, no instruction for '
+                              f'{now - self.last_contact:.3f} s (limit {watchdog * 20} ms)')
             # the servo stops where it is; goals stay locked until cleared
             self.set('goal_position', int(round(self.position)))
             self._publish_motion(0.0, 0.0)
@@ -348,6 +353,17 @@ class EmulatedBus:
         """Cut and restore the servo's power: RAM reset, turn count lost."""
         with self.lock:
             self.servo(dxl_id).power_cycle(self.clock())
+
+    def excuse_silence(self, seconds: float) -> None:
+        """The emulator itself did not run for ``seconds`` (a loaded or paused machine).
+
+        A real servo would have heard the master meanwhile, so that time does
+        not count towards the Bus Watchdog(98): every servo's last contact
+        moves forward by it. Motion is unaffected.
+        """
+        with self.lock:
+            for servo in self.servos:
+                servo.last_contact += max(0.0, seconds)
 
     def clear_faults(self) -> None:
         with self.lock:

@@ -55,6 +55,10 @@ COMMANDS = {
 #: A reply delayed at least this long (s) is the slow-servo fault, not a Return Delay
 #: Time (at most 508 us): what the master sends meanwhile is not heard.
 _BUSY_DELAY = 0.005
+#: s the serving loop waits for input before it looks again, and the lateness beyond it
+#: that counts as this process not running (excused from the Bus Watchdog, see _serve).
+_POLL = 0.02
+_STALL_SLACK = 0.02
 
 
 class EmulatorError(ValueError):
@@ -160,6 +164,7 @@ class PtyEmulator:
         self._control: Optional[socket.socket] = None
         self._clients: list[socket.socket] = []
         self._client_buffers: dict[socket.socket, bytes] = {}
+        self._awake = time.monotonic()   # when the serving loop last ran (see _wake)
 
     @property
     def port(self) -> str:
@@ -236,14 +241,16 @@ class PtyEmulator:
             return None
 
     def _serve(self) -> None:
+        self._awake = time.monotonic()
         while True:
             with self._lock:
                 master = self._master
             readers = [self._stop_r] + ([master] if master is not None else [])
             readers += ([self._control] if self._control else []) + self._clients
-            ready, _, _ = select.select(readers, [], [], 0.05)
+            ready, _, _ = select.select(readers, [], [], _POLL)
             if self._stop_r in ready:
                 return
+            self._wake()
             if master is not None and master in ready:
                 self._serve_bus(master)
             if self._control is not None and self._control in ready:
@@ -253,6 +260,17 @@ class PtyEmulator:
             for client in [c for c in self._clients if c in ready]:
                 self._serve_client(client)
 
+    def _wake(self) -> None:
+        """Longer than a poll since the last wake-up: this process was not running.
+
+        What the master sent meanwhile waited in the pty: not bus silence.
+        """
+        now = time.monotonic()
+        late = now - self._awake - _POLL
+        if late > _STALL_SLACK:
+            self.bus.excuse_silence(late)
+        self._awake = now
+
     def _serve_bus(self, master: int) -> None:
         with self._lock:
             if master != self._master:
@@ -261,6 +279,7 @@ class PtyEmulator:
                 data = os.read(master, 4096)
             except OSError:
                 return   # nobody has the slave open any more
+            self._wake()
             baud = self._line_speed()
             late = False
             for packet in self._framer.feed(data):
@@ -329,6 +348,10 @@ def send_command(control_path: str, command: str, timeout: float = 5.0) -> dict:
     return json.loads(answer)
 
 
+def _log(line: str) -> None:
+    print(f'dxl_emulator: {line}', file=sys.stderr, flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog='dxl_emulator',
@@ -362,6 +385,8 @@ def main(argv=None) -> int:
                           positions=args.positions)
     except ValueError as error:
         parser.error(str(error))
+    for servo in bus.servos:
+        servo.on_event = _log
     emulator = PtyEmulator(bus, link=args.link, control=args.control or args.link + '.sock',
                            wire_time=args.wire_time)
     stop = threading.Event()

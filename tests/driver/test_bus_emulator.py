@@ -1,5 +1,7 @@
 """The bus layer through the real dynamixel-sdk against the emulator on a pty."""
 
+import time
+
 import pytest
 
 from catheter_driver import control_table as ct
@@ -80,6 +82,21 @@ def test_goals_reach_the_servos_as_sync_write(bus, emulator):
     wait_until(lambda: emulator.bus.stats()['rx_bytes'] > before, 2.0, 'the Sync Write')
     assert emulator.bus.stats()['rx_bytes'] - before == 14 + 4 * (1 + 4)
     assert [emulator.bus.servo(i).get('goal_position') for i in IDS] == goals
+
+
+def test_a_stalled_emulator_does_not_trip_the_bus_watchdog(bus, emulator):
+    # The master keeps writing while the emulator's process is not running (a loaded
+    # machine); the packets wait in the pty. A real servo would have heard them.
+    bus.identify()
+    bus.configure(BusConfig(bus_watchdog=5))          # 100 ms
+    bus.set_torque(True)
+    with emulator._lock:                              # the serving loop waits here: a stall
+        for k in range(25):
+            bus.write_goals([2048 + k] * len(IDS))
+            time.sleep(0.02)
+    wait_until(lambda: emulator.bus.servo(IDS[-1]).get('goal_position') == 2048 + 24, 2.0,
+               'the queued goals')
+    assert not any(s.watchdog_tripped for s in bus.read_status().values())
 
 
 def test_each_fault_is_a_clear_error(bus, emulator):

@@ -104,6 +104,20 @@ def test_bus_watchdog_stops_motion_and_locks_goals_until_cleared(bus, clock):
     assert write(bus, 1, 'goal_position', 2048) == [(1, 0, b'')]
 
 
+def test_time_the_emulator_did_not_run_is_not_bus_silence(bus, clock):
+    events = []
+    bus.servo(1).on_event = events.append
+    write(bus, 1, 'bus_watchdog', 5)                 # 100 ms
+    write(bus, 1, 'torque_enable', 1)
+    clock.now += 1.0                                 # the emulator was descheduled for 0.95 s
+    bus.excuse_silence(0.95)
+    assert read(bus, 1, 'bus_watchdog') == (0, 5)
+    assert not events
+    clock.now += 0.2                                 # real silence
+    assert bus.snapshot()[1]['bus_watchdog'] == -1
+    assert events == ['servo ID 1: bus watchdog tripped, no instruction for 0.200 s (limit 100 ms)']
+
+
 def test_shutdown_error_latches_until_reboot(bus, clock):
     write(bus, 2, 'torque_enable', 1)
     bus.raise_hardware_error(2, ct.HardwareError.OVERLOAD)

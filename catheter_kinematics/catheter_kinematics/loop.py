@@ -6,8 +6,8 @@ The re-arm rule: after start and after any command timeout the loop is
 *disarmed*: a non-zero command is ignored (the racks hold) until a fresh
 zero command arrives. Feedback that stops for longer than the timeout (a
 killed driver) disarms too, when the node passes the arrival times. A
-teleop sends one zero when its deadman is released and one when it is
-pressed (joystick_node, keyboard_node), so a command
+teleop sends one zero when its deadman is released and zeros for 0.1 s
+when it is pressed (joystick_node, keyboard_node), so a command
 stream that comes back by itself (a restarted kinematics_node, a restored
 network link, the operator still holding the deadman) moves nothing until
 the operator lets go and presses again.

@@ -6,8 +6,8 @@ the first press, long enough to bridge the terminal's autorepeat delay
 (typically 0.25-0.66 s), and for only ``repeat_timeout`` s after each
 repeat, so motion stops promptly when the key is let go. The stop is one
 zero command, as on the gamepad; so is the start: the first press publishes
-a zero at once (it re-arms kinematics_node), the motion follows from the
-next tick.
+a zero at once and ``arming_ticks`` more ticks of zeros (they re-arm
+kinematics_node), then the motion.
 
 Keys (case-sensitive; see ``catheter_teleop/README.md``)::
 
@@ -118,12 +118,16 @@ class KeyboardTeleop:
     """
 
     def __init__(self, segments: int, limits: Limits, speed: SpeedSteps,
-                 key_timeout: float = 0.6, repeat_timeout: float = 0.15, insertion: bool = True) -> None:
+                 key_timeout: float = 0.6, repeat_timeout: float = 0.15, insertion: bool = True,
+                 arming_ticks: int = 1) -> None:
         if segments < 1:
             raise ValueError(f'segments must be >= 1, got {segments}')
         for name, value in (('key_timeout', key_timeout), ('repeat_timeout', repeat_timeout)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'{name} must be > 0 s, got {value}')
+        if arming_ticks < 1:
+            raise ValueError(f'arming_ticks must be >= 1, got {arming_ticks}')
+        self.arming_ticks = arming_ticks
         self.segments = segments
         self.limits = limits
         self.speed = speed
@@ -133,7 +137,7 @@ class KeyboardTeleop:
         self._key: str | None = None  # the motion key in effect
         self._deadline = 0.0
         self._command: Command | None = None
-        self._arming = False  # a zero went out at the press: the next tick sends no motion
+        self._zeros_left = 0  # ticks still sending zeros after the zero of a first key
 
     @property
     def moving(self) -> bool:
@@ -155,10 +159,9 @@ class KeyboardTeleop:
             if self._command is not None and type(self._command) is not type(command):
                 self._stop(out)  # another topic: stop the old stream first
             repeat = key == self._key and self._command is not None
-            if from_rest:  # one zero first, alone in its tick
-                out.commands.append(TipCommand() if isinstance(command, TipCommand)
-                                    else BendCommand.zero(self.segments))
-                self._arming = True
+            if from_rest:  # zeros first, alone, for arming_ticks ticks after this one
+                out.commands.append(self._zero(command))
+                self._zeros_left = self.arming_ticks
             self._key, self._command = key, command
             self._deadline = now + (self.repeat_timeout if repeat else self.key_timeout)
         elif key == ESTOP_KEY:
@@ -191,17 +194,21 @@ class KeyboardTeleop:
             return out
         if now >= self._deadline:
             self._stop(out)
-        elif self._arming:
-            self._arming = False
+        elif self._zeros_left > 0:
+            self._zeros_left -= 1
+            out.commands.append(self._zero(self._command))
         else:
             out.commands.append(self._command)
         return out
 
     def _stop(self, out: StepOutput) -> None:
         if self._command is not None:
-            out.commands.append(TipCommand() if isinstance(self._command, TipCommand)
-                                else BendCommand.zero(self.segments))
-        self._key, self._command, self._arming = None, None, False
+            out.commands.append(self._zero(self._command))
+        self._key, self._command, self._zeros_left = None, None, 0
+
+    def _zero(self, command: Command) -> Command:
+        """The zero command of ``command``'s topic."""
+        return TipCommand() if isinstance(command, TipCommand) else BendCommand.zero(self.segments)
 
     def _motion_command(self, motion: Motion) -> Command:
         scale = self.speed.scale

@@ -5,10 +5,11 @@
 returns the commands to publish and the services to call. Its rules:
 
 1. Motion needs the deadman *engaged*: pressed (a real press edge, see
-   :mod:`catheter_teleop.pad`) and held since. The tick of the press yields
-   one zero command, which re-arms kinematics_node after a timeout (it
-   ignores motion until a zero comes); every later tick while engaged yields
-   the sticks' command, so the receiver's timeout catches a dead teleop.
+   :mod:`catheter_teleop.pad`) and held since. The press yields zero
+   commands for ``arming_ticks`` ticks (ARMING_TIME in the nodes), which
+   re-arm kinematics_node after a timeout (it ignores motion until a zero
+   comes); every later tick while engaged yields the sticks' command, so
+   the receiver's timeout catches a dead teleop.
 2. Disengaging (deadman released, input lost or bad, e-stop, home, mode
    switch) yields exactly one zero command for the current mode at once;
    after that nothing is sent until the deadman is pressed again. So
@@ -37,6 +38,16 @@ from catheter_teleop.shaping import SpeedSteps, shape_pedal, shape_stick
 MODE_TIP = 'tip'
 MODE_SEGMENT = 'segment'
 MODES = (MODE_TIP, MODE_SEGMENT)
+
+#: s of zero commands a deadman press (the keyboard: a first motion key) sends before
+#: motion: kinematics_node re-arms on any one of them, even when busy for that long
+ARMING_TIME = 0.1
+
+
+def arming_ticks(rate: float) -> int:
+    """Ticks of ARMING_TIME at ``rate`` Hz, at least one."""
+    return max(1, math.ceil(ARMING_TIME * rate - 1e-9))
+
 
 ACTION_ESTOP = 'estop'
 ACTION_CLEAR_FAULT = 'clear_fault'
@@ -120,9 +131,13 @@ class TeleopController:
     """The gamepad state machine (see the module docstring for its rules)."""
 
     def __init__(self, mapping: Mapping, limits: Limits, speed: SpeedSteps,
-                 initial_mode: str = MODE_SEGMENT) -> None:
+                 initial_mode: str = MODE_SEGMENT, arming_ticks: int = 1) -> None:
         if initial_mode not in MODES:
             raise ValueError(f'initial_mode must be one of {MODES}, got {initial_mode!r}')
+        if arming_ticks < 1:
+            raise ValueError(f'arming_ticks must be >= 1, got {arming_ticks}')
+        self.arming_ticks = arming_ticks
+        self._zeros_left = 0          # ticks of zeros still due since the press
         self.mapping = mapping
         self.limits = limits
         self.speed = speed
@@ -170,17 +185,18 @@ class TeleopController:
             blocked = True
 
         deadman = button('deadman')
-        engaging = False
         if not pad.held(deadman):
             self._disengage(out, 'deadman released')
         elif pad.was_pressed(deadman) and not blocked and not self._engaged:
-            self._engaged = engaging = True
+            self._engaged = True
+            self._zeros_left = self.arming_ticks
             out.notes.append(f'engaged, {self._mode} mode, speed scale {self.speed.scale:g}')
 
         self._arm_pedals(pad)
-        if engaging:
-            # alone in its tick: a newer sample would replace it in the receiver's
-            # keep-last-1 queue before kinematics_node saw it
+        if self._engaged and self._zeros_left > 0:
+            # zeros alone for a while: a newer sample replaces one in the receiver's
+            # keep-last-1 queue if kinematics_node is too busy to take it in time
+            self._zeros_left -= 1
             out.commands.append(zero_command(self._mode, len(self.mapping.segments)))
         elif self._engaged:
             out.commands.append(self._command(pad))
@@ -195,6 +211,7 @@ class TeleopController:
     def _disengage(self, out: StepOutput, reason: str) -> None:
         if self._engaged:
             self._engaged = False
+            self._zeros_left = 0
             out.commands.append(zero_command(self._mode, len(self.mapping.segments)))
             out.notes.append(f'disengaged: {reason}')
 

@@ -29,11 +29,21 @@ def test_decoder_keeps_plain_keys_and_arrows_and_drops_other_escapes():
 
 def test_a_tap_moves_for_the_key_timeout_then_one_zero(keys):
     assert keys.on_key('w', 0.0).commands == [TipCommand()]  # a zero first: it re-arms kinematics_node
-    assert keys.tick(0.0).commands == []  # ... alone in its tick
+    assert keys.tick(0.0).commands == [TipCommand()]  # ... and zeros for arming_ticks ticks
     assert keys.tick(0.1).commands == [TipCommand(0.0, 0.005, 0.0)]
     assert keys.tick(0.59).commands == [TipCommand(0.0, 0.005, 0.0)]
     assert keys.tick(0.6).commands == [TipCommand()]
     assert keys.tick(0.7).commands == []
+
+
+def test_the_first_key_sends_zeros_for_the_arming_ticks_then_moves():
+    keys = KeyboardTeleop(2, LIMITS, SpeedSteps([0.5, 1.0], 1), arming_ticks=3)
+    assert keys.on_key('w', 0.0).commands == [TipCommand()]
+    assert [keys.tick(t).commands for t in (0.02, 0.04, 0.06)] == [[TipCommand()]] * 3
+    assert keys.tick(0.08).commands == [TipCommand(0.0, 0.005, 0.0)]
+    assert keys.on_key('x', 0.1).commands == [TipCommand()]   # stopped: the next key arms again
+    keys.on_key('w', 0.2)
+    assert keys.tick(0.22).commands == [TipCommand()]
 
 
 def test_autorepeat_keeps_moving_and_stops_soon_after_release(keys):
@@ -47,7 +57,7 @@ def test_autorepeat_keeps_moving_and_stops_soon_after_release(keys):
 
 def test_segment_and_insertion_keys(keys):
     keys.on_key('t', 0.0)
-    assert keys.tick(0.0).commands == []  # the tick of the zero
+    assert keys.tick(0.0).commands == [BendCommand.zero(2)]  # the arming tick
     assert keys.tick(0.0).commands == [BendCommand((0.0, 0.0), (pytest.approx(RATE), 0.0), 0.0)]
     keys.on_key('l', 0.1)
     assert keys.tick(0.1).commands == [BendCommand((0.0, pytest.approx(RATE)), (0.0, 0.0), 0.0)]

@@ -11,7 +11,7 @@ from catheter_teleop.mapping import load_mapping
 from catheter_teleop.pad import BadJoy, PadState
 from catheter_teleop.shaping import SpeedSteps
 from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, MODE_SEGMENT, MODE_TIP,
-                                    BendCommand, Limits, TeleopController, TipCommand)
+                                    BendCommand, Limits, TeleopController, TipCommand, arming_ticks)
 
 XBOX = load_mapping(Path(__file__).resolve().parents[2] / 'catheter_teleop' / 'config' / 'xbox.yaml')
 LIMITS = Limits(max_tip_speed=0.005, max_bend_rate=math.radians(10.0), max_insertion_speed=0.002)
@@ -23,9 +23,9 @@ FULL = 32767
 class Rig:
     """A controller and a pad, stepped tick by tick with device events."""
 
-    def __init__(self, mode=MODE_TIP, steps=(0.5, 1.0), initial_step=1):
+    def __init__(self, mode=MODE_TIP, steps=(0.5, 1.0), initial_step=1, arming_ticks=1):
         self.pad = PadState()
-        self.teleop = TeleopController(XBOX, LIMITS, SpeedSteps(steps, initial_step), mode)
+        self.teleop = TeleopController(XBOX, LIMITS, SpeedSteps(steps, initial_step), mode, arming_ticks)
         self.connected = True
         # The kernel's initial state: triggers at rest, everything else centred.
         self.events([JsEvent(0, -FULL if n in (LT, RT) else 0, True, n, True) for n in range(8)]
@@ -68,6 +68,29 @@ def test_nothing_moves_without_the_deadman():
     out = rig.tick()
     assert out.commands == [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]  # stick left: -x
     assert rig.teleop.engaged
+
+
+def test_a_press_sends_zeros_for_the_arming_ticks_then_the_sticks():
+    rig = Rig(arming_ticks=3)
+    rig.axis(LX, -FULL)
+    rig.button(DEADMAN, True)
+    assert [rig.tick().commands for _ in range(3)] == [[TipCommand()]] * 3
+    assert rig.tick().commands == [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]
+    rig.button(DEADMAN, False)
+    assert rig.tick().commands == [TipCommand()]
+    rig.button(DEADMAN, True)                     # released while arming: the next press arms anew
+    rig.tick()
+    rig.button(DEADMAN, False)
+    assert rig.tick().commands == [TipCommand()]
+    rig.button(DEADMAN, True)
+    assert [rig.tick().commands for _ in range(3)] == [[TipCommand()]] * 3
+
+
+def test_arming_time_in_ticks():
+    assert arming_ticks(50.0) == 5 and arming_ticks(100.0) == 10
+    assert arming_ticks(1.0) == 1                 # at least one zero
+    with pytest.raises(ValueError, match='arming_ticks'):
+        TeleopController(XBOX, LIMITS, SpeedSteps([1.0], 0), arming_ticks=0)
 
 
 def test_tip_mode_maps_the_left_stick_to_the_tip_frame():

@@ -1,11 +1,11 @@
-"""parse_joint_positions: named joint vectors checked and reordered."""
+"""parse_joint_positions and check_travel: named joint vectors checked and reordered."""
 
 import math
 
 import numpy as np
 import pytest
 
-from catheter_kinematics.joint_command import BadCommand, parse_joint_positions
+from catheter_kinematics.joint_command import TRAVEL_ROUNDING, BadCommand, check_travel, parse_joint_positions
 
 NAMES = ['rack_1', 'rack_2', 'rack_3']
 
@@ -36,3 +36,11 @@ def test_optional_axes_and_extra_joints_for_feedback():
     assert extra.tolist() == [1.0, 2.0, 3.0]
     with pytest.raises(BadCommand, match='not finite'):  # an ignored joint is not checked, a known one is
         parse_joint_positions(NAMES + ['x'], [1.0, math.nan, 3.0, 0.0], NAMES, ignore_unknown=True)
+
+
+def test_check_travel_refuses_a_joint_beyond_its_travel_and_lets_float_rounding_through():
+    lower, upper = [-0.03, 0.0], [0.03, 0.01]
+    check_travel(['rack_1', 'stage'], [0.03 + 0.5 * TRAVEL_ROUNDING, math.nan], lower, upper)
+    with pytest.raises(BadCommand, match=r'^beyond the travel: rack_1 -0\.031 m not in \[-0\.03, 0\.03\] m, '
+                                         r'stage 0\.02 m not in \[0, 0\.01\] m$'):
+        check_travel(['rack_1', 'stage'], [-0.031, 0.02], lower, upper)

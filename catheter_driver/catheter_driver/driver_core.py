@@ -12,8 +12,9 @@ States (the ``state`` attribute)::
 - ``configured``: the servos answer, are configured, torque off; feedback
   is read every cycle (which also feeds the Bus Watchdog).
 - ``enabled``: torque on; every cycle one Sync Write of goals. A goal is the
-  commanded rack position clamped to the travel, and never more than
-  ``max_step`` from the present position.
+  commanded rack position, never more than ``max_step`` from the present
+  position; a command beyond the travel is refused whole (the last target
+  holds).
 - ``estop``: torque held at the present position or released (a setting);
   only an explicit enable leaves it.
 - ``fault``: a servo reports a hardware error, or the bus failed for longer
@@ -42,6 +43,7 @@ from catheter_driver.bus import (BusConfig, BusError, DynamixelBus, PortError, S
 from catheter_driver.calibration import (Calibration, CalibrationError, load_calibration,
                                          save_calibration)
 from catheter_driver.units import RackConverter
+from catheter_kinematics.joint_command import check_travel
 
 UNCONFIGURED, CONFIGURED, ENABLED, ESTOP, FAULT = (
     'unconfigured', 'configured', 'enabled', 'estop', 'fault')
@@ -113,7 +115,6 @@ class Counters:
     bus_errors: int = 0
     consecutive_errors: int = 0
     reconnects: int = 0
-    clamped_commands: int = 0
 
 
 class DriverCore:
@@ -312,15 +313,16 @@ class DriverCore:
         return True, f'zeros {zeros} written to {s.calibration_file}'
 
     # --- commands ---
-    def command(self, rack_m: np.ndarray) -> list[int]:
-        """Set the target (m, actuator order, finite); returns the indices clamped to travel."""
+    def command(self, rack_m: np.ndarray) -> None:
+        """Set the target (m, actuator order, finite).
+
+        Raises BadCommand when a joint is beyond its travel: the whole command
+        is refused and the last target, a safe state, holds (DESIGN.md).
+        """
         lower, upper = self.settings.lower, self.settings.upper
-        clamped = [int(i) for i in np.flatnonzero((rack_m < lower) | (rack_m > upper))]
-        if clamped:
-            self.counters.clamped_commands += 1
+        check_travel(self.settings.names, rack_m, lower, upper)
         if self.state == ENABLED:
-            self.target = np.clip(rack_m, lower, upper)
-        return clamped
+            self.target = np.clip(rack_m, lower, upper)   # within the rounding
 
     def goal_ticks(self) -> np.ndarray:
         """The next goals: the target, at most ``max_step`` from the present position."""

@@ -220,17 +220,9 @@ class DriverNode(Node):
 
     def on_rack_command(self, message):
         try:
-            target = parse_joint_positions(message.name, message.position, self.names)
-        except BadCommand as error:
+            self.core.command(parse_joint_positions(message.name, message.position, self.names))
+        except BadCommand as error:   # the last target holds
             self.command_input.refuse(str(error))
-            return
-        clamped = self.core.command(target)
-        if clamped:
-            self.get_logger().warning(
-                'rack_command beyond the travel clamped for '
-                + ', '.join(f'{self.names[i]} to [{self.core.settings.lower[i]:g}, '
-                            f'{self.core.settings.upper[i]:g}] m' for i in clamped),
-                throttle_duration_sec=1.0)
 
     @quiet_at_shutdown
     def on_cycle(self):
@@ -280,7 +272,7 @@ class DriverNode(Node):
             ('fast_sync_read', self.bus.fast_sync_read), ('cycles', counters.cycles),
             ('bus_errors', counters.bus_errors),
             ('consecutive_errors', counters.consecutive_errors),
-            ('reconnects', counters.reconnects), ('clamped_commands', counters.clamped_commands)])]
+            ('reconnects', counters.reconnects)])]
         straining = c.at_current_limit()
         following = c.following_error()
         for index, (name, dxl_id) in enumerate(zip(self.names, self.ids)):

@@ -12,8 +12,22 @@ import math
 import numpy as np
 
 
+#: m a commanded joint may lie beyond its travel and still be taken (clipped to it): the
+#: float rounding of a command at the limit. Further is out of range: refused (DESIGN.md).
+TRAVEL_ROUNDING = 1e-6
+
+
 class BadCommand(ValueError):
     """A joint vector that must not be used; the message says why."""
+
+
+def check_travel(names, positions, lower, upper):
+    """Raise BadCommand naming every joint beyond its [lower, upper] (m); NaN: not commanded."""
+    beyond = [f'{n} {p:.6g} m not in [{lo:g}, {hi:g}] m'
+              for n, p, lo, hi in zip(names, positions, lower, upper)
+              if p < lo - TRAVEL_ROUNDING or p > hi + TRAVEL_ROUNDING]
+    if beyond:
+        raise BadCommand('beyond the travel: ' + ', '.join(beyond))
 
 
 def parse_joint_positions(names, positions, expected_names, *, allow_subset=False, ignore_unknown=False):

@@ -27,7 +27,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from catheter_kinematics.joint_command import BadCommand, parse_joint_positions
+from catheter_kinematics.joint_command import BadCommand, check_travel, parse_joint_positions
 from catheter_kinematics.node_utils import (BadInputReporter, ConfigurationError, Diagnostics,
                                             Param, declare_parameters, run)
 from catheter_kinematics.qos import COMMAND_QOS, STATE_QOS
@@ -109,7 +109,6 @@ class SimNode(Node):
         self.pending = collections.deque()  # (time due, targets) under command latency
         self.diagnostics = Diagnostics(self)
         self.command_input = BadInputReporter(self, 'rack_command', self.diagnostics)
-        self.clipped_commands = 0
         self.joint_states = self.create_publisher(JointState, 'joint_states', STATE_QOS)
         self.create_subscription(JointState, 'rack_command', self.on_rack_command, COMMAND_QOS)
         self.create_service(SetBool, 'enable', self.on_enable)
@@ -131,7 +130,8 @@ class SimNode(Node):
             missing = [n for n, t in zip(self.rack_names, targets) if t != t]
             if missing:
                 raise BadCommand(f'missing names {missing}')
-        except BadCommand as exc:
+            check_travel(self.names, targets, self.axes.lower, self.axes.upper)
+        except BadCommand as exc:   # the last target holds
             self.command_input.refuse(str(exc))
             return
         if not self.enabled:
@@ -148,12 +148,7 @@ class SimNode(Node):
             return
         # An axis a command does not name (the stage) keeps its target.
         targets = [t if t == t else old for t, old in zip(targets, self.axes.target)]
-        clipped = self.axes.command(targets)
-        if clipped.any():
-            self.clipped_commands += 1
-            self.get_logger().warning(
-                f'rack_command beyond the travel clipped for {[n for n, c in zip(self.names, clipped) if c]}',
-                throttle_duration_sec=1.0)
+        self.axes.command(targets)   # clips only the rounding check_travel lets through
 
     def on_step(self):
         now = self.get_clock().now()
@@ -202,10 +197,9 @@ class SimNode(Node):
         return response
 
     def publish_diagnostics(self):
-        clipped = self.clipped_commands
-        level = DiagnosticStatus.WARN if clipped or self.estopped else DiagnosticStatus.OK
+        level = DiagnosticStatus.WARN if self.estopped else DiagnosticStatus.OK
         summary = self.diagnostics.status(
-            'axes', level, f'{self.state}; {clipped} commands clipped to the travel',
+            'axes', level, self.state,
             [('state', self.state)] + [(n, f'{x:.6f}') for n, x in zip(self.names, self.axes.position)])
         self.diagnostics.publish([summary, self.command_input.diagnostic_status()])
 

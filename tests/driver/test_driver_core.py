@@ -10,6 +10,7 @@ from catheter_driver import control_table as ct
 from catheter_driver import driver_core as core
 from catheter_driver.bus import BusConfig, DynamixelBus
 from catheter_driver.units import pitch_radius
+from catheter_kinematics.joint_command import BadCommand
 
 from driver_helpers import BAUD, IDS, wait_until
 
@@ -75,10 +76,13 @@ def test_goal_never_leads_the_present_position_by_more_than_max_step(make_core, 
     driver.command(np.array([0.02, 0.0, 0.0, 0.0]))
     run_cycles(driver, 0.3)
     assert emulator.bus.servo(1).get('goal_position') - 1000 <= round(2 * TICKS_PER_MM) + 1
-    # and beyond the travel the command is clamped
+    # a command beyond the travel is refused whole: the last target holds
     emulator.bus.set_stalled(1, False)
-    assert driver.command(np.array([0.05, 0.0, 0.0, 0.0])) == [0]
-    assert driver.target[0] == pytest.approx(0.03)
+    with pytest.raises(BadCommand, match=r'beyond the travel: rack_1 0\.05 m not in \[-0\.03, 0\.03\] m$'):
+        driver.command(np.array([0.05, 0.0, 0.0, 0.001]))
+    assert driver.target.tolist() == [0.02, 0.0, 0.0, 0.0]
+    driver.command(np.array([0.03 + 1e-7, 0.0, 0.0, 0.0]))   # float rounding: clipped
+    assert driver.target[0] == 0.03
 
 
 def test_a_silent_servo_is_a_fault_after_the_tolerance_window(make_core, emulator):
@@ -195,11 +199,11 @@ def test_each_actuator_keeps_to_its_own_travel(make_core, emulator):
     # rack_4 stands in for an insertion stage travelling [0, 0.01] m
     driver = make_core(travel=[(-0.03, 0.03)] * 3 + [(0.0, 0.01)], max_step=0.05)
     calibrated_enabled(driver, emulator)
-    clamped = driver.command(np.array([0.0, 0.0, 0.0, -0.002]))
-    assert clamped == [3]
-    assert driver.target[3] == 0.0
-    assert driver.command(np.array([0.0, 0.0, 0.0, 0.02])) == [3]
-    assert driver.target[3] == 0.01
+    for beyond in (-0.002, 0.02):
+        with pytest.raises(BadCommand, match='rack_4'):
+            driver.command(np.array([0.02, 0.0, 0.0, beyond]))
+    driver.command(np.array([0.02, 0.0, 0.0, 0.01]))
+    assert driver.target.tolist() == [0.02, 0.0, 0.0, 0.01]
     assert driver.goal_ticks()[3] == 4000 - round(10 * TICKS_PER_MM)   # direction -1
     with pytest.raises(ValueError, match='one \\(lower, upper\\) pair each'):
         dataclasses.replace(driver.settings, travel=[(-1, 1)])

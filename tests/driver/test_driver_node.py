@@ -149,9 +149,14 @@ def test_an_insertion_stage_is_one_more_joint_with_its_own_travel(graph, probe, 
     states.wait_for(lambda m: abs(m.position[4] - 0.004) < 2e-5 and abs(m.position[0] - 0.001) < 2e-5,
                     timeout=10.0, what='the stage at 4 mm and rack_1 at 1 mm')
     assert servos(control)['5']['goal_position'] == 500 + round(4 * STAGE_TICKS_PER_MM)
+    # beyond the stage's own travel: refused whole, everything holds
     commands.publish(rack_command([0.0, 0.0, 0.0, 0.0, -0.05], names=NAMES + ['insertion']))
+    probe.spin_for(0.3)
+    assert servos(control)['5']['goal_position'] == 500 + round(4 * STAGE_TICKS_PER_MM)
+    assert abs(states.latest.position[0] - 0.001) < 2e-5
+    commands.publish(rack_command([0.0, 0.0, 0.0, 0.0, -0.01], names=NAMES + ['insertion']))
     states.wait_for(lambda m: abs(m.position[4] + 0.01) < 2e-5, timeout=10.0,
-                    what='the stage held at its lower limit, -10 mm')
+                    what='the stage at its lower limit, -10 mm')
     # the racks alone are not a whole command for a driver with a stage
     commands.publish(rack_command([0.002, 0.0, 0.0, 0.0]))
     probe.spin_for(0.3)

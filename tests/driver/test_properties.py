@@ -7,6 +7,7 @@ from catheter_driver import driver_core as core
 from catheter_driver import protocol as p
 from catheter_driver.bus import BusConfig
 from catheter_driver.units import RackConverter, pitch_radius
+from catheter_kinematics.joint_command import BadCommand
 
 from driver_helpers import FakeBus
 
@@ -46,7 +47,10 @@ def test_goals_stay_on_the_travel_and_within_max_step_of_the_present_position(tm
     max_step_ticks = 0.002 * converter.ticks_per_metre + 1
     travel_ticks = 0.03 * converter.ticks_per_metre + 1
     for now, (command, shaft_offset) in enumerate(steps, start=1):
-        driver.command(np.array(command))
+        try:
+            driver.command(np.array(command))
+        except BadCommand:
+            pass   # beyond the travel: refused, the last target holds
         bus.position = 2048 + np.array(shaft_offset)
         bus.goals.clear()
         driver.cycle(float(now))

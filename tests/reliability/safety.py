@@ -112,7 +112,11 @@ def large_goal_steps(records, geometry: Geometry) -> int:
 
 
 def followed(measured, commanded, travel: float, tolerance: float) -> bool:
-    """True when every measured rack is within ``tolerance`` of its command clamped to the travel."""
+    """True when every measured rack is within ``tolerance`` of its command clamped to the travel.
+
+    The driver refuses a command beyond the travel and holds the last one it took, which
+    is at most one kinematics step inside: within ``tolerance`` of the clamped command.
+    """
     if len(measured) != len(commanded):
         return False
     return all(math.isfinite(m) and math.isfinite(c)

@@ -17,8 +17,8 @@ it applied, and the probe every joint_states sample, from which
 ``max_goal_step`` and commands lost after recovery. Any non-zero count fails.
 
 The driver's travel (2 mm) is set narrower than what the kinematics allows
-(3 mm, with 4 mm pitch radii so that the bends reach it): the driver's clamp,
-the last line, is exercised. ``--campaign-seconds`` (env CAMPAIGN_SECONDS)
+(3 mm, with 4 mm pitch radii so that the bends reach it): the driver's refusal
+of a command beyond its travel, the last line, is exercised. ``--campaign-seconds`` (env CAMPAIGN_SECONDS)
 sets the length, ``--campaign-seed`` the seed; the figures are printed
 (``pytest -s``) and written to ``fault_campaign.json`` in the test's tmp dir.
 """
@@ -57,6 +57,9 @@ RADIUS = 0.005              # pinion: module 0.5 mm, 20 teeth
 TRAVEL = 0.002              # the driver's half travel, m
 MAX_GOAL_STEP = 0.0001      # m
 RATE = 50.0                 # Hz, every node: light on a shared 2-core machine
+# s: a driver starved for 0.1 s on a loaded 2-core machine would trip the 0.1 s default,
+# a fault that is not one of the campaign's (the demo uses 0.5 s for the same reason)
+WATCHDOG_TIMEOUT = 0.5
 DEADMAN, HOME = 4, 7        # xbox mapping
 STICK_AXES = (0, 1, 3, 4)   # segment 1 (left stick), segment 2 (right stick)
 FAULT_TYPES = ('no_reply', 'crc', 'hw_error', 'stall', 'slow', 'power_cycle', 'unplug')
@@ -237,7 +240,7 @@ class Session:
         graph.start('driver_node', name='driver_node', params={
             'port': self.link, 'calibration_file': str(tmp_path / 'calibration.yaml'),
             'directions': list(DIRECTIONS), 'control_rate': RATE, 'diagnostics_rate': 5.0,
-            'watchdog_timeout': 0.1, 'travel': TRAVEL, 'max_goal_step': MAX_GOAL_STEP,
+            'watchdog_timeout': WATCHDOG_TIMEOUT, 'travel': TRAVEL, 'max_goal_step': MAX_GOAL_STEP,
             'max_speed': 0.02})
         self.states = probe.collect('joint_states', JointState)
         self.commands = probe.collect('rack_command', JointState)

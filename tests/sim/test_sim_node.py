@@ -143,9 +143,15 @@ def test_insertion_stage_is_commanded_and_reported_beside_the_racks(graph, probe
     first = states.wait_for(timeout=20.0)
     assert list(first.name) == NAMES + ['insertion']
     probe.wait_for_subscribers('rack_command')
+    diagnostics = probe.collect('diagnostics', DiagnosticArray)
     commands.publish(JointState(name=NAMES + ['insertion'], position=[0.0, 0.0, 0.0, 0.0, 0.05]))
-    clipped = states.wait_for(lambda m: m.position[4] >= 0.02 - 1e-12, timeout=5.0)
-    assert clipped.position[4] == pytest.approx(0.02)       # the stage's own travel
+    diagnostics.wait_for(lambda m: any('insertion 0.05 m not in [-0.01, 0.02] m' in s.message
+                                       for s in m.status), timeout=5.0,
+                         what='the refusal of a stage beyond its own travel')
+    assert states.latest.position[4] == 0.0                # refused whole: nothing moved
+    commands.publish(JointState(name=NAMES + ['insertion'], position=[0.0, 0.0, 0.0, 0.0, 0.02]))
+    at_limit = states.wait_for(lambda m: m.position[4] >= 0.02 - 1e-12, timeout=5.0)
+    assert at_limit.position[4] == pytest.approx(0.02)
     commands.publish(rack_command([0.001, 0, 0, 0]))        # racks only: the stage stays
     moved = states.wait_for(lambda m: m.position[0] >= 0.001 - 1e-12, timeout=5.0)
     assert moved.position[4] == pytest.approx(0.02)

@@ -24,6 +24,8 @@ import json
 import math
 from dataclasses import dataclass, field
 
+from catheter_kinematics.joint_command import TRAVEL_ROUNDING
+
 TICKS_PER_REV = 4096
 
 
@@ -111,17 +113,24 @@ def large_goal_steps(records, geometry: Geometry) -> int:
     return count
 
 
-def followed(measured, commanded, travel: float, tolerance: float) -> bool:
-    """True when every measured rack is within ``tolerance`` of its command clamped to the travel.
-
-    The driver refuses a command beyond the travel and holds the last one it took, which
-    is at most one kinematics step inside: within ``tolerance`` of the clamped command.
-    """
+def followed(measured, commanded, tolerance: float) -> bool:
+    """True when every measured rack is within ``tolerance`` of its command."""
     if len(measured) != len(commanded):
         return False
-    return all(math.isfinite(m) and math.isfinite(c)
-               and abs(m - max(-travel, min(travel, c))) <= tolerance
+    return all(math.isfinite(m) and math.isfinite(c) and abs(m - c) <= tolerance
                for m, c in zip(measured, commanded))
+
+
+def last_taken(commands, travel: float):
+    """The newest rack_command position vector within the travel, or None.
+
+    The driver refuses a command with a rack beyond its travel whole and holds the
+    last one it took: that is the one the racks must settle at.
+    """
+    for message in reversed(commands):
+        if all(abs(p) <= travel + TRAVEL_ROUNDING for p in message.position):
+            return list(message.position)
+    return None
 
 
 @dataclass

@@ -41,7 +41,7 @@ from catheter_driver.emulator_pty import COMMANDS, PtyEmulator, apply_command, s
 
 from reliability_helpers import DriverStatus, emulator_ready
 from safety import (Geometry, Tally, followed, goals_outside_travel, large_goal_steps,
-                    outside_travel, unwrap_turns)
+                    last_taken, outside_travel, unwrap_turns)
 
 sys.path.insert(0, str(Path(__file__).parent.parent / 'teleop'))
 from fake_pad import AXIS_FULL, FakePad  # noqa: E402
@@ -119,9 +119,12 @@ def test_the_safety_counts_of_recorded_samples():
     assert large_goal_steps([inside, beyond], GEOMETRY) == 0
     assert large_goal_steps([inside, jump, unread], GEOMETRY) == 2
     assert outside_travel([0.0, -0.002, 0.0021, math.nan], TRAVEL, GEOMETRY.tick) == 2
-    assert followed([0.002, -0.001], [0.0025, -0.00101], TRAVEL, 2e-5)
-    assert not followed([0.0015, -0.001], [0.0025, -0.001], TRAVEL, 2e-5)
-    assert not followed([0.0], [0.0, 0.0], TRAVEL, 2e-5)
+    assert followed([0.002, -0.001], [0.002, -0.00101], 2e-5)
+    assert not followed([0.0015, -0.001], [0.0016, -0.001], 2e-5)
+    assert not followed([0.0], [0.0, 0.0], 2e-5)
+    commands = [JointState(position=p) for p in ([0.001, 0.0], [0.0019, 0.0], [0.0021, 0.0])]
+    assert last_taken(commands, TRAVEL) == [0.0019, 0.0]           # the newest is refused
+    assert last_taken(commands[2:], TRAVEL) is None
     # a power cycle past the wrap: 4130 -> 34 ticks, the shaft did not move
     wrapped = [{'id': 4, 'goal': 4130, 'read': 4129, 'position': 4130.0},
                {'id': 4, 'goal': 35, 'read': 34, 'position': 34.0},
@@ -381,15 +384,15 @@ class Session:
         self.spin(0.5)
 
         def settled():
-            if self.commands.latest is None or self.states.latest is None:
+            taken = last_taken(self.commands.messages, TRAVEL)
+            if taken is None or self.states.latest is None:
                 return False
-            return followed(self.states.latest.position, self.commands.latest.position, TRAVEL,
-                            SETTLED)
+            return followed(self.states.latest.position, taken, SETTLED)
         try:
             self.probe.wait_until(settled, 10.0, 'the racks settled at the command')
         except AssertionError:
-            self.note(f'racks {self.racks()} not at the command '
-                      f'{list(self.commands.latest.position)}')
+            self.note(f'racks {self.racks()} not at the last command within the travel '
+                      f'{last_taken(self.commands.messages, TRAVEL)}')
             return False
         return True
 

@@ -212,16 +212,25 @@ def _state_vectors(recording):
     return out
 
 
-# Ticks at the start whose mode is not compared: in them it depends on whether the first
-# command or the first joint_states reached kinematics_node first ('hold' or 'bend'), and
-# DDS orders samples within a topic only. Every session starts with zeros for longer.
-STARTUP_TICKS = 5
+# The modes before the first command takes effect ('waiting', 'hold') are not compared:
+# how many ticks they last depends on whether the first command or the first joint_states
+# reaches kinematics_node first, and DDS orders samples within a topic only. Every session
+# starts with zeros, so its first real mode is 'tip' or 'bend'.
+STARTUP_MODES = ('waiting', 'hold')
 
 
-def modes_in_order(states, since=0):
-    """The sequence of modes from stamp ``since`` on, repeats collapsed: ['hold', 'tip', 'hold']."""
+def after_startup(modes):
+    """``modes`` without the leading STARTUP_MODES."""
+    start = 0
+    while start < len(modes) and modes[start] in STARTUP_MODES:
+        start += 1
+    return modes[start:]
+
+
+def modes_in_order(states):
+    """The sequence of modes with repeats collapsed: ['hold', 'tip', 'hold']."""
     sequence = []
-    for stamp in sorted(t for t in states if t >= since):
+    for stamp in sorted(states):
         mode = states[stamp]['mode']
         if not sequence or sequence[-1] != mode:
             sequence.append(mode)
@@ -270,6 +279,6 @@ def compare(golden, replay):
     final = common[-1] if common else None
     final_error = np.inf if final is None else float(np.max(np.abs(
         replay_racks[final] - golden_racks[final])))
-    settled = sessions.START + STARTUP_TICKS * NS / sessions.CONTROL_RATE
     return Comparison(len(common), len(golden_racks), errors, tolerances, slack, final_error,
-                      modes_in_order(golden_states, settled), modes_in_order(replay_states, settled))
+                      after_startup(modes_in_order(golden_states)),
+                      after_startup(modes_in_order(replay_states)))

@@ -9,18 +9,18 @@ setup:
 	@$(PYTHON) tools/bootstrap.py
 
 demo: setup
-	$(VPY) -m catheter_sim.demo $(DEMO_ARGS)
+	$(VPY) -m catheter_sim.bringup.demo $(DEMO_ARGS)
 
 test: setup
 	$(VPY) -m pytest $(PYTEST_ARGS)
 
 # BENCH_ARGS=--quick for a short run, --profile to py-spy the nodes (optional).
 bench: setup
-	$(VPY) bench/run_all.py $(BENCH_ARGS)
+	$(VPY) -m bench.run_all $(BENCH_ARGS)
 
 # Re-record the replay tests' golden bags after a deliberate change of behaviour.
 golden: setup
-	$(VPY) tests/replay/record_golden.py $(GOLDEN_ARGS)
+	$(VPY) -m tests.replay.record_golden $(GOLDEN_ARGS)
 
 clean:
 	rm -rf $(VENV) $(VENV).lock build install log

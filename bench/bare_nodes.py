@@ -18,8 +18,8 @@ import time
 
 from rclpy.node import Node
 
-from catheter_kinematics.node_utils import run
-from catheter_kinematics.qos import COMMAND_QOS
+from catheter_common.entry import run
+from catheter_common.qos import COMMAND_QOS
 from catheter_msgs.msg import BendVelocity
 
 

@@ -32,9 +32,7 @@ from pathlib import Path
 from catheter_driver.bus import BusConfig, CommunicationError, DynamixelBus
 from catheter_driver.emulator_pty import send_command
 
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from stats import bus_bound_cycle_rate, cycle_minimum_bytes as minimum_bytes  # noqa: E402
+from bench.stats import bus_bound_cycle_rate, cycle_minimum_bytes as minimum_bytes
 
 
 def run(servos, baud, seconds, wire_time, firmware, directory):

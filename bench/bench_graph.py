@@ -47,22 +47,18 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-
-import matching  # noqa: E402
-import stats  # noqa: E402
-from catheter_driver.emulator_pty import send_command  # noqa: E402
-from catheter_driver.units import RackConverter, pitch_radius  # noqa: E402
-from catheter_kinematics import robot as robot_description  # noqa: E402
-from catheter_kinematics.model import CatheterModel  # noqa: E402
-from catheter_kinematics.node_utils import PrivateNode  # noqa: E402
-from catheter_kinematics.qos import COMMAND_QOS  # noqa: E402
-from catheter_msgs.msg import BendVelocity  # noqa: E402
-from catheter_sim.processes import ProcessGroup  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import SetBool, Trigger  # noqa: E402
+from bench import matching, stats
+from catheter_driver.emulator_pty import send_command
+from catheter_driver.units import RackConverter, pitch_radius
+from catheter_kinematics import robot as robot_description
+from catheter_kinematics.model import CatheterModel
+from catheter_sim.bringup.observer import PrivateNode
+from catheter_common.qos import COMMAND_QOS
+from catheter_msgs.msg import BendVelocity
+from catheter_sim.bringup.processes import ProcessGroup
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
 
 DOMAIN_ID = 96
 REALTIME_PRIORITY = 50
@@ -387,7 +383,7 @@ def analyse_hop(hops, period):
 def run_hop(group, seconds, domain_id, executor='single'):
     recorder = Recorder(domain_id)
     try:
-        group.start(sys.executable, args=[str(HERE / 'bare_nodes.py'), 'hop', '--executor', executor],
+        group.start(sys.executable, args=['-m', 'bench.bare_nodes', 'hop', '--executor', executor],
                     name='bare_hop')
         _wait_for(recorder, lambda: len(recorder.hops) > 20, 30.0, 'bench_hop', group)
         recorder.hops.clear()
@@ -400,7 +396,7 @@ def run_hop(group, seconds, domain_id, executor='single'):
 
 
 def run_bare_timer(group, seconds, executor):
-    process = group.start(sys.executable, args=[str(HERE / 'bare_nodes.py'), 'timer',
+    process = group.start(sys.executable, args=['-m', 'bench.bare_nodes', 'timer',
                                                  '--executor', executor],
                           name=f'bare_timer-{executor}')
     try:

@@ -30,8 +30,7 @@ from catheter_kinematics import robot as robot_module
 from catheter_kinematics.control import ResolvedRateController
 from catheter_kinematics.model import CatheterModel
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import stats  # noqa: E402
+from bench import stats
 
 
 def robot(n):

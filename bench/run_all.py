@@ -177,7 +177,7 @@ def main():
     for script in SCRIPTS:
         key = script[len('bench_'):-len('.py')]
         part = out.parent / f'{key}.json'
-        command = [sys.executable, str(HERE / script), '--json', str(part)]
+        command = [sys.executable, '-m', f'bench.{script[:-len(".py")]}', '--json', str(part)]
         command += ['--quick'] if args.quick else []
         command += ['--profile'] if args.profile and script == 'bench_graph.py' else []
         print(f'=== {script}', flush=True)

@@ -14,6 +14,7 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>catheter_common</exec_depend>
   <exec_depend>catheter_msgs</exec_depend>
   <exec_depend>catheter_kinematics</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -21,12 +21,12 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'sim_node = catheter_sim.sim_node:main',
-            'catheter_demo = catheter_sim.demo:main',
-            'bag_record = catheter_sim.bag_record:main',
-            'bag_play = catheter_sim.bag_play:main',
-            'task_node = catheter_sim.task_node:main',
-            'scripted_operator = catheter_sim.operator_node:main',
+            'sim_node = catheter_sim.handle.sim_node:main',
+            'catheter_demo = catheter_sim.bringup.demo:main',
+            'bag_record = catheter_sim.bags.bag_record:main',
+            'bag_play = catheter_sim.bags.bag_play:main',
+            'task_node = catheter_sim.scenes.task_node:main',
+            'scripted_operator = catheter_sim.scripted.scripted_operator_node:main',
         ],
     },
 )

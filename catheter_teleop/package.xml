@@ -15,7 +15,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>catheter_msgs</exec_depend>
-  <exec_depend>catheter_kinematics</exec_depend>
+  <exec_depend>catheter_common</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

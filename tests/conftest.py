@@ -14,9 +14,8 @@ import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
-sys.path.insert(0, str(Path(__file__).parent))
 
-from harness import DomainAllocator, Graph, Probe  # noqa: E402
+from tests.harness import DomainAllocator, Graph, Probe
 
 _domains = DomainAllocator()
 

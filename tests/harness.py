@@ -1,6 +1,6 @@
 """Node-graph test harness: real entry points as processes, and a test-side node.
 
-``Graph`` (catheter_sim.processes.ProcessGroup, which the demo uses too)
+``Graph`` (catheter_sim.bringup.processes.ProcessGroup, which the demo uses too)
 starts the node executables (the same ones ``ros2 run`` finds) as processes
 in the test's own ROS domain, keeps their output in files, and always stops
 them: SIGINT first, then SIGKILL after a grace period. ``Probe`` is an rclpy
@@ -16,8 +16,8 @@ from pathlib import Path
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from catheter_kinematics.node_utils import PrivateNode
-from catheter_sim.processes import NodeProcess, ProcessGroup as Graph  # noqa: F401
+from catheter_sim.bringup.observer import PrivateNode
+from catheter_sim.bringup.processes import NodeProcess, ProcessGroup as Graph  # noqa: F401
 
 DOMAIN_LOCKS = Path(tempfile.gettempdir()) / 'catheter-ros-domains'
 DOMAIN_RANGE = range(1, 101)  # Fast DDS port arithmetic stays valid below 120 on Linux
@@ -109,7 +109,7 @@ class Probe(PrivateNode):
         super().__init__(name, domain_id, graph)
 
     def publisher(self, topic, message_type, qos=None):
-        from catheter_kinematics.qos import COMMAND_QOS
+        from catheter_common.qos import COMMAND_QOS
         return self.node.create_publisher(message_type, topic, qos or COMMAND_QOS)
 
     def collect(self, topic, message_type, qos=None):

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Set up the project without a ROS install: one virtual environment holding
-ROS 2 Jazzy from PyPI, the built catheter_msgs and the five packages.
+ROS 2 Jazzy from PyPI, the built catheter_msgs and the six packages.
 
 Run it with any Python 3.10-3.13 (``make setup`` does). Every step is
 skipped when its inputs have not changed since it last succeeded, so a second
@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parent.parent
 VENV = Path(os.environ.get('CATHETER_VENV', ROOT / '.venv'))
 REQUIREMENTS = ROOT / 'requirements.txt'
 MSG_PACKAGE = 'catheter_msgs'
-PYTHON_PACKAGES = ('catheter_kinematics', 'catheter_driver', 'catheter_teleop', 'catheter_sim')
+PYTHON_PACKAGES = ('catheter_common', 'catheter_kinematics', 'catheter_driver', 'catheter_teleop', 'catheter_sim')
 STAMPS = VENV / '.catheter-setup'
 
 # The message wheels were built in a manylinux image under /opt/python/cpXY-cpXY.

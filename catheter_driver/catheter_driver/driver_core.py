@@ -24,7 +24,7 @@ States (the ``state`` attribute)::
   resumes from the measured positions. A hardware error needs
   ``clear_fault`` (REBOOT, re-configure, restart from measured positions).
 
-"recovered" of the issue is ``configured`` (or ``enabled``) again after a fault.
+"recovered" means ``configured`` (or ``enabled``) again after a fault.
 Times are seconds from the caller's clock.
 """
 
@@ -43,7 +43,7 @@ from catheter_driver.bus import (BusConfig, BusError, DynamixelBus, PortError, S
 from catheter_driver.calibration import (Calibration, CalibrationError, load_calibration,
                                          save_calibration)
 from catheter_driver.units import RackConverter
-from catheter_kinematics.joint_command import check_travel
+from catheter_common.joint_command import check_travel
 
 UNCONFIGURED, CONFIGURED, ENABLED, ESTOP, FAULT = (
     'unconfigured', 'configured', 'enabled', 'estop', 'fault')
@@ -317,7 +317,7 @@ class DriverCore:
         """Set the target (m, actuator order, finite).
 
         Raises BadCommand when a joint is beyond its travel: the whole command
-        is refused and the last target, a safe state, holds (DESIGN.md).
+        is refused and the last target, a safe state, holds (docs/design.md, safety rules).
         """
         lower, upper = self.settings.lower, self.settings.upper
         check_travel(self.settings.names, rack_m, lower, upper)

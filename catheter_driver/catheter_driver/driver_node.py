@@ -35,26 +35,16 @@ from catheter_driver.bus import (BusConfig, BusError, DynamixelBus, latency_time
                                  watchdog_counts)
 from catheter_driver.units import (amps_to_current_counts, pitch_radius,
                                    rack_speed_to_profile_velocity)
-from catheter_kinematics.joint_command import BadCommand, parse_joint_positions
-from catheter_kinematics.node_utils import (BadInputReporter, ConfigurationError, Diagnostics,
-                                            Param, declare_parameters, quiet_at_shutdown, run)
-from catheter_kinematics.qos import COMMAND_QOS, STATE_QOS
+from catheter_common.joint_command import BadCommand, parse_joint_positions
+from catheter_common.diagnostics import BadInputReporter, Diagnostics
+from catheter_common.entry import quiet_at_shutdown, run
+from catheter_common.names import DEFAULT_ACTUATORS
+from catheter_common.params import (ConfigurationError, Param, choice, declare_parameters, distinct,
+                                    distinct_names)
+from catheter_common.qos import COMMAND_QOS, STATE_QOS
 
-DEFAULT_ACTUATORS = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 CONNECT_ATTEMPTS = 3        # at start, before a bus failure counts as a configuration error
 CONNECT_RETRY_DELAY = 0.2  # s
-
-
-def _distinct(values):
-    if not values:
-        return 'needs at least one entry'
-    if len(set(values)) != len(values):
-        return 'entries must be distinct'
-    return None
-
-
-def _choice(*options):
-    return lambda value: None if value in options else f'expected one of {list(options)}'
 
 
 PARAMETERS = {
@@ -62,9 +52,9 @@ PARAMETERS = {
                   check=lambda v: None if v else 'needs a device path'),
     'baud': Param(1_000_000, 'Bus speed, bit/s: an XL330 Baud Rate(8) setting.',
                   check=lambda v: None if v in ct.BAUD_CODES else f'expected one of {sorted(ct.BAUD_CODES)}'),
-    'ids': Param([1, 2, 3, 4], 'Servo ID per actuator, in actuator order.', check=_distinct),
-    'actuator_names': Param(DEFAULT_ACTUATORS, 'Actuator names, as in rack_command.',
-                            check=_distinct),
+    'ids': Param([1, 2, 3, 4], 'Servo ID per actuator, in actuator order.', check=distinct),
+    'actuator_names': Param(list(DEFAULT_ACTUATORS), 'Actuator names, as in rack_command.',
+                            check=distinct_names),
     'directions': Param([1, 1, 1, 1], 'Per actuator +1/-1: servo rotation sign that moves the '
                         'rack in +x (pulls the pair\'s first tendon).',
                         check=lambda v: None if all(d in (1, -1) for d in v) else 'each must be 1 or -1'),
@@ -92,11 +82,11 @@ PARAMETERS = {
                               min=0.0, max=2.54),
     'return_delay': Param(0, 'Return Delay Time(9), us (2 us steps).', min=0, max=508),
     'operating_mode': Param('current_based_position', 'current_based_position or extended_position.',
-                            check=_choice(*core.OPERATING_MODES)),
+                            check=choice(*core.OPERATING_MODES)),
     'safe_state_on_exit': Param('hold', 'On SIGINT/SIGTERM: hold (torque on at the present '
-                                'position) or torque_off.', check=_choice('hold', 'torque_off')),
+                                'position) or torque_off.', check=choice('hold', 'torque_off')),
     'estop_action': Param('hold', 'E-stop: hold (torque on at the present position) or torque_off.',
-                          check=_choice('hold', 'torque_off')),
+                          check=choice('hold', 'torque_off')),
     'enable_on_start': Param(False, 'Enable torque once connected and calibrated.'),
     # An optional linear insertion stage: one more servo on the same bus, a joint beside the racks.
     'stage_joint': Param('', "Joint name of the insertion stage (e.g. insertion); '' when no "

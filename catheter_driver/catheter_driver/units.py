@@ -2,7 +2,7 @@
 
 rack displacement x [m]  <->  pinion angle q = x / r [rad]  <->  ticks
 ``ticks = zero + direction * q * 4096 / (2 pi)``, with the pinion's pitch
-radius ``r = module * teeth / 2`` (DESIGN.md, "The model"). Positive x pulls
+radius ``r = module * teeth / 2`` (docs/design.md, "The kinematic model"). Positive x pulls
 the pair's first tendon; ``direction`` (+1/-1) says which way the servo turns
 for that, ``zero`` is the tick count of the calibrated straight pose.
 No rclpy here.

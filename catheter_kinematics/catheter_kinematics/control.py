@@ -28,19 +28,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catheter_common.names import FRAME_BASE, FRAME_TIP
+
 from .model import CatheterModel
 
 __all__ = [
-    'FRAME_BASE',
-    'FRAME_TIP',
     'BacklashCompensator',
     'ControllerSettings',
     'ResolvedRateController',
     'StepResult',
 ]
 
-FRAME_BASE = 'catheter_base'
-FRAME_TIP = 'catheter_tip'
 
 _TOLERANCE = 1e-12  # constraint slack (m or rad) treated as zero
 # No step moves more than this (m or rad); larger requests (absurd but finite

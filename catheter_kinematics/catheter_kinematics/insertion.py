@@ -28,7 +28,7 @@ class InsertionLimits:
         if not (np.isfinite(self.lower) and np.isfinite(self.upper) and self.lower < self.upper):
             raise ValueError(f'insertion_limits: expected lower < upper, got [{self.lower}, {self.upper}]')
         if not self.speed > 0:
-            raise ValueError(f'insertion_speed_limit: must be > 0 m/s, got {self.speed}')
+            raise ValueError(f'insertion_max_speed: must be > 0 m/s, got {self.speed}')
         if not self.following_window > 0:
             raise ValueError(f'following_window: must be > 0 m, got {self.following_window}')
 

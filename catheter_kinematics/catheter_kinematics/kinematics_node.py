@@ -28,41 +28,26 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Pose, TwistStamped
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from catheter_kinematics.control import FRAME_BASE
-from catheter_kinematics.joint_command import BadCommand, parse_joint_positions
 from catheter_kinematics.loop import MAX_STEP_PERIODS, WAITING_FOR_ZERO, build_loop
-from catheter_kinematics.node_utils import (
-    BadInputReporter,
-    ConfigurationError,
-    Diagnostics,
-    Param,
-    declare_parameters,
-    quiet_at_shutdown,
-    run,
-)
-from catheter_kinematics.qos import COMMAND_QOS, STATE_QOS
+from catheter_common.joint_command import BadCommand, parse_joint_positions
+from catheter_common.names import FRAME_BASE
+from catheter_common.diagnostics import BadInputReporter, Diagnostics
+from catheter_common.entry import quiet_at_shutdown, run
+from catheter_common.params import ConfigurationError, Param, declare_parameters
+from catheter_common.qos import COMMAND_QOS, FEEDBACK_QOS, STATE_QOS
 from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS, declare_robot_model
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 
 __all__ = ['KinematicsNode', 'ROBOT_PARAMETERS', 'INSERTION_PARAMETERS', 'CONTROL_PARAMETERS',
-           'FEEDBACK_QOS', 'MAX_STEP_PERIODS', 'main']
-
-# Feedback: only the newest sample matters, and best effort + volatile match
-# every publisher (our latched driver and sim, and a plain or sensor-data QoS
-# one such as ros2_control's joint_state_broadcaster); at 100 Hz the first
-# sample comes within a period anyway.
-FEEDBACK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                          reliability=ReliabilityPolicy.BEST_EFFORT,
-                          durability=DurabilityPolicy.VOLATILE)
+           'MAX_STEP_PERIODS', 'main']
 
 INSERTION_PARAMETERS = {
     'insertion_joint': Param('', "Joint name of the insertion stage; '' for a handle without one."),
     'insertion_limits': Param([-0.05, 0.30], 'Insertion stage travel [lower, upper], m.'),
-    'insertion_speed_limit': Param(0.01, 'Insertion stage speed limit, m/s.', min=1e-5, max=1.0),
+    'insertion_max_speed': Param(0.01, 'Insertion stage speed limit, m/s.', min=1e-5, max=1.0),
     'insertion_following_window': Param(0.005, 'How far the commanded insertion may run ahead '
                                         'of the measured one, m.', min=1e-5, max=1.0),
 }

@@ -26,20 +26,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .control import (FRAME_BASE, FRAME_TIP, BacklashCompensator, ControllerSettings,
-                      ResolvedRateController)
+from catheter_common.names import (FRAME_BASE, FRAME_TIP, MODE_BEND, MODE_HOLD, MODE_HOMING, MODE_TIP,
+                                   MODE_WAITING)
+
+from .control import BacklashCompensator, ControllerSettings, ResolvedRateController
 from .insertion import InsertionAxis, InsertionLimits
 from .model import CatheterModel, quaternion_from_rotation
 
 __all__ = ['MODE_WAITING', 'MODE_HOLD', 'MODE_TIP', 'MODE_BEND', 'MODE_HOMING', 'MAX_STEP_PERIODS',
            'WAITING_FOR_ZERO', 'Command', 'ConfigurationReport', 'Tick', 'ControlLoop', 'build_loop']
-
-# The values of catheter_msgs/CatheterState.MODE_* (a test checks they agree).
-MODE_WAITING = 'waiting'
-MODE_HOLD = 'hold'
-MODE_TIP = 'tip'
-MODE_BEND = 'bend'
-MODE_HOMING = 'homing'
 
 MAX_STEP_PERIODS = 5  # longest control step, in periods
 
@@ -99,7 +94,7 @@ def build_loop(model, params, stage=None):
     ``damping``, ``segment_weights``, ``following_window``, ``home_speed``,
     ``max_tip_speed``, ``max_bend_rate``); ``stage``: None, or the insertion
     parameters by name (``insertion_joint``, ``insertion_limits``,
-    ``insertion_speed_limit``, ``insertion_following_window``). Raises
+    ``insertion_max_speed``, ``insertion_following_window``). Raises
     ValueError with a message that names the parameter.
     """
     try:
@@ -117,7 +112,7 @@ def build_loop(model, params, stage=None):
             raise ValueError("parameter 'insertion_limits': expected [lower, upper], "
                              f"got {list(stage['insertion_limits'])}")
         try:
-            limits = InsertionLimits(*stage['insertion_limits'], stage['insertion_speed_limit'],
+            limits = InsertionLimits(*stage['insertion_limits'], stage['insertion_max_speed'],
                                      stage['insertion_following_window'])
         except ValueError as exc:
             raise ValueError(f'insertion stage: parameter {exc}') from None

@@ -2,7 +2,7 @@
 
 No rclpy here: the kinematics node, the simulator and the tests build a
 :class:`RobotDescription` from a plain dict (as read from ROS parameters or a
-YAML file) or take :func:`default`, the robot of ``DESIGN.md``.
+YAML file) or take :func:`default`, the robot of ``docs/design.md``.
 
 Units are SI: lengths in m, angles in rad, speeds in m/s. The insertion
 stage is not part of it: see ``insertion.py``. Segments are
@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from catheter_common.names import DEFAULT_ACTUATORS
 
 __all__ = [
     'DEFAULTS',
@@ -127,7 +129,7 @@ class RobotDescription:
         return np.array([getattr(item, field) for item in items], dtype=float)
 
 
-# The robot of DESIGN.md and the paper. Values the paper gives: pitch radius
+# The robot of docs/design.md and the paper. Values the paper gives: pitch radius
 # (200 um channels on a 2 mm body around a 1.1 mm lumen, about 0.78 mm), the
 # bend limits (38 and 36 deg), the 45 deg offset of segment 2 and the 6 cm rack
 # travel. Our choices: segment lengths (70 + 50 mm, the 12 cm steerable tip of
@@ -138,7 +140,7 @@ DEFAULTS: dict[str, Any] = {
     'segment_offsets': [0.0, math.radians(45.0)],
     'pitch_radii': [0.00078, 0.00078],
     'bend_limits': [math.radians(38.0), math.radians(36.0)],
-    'actuator_names': ['rack_1', 'rack_2', 'rack_3', 'rack_4'],
+    'actuator_names': list(DEFAULT_ACTUATORS),
     'actuator_segments': [1, 1, 2, 2],
     'actuator_angles': [0.0, math.pi / 2, 0.0, math.pi / 2],
     'actuator_directions': [1, 1, 1, 1],
@@ -156,7 +158,7 @@ _ACTUATOR_FIELDS = (
 
 
 def default() -> RobotDescription:
-    """The two-segment, four-rack catheter of DESIGN.md."""
+    """The two-segment, four-rack catheter of docs/design.md."""
     return from_dict(DEFAULTS)
 
 

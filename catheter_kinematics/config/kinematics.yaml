@@ -4,7 +4,7 @@
 # See catheter_kinematics/README.md for the model and where each value comes from.
 kinematics_node:
   ros__parameters:
-    # --- robot description: 2 segments, 4 racks (DESIGN.md) ---
+    # --- robot description: 2 segments, 4 racks (docs/design.md) ---
     # Our choice (the paper gives none): 70 + 50 mm, the 12 cm steerable tip of
     # the paper's FEM study, the softer distal segment the shorter.
     segment_lengths: [0.070, 0.050]
@@ -41,5 +41,5 @@ kinematics_node:
     # as the simulator's stage ---
     insertion_joint: ''
     insertion_limits: [-0.05, 0.30]   # m
-    insertion_speed_limit: 0.01       # m/s
+    insertion_max_speed: 0.01         # m/s
     insertion_following_window: 0.005 # m the commanded stage may run ahead of the measured

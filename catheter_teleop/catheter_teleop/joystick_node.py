@@ -22,21 +22,17 @@ from pathlib import Path
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from catheter_common.qos import JOY_QOS
 from sensor_msgs.msg import Joy
 
-from catheter_kinematics.node_utils import (BadInputReporter, ConfigurationError, Diagnostics, Param,
-                                            declare_parameters, run)
+from catheter_common.diagnostics import BadInputReporter, Diagnostics
+from catheter_common.entry import run
+from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_teleop.device import JoystickDevice
 from catheter_teleop.mapping import Mapping, MappingError, load_mapping
 from catheter_teleop.pad import BadJoy, PadState
 from catheter_teleop.ros_io import SHARED_PARAMETERS, CommandOutput, limits_from, speed_steps_from
-from catheter_teleop.teleop import MODES, MODE_SEGMENT, TeleopController, arming_ticks
-
-# Joy carries button presses, so none may be dropped between two ticks: a
-# short reliable queue, volatile (an old pad state is no use to a late start).
-JOY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+from catheter_teleop.teleop import MODES, MODE_BEND, TeleopController, arming_ticks
 
 INPUTS = ('device', 'joy')
 
@@ -52,7 +48,7 @@ PARAMETERS = {
                          min=0.05, max=10.0),
     'mapping': Param('xbox', 'Pad mapping: a YAML file, or the name of one in share/catheter_teleop/config '
                      '(xbox, generic_2stick).', check=lambda v: None if v else 'must not be empty'),
-    'initial_mode': Param(MODE_SEGMENT, "Mode at start: 'segment' (one stick per segment) or 'tip'.",
+    'initial_mode': Param(MODE_BEND, "Mode at start: 'bend' (one stick per segment) or 'tip'.",
                           check=lambda v: None if v in MODES else f'must be one of {MODES}'),
     **SHARED_PARAMETERS,
 }

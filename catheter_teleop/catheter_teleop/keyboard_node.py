@@ -23,7 +23,9 @@ import tty
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
-from catheter_kinematics.node_utils import ConfigurationError, Diagnostics, Param, declare_parameters, run
+from catheter_common.diagnostics import Diagnostics
+from catheter_common.entry import run
+from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_teleop.keyboard import HELP, KeyboardTeleop, KeyDecoder
 from catheter_teleop.ros_io import SHARED_PARAMETERS, CommandOutput, limits_from, speed_steps_from
 from catheter_teleop.teleop import arming_ticks

@@ -14,15 +14,13 @@ from geometry_msgs.msg import TwistStamped
 from rclpy.duration import Duration
 from std_srvs.srv import Trigger
 
-from catheter_kinematics.node_utils import ConfigurationError, Param
-from catheter_kinematics.qos import COMMAND_QOS
+from catheter_common.names import FRAME_TIP
+from catheter_common.params import ConfigurationError, Param
+from catheter_common.qos import COMMAND_QOS
 from catheter_msgs.msg import BendVelocity
 from catheter_teleop.shaping import SpeedSteps
 from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand, Command, Limits,
                                     StepOutput, TipCommand)
-
-TIP_FRAME = 'catheter_tip'  # tip_velocity is always expressed in the tip frame
-
 
 def _service_name(value):
     return None if value else 'must not be empty'
@@ -103,7 +101,7 @@ class CommandOutput:
         if isinstance(command, TipCommand):
             message = TwistStamped()
             message.header.stamp = stamp
-            message.header.frame_id = TIP_FRAME
+            message.header.frame_id = FRAME_TIP  # the teleops steer in the tip frame
             message.twist.linear.x, message.twist.linear.y = command.x, command.y
             message.twist.linear.z = command.z  # the insertion stage rate, m/s
             self._tip.publish(message)

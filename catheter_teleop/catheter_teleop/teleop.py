@@ -31,13 +31,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Union
 
+from catheter_common.names import MODE_BEND, MODE_TIP
 from catheter_teleop.mapping import Mapping, PedalSpec, StickSpec
 from catheter_teleop.pad import PadSnapshot
 from catheter_teleop.shaping import SpeedSteps, shape_pedal, shape_stick
 
-MODE_TIP = 'tip'
-MODE_SEGMENT = 'segment'
-MODES = (MODE_TIP, MODE_SEGMENT)
+MODES = (MODE_TIP, MODE_BEND)  # tip_velocity, or bend_velocity with one stick per segment
 
 #: s of zero commands a deadman press (the keyboard: a first motion key) sends before
 #: motion: kinematics_node re-arms on any one of them, even when busy for that long
@@ -131,7 +130,7 @@ class TeleopController:
     """The gamepad state machine (see the module docstring for its rules)."""
 
     def __init__(self, mapping: Mapping, limits: Limits, speed: SpeedSteps,
-                 initial_mode: str = MODE_SEGMENT, arming_ticks: int = 1) -> None:
+                 initial_mode: str = MODE_BEND, arming_ticks: int = 1) -> None:
         if initial_mode not in MODES:
             raise ValueError(f'initial_mode must be one of {MODES}, got {initial_mode!r}')
         if arming_ticks < 1:
@@ -180,7 +179,7 @@ class TeleopController:
             out.notes.append(f'speed scale {self.speed.scale:g}')
         if pad.was_pressed(button('mode')):
             self._disengage(out, 'mode switch')
-            self._mode = MODE_SEGMENT if self._mode == MODE_TIP else MODE_TIP
+            self._mode = MODE_BEND if self._mode == MODE_TIP else MODE_TIP
             out.notes.append(f'{self._mode} mode (press the deadman again to move)')
             blocked = True
 

@@ -8,7 +8,7 @@ joystick_node:
     reopen_interval: 1.0          # s between attempts to open a missing device
     joy_timeout: 0.5              # s without Joy before the pad counts as lost (input: joy)
     mapping: xbox                 # a name in this folder (xbox, generic_2stick) or a YAML path
-    initial_mode: segment         # segment or tip
+    initial_mode: bend            # bend (one stick per segment) or tip
     rate: 50.0                    # Hz while the deadman is held
     max_tip_speed: 0.005          # m/s (5 mm/s)
     max_bend_rate: 0.17453292519943295  # rad/s (10 deg/s)

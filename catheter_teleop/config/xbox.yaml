@@ -9,7 +9,7 @@ trigger_deadzone: 0.05  # fraction of trigger travel
 
 buttons:
   deadman: 4       # LB: hold to move, release to stop
-  mode: 6          # Back (View): tip mode <-> segment mode
+  mode: 6          # Back (View): tip mode <-> bend mode
   estop: 1         # B
   clear_fault: 2   # X
   home: 7          # Start (Menu): straighten the catheter

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-import matching
+from bench import matching
 from catheter_kinematics import robot
 from catheter_kinematics.model import CatheterModel
 

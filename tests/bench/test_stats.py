@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-import stats
+from bench import stats
 
 
 def test_percentiles_ignore_missing_samples():

@@ -6,7 +6,7 @@ from catheter_driver.bus import DynamixelBus
 from catheter_driver.emulator import EmulatedBus
 from catheter_driver.emulator_pty import PtyEmulator
 
-from driver_helpers import BAUD, IDS
+from tests.driver.driver_helpers import BAUD, IDS
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ from catheter_driver.bus import (BusConfig, CommunicationError, DynamixelBus,
                                  IdentificationError, PortError)
 from catheter_driver.emulator_pty import send_command
 
-from driver_helpers import BAUD, IDS, wait_until
+from tests.driver.driver_helpers import BAUD, IDS, wait_until
 
 
 def test_identify_and_configure(bus, emulator):

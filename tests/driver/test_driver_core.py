@@ -10,9 +10,9 @@ from catheter_driver import control_table as ct
 from catheter_driver import driver_core as core
 from catheter_driver.bus import BusConfig, DynamixelBus
 from catheter_driver.units import pitch_radius
-from catheter_kinematics.joint_command import BadCommand
+from catheter_common.joint_command import BadCommand
 
-from driver_helpers import BAUD, IDS, wait_until
+from tests.driver.driver_helpers import BAUD, IDS, wait_until
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 RADIUS = pitch_radius(0.0005, 20)

@@ -12,7 +12,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from catheter_driver.emulator_pty import send_command
 
-from driver_helpers import wait_until
+from tests.driver.driver_helpers import wait_until
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 DIRECTIONS = [1, -1, 1, -1]

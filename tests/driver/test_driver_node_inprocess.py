@@ -7,9 +7,9 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from catheter_driver.driver_node import DriverNode
-from catheter_kinematics.node_utils import ConfigurationError
+from catheter_common.params import ConfigurationError
 
-from driver_helpers import FakeBus
+from tests.driver.driver_helpers import FakeBus
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 

@@ -8,8 +8,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from catheter_kinematics import robot as robot_module
-from catheter_kinematics.control import (
-    FRAME_TIP, BacklashCompensator, ControllerSettings, ResolvedRateController)
+from catheter_common.names import FRAME_TIP
+from catheter_kinematics.control import BacklashCompensator, ControllerSettings, ResolvedRateController
 from catheter_kinematics.model import CatheterModel
 
 DT = 0.01  # s, the node's default period

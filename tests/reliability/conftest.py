@@ -2,7 +2,7 @@
 
 import pytest
 
-from netns import TwoHosts, cannot_create_namespaces
+from tests.reliability.netns import TwoHosts, cannot_create_namespaces
 
 
 @pytest.fixture

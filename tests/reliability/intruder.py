@@ -19,7 +19,7 @@ from geometry_msgs.msg import TwistStamped
 from rclpy.executors import ExternalShutdownException
 from sensor_msgs.msg import JointState
 
-from catheter_kinematics.qos import COMMAND_QOS
+from catheter_common.qos import COMMAND_QOS
 from observer import QOS
 
 

@@ -19,7 +19,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from catheter_kinematics.node_utils import apply_discovery_default
+from catheter_common.discovery import apply_discovery_default
 from catheter_msgs.msg import BendVelocity
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,

@@ -30,7 +30,7 @@ KINEMATICS = {'rate': 50.0, 'command_timeout': COMMAND_TIMEOUT, 'diagnostics_per
 
 
 def joystick_params(device):
-    return {'rate': 50.0, 'device': str(device), 'initial_mode': 'segment',
+    return {'rate': 50.0, 'device': str(device), 'initial_mode': 'bend',
             'initial_speed_step': 2, 'max_bend_rate': 0.5}
 
 

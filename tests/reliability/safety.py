@@ -24,7 +24,7 @@ import json
 import math
 from dataclasses import dataclass, field
 
-from catheter_kinematics.joint_command import TRAVEL_ROUNDING
+from catheter_common.joint_command import TRAVEL_ROUNDING
 
 TICKS_PER_REV = 4096
 

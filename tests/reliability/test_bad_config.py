@@ -23,13 +23,14 @@ from rclpy.parameter import Parameter
 from catheter_driver import driver_node
 from catheter_driver.calibration import CalibrationError, load_calibration
 from catheter_kinematics import kinematics_node
-from catheter_kinematics.node_utils import ConfigurationError
+from catheter_common.params import ConfigurationError
 from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
-from catheter_sim import operator_node, sim_node, task_node
+from catheter_sim.handle import sim_node
+from catheter_sim.scenes import task_node
+from catheter_sim.scripted import scripted_operator_node as operator_node
 from catheter_teleop import joystick_node, keyboard_node
 
-sys.path.insert(0, str(Path(__file__).parent.parent / 'driver'))
-from driver_helpers import FakeBus  # noqa: E402
+from tests.driver.driver_helpers import FakeBus
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 

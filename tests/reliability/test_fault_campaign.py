@@ -39,18 +39,17 @@ from catheter_driver import control_table as ct
 from catheter_driver.emulator import EmulatedBus
 from catheter_driver.emulator_pty import COMMANDS, PtyEmulator, apply_command, send_command
 
-from reliability_helpers import DriverStatus, emulator_ready
-from safety import (Geometry, Tally, followed, goals_outside_travel, large_goal_steps,
+from tests.reliability.reliability_helpers import DriverStatus, emulator_ready
+from tests.reliability.safety import (Geometry, Tally, followed, goals_outside_travel, large_goal_steps,
                     last_taken, outside_travel, unwrap_turns)
 
-sys.path.insert(0, str(Path(__file__).parent.parent / 'teleop'))
-from fake_pad import AXIS_FULL, FakePad  # noqa: E402
+from tests.teleop.fake_pad import AXIS_FULL, FakePad
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 IDS = (1, 2, 3, 4)
 # Away from the 4096-tick wrap (2 mm of rack = 261 ticks): a power cycle keeps the turn
-# count here. Past the wrap see the two turn-count regression tests below, and the report
-# of issue #9 (the window between a power cycle and its detection).
+# count here. Past the wrap see the two turn-count regression tests below (the window
+# between a power cycle and its detection).
 START_TICKS = (1000, 2000, 3000, 3500)
 DIRECTIONS = (1, -1, 1, -1)
 RADIUS = 0.005              # pinion: module 0.5 mm, 20 teeth
@@ -257,7 +256,7 @@ class Session:
             'rate': RATE, 'pitch_radii': [0.004, 0.004], 'rack_travel': [0.003] * 4,
             'rack_speed_limit': [0.005] * 4, 'home_speed': 1.0})
         graph.start('joystick_node', name='joystick_node', params={
-            'rate': RATE, 'device': self.pad.path, 'initial_mode': 'segment',
+            'rate': RATE, 'device': self.pad.path, 'initial_mode': 'bend',
             'initial_speed_step': 2, 'max_bend_rate': 0.6})
         probe.wait_for_subscribers('bend_velocity', timeout=30.0)
         probe.wait_for_publishers('rack_command', timeout=30.0)

@@ -23,12 +23,11 @@ from catheter_driver.emulator_pty import send_command
 from catheter_kinematics.loop import WAITING_FOR_ZERO
 from catheter_teleop.js_event import JsEvent
 
-from robot_graph import (AXIS_FULL, COMMAND_TIMEOUT, DEADMAN, FOLLOWING_WINDOW, HOLD_BOUND, KINEMATICS, LX,
+from tests.reliability.robot_graph import (AXIS_FULL, COMMAND_TIMEOUT, DEADMAN, FOLLOWING_WINDOW, HOLD_BOUND, KINEMATICS, LX,
                          METRES_PER_TICK, NAMES, TRIGGERS_AT_REST, WATCHDOG_TIMEOUT, ZERO_TICKS, driver_params,
                          joystick_params, largest_step, last_motion, start_robot)
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'teleop'))
-from fake_pad import FakePad  # noqa: E402
+from tests.teleop.fake_pad import FakePad
 
 TICK = METRES_PER_TICK
 MOVED = 20 * TICK        # motion before the kill: 0.15 mm, about 0.4 s

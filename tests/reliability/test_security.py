@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-import observer
-from harness import DomainAllocator
-from netns import OPERATOR_ADDRESS, ROBOT_ADDRESS, dds_environment
+from tests.reliability import observer
+from tests.harness import DomainAllocator
+from tests.reliability.netns import OPERATOR_ADDRESS, ROBOT_ADDRESS, dds_environment
 
 REPOSITORY = Path(__file__).resolve().parents[2]
 VENV_LIB = Path(sys.prefix) / 'lib'

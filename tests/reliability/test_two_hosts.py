@@ -16,13 +16,12 @@ from pathlib import Path
 import numpy as np
 
 
-import observer
-from netns import OPERATOR_ADDRESS, ROBOT_ADDRESS, dds_environment
-from robot_graph import (AXIS_FULL, COMMAND_TIMEOUT, DEADMAN, HOLD_BOUND, KINEMATICS, LX, METRES_PER_TICK,
+from tests.reliability import observer
+from tests.reliability.netns import OPERATOR_ADDRESS, ROBOT_ADDRESS, dds_environment
+from tests.reliability.robot_graph import (AXIS_FULL, COMMAND_TIMEOUT, DEADMAN, HOLD_BOUND, KINEMATICS, LX, METRES_PER_TICK,
                          TRIGGERS_AT_REST, joystick_params, last_motion, start_robot)
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'teleop'))
-from fake_pad import FakePad  # noqa: E402
+from tests.teleop.fake_pad import FakePad
 
 MOVED = 20 * METRES_PER_TICK
 DISCOVERY_TIMEOUT = 30.0  # s (1-4 s measured)

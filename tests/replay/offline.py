@@ -11,7 +11,7 @@ at each tick) and compares what it publishes with the recording:
 - an input sample logged at ``t`` arrived while the node's clock read the
   last /clock step before ``t`` (the start, for a sample logged at the
   start), and is in force from the first tick at or after ``t``
-  (catheter_sim.playback);
+  (catheter_sim.bags.playback);
 - feedback: the node used the newest joint_states it had received, which
   is sim_node's sample of a neighbouring tick (usually the one before;
   later, when its tick callback ran late); which one is a race between two
@@ -33,8 +33,8 @@ import numpy as np
 from catheter_kinematics import robot as robot_description
 from catheter_kinematics.model import CatheterModel
 
-import replaying
-from replaying import Recording, positions, stamp_ns
+from tests.replay import replaying
+from tests.replay.replaying import Recording, positions, stamp_ns
 
 TOLERANCE = 1e-9          # m and rad: what "the same" means for the offline replay
 FEEDBACK_MATCH = 1e-12    # rad: a joint_states sample explains the reported measured state

@@ -23,13 +23,12 @@ import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path[:0] = [str(HERE), str(HERE.parent)]
 
-from harness import DomainAllocator, Graph, Probe  # noqa: E402
+from tests.harness import DomainAllocator, Graph, Probe
 
-import offline  # noqa: E402
-import replaying  # noqa: E402
-import sessions  # noqa: E402
+from tests.replay import offline
+from tests.replay import replaying
+from tests.replay import sessions
 
 
 # A golden run may lose this many control periods to missed ticks (a busy machine);

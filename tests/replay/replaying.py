@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 from std_srvs.srv import Trigger
 
-from catheter_sim.bag_format import (CLOCK_TOPIC, CONTRACT_TYPES, INPUT_TOPICS, BagWriter,
+from catheter_sim.bags.bag_format import (CLOCK_TOPIC, CONTRACT_TYPES, INPUT_TOPICS, BagWriter,
                                      absolute_topic, bag_info, deserialize, read_messages)
-from catheter_sim.bag_qos import CONTRACT_QOS, to_bag_qos
+from catheter_sim.bags.bag_qos import CONTRACT_QOS, to_bag_qos
 
-import sessions
+from tests.replay import sessions
 
 GOLDEN = Path(__file__).parent / 'golden'
 ACTUATORS = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
@@ -31,7 +31,7 @@ PLAY_TIMEOUT_MARGIN = 30.0     # s of wall time beyond the session's own length
 def run_session(group, probe, input_bag, output_bag, playback_duration=None, tag=''):
     """Start the graph, play ``input_bag``'s inputs into it, record its outputs to ``output_bag``.
 
-    ``group`` is a catheter_sim.processes.ProcessGroup and ``probe`` a
+    ``group`` is a catheter_sim.bringup.processes.ProcessGroup and ``probe`` a
     harness.Probe in its domain (the tests' ``graph`` and ``probe``
     fixtures). Every process starts at once; the player, started paused
     (holding /clock at the start), is resumed when the recorder has matched

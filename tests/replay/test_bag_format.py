@@ -12,9 +12,9 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from catheter_sim.bag_format import (CONTRACT_TYPES, BagError, BagWriter, bag_info, deserialize,
+from catheter_sim.bags.bag_format import (CONTRACT_TYPES, BagError, BagWriter, bag_info, deserialize,
                                      message_definitions_folder, offered_qos, read_messages, typestore)
-from catheter_sim.playback import Playback
+from catheter_sim.bags.playback import Playback
 
 MS = 1_000_000
 

@@ -89,7 +89,7 @@ def test_an_insertion_stage_is_one_more_joint_driven_by_the_insertion_rate():
     model = CatheterModel(robot_description.default())
     loop = loop_module.build_loop(model, PARAMS, {
         'insertion_joint': 'insertion', 'insertion_limits': [-0.05, 0.30],
-        'insertion_speed_limit': 0.01, 'insertion_following_window': 0.005})
+        'insertion_max_speed': 0.01, 'insertion_following_window': 0.005})
     loop.set_measured([0.0, 0.0, 0.0, 0.0, 0.02])
     assert loop.step(0).rack_command[-1] == 0.02
     _arm(loop, 1 * MS)

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from catheter_sim.rack_dynamics import RackSimulator
+from catheter_sim.handle.rack_dynamics import RackSimulator
 
 
 def test_follows_target_at_max_speed():

@@ -15,11 +15,10 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path[:0] = [str(HERE.parent), str(HERE)]
 
-from geometry_msgs.msg import TwistStamped  # noqa: E402
-from fake_pad import AXIS_FULL, FakePad  # noqa: E402
-from harness import DomainAllocator, Graph, Probe  # noqa: E402
+from geometry_msgs.msg import TwistStamped
+from tests.teleop.fake_pad import AXIS_FULL, FakePad
+from tests.harness import DomainAllocator, Graph, Probe
 
 RATE = 50.0
 

@@ -9,7 +9,7 @@ from sensor_msgs.msg import Joy
 from std_srvs.srv import Trigger
 
 from catheter_msgs.msg import BendVelocity
-from fake_pad import AXIS_FULL, FakePad
+from tests.teleop.fake_pad import AXIS_FULL, FakePad
 
 DEADMAN, MODE, ESTOP, HOME = 4, 6, 1, 7
 LX, LY, RX, RY = 0, 1, 3, 4
@@ -129,7 +129,7 @@ def test_mode_switch_speed_steps_and_segment_mode(device_graph, probe):
     pad.button(MODE, False)
     pad.button(0, True)  # A: speed down to 0.5
     # A tick that switches modes never engages: press the deadman after it.
-    probe.wait_until(lambda: 'segment mode' in process.output(), 5.0, 'the mode switch')
+    probe.wait_until(lambda: 'bend mode' in process.output(), 5.0, 'the mode switch')
     pad.button(DEADMAN, True)
     pad.axis(LY, -AXIS_FULL)  # segment 1 +v
     pad.axis(RX, AXIS_FULL)  # segment 2 +u

@@ -10,7 +10,7 @@ from catheter_teleop.js_event import JsEvent
 from catheter_teleop.mapping import load_mapping
 from catheter_teleop.pad import BadJoy, PadState
 from catheter_teleop.shaping import SpeedSteps
-from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, MODE_SEGMENT, MODE_TIP,
+from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, MODE_BEND, MODE_TIP,
                                     BendCommand, Limits, TeleopController, TipCommand, arming_ticks)
 
 XBOX = load_mapping(Path(__file__).resolve().parents[2] / 'catheter_teleop' / 'config' / 'xbox.yaml')
@@ -108,7 +108,7 @@ def test_tip_mode_maps_the_left_stick_to_the_tip_frame():
 
 
 def test_segment_mode_one_stick_per_segment():
-    rig = Rig(mode=MODE_SEGMENT)
+    rig = Rig(mode=MODE_BEND)
     rig.button(DEADMAN, True)
     rig.axis(LY, -FULL)  # left up: segment 1 +v
     rig.axis(RX, FULL)  # right stick right: segment 2 +u
@@ -204,7 +204,7 @@ def test_mode_switch_stops_the_old_stream_and_needs_a_fresh_press():
     rig.button(MODE, True)
     out = rig.tick()
     assert out.commands == [TipCommand()]
-    assert rig.teleop.mode == MODE_SEGMENT
+    assert rig.teleop.mode == MODE_BEND
     assert rig.tick().commands == []
     rig.button(DEADMAN, False)
     rig.tick()
@@ -243,7 +243,7 @@ def test_triggers_drive_insertion_in_both_modes():
 
 
 def test_a_trigger_never_seen_at_rest_does_nothing():
-    rig = Rig(mode=MODE_SEGMENT)
+    rig = Rig(mode=MODE_BEND)
     rig.lose()  # then a Joy source that reports 0 (half pressed) for untouched triggers
     rig.connected = True
     rig.pad.apply_joy([0.0] * 6, [0] * 11)
@@ -317,7 +317,7 @@ def magnitude(command):
 
 
 @settings(max_examples=150, deadline=None)
-@given(ticks, st.sampled_from([MODE_TIP, MODE_SEGMENT]))
+@given(ticks, st.sampled_from([MODE_TIP, MODE_BEND]))
 def test_motion_only_with_the_deadman_held_and_never_beyond_the_limits(sequence, mode):
     rig = Rig(mode=mode)
     for events, connected in sequence:

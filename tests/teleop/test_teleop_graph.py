@@ -5,7 +5,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 
-from fake_pad import AXIS_FULL, FakePad
+from tests.teleop.fake_pad import AXIS_FULL, FakePad
 
 DEADMAN, LX, LY = 4, 0, 1
 RATE = 50.0  # Hz, every node: light on a shared machine
@@ -15,7 +15,7 @@ def racks(message):
     return np.array(message.position)
 
 
-@pytest.mark.parametrize('mode', ['segment', 'tip'])
+@pytest.mark.parametrize('mode', ['bend', 'tip'])
 def test_holding_the_deadman_and_pushing_a_stick_moves_the_racks_and_release_stops_them(
         graph, probe, tmp_path, mode):
     pad = FakePad(tmp_path / 'js0')

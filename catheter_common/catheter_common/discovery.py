@@ -1,0 +1,47 @@
+"""The discovery default of every entry point: this machine only, unless the user opts in.
+
+Must run before ``rclpy.init``: the middleware reads the environment then.
+"""
+
+import os
+from pathlib import Path
+
+LOOPBACK_PROFILE = 'fastdds_loopback_only.xml'
+PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+
+def loopback_profile():
+    """Path of the Fast DDS loopback-only profile: the installed share/ copy, else the source."""
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+        try:
+            candidate = Path(get_package_share_directory('catheter_common')) / 'config' / LOOPBACK_PROFILE
+            if candidate.is_file():
+                return candidate
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    return Path(__file__).resolve().parents[1] / 'config' / LOOPBACK_PROFILE
+
+
+def apply_discovery_default(environ=os.environ):
+    """Discovery on this machine only unless the user opted in to more.
+
+    ROS_AUTOMATIC_DISCOVERY_RANGE unset means LOCALHOST. LOCALHOST without ROS_STATIC_PEERS
+    and without a profile of the user's also gets, for Fast DDS, the loopback-only profile:
+    Fast DDS's LOCALHOST alone still answers a host elsewhere that names this one in its
+    ROS_STATIC_PEERS. Returns what it set (name -> value).
+    """
+    chosen = {}
+    if not environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'):
+        chosen['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    local = (environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'LOCALHOST') == 'LOCALHOST'
+    if (local and not environ.get('ROS_STATIC_PEERS')
+            and not any(environ.get(name) for name in PROFILE_VARIABLES)
+            and environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') == 'rmw_fastrtps_cpp'):
+        profile = loopback_profile()
+        if profile.is_file():
+            chosen['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
+    environ.update(chosen)
+    return chosen

@@ -1,0 +1,1 @@
+"""Bring-up: process groups, the observer node, catheter_demo and its figure."""

@@ -1,0 +1,1 @@
+"""The simulated handle: sim_node and the rack dynamics it runs (no physics of the catheter)."""

@@ -1,0 +1,1 @@
+"""Task scenes: the scene files, scoring of rings and branches, markers, task_node."""

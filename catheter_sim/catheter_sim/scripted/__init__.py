@@ -1,0 +1,1 @@
+"""The scripted operator of the demo: a planned pose per target, steered closed loop."""

@@ -1,0 +1,117 @@
+"""The layering of the six packages, read from their code and package.xml files.
+
+catheter_common is node plumbing (no model, no hardware); catheter_driver and
+catheter_teleop stand on catheter_common and catheter_msgs only;
+catheter_kinematics is the model, the controller and its node; catheter_sim
+stands on top. No cycle between packages, and every package.xml names the
+catheter packages its code imports.
+"""
+
+import ast
+import xml.etree.ElementTree as ElementTree
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PACKAGES = ('catheter_msgs', 'catheter_common', 'catheter_kinematics', 'catheter_driver',
+            'catheter_teleop', 'catheter_sim')
+PYTHON_PACKAGES = PACKAGES[1:]
+
+
+def imported_modules(path):
+    """Every module name a Python file imports, at any depth (functions included)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module)
+    return names
+
+
+def package_imports(package):
+    """module file -> the top-level names it imports, for every module of ``package``."""
+    return {path: {name.split('.')[0] for name in imported_modules(path)}
+            for path in sorted((ROOT / package / package).rglob('*.py'))}
+
+
+def declared_dependencies(package):
+    """The names of a package.xml's depend / exec_depend / build_depend entries."""
+    root = ElementTree.parse(ROOT / package / 'package.xml').getroot()
+    tags = ('depend', 'exec_depend', 'build_depend', 'build_export_depend', 'test_depend')
+    return {element.text.strip() for tag in tags for element in root.iter(tag)}
+
+
+def catheter_imports(package):
+    """The other catheter packages that ``package``'s code imports."""
+    return {name for names in package_imports(package).values() for name in names
+            if name in PACKAGES and name != package}
+
+
+def test_every_package_is_an_ament_package():
+    for package in PACKAGES:
+        assert (ROOT / package / 'package.xml').is_file(), package
+    for package in PYTHON_PACKAGES:
+        assert (ROOT / package / 'setup.py').is_file(), package
+        assert (ROOT / package / 'resource' / package).is_file(), package
+
+
+@pytest.mark.parametrize('package', ['catheter_driver', 'catheter_teleop'])
+def test_driver_and_teleop_stand_on_common_and_msgs_only(package):
+    assert catheter_imports(package) <= {'catheter_common', 'catheter_msgs'}
+    assert 'catheter_kinematics' not in declared_dependencies(package)
+
+
+def test_common_imports_no_model_and_no_other_catheter_package():
+    for path, names in package_imports('catheter_common').items():
+        others = {n for n in names if n.startswith('catheter_') and n != 'catheter_common'}
+        assert others <= {'catheter_msgs'}, f'{path.relative_to(ROOT)} imports {sorted(others)}'
+    assert not {'catheter_kinematics', 'catheter_driver', 'catheter_teleop', 'catheter_sim'} \
+        & declared_dependencies('catheter_common')
+
+
+def test_package_xml_names_every_catheter_package_the_code_imports():
+    for package in PYTHON_PACKAGES:
+        missing = catheter_imports(package) - declared_dependencies(package)
+        assert not missing, f'{package}/package.xml does not name {sorted(missing)}'
+
+
+def test_no_import_cycle_between_packages():
+    graph = {package: catheter_imports(package) for package in PYTHON_PACKAGES}
+    done, path = set(), []
+
+    def visit(package):
+        if package in path:
+            raise AssertionError('import cycle: ' + ' -> '.join(path[path.index(package):] + [package]))
+        if package in done:
+            return
+        path.append(package)
+        for dependency in sorted(graph.get(package, ())):
+            visit(dependency)
+        path.pop()
+        done.add(package)
+
+    for package in PYTHON_PACKAGES:
+        visit(package)
+
+
+def test_pure_modules_import_no_rclpy():
+    """The logic the nodes adapt is testable without ROS: these modules never import rclpy."""
+    pure = {
+        'catheter_common': ['names.py', 'joint_command.py'],
+        'catheter_kinematics': ['model.py', 'control.py', 'loop.py', 'robot.py', 'insertion.py',
+                                'inverse.py'],
+        'catheter_driver': ['control_table.py', 'units.py', 'protocol.py', 'emulator.py',
+                            'driver_core.py', 'calibration.py'],
+        'catheter_teleop': ['teleop.py', 'mapping.py', 'pad.py', 'shaping.py', 'js_event.py',
+                            'keyboard.py', 'device.py'],
+        'catheter_sim': ['handle/rack_dynamics.py', 'scenes/scene.py', 'scenes/tasks.py',
+                         'scripted/scripted_operator.py', 'scripted/planning.py'],
+    }
+    for package, files in pure.items():
+        for name in files:
+            path = ROOT / package / package / name
+            imports = {n.split('.')[0] for n in imported_modules(path)}
+            assert 'rclpy' not in imports, f'{path.relative_to(ROOT)} imports rclpy'

@@ -178,6 +178,10 @@ class JoystickNode(Node):
             statuses.append(self.joy_input.diagnostic_status())
         self.diagnostics.publish(statuses)
 
+    def on_exit(self) -> None:
+        """Stopping is a release: one zero if engaged (run() then waits for its acknowledgement)."""
+        self.output.perform(self.teleop.disengage('stopping'))
+
     def destroy_node(self):
         if self.device is not None:
             self.device.close()

@@ -134,6 +134,10 @@ class KeyboardNode(Node):
         self.terminal.enter()
         self.get_logger().info('resumed: reading keys again')
 
+    def on_exit(self) -> None:
+        """Stopping is a release: one zero if moving (run() then waits for its acknowledgement)."""
+        self.output.perform(self.keys.stop())
+
     def destroy_node(self):
         self.terminal.restore()
         return super().destroy_node()

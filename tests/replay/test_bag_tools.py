@@ -170,6 +170,34 @@ def test_player_plays_an_independently_written_bag_with_its_timing(graph, probe,
           f'range [{errors_ms.min():.2f}, {errors_ms.max():.2f}] ms')
 
 
+EXIT_RUNS = 30  # players that publish their bag and exit, one after the other
+
+
+def test_a_player_that_exits_never_loses_its_last_message_or_clock(graph, probe, tmp_path):
+    """The last sample of a reliable writer that exits at once died with it (1 run in 2 of the
+    suite lost it, measured); bag_play now waits until its subscribers acknowledged it."""
+    start, sent = _independent_bag(tmp_path / 'other', 'mcap', seconds=0.2)
+    tips = probe.collect('tip_velocity', TwistStamped)
+    clocks = probe.collect('/clock', Clock, CLOCK_QOS)
+    lost = []
+    for run in range(EXIT_RUNS):
+        tips.clear()
+        clocks.clear()
+        player = graph.start('bag_play', args=[str(tmp_path / 'other'), '--exit-when-done', '--rate', '4',
+                                               '--wait-for', '/tip_velocity=1', '--wait-for', '/clock=1'],
+                             name=f'bag_play-{run}', expect_exit=True)
+        probe.wait_until(lambda: not player.alive(), EXIT_TIMEOUT, f'bag_play run {run} to finish')
+        assert player.returncode == 0, graph.report()
+        probe.spin_for(0.1)  # anything still in flight arrives now
+        last_tip = tips.messages[-1].twist.linear.x if tips.messages else None
+        last_clock = (clocks.messages[-1].clock.sec * NS + clocks.messages[-1].clock.nanosec
+                      if clocks.messages else None)
+        if last_tip != sent[-1][1] or last_clock != sent[-1][0] + 1000:
+            lost.append((run, last_tip, last_clock))
+    print(f'bag_play exits: last tip_velocity and /clock lost in {len(lost)} of {EXIT_RUNS} runs')
+    assert lost == [], f'runs that lost the last message or clock (run, last x, last clock): {lost}'
+
+
 def test_player_selects_remaps_loops_and_scales_the_rate(graph, probe, tmp_path):
     start, sent = _independent_bag(tmp_path / 'other', 'mcap', seconds=0.3)
     remapped = probe.collect('steer', TwistStamped)

@@ -240,3 +240,35 @@ def test_bad_configuration_fails_fast(graph, params, message):
     process = graph.start('joystick_node', params=params, expect_exit=True)
     assert process.wait(timeout=30.0) == 2
     assert message in process.output()
+
+
+STOP_RUNS = 30  # joystick_nodes stopped with SIGINT while the operator holds the deadman
+
+
+def test_a_stopped_joystick_node_always_delivers_its_zero(graph, probe):
+    """Stopping is a release: the last command a subscriber gets from a stopped
+    joystick_node is a zero, every time (its reliable sample is acknowledged before exit)."""
+    tip = probe.collect('tip_velocity', TwistStamped)
+    diagnostics = probe.collect('diagnostics', DiagnosticArray)
+    joy = probe.publisher('joy', Joy)
+    at_rest = {'axes': [0.0, 0.0, 1.0, 0.0, 0.0, 1.0], 'buttons': [0] * 11}
+    held_up = {'axes': [0.0, 1.0, 1.0, 0.0, 0.0, 1.0], 'buttons': [int(n == DEADMAN) for n in range(11)]}
+    pad = dict(at_rest)
+    probe.node.create_timer(0.02, lambda: joy.publish(Joy(**pad)))  # a pad at 50 Hz
+    last_commands = []
+    for run in range(STOP_RUNS):
+        pad.update(at_rest)
+        tip.clear()
+        diagnostics.clear()
+        process = graph.start('joystick_node', params={**PARAMS, 'input': 'joy'}, name=f'joystick-{run}')
+        diagnostics.wait_for(lambda m: pad_status(m, DiagnosticStatus.OK), timeout=20.0,
+                             what=f'run {run}: the pad connected')
+        pad.update(held_up)  # press the deadman and hold it, stick up
+        tip.wait_for(lambda m: m.twist.linear.y > 0, timeout=5.0, what=f'run {run}: tip motion')
+        assert graph.stop(process) == 0, graph.report()  # SIGINT while the deadman is held
+        probe.spin_for(0.1)
+        last_commands.append(tip.messages[-1])
+    moving_at_the_end = [run for run, m in enumerate(last_commands) if not is_zero_twist(m)]
+    print(f'joystick_node stops: the last command was not a zero in {len(moving_at_the_end)} of '
+          f'{STOP_RUNS} runs')
+    assert moving_at_the_end == []

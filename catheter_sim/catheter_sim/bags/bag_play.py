@@ -41,28 +41,25 @@ import sys
 import time
 from functools import partial
 
-import rclpy
 from builtin_interfaces.msg import Time as TimeMessage
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMessage
 from std_srvs.srv import Trigger
 
-from catheter_common.discovery import apply_discovery_default
+from catheter_common.entry import run
 from catheter_common.params import ConfigurationError
 from catheter_sim.bags.bag_format import (CLOCK_TOPIC, BagError, absolute_topic, bag_info,
-                                     message_class, read_messages)
-from catheter_sim.bags.command_line import add_domain_option, split_ros_args
+                                          message_class, read_messages)
 from catheter_sim.bags.bag_qos import CLOCK_QOS, DEFAULT_QOS, contract_qos, from_bag_qos
+from catheter_sim.bags.command_line import add_domain_option, split_ros_args, with_domain
 from catheter_sim.bags.playback import Playback
 
 NS = 1_000_000_000
 
 
 class BagPlayer(Node):
-    """Plays one bag; ``finished`` completes with the exit code when playback is over."""
+    """Plays one bag; ``exit_code`` becomes the process exit code when playback is over."""
 
     def __init__(self, options, **kwargs):
         super().__init__('bag_play', **kwargs)
@@ -94,7 +91,7 @@ class BagPlayer(Node):
         self.wait_deadline = time.monotonic() + options.wait_timeout
         self.paused = options.start_paused
         self.create_service(Trigger, '~/resume', self.on_resume)
-        self.finished = Future()
+        self.exit_code = None  # set at the end: run() then stops the process in order
         self.published = 0
         # Wall time drives playback even when this node has use_sim_time set.
         self.timer = self.create_timer(step / NS / options.rate, self.on_timer,
@@ -148,7 +145,7 @@ class BagPlayer(Node):
         return response
 
     def on_timer(self):
-        if self.finished.done():
+        if self.exit_code is not None:
             return
         if self.paused or self.waiting:
             # Held at the start, as a paused `ros2 bag play` holds its clock:
@@ -168,7 +165,7 @@ class BagPlayer(Node):
             self.get_logger().info(f'done: {self.published} messages published'
                                    + (' (exiting)' if self.options.exit_when_done else ''))
             if self.options.exit_when_done:
-                self.finished.set_result(0)
+                self.exit_code = 0
 
 
     def _check_subscribers(self):
@@ -179,7 +176,7 @@ class BagPlayer(Node):
             self.get_logger().error('gave up waiting for subscribers: ' + ', '.join(
                 f'{p.topic_name} has {p.get_subscription_count()} of {n}'
                 for p, n in self.waiting.items()))
-            self.finished.set_result(1)
+            self.exit_code = 1
 
     def _publish_clock(self, bag_time):
         self.clock_publisher.publish(ClockMessage(clock=TimeMessage(
@@ -238,23 +235,12 @@ def parse_options(argv):
 def main(args=None):
     own, ros = split_ros_args(list(sys.argv if args is None else args))
     options = parse_options(own)
-    init_kwargs = {} if options.domain_id is None else {'domain_id': options.domain_id}
-    apply_discovery_default()  # this machine only, unless the user opted in
-    rclpy.init(args=ros, **init_kwargs)
-    node = None
-    try:
-        node = BagPlayer(options)
-        rclpy.spin_until_future_complete(node, node.finished)
-        return node.finished.result() if node.finished.done() else 0
-    except ConfigurationError as exc:
-        print(f'[bag_play] configuration error: {exc}', file=sys.stderr, flush=True)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+
+    def bag_play():  # named for run()'s error line
+        return BagPlayer(options)
+
+    # run() waits, at the end, until the last messages and /clock are acknowledged
+    return run(bag_play, with_domain(ros, options.domain_id))
 
 
 if __name__ == '__main__':

@@ -31,7 +31,7 @@ from catheter_common.entry import run
 from catheter_common.params import ConfigurationError
 from catheter_sim.bags.bag_format import (CLOCK_TOPIC, CLOCK_TYPE, CONTRACT_TYPES, STORAGES, BagError,
                                      BagWriter, message_class)
-from catheter_sim.bags.command_line import add_domain_option, split_ros_args
+from catheter_sim.bags.command_line import add_domain_option, split_ros_args, with_domain
 from catheter_sim.bags.bag_qos import CLOCK_QOS, CONTRACT_QOS, recording_qos, to_bag_qos
 
 RECORDABLE = {**{topic: (CONTRACT_TYPES[topic], CONTRACT_QOS[topic]) for topic in CONTRACT_TYPES},
@@ -99,9 +99,7 @@ def main(args=None):
     def BagRecorderNode():  # noqa: N802 - named for run()'s error line
         return BagRecorder(options.output, options.storage, options.topics)
 
-    if options.domain_id is not None:
-        ros = ros[:1] + ['--domain-id', str(options.domain_id)] + ros[1:]
-    return run(BagRecorderNode, ros)
+    return run(BagRecorderNode, with_domain(ros, options.domain_id))
 
 
 if __name__ == '__main__':

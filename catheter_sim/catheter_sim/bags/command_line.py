@@ -14,3 +14,10 @@ def split_ros_args(argv):
 def add_domain_option(parser):
     """``--domain-id N``, as every entry point of the stack takes it (it wins over ROS_DOMAIN_ID)."""
     parser.add_argument('--domain-id', type=int, help='ROS domain, as ROS_DOMAIN_ID')
+
+
+def with_domain(ros_argv, domain_id):
+    """``ros_argv`` with ``--domain-id`` for ``catheter_common.entry.run`` (None: unchanged)."""
+    if domain_id is None:
+        return ros_argv
+    return ros_argv[:1] + ['--domain-id', str(domain_id)] + ros_argv[1:]

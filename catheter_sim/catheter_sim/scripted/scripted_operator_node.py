@@ -87,6 +87,11 @@ class OperatorNode(Node):
             self.finished = True
             self.get_logger().info('every target reached')
 
+    def on_exit(self):
+        """An operator that stops lets go: one zero while moving (run() waits for its acknowledgement)."""
+        if self.moving and self.state is not None:
+            self._publish_zero(self.state, self.get_clock().now())
+
     def _send_zero(self, state, now):
         """Publish a zero instead of motion while arming kinematics_node; True if it did."""
         if self.moving and state.mode == CatheterState.MODE_HOLD:
@@ -101,11 +106,14 @@ class OperatorNode(Node):
             return False
         if self.commands.get_subscription_count() > 0:  # a zero nobody hears arms nothing
             self.zeros_left -= 1
+        self._publish_zero(state, now)
+        return True
+
+    def _publish_zero(self, state, now):
         zero = BendVelocity(u_rate=[0.0] * len(state.measured), v_rate=[0.0] * len(state.measured))
         zero.header.stamp = now.to_msg()
         self.commands.publish(zero)
         self.moving, self.held_since = False, None
-        return True
 
 
 def main(args=None):

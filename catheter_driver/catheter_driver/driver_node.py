@@ -6,7 +6,7 @@ state machine, limits and faults) and :class:`catheter_driver.bus.DynamixelBus`
 
 Topics: subscribes ``rack_command`` (sensor_msgs/JointState, m); publishes
 ``joint_states`` (position m, velocity m/s, effort = motor current A, signed
-like the rack) at ``control_rate`` and ``diagnostics``. With ``stage_joint``
+like the rack) at ``control_rate`` and ``diagnostics``. With ``insertion_joint``
 set, an insertion stage servo is one more joint of both (m, m/s, A).
 Services: ``enable`` (std_srvs/SetBool: torque on, holding the measured
 positions / torque off), ``estop`` (Trigger: hold or torque off, per
@@ -14,12 +14,13 @@ positions / torque off), ``estop`` (Trigger: hold or torque off, per
 REBOOT, re-configure, restart from the measured positions, torque off),
 ``calibrate`` (Trigger, torque off: the present pose becomes the zero and is
 written to ``calibration_file``).
+
+The parameters become the core's settings in ``settings.py`` (no ROS); this
+node declares them, connects (a few retries), and wires topics and services.
 """
 
 from __future__ import annotations
 
-import math
-import os
 import sys
 import time
 
@@ -31,14 +32,12 @@ from std_srvs.srv import SetBool, Trigger
 
 from catheter_driver import control_table as ct
 from catheter_driver import driver_core as core
-from catheter_driver.bus import (BusConfig, BusError, DynamixelBus, latency_timer_warning,
-                                 watchdog_counts)
-from catheter_driver.units import (amps_to_current_counts, pitch_radius,
-                                   rack_speed_to_profile_velocity)
+from catheter_driver.bus import BusError, DynamixelBus, latency_timer_warning
+from catheter_driver.settings import driver_settings
 from catheter_common.joint_command import BadCommand, parse_joint_positions
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import quiet_at_shutdown, run
-from catheter_common.names import DEFAULT_ACTUATORS
+from catheter_common.names import DEFAULT_ACTUATORS, INSERTION_JOINT
 from catheter_common.params import (ConfigurationError, Param, choice, declare_parameters, distinct,
                                     distinct_names)
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
@@ -88,20 +87,23 @@ PARAMETERS = {
     'estop_action': Param('hold', 'E-stop: hold (torque on at the present position) or torque_off.',
                           check=choice('hold', 'torque_off')),
     'enable_on_start': Param(False, 'Enable torque once connected and calibrated.'),
-    # An optional linear insertion stage: one more servo on the same bus, a joint beside the racks.
-    'stage_joint': Param('', "Joint name of the insertion stage (e.g. insertion); '' when no "
-                         'stage is fitted (joint_states then has the racks only).'),
-    'stage_id': Param(5, 'Servo ID of the stage.', min=0, max=252),
-    'stage_direction': Param(1, '+1/-1: servo rotation sign that advances the stage.',
-                             check=lambda v: None if v in (1, -1) else 'must be 1 or -1'),
-    'stage_travel_per_rev': Param(0.008, 'Stage advance per servo revolution, m (lead screw '
-                                  'lead, or belt pinion circumference).', min=1e-4, max=0.2),
-    'stage_limits': Param([-0.05, 0.30], 'Stage travel [lower, upper], m from the calibrated '
-                          'pose; must contain 0.', check=lambda v: None if len(v) == 2 and
-                          v[0] <= 0.0 <= v[1] and v[0] < v[1] else
-                          'expected [lower, upper] with lower <= 0 <= upper, lower < upper'),
-    'stage_max_speed': Param(0.01, 'Stage speed limit, m/s, as Profile Velocity(112); '
-                             '0 = servo limit.', min=0.0, max=0.2),
+    # An optional linear insertion stage: one more servo on the same bus, a joint beside the
+    # racks. The insertion_* names mean the same in kinematics_node and sim_node, so one file
+    # (catheter_common/config/insertion_stage.yaml) sets the stage for all three.
+    'insertion_joint': Param('', f'Joint name of the insertion stage (e.g. {INSERTION_JOINT}); '
+                             "'' when no stage is fitted (joint_states then has the racks only)."),
+    'insertion_id': Param(5, 'Servo ID of the stage.', min=0, max=252),
+    'insertion_direction': Param(1, '+1/-1: servo rotation sign that advances the stage.',
+                                 check=lambda v: None if v in (1, -1) else 'must be 1 or -1'),
+    'insertion_travel_per_rev': Param(0.008, 'Stage advance per servo revolution, m (lead '
+                                      'screw lead, or belt pinion circumference).',
+                                      min=1e-4, max=0.2),
+    'insertion_limits': Param([-0.05, 0.30], 'Stage travel [lower, upper], m from the '
+                              'calibrated pose; must contain 0.', check=lambda v: None if
+                              len(v) == 2 and v[0] <= 0.0 <= v[1] and v[0] < v[1] else
+                              'expected [lower, upper] with lower <= 0 <= upper, lower < upper'),
+    'insertion_max_speed': Param(0.01, 'Stage speed limit, m/s, as Profile Velocity(112); '
+                                 '0 = servo limit.', min=0.0, max=0.2),
 }
 
 
@@ -109,63 +111,16 @@ class DriverNode(Node):
 
     def __init__(self, bus=None, **kwargs):
         super().__init__('driver_node', **kwargs)
-        p = declare_parameters(self, PARAMETERS)
-        self.params = p
-        self.names = list(p.actuator_names)
-        for name in ('ids', 'directions'):
-            if len(getattr(p, name)) != len(self.names):
-                raise ConfigurationError(f"parameter '{name}': {len(getattr(p, name))} values for "
-                                         f'{len(self.names)} actuator_names')
-        ids, directions = list(p.ids), list(p.directions)
-        rack_radius = pitch_radius(p.pinion_module, p.pinion_teeth)
-        radii = [rack_radius] * len(ids)
-        travel = [(-p.travel, p.travel)] * len(ids)
-        speeds = [p.max_speed] * len(ids)
-        if p.stage_joint:
-            if p.stage_joint in self.names:
-                raise ConfigurationError(f"parameter 'stage_joint': {p.stage_joint!r} is also "
-                                         'an actuator name')
-            if p.stage_id in ids:
-                raise ConfigurationError(f"parameter 'stage_id': {p.stage_id} is also in 'ids'")
-            self.names.append(p.stage_joint)
-            ids.append(p.stage_id)
-            directions.append(p.stage_direction)
-            radii.append(p.stage_travel_per_rev / (2.0 * math.pi))
-            travel.append(tuple(p.stage_limits))
-            speeds.append(p.stage_max_speed)
-        self.ids = ids
-        settings = core.DriverSettings(
-            names=self.names, ids=ids, radius=radii, directions=directions,
-            travel=travel, max_step=p.max_goal_step,
-            bus_config=BusConfig(
-                operating_mode=core.OPERATING_MODES[p.operating_mode],
-                current_limit=amps_to_current_counts(p.current_limit),
-                return_delay_time=p.return_delay // 2,
-                profile_velocity=tuple(rack_speed_to_profile_velocity(v, r)
-                                       for v, r in zip(speeds, radii)),
-                bus_watchdog=watchdog_counts(p.watchdog_timeout)),
-            operating_mode=p.operating_mode,
-            calibration_file=os.path.expanduser(p.calibration_file),
-            error_tolerance=p.error_tolerance, status_period=1.0 / p.status_rate,
-            estop_torque_off=p.estop_action == 'torque_off')
-        self.bus = bus if bus is not None else DynamixelBus(p.port, p.baud, ids)
+        p = self.params = declare_parameters(self, PARAMETERS)
+        settings = driver_settings(p)
+        self.names = list(settings.names)   # the racks, then the stage if fitted
+        self.ids = list(settings.ids)
+        self.bus = bus if bus is not None else DynamixelBus(p.port, p.baud, self.ids)
         self.core = core.DriverCore(self.bus, settings, log=self._log)
-
         warning = latency_timer_warning(p.port)
         if warning:
             self.get_logger().warning(warning)
-        for attempt in range(1, CONNECT_ATTEMPTS + 1):
-            try:
-                self.core.connect(self._now())
-                break
-            except BusError as error:
-                if attempt == CONNECT_ATTEMPTS:
-                    # a missing or wrong servo at start is a configuration error: fail fast
-                    raise ConfigurationError(f"parameter 'port' = {p.port!r} / 'ids' = {ids}: "
-                                             f'{error}') from None
-                # one garbled or late reply is not a missing servo
-                self._log('warn', f'connecting, attempt {attempt} of {CONNECT_ATTEMPTS}: {error}')
-                time.sleep(CONNECT_RETRY_DELAY)
+        self._connect()
 
         self.diagnostics = Diagnostics(self)
         self.command_input = BadInputReporter(self, 'rack_command', self.diagnostics)
@@ -186,8 +141,23 @@ class DriverNode(Node):
         if p.enable_on_start:
             ok, message = self.core.enable(True)
             self.get_logger().info(f'enable on start: {message}')
-        self.get_logger().info(f'driving {self.names} (IDs {ids}) on {p.port} at '
+        self.get_logger().info(f'driving {self.names} (IDs {self.ids}) on {p.port} at '
                                f'{p.baud} bit/s, {p.control_rate:g} Hz; state {self.core.state}')
+
+    def _connect(self):
+        """Connect at start; a bus that still fails after a few tries is a configuration error."""
+        for attempt in range(1, CONNECT_ATTEMPTS + 1):
+            try:
+                self.core.connect(self._now())
+                return
+            except BusError as error:
+                if attempt == CONNECT_ATTEMPTS:
+                    # a missing or wrong servo at start is a configuration error: fail fast
+                    raise ConfigurationError(f"parameter 'port' = {self.params.port!r} / "
+                                             f"'ids' = {self.ids}: {error}") from None
+                # one garbled or late reply is not a missing servo
+                self._log('warn', f'connecting, attempt {attempt} of {CONNECT_ATTEMPTS}: {error}')
+                time.sleep(CONNECT_RETRY_DELAY)   # at start only, before any timer runs
 
     # The bus timing (error tolerance, backoff) runs on the monotonic clock: a
     # replayed /clock must not make a live bus look dead. Stamps use the node clock.

@@ -23,10 +23,12 @@
     safe_state_on_exit: hold
     estop_action: hold
     enable_on_start: false
-    # insertion stage: one more servo on the bus ('' = none fitted)
-    stage_joint: ''
-    stage_id: 5
-    stage_direction: 1
-    stage_travel_per_rev: 0.008   # m per servo revolution (lead)
-    stage_limits: [-0.05, 0.30]   # m from the calibrated pose
-    stage_max_speed: 0.01         # m/s
+    # insertion stage: one more servo on the bus ('' = none fitted); the same
+    # insertion_* names as kinematics_node's and sim_node's (the shared stage file:
+    # catheter_common/config/insertion_stage.yaml)
+    insertion_joint: ''
+    insertion_id: 5
+    insertion_direction: 1
+    insertion_travel_per_rev: 0.008   # m per servo revolution (lead)
+    insertion_limits: [-0.05, 0.30]   # m from the calibrated pose
+    insertion_max_speed: 0.01         # m/s, Profile Velocity (0 = servo limit)

@@ -136,8 +136,8 @@ STAGE_TICKS_PER_MM = 4096 / 8.0     # an 8 mm-per-revolution stage
 def test_an_insertion_stage_is_one_more_joint_with_its_own_travel(graph, probe, tmp_path):
     link, control = start_emulator(graph, tmp_path, '--ids', '1', '2', '3', '4', '5',
                                    '--positions', '1000', '2000', '3000', '4000', '500')
-    start_driver(graph, tmp_path, link, stage_joint='insertion', stage_id=5,
-                 stage_limits=[-0.01, 0.05], stage_max_speed=0.01)
+    start_driver(graph, tmp_path, link, insertion_joint='insertion', insertion_id=5,
+                 insertion_limits=[-0.01, 0.05], insertion_max_speed=0.01)
     states = probe.collect('joint_states', JointState)
     states.wait_for(timeout=30.0, what='the first joint_states')
     assert list(states.latest.name) == NAMES + ['insertion']
@@ -164,9 +164,9 @@ def test_an_insertion_stage_is_one_more_joint_with_its_own_travel(graph, probe, 
 
 
 @pytest.mark.parametrize('params, parameter', [
-    ({'stage_joint': 'insertion', 'stage_id': 3}, 'stage_id'),
-    ({'stage_joint': 'rack_2'}, 'stage_joint'),
-    ({'stage_joint': 'insertion', 'stage_limits': [0.01, 0.3]}, 'stage_limits'),
+    ({'insertion_joint': 'insertion', 'insertion_id': 3}, 'insertion_id'),
+    ({'insertion_joint': 'rack_2'}, 'insertion_joint'),
+    ({'insertion_joint': 'insertion', 'insertion_limits': [0.01, 0.3]}, 'insertion_limits'),
 ])
 def test_a_bad_stage_configuration_fails_fast_naming_the_parameter(graph, tmp_path, params,
                                                                    parameter):

@@ -137,7 +137,7 @@ def test_command_latency_delays_the_motion(graph, probe):
 
 def test_insertion_stage_is_commanded_and_reported_beside_the_racks(graph, probe):
     graph.start('sim_node', params={'rate': RATE, 'insertion_joint': 'insertion',
-                                    'insertion_limits': [-0.01, 0.02], 'insertion_speed': 0.05})
+                                    'insertion_limits': [-0.01, 0.02], 'insertion_max_speed': 0.05})
     states = probe.collect('joint_states', JointState)
     commands = probe.publisher('rack_command', JointState)
     first = states.wait_for(timeout=20.0)

@@ -13,31 +13,46 @@ target was reached.
 The graph runs in its own ROS domain (default 42), so a real handle on this
 machine never hears the demo; watch it with ``ROS_DOMAIN_ID=42 rviz2``
 (topic ``visualization``, fixed frame ``catheter_base``).
+
+The insertion stage of every node that has one (kinematics_node, and
+sim_node or driver_node) comes from catheter_common's shared
+``config/insertion_stage.yaml``; the scene's own insertion limits go on top.
+
+The steps of ``main``: :func:`parse_args`; :func:`graph_processes` (what
+runs, with which parameters); :func:`run_and_observe` (start, enable a
+driver, watch until done); :func:`summarise` (table, figure, exit code).
+The figure is :mod:`catheter_sim.bringup.figure`.
 """
 
 import argparse
 import math
 import os
+import subprocess
 import sys
 import time
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 
 import numpy as np
+import yaml
 from catheter_msgs.msg import CatheterState, TaskProgress
 from std_srvs.srv import SetBool, Trigger
 
-from catheter_kinematics.model import CatheterModel
+from catheter_sim.bringup.figure import save_figure
 from catheter_sim.bringup.observer import PrivateNode
 from catheter_common.qos import STATE_QOS
-from catheter_kinematics.robot import default as default_robot
 from catheter_sim.bringup.processes import ProcessGroup
 from catheter_sim.scenes.scene import load_scene
 
 DEFAULT_DOMAIN = 42
 EMULATOR_START_TIMEOUT = 30.0  # s for the emulator's link and the driver's services
 DEMO_WATCHDOG_TIMEOUT = 0.5    # s, the emulated servos' Bus Watchdog
-SNAPSHOT_PERIOD = 2.0  # s between backbone snapshots in the figure
+RACK_IDS = (1, 2, 3, 4)        # driver_node's default ids; the stage's is the stage file's
+STAGE_FILE = 'insertion_stage.yaml'   # in catheter_common's config/
+BAG_DIR = 'session_bag'        # in the output directory
+LOG_DIR = 'logs'
+FIGURE_FILE = 'session.png'
 
 
 class Observer(PrivateNode):
@@ -90,23 +105,84 @@ class StatusLine:
             self.out.write('\n')
 
 
-def start_emulated_handle(graph, output, scene):
-    """dxl_emulator (four rack servos and the stage's, IDs 1-5) and driver_node on it."""
+def stage_parameter_file():
+    """The shared insertion-stage parameter file: the installed share/ copy, else the source's."""
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+        try:
+            candidate = Path(get_package_share_directory('catheter_common')) / 'config' / STAGE_FILE
+            if candidate.is_file():
+                return candidate
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    import catheter_common
+    return Path(catheter_common.__file__).resolve().parents[1] / 'config' / STAGE_FILE
+
+
+@dataclass
+class Process:
+    """One process of the demo's graph, as :meth:`ProcessGroup.start` takes it."""
+
+    executable: str
+    params: dict = field(default_factory=dict)    # the node's own, on top of ros_args' files
+    args: list = field(default_factory=list)      # before --ros-args
+    ros_args: list = field(default_factory=list)  # after --ros-args
+    stdin: object = subprocess.DEVNULL
+    ready: tuple = ()   # files that exist once the process is ready for the next one
+
+
+def graph_processes(args, scene, output):
+    """The processes of the demo's graph, in start order: the recorder first."""
+    stage_file = stage_parameter_file()
+    stage = ['--params-file', str(stage_file)]
+    # the scene plans within its own insertion limits, so the handle and kinematics keep to them
+    scene_stage = {'insertion_limits': list(scene.insertion_limits)}
+    processes = [Process('bag_record', args=['-o', str(output / BAG_DIR)])]  # every topic of the contract
+    if args.hardware == 'emulator':
+        stage_id = yaml.safe_load(stage_file.read_text())['/**']['ros__parameters']['insertion_id']
+        processes += emulated_handle(output, [*RACK_IDS, stage_id], scene_stage, stage)
+    else:
+        processes.append(Process('sim_node', params=scene_stage, ros_args=stage))
+    processes.append(Process('kinematics_node', params=scene_stage, ros_args=stage))
+    processes.append(Process('task_node', params={'scene': args.scene}))
+    if args.input == 'replay':
+        processes.append(Process('scripted_operator', params={'scene': args.scene}))
+    elif args.input == 'gamepad':
+        processes.append(Process('joystick_node',
+                                 params={'device': args.device, 'insertion_enabled': True}))
+    else:  # the terminal is the keyboard node's; the status line shares it
+        processes.append(Process('keyboard_node', params={'insertion_enabled': True},
+                                 stdin=sys.stdin))
+    return processes
+
+
+def emulated_handle(output, ids, scene_stage, stage):
+    """dxl_emulator (four rack servos and the stage's: ``ids``) and driver_node on it."""
     link, control = output / 'ttyDXL', output / 'ttyDXL.sock'
-    graph.start('dxl_emulator', name='dxl_emulator',
-                args=['--ids', '1', '2', '3', '4', '5', '--link', str(link), '--control', str(control)])
-    deadline = time.monotonic() + EMULATOR_START_TIMEOUT
-    while not (link.exists() and control.exists()):
-        graph.check_alive()
-        if time.monotonic() > deadline:
-            raise AssertionError(f'the emulator made no link {link} within {EMULATOR_START_TIMEOUT:g} s')
-        time.sleep(0.05)
-    graph.start('driver_node', name='driver_node', params={
-        'port': str(link), 'calibration_file': str(output / 'calibration.yaml'),
-        'stage_joint': 'insertion', 'stage_id': 5, 'stage_limits': list(scene.insertion_limits),
-        # the demo shares its machine (a CI runner, a laptop): a 100 ms stall of a process
-        # would trip the default 0.1 s watchdog, a fault that a real handle must stop on
-        'watchdog_timeout': DEMO_WATCHDOG_TIMEOUT})
+    return [
+        Process('dxl_emulator', args=['--ids', *map(str, ids), '--link', str(link),
+                                      '--control', str(control)], ready=(link, control)),
+        Process('driver_node', ros_args=stage, params={
+            'port': str(link), 'calibration_file': str(output / 'calibration.yaml'),
+            # the demo shares its machine (a CI runner, a laptop): a 100 ms stall of a process
+            # would trip the default 0.1 s watchdog, a fault that a real handle must stop on
+            'watchdog_timeout': DEMO_WATCHDOG_TIMEOUT, **scene_stage})]
+
+
+def start_processes(graph, processes):
+    """Start each process, waiting (bounded) for the files of one that says when it is ready."""
+    for process in processes:
+        graph.start(process.executable, name=process.executable, params=process.params,
+                    args=process.args, ros_args=process.ros_args, stdin=process.stdin)
+        deadline = time.monotonic() + EMULATOR_START_TIMEOUT
+        while not all(path.exists() for path in process.ready):
+            graph.check_alive()
+            if time.monotonic() > deadline:
+                raise AssertionError(f'{process.executable} made no {" / ".join(map(str, process.ready))} '
+                                     f'within {EMULATOR_START_TIMEOUT:g} s')
+            time.sleep(0.05)
 
 
 def enable_emulated_handle(observer):
@@ -118,80 +194,9 @@ def enable_emulated_handle(observer):
             raise AssertionError(f'driver_node {name}: {response.message}')
 
 
-def start_graph(graph, args, scene, bag, output):
-    """Start every process of the demo, the recorder first."""
-    graph.start('bag_record', name='bag_record', args=['-o', str(bag)])  # every topic of the contract
-    stage = {'insertion_joint': 'insertion', 'insertion_limits': list(scene.insertion_limits)}
-    if args.hardware == 'emulator':
-        start_emulated_handle(graph, output, scene)
-    else:
-        graph.start('sim_node', name='sim_node', params=stage)
-    graph.start('kinematics_node', name='kinematics_node', params=stage)
-    graph.start('task_node', name='task_node', params={'scene': args.scene})
-    if args.input == 'replay':
-        graph.start('scripted_operator', name='scripted_operator', params={'scene': args.scene})
-    elif args.input == 'gamepad':
-        graph.start('joystick_node', name='joystick_node',
-                    params={'device': args.device, 'insertion_enabled': True})
-    else:  # the terminal is the keyboard node's; the status line shares it
-        graph.start('keyboard_node', name='keyboard_node', params={'insertion_enabled': True},
-                    stdin=sys.stdin)
-
-
-def save_figure(path, scene, samples, progress):
-    """Front and side views: the scene, backbone snapshots and the tip path."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    import matplotlib.ticker
-
-    model = CatheterModel(default_robot())
-    fig, axes = plt.subplots(1, 2, figsize=(11, 6.5))
-    reached = {n for n, r in zip(progress.targets, progress.reached) if r} if progress else set()
-    tips = np.array([model.forward_kinematics(q, ins)[-1][:3, 3] for _, q, ins in samples]) if samples else np.zeros((0, 3))
-    snapshots, last = [], -math.inf
-    for t, q, ins in samples:
-        if t - last >= SNAPSHOT_PERIOD:
-            snapshots.append((q, ins))
-            last = t
-    if samples:
-        snapshots.append(samples[-1][1:])  # the final pose
-    for ax, (h, label) in zip(axes, [(0, 'x'), (1, 'y')]):
-        for vessel in scene.vessels:
-            for side in (-1, 1):
-                ax.plot([vessel.start[h] + side * vessel.radius, vessel.end[h] + side * vessel.radius],
-                        [vessel.start[2], vessel.end[2]], color='0.7', lw=1)
-        for branch in scene.branches:
-            a, b = branch.point(branch.ostium), branch.point(branch.ostium + branch.length)
-            colour = ('tab:green' if branch.name in reached else 'tab:red') if branch.target else '0.8'
-            ax.plot([a[h], b[h]], [a[2], b[2]], color=colour, lw=6, alpha=0.35, solid_capstyle='round')
-            if branch.target:
-                ax.annotate(branch.name, (b[h], b[2]), fontsize=8)
-        for ring in scene.rings:
-            colour = 'tab:green' if ring.name in reached else 'tab:red'
-            ax.plot([ring.center[h] - ring.inner_radius, ring.center[h] + ring.inner_radius],
-                    [ring.center[2]] * 2, color=colour, lw=3)
-            ax.annotate(ring.name, (ring.center[h] + ring.outer_radius, ring.center[2]), fontsize=8)
-        for i, (q, ins) in enumerate(snapshots):
-            points = model.backbone_points(q, 10, ins)
-            shade = 0.25 + 0.75 * (i + 1) / len(snapshots)
-            ax.plot([0.0, 0.0], [min(scene.insertion_limits[0], 0.0) - 0.02, ins], color='0.5', lw=1)  # the shaft
-            ax.plot(points[:11, h], points[:11, 2], color='tab:blue', alpha=shade, lw=1.5)
-            ax.plot(points[10:, h], points[10:, 2], color='tab:orange', alpha=shade, lw=1.5)
-        if len(tips):
-            ax.plot(tips[:, h], tips[:, 2], color='k', lw=0.8, label='tip path')
-        ax.set_xlabel(f'{label} (m)')
-        ax.set_ylabel('z (m), along the stage')
-        ax.set_aspect('equal')
-        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
-        ax.grid(alpha=0.3)
-    axes[0].set_title('front view (x-z)')
-    axes[1].set_title('side view (y-z)')
-    fig.suptitle(f'{scene.name}: {len(reached)}/{len(scene.targets)} targets reached '
-                 '(blue: segment 1, orange: segment 2, later snapshots darker)')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def reached_targets(progress):
+    """The names of the targets reached, from a TaskProgress (or None)."""
+    return {n for n, r in zip(progress.targets, progress.reached) if r} if progress else set()
 
 
 def summary_table(progress, scene):
@@ -224,6 +229,77 @@ def parse_args(argv):
     return args
 
 
+@dataclass
+class Session:
+    """What the demo saw of a run."""
+
+    progress: object      # the last catheter_msgs/TaskProgress, or None
+    samples: list         # (monotonic s, q rad, insertion m) from catheter_state
+    interrupted: bool     # ended by Ctrl-C
+
+
+def observe(observer, graph, status, timeout):
+    """Show the status line until every target is reached or ``timeout`` s passed."""
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        graph.check_alive()
+        observer.spin_for(0.05)
+        status.show(time.monotonic() - start, observer.state, observer.progress)
+        if observer.progress is not None and observer.progress.done:
+            observer.spin_for(0.5)  # the last samples for the figure
+            break
+
+
+def run_and_observe(args, processes, output):
+    """Start the graph, enable an emulated handle, watch; always stop every process.
+
+    Returns the Session, or None when the graph failed (a process died, a wait
+    timed out): that is printed at once, before the processes are stopped.
+    """
+    graph = ProcessGroup(args.domain_id, output / LOG_DIR)
+    (output / LOG_DIR).mkdir(exist_ok=True)
+    observer = None
+    status = StatusLine(sys.stdout)
+    interrupted = False
+    try:
+        start_processes(graph, processes)
+        if args.input == 'keyboard':
+            print('steer with the keyboard in this terminal: see catheter_teleop/README.md')
+        observer = Observer(args.domain_id, graph)
+        if args.hardware == 'emulator':
+            enable_emulated_handle(observer)
+        observe(observer, graph, status, args.timeout)
+        status.close()
+    except AssertionError as exc:
+        status.close()
+        print(f'demo failed: {exc}', file=sys.stderr)
+        return None
+    except KeyboardInterrupt:
+        status.close()
+        interrupted = True
+    finally:
+        if observer is not None:
+            observer.close()
+        graph.close()
+    return Session(observer.progress if observer else None,
+                   observer.samples if observer else [], interrupted)
+
+
+def summarise(session, scene, output):
+    """The figure, the table and where everything is; 0 only when every target was reached."""
+    progress = session.progress
+    figure = output / FIGURE_FILE
+    save_figure(figure, scene, session.samples, reached_targets(progress))
+    print(summary_table(progress, scene))
+    print(f'figure: {figure}')
+    print(f'bag: {output / BAG_DIR} (ros2 bag info / bag_play)')
+    print(f'node logs: {output / LOG_DIR}')
+    done = progress is not None and progress.done
+    print('every target reached' if done else ('interrupted' if session.interrupted
+                                               else 'not every target was reached'))
+    return 0 if done else 1
+
+
 def main(argv=None):
     args = parse_args(argv)
     try:
@@ -236,51 +312,10 @@ def main(argv=None):
     output.mkdir(parents=True, exist_ok=True)
     print(f'catheter demo: scene {scene.name}, input {args.input}, handle {args.hardware}, '
           f'ROS domain {args.domain_id}; output in {output}')
-
-    graph = ProcessGroup(args.domain_id, output / 'logs')
-    (output / 'logs').mkdir(exist_ok=True)
-    observer = None
-    status = StatusLine(sys.stdout)
-    interrupted = False
-    bag = output / 'session_bag'
-    try:
-        start_graph(graph, args, scene, bag, output)
-        if args.input == 'keyboard':
-            print('steer with the keyboard in this terminal: see catheter_teleop/README.md')
-        observer = Observer(args.domain_id, graph)
-        if args.hardware == 'emulator':
-            enable_emulated_handle(observer)
-        start = time.monotonic()
-        while time.monotonic() - start < args.timeout:
-            graph.check_alive()
-            observer.spin_for(0.05)
-            status.show(time.monotonic() - start, observer.state, observer.progress)
-            if observer.progress is not None and observer.progress.done:
-                observer.spin_for(0.5)  # the last samples for the figure
-                break
-        status.close()
-    except AssertionError as exc:
-        status.close()
-        print(f'demo failed: {exc}', file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        status.close()
-        interrupted = True
-    finally:
-        if observer is not None:
-            observer.close()
-        graph.close()
-
-    progress = observer.progress if observer else None
-    figure = output / 'session.png'
-    save_figure(figure, scene, observer.samples if observer else [], progress)
-    print(summary_table(progress, scene))
-    print(f'figure: {figure}')
-    print(f'bag: {bag} (ros2 bag info / bag_play)')
-    print(f'node logs: {output / "logs"}')
-    done = progress is not None and progress.done
-    print('every target reached' if done else ('interrupted' if interrupted else 'not every target was reached'))
-    return 0 if done else 1
+    session = run_and_observe(args, graph_processes(args, scene, output), output)
+    if session is None:
+        return 1   # the failure is printed
+    return summarise(session, scene, output)
 
 
 if __name__ == '__main__':

@@ -30,7 +30,7 @@ from std_srvs.srv import SetBool, Trigger
 from catheter_common.joint_command import BadCommand, check_travel, parse_joint_positions
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
-from catheter_common.names import DEFAULT_ACTUATORS
+from catheter_common.names import DEFAULT_ACTUATORS, INSERTION_JOINT
 from catheter_common.params import ConfigurationError, Param, declare_parameters, distinct_names, interval
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
 from catheter_sim.handle.rack_dynamics import RackSimulator
@@ -48,12 +48,17 @@ PARAMETERS = {
     'command_latency': Param(0.0, 'Delay before a command takes effect, s (bus and servo).',
                              min=0.0, max=1.0),
     'initial_positions': Param([0.0], 'Rack positions at start, m: one per actuator, or one for all.'),
-    'insertion_joint': Param('', "Name of the insertion stage joint (e.g. insertion); '' for a handle without one."),
+    # The insertion_* names mean the same in kinematics_node and driver_node: one file
+    # (catheter_common/config/insertion_stage.yaml) sets the stage for all three.
+    'insertion_joint': Param('', f'Name of the insertion stage joint (e.g. {INSERTION_JOINT}); '
+                             "'' for a handle without one."),
     'insertion_limits': Param([-0.05, 0.30], 'Travel of the insertion stage [lower, upper], m.',
                               check=interval),
-    'insertion_speed': Param(0.01, 'Largest insertion speed, m/s.', min=1e-4, max=1.0),
-    'insertion_acceleration': Param(0.1, 'Largest insertion acceleration, m/s^2.', min=1e-3, max=100.0),
-    'initial_insertion': Param(0.0, 'Insertion at start, m.', min=-1.0, max=1.0),
+    'insertion_max_speed': Param(0.01, 'Largest insertion speed (Profile Velocity), m/s.',
+                                 min=1e-4, max=1.0),
+    'insertion_max_acceleration': Param(0.1, 'Largest insertion acceleration (Profile '
+                                        'Acceleration), m/s^2.', min=1e-3, max=100.0),
+    'insertion_initial_position': Param(0.0, 'Insertion at start, m.', min=-1.0, max=1.0),
     'enable_on_start': Param(True, 'Follow rack_command from the start (else wait for enable).'),
     'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
 }
@@ -78,15 +83,16 @@ class SimNode(Node):
         lower = [-p.travel] * count + ([p.insertion_limits[0]] if p.insertion_joint else [])
         upper = [p.travel] * count + ([p.insertion_limits[1]] if p.insertion_joint else [])
         if p.insertion_joint:
-            if not lower[-1] <= p.initial_insertion <= upper[-1]:
-                raise ConfigurationError(f"parameter 'initial_insertion': {p.initial_insertion} m is "
-                                         f"outside insertion_limits {p.insertion_limits}")
-            initial.append(p.initial_insertion)
+            if not lower[-1] <= p.insertion_initial_position <= upper[-1]:
+                raise ConfigurationError(
+                    f"parameter 'insertion_initial_position': {p.insertion_initial_position} m "
+                    f'is outside insertion_limits {p.insertion_limits}')
+            initial.append(p.insertion_initial_position)
         extra = 1 if p.insertion_joint else 0
         self.axes = RackSimulator(
-            len(self.names), [p.max_speed] * count + [p.insertion_speed] * extra,
+            len(self.names), [p.max_speed] * count + [p.insertion_max_speed] * extra,
             lower=lower, upper=upper,
-            max_accel=[p.max_acceleration] * count + [p.insertion_acceleration] * extra,
+            max_accel=[p.max_acceleration] * count + [p.insertion_max_acceleration] * extra,
             backlash=[p.backlash] * count + [0.0] * extra, initial=initial)
 
         self.enabled = p.enable_on_start

@@ -9,7 +9,7 @@
         just before publish() and numbered in ``insertion_rate``: the other
         process measures the one-hop latency and counts losses
 
-Both spin through catheter_kinematics.node_utils.run(), as our nodes do.
+Both spin through catheter_common.entry.run(), as our nodes do.
 """
 
 import argparse

@@ -16,7 +16,7 @@ its replies would take on a real wire (10 bits per byte); the driver's own
 packets are not slowed. Real USB adds the FTDI latency timer on top (16 ms
 by default: see catheter_driver/README.md).
 
-Usage: bench/bench_bus.py [--servos 4] [--seconds 2] [--quick] [--json FILE]
+Usage: .venv/bin/python -m bench.bench_bus [--servos 4] [--seconds 2] [--quick] [--json FILE]
 (prints a table; no assertions)
 """
 

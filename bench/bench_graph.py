@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Command-to-motion latency, loop timing, CPU and bus bytes of the real node processes.
 
-    .venv/bin/python bench/bench_graph.py [--quick] [--seconds S] [--json FILE]
+    .venv/bin/python -m bench.bench_graph [--quick] [--seconds S] [--json FILE]
 
 The graph is the one a lab runs: kinematics_node + driver_node + dxl_emulator
 (4 servos on a pty, through dynamixel-sdk), in a ROS domain of its own

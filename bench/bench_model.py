@@ -1,6 +1,6 @@
 """Cost of one resolved-rate step for 2, 4, 8 and 16 segments (prints numbers; not a test).
 
-    .venv/bin/python bench/bench_model.py [--steps N] [--repeats R] [--quick] [--json FILE]
+    .venv/bin/python -m bench.bench_model [--steps N] [--repeats R] [--quick] [--json FILE]
 
 Each robot has N segments of 120/N mm, two racks per segment at 0 / 90 deg
 and the 45 deg offset between segments. The steps run a closed loop: a tip

@@ -1,6 +1,6 @@
 """`make bench`: run every benchmark of this folder, print one table, write one JSON file.
 
-    .venv/bin/python bench/run_all.py [--quick] [--out build/bench/results.json] [--profile]
+    .venv/bin/python -m bench.run_all [--quick] [--out build/bench/results.json] [--profile]
 
 Benchmarks print numbers; nothing here asserts a time (the machines are
 shared and noisy: compare ratios measured in one run, and read the load

@@ -3,8 +3,10 @@
 No rclpy here: the pure modules of every package use them too.
 """
 
-#: The catheter's base frame: the handle's exit, z along the straight catheter (REP 103:
-#: x forward, y left, z up of the straight pose; every pose and tip_velocity in it).
+#: The catheter's base frame, fixed to the handle (the root of the TF tree): origin at the
+#: base of the first bending segment with the stage at zero, z along the straight catheter
+#: pointing distally, x/y where segment 1's +u/+v bend (right-handed, metres: REP 103).
+#: Every pose, scene and marker is in it (docs/design.md, "Frames").
 FRAME_BASE = 'catheter_base'
 #: The tip frame: z along the tip's tangent, x/y lateral as the operator sees the tip.
 FRAME_TIP = 'catheter_tip'

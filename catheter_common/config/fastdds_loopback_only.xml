@@ -3,7 +3,7 @@
      UDP on the loopback interface only. ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST alone
      only stops announcing to other hosts: a participant still answers a peer elsewhere
      that names this host's address in its ROS_STATIC_PEERS. With this profile no socket
-     of the node listens on, or sends from, another interface. node_utils.run() applies it
+     of the node listens on, or sends from, another interface. catheter_common.entry.run() applies it
      unless the user chose a discovery range, static peers or a profile of their own. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>

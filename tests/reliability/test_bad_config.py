@@ -3,7 +3,7 @@
 Systematic over every node's parameter table: each parameter gets a value of
 the wrong type, and each ranged one a value beyond its range; the node must
 refuse to start with a ConfigurationError that names the parameter (which
-``node_utils.run`` turns into exit code 2 and one line: checked once per node
+``catheter_common.entry.run`` turns into exit code 2 and one line: checked once per node
 as a process). Hand-picked values cover what a type or range cannot say
 (lengths, order, names, files). Calibration files: every malformed field is
 refused with a message naming the file and the field, and the driver then

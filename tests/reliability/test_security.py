@@ -97,7 +97,7 @@ def _moved(seen, since):
 
 def test_by_default_a_node_on_another_host_can_neither_read_joint_states_nor_publish_tip_velocity(
         two_hosts, graph, tmp_path):
-    # What a user gets who sets nothing: node_utils.apply_discovery_default decides.
+    # What a user gets who sets nothing: catheter_common.discovery.apply_discovery_default decides.
     default_env = {'ROS_AUTOMATIC_DISCOVERY_RANGE': '', 'ROS_STATIC_PEERS': ''}
     seen, stolen, intruder = _robot_and_intruder(graph, two_hosts, tmp_path, default_env, 'default')
     started = time.monotonic()

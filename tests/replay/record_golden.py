@@ -1,6 +1,6 @@
 """Re-record the golden bags of tests/replay/golden/ after an intended change of behaviour.
 
-    .venv/bin/python tests/replay/record_golden.py [SESSION ...]    (or: make golden)
+    .venv/bin/python -m tests.replay.record_golden [SESSION ...]    (or: make golden)
 
 For each session of sessions.py (default: all): write its scripted input
 as a bag, play it with bag_play into kinematics_node + sim_node (both with

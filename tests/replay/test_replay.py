@@ -4,7 +4,7 @@ The golden bags (tests/replay/golden/<session>/) hold each session's input
 and what kinematics_node + sim_node published for it. A change of behaviour
 fails these tests until the bags are re-recorded on purpose:
 
-    make golden        (.venv/bin/python tests/replay/record_golden.py)
+    make golden        (.venv/bin/python -m tests.replay.record_golden)
 """
 
 import numpy as np
@@ -21,7 +21,7 @@ GOLDEN_BUDGET = 400 * 1024  # bytes, all golden bags together
 def _golden(name):
     path = replaying.GOLDEN / name
     if not (path / 'metadata.yaml').is_file():
-        pytest.fail(f'golden bag {path} is missing: record it with tests/replay/record_golden.py')
+        pytest.fail(f'golden bag {path} is missing: record it with make golden')
     return replaying.Recording(path)
 
 

@@ -4,7 +4,7 @@ Prints the time from writing a js_event into the device file to the probe
 receiving the resulting command, for a deadman press (first motion) and a
 release (the zero), over several cycles. Not a test: numbers only.
 
-    .venv/bin/python tests/teleop/bench_release_latency.py [cycles]
+    .venv/bin/python -m tests.teleop.bench_release_latency [cycles]
 """
 
 import os

@@ -13,6 +13,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>catheter_common</exec_depend>
   <exec_depend>catheter_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Set up the project without a ROS install: one virtual environment holding
-ROS 2 Jazzy from PyPI, the built catheter_msgs and the six packages.
+ROS 2 Jazzy from PyPI, the built interface packages and the Python packages.
 
 Run it with any Python 3.10-3.13 (``make setup`` does). Every step is
 skipped when its inputs have not changed since it last succeeded, so a second
@@ -9,7 +9,10 @@ run takes about a second. Steps:
 1. check the machine: Python version, cmake, a C compiler, make, Python.h;
 2. create ``.venv`` and install ``requirements.txt`` (the one pinned list);
 3. repair the build-machine paths the ROS wheels left in their CMake exports;
-4. configure, build and install ``catheter_msgs`` into the venv prefix;
+4. configure, build and install the interface packages into the venv
+   prefix: ``catheter_msgs``, and ``tools/interfaces/tf2_msgs`` (TFMessage, for
+   ``/tf``: PyPI serves no tf2_msgs for Jazzy; on a ROS install the system's
+   is used, and ``tools/`` carries colcon's and rosdep's ignore markers);
 5. install the ament_python packages editable and register them in the ament
    index under the venv prefix, the layout ``ros2 run`` and
    ``ament_index_python`` look up.
@@ -32,7 +35,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 VENV = Path(os.environ.get('CATHETER_VENV', ROOT / '.venv'))
 REQUIREMENTS = ROOT / 'requirements.txt'
-MSG_PACKAGE = 'catheter_msgs'
+# Interface packages built into the venv: (stamp step, source folder).
+# 'messages' is catheter_msgs' stamp from before tf2_msgs joined: an existing
+# venv keeps its build.
+INTERFACE_PACKAGES = (
+    ('messages', ROOT / 'catheter_msgs'),
+    ('interfaces-tf2_msgs', ROOT / 'tools' / 'interfaces' / 'tf2_msgs'),
+)
 PYTHON_PACKAGES = ('catheter_common', 'catheter_kinematics', 'catheter_driver', 'catheter_teleop', 'catheter_sim')
 STAMPS = VENV / '.catheter-setup'
 
@@ -98,7 +107,8 @@ def check_machine():
         missing.append(('the Python headers (Python.h)', f'python3-dev (or python{sys.version_info.major}.{sys.version_info.minor}-dev)'))
     if missing:
         lines = '\n'.join(f'  - {what}: apt-get install {pkg}' for what, pkg in missing)
-        raise SetupError('building catheter_msgs needs tools this machine does not have:\n' + lines)
+        raise SetupError('building the interface packages needs tools this machine does not have:\n'
+                         + lines)
 
 
 def venv_python():
@@ -150,20 +160,24 @@ def repair_cmake_exports():
     mark_done('cmake-exports', key)
 
 
-def build_messages():
-    source = ROOT / MSG_PACKAGE
+def build_interface_package(step, source):
+    """Configure, build and install the CMake interface package in ``source`` into the venv.
+
+    Skipped when the package's files and the requirements are as at the
+    last successful build (stamp ``step``).
+    """
     key = digest([source, REQUIREMENTS], extra=sys.version)
-    if up_to_date('messages', key):
+    if up_to_date(step, key):
         return
-    log(f'building {MSG_PACKAGE} (about 30 s)')
-    build = VENV / 'build' / MSG_PACKAGE
+    log(f'building {source.name} (about 30 s)')
+    build = VENV / 'build' / source.name
     shutil.rmtree(build, ignore_errors=True)
     env = dict(os.environ, AMENT_PREFIX_PATH=str(VENV), CMAKE_PREFIX_PATH=str(VENV))
     run(['cmake', '-S', str(source), '-B', str(build),
          f'-DCMAKE_PREFIX_PATH={VENV}', f'-DCMAKE_INSTALL_PREFIX={VENV}',
          f'-DPython3_EXECUTABLE={venv_python()}', '-DBUILD_TESTING=OFF'], env=env)
     run(['cmake', '--build', str(build), '--target', 'install', '--', f'-j{os.cpu_count() or 2}'], env=env)
-    mark_done('messages', key)
+    mark_done(step, key)
 
 
 def install_python_packages():
@@ -237,7 +251,8 @@ def main():
                 # A reinstall rewrites the exports: repair again.
                 (STAMPS / 'cmake-exports').unlink(missing_ok=True)
             repair_cmake_exports()
-            build_messages()
+            for step, source in INTERFACE_PACKAGES:
+                build_interface_package(step, source)
             install_python_packages()
         except SetupError as exc:
             print(f'[setup] error: {exc}', file=sys.stderr)

@@ -4,7 +4,10 @@ Subscribes ``tip_velocity`` (geometry_msgs/TwistStamped, m/s, frame
 ``catheter_base`` or ``catheter_tip``), ``bend_velocity``
 (catheter_msgs/BendVelocity, rad/s) and ``joint_states`` (measured racks, m).
 Publishes ``rack_command`` (sensor_msgs/JointState, m) at ``rate``,
-``catheter_state`` (catheter_msgs/CatheterState) and ``diagnostics``.
+``catheter_state`` (catheter_msgs/CatheterState), with each catheter_state
+the measured frames on ``/tf`` (tf2_msgs/TFMessage: catheter_base ->
+[catheter_insertion ->] catheter_segment_k_tip ... -> catheter_tip, see
+``frames.py``), and ``diagnostics``.
 Service ``home`` (std_srvs/Trigger): back to straight at ``home_speed``.
 With an insertion stage (``insertion_joint``), the stage is one more joint
 in rack_command and joint_states (m along catheter_base +z), driven by
@@ -25,19 +28,22 @@ until a zero command arrives (a fresh deadman press): see ``loop.py``.
 
 import time
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import Pose, TwistStamped
+from geometry_msgs.msg import Pose, TransformStamped, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
 
+from catheter_kinematics.frames import FrameTree
 from catheter_kinematics.loop import MAX_STEP_PERIODS, WAITING_FOR_ZERO, build_loop
 from catheter_common.joint_command import BadCommand, parse_joint_positions
 from catheter_common.names import FRAME_BASE
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import quiet_at_shutdown, run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
-from catheter_common.qos import COMMAND_QOS, FEEDBACK_QOS, STATE_QOS
+from catheter_common.qos import COMMAND_QOS, FEEDBACK_QOS, STATE_QOS, TF_QOS
 from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS, declare_robot_model
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 
@@ -96,6 +102,11 @@ class KinematicsNode(Node):
                        for name in ('tip_velocity', 'bend_velocity', 'joint_states')}
         self.rack_command = self.create_publisher(JointState, 'rack_command', COMMAND_QOS)
         self.state = self.create_publisher(CatheterState, 'catheter_state', STATE_QOS)
+        # /tf is absolute, as tf2 listens; the message is built once, its numbers set per tick
+        self.frames = FrameTree(self.model, stage=bool(self.stage))
+        self.tf = self.create_publisher(TFMessage, '/tf', TF_QOS)
+        self.tf_message = TFMessage(transforms=[_transform_stamped(parent, child)
+                                                for parent, child in self.frames.edges])
         self.create_subscription(TwistStamped, 'tip_velocity', self.on_tip_velocity, COMMAND_QOS)
         self.create_subscription(BendVelocity, 'bend_velocity', self.on_bend_velocity, COMMAND_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_states, FEEDBACK_QOS)
@@ -180,6 +191,7 @@ class KinematicsNode(Node):
             self.limit_hits += 1
         self._publish_rack_command(now, tick)
         self._publish_state(now, tick)
+        self._publish_tf(now, tick)
 
     def _complain_if_no_feedback(self, now):
         waited = (now - self.started).nanoseconds * 1e-9
@@ -211,6 +223,18 @@ class KinematicsNode(Node):
         message.active_limits = list(tick.active_limits)
         message.mode = tick.mode
         self.state.publish(message)
+
+    def _publish_tf(self, now, tick):
+        """The frames of the measured configuration, stamped as catheter_state."""
+        measured = tick.measured
+        q = np.column_stack([measured.u, measured.v]).ravel()
+        stamp = now.to_msg()
+        for message, link in zip(self.tf_message.transforms, self.frames.links(q, measured.insertion)):
+            message.header.stamp = stamp
+            translation, rotation = message.transform.translation, message.transform.rotation
+            translation.x, translation.y, translation.z = link.translation
+            rotation.x, rotation.y, rotation.z, rotation.w = link.rotation
+        self.tf.publish(self.tf_message)
 
     @quiet_at_shutdown
     def publish_diagnostics(self):
@@ -247,6 +271,13 @@ def _segment_states(report):
                          bend_plane=float(report.bend_planes[k]), u=float(report.u[k]), v=float(report.v[k]),
                          curvature=float(report.curvatures[k]), length=float(report.lengths[k]))
             for k in range(len(report.u))]
+
+
+def _transform_stamped(parent, child):
+    message = TransformStamped()
+    message.header.frame_id = parent
+    message.child_frame_id = child
+    return message
 
 
 def _pose(report):

@@ -26,7 +26,9 @@ from tools import bootstrap
 
 # Files a user passes by path after `ros2 pkg prefix`: installed to share/<package>/config/.
 SHIPPED_CONFIG = ['catheter_common/config/fastdds_loopback_only.xml',
-                  'catheter_kinematics/config/kinematics.yaml']
+                  'catheter_common/config/insertion_stage.yaml',
+                  'catheter_kinematics/config/kinematics.yaml',
+                  'catheter_sim/config/catheter.rviz']
 
 
 def console_scripts(package):

@@ -25,6 +25,7 @@ moves further out, and moving back in is always allowed. Limit names follow
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -109,6 +110,28 @@ class StepResult:
     active_limits: tuple[str, ...]
 
 
+class _RackBox(NamedTuple):
+    """One step's rack bounds (m, per actuator), and where the following window set a side."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    follow_lo: np.ndarray  # bool: the window, not the travel, is the lower bound
+    follow_hi: np.ndarray  # bool: ... the upper bound
+
+
+class _LinearLimits(NamedTuple):
+    """The limits linearised at q, ``G dq <= h``, rows normalised (slack in m or rad).
+
+    Rows: one per bent segment (its bend angle), then the rack upper, then the
+    rack lower rows of ``box``.
+    """
+
+    G: np.ndarray
+    h: np.ndarray
+    bent: np.ndarray  # the segment of each bend row
+    box: _RackBox
+
+
 class ResolvedRateController:
     """Stateless control steps for one model; the caller keeps q."""
 
@@ -179,7 +202,7 @@ class ResolvedRateController:
 
     # -- limits ------------------------------------------------------------
 
-    def _rack_bounds(self, racks: np.ndarray, measured_racks):
+    def _rack_bounds(self, racks: np.ndarray, measured_racks) -> _RackBox:
         """Per-actuator box (lo, hi), and where the following window set a side."""
         lo = -self._travel
         hi = self._travel
@@ -192,90 +215,109 @@ class ResolvedRateController:
             lo = np.maximum(lo, measured - window)
             hi = np.minimum(hi, measured + window)
         # widened to contain the present racks: never further out, back in allowed
-        return np.minimum(lo, racks), np.maximum(hi, racks), follow_lo, follow_hi
+        return _RackBox(np.minimum(lo, racks), np.maximum(hi, racks), follow_lo, follow_hi)
 
-    def _rack_limit_name(self, actuator: int, upper: bool, follow_lo, follow_hi) -> str:
-        if (follow_hi if upper else follow_lo)[actuator]:
+    def _rack_limit_name(self, actuator: int, upper: bool, box: _RackBox) -> str:
+        if (box.follow_hi if upper else box.follow_lo)[actuator]:
             return 'following'
         return f'{self._actuator_names[actuator]}.travel'
 
     def _constrained_step(self, q, hessian, gradient, dt, measured_racks) -> StepResult:
-        M = self._M
-        racks = M @ q
-        lo, hi, follow_lo, follow_hi = self._rack_bounds(racks, measured_racks)
+        """Steps 2 and 3 of the module docstring: argmin 1/2 dq'H dq - g'dq within every limit."""
+        racks = self._M @ q
+        box = self._rack_bounds(racks, measured_racks)
         bends = q.reshape(-1, 2)
         theta = np.hypot(bends[:, 0], bends[:, 1])
-        theta_limit = np.maximum(self.model.max_bend, theta)
+        theta_limit = np.maximum(self.model.max_bend, theta)  # widened, like the rack box
+        dq, gradient, speed_limits = self._speed_scaled_request(hessian, gradient, dt)
+        linear = self._linear_limits(bends, theta, theta_limit, racks, box)
+        dq, slid_along = self._slide_along_limits(hessian, gradient, dq, linear)
+        dq, bend_limits = self._onto_bend_disks(q, dq, theta_limit)
+        new_q, new_racks, box_limits = self._scaled_into_box(q, dq, racks, box, dt)
+        limits = speed_limits | slid_along | bend_limits | box_limits
+        return StepResult(new_q, new_racks, tuple(sorted(limits)))
 
-        # Linearised limits G dq <= h, rows normalised (slack in m or rad):
-        # bend rows of the bent segments, then rack upper, then rack lower rows.
-        bent = np.flatnonzero(theta > _TOLERANCE)
-        G_bend = np.zeros((bent.size, q.size))
+    def _speed_scaled_request(self, hessian, gradient, dt):
+        """The unconstrained step, scaled back uniformly to the rack speeds: (dq, gradient, limits).
+
+        Speed first: the active set then works on what this period can reach,
+        and a huge request stays finite.
+        """
+        dq = np.linalg.solve(hessian, gradient)
+        speed_ratios = np.abs(self._M @ dq) / (self._max_speed * dt)
+        speed_ratio = float(np.max(speed_ratios))
+        if speed_ratio > 1.0:
+            dq /= speed_ratio
+            fastest = np.flatnonzero(speed_ratios >= speed_ratio * (1 - 1e-9))
+            return dq, gradient / speed_ratio, {f'{self._actuator_names[i]}.speed' for i in fastest}
+        return dq, gradient, set()
+
+    def _linear_limits(self, bends, theta, theta_limit, racks, box: _RackBox) -> _LinearLimits:
+        """The bend limits of the bent segments and the rack box, as rows ``G dq <= h``."""
+        bent = np.flatnonzero(theta > _TOLERANCE)  # a straight segment's bend row has no direction
+        G_bend = np.zeros((bent.size, bends.size))
         G_bend[np.arange(bent.size), 2 * bent] = bends[bent, 0] / theta[bent]
         G_bend[np.arange(bent.size), 2 * bent + 1] = bends[bent, 1] / theta[bent]
         G = np.concatenate([G_bend, self._G_racks])
         h = np.concatenate([theta_limit[bent] - theta[bent],
-                            (hi - racks) / self._row_norms, (racks - lo) / self._row_norms])
-        n_act = racks.size
+                            (box.hi - racks) / self._row_norms, (racks - box.lo) / self._row_norms])
+        return _LinearLimits(G, h, bent, box)
 
-        def row_name(row):
-            if row < bent.size:
-                return f'{self._segment_names[bent[row]]}.bend_angle'
-            row -= bent.size
-            return self._rack_limit_name(row % n_act, row < n_act, follow_lo, follow_hi)
+    def _linear_limit_name(self, linear: _LinearLimits, row: int) -> str:
+        if row < linear.bent.size:
+            return f'{self._segment_names[linear.bent[row]]}.bend_angle'
+        row -= linear.bent.size
+        n_act = len(self._actuator_names)
+        return self._rack_limit_name(row % n_act, row < n_act, linear.box)
 
-        # Step 2: active set, one most-violated limit at a time.
-        dq = np.linalg.solve(hessian, gradient)
-        # Speed first, by one uniform scale: the active set then works on what
-        # this period can reach, and a huge request stays finite.
-        speed_ratios = np.abs(M @ dq) / (self._max_speed * dt)
-        speed_ratio = float(np.max(speed_ratios))
-        limits = set()
-        if speed_ratio > 1.0:
-            dq /= speed_ratio
-            gradient = gradient / speed_ratio
-            limits.update(f'{self._actuator_names[i]}.speed'
-                          for i in np.flatnonzero(speed_ratios >= speed_ratio * (1 - 1e-9)))
+    def _slide_along_limits(self, hessian, gradient, dq, linear: _LinearLimits):
+        """Step 2: the active set, one most-violated limit at a time: (dq, limits held)."""
         active: list[int] = []
-        for _ in range(min(self.settings.max_active_constraints, q.size)):
-            violation = G @ dq - h
+        for _ in range(min(self.settings.max_active_constraints, dq.size)):
+            violation = linear.G @ dq - linear.h
             violation[active] = -np.inf
             worst = int(np.argmax(violation))
             if violation[worst] <= _TOLERANCE:
                 break
             active.append(worst)
-            dq = _solve_with_equalities(hessian, gradient, G[active], h[active])
-        limits.update(row_name(i) for i in active)
+            dq = _solve_with_equalities(hessian, gradient, linear.G[active], linear.h[active])
+        return dq, {self._linear_limit_name(linear, row) for row in active}
 
-        # Step 3a: bends onto their (widened) disks, radially.
+    def _onto_bend_disks(self, q, dq, theta_limit):
+        """Step 3a: every bend radially onto its (widened) disk: (dq, limits)."""
         target = (q + dq).reshape(-1, 2)
         target_theta = np.hypot(target[:, 0], target[:, 1])
         over = target_theta > theta_limit
+        limits = set()
         if np.any(over):
             target[over] *= (theta_limit[over] / target_theta[over])[:, None]
             limits.update(f'{self._segment_names[k]}.bend_angle' for k in np.flatnonzero(over))
-        dq = target.reshape(-1) - q
+        # from the target even when nothing moved: (q + dq) - q is not always dq
+        return target.reshape(-1) - q, limits
 
-        # Step 3b: one uniform scale for the rack boxes and the rack speeds.
+    def _scaled_into_box(self, q, dq, racks, box: _RackBox, dt):
+        """Step 3b: one uniform scale for the rack boxes and the rack speeds: (q, racks, limits)."""
+        M = self._M
         d_racks = M @ dq
         with np.errstate(divide='ignore', invalid='ignore', over='ignore'):  # inf: no bound
-            to_box = np.where(d_racks > 0, (hi - racks) / d_racks,
-                              np.where(d_racks < 0, (lo - racks) / d_racks, np.inf))
+            to_box = np.where(d_racks > 0, (box.hi - racks) / d_racks,
+                              np.where(d_racks < 0, (box.lo - racks) / d_racks, np.inf))
             to_speed = np.where(d_racks != 0, self._max_speed * dt / np.abs(d_racks), np.inf)
         scale = min(1.0, float(np.min(to_box)), float(np.min(to_speed)))
         scale = max(scale, 0.0)
+        limits = set()
         if scale < 1.0:
             for i in np.flatnonzero(to_box <= scale * (1 + 1e-9)):
-                limits.add(self._rack_limit_name(i, d_racks[i] > 0, follow_lo, follow_hi))
+                limits.add(self._rack_limit_name(i, d_racks[i] > 0, box))
             for i in np.flatnonzero(to_speed <= scale * (1 + 1e-9)):
                 limits.add(f'{self._actuator_names[i]}.speed')
         new_q = q + scale * dq
         new_racks = M @ new_q
         # Rounding may put a rack one ulp past its bound: clamp the last bit.
-        if np.any(new_racks > hi) or np.any(new_racks < lo):
+        if np.any(new_racks > box.hi) or np.any(new_racks < box.lo):
             new_q = q + scale * (1 - 1e-9) * dq
             new_racks = M @ new_q
-        return StepResult(new_q, new_racks, tuple(sorted(limits)))
+        return new_q, new_racks, limits
 
 
 class BacklashCompensator:

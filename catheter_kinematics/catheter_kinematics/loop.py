@@ -311,53 +311,79 @@ class ControlLoop:
         if dt <= 0.0:
             return None, 0.0
         measured = self.backlash.tendon_racks(self.measured)
-        fresh = (self.command is not None
-                 and (now - self.command.time) * _NS <= self.command_timeout)
+        self._hold_if_feedback_lost(now)
+        fresh = self._command_in_force(now)
+        try:
+            if self.homing:
+                return self._homing_step(dt, measured)
+            if not fresh:
+                self.mode = MODE_HOLD
+                return None, 0.0
+            if self.command.kind == 'tip':
+                return self._tip_step(dt, measured)
+            return self._bend_step(dt, measured)
+        except ValueError as exc:  # checked on arrival; a last guard, never a motion
+            return self._refuse(exc)
+
+    def _hold_if_feedback_lost(self, now):
+        """No joint_states for longer than the timeout (a killed driver): drop the command, disarm."""
         if (self.measured_time is not None and self.armed
                 and (now - self.measured_time) * _NS > self.command_timeout):
             self.events.append(('info', 'no joint_states for longer than command_timeout: holding; '
                                         'motion resumes after a zero command (a fresh deadman press)'))
-            self.command, self.armed, fresh = None, False, False
-        if self.command is not None and not fresh:
-            # the stream stopped (deadman released, teleop killed, link cut): hold and disarm
-            if np.any(self.command.values != 0.0):  # a released deadman ends on a zero: no news
-                self.events.append(('info', 'command timeout in motion: holding; motion resumes '
-                                            'after a zero command (a fresh deadman press)'))
-            self.command = None
-            self.armed = False
-        try:
-            if self.homing:  # the bends only: the stage stays where it is
-                self.mode = MODE_HOMING
-                result = self.controller.homing_step(self.configuration, dt, measured)
-                if not np.any(result.configuration):
-                    self.homing = False
-                    self.events.append(('info', 'homed: straight'))
-                return result, 0.0
-            if not fresh:
-                self.mode = MODE_HOLD
-                return None, 0.0
-            values, frame = self.command.values, self.command.frame
-            if self.command.kind == 'tip':
-                self.mode = MODE_TIP
-                stage_rate = 0.0
-                if self.stage:
-                    # z (the tip's axis, or the stage's in catheter_base) is the
-                    # operator's forward/back: the stage's; the bends do x/y
-                    stage_rate, values = float(values[2]), np.array([values[0], values[1], 0.0])
-                return self.controller.tip_velocity_step(
-                    self.configuration, values, dt, frame=frame, measured_racks=measured), stage_rate
-            self.mode = MODE_BEND
-            n_dof = self.model.n_dof
-            stage_rate = float(values[n_dof]) if self.stage else 0.0
-            return self.controller.bend_rate_step(
-                self.configuration, values[:n_dof], dt, measured), stage_rate
-        except ValueError as exc:  # checked on arrival; a last guard, never a motion
-            source = f'{self.command.kind}_velocity' if self.command else 'joint_states'
-            self.events.append(('refused', (source, str(exc))))
-            self.command = None
+            self.command, self.armed = None, False
+
+    def _command_in_force(self, now):
+        """Whether a command is in force at ``now``; a timed-out one is dropped, and disarms."""
+        if self.command is None:
+            return False
+        if (now - self.command.time) * _NS <= self.command_timeout:
+            return True
+        # the stream stopped (deadman released, teleop killed, link cut): hold and disarm
+        if np.any(self.command.values != 0.0):  # a released deadman ends on a zero: no news
+            self.events.append(('info', 'command timeout in motion: holding; motion resumes '
+                                        'after a zero command (a fresh deadman press)'))
+        self.command = None
+        self.armed = False
+        return False
+
+    def _homing_step(self, dt, measured):
+        """The bends towards straight; the stage stays where it is."""
+        self.mode = MODE_HOMING
+        result = self.controller.homing_step(self.configuration, dt, measured)
+        if not np.any(result.configuration):
             self.homing = False
-            self.mode = MODE_HOLD
-            return None, 0.0
+            self.events.append(('info', 'homed: straight'))
+        return result, 0.0
+
+    def _tip_step(self, dt, measured):
+        """The tip velocity command; with a stage, its z goes to the stage."""
+        self.mode = MODE_TIP
+        values, stage_rate = self.command.values, 0.0
+        if self.stage:
+            # z (the tip's axis, or the stage's in catheter_base) is the
+            # operator's forward/back: the stage's; the bends do x/y
+            stage_rate, values = float(values[2]), np.array([values[0], values[1], 0.0])
+        return self.controller.tip_velocity_step(
+            self.configuration, values, dt, frame=self.command.frame,
+            measured_racks=measured), stage_rate
+
+    def _bend_step(self, dt, measured):
+        """The bend rates command; with a stage, its last value is the insertion rate."""
+        self.mode = MODE_BEND
+        values, n_dof = self.command.values, self.model.n_dof
+        stage_rate = float(values[n_dof]) if self.stage else 0.0
+        return self.controller.bend_rate_step(
+            self.configuration, values[:n_dof], dt, measured), stage_rate
+
+    def _refuse(self, exc):
+        """A controller ValueError: report it, drop the command (and homing) and hold."""
+        source = f'{self.command.kind}_velocity' if self.command else 'joint_states'
+        self.events.append(('refused', (source, str(exc))))
+        self.command = None
+        self.homing = False
+        self.mode = MODE_HOLD
+        return None, 0.0
 
     def report(self, q, insertion=0.0):
         """The catheter_state content of configuration ``q`` at ``insertion`` (m)."""

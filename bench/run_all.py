@@ -22,7 +22,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-SCRIPTS = ('bench_model.py', 'bench_bus.py', 'bench_graph.py')
+SCRIPTS = ('bench_model.py', 'bench_bus.py', 'bench_graph.py', 'bench_faults.py')
 
 
 def machine():
@@ -146,6 +146,22 @@ def table_rows(results):
                                  ' (wire alone allows)',
                                  f"{entry['cycles_per_s']:.0f} ({entry['bus_bound_cycles_per_s']:.0f})",
                                  '', ''))
+    faults = results.get('faults')
+    if faults:
+        off, said = faults['to_torque_off'], faults['to_diagnostic']
+        rows.append(('6 faults', f"latched overload -> torque off on every servo, median / max ms "
+                     f"({off['n']} at 100 Hz)",
+                     f"{off['median_ms']:.1f} / {off['max_ms']:.1f} "
+                     f"({off['median_periods']:.1f} / {off['max_periods']:.1f} periods)",
+                     '<= 2 periods', _yes(off['max_periods'] <= 2.0)))
+        rows.append(('', 'latched overload -> ERROR diagnostic received, median / max ms',
+                     f"{said['median_ms']:.1f} / {said['max_ms']:.1f} "
+                     f"({said['median_periods']:.1f} / {said['max_periods']:.1f} periods)",
+                     '<= 2 periods', _yes(said['max_periods'] <= 2.0)))
+        before, after = faults['bus_before'], faults['bus_after']
+        rows.append(('', 'bytes per cycle without faults, before / after the injections',
+                     f"{before['bytes_per_cycle']:.1f} / {after['bytes_per_cycle']:.1f} B",
+                     f"{before['expected_with_status']:.1f} B", ''))
     return rows
 
 

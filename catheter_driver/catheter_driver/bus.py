@@ -10,6 +10,9 @@ Per control cycle the driver calls :meth:`DynamixelBus.write_goals` (one
 Sync Write of Goal Position(116), 14 + N (1 + 4) bytes) and
 :meth:`DynamixelBus.read_feedback` (one Fast Sync Read, or Sync Read on
 firmware older than v46, of Present Current(126) .. Present Position(132)).
+The feedback read keeps the error byte of every servo's status (the SDK's
+GroupSyncRead drops it), so a servo's Alert bit (a hardware error, a latched
+shutdown) is known within the cycle at no extra byte on the wire.
 """
 
 from __future__ import annotations
@@ -126,6 +129,38 @@ class Feedback:
     position: np.ndarray   # Present Position(132), ticks (int64)
     velocity: np.ndarray   # Present Velocity(128), 0.229 rpm counts
     current: np.ndarray    # Present Current(126), mA
+    errors: tuple[int, ...] = ()   # each servo's status error byte (bit 7: Alert); () unknown
+    alert: tuple[int, ...] = ()    # IDs whose status carried the Alert bit: read their
+                                   # Hardware Error Status(70)
+
+
+def parse_fast_sync_read(raw: Sequence[int], ids: Sequence[int],
+                         length: int) -> dict[int, tuple[int, bytes]]:
+    """Each servo's (error byte, data) in a Fast Sync Read reply.
+
+    ``raw`` is the reply from its first block on, as the SDK's
+    ``fastSyncReadRx`` returns it once it has checked the framing and the
+    packet CRC (which covers every block): per servo ``ERR ID DATA CRC_L
+    CRC_H``, ``length`` bytes of data. The SDK's own decoder skips ``ERR``.
+
+    Raises
+    ------
+    CommunicationError
+        When the reply is not one block for each of ``ids``.
+    """
+    stride = length + 4
+    if len(raw) != stride * len(ids):
+        raise CommunicationError(f'Fast Sync Read reply of {len(raw)} bytes, expected '
+                                 f'{stride * len(ids)} for servo IDs {list(ids)}')
+    expected = set(ids)
+    blocks: dict[int, tuple[int, bytes]] = {}
+    for offset in range(0, len(raw), stride):
+        error, dxl_id = raw[offset], raw[offset + 1]
+        if dxl_id not in expected or dxl_id in blocks:
+            raise CommunicationError(f'Fast Sync Read reply: unexpected block of ID {dxl_id}',
+                                     dxl_id if dxl_id in expected else None)
+        blocks[dxl_id] = (error, bytes(raw[offset + 2:offset + 2 + length]))
+    return blocks
 
 
 @dataclass(frozen=True)
@@ -375,15 +410,58 @@ class DynamixelBus:
                                      f'{self._packet.getTxRxResult(result)}')
 
     def read_feedback(self) -> Feedback:
-        """Present current, velocity and position of every servo, in one read."""
-        self._read_group(self._feedback, 'present current/velocity/position')
+        """Present current, velocity and position of every servo, in one read.
+
+        With each servo's status error byte: ``alert`` names the servos that
+        report a hardware error, seen in the same bytes as the positions.
+        """
+        replies = self._read_feedback_replies()
         values = {}
         for name in ('present_current', 'present_velocity', 'present_position'):
             reg = REG[name]
-            values[name] = np.array([reg.decode(self._feedback.getData(i, reg.address, reg.size))
-                                     for i in self.ids], dtype=np.int64)
+            start = reg.address - ct.FEEDBACK_START
+            values[name] = np.array(
+                [reg.decode(int.from_bytes(replies[i][1][start:start + reg.size], 'little'))
+                 for i in self.ids], dtype=np.int64)
+        errors = tuple(replies[i][0] for i in self.ids)
         return Feedback(values['present_position'], values['present_velocity'],
-                        values['present_current'])
+                        values['present_current'], errors,
+                        tuple(i for i, e in zip(self.ids, errors) if e & ct.ERROR_ALERT))
+
+    def _read_feedback_replies(self) -> dict[int, tuple[int, bytes]]:
+        """One (Fast) Sync Read of the feedback block: {ID: (status error byte, data)}.
+
+        The same packets as ``GroupSyncRead.fastSyncRead()`` / ``txRxPacket()``
+        (the SDK frames them and checks their CRC), decoded here to keep the
+        error bytes.
+        """
+        group, length = self._feedback, ct.FEEDBACK_LENGTH
+        kind = 'Fast Sync Read' if self.fast_sync_read else 'Sync Read'
+        replies: dict[int, tuple[int, bytes]] = {}
+        raw: list[int] = []
+        with self._guard() as port:
+            if self.fast_sync_read:
+                result = group.fastSyncReadTxPacket()
+                if result == sdk.COMM_SUCCESS:
+                    raw, result, _ = self._packet.fastSyncReadRx(
+                        port, sdk.BROADCAST_ID, (length + 4) * len(self.ids))
+            else:
+                result = group.txPacket()
+                for dxl_id in self.ids:
+                    if result != sdk.COMM_SUCCESS:
+                        break
+                    data, result, error = self._packet.readRx(port, dxl_id, length)
+                    replies[dxl_id] = (error, bytes(data))
+        if result != sdk.COMM_SUCCESS:
+            raise CommunicationError(f'{kind} of present current/velocity/position failed on '
+                                     f'{self.port_name}: {self._packet.getTxRxResult(result)}')
+        if self.fast_sync_read:
+            return parse_fast_sync_read(raw, self.ids, length)
+        short = [i for i, (_, data) in replies.items() if len(data) != length]
+        if short:
+            raise CommunicationError(f'Sync Read: short status packet of servo ID {short[0]}',
+                                     short[0])
+        return replies
 
     def read_status(self) -> dict[int, ServoStatus]:
         """Hardware Error Status(70), input voltage and temperature (the slow loop)."""

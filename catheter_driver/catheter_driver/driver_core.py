@@ -18,7 +18,12 @@ States (the ``state`` attribute)::
 - ``estop``: torque held at the present position or released (a setting);
   only an explicit enable leaves it.
 - ``fault``: a servo reports a hardware error, or the bus failed for longer
-  than the error tolerance. Torque is switched off (best effort). A lost
+  than the error tolerance. Torque is switched off (best effort). A
+  hardware error is seen within the cycle: every feedback status carries the
+  servo's Alert bit, and the driver then reads that servo's Hardware Error
+  Status(70) at once (the slow status read would say it up to
+  ``status_period`` later). Each entry into ``fault`` is one report
+  (:meth:`DriverCore.take_fault`); a persisting alert does not repeat it. A lost
   port is closed and reopened with exponential backoff; when it answers
   again the driver re-identifies, re-configures and, if it was enabled,
   resumes from the measured positions. A hardware error needs
@@ -30,6 +35,7 @@ Times are seconds from the caller's clock.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -115,6 +121,7 @@ class Counters:
     bus_errors: int = 0
     consecutive_errors: int = 0
     reconnects: int = 0
+    faults: int = 0   # entries into the fault state
 
 
 class DriverCore:
@@ -144,6 +151,7 @@ class DriverCore:
         self._backoff = settings.backoff_initial
         self._next_attempt = -math.inf
         self._turn_shift = np.zeros(n, dtype=np.int64)
+        self._faults_reported = 0
 
     # --- connection ---
     def connect(self, now: float) -> None:
@@ -341,6 +349,13 @@ class DriverCore:
             return self._read_only(now)
         try:
             self.raw = self.bus.read_feedback()
+            alert = getattr(self.raw, 'alert', ())
+            if alert:
+                # a hardware error, in this cycle's own status packets: no goal, torque off
+                self._hardware_alert(alert)
+                self.counters.cycles += 1
+                self.counters.consecutive_errors = 0
+                return self.measurement()
             beyond = self.beyond_travel() if self.state == ENABLED else []
             if beyond:
                 self._last_status = -math.inf   # a lost turn count? read the status now
@@ -380,6 +395,37 @@ class DriverCore:
         self.counters.cycles += 1
         self.counters.consecutive_errors = 0
         return self.measurement()
+
+    def _hardware_alert(self, ids: Sequence[int]) -> None:
+        """Servos ``ids`` set the Alert bit: read their Hardware Error Status(70), fault.
+
+        Also a servo whose position looks fine: the alert alone is the fault.
+        """
+        reasons = []
+        for dxl_id in ids:
+            try:
+                bits = self.bus.read_register(dxl_id, 'hardware_error_status')
+            except BusError as error:
+                reasons.append(f'servo ID {dxl_id}: Alert bit set, Hardware Error Status(70) '
+                               f'unreadable ({error})')
+                continue
+            previous = self.status.get(dxl_id)
+            # until the full status read of the next cycle (voltage, temperature, every servo)
+            self.status[dxl_id] = (dataclasses.replace(previous, hardware_error=bits)
+                                   if previous is not None
+                                   else ServoStatus(bits, math.nan, math.nan))
+            names = ct.decode_hardware_error(bits)
+            reasons.append(f'servo ID {dxl_id}: {", ".join(names)}' if names else
+                           f'servo ID {dxl_id}: Alert bit set, Hardware Error Status(70) '
+                           f'reads {bits}')
+        self._last_status = -math.inf
+        self._fault('hardware error: ' + '; '.join(reasons))
+
+    def take_fault(self) -> bool:
+        """True once for each entry into ``fault`` since the last call (the node says it at once)."""
+        new = self.counters.faults != self._faults_reported
+        self._faults_reported = self.counters.faults
+        return new
 
     def _read_only(self, now: float) -> Optional[Measurement]:
         try:
@@ -460,6 +506,7 @@ class DriverCore:
         """Enter ``fault``; ``resume``: re-enable by itself after a reconnect (port lost only)."""
         was_enabled = self.state == ENABLED
         self.state, self.fault_reason = FAULT, reason
+        self.counters.faults += 1
         self._resume_enabled = resume and was_enabled
         self.log('error', f'fault: {reason}')
         if self.bus.is_open:

@@ -193,6 +193,8 @@ class DriverNode(Node):
                               'one: this process did not run (a loaded machine?)')
         self._last_cycle = now
         measurement = self.core.cycle(now)
+        if self.core.take_fault():
+            self.publish_diagnostics()   # a new fault is said at once, not at the next period
         if measurement is None:
             return
         message = JointState()

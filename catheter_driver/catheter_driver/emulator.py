@@ -19,15 +19,17 @@ What is modelled, from the XL330-M288 control table (e-manual):
   registers turn read-only (writes answer Data Range Error, 0x04) until 0 is
   written (e-manual, "Bus Watchdog(98)"); time the emulator's own process
   did not run (:meth:`EmulatedBus.excuse_silence`) is not silence;
-- Shutdown(63): a Hardware Error Status(70) bit in the shutdown mask turns
-  torque off, sets the Alert bit (0x80) in every status packet, and only
-  REBOOT (0x08) clears it;
+- Hardware Error Status(70): any bit set puts the Alert bit (0x80) in the
+  error byte of every status packet (pings, reads, writes, each block of a
+  Fast Sync Read); a bit in the Shutdown(63) mask also turns torque off.
+  Only REBOOT (0x08) clears them;
 - Status Return Level(68), return delay (Return Delay Time(9), 2 us units),
   Baud Rate(8) (a servo at another baud hears nothing).
 """
 
 from __future__ import annotations
 
+import collections
 import math
 import threading
 import time
@@ -42,6 +44,8 @@ _POSITION_MODES = (ct.OperatingMode.POSITION, ct.OperatingMode.EXTENDED_POSITION
                    ct.OperatingMode.CURRENT_BASED_POSITION)
 #: Current drawn while moving freely, per count of Present Velocity (mA), a rough model.
 _MA_PER_VELOCITY_COUNT = 0.5
+#: Events kept for :meth:`EmulatedBus.take_events` (the oldest go first).
+EVENT_LOG_LENGTH = 4096
 #: Input voltage (0.1 V) and temperature (degC) the emulated supply shows.
 _NOMINAL_VOLTAGE = 50
 _NOMINAL_TEMPERATURE = 30
@@ -86,6 +90,8 @@ class VirtualServo:
         self.last_read_position: Optional[int] = None
         self._stall_since: Optional[float] = None
         self.on_event: Optional[Callable[[str], None]] = None   # a line for the emulator's log
+        # Shared with the bus (EmulatedBus.take_events): hardware errors and Torque Enable(64) writes
+        self.events: Optional[collections.deque] = None
         self.reset_ram(now)
 
     # --- table access (internal: no access rules) ---
@@ -197,9 +203,24 @@ class VirtualServo:
         self.set('moving', int(abs(velocity_counts) > 0))
 
     def raise_hardware_error(self, bits: int) -> None:
-        self.set('hardware_error_status', self.get('hardware_error_status') | int(bits))
+        before = self.get('hardware_error_status')
+        self.set('hardware_error_status', before | int(bits))
         if self.shutdown:
             self.set('torque_enable', 0)
+        if self.get('hardware_error_status') != before:
+            # the latch: from now on every status packet carries the Alert bit
+            status = self.get('hardware_error_status')
+            self._event('hardware_error', error=status, shutdown=self.shutdown)
+            if self.on_event is not None:
+                self.on_event(f'servo ID {self.dxl_id}: hardware error latched '
+                              f'({", ".join(ct.decode_hardware_error(status))}'
+                              f'{"; shutdown, torque off" if self.shutdown else ""}) '
+                              f'at {self.last_step:.6f} s (monotonic)')
+
+    def _event(self, kind: str, **fields) -> None:
+        """Record an event at the servo's present time (its last step: the bus's now)."""
+        if self.events is not None:
+            self.events.append({'time': self.last_step, 'id': self.dxl_id, 'event': kind, **fields})
 
     # --- instructions ---
     def read(self, address: int, length: int) -> tuple[int, bytes]:
@@ -236,6 +257,8 @@ class VirtualServo:
             if self.shutdown:
                 return ct.ERROR_RESULT_FAIL
         self.table[:] = shadow
+        if REG['torque_enable'] in touched:
+            self._event('torque', value=self.get('torque_enable'))
         if self.goal_log is not None and REG['goal_position'] in touched:
             self.goal_log.append((self.last_step, self.dxl_id, self.get('goal_position'),
                                   self.last_read_position, self.position))
@@ -309,6 +332,9 @@ class EmulatedBus:
         self.servos = [VirtualServo(i, firmware=firmware, model=model, position=pos,
                                     baud_code=ct.BAUD_CODES[baud], now=now)
                        for i, pos in zip(ids, positions)]
+        self.events: collections.deque = collections.deque(maxlen=EVENT_LOG_LENGTH)
+        for servo in self.servos:
+            servo.events = self.events
         self.rx_bytes = 0
         self.tx_bytes = 0
         self.packets = 0
@@ -391,6 +417,21 @@ class EmulatedBus:
                     servo.goal_log = []
         return [{'time': t, 'id': i, 'goal': g, 'read': r, 'position': x}
                 for t, i, g, r, x in sorted(records, key=lambda record: record[0])]
+
+    def take_events(self) -> list[dict]:
+        """The events since the last call, in time order (then forgotten).
+
+        Each: ``time`` (s, bus clock: the monotonic clock unless one was
+        injected), ``id``, ``event`` and its fields: ``hardware_error``
+        (a Hardware Error Status(70) bit newly latched: ``error`` the
+        register now, ``shutdown`` whether torque went off) or ``torque``
+        (an applied Torque Enable(64) write, ``value`` 0 or 1, at the time
+        the emulator received it).
+        """
+        with self.lock:
+            events = list(self.events)
+            self.events.clear()
+        return events
 
     def snapshot(self) -> dict[int, dict]:
         """State of every servo now (positions in ticks), for tests and the control channel."""

@@ -49,6 +49,7 @@ COMMANDS = {
     'stats': 'stats                bytes and packets seen on the wire',
     'record': 'record on|off        record every applied Goal Position write (for tests)',
     'goals': 'goals                the goal writes recorded since the last goals (then forgotten)',
+    'events': 'events               hardware errors latched and torque writes since the last events',
 }
 
 
@@ -125,6 +126,8 @@ def apply_command(emulator: 'PtyEmulator', line: str) -> dict:
             bus.record_goals(args[0] == 'on')
         elif name == 'goals':
             return {'ok': True, 'goals': bus.take_goal_log()}
+        elif name == 'events':
+            return {'ok': True, 'events': bus.take_events()}
         else:
             raise EmulatorError(f'unknown command {name!r}; commands: {", ".join(COMMANDS)}')
     except KeyError as error:

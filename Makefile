@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 VPY := $(VENV)/bin/python
 
-.PHONY: setup demo test bench golden clean
+.PHONY: setup demo test bench soak golden clean
 
 setup:
 	@$(PYTHON) tools/bootstrap.py
@@ -17,6 +17,11 @@ test: setup
 # BENCH_ARGS=--quick for a short run, --profile to py-spy the nodes (optional).
 bench: setup
 	$(VPY) -m bench.run_all $(BENCH_ARGS)
+
+# A soak run of the whole graph on the servo emulator (30 minutes; not part of make test):
+# SOAK_ARGS="--minutes 5" for a shorter one. Writes build/soak/results.json.
+soak: setup
+	$(VPY) -m bench.soak $(SOAK_ARGS)
 
 # Re-record the replay tests' golden bags after a deliberate change of behaviour.
 golden: setup

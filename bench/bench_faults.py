@@ -28,7 +28,6 @@ a time: the machine is shared.
 """
 
 import argparse
-import fcntl
 import json
 import os
 import random
@@ -44,6 +43,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from bench import stats
 from catheter_driver.emulator_pty import send_command
+from catheter_sim.bringup.domains import hold_domain
 from catheter_sim.bringup.observer import PrivateNode
 from catheter_sim.bringup.processes import ProcessGroup
 
@@ -52,31 +52,12 @@ IDS = list(range(1, SERVOS + 1))
 RATE = 100.0                 # Hz, driver_node's control_rate
 STATUS_RATE = 2.0            # Hz, driver_node's default status_rate (the slow loop)
 PREFERRED_DOMAIN = 97
-# The tests' lock files (tests/harness.py): a domain a test run holds is not used here.
-DOMAIN_LOCKS = Path(tempfile.gettempdir()) / 'catheter-ros-domains'
-DOMAIN_RANGE = range(1, 101)
 # s: a driver starved on a loaded machine must not trip the 0.1 s default (another fault)
 WATCHDOG_TIMEOUT = 0.5
 PAUSE = (0.3, 1.3)           # s of enabled driver before each injection (uniform)
 LISTEN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
-
-
-def hold_domain(preferred=PREFERRED_DOMAIN):
-    """A ROS domain that no test run on this machine holds, and its lock (keep it open)."""
-    DOMAIN_LOCKS.mkdir(parents=True, exist_ok=True)
-    start = DOMAIN_RANGE.index(preferred)
-    for offset in range(len(DOMAIN_RANGE)):
-        domain = DOMAIN_RANGE[(start + offset) % len(DOMAIN_RANGE)]
-        handle = open(DOMAIN_LOCKS / f'{domain}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError(f'every ROS domain {DOMAIN_RANGE.start}-{DOMAIN_RANGE.stop - 1} is in use')
 
 
 class Listener:
@@ -224,7 +205,7 @@ def main(argv=None):
     rng = random.Random(args.seed)
     period = 1.0 / RATE
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    domain, lock = hold_domain()
+    domain, lock = hold_domain(PREFERRED_DOMAIN)  # skips a domain a test run holds
     results = {'load_before': os.getloadavg(), 'rate': RATE, 'status_rate': STATUS_RATE,
                'diagnostics_rate': 1.0, 'domain_id': domain}
     with tempfile.TemporaryDirectory(prefix='bench_faults-') as tmp:

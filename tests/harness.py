@@ -8,19 +8,14 @@ node in a private context that publishes, collects and calls services,
 every wait bounded by a timeout.
 """
 
-import fcntl
 import os
-import tempfile
 import time
-from pathlib import Path
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from catheter_sim.bringup.observer import PrivateNode
+from catheter_sim.bringup.domains import DOMAIN_RANGE, hold_domain
 from catheter_sim.bringup.processes import NodeProcess, ProcessGroup as Graph  # noqa: F401
-
-DOMAIN_LOCKS = Path(tempfile.gettempdir()) / 'catheter-ros-domains'
-DOMAIN_RANGE = range(1, 101)  # Fast DDS port arithmetic stays valid below 120 on Linux
 
 # Reliable and volatile matches every reliable publisher, latched or not;
 # the deep history keeps every sample a test may want to look at.
@@ -30,29 +25,15 @@ COLLECT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 
 
 class DomainAllocator:
-    """Hands out ROS domain ids no other test run on this machine holds.
-
-    A domain is held through an flock on a file, so parallel pytest runs
-    (and parallel developers) never see each other's nodes, and a crashed
-    run frees its domains with its file descriptors.
-    """
+    """Hands out ROS domain ids no other test run on this machine holds (bringup.domains)."""
 
     def __init__(self):
-        DOMAIN_LOCKS.mkdir(parents=True, exist_ok=True)
-        self._start = os.getpid() % len(DOMAIN_RANGE)
+        self._next = DOMAIN_RANGE[os.getpid() % len(DOMAIN_RANGE)]
 
     def acquire(self):
-        for offset in range(len(DOMAIN_RANGE)):
-            domain = DOMAIN_RANGE[(self._start + offset) % len(DOMAIN_RANGE)]
-            handle = open(DOMAIN_LOCKS / f'{domain}.lock', 'w')
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                handle.close()
-                continue
-            self._start = (self._start + offset + 1) % len(DOMAIN_RANGE)
-            return domain, handle
-        raise RuntimeError(f'all ROS domains {DOMAIN_RANGE.start}-{DOMAIN_RANGE.stop - 1} are in use')
+        domain, lock = hold_domain(self._next)
+        self._next = DOMAIN_RANGE[(DOMAIN_RANGE.index(domain) + 1) % len(DOMAIN_RANGE)]
+        return domain, lock
 
 
 class Collector:

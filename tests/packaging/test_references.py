@@ -37,6 +37,7 @@ SKIPPED_FOLDERS = ('tests/replay/golden/',)  # recorded bags and their metadata
 RUNTIME_OUTPUTS = (
     'build/bench/results.json',  # make bench writes it (bench.run_all --out)
     'demo_output/',              # make demo writes a folder per session into it
+    'build/soak/',               # make soak writes results.json and logs/ into it
 )
 
 # -- files --------------------------------------------------------------------

@@ -29,10 +29,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench.stats import bus_bound_cycle_rate, cycle_minimum_bytes as minimum_bytes
 from catheter_driver.bus import BusConfig, CommunicationError, DynamixelBus
 from catheter_driver.emulator_pty import send_command
-
-from bench.stats import bus_bound_cycle_rate, cycle_minimum_bytes as minimum_bytes
 
 
 def run(servos, baud, seconds, wire_time, firmware, directory):

@@ -46,19 +46,19 @@ import time
 from pathlib import Path
 
 import numpy as np
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
 
 from bench import matching, stats
+from catheter_common.qos import COMMAND_QOS
 from catheter_driver.emulator_pty import send_command
 from catheter_driver.units import RackConverter, pitch_radius
 from catheter_kinematics import robot as robot_description
 from catheter_kinematics.model import CatheterModel
-from catheter_sim.bringup.observer import PrivateNode
-from catheter_common.qos import COMMAND_QOS
 from catheter_msgs.msg import BendVelocity
+from catheter_sim.bringup.observer import PrivateNode
 from catheter_sim.bringup.processes import ProcessGroup
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool, Trigger
 
 DOMAIN_ID = 96
 REALTIME_PRIORITY = 50

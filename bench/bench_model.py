@@ -20,17 +20,15 @@ lowest CPU median (the least disturbed by other load).
 import argparse
 import json
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from bench import stats
 from catheter_kinematics import robot as robot_module
 from catheter_kinematics.control import ResolvedRateController
 from catheter_kinematics.model import CatheterModel
-
-from bench import stats
 
 
 def robot(n):

@@ -7,15 +7,13 @@ missing dependency must not pass as a skip.
 """
 
 import os
-import sys
-from pathlib import Path
 
 import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 
-from tests.harness import DomainAllocator, Graph, Probe
+from tests.harness import DomainAllocator, Graph, Probe  # noqa: E402 (after the environment)
 
 _domains = DomainAllocator()
 

@@ -13,8 +13,8 @@ import time
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from catheter_sim.bringup.observer import PrivateNode
 from catheter_sim.bringup.domains import DOMAIN_RANGE, hold_domain
+from catheter_sim.bringup.observer import PrivateNode
 from catheter_sim.bringup.processes import NodeProcess, ProcessGroup as Graph  # noqa: F401
 
 # Reliable and volatile matches every reliable publisher, latched or not;

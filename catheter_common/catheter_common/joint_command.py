@@ -11,7 +11,6 @@ import math
 
 import numpy as np
 
-
 #: m a commanded joint may lie beyond its travel and still be taken (clipped to it): the
 #: float rounding of a command at the limit. Further is out of range: refused (docs/design.md, safety rules).
 TRAVEL_ROUNDING = 1e-6

@@ -25,8 +25,8 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Optional, Sequence, Union
 
-import numpy as np
 import dynamixel_sdk as sdk
+import numpy as np
 from serial import SerialException
 
 from catheter_driver import control_table as ct

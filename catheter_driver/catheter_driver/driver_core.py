@@ -43,13 +43,13 @@ from typing import Optional, Sequence, Union
 
 import numpy as np
 
+from catheter_common.joint_command import check_travel
 from catheter_driver import control_table as ct
 from catheter_driver.bus import (BusConfig, BusError, DynamixelBus, PortError, ServoStatus,
                                  resolve_turn_offset)
 from catheter_driver.calibration import (Calibration, CalibrationError, load_calibration,
                                          save_calibration)
 from catheter_driver.units import RackConverter
-from catheter_common.joint_command import check_travel
 
 UNCONFIGURED, CONFIGURED, ENABLED, ESTOP, FAULT = (
     'unconfigured', 'configured', 'enabled', 'estop', 'fault')

@@ -30,17 +30,16 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from catheter_driver import control_table as ct
-from catheter_driver import driver_core as core
-from catheter_driver.bus import BusError, DynamixelBus, latency_timer_warning
-from catheter_driver.settings import driver_settings
-from catheter_common.joint_command import BadCommand, parse_joint_positions
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import quiet_at_shutdown, run
+from catheter_common.joint_command import BadCommand, parse_joint_positions
 from catheter_common.names import DEFAULT_ACTUATORS, INSERTION_JOINT
 from catheter_common.params import (ConfigurationError, Param, choice, declare_parameters, distinct,
                                     distinct_names)
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
+from catheter_driver import control_table as ct, driver_core as core
+from catheter_driver.bus import BusError, DynamixelBus, latency_timer_warning
+from catheter_driver.settings import driver_settings
 
 CONNECT_ATTEMPTS = 3        # at start, before a bus failure counts as a configuration error
 CONNECT_RETRY_DELAY = 0.2  # s

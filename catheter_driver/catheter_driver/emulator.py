@@ -36,8 +36,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Iterable, Optional
 
-from catheter_driver import control_table as ct
-from catheter_driver import protocol as p
+from catheter_driver import control_table as ct, protocol as p
 
 REG = ct.REGISTERS
 _POSITION_MODES = (ct.OperatingMode.POSITION, ct.OperatingMode.EXTENDED_POSITION,

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catheter_common.names import (FRAME_BASE, FRAME_TIP, MODE_BEND, MODE_HOLD, MODE_HOMING, MODE_TIP,
-                                   MODE_WAITING)
+from catheter_common.names import (FRAME_BASE, FRAME_TIP, MODE_BEND, MODE_HOLD, MODE_HOMING,
+                                   MODE_TIP, MODE_WAITING)
 
 from .control import BacklashCompensator, ControllerSettings, ResolvedRateController
 from .insertion import InsertionAxis, InsertionLimits

@@ -4,9 +4,9 @@ kinematics_node, task_node and scripted_operator declare the same
 parameters, so one parameter file (``/**:``) configures them all alike.
 """
 
+from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_kinematics import robot as robot_description
 from catheter_kinematics.model import CatheterModel
-from catheter_common.params import ConfigurationError, Param, declare_parameters
 
 _ROBOT = robot_description.DEFAULTS
 ROBOT_PARAMETERS = {

@@ -22,17 +22,17 @@ from pathlib import Path
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
-from catheter_common.qos import JOY_QOS
 from sensor_msgs.msg import Joy
 
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
+from catheter_common.qos import JOY_QOS
 from catheter_teleop.device import JoystickDevice
 from catheter_teleop.mapping import Mapping, MappingError, load_mapping
 from catheter_teleop.pad import BadJoy, PadState
 from catheter_teleop.ros_io import SHARED_PARAMETERS, CommandOutput, limits_from, speed_steps_from
-from catheter_teleop.teleop import MODES, MODE_BEND, TeleopController, arming_ticks
+from catheter_teleop.teleop import MODE_BEND, MODES, TeleopController, arming_ticks
 
 INPUTS = ('device', 'joy')
 

@@ -19,8 +19,9 @@ from catheter_common.params import ConfigurationError, Param
 from catheter_common.qos import COMMAND_QOS
 from catheter_msgs.msg import BendVelocity
 from catheter_teleop.shaping import SpeedSteps
-from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand, Command, Limits,
-                                    StepOutput, TipCommand)
+from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand,
+                                    Command, Limits, StepOutput, TipCommand)
+
 
 def _service_name(value):
     return None if value else 'must not be empty'

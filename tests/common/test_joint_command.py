@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from catheter_common.joint_command import TRAVEL_ROUNDING, BadCommand, check_travel, parse_joint_positions
+from catheter_common.joint_command import (TRAVEL_ROUNDING, BadCommand, check_travel,
+                                           parse_joint_positions)
 
 NAMES = ['rack_1', 'rack_2', 'rack_3']
 

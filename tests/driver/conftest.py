@@ -5,7 +5,6 @@ import pytest
 from catheter_driver.bus import DynamixelBus
 from catheter_driver.emulator import EmulatedBus
 from catheter_driver.emulator_pty import PtyEmulator
-
 from tests.driver.driver_helpers import BAUD, IDS
 
 

@@ -6,12 +6,10 @@ import time
 import numpy as np
 import pytest
 
-from catheter_driver import control_table as ct
-from catheter_driver import driver_core as core
+from catheter_common.joint_command import BadCommand
+from catheter_driver import control_table as ct, driver_core as core
 from catheter_driver.bus import BusConfig, DynamixelBus
 from catheter_driver.units import pitch_radius
-from catheter_common.joint_command import BadCommand
-
 from tests.driver.driver_helpers import BAUD, IDS, wait_until
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']

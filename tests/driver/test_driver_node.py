@@ -11,7 +11,6 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from catheter_driver.emulator_pty import send_command
-
 from tests.driver.driver_helpers import wait_until
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']

@@ -6,9 +6,8 @@ import pytest
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from catheter_driver.driver_node import DriverNode
 from catheter_common.params import ConfigurationError
-
+from catheter_driver.driver_node import DriverNode
 from tests.driver.driver_helpers import FakeBus
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']

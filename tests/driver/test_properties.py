@@ -3,12 +3,10 @@
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from catheter_driver import driver_core as core
-from catheter_driver import protocol as p
+from catheter_common.joint_command import BadCommand
+from catheter_driver import driver_core as core, protocol as p
 from catheter_driver.bus import BusConfig
 from catheter_driver.units import RackConverter, pitch_radius
-from catheter_common.joint_command import BadCommand
-
 from tests.driver.driver_helpers import FakeBus
 
 RADIUS = pitch_radius(0.0005, 20)

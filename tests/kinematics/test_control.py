@@ -4,12 +4,12 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
-from catheter_kinematics import robot as robot_module
 from catheter_common.names import FRAME_TIP
-from catheter_kinematics.control import BacklashCompensator, ControllerSettings, ResolvedRateController
+from catheter_kinematics import robot as robot_module
+from catheter_kinematics.control import (BacklashCompensator, ControllerSettings,
+                                         ResolvedRateController)
 from catheter_kinematics.model import CatheterModel
 
 DT = 0.01  # s, the node's default period

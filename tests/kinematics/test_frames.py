@@ -4,8 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from catheter_common.names import FRAME_BASE, FRAME_INSERTION, FRAME_TIP, segment_tip_frame
 from catheter_kinematics import robot as robot_module

@@ -8,12 +8,12 @@ import pytest
 from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
-from catheter_common.names import FRAME_BASE, FRAME_INSERTION, FRAME_TIP, INSERTION_JOINT, segment_tip_frame
+from catheter_common.names import (FRAME_BASE, FRAME_INSERTION, FRAME_TIP, INSERTION_JOINT,
+                                   segment_tip_frame)
 from catheter_kinematics import robot as robot_module
 from catheter_kinematics.frames import FrameTree
 from catheter_kinematics.model import CatheterModel
 from catheter_msgs.msg import BendVelocity, CatheterState
-
 from tests.kinematics.test_kinematics_graph import _drive
 
 RATE = 50.0  # Hz, both nodes: light on a shared machine

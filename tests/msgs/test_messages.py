@@ -4,8 +4,9 @@ import sys
 from pathlib import Path
 
 import pytest
-from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 from rclpy.serialization import deserialize_message, serialize_message
+
+from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 
 RELAY = Path(__file__).with_name('relay_node.py')
 

@@ -16,13 +16,14 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
+from tools import bootstrap
+
 ROOT = Path(__file__).resolve().parents[2]
 VENV = Path(sys.prefix)
 PYTHON_PACKAGES = ['catheter_common', 'catheter_kinematics', 'catheter_driver', 'catheter_teleop',
                    'catheter_sim']
 PACKAGES = ['catheter_msgs'] + PYTHON_PACKAGES
 
-from tools import bootstrap
 
 # Files a user passes by path after `ros2 pkg prefix`: installed to share/<package>/config/.
 SHIPPED_CONFIG = ['catheter_common/config/fastdds_loopback_only.xml',

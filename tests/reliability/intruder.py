@@ -16,11 +16,11 @@ import time
 
 import rclpy
 from geometry_msgs.msg import TwistStamped
+from observer import QOS
 from rclpy.executors import ExternalShutdownException
 from sensor_msgs.msg import JointState
 
 from catheter_common.qos import COMMAND_QOS
-from observer import QOS
 
 
 def main(argv):

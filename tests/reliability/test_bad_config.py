@@ -13,23 +13,20 @@ refuses to enable, saying why.
 import os
 import pty
 import re
-import sys
-from pathlib import Path
 
 import pytest
 import yaml
 from rclpy.parameter import Parameter
 
+from catheter_common.params import ConfigurationError
 from catheter_driver import driver_node
 from catheter_driver.calibration import CalibrationError, load_calibration
 from catheter_kinematics import kinematics_node
-from catheter_common.params import ConfigurationError
 from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
 from catheter_sim.handle import sim_node
 from catheter_sim.scenes import task_node
 from catheter_sim.scripted import scripted_operator_node as operator_node
 from catheter_teleop import joystick_node, keyboard_node
-
 from tests.driver.driver_helpers import FakeBus
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']

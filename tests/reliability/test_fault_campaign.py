@@ -26,9 +26,7 @@ sets the length, ``--campaign-seed`` the seed; the figures are printed
 import contextlib
 import math
 import random
-import sys
 import time
-from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -38,11 +36,9 @@ from std_srvs.srv import SetBool, Trigger
 from catheter_driver import control_table as ct
 from catheter_driver.emulator import EmulatedBus
 from catheter_driver.emulator_pty import COMMANDS, PtyEmulator, apply_command, send_command
-
 from tests.reliability.reliability_helpers import DriverStatus, emulator_ready
-from tests.reliability.safety import (Geometry, Tally, followed, goals_outside_travel, large_goal_steps,
-                    last_taken, outside_travel, unwrap_turns)
-
+from tests.reliability.safety import (Geometry, Tally, followed, goals_outside_travel,
+                                      large_goal_steps, last_taken, outside_travel, unwrap_turns)
 from tests.teleop.fake_pad import AXIS_FULL, FakePad
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
@@ -173,6 +169,7 @@ def test_a_tripped_bus_watchdog_is_a_fault_and_clear_fault_makes_the_servos_obey
     with their goal registers locked, while the driver still said "enabled": every
     later command was lost, and neither clear_fault ("no fault") nor enable helped."""
     import numpy as np
+
     from catheter_driver import driver_core as core
 
     with emulated_driver(tmp_path, START_TICKS, bus_watchdog=5) as (bus, driver, cycles):
@@ -197,6 +194,7 @@ def test_a_turn_count_resolved_after_one_power_cycle_survives_the_next_of_anothe
     forgot the resolved turn and declared the driver uncalibrated: no enable until a
     recalibration, which the straight pose no longer allowed."""
     import numpy as np
+
     from catheter_driver import driver_core as core
 
     with emulated_driver(tmp_path, (1000, 2000, 3000, 4000), bus_watchdog=25) as (bus, driver, cycles):

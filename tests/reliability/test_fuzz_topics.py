@@ -33,7 +33,6 @@ from std_srvs.srv import SetBool, Trigger
 
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 from catheter_teleop.ros_io import SHARED_PARAMETERS
-
 from tests.reliability import fuzz_strategies as fs
 from tests.reliability.reliability_helpers import emulator_ready
 
@@ -295,6 +294,7 @@ def segment(fields):
 
 def test_fuzz_task_node_catheter_state(graph, probe, request):
     from visualization_msgs.msg import MarkerArray
+
     from catheter_common.qos import STATE_QOS
     graph.start('task_node', params={'rate': 20.0, 'diagnostics_period': 0.1})
     watch = InputWatch(probe)
@@ -360,6 +360,7 @@ def test_a_missing_estop_service_and_another_missing_service_in_one_tick_do_not_
     their services, made joystick_node exit: rclpy refuses a logging call site whose
     severity changes between calls (ERROR for estop, WARN for the others)."""
     from types import SimpleNamespace
+
     from catheter_sim.bringup.observer import PrivateNode
     from catheter_teleop.ros_io import CommandOutput
     from catheter_teleop.teleop import ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME

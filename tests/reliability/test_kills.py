@@ -9,9 +9,7 @@ emulator's shafts when the driver is the one killed). It is printed (run with ``
 the safety property is asserted, with a generous bound.
 """
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,11 +20,11 @@ from std_srvs.srv import SetBool
 from catheter_driver.emulator_pty import send_command
 from catheter_kinematics.loop import WAITING_FOR_ZERO
 from catheter_teleop.js_event import JsEvent
-
-from tests.reliability.robot_graph import (AXIS_FULL, COMMAND_TIMEOUT, DEADMAN, FOLLOWING_WINDOW, HOLD_BOUND, KINEMATICS, LX,
-                         METRES_PER_TICK, NAMES, TRIGGERS_AT_REST, WATCHDOG_TIMEOUT, ZERO_TICKS, driver_params,
-                         joystick_params, largest_step, last_motion, start_robot)
-
+from tests.reliability.robot_graph import (AXIS_FULL, COMMAND_TIMEOUT, DEADMAN, FOLLOWING_WINDOW,
+                                           HOLD_BOUND, KINEMATICS, LX, METRES_PER_TICK, NAMES,
+                                           TRIGGERS_AT_REST, WATCHDOG_TIMEOUT, ZERO_TICKS,
+                                           driver_params, joystick_params, largest_step,
+                                           last_motion, start_robot)
 from tests.teleop.fake_pad import FakePad
 
 TICK = METRES_PER_TICK

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.reliability import observer
 from tests.harness import DomainAllocator
+from tests.reliability import observer
 from tests.reliability.netns import OPERATOR_ADDRESS, ROBOT_ADDRESS, dds_environment
 
 REPOSITORY = Path(__file__).resolve().parents[2]

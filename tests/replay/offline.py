@@ -32,7 +32,6 @@ import numpy as np
 
 from catheter_kinematics import robot as robot_description
 from catheter_kinematics.model import CatheterModel
-
 from tests.replay import replaying
 from tests.replay.replaying import Recording, positions, stamp_ns
 

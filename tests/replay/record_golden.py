@@ -22,13 +22,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-
 from tests.harness import DomainAllocator, Graph, Probe
-
-from tests.replay import offline
-from tests.replay import replaying
-from tests.replay import sessions
+from tests.replay import offline, replaying, sessions
 
 
 # A golden run may lose this many control periods to missed ticks (a busy machine);

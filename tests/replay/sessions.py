@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import dataclasses
 
-from catheter_msgs.msg import BendVelocity
 from geometry_msgs.msg import TwistStamped
 from rclpy.serialization import serialize_message
+
+from catheter_msgs.msg import BendVelocity
 
 NS = 1_000_000_000
 START = 2 * NS                 # bag time of the first sample (< startup_timeout of kinematics_node)

@@ -3,17 +3,17 @@
 import json
 
 import pytest
-from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 from geometry_msgs.msg import TwistStamped
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from catheter_sim.bags.bag_format import (CONTRACT_TYPES, BagError, BagWriter, bag_info, deserialize,
-                                     message_definitions_folder, offered_qos, read_messages, typestore)
+from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
+from catheter_sim.bags.bag_format import (CONTRACT_TYPES, BagError, BagWriter, bag_info,
+                                          deserialize, message_definitions_folder, offered_qos,
+                                          read_messages, typestore)
 from catheter_sim.bags.playback import Playback
 
 MS = 1_000_000

@@ -5,7 +5,6 @@ import time
 import numpy as np
 import pytest
 import yaml
-from catheter_msgs.msg import BendVelocity, CatheterState
 from geometry_msgs.msg import TwistStamped
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -14,6 +13,7 @@ from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.enums import StoragePlugin
 from rosgraph_msgs.msg import Clock
 
+from catheter_msgs.msg import BendVelocity, CatheterState
 from catheter_sim.bags import bag_play, bag_record
 from catheter_sim.bags.bag_format import typestore
 from catheter_sim.bags.bag_qos import CLOCK_QOS

@@ -3,12 +3,11 @@
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
-from catheter_msgs.msg import CatheterState
 
-from catheter_kinematics import loop as loop_module
-from catheter_kinematics import robot as robot_description
+from catheter_kinematics import loop as loop_module, robot as robot_description
 from catheter_kinematics.kinematics_node import CONTROL_PARAMETERS
 from catheter_kinematics.model import CatheterModel
+from catheter_msgs.msg import CatheterState
 
 MS = 1_000_000
 PARAMS = {name: spec.default for name, spec in CONTROL_PARAMETERS.items()}

@@ -10,9 +10,7 @@ fails these tests until the bags are re-recorded on purpose:
 import numpy as np
 import pytest
 
-from tests.replay import offline
-from tests.replay import replaying
-from tests.replay import sessions
+from tests.replay import offline, replaying, sessions
 
 SESSIONS = list(sessions.SESSIONS)
 GOLDEN_BUDGET = 400 * 1024  # bytes, all golden bags together

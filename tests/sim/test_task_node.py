@@ -3,14 +3,14 @@
 import math
 
 import pytest
-from catheter_msgs.msg import CatheterState, SegmentState, TaskProgress
 from visualization_msgs.msg import MarkerArray
 
-from catheter_kinematics.model import CatheterModel
 from catheter_common.qos import STATE_QOS
+from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
-from catheter_sim.scripted.planning import plan_branch_entry
+from catheter_msgs.msg import CatheterState, SegmentState, TaskProgress
 from catheter_sim.scenes.scene import load_scene
+from catheter_sim.scripted.planning import plan_branch_entry
 
 
 def catheter_state(q, insertion):

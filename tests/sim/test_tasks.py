@@ -7,9 +7,9 @@ import pytest
 
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
-from catheter_sim.scripted.planning import plan_branch_entry
 from catheter_sim.scenes.scene import load_scene, scene_from_dict
 from catheter_sim.scenes.tasks import TaskTracker, branch_entered, entered_branches, ring_crossed
+from catheter_sim.scripted.planning import plan_branch_entry
 
 
 @pytest.fixture(scope='module')

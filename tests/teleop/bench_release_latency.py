@@ -14,11 +14,11 @@ import tempfile
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-
 from geometry_msgs.msg import TwistStamped
-from tests.teleop.fake_pad import AXIS_FULL, FakePad
+
 from tests.harness import DomainAllocator, Graph, Probe
+from tests.teleop.fake_pad import AXIS_FULL, FakePad
+
 
 RATE = 50.0
 

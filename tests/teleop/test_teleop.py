@@ -10,8 +10,9 @@ from catheter_teleop.js_event import JsEvent
 from catheter_teleop.mapping import load_mapping
 from catheter_teleop.pad import BadJoy, PadState
 from catheter_teleop.shaping import SpeedSteps
-from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, MODE_BEND, MODE_TIP,
-                                    BendCommand, Limits, TeleopController, TipCommand, arming_ticks)
+from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, MODE_BEND,
+                                    MODE_TIP, BendCommand, Limits, TeleopController, TipCommand,
+                                    arming_ticks)
 
 XBOX = load_mapping(Path(__file__).resolve().parents[2] / 'catheter_teleop' / 'config' / 'xbox.yaml')
 LIMITS = Limits(max_tip_speed=0.005, max_bend_rate=math.radians(10.0), max_insertion_speed=0.002)

@@ -36,12 +36,12 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from catheter_msgs.msg import CatheterState, TaskProgress
 from std_srvs.srv import SetBool, Trigger
 
+from catheter_common.qos import STATE_QOS
+from catheter_msgs.msg import CatheterState, TaskProgress
 from catheter_sim.bringup.figure import save_figure
 from catheter_sim.bringup.observer import PrivateNode
-from catheter_common.qos import STATE_QOS
 from catheter_sim.bringup.processes import ProcessGroup
 from catheter_sim.scenes.scene import load_scene
 

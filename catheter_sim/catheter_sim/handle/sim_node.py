@@ -27,11 +27,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from catheter_common.joint_command import BadCommand, check_travel, parse_joint_positions
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
+from catheter_common.joint_command import BadCommand, check_travel, parse_joint_positions
 from catheter_common.names import DEFAULT_ACTUATORS, INSERTION_JOINT
-from catheter_common.params import ConfigurationError, Param, declare_parameters, distinct_names, interval
+from catheter_common.params import (ConfigurationError, Param, declare_parameters, distinct_names,
+                                    interval)
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
 from catheter_sim.handle.rack_dynamics import RackSimulator
 

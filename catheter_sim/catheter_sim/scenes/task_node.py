@@ -17,7 +17,6 @@ one parameter file configures both.
 import math
 
 import numpy as np
-from catheter_msgs.msg import CatheterState, TaskProgress
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
@@ -27,6 +26,7 @@ from catheter_common.names import FRAME_BASE
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_common.qos import STATE_QOS
 from catheter_kinematics.robot_parameters import declare_robot_model
+from catheter_msgs.msg import CatheterState, TaskProgress
 from catheter_sim.scenes.markers import catheter_markers, scene_markers
 from catheter_sim.scenes.scene import load_scene
 from catheter_sim.scenes.tasks import TaskTracker, entered_branches

@@ -11,15 +11,16 @@ command timeout on a starved machine disarmed it) it sends a zero again.
 """
 
 import numpy as np
-from catheter_msgs.msg import BendVelocity, CatheterState, TaskProgress
 from rclpy.node import Node
 
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
 from catheter_kinematics.robot_parameters import declare_robot_model
-from catheter_sim.scripted.scripted_operator import OperatorSettings, Phase, ScriptedOperator, plan_session
+from catheter_msgs.msg import BendVelocity, CatheterState, TaskProgress
 from catheter_sim.scenes.scene import load_scene
+from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
+                                                     plan_session)
 
 PARAMETERS = {
     'scene': Param('aorta', 'Task scene: a bundled name (aorta, rings) or a path to a scene YAML file.'),

@@ -7,7 +7,8 @@ Publishes ``rack_command`` (sensor_msgs/JointState, m) at ``rate``,
 ``catheter_state`` (catheter_msgs/CatheterState), with each catheter_state
 the measured frames on ``/tf`` (tf2_msgs/TFMessage: catheter_base ->
 [catheter_insertion ->] catheter_segment_k_tip ... -> catheter_tip, see
-``frames.py``), and ``diagnostics``.
+``frames.py``), and ``diagnostics`` (``kinematics_node: link``: how old the
+commands arrive and the gaps between them, ``link_quality.py``).
 Service ``home`` (std_srvs/Trigger): back to straight at ``home_speed``.
 With an insertion stage (``insertion_joint``), the stage is one more joint
 in rack_command and joint_states (m along catheter_base +z), driven by
@@ -37,6 +38,7 @@ from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
 from catheter_kinematics.frames import FrameTree
+from catheter_kinematics.link_quality import LinkQuality, asks_for_motion
 from catheter_kinematics.loop import MAX_STEP_PERIODS, WAITING_FOR_ZERO, build_loop
 from catheter_common.joint_command import BadCommand, parse_joint_positions
 from catheter_common.names import FRAME_BASE
@@ -72,6 +74,11 @@ CONTROL_PARAMETERS = {
     'max_bend_rate': Param(5.0, 'A faster bend_velocity rate is refused as absurd, rad/s.',
                            min=1e-3, max=100.0),
     'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
+    # the "link" diagnostic (link_quality.py) over the last diagnostics_period
+    'link_age_warn': Param(0.05, 'Warn when a command arrives older than this (header stamp to arrival), '
+                           's; across machines only with synchronised clocks.', min=0.001, max=10.0),
+    'link_gap_warn': Param(0.1, 'Warn when commands in motion arrive further apart than this, s '
+                           "(above the teleop's period, below command_timeout).", min=0.001, max=10.0),
 }
 
 
@@ -98,6 +105,8 @@ class KinematicsNode(Node):
         self.last_held_report = -float('inf')  # monotonic s of the last "waiting for a zero" line
 
         self.diagnostics = Diagnostics(self)
+        self.link = LinkQuality(self.params.link_age_warn, self.params.link_gap_warn,
+                                self.params.diagnostics_period)
         self.inputs = {name: BadInputReporter(self, name, self.diagnostics)
                        for name in ('tip_velocity', 'bend_velocity', 'joint_states')}
         self.rack_command = self.create_publisher(JointState, 'rack_command', COMMAND_QOS)
@@ -121,15 +130,18 @@ class KinematicsNode(Node):
 
     def on_tip_velocity(self, message):
         linear = message.twist.linear
+        stamp, now = _stamp_ns(message.header.stamp), self._now_ns()
+        self.link.received(stamp, now, asks_for_motion((linear.x, linear.y, linear.z)))
         refused = self.loop.accept_tip_velocity(
-            [linear.x, linear.y, linear.z], message.header.frame_id,
-            _stamp_ns(message.header.stamp), self._now_ns())
+            [linear.x, linear.y, linear.z], message.header.frame_id, stamp, now)
         self._report('tip_velocity', refused)
 
     def on_bend_velocity(self, message):
+        stamp, now = _stamp_ns(message.header.stamp), self._now_ns()
+        self.link.received(stamp, now, asks_for_motion((*message.u_rate, *message.v_rate,
+                                                        message.insertion_rate)))
         refused = self.loop.accept_bend_velocity(
-            message.u_rate, message.v_rate, message.insertion_rate,
-            _stamp_ns(message.header.stamp), self._now_ns())
+            message.u_rate, message.v_rate, message.insertion_rate, stamp, now)
         self._report('bend_velocity', refused)
 
     def _now_ns(self):
@@ -258,7 +270,10 @@ class KinematicsNode(Node):
                 ('mode', mode), ('active_limits', ' '.join(active_limits)),
                 ('steps_with_limits', self.limit_hits), ('armed', self.loop.armed),
                 ('ignored_while_disarmed', self.loop.ignored)])
-        self.diagnostics.publish([status] + [r.diagnostic_status() for r in self.inputs.values()])
+        link = self.link.report(self._now_ns())
+        link_status = self.diagnostics.status(
+            'link', DiagnosticStatus.WARN if link.warn else DiagnosticStatus.OK, link.message, link.values())
+        self.diagnostics.publish([status, link_status] + [r.diagnostic_status() for r in self.inputs.values()])
 
 
 def _stamp_ns(stamp):

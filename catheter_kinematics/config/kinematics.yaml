@@ -36,6 +36,8 @@ kinematics_node:
     max_tip_speed: 0.05       # m/s: faster tip_velocity is refused
     max_bend_rate: 5.0        # rad/s: faster bend_velocity is refused
     diagnostics_period: 1.0   # s
+    link_age_warn: 0.05       # s: the link diagnostic warns of older commands (stamp to arrival)
+    link_gap_warn: 0.1        # s: ... and of gaps between commands in motion
 
     # --- insertion stage along catheter_base +z ('' = none); travel and speed
     # as the simulator's stage ---

@@ -102,7 +102,7 @@ def test_pure_modules_import_no_rclpy():
     pure = {
         'catheter_common': ['names.py', 'joint_command.py'],
         'catheter_kinematics': ['model.py', 'control.py', 'loop.py', 'robot.py', 'insertion.py',
-                                'inverse.py', 'frames.py'],
+                                'inverse.py', 'frames.py', 'link_quality.py'],
         'catheter_driver': ['control_table.py', 'units.py', 'protocol.py', 'emulator.py',
                             'driver_core.py', 'calibration.py'],
         'catheter_teleop': ['teleop.py', 'mapping.py', 'pad.py', 'shaping.py', 'js_event.py',

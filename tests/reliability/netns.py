@@ -3,16 +3,28 @@
 Each namespace has its loopback up and one end of the link; processes run in one with
 ``ip netns exec NAME`` (the ``prefix`` of ProcessGroup.start). Names are unique per use,
 so parallel runs never meet, and ``delete()`` removes everything (the veth pair goes with
-its namespaces).
+its namespaces, and with them every impairment).
+
+Impairments of a link that stays up (this kernel has no netem qdisc): random loss and a
+blackout are nftables rules in each namespace's output hook on its end of the link (one
+table per namespace: each drops what leaves it, so each direction has its own rule); a
+throttle is a token-bucket (tbf) qdisc on each end. ``nft`` is installed with apt-get the
+first time it is needed (``ensure_nft``), as CI starts from a machine without it.
 """
 
+import fcntl
 import itertools
+import json
 import os
 import shutil
 import subprocess
+import tempfile
+import time
+from pathlib import Path
 
 OPERATOR_ADDRESS = '10.77.0.1'
 ROBOT_ADDRESS = '10.77.0.2'
+IMPAIR_TABLE = 'catheter_impair'  # the nftables table of the loss and blackout rules, per namespace
 _serial = itertools.count()
 
 
@@ -31,6 +43,56 @@ def _ip(*args):
         raise RuntimeError(f"ip {' '.join(args)}: {result.stderr.strip()}")
 
 
+NFT_PACKAGE = 'nftables'        # the Debian package of the nft command
+APT_TIMEOUT = 120.0             # s, each apt-get run (nftables and two libraries: 3 s measured)
+APT_LOCK = Path(tempfile.gettempdir()) / 'catheter-apt.lock'  # parallel test runs install once
+
+
+def _find_nft():
+    return shutil.which('nft') or next((p for p in ('/usr/sbin/nft', '/sbin/nft') if os.access(p, os.X_OK)),
+                                       None)
+
+
+def ensure_nft():
+    """The path of ``nft``; installed with ``apt-get install -y nftables`` (as root) when missing.
+
+    Anything else (not root, no apt-get, the install failing) raises RuntimeError that names
+    the Debian package.
+    """
+    found = _find_nft()
+    if found:
+        return found
+    if os.geteuid() != 0 or shutil.which('apt-get') is None:
+        raise RuntimeError(f"no 'nft' command: apt-get install {NFT_PACKAGE} (as root)")
+    with open(APT_LOCK, 'w') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # another test run may be installing it right now
+        if not _find_nft():
+            problem = _apt_get('install', '-y', '--no-install-recommends', NFT_PACKAGE)
+            if problem and 'Unable to locate package' in problem:  # package lists never fetched
+                problem = _apt_get('update') or _apt_get('install', '-y', '--no-install-recommends',
+                                                         NFT_PACKAGE)
+            if problem:
+                raise RuntimeError(f'apt-get install {NFT_PACKAGE} failed: {problem}')
+    found = _find_nft()
+    if not found:
+        raise RuntimeError(f"no 'nft' command after apt-get install {NFT_PACKAGE}")
+    return found
+
+
+def _apt_get(*args):
+    """Run apt-get, bounded; the reason it failed, or None."""
+    environment = {**os.environ, 'DEBIAN_FRONTEND': 'noninteractive'}
+    command = ['apt-get', '-q', '-o', 'DPkg::Lock::Timeout=60', *args]
+    try:
+        result = subprocess.run(command, capture_output=True, text=True, timeout=APT_TIMEOUT,
+                                env=environment)
+    except subprocess.TimeoutExpired:
+        return f"{' '.join(command)} took longer than {APT_TIMEOUT:g} s"
+    if result.returncode != 0:
+        return f"{' '.join(command)}: exit code {result.returncode}: {result.stderr.strip()[-2000:]}"
+    return None
+
+
 class TwoHosts:
     """An operator namespace and a robot namespace, linked by veth ``op`` <-> ``robot``."""
 
@@ -39,6 +101,7 @@ class TwoHosts:
         self.operator, self.robot = f'catheter-op-{tag}', f'catheter-robot-{tag}'
         self.operator_link, self.robot_link = 'veth-op', 'veth-robot'
         self.created = []
+        self.loss = (0, 0)  # % dropped (to the robot, to the operator)
 
     def create(self):
         try:
@@ -70,6 +133,105 @@ class TwoHosts:
 
     def restore(self):
         _ip('-n', self.operator, 'link', 'set', self.operator_link, 'up')
+
+    # -- impairments of a link that stays up ------------------------------
+
+    def _ends(self):
+        """(namespace, its end of the link) for each direction: what leaves that end."""
+        return ((self.operator, self.operator_link), (self.robot, self.robot_link))
+
+    def _nft(self, namespace, script):
+        result = subprocess.run([*self.prefix(namespace), ensure_nft(), '-f', '-'], input=script,
+                                capture_output=True, text=True, timeout=10)
+        if result.returncode != 0:
+            raise RuntimeError(f'nft in {namespace}: {result.stderr.strip()}\n{script}')
+
+    def _drop(self, namespace, link, rule):
+        """Replace this namespace's impairment table: ``rule`` (an nft statement, or None) on
+        packets leaving by ``link``. One transaction: the old rule never overlaps the new."""
+        script = f'table inet {IMPAIR_TABLE} {{}}\ndelete table inet {IMPAIR_TABLE}\n'
+        if rule:
+            script += (f'table inet {IMPAIR_TABLE} {{\n  chain output {{\n'
+                       f'    type filter hook output priority 0; policy accept;\n'
+                       f'    oifname "{link}" {rule}\n  }}\n}}\n')
+        self._nft(namespace, script)
+
+    def set_loss(self, percent, to_robot=None):
+        """Drop ``percent`` % of the packets at random, each way (``to_robot``: that
+        direction's own percentage); 0 removes the loss. Whole percents, 0-100."""
+        percents = (percent if to_robot is None else to_robot, percent)
+        for (namespace, link), share in zip(self._ends(), percents):
+            share = int(share)
+            if not 0 <= share <= 100:
+                raise ValueError(f'loss {share} % is not in [0, 100]')
+            self._drop(namespace, link, f'numgen random mod 100 < {share} counter drop' if share else None)
+        self.loss = percents
+
+    def dropped(self):
+        """Packets the loss or blackout rules dropped so far, (to the robot, to the operator)."""
+        counts = []
+        for namespace, _ in self._ends():
+            result = subprocess.run([*self.prefix(namespace), ensure_nft(), 'list', 'table', 'inet',
+                                     IMPAIR_TABLE], capture_output=True, text=True, timeout=10)
+            packets = [int(word) for line in result.stdout.splitlines() if 'counter packets' in line
+                       for word in [line.split('counter packets')[1].split()[0]]]
+            counts.append(sum(packets))
+        return tuple(counts)
+
+    def blackout(self, seconds):
+        """Drop every packet both ways for ``seconds`` (the link stays up: no carrier loss,
+        unlike ``cut``), then restore the loss set before. Returns (start, end), monotonic s."""
+        for namespace, link in self._ends():
+            self._drop(namespace, link, 'counter drop')
+        start = time.monotonic()
+        time.sleep(seconds)
+        end = time.monotonic()
+        self.set_loss(self.loss[1], to_robot=self.loss[0])
+        return start, end
+
+    def throttle(self, rate='128kbit', burst_bytes=2000, latency=0.5):
+        """A token bucket on each end: at most ``rate`` (tc units) each way, bursts of
+        ``burst_bytes``; a packet waits in the queue up to ``latency`` s, beyond that it is
+        dropped (queueing delay, then loss). ``rate=None`` removes it."""
+        for namespace, link in self._ends():
+            if rate is None:
+                subprocess.run([*self.prefix(namespace), 'tc', 'qdisc', 'del', 'dev', link, 'root'],
+                               capture_output=True, timeout=10)
+                continue
+            result = subprocess.run([*self.prefix(namespace), 'tc', 'qdisc', 'replace', 'dev', link, 'root',
+                                     'tbf', 'rate', rate, 'burst', str(burst_bytes),
+                                     'latency', f'{latency * 1000:g}ms'],
+                                    capture_output=True, text=True, timeout=10)
+            if result.returncode != 0:
+                raise RuntimeError(f'tc tbf on {link} in {namespace}: {result.stderr.strip()}')
+
+    def sent(self):
+        """(bytes, packets) each end has put on the link so far (what a rule dropped not
+        included), (to the robot, to the operator)."""
+        counts = []
+        for namespace, link in self._ends():
+            result = subprocess.run(['ip', '-n', namespace, '-j', '-s', 'link', 'show', 'dev', link],
+                                    capture_output=True, text=True, timeout=10)
+            tx = json.loads(result.stdout)[0]['stats64']['tx']
+            counts.append((int(tx['bytes']), int(tx['packets'])))
+        return tuple(counts)
+
+    def _throttle_stats(self, word):
+        counts = []
+        for namespace, link in self._ends():
+            result = subprocess.run([*self.prefix(namespace), 'tc', '-s', 'qdisc', 'show', 'dev', link],
+                                    capture_output=True, text=True, timeout=10)
+            words = result.stdout.replace('(', ' ').replace(',', ' ').split()
+            counts.append(int(words[words.index(word) + 1]) if 'tbf' in words and word in words else 0)
+        return tuple(counts)
+
+    def throttle_drops(self):
+        """Packets the throttle dropped so far, (to the robot, to the operator)."""
+        return self._throttle_stats('dropped')
+
+    def throttle_sent(self):
+        """Bytes the throttle let through so far, (to the robot, to the operator)."""
+        return self._throttle_stats('Sent')
 
     def delete(self):
         for name in reversed(self.created):

@@ -1,9 +1,11 @@
 """A test-side observer that runs where the test's own probe cannot: inside a network namespace.
 
-    observer.py OUTPUT TOPIC...   (TOPIC: joint_states, rack_command, bend_velocity, tip_velocity)
+    observer.py OUTPUT TOPIC...   (TOPIC: joint_states, rack_command, bend_velocity, tip_velocity,
+                                   diagnostics)
 
-Appends one JSON line per message to OUTPUT, flushed at once: ``[monotonic s, topic, values]``
-(positions for JointState, u/v rates for BendVelocity, the linear velocity for TwistStamped),
+Appends one JSON line per message to OUTPUT, flushed at once: ``[monotonic s, topic, values,
+header stamp ns]`` (positions for JointState, u/v rates for BendVelocity, the linear velocity
+for TwistStamped, ``[name, level, message, {key: value}]`` per status for DiagnosticArray),
 and every 0.25 s ``[time, 'publishers', {topic: count}]``: what discovery has found.
 CLOCK_MONOTONIC is shared across network namespaces, so the test compares these times
 with its own. Stops on SIGINT/SIGTERM.
@@ -14,6 +16,7 @@ import sys
 import time
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -29,6 +32,8 @@ TOPICS = {
     'rack_command': (JointState, lambda m: list(m.position)),
     'bend_velocity': (BendVelocity, lambda m: list(m.u_rate) + list(m.v_rate) + [m.insertion_rate]),
     'tip_velocity': (TwistStamped, lambda m: [m.twist.linear.x, m.twist.linear.y, m.twist.linear.z]),
+    'diagnostics': (DiagnosticArray, lambda m: [[s.name, int.from_bytes(s.level, 'little'), s.message,
+                                                 {kv.key: kv.value for kv in s.values}] for s in m.status]),
 }
 
 
@@ -40,7 +45,8 @@ def main(argv):
     with open(output, 'a', encoding='utf-8') as stream:
         def writer(topic, values_of):
             def on_message(message):
-                stream.write(json.dumps([time.monotonic(), topic, values_of(message)]) + '\n')
+                stamp = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+                stream.write(json.dumps([time.monotonic(), topic, values_of(message), stamp]) + '\n')
                 stream.flush()
             return on_message
 
@@ -63,14 +69,16 @@ def main(argv):
     return 0
 
 
-def read(path):
-    """The lines written so far, as (time, topic, values); a half-written last line is left out."""
+def read(path, stamps=False):
+    """The lines written so far, as (time, topic, values), with ``stamps`` (time, topic, values,
+    header stamp ns or None); a half-written last line is left out."""
     records = []
     try:
         with open(path, encoding='utf-8') as stream:
             for line in stream:
                 if line.endswith('\n'):
-                    records.append(tuple(json.loads(line)))
+                    record = json.loads(line)
+                    records.append(tuple((record + [None])[:4]) if stamps else tuple(record[:3]))
     except FileNotFoundError:
         pass
     return records

@@ -10,7 +10,6 @@ writer, so ``run()`` installs its own.
 """
 
 import argparse
-import functools
 import signal
 import sys
 import threading
@@ -24,20 +23,6 @@ from rclpy.signals import SignalHandlerOptions
 
 from catheter_common.discovery import apply_discovery_default
 from catheter_common.params import ConfigurationError
-
-
-def quiet_at_shutdown(callback):
-    """For a node's timer callbacks: a context shut down from elsewhere (not by
-    run(), which stops in order) makes a publish raise mid-callback; that is
-    the end of the process, not an error."""
-    @functools.wraps(callback)
-    def wrapper(self, *args):
-        try:
-            return callback(self, *args)
-        except Exception:
-            if self.context.ok():
-                raise
-    return wrapper
 
 
 EXECUTORS = ('single', 'events')

@@ -31,7 +31,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
-from catheter_common.entry import quiet_at_shutdown, run
+from catheter_common.entry import run
 from catheter_common.joint_command import BadCommand, parse_joint_positions
 from catheter_common.names import DEFAULT_ACTUATORS, INSERTION_JOINT
 from catheter_common.params import (ConfigurationError, Param, choice, declare_parameters, distinct,
@@ -183,7 +183,6 @@ class DriverNode(Node):
         except BadCommand as error:   # the last target holds
             self.command_input.refuse(str(error))
 
-    @quiet_at_shutdown
     def on_cycle(self):
         now = self._now()
         if self._last_cycle is not None and now - self._last_cycle > self._late_cycle:
@@ -216,7 +215,6 @@ class DriverNode(Node):
             return response
         return callback
 
-    @quiet_at_shutdown
     def publish_diagnostics(self):
         c = self.core
         if c.state == core.FAULT:

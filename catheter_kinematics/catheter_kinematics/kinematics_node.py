@@ -43,7 +43,7 @@ from catheter_kinematics.loop import MAX_STEP_PERIODS, WAITING_FOR_ZERO, build_l
 from catheter_common.joint_command import BadCommand, parse_joint_positions
 from catheter_common.names import FRAME_BASE
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
-from catheter_common.entry import quiet_at_shutdown, run
+from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_common.qos import COMMAND_QOS, FEEDBACK_QOS, STATE_QOS, TF_QOS
 from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS, declare_robot_model
@@ -191,7 +191,6 @@ class KinematicsNode(Node):
 
     # -- the control loop ---------------------------------------------------
 
-    @quiet_at_shutdown
     def on_step(self):
         now = self.get_clock().now()
         tick = self.loop.step(now.nanoseconds)
@@ -248,7 +247,6 @@ class KinematicsNode(Node):
             rotation.x, rotation.y, rotation.z, rotation.w = link.rotation
         self.tf.publish(self.tf_message)
 
-    @quiet_at_shutdown
     def publish_diagnostics(self):
         mode, active_limits = self.loop.mode, self.loop.active_limits
         if self.loop.measured is None:

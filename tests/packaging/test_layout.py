@@ -108,7 +108,8 @@ def test_pure_modules_import_no_rclpy():
         'catheter_teleop': ['teleop.py', 'mapping.py', 'pad.py', 'shaping.py', 'js_event.py',
                             'keyboard.py', 'device.py'],
         'catheter_sim': ['handle/rack_dynamics.py', 'scenes/scene.py', 'scenes/tasks.py',
-                         'scripted/scripted_operator.py', 'scripted/planning.py'],
+                         'scripted/scripted_operator.py', 'scripted/planning.py',
+                         'bags/playback.py', 'bags/recovery.py'],
     }
     for package, files in pure.items():
         for name in files:

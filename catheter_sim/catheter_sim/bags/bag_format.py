@@ -9,14 +9,21 @@ name, its message definition in the ``ros2msg`` text format and its RIHS01
 type hash, which is what ``ros2 bag info``/``ros2 bag play`` and the mcap
 tools read; catheter_msgs' definitions come from the installed ``.msg``
 files (the ament index), so a venv and a colcon install both work.
+
+``BagWriter.flush()`` hands everything written so far to the operating
+system (it closes the pending MCAP chunk, or commits the sqlite3
+transaction), so a writer killed after it leaves those messages on disk;
+``catheter_sim.bags.recovery`` rebuilds such a bag's index and metadata.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import fcntl
 import functools
 import importlib
+from importlib.metadata import version
 from pathlib import Path
 
 import yaml
@@ -25,6 +32,8 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
                                 QosTime)
 from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 # The topics of the contract (names relative to the graph's namespace) and their types.
@@ -140,29 +149,111 @@ class BagWriter:
             self._writer.set_custom_data(key, value)
         self._connections = {}
         self._writer.open()
+        # Held while the bag is written (the kernel drops it with the process, even at
+        # SIGKILL): recovery refuses a bag that a live writer still holds.
+        self._lock = hold_storage_lock(storage_file(path, storage))
+        self.flush()  # the MCAP header on disk, and proof that flush_storage knows this rosbags
 
-    def add_topic(self, topic, msgtype, qos=()):
-        """Register ``topic`` (stored absolute) of type ``msgtype`` (``pkg/msg/Name``)."""
+    def add_topic(self, topic, msgtype, qos=(), msgdef=None):
+        """Register ``topic`` (stored absolute) of type ``msgtype`` (``pkg/msg/Name``).
+
+        ``msgdef``: the type's definition (``ros2msg`` text, dependencies
+        included) when it must be the one another bag carried rather than the
+        installed one (recovery); its RIHS01 hash is computed from it.
+        """
         topic = absolute_topic(topic)
         if topic in self._connections:
             raise BagError(f'topic {topic} added twice')
-        if msgtype not in self._store.fielddefs:
+        if msgdef is not None:
+            definition = {'msgdef': msgdef, 'rihs01': definition_hash(msgtype, msgdef)}
+        elif msgtype in self._store.fielddefs:
+            definition = {'typestore': self._store}
+        else:
             raise BagError(f'type {msgtype} of {topic} has no known message definition')
         self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=self._store, offered_qos_profiles=list(qos))
+            topic, msgtype, offered_qos_profiles=list(qos), **definition)
 
     def write(self, topic, log_time, payload):
         """Append one CDR ``payload`` at ``log_time`` (int ns) to ``topic``."""
         self._writer.write(self._connections[absolute_topic(topic)], int(log_time), bytes(payload))
 
+    def flush(self):
+        """Put every message written so far into the file, where a SIGKILL cannot take it.
+
+        This is a write to the operating system, not an fsync: it survives
+        the death of this process, not a power cut. Each flush of an MCAP
+        ends a chunk (so compressed chunks get smaller and compress worse).
+        Cost and overhead: see catheter_sim.bags.bag_record (``--flush-period``).
+        """
+        flush_storage(self._writer.storage)
+
     def close(self):
-        self._writer.close()
+        try:
+            self._writer.close()
+        finally:
+            self._lock.close()
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
         self.close()
+
+
+def storage_file(path, storage):
+    """The storage file of a bag folder, as rosbags (and rosbag2) name it: after the folder."""
+    path = Path(path)
+    return path / f'{path.name}.{"mcap" if storage == "mcap" else "db3"}'
+
+
+def hold_storage_lock(file):
+    """An open ``file`` with an exclusive flock on it; BagError when a live writer holds it."""
+    stream = open(file, 'rb')
+    try:
+        fcntl.flock(stream, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        stream.close()
+        raise BagError(f'{file} is being written by a live process (stop it first: SIGINT '
+                       f'closes a bag_record bag)') from None
+    return stream
+
+
+# The rosbags release whose storage writers flush_storage() knows (requirements.txt pins it).
+ROSBAGS_VERSION = '0.11.9'
+
+
+def flush_storage(storage):
+    """Write out what a rosbags storage writer holds in memory (rosbags 0.11.9 internals).
+
+    rosbags' Writer has no flush: its MCAP writer keeps the pending chunk
+    (up to 1 MiB) in a BytesIO behind a buffered file until close, its
+    sqlite3 writer commits only at close. This is the one place that knows
+    their private attributes; BagWriter calls it once when it opens, so a
+    rosbags that changed them fails at the start of a recording, not in its
+    middle, and tests/replay/test_bag_recovery.py fails loudly.
+    """
+    try:
+        if isinstance(storage, McapWriter):
+            if storage.chunk.msgs:  # a chunk without messages has no valid time range
+                storage.close_chunk()
+            storage.bio.flush()
+        elif isinstance(storage, Sqlite3Writer):
+            storage.conn.commit()
+        else:
+            raise BagError(f'cannot flush a {type(storage).__name__}')
+    except AttributeError as exc:
+        raise BagError(f'rosbags {version("rosbags")} changed its storage writers (flush_storage '
+                       f'knows {ROSBAGS_VERSION}): {exc}') from None
+
+
+def definition_hash(msgtype, msgdef):
+    """The RIHS01 hash of ``msgtype`` from its ``ros2msg`` definition (as rosbags' AnyReader checks it)."""
+    store = get_typestore(Stores.EMPTY)
+    try:
+        store.register(get_types_from_msg(msgdef, msgtype))
+        return store.hash_rihs01(msgtype)
+    except Exception as exc:  # rosbags' parser raises its own error types
+        raise BagError(f'the definition of {msgtype} does not parse: {exc}') from None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -63,9 +63,10 @@ LISTEN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 class Listener:
     """The bench-side node: services, and driver_node's diagnostics with receive times."""
 
-    def __init__(self, domain_id):
-        # the default executor: the middleware's receive times (MessageInfo) are read
-        self.private = PrivateNode('bench_faults', domain_id=domain_id)
+    def __init__(self, domain_id, group):
+        # the default executor: the middleware's receive times (MessageInfo) are read;
+        # its waits fail at once when a process of ``group`` dies
+        self.private = PrivateNode('bench_faults', domain_id=domain_id, graph=group)
         self.node = self.private.node
         self.diagnostics = []   # (receive wall ns, DiagnosticArray)
         self.node.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics,
@@ -83,18 +84,6 @@ class Listener:
 
     def close(self):
         self.private.close()
-
-
-def wait_for(listener, predicate, timeout, what, group):
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise RuntimeError(f'timed out after {timeout} s waiting for {what}\n{group.report()}')
-        group.check_alive()
-        listener.spin_for(0.01)
 
 
 def start_graph(group, directory):
@@ -156,8 +145,7 @@ def inject(listener, control, group, dxl_id, offset_ns):
                 return received
         return None
 
-    received = wait_for(listener, diagnostic, 10.0, f'the ERROR diagnostic of servo {dxl_id}',
-                        group)
+    received = listener.private.wait_until(diagnostic, 10.0, f'the ERROR diagnostic of servo {dxl_id}')
 
     def torque_off_everywhere():
         events.extend(send_command(control, 'events')['events'])
@@ -172,8 +160,8 @@ def inject(listener, control, group, dxl_id, offset_ns):
         healthy = [i for i in IDS if i != dxl_id]
         return (latch, max(off[i] for i in healthy)) if all(i in off for i in healthy) else None
 
-    latch, torque_off = wait_for(listener, torque_off_everywhere, 10.0,
-                                 'the torque-off writes to every servo', group)
+    latch, torque_off = listener.private.wait_until(torque_off_everywhere, 10.0,
+                                                    'the torque-off writes to every servo')
     latch_wall_ns = latch * 1e9 + offset_ns
     return {'id': dxl_id, 'to_torque_off': torque_off - latch,
             'to_diagnostic': (received - latch_wall_ns) * 1e-9}
@@ -214,9 +202,8 @@ def main(argv=None):
         listener = None
         try:
             control = start_graph(group, directory)
-            listener = Listener(domain)
-            wait_for(listener, lambda: listener.diagnostics, 30.0, 'diagnostics of driver_node',
-                     group)
+            listener = Listener(domain, group)
+            listener.private.wait_until(lambda: listener.diagnostics, 30.0, 'diagnostics of driver_node')
             for service_type, name, request in ((Trigger, 'calibrate', Trigger.Request()),
                                                 (SetBool, 'enable', SetBool.Request(data=True))):
                 response = listener.call(service_type, name, request)

@@ -87,10 +87,11 @@ def process_cpu_seconds(pid):
 class Recorder:
     """The bench-side node: publishes commands, records what comes back."""
 
-    def __init__(self, domain_id):
+    def __init__(self, domain_id, group):
         # The default executor: the middleware's receive times (MessageInfo) are what
         # the bench reads, and rclpy 7.1.6's EventsExecutor fails on such callbacks.
-        self.private = PrivateNode('bench_graph', domain_id=domain_id)
+        # Its waits fail at once when a process of ``group`` dies.
+        self.private = PrivateNode('bench_graph', domain_id=domain_id, graph=group)
         node = self.private.node
         self.node = node
         self.commands = node.create_publisher(BendVelocity, 'bend_velocity', COMMAND_QOS)
@@ -154,36 +155,16 @@ class Recorder:
 
     def call(self, service_type, name, request, timeout=10.0):
         """Call a service of the graph; returns the response (raises on a timeout)."""
-        client = self.node.create_client(service_type, name)
-        try:
-            deadline = time.monotonic() + timeout
-            while not client.service_is_ready():
-                if time.monotonic() > deadline:
-                    raise RuntimeError(f'service {name} did not appear')
-                self.spin_for(0.05)
-            future = client.call_async(request)
-            while not future.done():
-                if time.monotonic() > deadline:
-                    raise RuntimeError(f'service {name} did not answer')
-                self.spin_for(0.05)
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+        return self.private.call(service_type, name, request, timeout=timeout)
+
+    def wait_until(self, condition, timeout, what):
+        return self.private.wait_until(condition, timeout, what)
 
     def spin_for(self, seconds):
         self.private.spin_for(seconds)
 
     def close(self):
         self.private.close()
-
-
-def _wait_for(recorder, predicate, timeout, what, group):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise RuntimeError(f'timed out waiting for {what}\n{group.report()}')
-        group.check_alive()
-        recorder.spin_for(0.1)
 
 
 def start_graph(group, directory, rate, executors):
@@ -256,10 +237,10 @@ def run_pipeline(group, directory, rate, seconds, executors, domain_id, profile=
     thread they have then), as a lab PC dedicated to the handle could.
     """
     processes, control = start_graph(group, directory, rate, executors)
-    recorder = Recorder(domain_id)
+    recorder = Recorder(domain_id, group)
     try:
-        _wait_for(recorder, lambda: len(recorder.racks) > 20 and len(recorder.joint_states) > 20,
-                  30.0, 'rack_command and joint_states', group)
+        recorder.wait_until(lambda: len(recorder.racks) > 20 and len(recorder.joint_states) > 20,
+                            30.0, 'rack_command and joint_states')
         # the emulator starts straight (2048 ticks): that is the calibrated zero
         for service_type, name, request in ((Trigger, 'calibrate', Trigger.Request()),
                                             (SetBool, 'enable', SetBool.Request(data=True))):
@@ -381,11 +362,11 @@ def analyse_hop(hops, period):
 
 
 def run_hop(group, seconds, domain_id, executor='single'):
-    recorder = Recorder(domain_id)
+    recorder = Recorder(domain_id, group)
     try:
         group.start(sys.executable, args=['-m', 'bench.bare_nodes', 'hop', '--executor', executor],
                     name='bare_hop')
-        _wait_for(recorder, lambda: len(recorder.hops) > 20, 30.0, 'bench_hop', group)
+        recorder.wait_until(lambda: len(recorder.hops) > 20, 30.0, 'bench_hop')
         recorder.hops.clear()
         recorder.spin_for(seconds)
     finally:

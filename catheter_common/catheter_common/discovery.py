@@ -4,25 +4,15 @@ Must run before ``rclpy.init``: the middleware reads the environment then.
 """
 
 import os
-from pathlib import Path
 
-LOOPBACK_PROFILE = 'fastdds_loopback_only.xml'
+from catheter_common.config_files import LOOPBACK_PROFILE, config_file
+
 PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 
 
 def loopback_profile():
-    """Path of the Fast DDS loopback-only profile: the installed share/ copy, else the source."""
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-        try:
-            candidate = Path(get_package_share_directory('catheter_common')) / 'config' / LOOPBACK_PROFILE
-            if candidate.is_file():
-                return candidate
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    return Path(__file__).resolve().parents[1] / 'config' / LOOPBACK_PROFILE
+    """Path of the Fast DDS loopback-only profile that the default loads."""
+    return config_file(LOOPBACK_PROFILE)
 
 
 def apply_discovery_default(environ=os.environ):

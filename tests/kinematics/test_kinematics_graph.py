@@ -15,15 +15,12 @@ from catheter_kinematics import robot as robot_module
 from catheter_kinematics.kinematics_node import MAX_STEP_PERIODS
 from catheter_kinematics.model import CatheterModel
 from catheter_msgs.msg import BendVelocity, CatheterState
+from tests.kinematics.driving import drive, seconds_of
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 RATE = 50.0  # Hz, both nodes: light on a shared machine
 TIMEOUT = 0.2  # s, command_timeout
 MODEL = CatheterModel(robot_module.default())
-
-
-def _seconds(stamp):
-    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 def _positions(message):
@@ -52,38 +49,6 @@ def _start(graph, probe, initial=None, **params):
     return states, commands, catheter
 
 
-ARMING_SECONDS = 0.3
-
-
-def _drive(probe, publisher, make_message, seconds, period=0.05):
-    """Publish a freshly stamped command every ``period`` s for ``seconds``; returns the last stamp.
-
-    Zeros go first, as a teleop's deadman press sends them: kinematics_node ignores
-    motion after start or a timeout until a zero arrives. For ARMING_SECONDS, longer
-    than a teleop's 0.1 s: on a loaded machine the subscription may match this
-    publisher a while after the publisher matched it.
-    """
-    zero = make_message()
-    if isinstance(zero, TwistStamped):
-        zero.twist.linear.x = zero.twist.linear.y = zero.twist.linear.z = 0.0
-    else:
-        zero.u_rate, zero.v_rate, zero.insertion_rate = [0.0] * len(zero.u_rate), [0.0] * len(zero.v_rate), 0.0
-    # matched by the middleware, not only seen in the graph: else the zero is lost
-    probe.wait_until(lambda: publisher.get_subscription_count() > 0, 20.0, 'the publisher matched')
-    for _ in range(round(ARMING_SECONDS / period)):
-        zero.header.stamp = probe.node.get_clock().now().to_msg()
-        publisher.publish(zero)
-        probe.spin_for(period)
-    last = None
-    for _ in range(round(seconds / period)):
-        message = make_message()
-        message.header.stamp = probe.node.get_clock().now().to_msg()
-        publisher.publish(message)
-        last = _seconds(message.header.stamp)
-        probe.spin_for(period)
-    return last
-
-
 def _tip_velocity(x=0.0, y=0.0, z=0.0, frame='catheter_base'):
     def make():
         message = TwistStamped()
@@ -99,7 +64,7 @@ def test_tip_velocity_moves_the_measured_tip_that_way_and_release_stops_it(graph
     # two legs, the second from where the first ended; both far from the limits
     for velocity in [(0.004, 0.0, 0.0), (-0.002, 0.003, 0.0)]:
         start_tip = _measured_tip(states.wait_for(timeout=5.0))
-        last_stamp = _drive(probe, publisher, _tip_velocity(*velocity), seconds=1.2)
+        last_stamp = drive(probe, publisher, _tip_velocity(*velocity), seconds=1.2)
         probe.spin_for(0.6)  # released: command_timeout, then the racks settle
         end = states.wait_for(timeout=5.0)
         moved = _measured_tip(end) - start_tip
@@ -113,7 +78,7 @@ def test_tip_velocity_moves_the_measured_tip_that_way_and_release_stops_it(graph
         # Stamps from the node clock: no rack command after the command's age
         # passed command_timeout (plus the period of the step that noticed) moved.
         stopped_after = last_stamp + TIMEOUT + 1.0 / RATE
-        late = [m for m in commands.messages if _seconds(m.header.stamp) > stopped_after]
+        late = [m for m in commands.messages if seconds_of(m.header.stamp) > stopped_after]
         assert len(late) >= 5  # about 19 at 50 Hz; fewer on a starved machine
         for a, b in pairwise(late):
             assert np.array_equal(_positions(a), _positions(b))
@@ -135,18 +100,18 @@ def test_start_off_zero_does_not_jump_and_home_brings_it_straight(graph, probe):
     # A command from there moves at no more than the rack speed limit.
     publisher = probe.publisher('tip_velocity', TwistStamped)
     commands.clear()
-    _drive(probe, publisher, _tip_velocity(0.0, 0.003), seconds=0.5)
+    drive(probe, publisher, _tip_velocity(0.0, 0.003), seconds=0.5)
     limit = MODEL.robot.array('max_speed')
     previous = np.array(initial)
-    previous_stamp = _seconds(first.header.stamp)
+    previous_stamp = seconds_of(first.header.stamp)
     moved = False
     for message in commands.messages:
         positions = _positions(message)
-        dt = _seconds(message.header.stamp) - previous_stamp
+        dt = seconds_of(message.header.stamp) - previous_stamp
         assert np.all(np.abs(positions - previous)
                       <= limit * min(dt, MAX_STEP_PERIODS / RATE) + 1e-12)
         moved |= bool(np.any(positions != previous))
-        previous, previous_stamp = positions, _seconds(message.header.stamp)
+        previous, previous_stamp = positions, seconds_of(message.header.stamp)
     assert moved
 
     # home: back to straight, then holding
@@ -169,12 +134,12 @@ def test_bad_commands_are_refused_and_the_racks_hold(graph, probe):
             lambda m: any(s.level == DiagnosticStatus.WARN and reason in s.message for s in m.status),
             timeout=5.0, what=f'a WARN diagnostic saying {reason!r}')
 
-    _drive(probe, tip, _tip_velocity(0.001, frame='map'), seconds=0.2)
+    drive(probe, tip, _tip_velocity(0.001, frame='map'), seconds=0.2)
     refused("frame 'map'")
-    _drive(probe, tip, _tip_velocity(math.nan), seconds=0.2)
-    _drive(probe, bend, lambda: BendVelocity(u_rate=[0.1], v_rate=[0.1]), seconds=0.2)
+    drive(probe, tip, _tip_velocity(math.nan), seconds=0.2)
+    drive(probe, bend, lambda: BendVelocity(u_rate=[0.1], v_rate=[0.1]), seconds=0.2)
     refused('1 u_rate and 1 v_rate values for 2 segments')
-    _drive(probe, tip, _tip_velocity(5.0), seconds=0.2)
+    drive(probe, tip, _tip_velocity(5.0), seconds=0.2)
     probe.spin_for(0.3)
     assert all(np.all(_positions(m) == 0.0) for m in commands.messages)
     output = graph.processes[-1].output()
@@ -206,7 +171,7 @@ def test_slow_racks_stop_wind_up_and_the_insertion_stage_moves_beside_them(graph
     bend = probe.publisher('bend_velocity', BendVelocity)
     probe.wait_for_subscribers('bend_velocity', timeout=20.0)
     started = time.monotonic()
-    _drive(probe, bend, lambda: BendVelocity(u_rate=[1.0, 0.0], v_rate=[0.0, 0.0],
+    drive(probe, bend, lambda: BendVelocity(u_rate=[1.0, 0.0], v_rate=[0.0, 0.0],
                                              insertion_rate=0.005), seconds=1.5)
     driven = time.monotonic() - started  # 1.5 s, more on a loaded machine
     measured = _positions(states.latest)
@@ -232,7 +197,7 @@ def test_slow_racks_stop_wind_up_and_the_insertion_stage_moves_beside_them(graph
     # in tip mode, z (forward/back) drives the stage
     tip_velocity = probe.publisher('tip_velocity', TwistStamped)
     probe.wait_for_subscribers('tip_velocity', timeout=20.0)
-    _drive(probe, tip_velocity, _tip_velocity(0.0, 0.0, -0.005, frame='catheter_tip'), seconds=0.6)
+    drive(probe, tip_velocity, _tip_velocity(0.0, 0.0, -0.005, frame='catheter_tip'), seconds=0.6)
     probe.spin_for(0.5)
     retracted = states.latest.position[list(states.latest.name).index('insertion')]
     assert retracted < insertion - 0.001

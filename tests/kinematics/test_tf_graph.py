@@ -14,7 +14,7 @@ from catheter_kinematics import robot as robot_module
 from catheter_kinematics.frames import FrameTree
 from catheter_kinematics.model import CatheterModel
 from catheter_msgs.msg import BendVelocity, CatheterState
-from tests.kinematics.test_kinematics_graph import _drive
+from tests.kinematics.driving import drive
 
 RATE = 50.0  # Hz, both nodes: light on a shared machine
 MODEL = CatheterModel(robot_module.default())
@@ -56,7 +56,7 @@ def test_tf_carries_the_measured_chain_of_catheter_state(graph, probe, stage):
     probe.wait_for_subscribers('bend_velocity', timeout=20.0)
 
     # bend both segments (and insert, with a stage), then read the chain where it is bent
-    _drive(probe, bend, lambda: BendVelocity(u_rate=[0.3, -0.2], v_rate=[0.1, 0.4],
+    drive(probe, bend, lambda: BendVelocity(u_rate=[0.3, -0.2], v_rate=[0.1, 0.4],
                                              insertion_rate=0.005), seconds=1.0)
     bent = states.wait_for(lambda m: m.mode != CatheterState.MODE_WAITING and m.measured
                            and min(s.bend_angle for s in m.measured) > 0.05

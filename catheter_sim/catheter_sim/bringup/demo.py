@@ -38,6 +38,7 @@ import numpy as np
 import yaml
 from std_srvs.srv import SetBool, Trigger
 
+from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import STATE_QOS
 from catheter_msgs.msg import CatheterState, TaskProgress
 from catheter_sim.bringup.figure import save_figure
@@ -49,7 +50,6 @@ DEFAULT_DOMAIN = 42
 EMULATOR_START_TIMEOUT = 30.0  # s for the emulator's link and the driver's services
 DEMO_WATCHDOG_TIMEOUT = 0.5    # s, the emulated servos' Bus Watchdog
 RACK_IDS = (1, 2, 3, 4)        # driver_node's default ids; the stage's is the stage file's
-STAGE_FILE = 'insertion_stage.yaml'   # in catheter_common's config/
 BAG_DIR = 'session_bag'        # in the output directory
 LOG_DIR = 'logs'
 FIGURE_FILE = 'session.png'
@@ -105,22 +105,6 @@ class StatusLine:
             self.out.write('\n')
 
 
-def stage_parameter_file():
-    """The shared insertion-stage parameter file: the installed share/ copy, else the source's."""
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-        try:
-            candidate = Path(get_package_share_directory('catheter_common')) / 'config' / STAGE_FILE
-            if candidate.is_file():
-                return candidate
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    import catheter_common
-    return Path(catheter_common.__file__).resolve().parents[1] / 'config' / STAGE_FILE
-
-
 @dataclass
 class Process:
     """One process of the demo's graph, as :meth:`ProcessGroup.start` takes it."""
@@ -135,7 +119,7 @@ class Process:
 
 def graph_processes(args, scene, output):
     """The processes of the demo's graph, in start order: the recorder first."""
-    stage_file = stage_parameter_file()
+    stage_file = config_file(INSERTION_STAGE_FILE)
     stage = ['--params-file', str(stage_file)]
     # the scene plans within its own insertion limits, so the handle and kinematics keep to them
     scene_stage = {'insertion_limits': list(scene.insertion_limits)}

@@ -387,7 +387,7 @@ def test_forbidden_mentions():
         (2, 'cites an issue'), (3, 'cites a ticket')]
     assert [why for _, why in forbidden_mentions('as the issue says')] == ['cites an issue ("the issue")']
     assert forbidden_mentions('docs/design.md, colour #1f77b4, rclpy#1389') == []
-    assert len(forbidden_mentions('the old ' + 'DESIGN' + '.md\nand ../shared/x')) == 2
+    assert len(forbidden_mentions('the old ' + 'DESIGN' + '.md\nand ../' + 'shared/x')) == 2
 
 
 def test_markdown_links():

@@ -156,7 +156,7 @@ class JoystickNode(Node):
 
     def on_tick(self) -> None:
         connected = self.poll_input()
-        self.output.perform(self.teleop.step(self.pad.take(), connected))
+        self.output.perform(self.teleop.step(self.pad.take(), connected, self.output.heard()))
         if not connected:
             self.pad.reset()  # after the step, so an e-stop read just before the loss still counts
 
@@ -171,7 +171,8 @@ class JoystickNode(Node):
                        else 'waiting for Joy messages')
         status = self.diagnostics.status('pad', level, message, [
             ('input', self.params.input), ('mapping', self.mapping.name), ('mode', self.teleop.mode),
-            ('engaged', self.teleop.engaged), ('speed_scale', self.teleop.speed.scale),
+            ('engaged', self.teleop.engaged), ('arming', self.teleop.arming.active),
+            ('speed_scale', self.teleop.speed.scale),
             ('commands_published', self.output.published)])
         statuses = [status]
         if self.device is None:

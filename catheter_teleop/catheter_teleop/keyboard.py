@@ -7,7 +7,7 @@ the first press, long enough to bridge the terminal's autorepeat delay
 repeat, so motion stops promptly when the key is let go. The stop is one
 zero command, as on the gamepad; so is the start: the first press publishes
 a zero at once and ``arming_ticks`` more ticks of zeros (they re-arm
-kinematics_node), then the motion.
+kinematics_node; see :class:`~catheter_teleop.teleop.Arming`), then the motion.
 
 Keys (case-sensitive; see ``catheter_teleop/README.md``)::
 
@@ -25,8 +25,8 @@ import math
 from dataclasses import dataclass
 
 from catheter_teleop.shaping import SpeedSteps
-from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand, Command,
-                                    Limits, StepOutput, TipCommand)
+from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, Arming,
+                                    BendCommand, Command, Limits, StepOutput, TipCommand)
 
 
 @dataclass(frozen=True)
@@ -125,9 +125,7 @@ class KeyboardTeleop:
         for name, value in (('key_timeout', key_timeout), ('repeat_timeout', repeat_timeout)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'{name} must be > 0 s, got {value}')
-        if arming_ticks < 1:
-            raise ValueError(f'arming_ticks must be >= 1, got {arming_ticks}')
-        self.arming_ticks = arming_ticks
+        self.arming = Arming(arming_ticks)
         self.segments = segments
         self.limits = limits
         self.speed = speed
@@ -137,7 +135,6 @@ class KeyboardTeleop:
         self._key: str | None = None  # the motion key in effect
         self._deadline = 0.0
         self._command: Command | None = None
-        self._zeros_left = 0  # ticks still sending zeros after the zero of a first key
 
     @property
     def moving(self) -> bool:
@@ -159,9 +156,9 @@ class KeyboardTeleop:
             if self._command is not None and type(self._command) is not type(command):
                 self._stop(out)  # another topic: stop the old stream first
             repeat = key == self._key and self._command is not None
-            if from_rest:  # zeros first, alone, for arming_ticks ticks after this one
+            if from_rest:  # a zero at once, then arming zeros for the ticks after this one
                 out.commands.append(self._zero(command))
-                self._zeros_left = self.arming_ticks
+                self.arming.start()
             self._key, self._command = key, command
             self._deadline = now + (self.repeat_timeout if repeat else self.key_timeout)
         elif key == ESTOP_KEY:
@@ -187,15 +184,17 @@ class KeyboardTeleop:
         self._stop(out)
         return out
 
-    def tick(self, now: float) -> StepOutput:
-        """The timer: the current command while a key is live, one zero when it expires."""
+    def tick(self, now: float, heard: bool = True) -> StepOutput:
+        """The timer: the current command while a key is live, one zero when it expires.
+
+        ``heard``: a receiver acknowledged every command published before this tick.
+        """
         out = StepOutput()
         if self._command is None:
             return out
         if now >= self._deadline:
             self._stop(out)
-        elif self._zeros_left > 0:
-            self._zeros_left -= 1
+        elif self.arming.zero_due(heard):
             out.commands.append(self._zero(self._command))
         else:
             out.commands.append(self._command)
@@ -204,7 +203,8 @@ class KeyboardTeleop:
     def _stop(self, out: StepOutput) -> None:
         if self._command is not None:
             out.commands.append(self._zero(self._command))
-        self._key, self._command, self._zeros_left = None, None, 0
+        self._key, self._command = None, None
+        self.arming.stop()
 
     def _zero(self, command: Command) -> Command:
         """The zero command of ``command``'s topic."""

@@ -114,7 +114,7 @@ class KeyboardNode(Node):
             else:
                 for key in self.decoder.feed(data):
                     self.output.perform(self.keys.on_key(key, self.now()))
-        self.output.perform(self.keys.tick(self.now()))
+        self.output.perform(self.keys.tick(self.now(), self.output.heard()))
 
     def publish_diagnostics(self) -> None:
         level, message = ((DiagnosticStatus.ERROR, 'terminal lost') if self.terminal_lost

@@ -63,6 +63,9 @@ def speed_steps_from(params) -> SpeedSteps:
         raise ConfigurationError(f"parameter {exc}") from None
 
 
+_NOW = Duration(seconds=0)  # wait_for_all_acked: tell, do not wait
+
+
 class CommandOutput:
     """Publishes teleop commands and calls the action services for a node."""
 
@@ -76,9 +79,10 @@ class CommandOutput:
             ACTION_CLEAR_FAULT: node.create_client(Trigger, params.clear_fault_service),
         }
         self.published = 0
-        # A zero sent before kinematics_node's subscription matched reached nobody, and
-        # without one it ignores motion (its re-arm rule): the next command becomes a zero.
-        self._unheard_zero = False
+        # The last command sent: its publisher, whether it was a zero, and whether that
+        # publisher had a subscriber then (a sample sent to nobody is never delivered,
+        # yet the middleware counts it acknowledged once one matches).
+        self._last = None
 
     def perform(self, out: StepOutput) -> None:
         """Publish a step's commands, call its services and log its notes, in order."""
@@ -91,13 +95,11 @@ class CommandOutput:
 
     def publish(self, command: Command) -> None:
         publisher = self._tip if isinstance(command, TipCommand) else self._bend
-        heard = publisher.get_subscription_count() > 0
-        if command.is_zero:
-            self._unheard_zero = not heard
-        elif self._unheard_zero and heard:
-            self._unheard_zero = False
-            command = TipCommand() if isinstance(command, TipCommand) else BendCommand(
-                (0.0,) * len(command.u_rates), (0.0,) * len(command.v_rates), 0.0)
+        if command.is_zero and self._pending_zero(publisher):
+            # the receiver will have that zero; a newer one would restart the wait for its
+            # acknowledgement, which takes longer than a tick at high rates
+            return
+        matched = publisher.get_subscription_count() > 0
         stamp = self._node.get_clock().now().to_msg()
         if isinstance(command, TipCommand):
             message = TwistStamped()
@@ -113,7 +115,22 @@ class CommandOutput:
             message.v_rate = list(command.v_rates)
             message.insertion_rate = command.insertion_rate
             self._bend.publish(message)
+        self._last = (publisher, command.is_zero, matched)
         self.published += 1
+
+    def heard(self) -> bool:
+        """Whether a receiver acknowledged the last command (the teleops' arming ticks count only then)."""
+        if self._last is None:
+            return False
+        publisher, _, matched = self._last
+        return matched and publisher.wait_for_all_acked(_NOW)
+
+    def _pending_zero(self, publisher) -> bool:
+        """Whether the last command was a zero on ``publisher`` that a subscriber has yet to acknowledge."""
+        if self._last is None:
+            return False
+        last_publisher, zero, matched = self._last
+        return last_publisher is publisher and zero and matched and not publisher.wait_for_all_acked(_NOW)
 
     def flush(self, timeout: float) -> bool:
         """Wait up to ``timeout`` s until every subscriber acknowledged what was sent.

@@ -6,10 +6,10 @@ returns the commands to publish and the services to call. Its rules:
 
 1. Motion needs the deadman *engaged*: pressed (a real press edge, see
    :mod:`catheter_teleop.pad`) and held since. The press yields zero
-   commands for ``arming_ticks`` ticks (ARMING_TIME in the nodes), which
-   re-arm kinematics_node after a timeout (it ignores motion until a zero
-   comes); every later tick while engaged yields the sticks' command, so
-   the receiver's timeout catches a dead teleop.
+   commands (see :class:`Arming`), which re-arm kinematics_node after a
+   timeout (it ignores motion until a zero comes); every later tick while
+   engaged yields the sticks' command, so the receiver's timeout catches a
+   dead teleop.
 2. Disengaging (deadman released, input lost or bad, e-stop, home, mode
    switch) yields exactly one zero command for the current mode at once;
    after that nothing is sent until the deadman is pressed again. So
@@ -46,6 +46,48 @@ ARMING_TIME = 0.1
 def arming_ticks(rate: float) -> int:
     """Ticks of ARMING_TIME at ``rate`` Hz, at least one."""
     return max(1, math.ceil(ARMING_TIME * rate - 1e-9))
+
+
+class Arming:
+    """The zeros a teleop sends before its first motion command.
+
+    ``ticks`` zeros, counted only on ticks that are *heard* (a receiver
+    acknowledged everything sent before), then motion, and only on a heard
+    tick. DDS discovery is not symmetric: a publisher can see
+    kinematics_node's subscription before that subscription takes its
+    samples, and a zero that arrives nowhere re-arms nothing. So a press
+    made while the graph is still discovering keeps sending zeros until
+    they are received.
+    """
+
+    def __init__(self, ticks: int) -> None:
+        if ticks < 1:
+            raise ValueError(f'arming_ticks must be >= 1, got {ticks}')
+        self.ticks = ticks
+        self._left = 0         # zeros still due
+        self._active = False   # between a start() and the first motion
+
+    @property
+    def active(self) -> bool:
+        """Sending zeros: motion waits for a receiver (a diagnostic value)."""
+        return self._active
+
+    def start(self) -> None:
+        self._left, self._active = self.ticks, True
+
+    def stop(self) -> None:
+        self._left, self._active = 0, False
+
+    def zero_due(self, heard: bool) -> bool:
+        """Whether this tick sends a zero rather than the motion command."""
+        if not self._active:
+            return False
+        if self._left > 0:
+            if heard:
+                self._left -= 1
+            return True
+        self._active = not heard
+        return self._active
 
 
 ACTION_ESTOP = 'estop'
@@ -133,10 +175,7 @@ class TeleopController:
                  initial_mode: str = MODE_BEND, arming_ticks: int = 1) -> None:
         if initial_mode not in MODES:
             raise ValueError(f'initial_mode must be one of {MODES}, got {initial_mode!r}')
-        if arming_ticks < 1:
-            raise ValueError(f'arming_ticks must be >= 1, got {arming_ticks}')
-        self.arming_ticks = arming_ticks
-        self._zeros_left = 0          # ticks of zeros still due since the press
+        self.arming = Arming(arming_ticks)
         self.mapping = mapping
         self.limits = limits
         self.speed = speed
@@ -152,8 +191,9 @@ class TeleopController:
     def engaged(self) -> bool:
         return self._engaged
 
-    def step(self, pad: PadSnapshot, connected: bool) -> StepOutput:
-        """Advance one tick; ``connected`` False means the input is lost."""
+    def step(self, pad: PadSnapshot, connected: bool, heard: bool = True) -> StepOutput:
+        """Advance one tick. ``connected`` False: the input is lost; ``heard``: a
+        receiver acknowledged every command published before this tick."""
         out = StepOutput()
         button = self.mapping.button
         if pad.was_pressed(button('estop')):
@@ -188,14 +228,13 @@ class TeleopController:
             self._disengage(out, 'deadman released')
         elif pad.was_pressed(deadman) and not blocked and not self._engaged:
             self._engaged = True
-            self._zeros_left = self.arming_ticks
+            self.arming.start()
             out.notes.append(f'engaged, {self._mode} mode, speed scale {self.speed.scale:g}')
 
         self._arm_pedals(pad)
-        if self._engaged and self._zeros_left > 0:
+        if self._engaged and self.arming.zero_due(heard):
             # zeros alone for a while: a newer sample replaces one in the receiver's
             # keep-last-1 queue if kinematics_node is too busy to take it in time
-            self._zeros_left -= 1
             out.commands.append(zero_command(self._mode, len(self.mapping.segments)))
         elif self._engaged:
             out.commands.append(self._command(pad))
@@ -210,7 +249,7 @@ class TeleopController:
     def _disengage(self, out: StepOutput, reason: str) -> None:
         if self._engaged:
             self._engaged = False
-            self._zeros_left = 0
+            self.arming.stop()
             out.commands.append(zero_command(self._mode, len(self.mapping.segments)))
             out.notes.append(f'disengaged: {reason}')
 

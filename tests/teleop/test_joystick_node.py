@@ -76,6 +76,26 @@ def test_deadman_stick_and_release(device_graph, probe):
     assert len(tip.messages) == count  # silence after the zero
 
 
+def test_a_press_before_anyone_listens_moves_only_after_a_zero_reached_the_first_listener(
+        graph, probe, tmp_path):
+    # The race of a graph still discovering itself, made certain: nobody subscribes at the
+    # press. At the highest rate, an acknowledgement takes longer than a tick.
+    pad = FakePad(tmp_path / 'js0')
+    pad.plug(init_axes=TRIGGERS_AT_REST)
+    graph.start('joystick_node', params={**PARAMS, 'rate': 200.0, 'device': pad.path})
+    diagnostics = probe.collect('diagnostics', DiagnosticArray)
+    diagnostics.wait_for(lambda m: pad_status(m, DiagnosticStatus.OK), timeout=20.0, what='the pad connected')
+    pad.axis(LX, AXIS_FULL)
+    pad.button(DEADMAN, True)
+    diagnostics.wait_for(lambda m: any(s.name.endswith(': pad') and any(
+        v.key == 'engaged' and v.value == 'True' for v in s.values) for s in m.status),
+        timeout=5.0, what='engaged')
+    probe.spin_for(0.3)  # arming, with nobody to hear it
+    tip = probe.collect('tip_velocity', TwistStamped)
+    tip.wait_for(lambda m: m.twist.linear.x > 0, timeout=10.0, what='tip motion')
+    assert is_zero_twist(tip.messages[0])
+
+
 def test_unplug_zero_diagnostic_and_a_fresh_press_after_replug(device_graph, probe):
     pad, process, topics = device_graph
     tip, diagnostics = topics['tip'], topics['diagnostics']

@@ -46,6 +46,13 @@ def test_the_first_key_sends_zeros_for_the_arming_ticks_then_moves():
     assert keys.tick(0.22).commands == [TipCommand()]
 
 
+def test_the_first_key_keeps_sending_zeros_until_a_receiver_has_them(keys):
+    assert keys.on_key('w', 0.0).commands == [TipCommand()]
+    assert [keys.tick(t, heard=False).commands for t in (0.02, 0.04)] == [[TipCommand()]] * 2
+    assert keys.tick(0.06, heard=True).commands == [TipCommand()]   # the one arming tick, counted
+    assert keys.tick(0.08, heard=True).commands == [TipCommand(0.0, 0.005, 0.0)]
+
+
 def test_autorepeat_keeps_moving_and_stops_soon_after_release(keys):
     keys.on_key('d', 0.0)
     keys.tick(0.0)

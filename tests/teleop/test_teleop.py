@@ -43,8 +43,8 @@ class Rig:
     def axis(self, number, raw):
         self.pad.apply_event(JsEvent(0, raw, True, number))
 
-    def tick(self):
-        return self.teleop.step(self.pad.take(), self.connected)
+    def tick(self, heard=True):
+        return self.teleop.step(self.pad.take(), self.connected, heard)
 
     def engage_tick(self):
         """The tick of a deadman press: one zero alone (it re-arms kinematics_node)."""
@@ -85,6 +85,44 @@ def test_a_press_sends_zeros_for_the_arming_ticks_then_the_sticks():
     assert rig.tick().commands == [TipCommand()]
     rig.button(DEADMAN, True)
     assert [rig.tick().commands for _ in range(3)] == [[TipCommand()]] * 3
+
+
+def test_arming_zeros_count_only_when_heard_and_motion_waits_for_a_heard_tick():
+    # A press while discovery is still going on: zeros until a receiver has them.
+    rig = Rig(arming_ticks=2)
+    rig.axis(LX, -FULL)
+    rig.button(DEADMAN, True)
+    heard = [False, False, False, True, False, True, False, True]
+    sent = [rig.tick(h).commands for h in heard]
+    moving = [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]
+    # counted on the 4th and 6th ticks; the 7th (zero due none, but not heard) still zeros;
+    # the 8th, heard, moves
+    assert sent == [[TipCommand()]] * 7 + [moving]
+    assert rig.tick(False).commands == moving   # once moving, acknowledgements no longer gate
+
+
+def test_a_single_arming_tick_still_waits_for_its_zero_to_be_heard():
+    rig = Rig(arming_ticks=1)
+    rig.axis(LX, -FULL)
+    rig.button(DEADMAN, True)
+    assert rig.tick(True).commands == [TipCommand()]    # the press (heard: the earlier commands)
+    assert rig.tick(False).commands == [TipCommand()]   # that zero not acknowledged yet
+    assert rig.tick(True).commands == [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]
+
+
+@given(st.lists(st.booleans(), max_size=40), st.integers(1, 6))
+def test_motion_follows_at_least_ticks_heard_zeros_and_a_heard_tick(heard, ticks):
+    rig = Rig(arming_ticks=ticks)
+    rig.axis(LX, -FULL)
+    rig.button(DEADMAN, True)
+    counted = 0
+    for index, h in enumerate(heard + [True] * (ticks + 1)):
+        commands = rig.tick(h).commands
+        if commands != [TipCommand()]:
+            assert h and counted >= ticks and index >= ticks
+            return
+        counted += h
+    pytest.fail('never moved')
 
 
 def test_arming_time_in_ticks():

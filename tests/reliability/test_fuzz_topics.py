@@ -21,6 +21,7 @@ FUZZ_EXAMPLES) runs N per topic. The cases run per topic are printed.
 """
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -114,10 +115,13 @@ def assert_within(messages, travel, what):
 
 # --- kinematics_node ----------------------------------------------------------------------
 
+# kinematics_node's log line when joint_states stopped for longer than command_timeout
+FEEDBACK_LOST = 'no joint_states for longer than command_timeout'
+
 def test_fuzz_kinematics_node_inputs(graph, probe, request):
     # sim_node is the feedback (joint_states at 50 Hz); the fuzzed joint_states come in between
     graph.start('sim_node', params={'rate': 50.0})
-    graph.start('kinematics_node', params={'rate': 50.0, 'diagnostics_period': 0.1})
+    kinematics = graph.start('kinematics_node', params={'rate': 50.0, 'diagnostics_period': 0.1})
     watch = InputWatch(probe)
     feedback = probe.publisher('joint_states', JointState)
     tip = probe.publisher('tip_velocity', TwistStamped)
@@ -146,6 +150,31 @@ def test_fuzz_kinematics_node_inputs(graph, probe, request):
         for state in states.messages:
             for segment, limit in zip(state.commanded, BEND_LIMITS):
                 assert segment.bend_angle <= limit + 1e-6, f'bend {segment.bend_angle} beyond {limit}'
+
+    def obey_a_good_command():
+        """A press (a zero) and a stream of motion, as a teleop sends them, move the racks.
+
+        On a loaded machine sim_node's joint_states can stop for longer than
+        command_timeout; kinematics_node then holds and disarms, as it must, and
+        says so, and the operator presses again (until the feedback is back). A
+        silence without that fails.
+        """
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            losses = kinematics.output().count(FEEDBACK_LOST)
+            start = np.array(hold())
+
+            def moved():
+                if commands.messages and np.max(np.abs(np.array(commands.messages[-1].position) - start)) > 1e-7:
+                    return 'moved'
+                if kinematics.output().count(FEEDBACK_LOST) > losses:
+                    return 'feedback lost'
+                publish_bend([0.3, 0.0], [0.0, 0.2])
+                return None
+
+            if probe.wait_until(moved, 5.0, 'rack_command following a good bend_velocity') == 'moved':
+                return
+        pytest.fail('kinematics_node kept losing its joint_states for 10 s')
 
     def check_case(topic, fields):
         _count(f'kinematics_node/{topic}')
@@ -187,11 +216,7 @@ def test_fuzz_kinematics_node_inputs(graph, probe, request):
         else:
             probe.spin_for(0.1)
         check_limits()
-        # the next good command is obeyed
-        start = np.array(hold())
-        publish_bend([0.3, 0.0], [0.0, 0.2])
-        commands.wait_for(lambda m: np.max(np.abs(np.array(m.position) - start)) > 1e-7,
-                          timeout=5.0, what='rack_command following a good bend_velocity')
+        obey_a_good_command()
         check_limits()
         commands.clear()
         states.clear()

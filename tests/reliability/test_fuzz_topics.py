@@ -118,6 +118,7 @@ def assert_within(messages, travel, what):
 # kinematics_node's log line when joint_states stopped for longer than command_timeout
 FEEDBACK_LOST = 'no joint_states for longer than command_timeout'
 
+
 def test_fuzz_kinematics_node_inputs(graph, probe, request):
     # sim_node is the feedback (joint_states at 50 Hz); the fuzzed joint_states come in between
     graph.start('sim_node', params={'rate': 50.0})

@@ -88,13 +88,8 @@ class Listener:
 
 def start_graph(group, directory):
     link, control = str(directory / 'ttyDXL'), str(directory / 'ttyDXL.sock')
-    group.start('dxl_emulator', args=['--link', link, '--control', control], name='dxl_emulator')
-    deadline = time.monotonic() + 15.0
-    while not os.path.exists(control):
-        if time.monotonic() > deadline:
-            raise RuntimeError(f'the emulator did not start\n{group.report()}')
-        group.check_alive()
-        time.sleep(0.05)
+    group.start('dxl_emulator', args=['--link', link, '--control', control], name='dxl_emulator',
+                ready=(link, control))
     group.start('driver_node', name='driver_node', params={
         'port': link, 'calibration_file': str(directory / 'calibration.yaml'),
         'control_rate': RATE, 'status_rate': STATUS_RATE, 'diagnostics_rate': 1.0,

@@ -172,13 +172,7 @@ def start_graph(group, directory, rate, executors):
     link, control = str(directory / 'ttyDXL'), str(directory / 'ttyDXL.sock')
     calibration = str(directory / 'calibration.yaml')
     emulator = group.start('dxl_emulator', args=['--link', link, '--control', control],
-                           name=f'dxl_emulator-{rate:g}')
-    deadline = time.monotonic() + 10.0
-    while not os.path.exists(control):
-        if time.monotonic() > deadline:
-            raise RuntimeError(f'the emulator did not start\n{group.report()}')
-        group.check_alive()
-        time.sleep(0.05)
+                           name=f'dxl_emulator-{rate:g}', ready=(link, control))
     driver = group.start('driver_node', name=f'driver_node-{rate:g}',
                          args=['--executor', executors['driver_node']],
                          params={'port': link, 'calibration_file': calibration,

@@ -194,14 +194,8 @@ class SoakNode:
 def start_graph(group, directory, rate, pad):
     """dxl_emulator, driver_node, kinematics_node and joystick_node; returns (processes, control)."""
     link, control = str(directory / 'ttyDXL'), str(directory / 'ttyDXL.sock')
-    processes = {'dxl_emulator': group.start('dxl_emulator', name='dxl_emulator',
+    processes = {'dxl_emulator': group.start('dxl_emulator', name='dxl_emulator', ready=(link, control),
                                              args=['--link', link, '--control', control])}
-    deadline = time.monotonic() + START_TIMEOUT
-    while not (os.path.exists(link) and os.path.exists(control)):
-        if time.monotonic() > deadline:
-            raise RuntimeError(f'the emulator did not start\n{group.report()}')
-        group.check_alive()
-        time.sleep(0.05)
     processes['driver_node'] = group.start('driver_node', name='driver_node', params={
         'port': link, 'calibration_file': str(directory / 'calibration.yaml'),
         'control_rate': float(rate), 'watchdog_timeout': WATCHDOG_TIMEOUT})

@@ -32,7 +32,7 @@ from catheter_teleop.device import JoystickDevice
 from catheter_teleop.mapping import Mapping, MappingError, load_mapping
 from catheter_teleop.pad import BadJoy, PadState
 from catheter_teleop.ros_io import SHARED_PARAMETERS, CommandOutput, limits_from, speed_steps_from
-from catheter_teleop.teleop import MODE_BEND, MODES, TeleopController, arming_ticks
+from catheter_teleop.teleop import MODE_BEND, MODES, TeleopController, arming_patience, arming_ticks
 
 INPUTS = ('device', 'joy')
 
@@ -78,7 +78,8 @@ class JoystickNode(Node):
         if not self.params.insertion_enabled:  # no stage: the triggers must do nothing
             self.mapping = dataclasses.replace(self.mapping, insertion_forward=None, insertion_back=None)
         self.teleop = TeleopController(self.mapping, limits_from(self.params), speed_steps_from(self.params),
-                                       self.params.initial_mode, arming_ticks(self.params.rate))
+                                       self.params.initial_mode, arming_ticks(self.params.rate),
+                                       arming_patience(self.params.rate))
         self.pad = PadState()
         self.output = CommandOutput(self, self.params)
         self.diagnostics = Diagnostics(self)

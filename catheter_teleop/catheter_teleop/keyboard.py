@@ -119,13 +119,13 @@ class KeyboardTeleop:
 
     def __init__(self, segments: int, limits: Limits, speed: SpeedSteps,
                  key_timeout: float = 0.6, repeat_timeout: float = 0.15, insertion: bool = True,
-                 arming_ticks: int = 1) -> None:
+                 arming_ticks: int = 1, arming_patience: int | None = None) -> None:
         if segments < 1:
             raise ValueError(f'segments must be >= 1, got {segments}')
         for name, value in (('key_timeout', key_timeout), ('repeat_timeout', repeat_timeout)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'{name} must be > 0 s, got {value}')
-        self.arming = Arming(arming_ticks)
+        self.arming = Arming(arming_ticks, arming_patience)
         self.segments = segments
         self.limits = limits
         self.speed = speed

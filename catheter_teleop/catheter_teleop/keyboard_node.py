@@ -28,7 +28,7 @@ from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_teleop.keyboard import HELP, KeyboardTeleop, KeyDecoder
 from catheter_teleop.ros_io import SHARED_PARAMETERS, CommandOutput, limits_from, speed_steps_from
-from catheter_teleop.teleop import arming_ticks
+from catheter_teleop.teleop import arming_patience, arming_ticks
 
 PARAMETERS = {
     'segments': Param(2, 'Segment count: the length of the bend_velocity arrays.', min=1, max=8),
@@ -85,7 +85,8 @@ class KeyboardNode(Node):
         self.params = declare_parameters(self, PARAMETERS)
         self.keys = KeyboardTeleop(self.params.segments, limits_from(self.params), speed_steps_from(self.params),
                                    self.params.key_timeout, self.params.repeat_timeout,
-                                   self.params.insertion_enabled, arming_ticks(self.params.rate))
+                                   self.params.insertion_enabled, arming_ticks(self.params.rate),
+                                   arming_patience(self.params.rate))
         self.decoder = KeyDecoder()
         self.output = CommandOutput(self, self.params)
         self.diagnostics = Diagnostics(self)

@@ -9,6 +9,7 @@ itself lives in the rclpy-free modules.
 from __future__ import annotations
 
 import math
+import time
 
 from geometry_msgs.msg import TwistStamped
 from rclpy.duration import Duration
@@ -64,6 +65,9 @@ def speed_steps_from(params) -> SpeedSteps:
 
 
 _NOW = Duration(seconds=0)  # wait_for_all_acked: tell, do not wait
+# s a zero stays pending (not sent again) while unacknowledged: several ticks at
+# 200 Hz, where an acknowledgement takes longer than a tick (about 6 ms here)
+PENDING_ZERO_AGE = 0.05
 
 
 class CommandOutput:
@@ -100,6 +104,7 @@ class CommandOutput:
             # acknowledgement, which takes longer than a tick at high rates
             return
         matched = publisher.get_subscription_count() > 0
+        sent = time.monotonic()
         stamp = self._node.get_clock().now().to_msg()
         if isinstance(command, TipCommand):
             message = TwistStamped()
@@ -115,22 +120,28 @@ class CommandOutput:
             message.v_rate = list(command.v_rates)
             message.insertion_rate = command.insertion_rate
             self._bend.publish(message)
-        self._last = (publisher, command.is_zero, matched)
+        self._last = (publisher, command.is_zero, matched, sent)
         self.published += 1
 
     def heard(self) -> bool:
         """Whether a receiver acknowledged the last command (the teleops' arming ticks count only then)."""
         if self._last is None:
             return False
-        publisher, _, matched = self._last
+        publisher, _, matched, _ = self._last
         return matched and publisher.wait_for_all_acked(_NOW)
 
     def _pending_zero(self, publisher) -> bool:
-        """Whether the last command was a zero on ``publisher`` that a subscriber has yet to acknowledge."""
+        """Whether the last command was a recent zero on ``publisher`` still unacknowledged.
+
+        Recent: a subscriber that never answers (a killed process, until its
+        lease expires) must not stop the zeros that keep the others armed.
+        """
         if self._last is None:
             return False
-        last_publisher, zero, matched = self._last
-        return last_publisher is publisher and zero and matched and not publisher.wait_for_all_acked(_NOW)
+        last_publisher, zero, matched, sent = self._last
+        return (last_publisher is publisher and zero and matched
+                and time.monotonic() - sent < PENDING_ZERO_AGE
+                and not publisher.wait_for_all_acked(_NOW))
 
     def flush(self, timeout: float) -> bool:
         """Wait up to ``timeout`` s until every subscriber acknowledged what was sent.

@@ -41,6 +41,10 @@ MODES = (MODE_TIP, MODE_BEND)  # tip_velocity, or bend_velocity with one stick p
 #: s of zero commands a deadman press (the keyboard: a first motion key) sends before
 #: motion: kinematics_node re-arms on any one of them, even when busy for that long
 ARMING_TIME = 0.1
+#: s after a press from which a zero counts even unacknowledged: a subscriber that
+#: died without a goodbye (SIGKILL) stays matched, and silent, until the middleware's
+#: lease on it expires, and must not hold the operator for that long
+ARMING_PATIENCE = 1.0
 
 
 def arming_ticks(rate: float) -> int:
@@ -48,24 +52,32 @@ def arming_ticks(rate: float) -> int:
     return max(1, math.ceil(ARMING_TIME * rate - 1e-9))
 
 
+def arming_patience(rate: float) -> int:
+    """Ticks of ARMING_PATIENCE at ``rate`` Hz."""
+    return math.ceil(ARMING_PATIENCE * rate - 1e-9)
+
+
 class Arming:
     """The zeros a teleop sends before its first motion command.
 
-    ``ticks`` zeros, counted only on ticks that are *heard* (a receiver
+    ``ticks`` zeros, counted only on ticks that are *heard* (the receivers
     acknowledged everything sent before), then motion, and only on a heard
     tick. DDS discovery is not symmetric: a publisher can see
     kinematics_node's subscription before that subscription takes its
     samples, and a zero that arrives nowhere re-arms nothing. So a press
     made while the graph is still discovering keeps sending zeros until
-    they are received.
+    they are received. From ``patience`` ticks after the start every tick
+    counts as heard (None: never): see ARMING_PATIENCE.
     """
 
-    def __init__(self, ticks: int) -> None:
+    def __init__(self, ticks: int, patience: int | None = None) -> None:
         if ticks < 1:
             raise ValueError(f'arming_ticks must be >= 1, got {ticks}')
         self.ticks = ticks
+        self.patience = patience
         self._left = 0         # zeros still due
         self._active = False   # between a start() and the first motion
+        self._since = 0        # ticks since the start
 
     @property
     def active(self) -> bool:
@@ -73,7 +85,7 @@ class Arming:
         return self._active
 
     def start(self) -> None:
-        self._left, self._active = self.ticks, True
+        self._left, self._active, self._since = self.ticks, True, 0
 
     def stop(self) -> None:
         self._left, self._active = 0, False
@@ -82,6 +94,8 @@ class Arming:
         """Whether this tick sends a zero rather than the motion command."""
         if not self._active:
             return False
+        heard = heard or (self.patience is not None and self._since >= self.patience)
+        self._since += 1
         if self._left > 0:
             if heard:
                 self._left -= 1
@@ -172,10 +186,11 @@ class TeleopController:
     """The gamepad state machine (see the module docstring for its rules)."""
 
     def __init__(self, mapping: Mapping, limits: Limits, speed: SpeedSteps,
-                 initial_mode: str = MODE_BEND, arming_ticks: int = 1) -> None:
+                 initial_mode: str = MODE_BEND, arming_ticks: int = 1,
+                 arming_patience: int | None = None) -> None:
         if initial_mode not in MODES:
             raise ValueError(f'initial_mode must be one of {MODES}, got {initial_mode!r}')
-        self.arming = Arming(arming_ticks)
+        self.arming = Arming(arming_ticks, arming_patience)
         self.mapping = mapping
         self.limits = limits
         self.speed = speed

@@ -8,7 +8,6 @@ same cycle, and driver_node says it at once.
 """
 
 import math
-import os
 import time
 
 import numpy as np
@@ -312,8 +311,7 @@ def test_driver_node_says_a_latched_overload_at_once_not_at_its_diagnostics_peri
                                                                                    tmp_path):
     link, control = str(tmp_path / 'ttyDXL'), str(tmp_path / 'dxl.sock')
     graph.start('dxl_emulator', name='dxl_emulator', args=[
-        '--link', link, '--control', control, '--positions', *map(str, ZEROS)])
-    probe.wait_until(lambda: os.path.exists(control) and os.path.exists(link), 15.0, 'the emulator')
+        '--link', link, '--control', control, '--positions', *map(str, ZEROS)], ready=(link, control))
     control_rate = 50.0
     # a 10 s diagnostics period: only the report at once can bring the ERROR in time
     graph.start('driver_node', name='driver_node', params={

@@ -1,7 +1,6 @@
 """driver_node as a process against the dxl_emulator process, through the real SDK."""
 
 import math
-import os
 import signal
 import time
 
@@ -26,8 +25,7 @@ def start_emulator(graph, tmp_path, *extra):
     link, control = str(tmp_path / 'ttyDXL'), str(tmp_path / 'dxl.sock')
     graph.start('dxl_emulator', args=['--link', link, '--control', control,
                                       '--positions', '1000', '2000', '3000', '4000', *extra],
-                name='dxl_emulator')
-    wait_until(lambda: os.path.exists(control) and os.path.exists(link), 15.0, 'the emulator')
+                name='dxl_emulator', ready=(link, control))
     return link, control
 
 

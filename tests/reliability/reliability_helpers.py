@@ -1,17 +1,9 @@
-"""What the reliability tests share: the driver's state from its diagnostics, a bounded
-wait for the emulator, and where FakePad lives (a unique module name: every test
-folder may have its own helpers)."""
+"""What the reliability tests share: the driver's state from its diagnostics, and where
+FakePad lives (a unique module name: every test folder may have its own helpers)."""
 
-import os
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-
-
-def emulator_ready(probe, link, control, timeout=15.0):
-    """Wait (bounded) until the emulator's pty link and control socket exist."""
-    probe.wait_until(lambda: os.path.exists(control) and os.path.exists(link), timeout,
-                     'the emulator')
 
 
 class DriverStatus:

@@ -6,7 +6,6 @@ The numbers are chosen to make motion easy to see on a loaded machine: a fast be
 (0.5 rad/s: about 0.4 mm/s, 50 ticks/s of rack_1) and 50 Hz everywhere.
 """
 
-import os
 import time
 
 import numpy as np
@@ -53,8 +52,7 @@ def start_robot(graph, tmp_path, prefix=(), env=None, driver_overrides=None):
     link, control = str(tmp_path / 'ttyDXL'), str(tmp_path / 'dxl.sock')
     graph.start('dxl_emulator', args=['--link', link, '--control', control,
                                       '--positions', *[str(ZERO_TICKS)] * len(IDS)],
-                name='dxl_emulator', prefix=prefix)
-    wait_until(lambda: os.path.exists(control) and os.path.exists(link), 15.0, 'the emulator')
+                name='dxl_emulator', prefix=prefix, ready=(link, control))
     calibration = tmp_path / 'calibration.yaml'
     write_calibration(calibration)
     driver = graph.start('driver_node', params=driver_params(link, calibration, **(driver_overrides or {})),

@@ -36,7 +36,7 @@ from std_srvs.srv import SetBool, Trigger
 from catheter_driver import control_table as ct
 from catheter_driver.emulator import EmulatedBus
 from catheter_driver.emulator_pty import COMMANDS, PtyEmulator, apply_command, send_command
-from tests.reliability.reliability_helpers import DriverStatus, emulator_ready
+from tests.reliability.reliability_helpers import DriverStatus
 from tests.reliability.safety import (Geometry, Tally, followed, goals_outside_travel,
                                       large_goal_steps, last_taken, outside_travel, unwrap_turns)
 from tests.teleop.fake_pad import AXIS_FULL, FakePad
@@ -234,8 +234,7 @@ class Session:
         self.link, self.control = str(tmp_path / 'ttyDXL'), str(tmp_path / 'dxl.sock')
         graph.start('dxl_emulator', name='dxl_emulator', args=[
             '--link', self.link, '--control', self.control,
-            '--positions', *[str(t) for t in START_TICKS]])
-        emulator_ready(probe, self.link, self.control)
+            '--positions', *[str(t) for t in START_TICKS]], ready=(self.link, self.control))
         self.emulator('record on')
         graph.start('driver_node', name='driver_node', params={
             'port': self.link, 'calibration_file': str(tmp_path / 'calibration.yaml'),

@@ -35,7 +35,6 @@ from std_srvs.srv import SetBool, Trigger
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 from catheter_teleop.ros_io import SHARED_PARAMETERS
 from tests.reliability import fuzz_strategies as fs
-from tests.reliability.reliability_helpers import emulator_ready
 
 TRAVEL = 0.03                     # kinematics rack_travel and sim/driver travel, m
 BEND_LIMITS = (math.radians(38.0), math.radians(36.0))
@@ -296,8 +295,7 @@ def test_fuzz_sim_node_rack_command(graph, probe, request):
 def test_fuzz_driver_node_rack_command(graph, probe, request, tmp_path):
     link, control = str(tmp_path / 'ttyDXL'), str(tmp_path / 'dxl.sock')
     graph.start('dxl_emulator', name='dxl_emulator',
-                args=['--link', link, '--control', control])
-    emulator_ready(probe, link, control)
+                args=['--link', link, '--control', control], ready=(link, control))
     graph.start('driver_node', name='driver_node', params={
         'port': link, 'calibration_file': str(tmp_path / 'calibration.yaml'),
         'control_rate': 50.0, 'diagnostics_rate': 10.0, 'max_speed': 0.05,

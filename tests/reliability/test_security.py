@@ -132,8 +132,8 @@ def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_readme_says_s
     scripts = _entry_points()
     assert {'kinematics_node', 'driver_node', 'joystick_node', 'sim_node'} <= set(scripts)
     link, control = str(tmp_path / 'ttyDXL'), str(tmp_path / 'dxl.sock')
-    graph.start('dxl_emulator', args=['--link', link, '--control', control], name='dxl_emulator')
-    _wait(graph, lambda: os.path.exists(link), 15.0, 'the emulator')
+    graph.start('dxl_emulator', args=['--link', link, '--control', control], name='dxl_emulator',
+                ready=(link, control))
     primary, secondary = os.openpty()  # keyboard_node reads a terminal
     golden = REPOSITORY / 'tests' / 'replay' / 'golden' / 'tip_mode'
     how = {  # entry point: (arguments before --domain-id, parameters, node name)

@@ -12,7 +12,7 @@ from catheter_teleop.pad import BadJoy, PadState
 from catheter_teleop.shaping import SpeedSteps
 from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, MODE_BEND,
                                     MODE_TIP, BendCommand, Limits, TeleopController, TipCommand,
-                                    arming_ticks)
+                                    arming_patience, arming_ticks)
 
 XBOX = load_mapping(Path(__file__).resolve().parents[2] / 'catheter_teleop' / 'config' / 'xbox.yaml')
 LIMITS = Limits(max_tip_speed=0.005, max_bend_rate=math.radians(10.0), max_insertion_speed=0.002)
@@ -24,9 +24,10 @@ FULL = 32767
 class Rig:
     """A controller and a pad, stepped tick by tick with device events."""
 
-    def __init__(self, mode=MODE_TIP, steps=(0.5, 1.0), initial_step=1, arming_ticks=1):
+    def __init__(self, mode=MODE_TIP, steps=(0.5, 1.0), initial_step=1, arming_ticks=1, arming_patience=None):
         self.pad = PadState()
-        self.teleop = TeleopController(XBOX, LIMITS, SpeedSteps(steps, initial_step), mode, arming_ticks)
+        self.teleop = TeleopController(XBOX, LIMITS, SpeedSteps(steps, initial_step), mode, arming_ticks,
+                                       arming_patience)
         self.connected = True
         # The kernel's initial state: triggers at rest, everything else centred.
         self.events([JsEvent(0, -FULL if n in (LT, RT) else 0, True, n, True) for n in range(8)]
@@ -108,6 +109,16 @@ def test_a_single_arming_tick_still_waits_for_its_zero_to_be_heard():
     assert rig.tick(True).commands == [TipCommand()]    # the press (heard: the earlier commands)
     assert rig.tick(False).commands == [TipCommand()]   # that zero not acknowledged yet
     assert rig.tick(True).commands == [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]
+
+
+def test_a_receiver_that_never_acknowledges_delays_motion_by_the_patience_only():
+    # a subscriber killed without a goodbye stays matched until its lease expires
+    rig = Rig(arming_ticks=2, arming_patience=4)
+    rig.axis(LX, -FULL)
+    rig.button(DEADMAN, True)
+    sent = [rig.tick(False).commands for _ in range(7)]
+    assert sent == [[TipCommand()]] * 6 + [[TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]]
+    assert arming_patience(50.0) == 50
 
 
 @given(st.lists(st.booleans(), max_size=40), st.integers(1, 6))

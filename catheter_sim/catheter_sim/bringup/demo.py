@@ -47,7 +47,7 @@ from catheter_sim.bringup.processes import ProcessGroup
 from catheter_sim.scenes.scene import load_scene
 
 DEFAULT_DOMAIN = 42
-EMULATOR_START_TIMEOUT = 30.0  # s for the emulator's link and the driver's services
+DRIVER_SERVICE_TIMEOUT = 30.0  # s for the driver's services (calibrate, enable) to answer
 DEMO_WATCHDOG_TIMEOUT = 0.5    # s, the emulated servos' Bus Watchdog
 RACK_IDS = (1, 2, 3, 4)        # driver_node's default ids; the stage's is the stage file's
 BAG_DIR = 'session_bag'        # in the output directory
@@ -159,21 +159,14 @@ def start_processes(graph, processes):
     """Start each process, waiting (bounded) for the files of one that says when it is ready."""
     for process in processes:
         graph.start(process.executable, name=process.executable, params=process.params,
-                    args=process.args, ros_args=process.ros_args, stdin=process.stdin)
-        deadline = time.monotonic() + EMULATOR_START_TIMEOUT
-        while not all(path.exists() for path in process.ready):
-            graph.check_alive()
-            if time.monotonic() > deadline:
-                raise AssertionError(f'{process.executable} made no {" / ".join(map(str, process.ready))} '
-                                     f'within {EMULATOR_START_TIMEOUT:g} s')
-            time.sleep(0.05)
+                    args=process.args, ros_args=process.ros_args, stdin=process.stdin, ready=process.ready)
 
 
 def enable_emulated_handle(observer):
     """What a user does at a real handle: calibrate at the straight pose, then enable."""
     for service_type, name, request in [(Trigger, 'calibrate', None),
                                         (SetBool, 'enable', SetBool.Request(data=True))]:
-        response = observer.call(service_type, name, request, timeout=EMULATOR_START_TIMEOUT)
+        response = observer.call(service_type, name, request, timeout=DRIVER_SERVICE_TIMEOUT)
         if not response.success:
             raise AssertionError(f'driver_node {name}: {response.message}')
 

@@ -94,6 +94,10 @@ class NodeProcess:
         return self.popen.wait(timeout=timeout)
 
 
+# s a process may take to make its ready files (a venv process on a busy 2-core machine)
+READY_TIMEOUT = 30.0
+
+
 class ProcessGroup:
     """Starts and stops the processes of one graph, in one ROS domain."""
 
@@ -114,13 +118,16 @@ class ProcessGroup:
         return env
 
     def start(self, executable, params=None, args=(), ros_args=(), name=None, env=None,
-              expect_exit=False, stdin=subprocess.DEVNULL, prefix=()):
+              expect_exit=False, stdin=subprocess.DEVNULL, prefix=(), ready=()):
         """Start a node executable by name (see find_executable) or path.
 
         ``params`` become a parameter file for every node of the process;
         ``args`` come before ``--ros-args``, ``ros_args`` after it. Returns
         the NodeProcess; ``expect_exit`` marks one a test expects to end.
         ``prefix`` is a command that execs the node (``ip netns exec NS``).
+        ``ready``: files whose existence says the process is ready (the
+        emulator's link and control socket); start() waits for them, at most
+        READY_TIMEOUT s.
         """
         name = name or f'{Path(executable).name}-{len(self.processes)}'
         command = [*prefix, find_executable(executable), *args]
@@ -138,7 +145,17 @@ class ProcessGroup:
                                      preexec_fn=_die_with_parent)
         process = NodeProcess(name, command, popen, log_path, expect_exit)
         self.processes.append(process)
+        self._wait_ready(process, [Path(path) for path in ready])
         return process
+
+    def _wait_ready(self, process, paths):
+        deadline = time.monotonic() + READY_TIMEOUT
+        while not all(path.exists() for path in paths):
+            self.check_alive()
+            if time.monotonic() > deadline:
+                raise AssertionError(f'{process.name} made no {" / ".join(map(str, paths))} within '
+                                     f'{READY_TIMEOUT:g} s\n{self.report()}')
+            time.sleep(0.05)
 
     def check_alive(self):
         """Raise AssertionError, with the output, if a process ended unexpectedly."""

@@ -41,9 +41,9 @@ MODES = (MODE_TIP, MODE_BEND)  # tip_velocity, or bend_velocity with one stick p
 #: s of zero commands a deadman press (the keyboard: a first motion key) sends before
 #: motion: kinematics_node re-arms on any one of them, even when busy for that long
 ARMING_TIME = 0.1
-#: s after a press from which a zero counts even unacknowledged: a subscriber that
-#: died without a goodbye (SIGKILL) stays matched, and silent, until the middleware's
-#: lease on it expires, and must not hold the operator for that long
+#: s after a press from which motion goes out even with no zero acknowledged: a
+#: subscriber that died without a goodbye (SIGKILL) stays matched, and silent, until
+#: the middleware's lease on it expires, and must not hold the operator for that long
 ARMING_PATIENCE = 1.0
 
 
@@ -60,14 +60,13 @@ def arming_patience(rate: float) -> int:
 class Arming:
     """The zeros a teleop sends before its first motion command.
 
-    ``ticks`` zeros, counted only on ticks that are *heard* (the receivers
-    acknowledged everything sent before), then motion, and only on a heard
-    tick. DDS discovery is not symmetric: a publisher can see
-    kinematics_node's subscription before that subscription takes its
-    samples, and a zero that arrives nowhere re-arms nothing. So a press
-    made while the graph is still discovering keeps sending zeros until
-    they are received. From ``patience`` ticks after the start every tick
-    counts as heard (None: never): see ARMING_PATIENCE.
+    ``ticks`` zeros, then motion, but only once a tick after the first was
+    *heard* (the receivers had acknowledged everything sent before it):
+    until then the zeros go on. DDS discovery is not symmetric: a publisher
+    can see kinematics_node's subscription before that subscription takes
+    its samples, and a zero that arrives nowhere re-arms nothing. From
+    ``patience`` ticks after the start a tick counts as heard anyway (None:
+    never), see ARMING_PATIENCE.
     """
 
     def __init__(self, ticks: int, patience: int | None = None) -> None:
@@ -78,14 +77,15 @@ class Arming:
         self._left = 0         # zeros still due
         self._active = False   # between a start() and the first motion
         self._since = 0        # ticks since the start
+        self._heard = False    # a tick since the start was heard
 
     @property
     def active(self) -> bool:
-        """Sending zeros: motion waits for a receiver (a diagnostic value)."""
+        """Sending zeros: motion waits (a diagnostic value)."""
         return self._active
 
     def start(self) -> None:
-        self._left, self._active, self._since = self.ticks, True, 0
+        self._left, self._active, self._since, self._heard = self.ticks, True, 0, False
 
     def stop(self) -> None:
         self._left, self._active = 0, False
@@ -94,13 +94,15 @@ class Arming:
         """Whether this tick sends a zero rather than the motion command."""
         if not self._active:
             return False
-        heard = heard or (self.patience is not None and self._since >= self.patience)
+        if self._since > 0:  # at the start tick, heard speaks of what came before the press
+            self._heard |= heard
+        if self.patience is not None and self._since >= self.patience:
+            self._heard = True
         self._since += 1
         if self._left > 0:
-            if heard:
-                self._left -= 1
+            self._left -= 1
             return True
-        self._active = not heard
+        self._active = not self._heard
         return self._active
 
 

@@ -48,8 +48,7 @@ def test_the_first_key_sends_zeros_for_the_arming_ticks_then_moves():
 
 def test_the_first_key_keeps_sending_zeros_until_a_receiver_has_them(keys):
     assert keys.on_key('w', 0.0).commands == [TipCommand()]
-    assert [keys.tick(t, heard=False).commands for t in (0.02, 0.04)] == [[TipCommand()]] * 2
-    assert keys.tick(0.06, heard=True).commands == [TipCommand()]   # the one arming tick, counted
+    assert [keys.tick(t, heard=False).commands for t in (0.02, 0.04, 0.06)] == [[TipCommand()]] * 3
     assert keys.tick(0.08, heard=True).commands == [TipCommand(0.0, 0.005, 0.0)]
 
 

@@ -88,26 +88,23 @@ def test_a_press_sends_zeros_for_the_arming_ticks_then_the_sticks():
     assert [rig.tick().commands for _ in range(3)] == [[TipCommand()]] * 3
 
 
-def test_arming_zeros_count_only_when_heard_and_motion_waits_for_a_heard_tick():
-    # A press while discovery is still going on: zeros until a receiver has them.
+def test_motion_after_the_arming_zeros_waits_until_a_tick_was_heard():
+    # A press while discovery is still going on: zeros until a receiver has one.
     rig = Rig(arming_ticks=2)
     rig.axis(LX, -FULL)
     rig.button(DEADMAN, True)
-    heard = [False, False, False, True, False, True, False, True]
-    sent = [rig.tick(h).commands for h in heard]
     moving = [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]
-    # counted on the 4th and 6th ticks; the 7th (zero due none, but not heard) still zeros;
-    # the 8th, heard, moves
-    assert sent == [[TipCommand()]] * 7 + [moving]
+    sent = [rig.tick(h).commands for h in [False, False, False, False, True]]
+    assert sent == [[TipCommand()]] * 4 + [moving]
     assert rig.tick(False).commands == moving   # once moving, acknowledgements no longer gate
 
 
-def test_a_single_arming_tick_still_waits_for_its_zero_to_be_heard():
+def test_heard_at_the_press_tick_speaks_of_what_came_before_it():
     rig = Rig(arming_ticks=1)
     rig.axis(LX, -FULL)
     rig.button(DEADMAN, True)
-    assert rig.tick(True).commands == [TipCommand()]    # the press (heard: the earlier commands)
-    assert rig.tick(False).commands == [TipCommand()]   # that zero not acknowledged yet
+    assert rig.tick(True).commands == [TipCommand()]    # the press (the release zero was acknowledged)
+    assert rig.tick(False).commands == [TipCommand()]   # the press's zero not acknowledged yet
     assert rig.tick(True).commands == [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]
 
 
@@ -116,23 +113,22 @@ def test_a_receiver_that_never_acknowledges_delays_motion_by_the_patience_only()
     rig = Rig(arming_ticks=2, arming_patience=4)
     rig.axis(LX, -FULL)
     rig.button(DEADMAN, True)
-    sent = [rig.tick(False).commands for _ in range(7)]
-    assert sent == [[TipCommand()]] * 6 + [[TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]]
+    sent = [rig.tick(False).commands for _ in range(5)]
+    assert sent == [[TipCommand()]] * 4 + [[TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]]
     assert arming_patience(50.0) == 50
 
 
-@given(st.lists(st.booleans(), max_size=40), st.integers(1, 6))
-def test_motion_follows_at_least_ticks_heard_zeros_and_a_heard_tick(heard, ticks):
-    rig = Rig(arming_ticks=ticks)
+@given(st.lists(st.booleans(), max_size=40), st.integers(1, 6), st.one_of(st.none(), st.integers(0, 12)))
+def test_motion_follows_the_arming_zeros_and_a_heard_tick_or_the_patience(heard, ticks, patience):
+    rig = Rig(arming_ticks=ticks, arming_patience=patience)
     rig.axis(LX, -FULL)
     rig.button(DEADMAN, True)
-    counted = 0
-    for index, h in enumerate(heard + [True] * (ticks + 1)):
-        commands = rig.tick(h).commands
-        if commands != [TipCommand()]:
-            assert h and counted >= ticks and index >= ticks
+    sequence = heard + [True] * (ticks + 2)
+    for index, h in enumerate(sequence):
+        if rig.tick(h).commands != [TipCommand()]:
+            assert index >= ticks
+            assert any(sequence[1:index + 1]) or (patience is not None and index >= patience)
             return
-        counted += h
     pytest.fail('never moved')
 
 

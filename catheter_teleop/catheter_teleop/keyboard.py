@@ -184,10 +184,11 @@ class KeyboardTeleop:
         self._stop(out)
         return out
 
-    def tick(self, now: float, heard: bool = True) -> StepOutput:
+    def tick(self, now: float, heard: bool | None = True) -> StepOutput:
         """The timer: the current command while a key is live, one zero when it expires.
 
-        ``heard``: a receiver acknowledged every command published before this tick.
+        ``heard``: a receiver acknowledged every command published before this tick
+        (None: nobody was subscribed to it).
         """
         out = StepOutput()
         if self._command is None:

@@ -123,12 +123,13 @@ class CommandOutput:
         self._last = (publisher, command.is_zero, matched, sent)
         self.published += 1
 
-    def heard(self) -> bool:
-        """Whether a receiver acknowledged the last command (the teleops' arming ticks count only then)."""
+    def heard(self) -> bool | None:
+        """Whether the subscribers acknowledged the last command (motion after a press waits
+        for it); None when nobody was subscribed to it."""
         if self._last is None:
-            return False
+            return None
         publisher, _, matched, _ = self._last
-        return matched and publisher.wait_for_all_acked(_NOW)
+        return publisher.wait_for_all_acked(_NOW) if matched else None
 
     def _pending_zero(self, publisher) -> bool:
         """Whether the last command was a recent zero on ``publisher`` still unacknowledged.

@@ -41,9 +41,10 @@ MODES = (MODE_TIP, MODE_BEND)  # tip_velocity, or bend_velocity with one stick p
 #: s of zero commands a deadman press (the keyboard: a first motion key) sends before
 #: motion: kinematics_node re-arms on any one of them, even when busy for that long
 ARMING_TIME = 0.1
-#: s after a press from which motion goes out even with no zero acknowledged: a
-#: subscriber that died without a goodbye (SIGKILL) stays matched, and silent, until
-#: the middleware's lease on it expires, and must not hold the operator for that long
+#: s after a press from which motion goes out even with no zero acknowledged, while a
+#: subscriber is matched: one that died without a goodbye (SIGKILL) stays matched, and
+#: silent, until the middleware's lease on it expires, and must not hold the operator
+#: for that long
 ARMING_PATIENCE = 1.0
 
 
@@ -90,13 +91,18 @@ class Arming:
     def stop(self) -> None:
         self._left, self._active = 0, False
 
-    def zero_due(self, heard: bool) -> bool:
-        """Whether this tick sends a zero rather than the motion command."""
+    def zero_due(self, heard: bool | None) -> bool:
+        """Whether this tick sends a zero rather than the motion command.
+
+        ``heard`` None: nobody is subscribed, so nobody can be silent either:
+        the patience does not run out (a restarted teleop's first press waits
+        for discovery, however long it takes).
+        """
         if not self._active:
             return False
         if self._since > 0:  # at the start tick, heard speaks of what came before the press
-            self._heard |= heard
-        if self.patience is not None and self._since >= self.patience:
+            self._heard |= bool(heard)
+        if self.patience is not None and self._since >= self.patience and heard is not None:
             self._heard = True
         self._since += 1
         if self._left > 0:
@@ -208,9 +214,10 @@ class TeleopController:
     def engaged(self) -> bool:
         return self._engaged
 
-    def step(self, pad: PadSnapshot, connected: bool, heard: bool = True) -> StepOutput:
+    def step(self, pad: PadSnapshot, connected: bool, heard: bool | None = True) -> StepOutput:
         """Advance one tick. ``connected`` False: the input is lost; ``heard``: a
-        receiver acknowledged every command published before this tick."""
+        receiver acknowledged every command published before this tick (None: nobody
+        was subscribed to it)."""
         out = StepOutput()
         button = self.mapping.button
         if pad.was_pressed(button('estop')):

@@ -118,6 +118,15 @@ def test_a_receiver_that_never_acknowledges_delays_motion_by_the_patience_only()
     assert arming_patience(50.0) == 50
 
 
+def test_with_nobody_subscribed_the_patience_never_runs_out():
+    # a restarted teleop whose first press comes before discovery: zeros until someone hears
+    rig = Rig(arming_ticks=2, arming_patience=4)
+    rig.axis(LX, -FULL)
+    rig.button(DEADMAN, True)
+    assert [rig.tick(None).commands for _ in range(20)] == [[TipCommand()]] * 20
+    assert rig.tick(False).commands == [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]
+
+
 @given(st.lists(st.booleans(), max_size=40), st.integers(1, 6), st.one_of(st.none(), st.integers(0, 12)))
 def test_motion_follows_the_arming_zeros_and_a_heard_tick_or_the_patience(heard, ticks, patience):
     rig = Rig(arming_ticks=ticks, arming_patience=patience)

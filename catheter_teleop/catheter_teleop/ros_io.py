@@ -83,9 +83,9 @@ class CommandOutput:
             ACTION_CLEAR_FAULT: node.create_client(Trigger, params.clear_fault_service),
         }
         self.published = 0
-        # The last command sent: its publisher, whether it was a zero, and whether that
+        # The last command sent: its publisher, whether it was a zero, whether that
         # publisher had a subscriber then (a sample sent to nobody is never delivered,
-        # yet the middleware counts it acknowledged once one matches).
+        # yet the middleware counts it acknowledged once one matches), and when (monotonic s).
         self._last = None
 
     def perform(self, out: StepOutput) -> None:

@@ -119,6 +119,35 @@ def test_by_default_a_node_on_another_host_can_neither_read_joint_states_nor_pub
     _wait(graph, lambda: _moved(seen, started) > 1e-5, 20.0, 'the intruder steering an opted-in robot')
 
 
+def _udp_addresses(pid):
+    """Local IPv4 addresses of the UDP sockets process ``pid`` holds (from /proc/net/udp)."""
+    inodes = set()
+    for fd in Path(f'/proc/{pid}/fd').iterdir():
+        target = os.readlink(fd) if fd.is_symlink() else ''
+        if target.startswith('socket:['):
+            inodes.add(target[len('socket:['):-1])
+    addresses = set()
+    for line in Path(f'/proc/{pid}/net/udp').read_text().splitlines()[1:]:
+        fields = line.split()
+        if fields[9] in inodes:
+            address = bytes.fromhex(fields[1].split(':')[0])[::-1]  # little-endian hex
+            addresses.add('.'.join(str(b) for b in address))
+    return addresses
+
+
+def test_by_default_a_node_binds_only_loopback_and_uses_no_shared_memory(graph, probe):
+    """The loopback profile, not rmw_fastrtps's LOCALHOST: that one binds 0.0.0.0 and adds
+    shared memory, whose publish() blocks while it opens the port of a peer that just
+    started or died (stalls of 0.3-2 s that tripped the servos' watchdog)."""
+    node = graph.start('sim_node', params={'rate': 50.0},
+                       env={'ROS_AUTOMATIC_DISCOVERY_RANGE': '', 'ROS_STATIC_PEERS': ''})
+    probe.wait_for_publishers('joint_states', timeout=30.0)  # discovered: its transports are up
+    assert _udp_addresses(node.pid) == {'127.0.0.1'}
+    shared = [line for line in Path(f'/proc/{node.pid}/maps').read_text().splitlines()
+              if '/dev/shm/fastrtps' in line]  # Fast DDS's segments and ports
+    assert not shared, shared[:3]
+
+
 # How each ROS entry point is started for a few seconds (dxl_emulator is no ROS node).
 def _entry_points():
     scripts = {}

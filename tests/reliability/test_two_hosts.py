@@ -32,12 +32,16 @@ def test_teleop_across_a_link_holds_when_it_is_cut_and_resumes_only_on_a_fresh_p
         press_and_push(pad, +1)
         moved = robot.wait_moving(start, pressed)
 
-        cut = time.monotonic()
         two_hosts.cut()
+        # The link is down from here on. A sample stamped later must not arrive (across the
+        # namespaces' shared /dev/shm, say); one sent before may still be read after the cut
+        # by an observer the loaded machine kept waiting, so arrival times do not tell.
+        cut, cut_stamp = time.monotonic(), time.time_ns()
         time.sleep(COMMAND_TIMEOUT + 2.0)
-        arrived = robot.records('bend_velocity', cut + 0.1)
-        assert not arrived, f'{len(arrived)} commands crossed a cut link (shared memory?)'
-        assert not operator.records('rack_command', cut + 0.1), 'rack_command crossed a cut link'
+        crossed = [s for _, _, s in robot.stamped('bend_velocity') if s > cut_stamp]
+        assert not crossed, f'{len(crossed)} commands crossed a cut link (shared memory?)'
+        assert not [s for _, _, s in operator.stamped('rack_command') if s > cut_stamp], \
+            'rack_command crossed a cut link'
         records = robot.records('joint_states', cut - 0.1)   # one read: the file grows
         times, samples = [t for t, _ in records], [v for _, v in records]
         hold = last_motion(times, samples, cut, METRES_PER_TICK / 2) - cut

@@ -51,6 +51,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from bench import matching, stats
+from catheter_common.discovery import apply_discovery_default
 from catheter_common.qos import COMMAND_QOS
 from catheter_driver.emulator_pty import send_command
 from catheter_driver.units import RackConverter, pitch_radius
@@ -66,6 +67,8 @@ SERVOS = 4
 NAMES = [f'rack_{i + 1}' for i in range(SERVOS)]
 # Chosen executors (by what bench_graph measured: README, Performance).
 CHOSEN = {'kinematics_node': 'events', 'driver_node': 'events'}
+# Both nodes' ``stepping`` (their default), and the design it is compared with in the same run.
+CHOSEN_STEPPING, OTHER_STEPPING = 'event', 'timer'
 BEND_RATE = 0.5          # rad/s per segment: about 7 um of rack per 10 ms, under the 1 mm/s limit
 PINION_TEETH = 6         # fine goal ticks (2.3 um) so consecutive goals differ; timing unchanged
 ZERO_TICKS = 2048        # the emulator's initial position: the calibrated straight pose
@@ -167,8 +170,9 @@ class Recorder:
         self.private.close()
 
 
-def start_graph(group, directory, rate, executors):
-    """dxl_emulator, driver_node and kinematics_node at ``rate`` Hz; returns their processes."""
+def start_graph(group, directory, rate, executors, stepping):
+    """dxl_emulator, driver_node and kinematics_node at ``rate`` Hz, both nodes with
+    ``stepping`` ('event' or 'timer'); returns their processes."""
     link, control = str(directory / 'ttyDXL'), str(directory / 'ttyDXL.sock')
     calibration = str(directory / 'calibration.yaml')
     emulator = group.start('dxl_emulator', args=['--link', link, '--control', control],
@@ -176,10 +180,11 @@ def start_graph(group, directory, rate, executors):
     driver = group.start('driver_node', name=f'driver_node-{rate:g}',
                          args=['--executor', executors['driver_node']],
                          params={'port': link, 'calibration_file': calibration,
-                                 'pinion_teeth': PINION_TEETH, 'control_rate': float(rate)})
+                                 'pinion_teeth': PINION_TEETH, 'control_rate': float(rate),
+                                 'stepping': stepping})
     kinematics = group.start('kinematics_node', name=f'kinematics_node-{rate:g}',
                              args=['--executor', executors['kinematics_node']],
-                             params={'rate': float(rate)})
+                             params={'rate': float(rate), 'stepping': stepping})
     return {'dxl_emulator': emulator, 'driver_node': driver, 'kinematics_node': kinematics}, control
 
 
@@ -224,13 +229,14 @@ def make_realtime(pid, priority=REALTIME_PRIORITY):
 
 
 def run_pipeline(group, directory, rate, seconds, executors, domain_id, profile=False,
-                 realtime=False):
+                 realtime=False, stepping='event', hold_seconds=0.0):
     """One graph at ``rate`` Hz for ``seconds`` of commands; returns the raw measurements.
 
     ``realtime``: the three processes run SCHED_FIFO (set once they are up, on every
-    thread they have then), as a lab PC dedicated to the handle could.
+    thread they have then), as a lab PC dedicated to the handle could. ``hold_seconds``:
+    then the CPU of each process for that long without commands (the racks holding).
     """
-    processes, control = start_graph(group, directory, rate, executors)
+    processes, control = start_graph(group, directory, rate, executors, stepping)
     recorder = Recorder(domain_id, group)
     try:
         recorder.wait_until(lambda: len(recorder.racks) > 20 and len(recorder.joint_states) > 20,
@@ -248,7 +254,7 @@ def run_pipeline(group, directory, rate, seconds, executors, domain_id, profile=
         recorder.racks.clear()
         recorder.joint_states.clear()
         send_command(control, 'record on')
-        goals = []
+        goals, reads = [], []
         bytes_before = send_command(control, 'stats')
         offset_ns = time.time_ns() - time.monotonic_ns()
         cpu_before = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
@@ -260,14 +266,25 @@ def run_pipeline(group, directory, rate, seconds, executors, domain_id, profile=
         while not recorder.commands_done():
             recorder.spin_for(0.5)
             goals += send_command(control, 'goals')['goals']
+            reads += send_command(control, 'reads')['reads']
             group.check_alive()
         recorder.spin_for(0.3)   # the last commands' effects
         wall_after = time.monotonic()
         cpu_after = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
         profiles = finish_profilers(profilers)
         goals += send_command(control, 'goals')['goals']
+        reads += send_command(control, 'reads')['reads']
         bytes_after = send_command(control, 'stats')
         recorder.stop_commands()
+        hold_cpu = {}
+        if hold_seconds:
+            recorder.spin_for(1.0)   # past the command timeout: holding
+            before, hold_before = ({name: process_cpu_seconds(p.pid) for name, p in processes.items()},
+                                   time.monotonic())
+            recorder.spin_for(hold_seconds)
+            hold_cpu = {name: stats.cpu_share(before[name], process_cpu_seconds(p.pid), hold_before,
+                                              time.monotonic())
+                        for name, p in processes.items()}
     finally:
         recorder.close()
         group.close()
@@ -278,7 +295,8 @@ def run_pipeline(group, directory, rate, seconds, executors, domain_id, profile=
             + bytes_after['tx_bytes'] - bytes_before['tx_bytes'])
     return {'rate': rate, 'period': 1.0 / rate, 'published': recorder.published,
             'racks': recorder.racks, 'joint_states': recorder.joint_states, 'goals': goals,
-            'cpu': cpu, 'wire_bytes': wire, 'offset_ns': offset_ns,
+            'reads': reads, 'cpu': cpu, 'hold_cpu': hold_cpu, 'wire_bytes': wire,
+            'offset_ns': offset_ns,
             'wall': wall_after - wall_before, 'profiles': profiles, 'realtime': realtime}
 
 
@@ -371,8 +389,7 @@ def run_hop(group, seconds, domain_id, executor='single'):
 
 
 def run_bare_timer(group, seconds, executor):
-    process = group.start(sys.executable, args=['-m', 'bench.bare_nodes', 'timer',
-                                                 '--executor', executor],
+    process = group.start(sys.executable, args=['-m', 'bench.bare_nodes', 'timer', '--executor', executor],
                           name=f'bare_timer-{executor}')
     try:
         time.sleep(2.0)   # start-up (imports, discovery) is not the steady state
@@ -387,19 +404,19 @@ def run_bare_timer(group, seconds, executor):
 
 def loop_timing(raw):
     """Timer periods: kinematics_node's from the stamps of rack_command (taken as the tick
-    starts), driver_node's from the arrival of its Sync Writes at the emulator (after one
-    feedback read; joint_states is stamped after the slow loop's status reads too)."""
+    starts; with event stepping, the steps of commands are ticks too), driver_node's bus
+    cycle from the arrival of its feedback reads at the emulator (the first packet of a
+    cycle; joint_states is stamped after the slow loop's status reads too)."""
     period = raw['period']
-    goal_ns, _ = goal_writes(raw['goals'], raw['offset_ns'])
     return {'kinematics_node': stats.period_jitter(np.array([r[0] for r in raw['racks']]) * 1e-9,
                                                    period),
-            'driver_node': stats.period_jitter(goal_ns * 1e-9, period),
+            'driver_node': stats.period_jitter(np.array(raw['reads'], dtype=float), period),
             'driver_node_joint_states': stats.period_jitter(np.array(raw['joint_states']) * 1e-9,
                                                             period)}
 
 
 def bus_bytes(raw):
-    cycles = len(goal_writes(raw['goals'], raw['offset_ns'])[0])
+    cycles = len(raw['reads'])   # one feedback read per cycle
     per_cycle = raw['wire_bytes'] / cycles if cycles else math.nan
     minimum = stats.cycle_minimum_bytes(SERVOS)
     return {'cycles': cycles, 'bytes_per_cycle': per_cycle, 'minimum': minimum,
@@ -419,22 +436,33 @@ def main(argv=None):
     seconds = args.seconds or (20.0 if args.quick else 60.0)
     short = 5.0 if args.quick else 10.0
     other = {name: 'single' if kind == 'events' else 'events' for name, kind in CHOSEN.items()}
+    # this machine only, the bench's own node as the graph's (loopback UDP, no shared memory)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    results = {'load_before': os.getloadavg(), 'chosen_executors': CHOSEN}
+    apply_discovery_default()
+    results = {'load_before': os.getloadavg(), 'chosen_executors': CHOSEN,
+               'chosen_stepping': CHOSEN_STEPPING}
     with tempfile.TemporaryDirectory(prefix='bench_graph-') as tmp:
         directory = Path(tmp)
         group = ProcessGroup(args.domain_id, directory)
         print(f'hop: bare rclpy BendVelocity at 100 Hz, {short * 2:g} s', flush=True)
         results['hop'] = run_hop(group, short * 2, args.domain_id)
-        print(f'pipeline at 100 Hz, {seconds:g} s of commands, executors {CHOSEN}', flush=True)
+        print(f'pipeline at 100 Hz, {seconds:g} s of commands, then {short:g} s holding, '
+              f'stepping {CHOSEN_STEPPING}, executors {CHOSEN}', flush=True)
         main_run = run_pipeline(group, directory, 100.0, seconds, CHOSEN, args.domain_id,
-                                profile=args.profile)
+                                profile=args.profile, stepping=CHOSEN_STEPPING, hold_seconds=short)
         if main_run['profiles']:
             results['profiles'] = main_run['profiles']
         results['latency'] = analyse_latency(main_run)
         results['loop_100'] = loop_timing(main_run)
-        results['cpu_100'] = {'chosen': main_run['cpu']}
+        results['cpu_100'] = {'chosen': main_run['cpu'], 'holding': main_run['hold_cpu']}
         results['bus_100'] = bus_bytes(main_run)
+        print(f'pipeline at 100 Hz, the same with stepping {OTHER_STEPPING}', flush=True)
+        timer_run = run_pipeline(group, directory, 100.0, seconds, CHOSEN, args.domain_id,
+                                 stepping=OTHER_STEPPING, hold_seconds=short)
+        results['other_stepping'] = {
+            'stepping': OTHER_STEPPING, 'latency': analyse_latency(timer_run),
+            'loop_100': loop_timing(timer_run), 'cpu_100': timer_run['cpu'],
+            'cpu_holding': timer_run['hold_cpu'], 'bus_100': bus_bytes(timer_run)}
         print(f'pipeline at 100 Hz, SCHED_FIFO, {short * 2:g} s', flush=True)
         realtime_run = run_pipeline(group, directory, 100.0, short * 2, CHOSEN, args.domain_id,
                                     realtime=True)

@@ -89,6 +89,7 @@ def table_rows(results):
             rows.append(('', '  late / too late / lost',
                          f"{fifo['late']} / {fifo['too_late']} / {fifo['lost']}", '0 lost',
                          _yes(fifo['lost'] == 0)))
+        rows += stepping_rows(graph, model)
         bare_timer = hop.get('publisher_timer')
         if bare_timer:
             rows.append(('2 loop timing', 'bare rclpy 100 Hz timer (the hop publisher, single executor)',
@@ -162,6 +163,40 @@ def table_rows(results):
         rows.append(('', 'bytes per cycle without faults, before / after the injections',
                      f"{before['bytes_per_cycle']:.1f} / {after['bytes_per_cycle']:.1f} B",
                      f"{before['expected_with_status']:.1f} B", ''))
+    return rows
+
+
+def stepping_rows(graph, model):
+    """Event against timer stepping, measured in the same run, against the goals of each."""
+    other = graph.get('other_stepping')
+    if not other:
+        return []
+    chosen, timer = graph['chosen_stepping'], other['stepping']
+    hop, latency = graph['hop'], graph['latency']
+    step = model['steps']['2']['cpu_us'] * 1e-6 if model else 0.0   # one resolved-rate step
+    rack_goal = 3 * hop['p99'] + step
+    bus, bus_timer = latency['to_bus'], other['latency']['to_bus']
+    rack, rack_timer = latency['to_rack_command'], other['latency']['to_rack_command']
+    cpu, hold = graph['cpu_100']['chosen'], graph['cpu_100'].get('holding', {})
+    rows = [('1b stepping', f'{chosen} / {timer}: command -> goal on the bus, p50 / p99 ms',
+             f"{_ms(bus['p50'])} / {_ms(bus['p99'])}  vs  {_ms(bus_timer['p50'])} / "
+             f"{_ms(bus_timer['p99'])}", '<= 2 / 5 ms, 0 lost',
+             _yes(bus['p50'] <= 0.002 and bus['p99'] <= 0.005 and bus['lost'] == 0)),
+            ('', f'{chosen} / {timer}: command -> rack_command p99 ms (goal: 3 x hop p99 + a step)',
+             f"{_ms(rack['p99'])}  vs  {_ms(rack_timer['p99'])}", f'<= {_ms(rack_goal)} ms',
+             _yes(rack['p99'] <= rack_goal))]
+    for name in ('kinematics_node', 'driver_node'):
+        rows.append(('', f'{name} CPU, moving / holding ({chosen}; {timer})',
+                     f"{_pct(cpu[name])} / {_pct(hold.get(name))}; {_pct(other['cpu_100'][name])} / "
+                     f"{_pct(other['cpu_holding'].get(name))}", '<= 5 % / 2 %',
+                     _yes(cpu[name] <= 0.05 and hold.get(name, 1.0) <= 0.02)))
+    jitter, jitter_timer = graph['loop_100']['driver_node'], other['loop_100']['driver_node']
+    rows.append(('', f'driver_node bus cycle jitter p99 ({chosen}; {timer})',
+                 f"{_pct(jitter['p99'])}; {_pct(jitter_timer['p99'])}", '<= 5 %',
+                 _yes(jitter['p99'] <= 0.05)))
+    rows.append(('', f'bus bytes per cycle / minimum ({chosen}; {timer})',
+                 f"{graph['bus_100']['ratio']:.3f}; {other['bus_100']['ratio']:.3f}", '<= 1.05',
+                 _yes(graph['bus_100']['ratio'] <= 1.05)))
     return rows
 
 

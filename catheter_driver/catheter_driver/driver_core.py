@@ -81,6 +81,11 @@ class DriverSettings:
     error_tolerance: float = 0.5  # s of consecutive bus errors before a fault
     status_period: float = 0.5    # s between hardware-error/voltage/temperature reads
     estop_torque_off: bool = False
+    # True (driver_node's stepping 'event'): a new command's goals are written at once, and a
+    # cycle after such a write writes goals only if they changed since (goals that follow the
+    # present position move on); a cycle without one writes them again, as a lost Sync Write
+    # (no status reply says so) must not stand. False: one Sync Write of goals every cycle.
+    goals_on_command: bool = False
     backoff_initial: float = 0.25
     backoff_max: float = 4.0
 
@@ -142,6 +147,8 @@ class DriverCore:
         self.converter: Optional[RackConverter] = None
         self._zero_file: Optional[list[int]] = None
         self.target: Optional[np.ndarray] = None      # commanded rack positions, m
+        self._written: Optional[np.ndarray] = None    # the goal ticks last written
+        self._written_by_command = False              # ... by command(), since the last cycle
         self.raw: Optional[object] = None             # last Feedback
         self.status: dict[int, ServoStatus] = {}
         self.counters = Counters()
@@ -252,6 +259,7 @@ class DriverCore:
         """Goals and target := the measured positions: no jump when torque comes on."""
         self.raw = self.bus.read_feedback()
         self.bus.write_goals(self.raw.position.tolist())
+        self._written = np.array(self.raw.position)
         self.target = self.converter.ticks_to_rack(self.raw.position)
 
     def estop(self) -> tuple[bool, str]:
@@ -321,16 +329,33 @@ class DriverCore:
         return True, f'zeros {zeros} written to {s.calibration_file}'
 
     # --- commands ---
-    def command(self, rack_m: np.ndarray) -> None:
-        """Set the target (m, actuator order, finite).
+    def command(self, rack_m: np.ndarray, now: Optional[float] = None) -> None:
+        """Set the target (m, actuator order, finite); with ``goals_on_command`` and ``now``
+        (s), also write its goals at once (one Sync Write) rather than at the next cycle.
 
         Raises BadCommand when a joint is beyond its travel: the whole command
         is refused and the last target, a safe state, holds (docs/design.md, safety rules).
         """
         lower, upper = self.settings.lower, self.settings.upper
         check_travel(self.settings.names, rack_m, lower, upper)
-        if self.state == ENABLED:
-            self.target = np.clip(rack_m, lower, upper)   # within the rounding
+        if self.state != ENABLED:
+            return
+        self.target = np.clip(rack_m, lower, upper)   # within the rounding
+        if self.settings.goals_on_command and now is not None and not self.beyond_travel():
+            try:
+                self._written_by_command |= self._write_goals(changed_only=True)
+            except BusError as error:
+                self._bus_failed(now, error)
+
+    def _write_goals(self, changed_only: bool) -> bool:
+        """One Sync Write of :meth:`goal_ticks` (with ``changed_only``, none if they are
+        what was last written); True if it wrote."""
+        goals = self.goal_ticks()
+        if changed_only and self._written is not None and np.array_equal(goals, self._written):
+            return False
+        self.bus.write_goals(goals.tolist())
+        self._written = goals
+        return True
 
     def goal_ticks(self) -> np.ndarray:
         """The next goals: the target, at most ``max_step`` from the present position."""
@@ -360,7 +385,8 @@ class DriverCore:
             if beyond:
                 self._last_status = -math.inf   # a lost turn count? read the status now
             elif self.state == ENABLED and self.target is not None:
-                self.bus.write_goals(self.goal_ticks().tolist())
+                self._write_goals(changed_only=self._written_by_command)
+            self._written_by_command = False
             if now - self._last_status >= self.settings.status_period:
                 self._last_status = now
                 self.status = self.bus.read_status()

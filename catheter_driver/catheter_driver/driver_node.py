@@ -70,6 +70,9 @@ PARAMETERS = {
     'max_goal_step': Param(0.002, 'Largest distance of a goal from the present position, m.',
                            min=1e-5, max=0.02),
     'control_rate': Param(100.0, 'Control cycles (read + write) per second, Hz.', min=1.0, max=1000.0),
+    'stepping': Param('event', 'event: the goals of a new rack_command are written at once (one '
+                      'Sync Write) and a cycle writes goals only when they changed; timer: one '
+                      'Sync Write of goals every cycle.', check=choice('event', 'timer')),
     'status_rate': Param(2.0, 'Hardware error / voltage / temperature reads per second, Hz.',
                          min=0.1, max=50.0),
     'diagnostics_rate': Param(1.0, 'diagnostics publications per second, Hz.', min=0.1, max=10.0),
@@ -179,7 +182,8 @@ class DriverNode(Node):
 
     def on_rack_command(self, message):
         try:
-            self.core.command(parse_joint_positions(message.name, message.position, self.names))
+            self.core.command(parse_joint_positions(message.name, message.position, self.names),
+                              self._now())
         except BadCommand as error:   # the last target holds
             self.command_input.refuse(str(error))
 

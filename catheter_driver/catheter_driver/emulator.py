@@ -337,6 +337,9 @@ class EmulatedBus:
         self.rx_bytes = 0
         self.tx_bytes = 0
         self.packets = 0
+        # Optional recording (record_goals) of the times (s) of the feedback group reads, the
+        # driver's cycle, whose timing a benchmark reads at the bus
+        self.feedback_reads: Optional[list] = None
 
     # --- fault injection (the test- and command-line-facing API) ---
     def servo(self, dxl_id: int) -> VirtualServo:
@@ -396,10 +399,21 @@ class EmulatedBus:
                 servo.faults = Faults()
 
     def record_goals(self, enabled: bool = True) -> None:
-        """Start (afresh) or stop recording every applied Goal Position(116) write."""
+        """Start (afresh) or stop recording every applied Goal Position(116) write, and the
+        times of the feedback group reads."""
         with self.lock:
             for servo in self.servos:
                 servo.goal_log = [] if enabled else None
+            self.feedback_reads = [] if enabled else None
+
+    def take_feedback_reads(self) -> list[float]:
+        """Times (s, bus clock) of the feedback group reads (Sync or Fast Sync Read from
+        Present Current(126)) recorded since the last call (then forgotten)."""
+        with self.lock:
+            times = self.feedback_reads or []
+            if self.feedback_reads is not None:
+                self.feedback_reads = []
+        return times
 
     def take_goal_log(self) -> list[dict]:
         """The goal writes recorded since the last call, in time order (then forgotten).
@@ -546,6 +560,8 @@ class EmulatedBus:
         for dxl_id in ids:
             if dxl_id in by_id:
                 by_id[dxl_id].last_contact = now
+        if self.feedback_reads is not None and address == ct.FEEDBACK_START:
+            self.feedback_reads.append(now)
         if inst == p.INST_SYNC_READ:
             replies = []
             for dxl_id in ids:

@@ -47,8 +47,10 @@ COMMANDS = {
     'clear': 'clear                remove every injected servo fault',
     'snapshot': 'snapshot             state of every servo',
     'stats': 'stats                bytes and packets seen on the wire',
-    'record': 'record on|off        record every applied Goal Position write (for tests)',
+    'record': 'record on|off        record every applied Goal Position write and the times of '
+              'the feedback reads (for tests and benchmarks)',
     'goals': 'goals                the goal writes recorded since the last goals (then forgotten)',
+    'reads': 'reads                the feedback read times recorded since the last reads (then forgotten)',
     'events': 'events               hardware errors latched and torque writes since the last events',
 }
 
@@ -126,6 +128,8 @@ def apply_command(emulator: 'PtyEmulator', line: str) -> dict:
             bus.record_goals(args[0] == 'on')
         elif name == 'goals':
             return {'ok': True, 'goals': bus.take_goal_log()}
+        elif name == 'reads':
+            return {'ok': True, 'reads': bus.take_feedback_reads()}
         elif name == 'events':
             return {'ok': True, 'events': bus.take_events()}
         else:

@@ -89,4 +89,5 @@ def driver_settings(params) -> core.DriverSettings:
         operating_mode=p['operating_mode'],
         calibration_file=os.path.expanduser(p['calibration_file']),
         error_tolerance=p['error_tolerance'], status_period=1.0 / p['status_rate'],
-        estop_torque_off=p['estop_action'] == 'torque_off')
+        estop_torque_off=p['estop_action'] == 'torque_off',
+        goals_on_command=p.get('stepping', 'timer') == 'event')

@@ -15,6 +15,7 @@
     max_speed: 0.05               # m/s rack speed
     max_goal_step: 0.002          # m
     control_rate: 100.0           # Hz
+    stepping: event               # a new rack_command's goals at once; timer: each cycle
     status_rate: 2.0              # Hz
     error_tolerance: 0.5          # s
     watchdog_timeout: 0.1         # s

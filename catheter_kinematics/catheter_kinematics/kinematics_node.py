@@ -37,15 +37,15 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
+from catheter_common.diagnostics import BadInputReporter, Diagnostics
+from catheter_common.entry import run
+from catheter_common.joint_command import BadCommand, parse_joint_positions
+from catheter_common.names import FRAME_BASE
+from catheter_common.params import ConfigurationError, Param, choice, declare_parameters
+from catheter_common.qos import COMMAND_QOS, FEEDBACK_QOS, STATE_QOS, TF_QOS
 from catheter_kinematics.frames import FrameTree
 from catheter_kinematics.link_quality import LinkQuality, asks_for_motion
 from catheter_kinematics.loop import MAX_STEP_PERIODS, WAITING_FOR_ZERO, build_loop
-from catheter_common.joint_command import BadCommand, parse_joint_positions
-from catheter_common.names import FRAME_BASE
-from catheter_common.diagnostics import BadInputReporter, Diagnostics
-from catheter_common.entry import run
-from catheter_common.params import ConfigurationError, Param, declare_parameters
-from catheter_common.qos import COMMAND_QOS, FEEDBACK_QOS, STATE_QOS, TF_QOS
 from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS, declare_robot_model
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 
@@ -61,6 +61,9 @@ INSERTION_PARAMETERS = {
 }
 CONTROL_PARAMETERS = {
     'rate': Param(100.0, 'Control and rack_command rate, Hz.', min=1.0, max=1000.0),
+    'stepping': Param('event', 'event: a new command steps at once (dt: the time since the '
+                      'previous step) and the timer steps at rate from there; timer: steps '
+                      'at rate only.', check=choice('event', 'timer')),
     'command_timeout': Param(0.2, 'A command older than this counts as zero, s.', min=0.01, max=10.0),
     'startup_timeout': Param(10.0, 'Complain when no joint_states arrived after this long, s.',
                              min=0.1, max=3600.0),
@@ -81,6 +84,8 @@ CONTROL_PARAMETERS = {
                            "(above the teleop's period, below command_timeout).", min=0.001, max=10.0),
 }
 
+# Event stepping: after a command's step, the timer's next step comes this many periods later.
+EVENT_TIMER_PERIODS = 1.5
 
 
 class KinematicsNode(Node):
@@ -120,7 +125,9 @@ class KinematicsNode(Node):
         self.create_subscription(BendVelocity, 'bend_velocity', self.on_bend_velocity, COMMAND_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_states, FEEDBACK_QOS)
         self.create_service(Trigger, 'home', self.on_home)
-        self.create_timer(self.loop.period, self.on_step)
+        self.event_stepping = self.params.stepping == 'event'
+        self.period_ns = int(round(self.loop.period * 1e9))
+        self.step_timer = self.create_timer(self.loop.period, self.on_step)
         self.create_timer(self.params.diagnostics_period, self.publish_diagnostics)
         self.get_logger().info(
             f'{robot.n_segments} segments, joints {self.axis_names}, {self.params.rate:g} Hz; '
@@ -135,6 +142,7 @@ class KinematicsNode(Node):
         refused = self.loop.accept_tip_velocity(
             [linear.x, linear.y, linear.z], message.header.frame_id, stamp, now)
         self._report('tip_velocity', refused)
+        self._step_for_command()
 
     def on_bend_velocity(self, message):
         stamp, now = _stamp_ns(message.header.stamp), self._now_ns()
@@ -143,6 +151,7 @@ class KinematicsNode(Node):
         refused = self.loop.accept_bend_velocity(
             message.u_rate, message.v_rate, message.insertion_rate, stamp, now)
         self._report('bend_velocity', refused)
+        self._step_for_command()
 
     def _now_ns(self):
         return self.get_clock().now().nanoseconds
@@ -192,12 +201,40 @@ class KinematicsNode(Node):
     # -- the control loop ---------------------------------------------------
 
     def on_step(self):
+        if self.step_timer.timer_period_ns != self.period_ns:   # after a command's step
+            self._next_timer_step(self.period_ns)
         now = self.get_clock().now()
         tick = self.loop.step(now.nanoseconds)
         self._report()
         if tick is None:
             self._complain_if_no_feedback(now)
             return
+        self._publish_tick(now, tick)
+
+    def _step_for_command(self):
+        """Event stepping: a new command's step and rack_command at once.
+
+        The timer steps again only if no command came for EVENT_TIMER_PERIODS periods, then
+        at rate: a stream at the rate is stepped by its own commands, and a timer step just
+        before a command would leave that command a step of microseconds, its motion on
+        the racks only at the step after.
+        """
+        if not self.event_stepping:
+            return
+        now = self.get_clock().now()
+        tick = self.loop.step_for_command(now.nanoseconds)
+        if tick is None:
+            return
+        self._next_timer_step(int(self.period_ns * EVENT_TIMER_PERIODS))
+        self._report()
+        self._publish_tick(now, tick)
+
+    def _next_timer_step(self, after_ns):
+        """The timer's next step ``after_ns`` from now, and then every ``after_ns``."""
+        self.step_timer.timer_period_ns = after_ns
+        self.step_timer.reset()
+
+    def _publish_tick(self, now, tick):
         if tick.active_limits:
             self.limit_hits += 1
         self._publish_rack_command(now, tick)

@@ -163,6 +163,7 @@ class ControlLoop:
         self.racks = None              # tendon-map racks of the commanded q, m
         self.insertion_axis = None     # InsertionAxis, from the first joint_states
         self.command = None            # the newest accepted Command
+        self.new_command = False       # a command was accepted since the last step
         self.armed = False             # a fresh zero came since start or the last timeout
         self.ignored = 0               # non-zero commands ignored while disarmed, in all
         self.waiting = 0               # ... since the loop was last disarmed
@@ -243,6 +244,7 @@ class ControlLoop:
                 self.events.append(('info', f'zero command after {self.waiting} ignored: armed again'))
             self.waiting = 0
         self.command = command
+        self.new_command = True
 
     def set_measured(self, positions, now=None):
         """The newest measured joints (m): the racks in actuator order, then the stage if fitted.
@@ -267,6 +269,19 @@ class ControlLoop:
 
     # -- the tick -----------------------------------------------------------
 
+    def step_for_command(self, now):
+        """Event stepping: the step of a command accepted since the last step, at once.
+
+        Returns the Tick, or None when there is nothing new or no time passed since
+        the last step (under a stepped sim clock, a command that arrives while the
+        clock still reads the last tick waits for the next one, as with timer
+        stepping). The step's dt is the time since the previous step, so every
+        speed limit holds over any window, however the commands arrive.
+        """
+        if not self.new_command or self.last_step is None or now <= self.last_step:
+            return None
+        return self.step(now)
+
     def step(self, now):
         """One timer tick at ``now`` (ns): the Tick to publish, or None before any feedback.
 
@@ -276,6 +291,7 @@ class ControlLoop:
         """
         if self.measured is None:
             return None
+        self.new_command = False
         if self.configuration is None:
             # Start from what the racks are: no jump.
             self.configuration = self.model.configuration_from_racks(

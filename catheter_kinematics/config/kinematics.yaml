@@ -27,6 +27,7 @@ kinematics_node:
 
     # --- control ---
     rate: 100.0               # Hz, rack_command and catheter_state
+    stepping: event           # a new command steps at once; timer: at rate only
     command_timeout: 0.2      # s: an older command counts as zero
     startup_timeout: 10.0     # s: complain when no joint_states arrived by then
     damping: 0.001            # m/rad, damped least squares (0.005 turned sideways commands up to 11 deg)

@@ -58,3 +58,49 @@ def test_goals_stay_on_the_travel_and_within_max_step_of_the_present_position(tm
         clamped_present = np.clip(present - 2048, -travel_ticks, travel_ticks) + 2048
         assert np.all(np.abs(goal - 2048) <= travel_ticks)
         assert np.all(np.abs(goal - clamped_present) <= max_step_ticks)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.one_of(
+    st.tuples(st.just('command'), st.lists(st.floats(-0.2, 0.2), min_size=4, max_size=4)),
+    st.tuples(st.just('cycle'), st.lists(st.integers(-3000, 3000), min_size=4, max_size=4))),
+    min_size=1, max_size=30))
+def test_goals_written_on_arrival_stay_on_the_travel_and_within_max_step_and_none_is_left_stale(
+        tmp_path_factory, events):
+    """Event stepping: goals are written when a command arrives, between cycles at any time;
+    every write keeps the limits of the last measured position, and a cycle without such a
+    write writes the goals again (a lost Sync Write is never left standing)."""
+    path = tmp_path_factory.mktemp('cal') / 'calibration.yaml'
+    bus = FakeBus(4)
+    settings_ = core.DriverSettings(
+        names=['a', 'b', 'c', 'd'], ids=bus.ids, radius=RADIUS, directions=[1, -1, 1, -1],
+        travel=0.03, max_step=0.002, bus_config=BusConfig(), operating_mode='current_based_position',
+        calibration_file=str(path), status_period=0.0, goals_on_command=True)
+    driver = core.DriverCore(bus, settings_, log=lambda *a: None)
+    driver.connect(0.0)
+    assert driver.calibrate()[0] and driver.enable(True)[0]
+    converter = RackConverter(RADIUS, [1, -1, 1, -1], [2048] * 4)
+    max_step_ticks = 0.002 * converter.ticks_per_metre + 1
+    travel_ticks = 0.03 * converter.ticks_per_metre + 1
+    read = bus.position.copy()         # what the driver last measured
+    wrote_since_cycle = False
+    for now, (kind, values) in enumerate(events, start=1):
+        bus.goals.clear()
+        if kind == 'command':
+            try:
+                driver.command(np.array(values), float(now))
+            except BadCommand:
+                pass   # beyond the travel: refused, the last target holds
+            assert len(bus.goals) <= 1
+            wrote_since_cycle |= bool(bus.goals)
+        else:
+            bus.position = 2048 + np.array(values)
+            driver.cycle(float(now))
+            read = bus.position.copy()
+            if not wrote_since_cycle:
+                assert len(bus.goals) == 1, 'a cycle after no write on arrival refreshes the goals'
+            wrote_since_cycle = False
+        for goal in bus.goals:
+            clamped_read = np.clip(read - 2048, -travel_ticks, travel_ticks) + 2048
+            assert np.all(np.abs(goal - 2048) <= travel_ticks)
+            assert np.all(np.abs(goal - clamped_read) <= max_step_ticks)

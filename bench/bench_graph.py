@@ -170,9 +170,10 @@ class Recorder:
         self.private.close()
 
 
-def start_graph(group, directory, rate, executors, stepping):
+def start_graph(group, directory, rate, executors, stepping, kinematics_io=False):
     """dxl_emulator, driver_node and kinematics_node at ``rate`` Hz, both nodes with
-    ``stepping`` ('event' or 'timer'); returns their processes."""
+    ``stepping`` ('event' or 'timer'); returns their processes. ``kinematics_io``: in
+    kinematics_node's place, its traffic without its work (bench/bare_nodes.py)."""
     link, control = str(directory / 'ttyDXL'), str(directory / 'ttyDXL.sock')
     calibration = str(directory / 'calibration.yaml')
     emulator = group.start('dxl_emulator', args=['--link', link, '--control', control],
@@ -182,9 +183,14 @@ def start_graph(group, directory, rate, executors, stepping):
                          params={'port': link, 'calibration_file': calibration,
                                  'pinion_teeth': PINION_TEETH, 'control_rate': float(rate),
                                  'stepping': stepping})
-    kinematics = group.start('kinematics_node', name=f'kinematics_node-{rate:g}',
-                             args=['--executor', executors['kinematics_node']],
-                             params={'rate': float(rate), 'stepping': stepping})
+    if kinematics_io:
+        kinematics = group.start(sys.executable, name=f'kinematics_io-{rate:g}', args=[
+            '-m', 'bench.bare_nodes', 'kinematics_io', '--rate', str(rate),
+            '--executor', executors['kinematics_node']])
+    else:
+        kinematics = group.start('kinematics_node', name=f'kinematics_node-{rate:g}',
+                                 args=['--executor', executors['kinematics_node']],
+                                 params={'rate': float(rate), 'stepping': stepping})
     return {'dxl_emulator': emulator, 'driver_node': driver, 'kinematics_node': kinematics}, control
 
 
@@ -229,14 +235,14 @@ def make_realtime(pid, priority=REALTIME_PRIORITY):
 
 
 def run_pipeline(group, directory, rate, seconds, executors, domain_id, profile=False,
-                 realtime=False, stepping='event', hold_seconds=0.0):
+                 realtime=False, stepping='event', hold_seconds=0.0, kinematics_io=False):
     """One graph at ``rate`` Hz for ``seconds`` of commands; returns the raw measurements.
 
     ``realtime``: the three processes run SCHED_FIFO (set once they are up, on every
     thread they have then), as a lab PC dedicated to the handle could. ``hold_seconds``:
     then the CPU of each process for that long without commands (the racks holding).
     """
-    processes, control = start_graph(group, directory, rate, executors, stepping)
+    processes, control = start_graph(group, directory, rate, executors, stepping, kinematics_io)
     recorder = Recorder(domain_id, group)
     try:
         recorder.wait_until(lambda: len(recorder.racks) > 20 and len(recorder.joint_states) > 20,
@@ -337,7 +343,10 @@ def analyse_latency(raw):
                               [ZERO_TICKS] * SERVOS)
     rack_ticks = [converter.rack_to_ticks(np.clip(r[3], -0.03, 0.03)) for r in racks]
     goal_ns, goal_ticks = goal_writes(raw['goals'], raw['offset_ns'])
-    goal_numbers = matching.goal_commands(goal_ns, goal_ticks, received_ns, rack_ticks,
+    # a goal can reach the bus before the bench receives the rack_command it writes (the
+    # driver writes on arrival): what counts is that it was published before the goal
+    rack_published_ns = np.array([r[1] or r[0] for r in racks], dtype=float)
+    goal_numbers = matching.goal_commands(goal_ns, goal_ticks, rack_published_ns, rack_ticks,
                                           rack_numbers, window=0.1e9)
     to_bus, _ = matching.first_reflections(goal_numbers, goal_ns, publish_ns)
     numbers = np.array([n for n, _ in raw['published']])
@@ -463,6 +472,12 @@ def main(argv=None):
             'stepping': OTHER_STEPPING, 'latency': analyse_latency(timer_run),
             'loop_100': loop_timing(timer_run), 'cpu_100': timer_run['cpu'],
             'cpu_holding': timer_run['hold_cpu'], 'bus_100': bus_bytes(timer_run)}
+        print(f"pipeline at 100 Hz with kinematics_node's traffic alone (bare_nodes.py "
+              f'kinematics_io), {short:g} s, then {short:g} s holding', flush=True)
+        io_run = run_pipeline(group, directory, 100.0, short, CHOSEN, args.domain_id,
+                              hold_seconds=short, kinematics_io=True)
+        results['kinematics_io_cpu'] = {'moving': io_run['cpu']['kinematics_node'],
+                                        'holding': io_run['hold_cpu']['kinematics_node']}
         print(f'pipeline at 100 Hz, SCHED_FIFO, {short * 2:g} s', flush=True)
         realtime_run = run_pipeline(group, directory, 100.0, short * 2, CHOSEN, args.domain_id,
                                     realtime=True)

@@ -119,8 +119,8 @@ def first_reflections(output_commands, output_times, publish_times, end_margin=0
 def goal_commands(goal_times, goal_ticks, rack_times, rack_ticks, rack_commands, window=0.1):
     """Per goal write: the command number of the newest rack_command with equal ticks.
 
-    Only rack_commands received before the goal write and at most ``window``
-    s earlier count; -1 when none matches.
+    Only rack_commands published (``rack_times``) before the goal write and at most
+    ``window`` s earlier count; -1 when none matches.
     """
     by_ticks = {}
     for time, ticks, number in zip(rack_times, rack_ticks, rack_commands):

@@ -190,6 +190,10 @@ def stepping_rows(graph, model):
                      f"{_pct(cpu[name])} / {_pct(hold.get(name))}; {_pct(other['cpu_100'][name])} / "
                      f"{_pct(other['cpu_holding'].get(name))}", '<= 5 % / 2 %',
                      _yes(cpu[name] <= 0.05 and hold.get(name, 1.0) <= 0.02)))
+    floor = graph.get('kinematics_io_cpu')
+    if floor:
+        rows.append(('', "  kinematics_node's traffic alone (bare_nodes.py kinematics_io), moving / holding",
+                     f"{_pct(floor['moving'])} / {_pct(floor['holding'])}", '', ''))
     jitter, jitter_timer = graph['loop_100']['driver_node'], other['loop_100']['driver_node']
     rows.append(('', f'driver_node bus cycle jitter p99 ({chosen}; {timer})',
                  f"{_pct(jitter['p99'])}; {_pct(jitter_timer['p99'])}", '<= 5 %',

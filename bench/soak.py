@@ -17,8 +17,8 @@ Every SAMPLE_SECONDS it samples each process's RSS (/proc/PID/status VmRSS)
 and CPU (utime + stime from /proc/PID/stat over the interval), and the loop
 timing of the interval: kinematics_node's from the stamps of rack_command
 (taken as its ticks start), driver_node's from the emulator's receive times
-of its Sync Writes of goals (``record on`` / ``goals`` on the emulator's
-control socket, as bench_graph.py does): p50 and p99 of
+of its feedback reads, the first packet of each bus cycle (``record on`` /
+``reads`` on the emulator's control socket, as bench_graph.py does): p50 and p99 of
 |period - nominal| / nominal and the share of missed ticks (a period longer
 than 1.5 nominal). One line per sample; at the end a summary (growth of RSS
 after the first minute, its least-squares slope, CPU share, the missed-tick
@@ -51,7 +51,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from bench import soak_stats
-from bench.bench_graph import goal_writes, process_cpu_seconds
+from bench.bench_graph import process_cpu_seconds
 from bench.run_all import machine
 from catheter_driver.emulator_pty import send_command
 from catheter_sim.bringup.domains import hold_domain
@@ -234,7 +234,7 @@ class Sampler:
             self._last_tick[name] = times[-1]
         return soak_stats.interval_timing(times, self.nominal)
 
-    def sample(self, now, rack_stamps, goal_times, extra):
+    def sample(self, now, rack_stamps, read_times, extra):
         cpu = {name: process_cpu_seconds(pid) for name, pid in self.pids.items()}
         wall = now - self._wall
         sample = {
@@ -244,7 +244,7 @@ class Sampler:
             'cpu': {name: (cpu[name] - self._cpu[name]) / wall for name in self.pids},
             'cpu_seconds': cpu,
             'loops': {'kinematics_node': self._timing('kinematics_node', rack_stamps),
-                      'driver_node': self._timing('driver_node', goal_times)},
+                      'driver_node': self._timing('driver_node', read_times)},
             **extra}
         self._cpu, self._wall = cpu, now
         self.samples.append(sample)
@@ -376,6 +376,7 @@ def run(args, domain_id, out_dir):
             node.enable_handle()
             send_command(control, 'record on')
             send_command(control, 'goals')        # forget what enabling wrote
+            send_command(control, 'reads')
             operator = Operator(pad)
             pids = {name: p.pid for name, p in processes.items()}
             pids['soak'] = os.getpid()
@@ -389,16 +390,15 @@ def run(args, domain_id, out_dir):
             sampler = Sampler(pids, args.rate, started)
             duration = args.minutes * 60.0
             next_sample, next_pad, next_drain = started + SAMPLE_SECONDS, started, started
-            goal_times, last_goal, recoveries, presses_before = [], started, 0, 0
+            read_times, last_goal, recoveries, presses_before = [], started, 0, 0
             while True:
                 now = time.monotonic()
                 if now >= next_pad:
                     operator.update(now)
                     next_pad = max(next_pad + PAD_PERIOD, now)   # a stall: no catching up
                 if now >= next_drain:
-                    writes, _ = goal_writes(send_command(control, 'goals')['goals'], 0)
-                    goal_times += (writes * 1e-9).tolist()
-                    if writes.size:
+                    read_times += send_command(control, 'reads')['reads']
+                    if send_command(control, 'goals')['goals']:   # written at least every cycle
                         last_goal = now
                     elif now - last_goal > DRIVER_SILENT:
                         answers = node.recover()
@@ -408,10 +408,10 @@ def run(args, domain_id, out_dir):
                     next_drain = max(next_drain + 1.0, now)
                 if now >= next_sample:
                     stamps, extent = node.take()
-                    sample = sampler.sample(now, stamps, goal_times, {
+                    sample = sampler.sample(now, stamps, read_times, {
                         'rack_extent': extent, 'presses': operator.presses - presses_before,
                         'recoveries': recoveries})
-                    goal_times, recoveries, presses_before = [], 0, operator.presses
+                    read_times, recoveries, presses_before = [], 0, operator.presses
                     print(sample_line(sample, names), flush=True)
                     next_sample += SAMPLE_SECONDS
                     if sample['t'] >= duration - 1e-6:

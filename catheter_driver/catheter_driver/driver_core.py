@@ -150,6 +150,8 @@ class DriverCore:
         self._written: Optional[np.ndarray] = None    # the goal ticks last written
         self._written_by_command = False              # ... by command(), since the last cycle
         self.raw: Optional[object] = None             # last Feedback
+        self._present_of: Optional[tuple] = None      # (Feedback, converter) of _present
+        self._present: Optional[np.ndarray] = None
         self.status: dict[int, ServoStatus] = {}
         self.counters = Counters()
         self._failing_since = 0.0
@@ -359,7 +361,7 @@ class DriverCore:
 
     def goal_ticks(self) -> np.ndarray:
         """The next goals: the target, at most ``max_step`` from the present position."""
-        present = self.converter.ticks_to_rack(self.raw.position)
+        present = self.present()
         step = np.clip(self.target - present, -self.settings.max_step, self.settings.max_step)
         goal = np.clip(present + step, self.settings.lower, self.settings.upper)
         return self.converter.rack_to_ticks(goal)
@@ -467,6 +469,14 @@ class DriverCore:
             return None
         return self.measurement()
 
+    def present(self) -> np.ndarray:
+        """The measured positions of the last feedback read, m (converted once per read)."""
+        of = self._present_of
+        if of is None or of[0] is not self.raw or of[1] is not self.converter:
+            self._present = self.converter.ticks_to_rack(self.raw.position)
+            self._present_of = (self.raw, self.converter)
+        return self._present
+
     def beyond_travel(self) -> list[int]:
         """Indices measured farther than OUT_OF_TRAVEL_MARGIN outside their travel.
 
@@ -474,7 +484,7 @@ class DriverCore:
         wrong (whole turns lost at a power cycle, seen before the slower status
         read says so) or the rack was forced: stepping from it would be a jump.
         """
-        position = self.converter.ticks_to_rack(self.raw.position)
+        position = self.present()
         s = self.settings
         return [int(i) for i in np.flatnonzero((position < s.lower - OUT_OF_TRAVEL_MARGIN)
                                                | (position > s.upper + OUT_OF_TRAVEL_MARGIN))]
@@ -501,7 +511,7 @@ class DriverCore:
         if self.raw is None or self.converter is None:
             return None
         c = self.converter
-        return Measurement(c.ticks_to_rack(self.raw.position), c.velocity_to_rack(self.raw.velocity),
+        return Measurement(self.present(), c.velocity_to_rack(self.raw.velocity),
                            c.current_to_amps(self.raw.current))
 
     def _bus_failed(self, now: float, error: BusError) -> None:

@@ -127,6 +127,7 @@ class DriverNode(Node):
         self.diagnostics = Diagnostics(self)
         self.command_input = BadInputReporter(self, 'rack_command', self.diagnostics)
         self.joint_states = self.create_publisher(JointState, 'joint_states', STATE_QOS)
+        self.joint_message = JointState(name=self.names)   # built once, its numbers set per cycle
         self.create_subscription(JointState, 'rack_command', self.on_rack_command, COMMAND_QOS)
         self.create_service(SetBool, 'enable', self.on_enable)
         self.create_service(Trigger, 'estop', self._trigger(self.core.estop))
@@ -199,9 +200,8 @@ class DriverNode(Node):
             self.publish_diagnostics()   # a new fault is said at once, not at the next period
         if measurement is None:
             return
-        message = JointState()
+        message = self.joint_message
         message.header.stamp = self.get_clock().now().to_msg()
-        message.name = self.names
         message.position = measurement.position.tolist()
         message.velocity = measurement.velocity.tolist()
         message.effort = measurement.effort.tolist()

@@ -116,11 +116,18 @@ class KinematicsNode(Node):
                        for name in ('tip_velocity', 'bend_velocity', 'joint_states')}
         self.rack_command = self.create_publisher(JointState, 'rack_command', COMMAND_QOS)
         self.state = self.create_publisher(CatheterState, 'catheter_state', STATE_QOS)
-        # /tf is absolute, as tf2 listens; the message is built once, its numbers set per tick
+        # /tf is absolute, as tf2 listens
         self.frames = FrameTree(self.model, stage=bool(self.stage))
         self.tf = self.create_publisher(TFMessage, '/tf', TF_QOS)
+        # Each output message is built once; a tick sets its stamp and what changed (a tick
+        # while holding, the servos at rest, reports the same configurations as the last).
+        self.rack_message = JointState(name=self.axis_names)
+        self.state_message = CatheterState()
+        self.state_message.header.frame_id = FRAME_BASE
+        self.state_of = None   # (commanded, measured, limits, mode) the state message holds
         self.tf_message = TFMessage(transforms=[_transform_stamped(parent, child)
                                                 for parent, child in self.frames.edges])
+        self.tf_of = None      # the measured report the tf message holds
         self.create_subscription(TwistStamped, 'tip_velocity', self.on_tip_velocity, COMMAND_QOS)
         self.create_subscription(BendVelocity, 'bend_velocity', self.on_bend_velocity, COMMAND_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_states, FEEDBACK_QOS)
@@ -252,36 +259,42 @@ class KinematicsNode(Node):
     # -- outputs ------------------------------------------------------------
 
     def _publish_rack_command(self, now, tick):
-        message = JointState()
+        message = self.rack_message
         message.header.stamp = now.to_msg()
-        message.name = self.axis_names
-        message.position = [float(p) for p in tick.rack_command]
+        message.position = tick.rack_command.tolist()
         self.rack_command.publish(message)
 
     def _publish_state(self, now, tick):
-        message = CatheterState()
+        message = self.state_message
         message.header.stamp = now.to_msg()
-        message.header.frame_id = FRAME_BASE
-        message.commanded = _segment_states(tick.commanded)
-        message.measured = _segment_states(tick.measured)
-        message.tip_pose_commanded = _pose(tick.commanded)
-        message.tip_pose_measured = _pose(tick.measured)
-        message.insertion_commanded = tick.commanded.insertion
-        message.insertion_measured = tick.measured.insertion
-        message.active_limits = list(tick.active_limits)
-        message.mode = tick.mode
+        held = self.state_of
+        if (held is None or tick.commanded is not held[0] or tick.measured is not held[1]
+                or (tick.active_limits, tick.mode) != held[2:]):
+            message.commanded = _segment_states(tick.commanded)
+            message.measured = _segment_states(tick.measured)
+            message.tip_pose_commanded = _pose(tick.commanded)
+            message.tip_pose_measured = _pose(tick.measured)
+            message.insertion_commanded = tick.commanded.insertion
+            message.insertion_measured = tick.measured.insertion
+            message.active_limits = list(tick.active_limits)
+            message.mode = tick.mode
+            self.state_of = (tick.commanded, tick.measured, tick.active_limits, tick.mode)
         self.state.publish(message)
 
     def _publish_tf(self, now, tick):
         """The frames of the measured configuration, stamped as catheter_state."""
         measured = tick.measured
-        q = np.column_stack([measured.u, measured.v]).ravel()
         stamp = now.to_msg()
-        for message, link in zip(self.tf_message.transforms, self.frames.links(q, measured.insertion)):
+        transforms = self.tf_message.transforms
+        if measured is not self.tf_of:
+            q = np.column_stack([measured.u, measured.v]).ravel()
+            for message, link in zip(transforms, self.frames.links(q, measured.insertion)):
+                translation, rotation = message.transform.translation, message.transform.rotation
+                translation.x, translation.y, translation.z = link.translation
+                rotation.x, rotation.y, rotation.z, rotation.w = link.rotation
+            self.tf_of = measured
+        for message in transforms:
             message.header.stamp = stamp
-            translation, rotation = message.transform.translation, message.transform.rotation
-            translation.x, translation.y, translation.z = link.translation
-            rotation.x, rotation.y, rotation.z, rotation.w = link.rotation
         self.tf.publish(self.tf_message)
 
     def publish_diagnostics(self):

@@ -75,16 +75,33 @@ class ConfigurationReport:
     tip_orientation: tuple         # unit quaternion (x, y, z, w)
 
 
-@dataclass(frozen=True)
 class Tick:
-    """What one tick publishes: ``rack_command`` positions (m, the stage last) and the state."""
+    """What one tick publishes: ``rack_command`` positions (m, the stage last) and the state.
 
-    stamp: int
-    rack_command: np.ndarray
-    commanded: ConfigurationReport
-    measured: ConfigurationReport
-    active_limits: tuple
-    mode: str
+    ``commanded`` and ``measured`` (ConfigurationReport) are worked out when first read, so
+    that rack_command can leave before the forward kinematics of catheter_state is done.
+    """
+
+    def __init__(self, stamp, rack_command, active_limits, mode, reports):
+        self.stamp = stamp
+        self.rack_command = rack_command
+        self.active_limits = active_limits
+        self.mode = mode
+        self._reports = reports   # () -> (commanded, measured)
+        self._reported = None
+
+    def _both(self):
+        if self._reported is None:
+            self._reported = self._reports()
+        return self._reported
+
+    @property
+    def commanded(self) -> ConfigurationReport:
+        return self._both()[0]
+
+    @property
+    def measured(self) -> ConfigurationReport:
+        return self._both()[1]
 
 
 def build_loop(model, params, stage=None):
@@ -171,6 +188,7 @@ class ControlLoop:
         self.active_limits = ()
         self.mode = MODE_WAITING
         self.last_step = None
+        self._reports = {}             # (q bytes, insertion) -> its report, of the last tick
         self.events = []               # (kind, detail) for the node to report; it empties the list
 
     @property
@@ -319,8 +337,21 @@ class ControlLoop:
         self.active_limits = tuple(sorted(limits))
         command = [float(p) for p in racks] + ([self.insertion] if self.stage else [])
         measured_q = self.model.configuration_from_racks(self.backlash.tendon_racks(self.measured))
-        return Tick(now, np.array(command), self.report(self.configuration, self.insertion),
-                    self.report(measured_q, self.measured_insertion), self.active_limits, self.mode)
+        commanded = (self.configuration, self.insertion)
+        measured = (measured_q, self.measured_insertion)
+        return Tick(now, np.array(command), self.active_limits, self.mode,
+                    lambda: self._tick_reports(commanded, measured))
+
+    def _tick_reports(self, *configurations):
+        """The reports of ``configurations`` ((q, insertion) each); one that the last tick
+        reported too (the racks holding, the servos at rest) is not computed again."""
+        keys = [(np.asarray(q, dtype=float).tobytes(), float(insertion))
+                for q, insertion in configurations]
+        known, self._reports = self._reports, {}
+        for key, (q, insertion) in zip(keys, configurations):
+            if key not in self._reports:
+                self._reports[key] = known.get(key) or self.report(q, insertion)
+        return [self._reports[key] for key in keys]
 
     def _control_step(self, now, dt):
         """One step of the current mode: (StepResult or None to hold, stage rate m/s)."""

@@ -170,3 +170,20 @@ def test_a_servo_at_another_baud_hears_nothing(bus):
     [packet] = p.Framer().feed(p.instruction_packet(1, p.INST_PING))
     assert bus.handle(packet, baud=57600) == []
     assert len(bus.handle(packet, baud=1_000_000)) == 1
+
+
+def test_recording_keeps_the_times_of_the_feedback_reads_only(bus, clock):
+    feedback = [ct.FEEDBACK_START & 0xFF, ct.FEEDBACK_START >> 8, ct.FEEDBACK_LENGTH, 0, 1, 2]
+    error_status = ct.REGISTERS['hardware_error_status'].address
+    assert bus.take_feedback_reads() == []              # not recording
+    bus.record_goals(True)
+    for inst, params in ((p.INST_FAST_SYNC_READ, feedback), (p.INST_SYNC_READ, feedback),
+                         (p.INST_FAST_SYNC_READ, [error_status, 0, 1, 0, 1, 2])):
+        clock.now += 0.01
+        [packet] = p.Framer().feed(p.instruction_packet(0xFE, inst, params))
+        bus.handle(packet)
+    assert bus.take_feedback_reads() == pytest.approx([100.01, 100.02])   # not the status read
+    assert bus.take_feedback_reads() == []
+    bus.record_goals(False)
+    bus.handle(packet)
+    assert bus.take_feedback_reads() == []

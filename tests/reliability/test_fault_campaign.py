@@ -85,9 +85,10 @@ def test_the_emulator_records_every_applied_goal_write_with_the_position_read_be
 def test_the_control_channel_switches_recording_and_hands_out_the_goals(tmp_path):
     bus = EmulatedBus([1])
     emulator = PtyEmulator(bus, link=str(tmp_path / 'tty'), control=str(tmp_path / 'sock'))
-    assert 'record' in COMMANDS and 'goals' in COMMANDS
+    assert 'record' in COMMANDS and 'goals' in COMMANDS and 'reads' in COMMANDS
     with emulator:
         assert send_command(emulator.control_path, 'record on') == {'ok': True}
+        assert send_command(emulator.control_path, 'reads') == {'ok': True, 'reads': []}
         bus.servo(1).write(ct.REGISTERS['goal_position'].address, (2050).to_bytes(4, 'little'))
         answer = send_command(emulator.control_path, 'goals')
         assert answer['ok'] and [g['goal'] for g in answer['goals']] == [2050]

@@ -7,7 +7,11 @@ same times, to catheter_kinematics.loop.ControlLoop (the code the node runs
 at each tick) and compares what it publishes with the recording:
 
 - ticks: at the stamps of the recorded catheter_state messages (the node
-  stamps both outputs with the time of its tick);
+  stamps both outputs with the time of its tick). With event stepping a
+  command's own step is a tick too; under the player's stepped clock it
+  falls on a clock step, where a timer tick would have been, and takes the
+  same inputs (a command arriving while the clock still reads the last tick
+  steps nothing: no time passed);
 - an input sample logged at ``t`` arrived while the node's clock read the
   last /clock step before ``t`` (the start, for a sample logged at the
   start), and is in force from the first tick at or after ``t``

@@ -5,7 +5,7 @@
 
 The graph is the one a lab runs: kinematics_node + driver_node + dxl_emulator
 (4 servos on a pty, through dynamixel-sdk), in a ROS domain of its own
-(ROS_DOMAIN_ID 96, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). A bench-side
+(ROS_DOMAIN_ID 96, this machine only: catheter_common.discovery). A bench-side
 node in a private context publishes one command per period on
 ``bend_velocity``; each changes the direction of the bending rates, so every
 rack_command and every goal written on the bus can be traced to the command
@@ -20,13 +20,17 @@ compare the ratios):
 1. hop: bare rclpy one-hop latency, BendVelocity at 100 Hz between two
    processes (bench/bare_nodes.py hop -> this process); from the wall time
    before publish() to the middleware's receive time.
-2. pipeline at 100 Hz for S s (default 60): latency from publish() to the
-   receipt of the first rack_command reflecting the command and to the
-   emulator's receipt of the first Sync Write of goals reflecting it; late /
-   too late / lost with iRobot's thresholds; loop timing of both nodes (the
-   stamps of rack_command and joint_states); CPU of each process (utime +
-   stime from /proc over the same wall time); bytes on the wire per driver
-   cycle (the emulator's counters over its count of goal writes).
+2. pipeline at 100 Hz for S s (default 60), both nodes with ``stepping: event``
+   (their default): latency from publish() to the receipt of the first
+   rack_command reflecting the command and to the emulator's receipt of the
+   first Sync Write of goals reflecting it; late / too late / lost with
+   iRobot's thresholds; loop timing of both nodes (the stamps of rack_command,
+   the emulator's receive times of the driver's feedback reads); CPU of each
+   process (utime + stime from /proc over the same wall time), then again
+   while holding without commands; bytes on the wire per driver cycle (the
+   emulator's counters over its count of feedback reads). Then the same with
+   ``stepping: timer``, and with kinematics_node's traffic alone in its place
+   (bench/bare_nodes.py kinematics_io): the CPU floor of rclpy there.
 3. the same at 100 Hz with the three processes SCHED_FIFO (shorter): what the
    scheduling of a shared 2-core machine costs; and at 500 Hz: loop timing.
 4. CPU at 100 Hz with the other executor for both nodes, and of a bare

@@ -62,8 +62,8 @@ INSERTION_PARAMETERS = {
 CONTROL_PARAMETERS = {
     'rate': Param(100.0, 'Control and rack_command rate, Hz.', min=1.0, max=1000.0),
     'stepping': Param('event', 'event: a new command steps at once (dt: the time since the '
-                      'previous step) and the timer steps at rate from there; timer: steps '
-                      'at rate only.', check=choice('event', 'timer')),
+                      'previous step), the timer 1.5 periods later and then at rate; timer: '
+                      'steps at rate only.', check=choice('event', 'timer')),
     'command_timeout': Param(0.2, 'A command older than this counts as zero, s.', min=0.01, max=10.0),
     'startup_timeout': Param(10.0, 'Complain when no joint_states arrived after this long, s.',
                              min=0.1, max=3600.0),

@@ -10,6 +10,23 @@ from catheter_driver.units import RackConverter, pitch_radius
 from tests.driver.driver_helpers import FakeBus
 
 RADIUS = pitch_radius(0.0005, 20)
+_TICKS_PER_METRE = RackConverter(RADIUS, [1, -1, 1, -1], [2048] * 4).ticks_per_metre
+MAX_STEP_TICKS = 0.002 * _TICKS_PER_METRE + 1   # max_step, and a tick of rounding
+TRAVEL_TICKS = 0.03 * _TICKS_PER_METRE + 1
+
+
+def _enabled_driver(tmp_path_factory, goals_on_command=False):
+    """A calibrated, enabled DriverCore on a FakeBus of 4 servos (travel 30 mm, max_step 2 mm)."""
+    bus = FakeBus(4)
+    settings_ = core.DriverSettings(
+        names=['a', 'b', 'c', 'd'], ids=bus.ids, radius=RADIUS, directions=[1, -1, 1, -1],
+        travel=0.03, max_step=0.002, bus_config=BusConfig(), operating_mode='current_based_position',
+        calibration_file=str(tmp_path_factory.mktemp('cal') / 'calibration.yaml'), status_period=0.0,
+        goals_on_command=goals_on_command)
+    driver = core.DriverCore(bus, settings_, log=lambda *a: None)
+    driver.connect(0.0)
+    assert driver.calibrate()[0] and driver.enable(True)[0]
+    return bus, driver
 
 
 @settings(max_examples=80, deadline=None)
@@ -32,18 +49,7 @@ def test_framer_recovers_every_packet_from_noise_and_chunks(dxl_id, inst, params
                 min_size=1, max_size=15))
 def test_goals_stay_on_the_travel_and_within_max_step_of_the_present_position(tmp_path_factory,
                                                                               steps):
-    path = tmp_path_factory.mktemp('cal') / 'calibration.yaml'
-    bus = FakeBus(4)
-    settings_ = core.DriverSettings(
-        names=['a', 'b', 'c', 'd'], ids=bus.ids, radius=RADIUS, directions=[1, -1, 1, -1],
-        travel=0.03, max_step=0.002, bus_config=BusConfig(), operating_mode='current_based_position',
-        calibration_file=str(path), status_period=0.0)
-    driver = core.DriverCore(bus, settings_, log=lambda *a: None)
-    driver.connect(0.0)
-    assert driver.calibrate()[0] and driver.enable(True)[0]
-    converter = RackConverter(RADIUS, [1, -1, 1, -1], [2048] * 4)
-    max_step_ticks = 0.002 * converter.ticks_per_metre + 1
-    travel_ticks = 0.03 * converter.ticks_per_metre + 1
+    bus, driver = _enabled_driver(tmp_path_factory)
     for now, (command, shaft_offset) in enumerate(steps, start=1):
         try:
             driver.command(np.array(command))
@@ -55,9 +61,9 @@ def test_goals_stay_on_the_travel_and_within_max_step_of_the_present_position(tm
         assert len(bus.goals) == 1
         goal = bus.goals[0]
         present = bus.position
-        clamped_present = np.clip(present - 2048, -travel_ticks, travel_ticks) + 2048
-        assert np.all(np.abs(goal - 2048) <= travel_ticks)
-        assert np.all(np.abs(goal - clamped_present) <= max_step_ticks)
+        clamped_present = np.clip(present - 2048, -TRAVEL_TICKS, TRAVEL_TICKS) + 2048
+        assert np.all(np.abs(goal - 2048) <= TRAVEL_TICKS)
+        assert np.all(np.abs(goal - clamped_present) <= MAX_STEP_TICKS)
 
 
 @settings(max_examples=40, deadline=None)
@@ -70,18 +76,7 @@ def test_goals_written_on_arrival_stay_on_the_travel_and_within_max_step_and_non
     """Event stepping: goals are written when a command arrives, between cycles at any time;
     every write keeps the limits of the last measured position, and a cycle without such a
     write writes the goals again (a lost Sync Write is never left standing)."""
-    path = tmp_path_factory.mktemp('cal') / 'calibration.yaml'
-    bus = FakeBus(4)
-    settings_ = core.DriverSettings(
-        names=['a', 'b', 'c', 'd'], ids=bus.ids, radius=RADIUS, directions=[1, -1, 1, -1],
-        travel=0.03, max_step=0.002, bus_config=BusConfig(), operating_mode='current_based_position',
-        calibration_file=str(path), status_period=0.0, goals_on_command=True)
-    driver = core.DriverCore(bus, settings_, log=lambda *a: None)
-    driver.connect(0.0)
-    assert driver.calibrate()[0] and driver.enable(True)[0]
-    converter = RackConverter(RADIUS, [1, -1, 1, -1], [2048] * 4)
-    max_step_ticks = 0.002 * converter.ticks_per_metre + 1
-    travel_ticks = 0.03 * converter.ticks_per_metre + 1
+    bus, driver = _enabled_driver(tmp_path_factory, goals_on_command=True)
     read = bus.position.copy()         # what the driver last measured
     wrote_since_cycle = False
     for now, (kind, values) in enumerate(events, start=1):
@@ -101,6 +96,6 @@ def test_goals_written_on_arrival_stay_on_the_travel_and_within_max_step_and_non
                 assert len(bus.goals) == 1, 'a cycle after no write on arrival refreshes the goals'
             wrote_since_cycle = False
         for goal in bus.goals:
-            clamped_read = np.clip(read - 2048, -travel_ticks, travel_ticks) + 2048
-            assert np.all(np.abs(goal - 2048) <= travel_ticks)
-            assert np.all(np.abs(goal - clamped_read) <= max_step_ticks)
+            clamped_read = np.clip(read - 2048, -TRAVEL_TICKS, TRAVEL_TICKS) + 2048
+            assert np.all(np.abs(goal - 2048) <= TRAVEL_TICKS)
+            assert np.all(np.abs(goal - clamped_read) <= MAX_STEP_TICKS)

@@ -11,7 +11,7 @@
     bare_nodes.py kinematics_io [--rate HZ] [--executor single|events]
         kinematics_node's traffic without its work: subscribes joint_states,
         bend_velocity and tip_velocity with its QoS, and at each command
-        (its timer 1.5 periods later, then at rate) publishes rack_command
+        (its timer EVENT_TIMER_PERIODS periods later, as there, then at rate) publishes rack_command
         (the racks held where they are), catheter_state and /tf, built once
         and restamped: what rclpy and the middleware cost at that node's
         place in the graph
@@ -64,6 +64,7 @@ def kinematics_io_node(rate):
 
     from catheter_common.names import DEFAULT_ACTUATORS
     from catheter_common.qos import FEEDBACK_QOS, STATE_QOS, TF_QOS
+    from catheter_kinematics.kinematics_node import EVENT_TIMER_PERIODS
     from catheter_msgs.msg import CatheterState, SegmentState
 
     def factory():
@@ -90,7 +91,7 @@ def kinematics_io_node(rate):
             publish()
 
         def on_command(message):
-            timer.timer_period_ns = int(period_ns * 1.5)
+            timer.timer_period_ns = int(period_ns * EVENT_TIMER_PERIODS)
             timer.reset()
             publish()
 

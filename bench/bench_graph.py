@@ -91,6 +91,18 @@ def process_cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / _CLOCK_TICKS
 
 
+def cpu_mark(processes):
+    """(monotonic s, {name: CPU s}) of ``processes`` now: the start of a CPU window."""
+    return time.monotonic(), {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
+
+
+def cpu_since(mark, processes):
+    """({name: share of one core} since ``mark`` (cpu_mark), the window's wall s)."""
+    wall, before = mark
+    after, now = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}, time.monotonic()
+    return {name: stats.cpu_share(before[name], after[name], wall, now) for name in processes}, now - wall
+
+
 class Recorder:
     """The bench-side node: publishes commands, records what comes back."""
 
@@ -267,8 +279,7 @@ def run_pipeline(group, directory, rate, seconds, executors, domain_id, profile=
         goals, reads = [], []
         bytes_before = send_command(control, 'stats')
         offset_ns = time.time_ns() - time.monotonic_ns()
-        cpu_before = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
-        wall_before = time.monotonic()
+        moving = cpu_mark(processes)
         profilers = start_profilers(processes, seconds - 1.0, directory) if profile else {}
         # zeros first (the deadman press), then the coded commands, stretched by one part
         # in ``count``: their phase against the control timer sweeps one period over the run
@@ -279,8 +290,7 @@ def run_pipeline(group, directory, rate, seconds, executors, domain_id, profile=
             reads += send_command(control, 'reads')['reads']
             group.check_alive()
         recorder.spin_for(0.3)   # the last commands' effects
-        wall_after = time.monotonic()
-        cpu_after = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
+        cpu, wall = cpu_since(moving, processes)
         profiles = finish_profilers(profilers)
         goals += send_command(control, 'goals')['goals']
         reads += send_command(control, 'reads')['reads']
@@ -289,25 +299,20 @@ def run_pipeline(group, directory, rate, seconds, executors, domain_id, profile=
         hold_cpu = {}
         if hold_seconds:
             recorder.spin_for(1.0)   # past the command timeout: holding
-            before, hold_before = ({name: process_cpu_seconds(p.pid) for name, p in processes.items()},
-                                   time.monotonic())
+            holding = cpu_mark(processes)
             recorder.spin_for(hold_seconds)
-            hold_cpu = {name: stats.cpu_share(before[name], process_cpu_seconds(p.pid), hold_before,
-                                              time.monotonic())
-                        for name, p in processes.items()}
+            hold_cpu, _ = cpu_since(holding, processes)
     finally:
         recorder.close()
         group.close()
         group.processes.clear()
-    cpu = {name: stats.cpu_share(cpu_before[name], cpu_after[name], wall_before, wall_after)
-           for name in processes}
     wire = (bytes_after['rx_bytes'] - bytes_before['rx_bytes']
             + bytes_after['tx_bytes'] - bytes_before['tx_bytes'])
     return {'rate': rate, 'period': 1.0 / rate, 'published': recorder.published,
             'racks': recorder.racks, 'joint_states': recorder.joint_states, 'goals': goals,
             'reads': reads, 'cpu': cpu, 'hold_cpu': hold_cpu, 'wire_bytes': wire,
             'offset_ns': offset_ns,
-            'wall': wall_after - wall_before, 'profiles': profiles, 'realtime': realtime}
+            'wall': wall, 'profiles': profiles, 'realtime': realtime}
 
 
 def goal_writes(goals, offset_ns):
@@ -404,15 +409,16 @@ def run_hop(group, seconds, domain_id, executor='single'):
 def run_bare_timer(group, seconds, executor):
     process = group.start(sys.executable, args=['-m', 'bench.bare_nodes', 'timer', '--executor', executor],
                           name=f'bare_timer-{executor}')
+    timed = {'bare_timer': process}
     try:
         time.sleep(2.0)   # start-up (imports, discovery) is not the steady state
-        before, wall_before = process_cpu_seconds(process.pid), time.monotonic()
+        mark = cpu_mark(timed)
         time.sleep(seconds)
-        after, wall_after = process_cpu_seconds(process.pid), time.monotonic()
+        shares, _ = cpu_since(mark, timed)
     finally:
         group.close()
         group.processes.clear()
-    return stats.cpu_share(before, after, wall_before, wall_after)
+    return shares['bare_timer']
 
 
 def loop_timing(raw):

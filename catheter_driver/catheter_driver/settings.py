@@ -90,4 +90,4 @@ def driver_settings(params) -> core.DriverSettings:
         calibration_file=os.path.expanduser(p['calibration_file']),
         error_tolerance=p['error_tolerance'], status_period=1.0 / p['status_rate'],
         estop_torque_off=p['estop_action'] == 'torque_off',
-        goals_on_command=p.get('stepping', 'timer') == 'event')
+        goals_on_command=p['stepping'] == 'event')

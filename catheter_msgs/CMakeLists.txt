@@ -11,6 +11,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SegmentState.msg"
   "msg/CatheterState.msg"
   "msg/TaskProgress.msg"
+  "msg/ContactPoint.msg"
+  "msg/ContactState.msg"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

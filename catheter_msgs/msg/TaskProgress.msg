@@ -15,6 +15,17 @@ string[] targets
 bool[] reached
 float64[] reached_after
 
+# Per target, on the way there (from the previous target reached, or the
+# start, until this one was reached; so far, while it is not): the largest
+# normal force of one wall contact, N, and the deepest penetration into a
+# wall, m. Zero when the shape is not physical.
+float64[] max_wall_force
+float64[] max_penetration
+
+# Scored from the physical shape (sim_node's backbone and contact_state,
+# physics backend), or from catheter_state's configuration (false).
+bool physical
+
 # Branches (target or not) the tip is inside now.
 string[] inside
 

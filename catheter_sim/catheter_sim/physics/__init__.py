@@ -1,0 +1,1 @@
+"""The physical catheter on MuJoCo: model, walls and stepping (no rclpy)."""

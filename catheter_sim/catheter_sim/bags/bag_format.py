@@ -44,6 +44,11 @@ CONTRACT_TYPES = {
     'joint_states': 'sensor_msgs/msg/JointState',
     'catheter_state': 'catheter_msgs/msg/CatheterState',
     'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    # sim_node's physics backend (backend: mujoco): the physical catheter and its wall contacts
+    'tip_pose': 'geometry_msgs/msg/PoseStamped',
+    'backbone': 'nav_msgs/msg/Path',
+    'contact_state': 'catheter_msgs/msg/ContactState',
+    'contact_markers': 'visualization_msgs/msg/MarkerArray',
 }
 CLOCK_TOPIC = '/clock'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'

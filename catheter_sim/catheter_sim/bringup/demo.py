@@ -2,13 +2,17 @@
 
 ``make demo`` (or ``catheter_demo`` in the venv) starts, as separate
 processes through their entry points, bag_record, sim_node (with the
-insertion stage; or, with ``--hardware emulator``, driver_node against
+insertion stage and, by default, the MuJoCo physics backend: a physical
+catheter against the scene's walls, ``--backend kinematic`` for the rack
+simulator alone; or, with ``--hardware emulator``, driver_node against
 emulated servos), kinematics_node, task_node and an input: by default
 scripted_operator, which steers into each target branch of the aortic
 scene; or you, on a gamepad or the keyboard. While it runs, one status line is refreshed in place; at the end it
-prints a summary table and writes a figure (backbone snapshots, tip path,
-targets) and the session as a rosbag2 bag, and exits 0 only when every
-target was reached.
+prints a summary table (with the physics: the largest wall force and deepest
+penetration on the way to each target) and writes a figure (backbone
+snapshots, tip path, targets; with the physics: the lumen's outline, the
+physical backbone and the wall contacts) and the session as a rosbag2 bag,
+and exits 0 only when every target was reached.
 
 The graph runs in its own ROS domain (default 42), so a real handle on this
 machine never hears the demo; watch it with ``ROS_DOMAIN_ID=42 rviz2``
@@ -36,11 +40,13 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Path as PathMessage
 from std_srvs.srv import SetBool, Trigger
 
 from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
-from catheter_common.qos import STATE_QOS
-from catheter_msgs.msg import CatheterState, TaskProgress
+from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
+from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_sim.bringup.figure import save_figure
 from catheter_sim.bringup.observer import PrivateNode
 from catheter_sim.bringup.processes import ProcessGroup
@@ -53,18 +59,41 @@ RACK_IDS = (1, 2, 3, 4)        # driver_node's default ids; the stage's is the s
 BAG_DIR = 'session_bag'        # in the output directory
 LOG_DIR = 'logs'
 FIGURE_FILE = 'session.png'
+BACKENDS = ('mujoco', 'kinematic')  # sim_node's 'backend' parameter
+# s between two recorded backbones or contact_states: the figure draws a snapshot every
+# 2 s and the tip path from them; keeping each 100 Hz message would only cost memory.
+SAMPLE_PERIOD = 0.1
+PHYSICS_STATUS = 'physics'   # sim_node's diagnostic status of the physics ends in it
+REAL_TIME_FACTOR = 'real_time_factor'
+
+
+def keep_sampled(samples, sample, period=SAMPLE_PERIOD):
+    """Add ``sample`` ((monotonic s, ...)) to ``samples``: they stay ``period`` apart, but for the
+    last one, which is always the newest (the final pose of a session is in the figure)."""
+    if len(samples) >= 2 and samples[-1][0] - samples[-2][0] < period:
+        samples[-1] = sample   # the newest so far, too close to the one kept before it
+    else:
+        samples.append(sample)
 
 
 class Observer(PrivateNode):
-    """The demo's own node: watches catheter_state and task_progress."""
+    """The demo's own node: watches catheter_state and task_progress, and the physics:
+    backbone, contact_state and the real-time factor of sim_node's diagnostics."""
 
     def __init__(self, domain_id, graph):
         super().__init__('demo_observer', domain_id, graph)
         self.state = None
         self.progress = None
-        self.samples = []  # (monotonic s, q, insertion)
+        self.samples = []    # (monotonic s, q, insertion)
+        self.backbones = []  # (monotonic s, (N, 3) m): the physical centreline, SAMPLE_PERIOD apart
+        self.contacts = []   # (monotonic s, x m, y m, z m, force N) of each contact, SAMPLE_PERIOD apart
+        self.real_time_factor = None
+        self._last_contacts = -math.inf
         self.node.create_subscription(CatheterState, 'catheter_state', self._on_state, STATE_QOS)
         self.node.create_subscription(TaskProgress, 'task_progress', self._on_progress, STATE_QOS)
+        self.node.create_subscription(PathMessage, 'backbone', self._on_backbone, STATE_QOS)
+        self.node.create_subscription(ContactState, 'contact_state', self._on_contacts, STATE_QOS)
+        self.node.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics, DIAGNOSTICS_QOS)
 
     def _on_state(self, message):
         self.state = message
@@ -74,6 +103,28 @@ class Observer(PrivateNode):
 
     def _on_progress(self, message):
         self.progress = message
+
+    def _on_backbone(self, message):
+        points = np.array([(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in message.poses])
+        if len(points) >= 2 and np.all(np.isfinite(points)):  # task_node reports a bad one
+            keep_sampled(self.backbones, (time.monotonic(), points))
+
+    def _on_contacts(self, message):
+        now = time.monotonic()
+        if not message.contacts or now - self._last_contacts < SAMPLE_PERIOD:
+            return
+        self._last_contacts = now
+        self.contacts += [(now, c.position.x, c.position.y, c.position.z, c.force) for c in message.contacts]
+
+    def _on_diagnostics(self, message):
+        for status in message.status:
+            if status.name.endswith(PHYSICS_STATUS):
+                for entry in status.values:
+                    if entry.key == REAL_TIME_FACTOR:
+                        try:
+                            self.real_time_factor = float(entry.value)
+                        except ValueError:
+                            pass
 
 
 class StatusLine:
@@ -85,7 +136,7 @@ class StatusLine:
         self.period = 0.1 if self.interactive else 5.0
         self.last = -math.inf
 
-    def show(self, elapsed, state, progress):
+    def show(self, elapsed, state, progress, real_time_factor=None):
         if elapsed - self.last < self.period:
             return
         self.last = elapsed
@@ -96,6 +147,8 @@ class StatusLine:
             text = f'{bends}  ins {1000 * state.insertion_measured:6.1f}mm  {state.mode:<6}'
         if progress is not None:
             text += f'  targets {sum(progress.reached)}/{len(progress.targets)}'
+        if real_time_factor is not None and math.isfinite(real_time_factor):
+            text += f'  rtf {real_time_factor:.1f}x'
         line = f't={elapsed:6.1f}s  {text}'
         self.out.write(f'\r{line}\033[K' if self.interactive else f'{line}\n')
         self.out.flush()
@@ -127,8 +180,9 @@ def graph_processes(args, scene, output):
     if args.hardware == 'emulator':
         stage_id = yaml.safe_load(stage_file.read_text())['/**']['ros__parameters']['insertion_id']
         processes += emulated_handle(output, [*RACK_IDS, stage_id], scene_stage, stage)
-    else:
-        processes.append(Process('sim_node', params=scene_stage, ros_args=stage))
+    else:  # the physics builds the scene's walls: sim_node's 'scene' is task_node's
+        processes.append(Process('sim_node', params={**scene_stage, 'backend': args.backend, 'scene': args.scene},
+                                 ros_args=stage))
     processes.append(Process('kinematics_node', params=scene_stage, ros_args=stage))
     processes.append(Process('task_node', params={'scene': args.scene}))
     if args.input == 'replay':
@@ -177,11 +231,21 @@ def reached_targets(progress):
 
 
 def summary_table(progress, scene):
-    rows = [f'{"target":<22}{"reached":>9}{"after (s)":>11}']
+    """The targets, whether and when each was reached; a physical session adds, per target,
+    the largest wall force (N) and deepest penetration (mm) on the way to it."""
+    physical = progress is not None and progress.physical
+    rows = [f'{"target":<22}{"reached":>9}{"after (s)":>11}' + (f'{"wall (N)":>10}{"depth (mm)":>12}'
+                                                               if physical else '')]
     reached = dict(zip(progress.targets, zip(progress.reached, progress.reached_after))) if progress else {}
+    walls = (dict(zip(progress.targets, zip(progress.max_wall_force, progress.max_penetration)))
+             if physical else {})
     for name in scene.targets:
         ok, after = reached.get(name, (False, math.nan))
-        rows.append(f'{name:<22}{"yes" if ok else "NO":>9}{after if ok else math.nan:>11.1f}')
+        row = f'{name:<22}{"yes" if ok else "NO":>9}{after if ok else math.nan:>11.1f}'
+        if physical:
+            force, depth = walls.get(name, (math.nan, math.nan))
+            row += f'{force:>10.2f}{1000 * depth:>12.2f}'
+        rows.append(row)
     return '\n'.join(rows)
 
 
@@ -194,6 +258,10 @@ def parse_args(argv):
     parser.add_argument('--hardware', choices=['sim', 'emulator'], default='sim',
                         help='sim: sim_node stands in for the handle (default); emulator: driver_node '
                              'through dynamixel-sdk against emulated XL330 servos on a pseudo-terminal')
+    parser.add_argument('--backend', choices=BACKENDS, default='mujoco',
+                        help="sim_node's handle: mujoco, a physical catheter against the scene's walls "
+                             '(default); kinematic, the racks alone (the model's shape, no walls). '
+                             'Ignored with --hardware emulator')
     parser.add_argument('--timeout', type=float, default=None,
                         help='give up after this many seconds (default 150 for replay, none interactive)')
     parser.add_argument('--domain-id', type=int, default=DEFAULT_DOMAIN,
@@ -213,6 +281,8 @@ class Session:
     progress: object      # the last catheter_msgs/TaskProgress, or None
     samples: list         # (monotonic s, q rad, insertion m) from catheter_state
     interrupted: bool     # ended by Ctrl-C
+    backbones: list = field(default_factory=list)  # (monotonic s, (N, 3) m) from backbone (physics)
+    contacts: list = field(default_factory=list)   # (monotonic s, x, y, z m, force N) from contact_state
 
 
 def observe(observer, graph, status, timeout):
@@ -221,7 +291,7 @@ def observe(observer, graph, status, timeout):
     while time.monotonic() - start < timeout:
         graph.check_alive()
         observer.spin_for(0.05)
-        status.show(time.monotonic() - start, observer.state, observer.progress)
+        status.show(time.monotonic() - start, observer.state, observer.progress, observer.real_time_factor)
         if observer.progress is not None and observer.progress.done:
             observer.spin_for(0.5)  # the last samples for the figure
             break
@@ -258,15 +328,16 @@ def run_and_observe(args, processes, output):
         if observer is not None:
             observer.close()
         graph.close()
-    return Session(observer.progress if observer else None,
-                   observer.samples if observer else [], interrupted)
+    if observer is None:
+        return Session(None, [], interrupted)
+    return Session(observer.progress, observer.samples, interrupted, observer.backbones, observer.contacts)
 
 
 def summarise(session, scene, output):
     """The figure, the table and where everything is; 0 only when every target was reached."""
     progress = session.progress
     figure = output / FIGURE_FILE
-    save_figure(figure, scene, session.samples, reached_targets(progress))
+    save_figure(figure, scene, session.samples, reached_targets(progress), session.backbones, session.contacts)
     print(summary_table(progress, scene))
     print(f'figure: {figure}')
     print(f'bag: {output / BAG_DIR} (ros2 bag info / bag_play)')
@@ -287,7 +358,8 @@ def main(argv=None):
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     output = args.output_dir or Path('demo_output') / datetime.now().strftime('%Y%m%d-%H%M%S')
     output.mkdir(parents=True, exist_ok=True)
-    print(f'catheter demo: scene {scene.name}, input {args.input}, handle {args.hardware}, '
+    handle = args.hardware if args.hardware == 'emulator' else f'{args.hardware} ({args.backend})'
+    print(f'catheter demo: scene {scene.name}, input {args.input}, handle {handle}, '
           f'ROS domain {args.domain_id}; output in {output}')
     session = run_and_observe(args, graph_processes(args, scene, output), output)
     if session is None:

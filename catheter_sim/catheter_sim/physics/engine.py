@@ -1,0 +1,178 @@
+"""Stepping the physical catheter: racks and stage in, shape, tensions and contacts out; no rclpy.
+
+:class:`CatheterPhysics` takes the rack displacements and the stage position
+(as the rack dynamics of the handle make them), advances MuJoCo in whole
+timesteps and reads the backbone, the tip, the tendon pulls and the wall
+contacts. When a step goes wrong (NaN, a joint spinning, the backbone through
+a wall) it puts the last good state back and says so: a caller never sees a
+NaN.
+"""
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+MAX_JOINT_SPEED = 1e3   # rad/s: far beyond any bend a tendon makes; only a diverging step gets there
+
+
+@dataclass(frozen=True)
+class Contact:
+    position: np.ndarray   # m, catheter_base
+    normal: np.ndarray     # unit, from the wall into the catheter
+    force: float           # N, normal
+    penetration: float     # m, >= 0
+    wall: str              # wall name of the scene
+    link: int              # link index, 0 at the base
+
+
+class CatheterPhysics:
+    """One physical catheter on its stage; deterministic: the same inputs give the same states."""
+
+    def __init__(self, physics_model, kinematics, pretension=0.0, scene=None, escape_depth=None):
+        self.pm = physics_model
+        self.kinematics = kinematics  # catheter_kinematics.model.CatheterModel of the same robot
+        self.pretension = pretension  # N
+        self.model = physics_model.model
+        self.data = mujoco.MjData(self.model)
+        self._shape = mujoco.MjData(self.model)  # scratch: the chain in a constant-curvature pose
+        self.scene = scene
+        self.escape_depth = escape_depth
+        self._good = mujoco.MjData(self.model)
+        self.failure = ''           # why the last step was undone ('' when it was not)
+        self.failures = 0           # steps undone so far
+        self.time = 0.0             # s of physics stepped
+        self._remainder = 0.0
+        self._actuator = np.array([r.actuator for r in physics_model.routes])
+        self._sign = np.array([r.sign for r in physics_model.routes])
+        self._link_of_geom = {int(g): i for i, g in enumerate(physics_model.link_geoms)}
+        self._force = np.zeros(6)
+        self.set_inputs(np.zeros(len(set(self._actuator))), 0.0)
+        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_copyData(self._good, self.model, self.data)
+
+    # -- inputs ------------------------------------------------------------
+
+    def set_inputs(self, racks, insertion):
+        """Rack displacements (m, one per actuator) and the stage's insertion (m along base z).
+
+        A rack pulls one tendon of its pair by its displacement and lets the
+        other out as much: the tendon lengths of a continuous catheter whose
+        racks stand there. The chain of links is not continuous: its chord
+        over each joint lengthens both tendons of a pair by a second-order
+        term (with 0.4 mm sites, 30 um over a 36 deg segment), which would
+        stretch the let-out tendon and fight the pulled one. So the targets
+        are the chain's own tendon lengths in the constant-curvature pose the
+        racks imply: the same to first order, and exact for the chain.
+        """
+        racks = np.asarray(racks, dtype=float)
+        if not np.array_equal(racks, getattr(self, '_racks', None)):
+            self._racks = racks.copy()
+            lengths = self._chain_lengths(self.kinematics.configuration_from_racks(racks))
+            self.data.ctrl[:] = lengths - self.pretension / self.pm.tendon_stiffness
+        self.data.mocap_pos[self.pm.stage_mocap] = (0.0, 0.0, float(insertion))
+
+    def chain_pose(self, q):
+        """Hinge angles (x, y per joint) that bend the chain as configuration ``q`` (rad) bends a catheter."""
+        b = np.asarray(q, dtype=float).reshape(-1, 2)
+        c, s = np.cos(self.pm.segment_frames), np.sin(self.pm.segment_frames)
+        u = c * b[:, 0] - s * b[:, 1]     # the bend in the links' frame (segment frames are turned)
+        v = s * b[:, 0] + c * b[:, 1]
+        share = self.pm.joint_share
+        seg = self.pm.joint_segment
+        # a turn about +y bends towards +x, one about +x towards -y
+        return np.column_stack([-v[seg] * share, u[seg] * share]).ravel()
+
+    def _chain_lengths(self, q):
+        self._shape.qpos[:] = self.chain_pose(q)
+        mujoco.mj_kinematics(self.model, self._shape)
+        mujoco.mj_comPos(self.model, self._shape)
+        mujoco.mj_tendon(self.model, self._shape)
+        return self._shape.ten_length.copy()
+
+    # -- stepping ----------------------------------------------------------
+
+    def step(self, duration):
+        """Advance by ``duration`` s in whole timesteps (the rest carries over); False if undone."""
+        self._remainder += max(0.0, float(duration))
+        steps = int(self._remainder / self.model.opt.timestep + 1e-9)
+        self._remainder -= steps * self.model.opt.timestep
+        if steps == 0:
+            return True
+        mujoco.mj_step(self.model, self.data, nstep=steps)
+        self.time += steps * self.model.opt.timestep
+        failure = self._check()
+        if failure:
+            self.failure, self.failures = failure, self.failures + 1
+            inputs = self.data.ctrl.copy(), self.data.mocap_pos.copy()
+            mujoco.mj_copyData(self.data, self.model, self._good)
+            self.data.ctrl[:], self.data.mocap_pos[:] = inputs
+            mujoco.mj_forward(self.model, self.data)
+            return False
+        self.failure = ''
+        mujoco.mj_copyData(self._good, self.model, self.data)
+        return True
+
+    def _check(self):
+        d = self.data
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            return 'the state is not finite'
+        speed = float(np.max(np.abs(d.qvel))) if d.qvel.size else 0.0
+        if speed > MAX_JOINT_SPEED:
+            return f'a joint turns at {speed:.3g} rad/s'
+        if self.scene is not None and self.escape_depth is not None:
+            from catheter_sim.physics.walls import wall_depths
+            depth = float(np.max(wall_depths(self.scene, self.backbone_points())))
+            if depth > self.escape_depth:
+                return f'the backbone is {1000 * depth:.1f} mm into a wall'
+        return ''
+
+    # -- outputs -----------------------------------------------------------
+
+    def backbone_points(self):
+        """Centreline, base to tip: the base, every joint, the tip; (n_links + 1, 3) m."""
+        d = self.data
+        bodies = self.pm.link_bodies
+        tip = d.xpos[bodies[-1]] + d.xmat[bodies[-1]].reshape(3, 3)[:, 2] * (
+            self.pm.length - (self.pm.joint_arc[-1] if len(self.pm.joint_arc) else 0.0))
+        return np.vstack([d.xpos[bodies], tip])
+
+    def backbone_frames(self):
+        """Rotation (n_links + 1, 3, 3) of the link at each backbone point (the tip: the last link's)."""
+        mats = self.data.xmat[self.pm.link_bodies].reshape(-1, 3, 3)
+        return np.concatenate([mats, mats[-1:]])
+
+    def tip_pose(self):
+        """4x4 pose of the physical tip in catheter_base (the last link's frame at its end)."""
+        pose = np.eye(4)
+        pose[:3, :3] = self.data.xmat[self.pm.link_bodies[-1]].reshape(3, 3)
+        pose[:3, 3] = self.backbone_points()[-1]
+        return pose
+
+    def tendon_tensions(self):
+        """Pull of each tendon, N (>= 0), in the model's tendon order (``routes``)."""
+        return -self.data.actuator_force.copy()
+
+    def rack_forces(self, n_actuators):
+        """Net pull on each rack, N: its first tendon's minus the one it lets out."""
+        forces = np.zeros(n_actuators)
+        np.add.at(forces, self._actuator, self.tendon_tensions() * self._sign)
+        return forces
+
+    def contacts(self):
+        """The wall contacts now, as Contact records."""
+        m, d = self.model, self.data
+        found = []
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if g1 in self._link_of_geom and g2 in self.pm.wall_names:
+                link, wall, towards_catheter = self._link_of_geom[g1], self.pm.wall_names[g2], -1.0
+            elif g2 in self._link_of_geom and g1 in self.pm.wall_names:
+                link, wall, towards_catheter = self._link_of_geom[g2], self.pm.wall_names[g1], 1.0
+            else:
+                continue
+            mujoco.mj_contactForce(m, d, i, self._force)
+            found.append(Contact(c.pos.copy(), towards_catheter * c.frame[:3].copy(), float(self._force[0]),
+                                 max(0.0, -float(c.dist)), wall, link))
+        return found

@@ -1,0 +1,157 @@
+"""The catheter's physical properties (``config/physics.yaml``), validated; no rclpy.
+
+Every value is checked at load, and a bad one raises ValueError naming its
+field (``tendons.stiffness: ...``), which sim_node turns into exit code 2.
+"""
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+PHYSICS_FILE = 'physics.yaml'
+
+
+@dataclass(frozen=True)
+class PhysicalProperties:
+    outer_diameter: float          # m
+    inner_diameter: float          # m
+    tendon_channel_diameter: float  # m
+    density: float                 # kg/m^3
+    youngs_modulus: float          # Pa
+    stiffness_reduction: tuple     # per segment, 0..1: share of EI the laser profile removes
+    friction: float                # wall friction coefficient
+    joint_damping_time: float      # s
+    tendon_stiffness: float        # N/m, physical
+    inextensible_stiffness: float  # N/m
+    pretension: float              # N
+    max_tension: float             # N
+    shaft_length: float            # m
+    pinion_radius: float           # m
+    torque_constant: float         # N m / A
+    timestep: float                # s
+    link_length: float             # m
+    tendon_site_offset: float      # m
+    wall_thickness: float          # m
+    solref: tuple                  # (s, damping ratio)
+    solimp: tuple                  # (dmin, dmax, width m)
+    escape_depth: float            # m
+
+    @property
+    def radius(self):
+        return self.outer_diameter / 2
+
+    def bending_stiffness(self, segment, pitch_radius):
+        """EI (N m^2) of a segment (0-based): the tube less its channels, less the laser profile."""
+        ro, ri, rc = self.outer_diameter / 2, self.inner_diameter / 2, self.tendon_channel_diameter / 2
+        tube = math.pi / 4 * (ro ** 4 - ri ** 4)
+        # eight channels at the pitch radius: about r^2 / 2 each on average over the angles
+        channels = 8 * (math.pi / 4 * rc ** 4 + math.pi * rc ** 2 * pitch_radius ** 2 / 2)
+        return self.youngs_modulus * (tube - channels) * (1.0 - self.stiffness_reduction[segment])
+
+    @property
+    def section_area(self):
+        return math.pi / 4 * (self.outer_diameter ** 2 - self.inner_diameter ** 2)
+
+
+# (section, key, attribute, lower bound exclusive, upper bound exclusive)
+_FIELDS = [
+    ('catheter', 'outer_diameter', 'outer_diameter', 0.0, 0.02),
+    ('catheter', 'inner_diameter', 'inner_diameter', 0.0, 0.02),
+    ('catheter', 'tendon_channel_diameter', 'tendon_channel_diameter', 0.0, 0.005),
+    ('catheter', 'density', 'density', 0.0, 1e5),
+    ('catheter', 'youngs_modulus', 'youngs_modulus', 0.0, 1e12),
+    ('catheter', 'friction', 'friction', -1e-12, 5.0),
+    ('catheter', 'joint_damping_time', 'joint_damping_time', 0.0, 1.0),
+    ('tendons', 'stiffness', 'tendon_stiffness', 0.0, 1e9),
+    ('tendons', 'inextensible_stiffness', 'inextensible_stiffness', 0.0, 1e9),
+    ('tendons', 'pretension', 'pretension', -1e-12, 100.0),
+    ('tendons', 'max_tension', 'max_tension', 0.0, 1e4),
+    ('shaft', 'length', 'shaft_length', 0.0, 10.0),
+    ('motor', 'pinion_radius', 'pinion_radius', 0.0, 1.0),
+    ('motor', 'torque_constant', 'torque_constant', 0.0, 100.0),
+    ('simulation', 'timestep', 'timestep', 0.0, 0.01),
+    ('simulation', 'link_length', 'link_length', 0.0, 0.1),
+    ('simulation', 'tendon_site_offset', 'tendon_site_offset', 0.0, 0.01),
+    ('simulation', 'wall_thickness', 'wall_thickness', 0.0, 0.05),
+    ('simulation', 'escape_depth', 'escape_depth', 0.0, 0.1),
+]
+_LISTS = [
+    ('catheter', 'stiffness_reduction', 'stiffness_reduction', None, 0.0, 0.99),
+    ('simulation', 'solref', 'solref', 2, 0.0, 100.0),
+    ('simulation', 'solimp', 'solimp', 3, 0.0, 1.0),
+]
+
+
+def _number(value, field, low, high):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f'{field}: expected a finite number, got {value!r}')
+    if not low < value < high:
+        raise ValueError(f'{field}: {value} is outside ({low:g}, {high:g})')
+    return float(value)
+
+
+def properties_from_dict(data, n_segments):
+    """Validated PhysicalProperties from the YAML's mapping; ValueError names the field."""
+    if not isinstance(data, dict):
+        raise ValueError(f'expected a mapping of sections, got {type(data).__name__}')
+    sections = {section for section, *_ in _FIELDS + _LISTS}
+    unknown = set(data) - sections
+    if unknown:
+        raise ValueError(f'unknown section(s) {sorted(unknown)}')
+    known = {}
+    for section, key, *_ in _FIELDS + _LISTS:
+        known.setdefault(section, set()).add(key)
+    values = {}
+    for section in sections:
+        entries = data.get(section)
+        if not isinstance(entries, dict):
+            raise ValueError(f'{section}: missing, or not a mapping')
+        extra = set(entries) - known[section]
+        if extra:
+            raise ValueError(f'{section}: unknown key(s) {sorted(extra)}')
+    for section, key, attribute, low, high in _FIELDS:
+        field = f'{section}.{key}'
+        if key not in data[section]:
+            raise ValueError(f'{field}: missing')
+        values[attribute] = _number(data[section][key], field, low, high)
+    for section, key, attribute, count, low, high in _LISTS:
+        field = f'{section}.{key}'
+        entry = data[section].get(key)
+        count = n_segments if count is None else count
+        if not isinstance(entry, (list, tuple)) or len(entry) != count:
+            raise ValueError(f'{field}: expected {count} numbers, got {entry!r}')
+        values[attribute] = tuple(_number(x, f'{field}[{i}]', low, high if i or key != 'solref' else 1.0)
+                                  for i, x in enumerate(entry))
+    if values['inner_diameter'] >= values['outer_diameter']:
+        raise ValueError('catheter.inner_diameter: must be smaller than catheter.outer_diameter')
+    if values['solref'][0] < 2 * values['timestep']:
+        raise ValueError(f"simulation.solref: a time constant of {values['solref'][0]} s is below two "
+                         f"timesteps ({values['timestep']} s): MuJoCo would soften it")
+    return PhysicalProperties(**values)
+
+
+def physics_path(name_or_path=''):
+    """The bundled physics.yaml, or a path."""
+    if name_or_path:
+        return Path(name_or_path)
+    bundled = Path(__file__).resolve().parent.parent.parent / 'config' / PHYSICS_FILE
+    if bundled.is_file():  # source tree or editable install
+        return bundled
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory('catheter_sim')) / 'config' / PHYSICS_FILE
+
+
+def load_properties(n_segments, name_or_path=''):
+    path = physics_path(name_or_path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f'physics file {path} does not exist') from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f'physics file {path}: {exc}') from None
+    try:
+        return properties_from_dict(data, n_segments)
+    except ValueError as exc:
+        raise ValueError(f'physics file {path}: {exc}') from None

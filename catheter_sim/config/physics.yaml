@@ -1,0 +1,50 @@
+# Physical properties of the catheter for sim_node's physics backend (backend: mujoco).
+# SI units: m, Pa, N, N/m, s. Each value says where it comes from; "guessed" marks the
+# values no source gives, which a lab should measure on its own catheter.
+# The geometry (segment lengths, offsets, tendon pitch radii, actuator map, rack travel)
+# is not here: it is the robot description that kinematics_node reads, so the physics
+# and the kinematics always describe the same catheter.
+catheter:
+  outer_diameter: 0.002        # 6 Fr body (paper, Sect. II-A)
+  inner_diameter: 0.0011       # the guidewire lumen (paper, Sect. II-A)
+  tendon_channel_diameter: 0.0002  # eight 200 um channels (paper); subtracted from the section
+  density: 1200.0              # kg/m^3, polycarbonate (handbook value)
+  youngs_modulus: 2.0e+9       # polycarbonate, as the paper's FEA (Sect. III-B)
+  # Share of the solid section's bending stiffness that the laser profile removes, per
+  # segment (proximal, distal). The paper: profiles cut EI "by up to 83 %" (0.6 mm deep);
+  # 0.2 mm deep on the proximal segment, 0.4 mm on the distal. Its figure gives no numbers
+  # we could read for 0.2 and 0.4 mm: guessed along its falling curve.
+  stiffness_reduction: [0.6, 0.8]
+  friction: 0.1                # wall friction coefficient, catheter on a wet phantom (guessed;
+                               # 0.05-0.1 held in MuJoCo trials of this catheter)
+  joint_damping_time: 0.01     # s, damping / stiffness of each bending joint (guessed: quasi-static
+                               # bending, no material damping is published)
+tendons:
+  # 80 um molybdenum wires (paper, Sect. II-B); E of molybdenum 329 GPa (handbook); about
+  # 1.2 m from the catheter tip to the racks (the paper's 1 m catheter plus the Bowden
+  # cables of the handle, guessed): E A / L = 329e9 * pi * (40e-6)^2 / 1.2 = 1380 N/m.
+  stiffness: 1380.0
+  # What tendons: inextensible (sim_node's default) uses: a stiffness at which the
+  # stretch is negligible (the bend reaches (dl / r) / (1 + EI / (k L r^2)) of the
+  # command: 99.8 % at 1e6 N/m for the distal segment).
+  inextensible_stiffness: 1.0e+6
+  pretension: 0.2              # N in every tendon at the straight pose (guessed: set at assembly)
+  max_tension: 50.0            # N, the largest pull: an 80 um wire of about 2 GPa tensile strength
+                               # (molybdenum wire, handbook) breaks near 10 N
+shaft:
+  # The passive shaft behind the bending section: straight on the stage's axis (the
+  # introducer sheath holds it), moving with the stage; its wall contacts are not modelled.
+  length: 0.15
+motor:
+  # Motor current from the tendons' pull: torque = (pull of the first tendon - pull of the
+  # second) * pinion radius; current = torque / torque constant.
+  pinion_radius: 0.005         # m: 0.5 module, 20 teeth (the handle's pinion, paper)
+  torque_constant: 0.354       # N m / A: XL330-M288 stall torque 0.52 N m at 1.47 A (ROBOTIS)
+simulation:
+  timestep: 0.002              # s (1-2 ms held stable with the discrete integrator)
+  link_length: 0.005           # m: 14 + 10 links for 70 + 50 mm (<= 1.4 mm tip error in trials)
+  tendon_site_offset: 0.0004   # m either side of a joint (a site at the joint gives no moment)
+  wall_thickness: 0.004        # m (1 mm walls leaked in trials, 4 mm held)
+  solref: [0.004, 1.0]         # contact time constant (s) and damping ratio, both sides of a pair
+  solimp: [0.95, 0.99, 0.0005] # contact impedance: the wall stiffens within 0.5 mm
+  escape_depth: 0.003          # m: a backbone point this far into a wall means the physics failed

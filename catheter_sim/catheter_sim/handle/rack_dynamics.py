@@ -116,8 +116,12 @@ class RackSimulator:
         half = self.backlash / 2.0
         self.position = np.clip(self.position, self.drive - half, self.drive + half)
 
-    def effort(self):
-        """A plausible motor current per axis, A (see the constants above)."""
+    def effort(self, tension_current=None):
+        """A plausible motor current per axis, A (see the constants above).
+
+        ``tension_current`` (A per axis), when the physics knows the tendons'
+        pull, replaces the guess from the displacement.
+        """
         moving = np.abs(self.velocity) > 1e-9
-        return (IDLE_CURRENT + FRICTION_CURRENT * moving
-                + ACCELERATION_CURRENT * np.abs(self.acceleration) + TENSION_CURRENT * np.abs(self.drive))
+        tension = TENSION_CURRENT * np.abs(self.drive) if tension_current is None else tension_current
+        return IDLE_CURRENT + FRICTION_CURRENT * moving + ACCELERATION_CURRENT * np.abs(self.acceleration) + tension

@@ -17,7 +17,7 @@ radii, the actuator map) and the physical properties (``physics.yaml``) give:
   the pinion between the two racks does;
 - the insertion stage as a mocap body along ``catheter_base`` +z carrying the
   chain and the passive shaft behind it;
-- the scene's walls (``walls.py``) in one static body.
+- the scene's walls (``walls.py``) as static geoms of the world.
 
 Frame: MuJoCo's world is ``catheter_base``. Links are not rotated in the
 straight pose, so a link's x and y are the base's, as ``catheter_tip``'s are.
@@ -48,6 +48,7 @@ class PhysicsModel:
     """A compiled model and where things are in it."""
 
     model: mujoco.MjModel
+    shape_model: mujoco.MjModel  # the same catheter without walls (tendon lengths of a pose)
     xml: str
     routes: list            # TendonRoute, in MuJoCo tendon and actuator order
     link_bodies: np.ndarray  # body ids, base to tip
@@ -175,9 +176,7 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{p.timestep:g}" integrator="discrete" cone="elliptic" impratio="10" gravity="0 0 0"/>
   <worldbody>
-    <body name="walls">
-{walls}
-    </body>
+{{walls}}
     <body name="stage" mocap="true" pos="0 0 0">
       <geom name="shaft" type="capsule" fromto="0 0 {-p.shaft_length:.9g} 0 0 0" size="{radius:.9g}"
             contype="0" conaffinity="0" mass="0.001"/>
@@ -192,7 +191,11 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
   </actuator>
 </mujoco>
 '''
-    model = mujoco.MjModel.from_xml_string(xml)
+    # The walls are geoms of the world body: static, never colliding with each other, and
+    # (unlike a body of their own) sorted by MuJoCo's broadphase piece by piece: a quarter
+    # of the collision cost with the aorta's 5000 pieces.
+    model = mujoco.MjModel.from_xml_string(xml.replace('{walls}', walls))
+    shape_model = mujoco.MjModel.from_xml_string(xml.replace('{walls}', ''))
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     link_bodies = np.array([model.body(f'link_{b}').id for b in range(len(body_start))])
@@ -204,6 +207,6 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
             wall_names[g] = name.split(':')[1]
     segments = np.array([seg for seg, _ in joints])
     counts = np.bincount(segments, minlength=robot.n_segments)
-    return PhysicsModel(model, xml, routes, link_bodies, link_geoms, arcs, total,
+    return PhysicsModel(model, shape_model, xml.replace('{walls}', walls), routes, link_bodies, link_geoms, arcs, total,
                         int(model.body_mocapid[model.body('stage').id]), data.ten_length.copy(), kp,
                         wall_names, segments, 1.0 / counts[segments], cumulative.copy())

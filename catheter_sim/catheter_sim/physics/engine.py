@@ -35,7 +35,7 @@ class CatheterPhysics:
         self.pretension = pretension  # N
         self.model = physics_model.model
         self.data = mujoco.MjData(self.model)
-        self._shape = mujoco.MjData(self.model)  # scratch: the chain in a constant-curvature pose
+        self._shape = mujoco.MjData(physics_model.shape_model)  # scratch: the chain in a constant-curvature pose
         self.scene = scene
         self.escape_depth = escape_depth
         self._good = mujoco.MjData(self.model)
@@ -85,9 +85,10 @@ class CatheterPhysics:
 
     def _chain_lengths(self, q):
         self._shape.qpos[:] = self.chain_pose(q)
-        mujoco.mj_kinematics(self.model, self._shape)
-        mujoco.mj_comPos(self.model, self._shape)
-        mujoco.mj_tendon(self.model, self._shape)
+        shape = self.pm.shape_model
+        mujoco.mj_kinematics(shape, self._shape)
+        mujoco.mj_comPos(shape, self._shape)
+        mujoco.mj_tendon(shape, self._shape)
         return self._shape.ten_length.copy()
 
     # -- stepping ----------------------------------------------------------

@@ -12,12 +12,13 @@ so the wall is ``thickness`` thick at every seam.
 Ostia are cut, not drawn: a stave that crosses a connected tube's lumen (a
 branch's lumen, from its origin on the parent's axis out through the
 parent's wall; a parent's lumen, continued beyond its open ends; a sibling
-branch's lumen) is split, around and along, down to ``junction_piece``, and
-every piece still crossing is left out. The wall around an ostium is then
-within ``junction_piece`` of the ideal junction, and the other tube's wall,
-``thickness`` thick, covers what the cut left open: no gap a catheter could
-pass, no ledge into the lumen. Nothing is built in front of a vessel's open
-ends (where the catheter comes in), not even a branch leaving there.
+branch's lumen) is split, around, along and through its thickness, down to
+``junction_piece``, and every piece still crossing is left out. The wall
+around an ostium is then within ``junction_piece`` of the ideal junction,
+and the other tube's wall, ``thickness`` thick, covers what the cut left
+open: no gap a catheter could pass, no ledge into the lumen. Nothing is
+built in front of a vessel's open ends (where the catheter comes in), not
+even a branch leaving there.
 
 Frames are built right-handed (radial, tangential, axial): a frame with
 determinant -1 turned into a quaternion gives a wrong rotation without a
@@ -167,7 +168,7 @@ def _box_segment_distance(centres, rotations, halves, start, axis, s_low, s_high
     a, b = low.copy(), high.copy()
     c, d = b - ratio * (b - a), a + ratio * (b - a)
     fc, fd = distance(c), distance(d)
-    for _ in range(40):
+    for _ in range(32):
         left = fc < fd
         b = np.where(left, d, b)
         a = np.where(left, a, c)
@@ -202,10 +203,15 @@ def _cut_ostia(boxes, cutters, settings):
         crossing = np.zeros(len(centres), bool)
         inside = np.zeros(len(centres), bool)
         corners = _box_corners(centres, rotations, halves)
+        reach = np.linalg.norm(halves, axis=1)
         for cutter in cutters:
             low, high = _lumen_span(cutter)
-            near = _box_segment_distance(centres, rotations, halves, cutter.start, cutter.axis, low, high)
-            crossing |= near < cutter.radius - EPSILON
+            along = np.clip((centres - cutter.start) @ cutter.axis, low, high)
+            apart = np.linalg.norm(centres - cutter.start - along[:, None] * cutter.axis, axis=1)
+            close = np.nonzero(apart < reach + cutter.radius)[0]  # the only boxes that can cross it
+            near = _box_segment_distance(centres[close], rotations[close], halves[close],
+                                         cutter.start, cutter.axis, low, high)
+            crossing[close] |= near < cutter.radius - EPSILON
             inside |= np.all(_inside_lumen(corners, cutter), axis=1)
         clear = ~crossing
         kept.append((centres[clear], rotations[clear], halves[clear]))
@@ -214,10 +220,11 @@ def _cut_ostia(boxes, cutters, settings):
         splittable = crossing & ~inside & (np.max(halves, axis=1) > settings.junction_piece / 2.0)
         centres, rotations, halves = centres[splittable], rotations[splittable], halves[splittable]
         side = np.argmax(halves, axis=1)
-        offset = np.zeros_like(halves)
-        offset[np.arange(len(halves)), side] = halves[np.arange(len(halves)), side] / 2.0
+        rows = np.arange(len(halves))
         child = halves.copy()
-        child[np.arange(len(halves)), side] *= (1.0 + settings.overlap) / 2.0
+        child[rows, side] *= (1.0 + settings.overlap) / 2.0  # the halves overlap, and stay within their parent
+        offset = np.zeros_like(halves)
+        offset[rows, side] = halves[rows, side] - child[rows, side]
         shift = np.einsum('nij,nj->ni', rotations, offset)
         centres = np.concatenate([centres - shift, centres + shift])
         rotations = np.concatenate([rotations, rotations])
@@ -326,12 +333,18 @@ def wall_survey(scene, pieces, settings=WallSettings(), spacing=0.0005):
         azimuths = 2.0 * math.pi * np.arange(n_around) / n_around
         s_values = np.arange(spacing / 2.0, tube.length, spacing)
         directions = np.ascontiguousarray(_frames(tube.axis, azimuths)[:, :, 0])
-        samples = (tube.start + s_values[:, None, None, None] * tube.axis
-                   + (tube.radius * (1.0 + 1e-6) + steps[None, None, :, None]) * directions[None, :, None, :])
-        in_other = np.zeros(samples.shape[:3], bool)
+        centres = tube.start + s_values[:, None] * tube.axis
+        reaches = np.full((len(s_values), n_around), np.inf)
         for other in connected:
-            in_other |= _inside_lumen(samples, other)
-        reaches = np.where(in_other.any(axis=2), steps[np.argmax(in_other, axis=2)], np.inf)
+            low, high = _lumen_span(other)
+            along = np.clip((centres - other.start) @ other.axis, low, high)
+            apart = np.linalg.norm(centres - other.start - along[:, None] * other.axis, axis=1)
+            near = apart < tube.radius + settings.thickness + other.radius  # the rows this lumen can reach
+            samples = (centres[near, None, None, :]
+                       + (tube.radius * (1.0 + 1e-6) + steps[None, None, :, None]) * directions[None, :, None, :])
+            inside = _inside_lumen(samples, other)
+            first = np.where(inside.any(axis=2), steps[np.argmax(inside, axis=2)], np.inf)
+            reaches[near] = np.minimum(reaches[near], first)
         beyond = np.full(reaches.shape, np.inf)
         geom = np.zeros(n_around, np.int32)
         distance = np.zeros(n_around)

@@ -18,23 +18,46 @@ faults, so it only reports that).
 A bad command (NaN/inf, unknown, missing or duplicate names, wrong length)
 is refused with a rate-limited log line and a diagnostic; the axes keep
 their last target.
+
+``backend``: ``kinematic`` (the above, and nothing more) or ``mujoco``: the
+racks and the stage then drive the physical catheter of
+``catheter_sim.physics`` in the ``scene`` (the same values as task_node's;
+empty for free space), and sim_node also publishes, each step, ``tip_pose``
+(geometry_msgs/PoseStamped, catheter_base: the physical tip, as a tracker at
+the tip reports it), ``backbone`` (nav_msgs/Path, catheter_base: the
+centreline, base to tip, a pose per link joint) and ``contact_state``
+(catheter_msgs/ContactState), and ``contact_markers`` (visualization_msgs)
+at ``marker_rate``. joint_states' effort is then the motor current the
+tendons' pull demands through the pinion. A bad physical property or scene
+stops the node at start (exit code 2, naming the field); a physics step that
+goes wrong is undone (ERROR diagnostic; the last good state holds, never a
+NaN).
 """
 
 import collections
+import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import MarkerArray
 
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.joint_command import BadCommand, check_travel, parse_joint_positions
 from catheter_common.names import DEFAULT_ACTUATORS, INSERTION_JOINT
-from catheter_common.params import (ConfigurationError, Param, declare_parameters, distinct_names,
-                                    interval)
+from catheter_common.params import (ConfigurationError, Param, choice, declare_parameters,
+                                    distinct_names, interval)
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
+from catheter_kinematics import robot as robot_description
+from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
+from catheter_msgs.msg import ContactState
 from catheter_sim.handle.rack_dynamics import RackSimulator
+from catheter_sim.physics.messages import (backbone_message, contact_markers, contact_state_message,
+                                           tip_pose_message)
 
 PARAMETERS = {
     'actuator_names': Param(list(DEFAULT_ACTUATORS), 'Names of the simulated racks, as in rack_command.',
@@ -61,6 +84,19 @@ PARAMETERS = {
                                         'Acceleration), m/s^2.', min=1e-3, max=100.0),
     'insertion_initial_position': Param(0.0, 'Insertion at start, m.', min=-1.0, max=1.0),
     'enable_on_start': Param(True, 'Follow rack_command from the start (else wait for enable).'),
+    'backend': Param('kinematic', "kinematic: the racks and stage only; mujoco: they drive the physical "
+                     'catheter in the scene (tip_pose, backbone, contact_state).',
+                     check=choice('kinematic', 'mujoco')),
+    'scene': Param('', "mujoco: the scene's walls: a bundled name (aorta, rings), a scene YAML file, "
+                   "or '' for free space."),
+    'physics_file': Param('', "mujoco: the physical properties (YAML); '' for catheter_sim's "
+                          'config/physics.yaml.'),
+    'tendons': Param('inextensible', 'mujoco: inextensible (what transmission gains of 1 assume) or '
+                     "physical (the tendons' own stiffness: the bend falls short of the command).",
+                     check=choice('inextensible', 'physical')),
+    'link_length': Param(0.0, "mujoco: length of the catheter's rigid links, m (0: the physics file's).",
+                         min=0.0, max=0.05),
+    'marker_rate': Param(10.0, 'mujoco: contact_markers rate, Hz.', min=0.1, max=100.0),
     'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
 }
 
@@ -96,6 +132,7 @@ class SimNode(Node):
             max_accel=[p.max_acceleration] * count + [p.insertion_max_acceleration] * extra,
             backlash=[p.backlash] * count + [0.0] * extra, initial=initial)
 
+        self.physics = self._build_physics() if p.backend == 'mujoco' else None
         self.enabled = p.enable_on_start
         self.estopped = False
         self.pending = collections.deque()  # (time due, targets) under command latency
@@ -106,11 +143,53 @@ class SimNode(Node):
         self.create_service(SetBool, 'enable', self.on_enable)
         self.create_service(Trigger, 'estop', self.on_estop)
         self.create_service(Trigger, 'clear_fault', self.on_clear_fault)
+        if self.physics is not None:
+            self.tip_pose = self.create_publisher(PoseStamped, 'tip_pose', STATE_QOS)
+            self.backbone = self.create_publisher(Path, 'backbone', STATE_QOS)
+            self.contact_state = self.create_publisher(ContactState, 'contact_state', STATE_QOS)
+            self.contact_markers = self.create_publisher(MarkerArray, 'contact_markers', STATE_QOS)
+            self.create_timer(1.0 / p.marker_rate, self.publish_contact_markers)
+            self.sample = None
+            self.physics_failure = ''    # the last undone step's reason, until a diagnostics period passes
+            self.real_time_factor = math.nan
         self.last_step = self.get_clock().now()
         self.create_timer(1.0 / p.rate, self.on_step)
         self.create_timer(p.diagnostics_period, self.publish_diagnostics)
         self.get_logger().info(f'simulating {self.names} at {p.rate:g} Hz'
                                + ('' if self.enabled else '; call enable to follow rack_command'))
+
+    def _build_physics(self):
+        """The physical catheter: the kinematics' robot description, the physics file, the scene."""
+        from catheter_sim.physics.properties import load_properties
+        from catheter_sim.physics.simulation import PhysicalCatheter
+        from catheter_sim.scenes.scene import load_scene
+        p = self.params
+        # the robot description parameters are kinematics_node's (one file configures both);
+        # actuator_names is already ours
+        robot_values = vars(declare_parameters(
+            self, {k: v for k, v in ROBOT_PARAMETERS.items() if k not in PARAMETERS}))
+        try:
+            robot = robot_description.from_dict({**robot_values, 'actuator_names': list(p.actuator_names)})
+        except ValueError as exc:
+            raise ConfigurationError(f'robot description: parameter {exc}') from None
+        try:
+            properties = load_properties(robot.n_segments, p.physics_file)
+        except ValueError as exc:
+            raise ConfigurationError(f"parameter 'physics_file': {exc}") from None
+        try:
+            scene = load_scene(p.scene) if p.scene else None
+        except ValueError as exc:
+            raise ConfigurationError(f"parameter 'scene': {exc}") from None
+        insertion = tuple(p.insertion_limits) if p.insertion_joint else (0.0, 0.0)
+        try:
+            physics = PhysicalCatheter(robot, properties, scene, p.tendons, insertion, p.link_length or None)
+        except ValueError as exc:  # a wall with a gap, a model MuJoCo refuses
+            raise ConfigurationError(f"parameter 'scene' ({p.scene}): {exc}") from None
+        self.get_logger().info(
+            f"physics: {physics.n_links} links, {len(physics.pieces)} wall pieces "
+            f"({p.scene or 'free space'}), {p.tendons} tendons, "
+            f'{1000 * properties.timestep:g} ms steps')
+        return physics
 
     @property
     def state(self):
@@ -149,14 +228,40 @@ class SimNode(Node):
         if self.enabled:
             self._apply_due_commands(now)
         # A stalled process or a clock reset (a looping bag) must not teleport the axes.
-        self.axes.step(min(dt, 5.0 / self.params.rate) if dt > 0 else 0.0)
+        dt = min(dt, 5.0 / self.params.rate) if dt > 0 else 0.0
+        self.axes.step(dt)
+        stamp = now.to_msg()
+        effort = self.axes.effort() if self.physics is None else self._step_physics(dt, stamp)
         message = JointState()
-        message.header.stamp = now.to_msg()
+        message.header.stamp = stamp
         message.name = self.names
         message.position = self.axes.position.tolist()
         message.velocity = self.axes.velocity.tolist()
-        message.effort = self.axes.effort().tolist()
+        message.effort = effort.tolist()
         self.joint_states.publish(message)
+
+    def _step_physics(self, dt, stamp):
+        """Step the physical catheter to the axes' positions, publish its shape; the axes' currents."""
+        count = len(self.rack_names)
+        position = self.axes.position
+        insertion = float(position[count]) if len(position) > count else 0.0
+        sample = self.physics.step(position[:count], insertion, dt)
+        if not sample.healthy:
+            self.physics_failure = sample.failure
+            self.get_logger().error(f'physics step undone: {sample.failure}; holding the last good state',
+                                    throttle_duration_sec=2.0)
+        self.sample = sample
+        self.tip_pose.publish(tip_pose_message(sample.tip_pose, stamp))
+        self.backbone.publish(backbone_message(sample.backbone_points, sample.backbone_frames, stamp))
+        self.contact_state.publish(contact_state_message(sample.contacts, stamp))
+        currents = self.physics.rack_currents(sample.rack_forces)
+        extra = len(self.names) - count
+        return self.axes.effort(tension_current=list(currents) + [0.0] * extra)
+
+    def publish_contact_markers(self):
+        if self.sample is not None:
+            self.contact_markers.publish(MarkerArray(
+                markers=contact_markers(self.sample.contacts, self.get_clock().now().to_msg())))
 
     def on_enable(self, request, response):
         if request.data:
@@ -193,7 +298,27 @@ class SimNode(Node):
         summary = self.diagnostics.status(
             'axes', level, self.state,
             [('state', self.state)] + [(n, f'{x:.6f}') for n, x in zip(self.names, self.axes.position)])
-        self.diagnostics.publish([summary, self.command_input.diagnostic_status()])
+        statuses = [summary, self.command_input.diagnostic_status()]
+        if self.physics is not None:
+            statuses.append(self._physics_status())
+        self.diagnostics.publish(statuses)
+
+    def _physics_status(self):
+        factor = self.physics.real_time_factor()
+        if math.isfinite(factor):
+            self.real_time_factor = factor
+        failure, self.physics_failure = self.physics_failure, ''
+        sample = self.sample
+        values = [('real_time_factor', f'{self.real_time_factor:.2f}'),
+                  ('steps_undone', str(self.physics.engine.failures)),
+                  ('contacts', str(len(sample.contacts) if sample else 0)),
+                  ('max_contact_force', f'{max((c.force for c in sample.contacts), default=0.0):.4f}'
+                   if sample else '0')]
+        if failure:
+            return self.diagnostics.status('physics', DiagnosticStatus.ERROR,
+                                           f'a step went wrong and was undone: {failure}', values)
+        return self.diagnostics.status('physics', DiagnosticStatus.OK,
+                                       f'real-time factor {self.real_time_factor:.2f}', values)
 
 
 def main(args=None):

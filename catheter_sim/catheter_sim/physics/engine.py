@@ -47,6 +47,13 @@ class CatheterPhysics:
         self._sign = np.array([r.sign for r in physics_model.routes])
         self._link_of_geom = {int(g): i for i, g in enumerate(physics_model.link_geoms)}
         self._force = np.zeros(6)
+        self.reset()
+
+    def reset(self):
+        """Back to the straight catheter at insertion 0, time 0 (the state at construction)."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.time, self._remainder, self.failure, self.failures = 0.0, 0.0, '', 0
+        self._racks = None
         self.set_inputs(np.zeros(len(set(self._actuator))), 0.0)
         mujoco.mj_forward(self.model, self.data)
         mujoco.mj_copyData(self._good, self.model, self.data)
@@ -100,9 +107,12 @@ class CatheterPhysics:
         self._remainder -= steps * self.model.opt.timestep
         if steps == 0:
             return True
+        warnings = self._bad_state_warnings()
         mujoco.mj_step(self.model, self.data, nstep=steps)
         self.time += steps * self.model.opt.timestep
-        failure = self._check()
+        # MuJoCo resets the state itself when it meets a NaN: that, too, is a step gone wrong
+        failure = ('the state was not finite (MuJoCo reset it)' if self._bad_state_warnings() != warnings
+                   else self._check())
         if failure:
             self.failure, self.failures = failure, self.failures + 1
             inputs = self.data.ctrl.copy(), self.data.mocap_pos.copy()
@@ -113,6 +123,11 @@ class CatheterPhysics:
         self.failure = ''
         mujoco.mj_copyData(self._good, self.model, self.data)
         return True
+
+    def _bad_state_warnings(self):
+        w = self.data.warning
+        return tuple(int(w[i].number) for i in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                                 mujoco.mjtWarning.mjWARN_BADQACC))
 
     def _check(self):
         d = self.data

@@ -408,8 +408,8 @@ def check_walls(scene, pieces, catheter_diameter, settings=WallSettings()):
 def wall_depths(scene, points):
     """How far (m) each point ((N, 3) m, catheter_base) is outside every lumen.
 
-    0 inside some vessel's or branch's lumen (a vessel's continuing beyond its
-    open ends), or outside every tube's axial extent (open space); else the
+    0 inside some vessel's or branch's lumen, beyond a vessel's open end
+    plane, or outside every tube's axial extent (open space); else the
     distance beyond the nearest tube's lumen surface.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -421,7 +421,8 @@ def wall_depths(scene, points):
         within = (s >= 0.0) & (s <= tube.length)
         outside = np.maximum(radial - tube.radius, 0.0)
         if tube.open_beyond_ends:
-            tube_depth = np.where(within | (radial <= tube.radius), outside, np.inf)
+            # no wall stands beyond an open end: the space past its end plane is open
+            tube_depth = np.where(within, outside, 0.0)
         else:
             tube_depth = np.where(within, outside, np.inf)
         depth = np.minimum(depth, tube_depth)

@@ -1,0 +1,152 @@
+"""The physical catheter (catheter_sim.physics), without ROS: validation against the kinematics,
+the paper's bench, no escape through the aorta's walls, determinism, and failures undone.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings, strategies as st
+
+from catheter_kinematics.robot import default as default_robot
+from catheter_sim.physics import validation
+from catheter_sim.physics.properties import load_properties, physics_path, properties_from_dict
+from catheter_sim.physics.simulation import PhysicalCatheter
+from catheter_sim.physics.walls import wall_depths
+from catheter_sim.scenes.scene import load_scene
+
+FREE_SPACE_CONFIGURATIONS = 20
+TIP_TOLERANCE = 0.002                 # m, inextensible tendons against constant curvature
+HEADING_TOLERANCE = math.radians(3.0)
+WALL_DEPTH_LIMIT = 0.001              # m: the task rule, "no point more than 1 mm into a wall"
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return default_robot()
+
+
+@pytest.fixture(scope='module')
+def properties(robot):
+    return load_properties(robot.n_segments)
+
+
+@pytest.fixture(scope='module')
+def free_space(robot, properties):
+    return PhysicalCatheter(robot, properties)
+
+
+@pytest.fixture(scope='module')
+def aorta(robot, properties):
+    scene = load_scene('aorta')
+    return PhysicalCatheter(robot, properties, scene, insertion_range=scene.insertion_limits)
+
+
+def test_free_space_tip_follows_the_constant_curvature_model_with_inextensible_tendons(free_space):
+    errors = np.array([validation.tip_errors(free_space, q) for q in
+                       validation.random_configurations(free_space.kinematics, FREE_SPACE_CONFIGURATIONS)])
+    print(f'\ninextensible tendons, {len(errors)} configurations: tip error max {1000 * errors[:, 0].max():.2f} '
+          f'mean {1000 * errors[:, 0].mean():.2f} mm; heading max {math.degrees(errors[:, 1].max()):.2f} '
+          f'mean {math.degrees(errors[:, 1].mean()):.2f} deg')
+    assert errors[:, 0].max() <= TIP_TOLERANCE
+    assert errors[:, 1].max() <= HEADING_TOLERANCE
+
+
+def test_physical_tendons_fall_short_of_the_model_reported(robot, properties):
+    """The physical tendon stiffness: reported, not asserted (the kinematics' gains calibrate it)."""
+    physical = PhysicalCatheter(robot, properties, tendons='physical')
+    errors = np.array([validation.tip_errors(physical, q) for q in
+                       validation.random_configurations(physical.kinematics, FREE_SPACE_CONFIGURATIONS)])
+    print(f'\nphysical tendons ({properties.tendon_stiffness:g} N/m): tip error max {1000 * errors[:, 0].max():.1f} '
+          f'mean {1000 * errors[:, 0].mean():.1f} mm; heading max {math.degrees(errors[:, 1].max()):.1f} deg')
+    for name, q in validation.benchtop_configurations(physical.kinematics).items():
+        print(f'  {name}: {math.degrees(validation.tip_angle(physical, q)):.1f} deg')
+    assert np.all(np.isfinite(errors))
+
+
+def test_benchtop_bends_at_the_bend_limits(free_space):
+    """The paper's bench: segment 2 alone 35 deg, both in one plane 72 deg; the model's limits give 36 and 74."""
+    angles = {name: math.degrees(validation.tip_angle(free_space, q))
+              for name, q in validation.benchtop_configurations(free_space.kinematics).items()}
+    print(f'\nbenchtop, inextensible tendons: {angles}')
+    assert angles['segment 2 alone'] == pytest.approx(36.0, abs=1.5)
+    assert angles['both in one plane'] == pytest.approx(74.0, abs=2.0)
+
+
+def test_same_inputs_give_the_same_outputs(free_space):
+    q = validation.random_configurations(free_space.kinematics, 5, seed=3)[-1]
+    first = validation.settle(free_space, q)
+    second = validation.settle(free_space, q)
+    assert np.array_equal(first.backbone_points, second.backbone_points)
+    assert np.array_equal(first.rack_forces, second.rack_forces)
+
+
+def test_a_step_that_goes_wrong_is_undone_and_never_shows_a_nan(free_space):
+    validation.settle(free_space, np.array([0.2, 0.0, 0.0, 0.3]))
+    good = free_space.engine.backbone_points().copy()
+    free_space.engine.data.qvel[3] = math.nan
+    sample = free_space.step(np.zeros(4), 0.0, 0.01)
+    assert not sample.healthy and 'not finite' in sample.failure
+    assert np.all(np.isfinite(sample.backbone_points)) and np.all(np.isfinite(sample.tip_pose))
+    assert np.allclose(sample.backbone_points, good, atol=1e-6)
+    assert free_space.step(np.zeros(4), 0.0, 0.01).healthy   # and it goes on from there
+
+
+def test_bad_inputs_are_not_applied(free_space):
+    free_space.engine.reset()
+    before = free_space.engine.data.ctrl.copy()
+    sample = free_space.step([math.nan, 0.0, 0.0, 0.0], math.inf, 0.01)
+    assert np.array_equal(free_space.engine.data.ctrl, before)
+    assert np.all(np.isfinite(sample.backbone_points))
+
+
+@pytest.mark.parametrize('section, key, value, named', [
+    ('catheter', 'youngs_modulus', -1.0, 'catheter.youngs_modulus'),
+    ('catheter', 'stiffness_reduction', [0.5], 'catheter.stiffness_reduction'),
+    ('tendons', 'stiffness', 'stiff', 'tendons.stiffness'),
+    ('simulation', 'solref', [0.001, 1.0], 'simulation.solref'),
+    ('catheter', 'inner_diameter', 0.003, 'catheter.inner_diameter'),
+])
+def test_a_bad_property_names_its_field(section, key, value, named):
+    import yaml
+    data = yaml.safe_load(physics_path().read_text())
+    data[section][key] = value
+    with pytest.raises(ValueError, match=named.replace('.', r'\.')):
+        properties_from_dict(data, 2)
+
+
+# Random teleop in the aorta: bend rates and insertion rates held for a while each, the
+# racks from kinematics' tendon map of the integrated (limited) configuration, as
+# kinematics_node makes them.
+teleop_phases = st.lists(
+    st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0),
+              st.floats(-1.0, 1.0), st.floats(0.1, 1.0)),
+    min_size=2, max_size=6)
+
+
+# No shrinking: a session costs seconds; the failing example is printed as generated.
+@settings(max_examples=8, deadline=None, derandomize=True, phases=[Phase.generate],
+          suppress_health_check=[HealthCheck.too_slow])
+@given(phases=teleop_phases, start=st.floats(0.0, 1.0))
+def test_random_teleop_never_escapes_the_aorta(aorta, phases, start):
+    kinematics = aorta.kinematics
+    low, high = aorta.scene.insertion_limits
+    travel = np.array([a.travel for a in aorta.robot.actuators])
+    aorta.engine.reset()
+    q = np.zeros(kinematics.n_dof)
+    insertion = low + start * (high - low)
+    dt, bend_rate, insertion_rate = 0.01, 0.5, 0.01
+    for *rates, insertion_share, duration in phases:
+        for _ in range(int(duration / dt)):
+            q = q + bend_rate * dt * np.asarray(rates[:4])
+            bends = kinematics.bend_angles(q)
+            scale = np.minimum(1.0, kinematics.max_bend / np.maximum(bends, 1e-12))
+            q = (q.reshape(-1, 2) * scale[:, None]).ravel()
+            insertion = float(np.clip(insertion + insertion_rate * dt * insertion_share, low, high))
+            racks = kinematics.racks_from_configuration(q)
+            assert np.all(np.abs(racks) <= travel)
+            sample = aorta.step(racks, insertion, dt)
+            assert sample.healthy, sample.failure
+            assert np.all(np.isfinite(sample.backbone_points))
+            depth = float(np.max(wall_depths(aorta.scene, sample.backbone_points)))
+            assert depth <= WALL_DEPTH_LIMIT, f'backbone {1000 * depth:.2f} mm into a wall at insertion {insertion}'

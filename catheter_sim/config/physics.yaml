@@ -17,8 +17,10 @@ catheter:
   stiffness_reduction: [0.6, 0.8]
   friction: 0.1                # wall friction coefficient, catheter on a wet phantom (guessed;
                                # 0.05-0.1 held in MuJoCo trials of this catheter)
-  joint_damping_time: 0.01     # s, damping / stiffness of each bending joint (guessed: quasi-static
-                               # bending, no material damping is published)
+  joint_damping_time: 0.01     # s, damping / stiffness of each bending joint and of each tendon
+                               # (guessed: no material damping is published; it keeps the bending
+                               # quasi-static, as a catheter in blood moves, and the tip from
+                               # overshooting into a wall)
 tendons:
   # 80 um molybdenum wires (paper, Sect. II-B); E of molybdenum 329 GPa (handbook); about
   # 1.2 m from the catheter tip to the racks (the paper's 1 m catheter plus the Bowden
@@ -29,8 +31,11 @@ tendons:
   # command: 99.8 % at 1e6 N/m for the distal segment).
   inextensible_stiffness: 1.0e+6
   pretension: 0.2              # N in every tendon at the straight pose (guessed: set at assembly)
-  max_tension: 50.0            # N, the largest pull: an 80 um wire of about 2 GPa tensile strength
-                               # (molybdenum wire, handbook) breaks near 10 N
+  # The pull-only actuators' force limit, N: high, so that it never clips (an actuator at its
+  # limit loses the implicit damping of the step, and the light links spin). Not the wire's
+  # strength: an 80 um wire of about 2 GPa tensile strength (molybdenum wire, handbook)
+  # breaks near 10 N.
+  max_tension: 5000.0
 shaft:
   # The passive shaft behind the bending section: straight on the stage's axis (the
   # introducer sheath holds it), moving with the stage; its wall contacts are not modelled.
@@ -43,8 +48,19 @@ motor:
 simulation:
   timestep: 0.002              # s (1-2 ms held stable with the discrete integrator)
   link_length: 0.005           # m: 14 + 10 links for 70 + 50 mm (<= 1.4 mm tip error in trials)
+  # Rotor inertia added to each bending joint, kg m^2: numerical, not physical (a 5 mm link's
+  # own inertia is about 1e-10). It gives the contacts an effective mass: with the links'
+  # own, a wall yields to a tendon's pull and the catheter tunnels through it at rack
+  # speeds above 3 mm/s; with it, 50 mm/s hold (penetration <= 1.1 mm). The bending stays
+  # quasi-static: the free-space tip error does not change.
+  joint_armature: 1.0e-5
   tendon_site_offset: 0.0004   # m either side of a joint (a site at the joint gives no moment)
   wall_thickness: 0.004        # m (1 mm walls leaked in trials, 4 mm held)
   solref: [0.004, 1.0]         # contact time constant (s) and damping ratio, both sides of a pair
   solimp: [0.95, 0.99, 0.0005] # contact impedance: the wall stiffens within 0.5 mm
+  # The fastest a tendon's target moves, m/s (about 13 rad/s of bend). The servos can drive
+  # a rack at 50 mm/s, which would whip the light links through a wall within a step;
+  # kinematics_node never asks more than its rack_speed_limit (1 mm/s). A faster rack is
+  # followed at this speed: the physical bend lags it.
+  max_tendon_speed: 0.01
   escape_depth: 0.003          # m: a backbone point this far into a wall means the physics failed

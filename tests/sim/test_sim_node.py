@@ -155,3 +155,68 @@ def test_insertion_stage_is_commanded_and_reported_beside_the_racks(graph, probe
     commands.publish(rack_command([0.001, 0, 0, 0]))        # racks only: the stage stays
     moved = states.wait_for(lambda m: m.position[0] >= 0.001 - 1e-12, timeout=5.0)
     assert moved.position[4] == pytest.approx(0.02)
+
+
+# -- the physics backend (backend: mujoco) -----------------------------------
+
+def test_physics_backend_publishes_the_physical_shape_and_its_diagnostics(graph, probe):
+    from catheter_msgs.msg import ContactState
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+    graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'aorta', 'insertion_joint': 'insertion'})
+    tips = probe.collect('tip_pose', PoseStamped)
+    backbones = probe.collect('backbone', Path)
+    contacts = probe.collect('contact_state', ContactState)
+    diagnostics = probe.collect('diagnostics', DiagnosticArray)
+    tip = tips.wait_for(timeout=30.0, what='the first tip_pose')
+    assert tip.header.frame_id == 'catheter_base'
+    assert tip.pose.position.z == pytest.approx(0.12, abs=1e-6)     # straight, insertion 0: 70 + 50 mm
+    backbone = backbones.wait_for(timeout=5.0)
+    assert len(backbone.poses) == 26 and backbone.poses[0].pose.position.z == pytest.approx(0.0, abs=1e-9)
+    assert contacts.wait_for(timeout=5.0).max_force == 0.0                # straight on the axis: no wall
+    status = diagnostics.wait_for(lambda m: any(s.name == 'sim_node: physics' for s in m.status), timeout=10.0)
+    physics = next(s for s in status.status if s.name == 'sim_node: physics')
+    assert physics.level == DiagnosticStatus.OK
+    assert 'real_time_factor' in {v.key for v in physics.values}
+
+
+def test_physics_backend_bends_the_catheter_against_the_aorta_wall(graph, probe):
+    from catheter_msgs.msg import ContactState
+    from geometry_msgs.msg import PoseStamped
+    # racks at about kinematics_node's rack_speed_limit (1 mm/s), not the servo's 50 mm/s
+    graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'aorta', 'rate': RATE, 'max_speed': 0.002})
+    tips = probe.collect('tip_pose', PoseStamped)
+    contacts = probe.collect('contact_state', ContactState)
+    commands = probe.publisher('rack_command', JointState)
+    tips.wait_for(timeout=30.0)
+    probe.wait_for_subscribers('rack_command')
+    # both segments to about 38 / 36 deg towards +x: in free space the tip would be 40 mm out,
+    # the aorta's lumen is 10 mm
+    commands.publish(rack_command([0.0005, 0.0, 0.0008, -0.00013]))
+    touching = contacts.wait_for(lambda m: m.max_force > 0.0, timeout=20.0, what='a wall contact')
+    assert touching.contacts[0].wall == 'aorta' and touching.max_penetration < 0.001
+    probe.spin_for(1.0)
+    assert tips.latest.pose.position.x < 0.010       # held inside by the wall
+
+
+@pytest.mark.parametrize('params, named', [
+    ({'backend': 'bullet'}, 'backend'),
+    ({'backend': 'mujoco', 'scene': 'no_such_scene'}, 'scene'),
+    ({'backend': 'mujoco', 'tendons': 'rubber'}, 'tendons'),
+])
+def test_bad_physics_parameter_fails_fast_naming_it(graph, params, named):
+    process = graph.start('sim_node', params=params, expect_exit=True)
+    assert process.wait(timeout=30.0) == 2
+    assert named in process.output()
+
+
+def test_bad_physical_property_stops_it_with_exit_code_2_naming_the_field(graph, tmp_path):
+    import yaml
+    from catheter_sim.physics.properties import physics_path
+    data = yaml.safe_load(physics_path().read_text())
+    data['tendons']['pretension'] = -1.0
+    bad = tmp_path / 'physics.yaml'
+    bad.write_text(yaml.safe_dump(data))
+    process = graph.start('sim_node', params={'backend': 'mujoco', 'physics_file': str(bad)}, expect_exit=True)
+    assert process.wait(timeout=30.0) == 2
+    assert 'tendons.pretension' in process.output()

@@ -1,4 +1,5 @@
-"""Scenes, task evaluation and branch-entry planning on known configurations."""
+"""Scenes, task evaluation (the lumen rule and wall maxima of a physical shape too) and branch-entry
+planning on known configurations."""
 
 import math
 
@@ -8,7 +9,8 @@ import pytest
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
 from catheter_sim.scenes.scene import load_scene, scene_from_dict
-from catheter_sim.scenes.tasks import TaskTracker, branch_entered, entered_branches, ring_crossed
+from catheter_sim.scenes.tasks import (WALL_TOLERANCE, TaskTracker, backbone_wall_depth, branch_entered,
+                                       entered_branches, ring_crossed)
 from catheter_sim.scripted.planning import plan_branch_entry
 
 
@@ -93,3 +95,88 @@ def test_a_bad_scene_is_refused_naming_the_field(change, match):
     data = {'name': 'test', **change}
     with pytest.raises(ValueError, match=match):
         scene_from_dict(data)
+
+
+# -- physical shapes (sim_node's physics backend): the lumen rule and the wall maxima ----------
+
+def lumen_backbone(scene, name, depth=0.02, points=40):
+    """A centreline that stays in the lumen: up the aorta's axis to the branch's origin, then along
+    the branch's axis to ``depth`` (m) past its ostium; and the tip's heading (the branch axis)."""
+    branch = next(b for b in scene.branches if b.name == name)
+    up = np.linspace(0.0, 1.0, points // 2)[:, None] * branch.origin
+    along = branch.origin + np.linspace(0.0, branch.ostium + depth, points // 2)[1:, None] * branch.direction
+    return np.vstack([up, along]), branch.direction
+
+
+def test_a_physical_backbone_in_the_lumen_enters_the_branch(aorta):
+    backbone, heading = lumen_backbone(aorta, 'left_renal')
+    tracker = TaskTracker(aorta)
+    assert tracker.update(0.5, backbone[-1], heading, backbone, penetration=0.0) == ['left_renal']
+    assert tracker.inside == ['left_renal'] and tracker.reached == {'left_renal': 0.5}
+
+
+def test_a_backbone_through_the_aortic_wall_does_not_count(model, aorta):
+    # The free-space pose planned to put the tip in the left renal bends 9 mm through the
+    # aortic wall on the way (the model knows no walls): the tip alone counts it, the lumen rule not.
+    q, insertion = plan_branch_entry(model, aorta, aorta.branches[0])
+    tip, heading = tip_of(model, q, insertion)
+    backbone = model.backbone_points(q, 20, insertion)
+    assert backbone_wall_depth(aorta, backbone) > 0.005
+    physical = TaskTracker(aorta)
+    assert physical.update(0.0, tip, heading, backbone, penetration=0.0) == []
+    assert physical.inside == [] and not physical.reached
+    kinematic = TaskTracker(aorta)
+    assert kinematic.update(0.0, tip, heading) == ['left_renal']
+
+
+@pytest.mark.parametrize('out, counts', [(0.0005, True), (0.0015, False)])
+def test_a_backbone_point_may_be_a_millimetre_into_the_wall(aorta, out, counts):
+    backbone, heading = lumen_backbone(aorta, 'left_renal')
+    backbone[5] = [aorta.vessels[0].radius + out, 0.0, backbone[5][2]]   # pushed sideways, into the wall
+    assert backbone_wall_depth(aorta, backbone) == pytest.approx(out)
+    reached = TaskTracker(aorta).update(0.0, backbone[-1], heading, backbone, penetration=0.0)
+    assert reached == (['left_renal'] if counts else [])
+
+
+def test_a_deep_contact_penetration_holds_a_target_back_until_it_is_shallow(aorta):
+    backbone, heading = lumen_backbone(aorta, 'left_renal')
+    tracker = TaskTracker(aorta)
+    assert tracker.update(0.0, backbone[-1], heading, backbone, penetration=2 * WALL_TOLERANCE) == []
+    assert tracker.inside == []
+    assert tracker.update(0.1, backbone[-1], heading, backbone, penetration=WALL_TOLERANCE) == ['left_renal']
+    # No contact_state known (a shape without contact sensing): the backbone alone decides.
+    assert TaskTracker(aorta).update(0.0, backbone[-1], heading, backbone, penetration=None) == ['left_renal']
+
+
+def test_rings_keep_only_the_penetration_rule():
+    # A ring has no lumen: a backbone outside the vessel around it does not hold it back.
+    scene = scene_from_dict({'name': 'tube_and_ring',
+                             'vessels': [{'name': 'tube', 'start': [0, 0, 0], 'end': [0, 0, 0.3], 'radius': 0.01}],
+                             'rings': [{'name': 'ring', 'center': [0, 0, 0.15], 'inner_radius': 0.008}]})
+    outside = np.array([[0.0, 0.0, 0.0], [0.03, 0.0, 0.08], [0.0, 0.0, 0.16]])
+    assert backbone_wall_depth(scene, outside) > 0.01
+    deep = TaskTracker(scene)
+    deep.update(0.0, [0, 0, 0.14], [0, 0, 1], outside, penetration=0.002)
+    assert deep.update(1.0, [0, 0, 0.16], [0, 0, 1], outside, penetration=0.002) == []
+    clear = TaskTracker(scene)
+    clear.update(0.0, [0, 0, 0.14], [0, 0, 1], outside, penetration=0.0)
+    assert clear.update(1.0, [0, 0, 0.16], [0, 0, 1], outside, penetration=0.0) == ['ring']
+
+
+def test_each_target_keeps_the_largest_force_and_deepest_penetration_on_the_way_to_it(aorta):
+    tracker = TaskTracker(aorta)
+    assert [tracker.wall_maxima(name) for name in tracker.targets] == [(0.0, 0.0)] * 3
+    for force, penetration in [(0.2, 0.0001), (0.5, 0.0003), (0.3, 0.0002)]:   # N, m
+        tracker.record_contact(force, penetration)
+    left, heading = lumen_backbone(aorta, 'left_renal')
+    tracker.update(1.0, left[-1], heading, left, penetration=0.0002)
+    assert tracker.wall_maxima('left_renal') == (0.5, 0.0003)
+    assert tracker.wall_maxima('right_renal') == (0.0, 0.0)   # a new leg starts at the target reached
+    tracker.record_contact(0.1, 0.0008)
+    tracker.record_contact(0.05, 0.0001)
+    assert tracker.wall_maxima('left_renal') == (0.5, 0.0003)   # frozen once reached
+    assert tracker.wall_maxima('right_renal') == tracker.wall_maxima('superior_mesenteric') == (0.1, 0.0008)
+    right, heading = lumen_backbone(aorta, 'right_renal')
+    tracker.update(2.0, right[-1], heading, right, penetration=0.0)
+    assert tracker.wall_maxima('right_renal') == (0.1, 0.0008)
+    assert tracker.wall_maxima('superior_mesenteric') == (0.0, 0.0)

@@ -260,7 +260,7 @@ def parse_args(argv):
                              'through dynamixel-sdk against emulated XL330 servos on a pseudo-terminal')
     parser.add_argument('--backend', choices=BACKENDS, default='mujoco',
                         help="sim_node's handle: mujoco, a physical catheter against the scene's walls "
-                             '(default); kinematic, the racks alone (the model's shape, no walls). '
+                             "(default); kinematic, the racks alone (the model's shape, no walls). "
                              'Ignored with --hardware emulator')
     parser.add_argument('--timeout', type=float, default=None,
                         help='give up after this many seconds (default 150 for replay, none interactive)')

@@ -152,7 +152,8 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
             k = ei / link
             for axis, name in (('1 0 0', 'x'), ('0 1 0', 'y')):
                 lines.append(f'{pad}  <joint name="bend_{b}_{name}" type="hinge" axis="{axis}" '
-                             f'stiffness="{k:.9g}" damping="{k * p.joint_damping_time:.9g}"/>')
+                             f'stiffness="{k:.9g}" damping="{k * p.joint_damping_time:.9g}" '
+                             f'armature="{p.joint_armature:.9g}"/>')
         lines.append(f'{pad}  <geom name="link_{b}" type="capsule" fromto="0 0 0 0 0 {length:.9g}" '
                      f'size="{radius:.9g}" density="{p.density:g}" {CATHETER_CONTACT} {contact}/>')
         lines.extend(f'{pad}  {s}' for s in body_sites[b])
@@ -170,7 +171,8 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
         + ''.join(f'<site site="{s}"/>' for s in tendon_sites[route.name]) + '</spatial>'
         for route in routes)
     actuator_xml = '\n'.join(
-        f'    <position name="{route.name}" tendon="{route.name}" kp="{kp:.9g}" forcelimited="true" '
+        f'    <position name="{route.name}" tendon="{route.name}" kp="{kp:.9g}" kv="{kp * p.joint_damping_time:.9g}" '
+        'forcelimited="true" '
         f'forcerange="{-p.max_tension:g} 0" ctrllimited="false"/>' for route in routes)
     xml = f'''<mujoco model="catheter">
   <compiler angle="radian" autolimits="true"/>

@@ -8,10 +8,15 @@ a wall) it puts the last good state back and says so: a caller never sees a
 NaN.
 """
 
+import logging
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+
+# MuJoCo's warnings (a NaN it reset) go to the log, not to a MUJOCO_LOG.TXT in the working directory;
+# the step that met one is undone and reported by step().
+mujoco.set_mju_user_warning(logging.getLogger('mujoco').warning)
 
 MAX_JOINT_SPEED = 1e3   # rad/s: far beyond any bend a tendon makes; only a diverging step gets there
 
@@ -29,10 +34,12 @@ class Contact:
 class CatheterPhysics:
     """One physical catheter on its stage; deterministic: the same inputs give the same states."""
 
-    def __init__(self, physics_model, kinematics, pretension=0.0, scene=None, escape_depth=None):
+    def __init__(self, physics_model, kinematics, pretension=0.0, scene=None, escape_depth=None,
+                 max_tendon_speed=float('inf')):
         self.pm = physics_model
         self.kinematics = kinematics  # catheter_kinematics.model.CatheterModel of the same robot
         self.pretension = pretension  # N
+        self.max_tendon_speed = max_tendon_speed  # m/s the tendon targets move at most
         self.model = physics_model.model
         self.data = mujoco.MjData(self.model)
         self._shape = mujoco.MjData(physics_model.shape_model)  # scratch: the chain in a constant-curvature pose
@@ -55,6 +62,7 @@ class CatheterPhysics:
         self.time, self._remainder, self.failure, self.failures = 0.0, 0.0, '', 0
         self._racks = None
         self.set_inputs(np.zeros(len(set(self._actuator))), 0.0)
+        self.data.ctrl[:] = self._targets
         mujoco.mj_forward(self.model, self.data)
         mujoco.mj_copyData(self._good, self.model, self.data)
 
@@ -76,7 +84,7 @@ class CatheterPhysics:
         if not np.array_equal(racks, getattr(self, '_racks', None)):
             self._racks = racks.copy()
             lengths = self._chain_lengths(self.kinematics.configuration_from_racks(racks))
-            self.data.ctrl[:] = lengths - self.pretension / self.pm.tendon_stiffness
+            self._targets = lengths - self.pretension / self.pm.tendon_stiffness
         self.data.mocap_pos[self.pm.stage_mocap] = (0.0, 0.0, float(insertion))
 
     def chain_pose(self, q):
@@ -108,21 +116,32 @@ class CatheterPhysics:
         if steps == 0:
             return True
         warnings = self._bad_state_warnings()
-        mujoco.mj_step(self.model, self.data, nstep=steps)
+        self._advance(steps)
         self.time += steps * self.model.opt.timestep
         # MuJoCo resets the state itself when it meets a NaN: that, too, is a step gone wrong
         failure = ('the state was not finite (MuJoCo reset it)' if self._bad_state_warnings() != warnings
                    else self._check())
         if failure:
             self.failure, self.failures = failure, self.failures + 1
-            inputs = self.data.ctrl.copy(), self.data.mocap_pos.copy()
+            stage = self.data.mocap_pos.copy()
             mujoco.mj_copyData(self.data, self.model, self._good)
-            self.data.ctrl[:], self.data.mocap_pos[:] = inputs
+            self.data.mocap_pos[:] = stage
             mujoco.mj_forward(self.model, self.data)
             return False
         self.failure = ''
         mujoco.mj_copyData(self._good, self.model, self.data)
         return True
+
+    def _advance(self, steps):
+        """``steps`` MuJoCo steps, the tendon targets moving towards the racks' at max_tendon_speed."""
+        ctrl = self.data.ctrl
+        if np.array_equal(ctrl, self._targets):
+            mujoco.mj_step(self.model, self.data, nstep=steps)
+            return
+        limit = self.max_tendon_speed * self.model.opt.timestep
+        for _ in range(steps):
+            ctrl[:] = ctrl + np.clip(self._targets - ctrl, -limit, limit)
+            mujoco.mj_step(self.model, self.data)
 
     def _bad_state_warnings(self):
         w = self.data.warning

@@ -32,11 +32,13 @@ class PhysicalProperties:
     torque_constant: float         # N m / A
     timestep: float                # s
     link_length: float             # m
+    joint_armature: float          # kg m^2
     tendon_site_offset: float      # m
     wall_thickness: float          # m
     solref: tuple                  # (s, damping ratio)
     solimp: tuple                  # (dmin, dmax, width m)
     escape_depth: float            # m
+    max_tendon_speed: float        # m/s
 
     @property
     def radius(self):
@@ -73,9 +75,11 @@ _FIELDS = [
     ('motor', 'torque_constant', 'torque_constant', 0.0, 100.0),
     ('simulation', 'timestep', 'timestep', 0.0, 0.01),
     ('simulation', 'link_length', 'link_length', 0.0, 0.1),
+    ('simulation', 'joint_armature', 'joint_armature', -1e-12, 1.0),
     ('simulation', 'tendon_site_offset', 'tendon_site_offset', 0.0, 0.01),
     ('simulation', 'wall_thickness', 'wall_thickness', 0.0, 0.05),
     ('simulation', 'escape_depth', 'escape_depth', 0.0, 0.1),
+    ('simulation', 'max_tendon_speed', 'max_tendon_speed', 0.0, 10.0),
 ]
 _LISTS = [
     ('catheter', 'stiffness_reduction', 'stiffness_reduction', None, 0.0, 0.99),

@@ -94,7 +94,8 @@ class PhysicalCatheter:
         self.pieces = pieces
         self.model = build_physics_model(robot, properties, pieces, tendons, link_length)
         self.engine = CatheterPhysics(self.model, self.kinematics, properties.pretension,
-                                      scene if pieces else None, properties.escape_depth)
+                                      scene if pieces else None, properties.escape_depth,
+                                      properties.max_tendon_speed)
         self.stepped = 0.0       # s of physics since the last real_time_factor()
         self.spent = 0.0         # s of wall time spent stepping since then
 

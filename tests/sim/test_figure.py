@@ -1,0 +1,94 @@
+"""The demo's figure and summary from recorded sessions, kinematic and physical (no graph)."""
+
+import io
+import math
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+from catheter_kinematics.model import CatheterModel
+from catheter_kinematics.robot import default
+from catheter_msgs.msg import TaskProgress
+from catheter_sim.bringup.demo import StatusLine, keep_sampled, summary_table
+from catheter_sim.bringup.figure import save_figure, snapshots, tube_outline
+from catheter_sim.scenes.scene import load_scene
+from catheter_sim.scripted.planning import plan_branch_entry
+
+
+@pytest.fixture(scope='module')
+def session():
+    """A scripted bend into the left renal: catheter_state samples and the backbones and contacts
+    the physics would have published for it."""
+    scene = load_scene('aorta')
+    model = CatheterModel(default())
+    q, insertion = plan_branch_entry(model, scene, scene.branches[0])
+    samples = [(0.5 * k, q * k / 10, insertion * k / 10) for k in range(11)]   # (s, rad, m)
+    backbones = [(t, model.backbone_points(qk, 12, ins)) for t, qk, ins in samples]
+    contacts = [(2.0, 0.0095, 0.0, 0.09, 0.3), (3.0, 0.010, 0.001, 0.10, 1.2)]   # (s, x, y, z m, N)
+    return scene, samples, backbones, contacts
+
+
+def png_rows(path):
+    assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    return matplotlib.image.imread(path).shape[0]
+
+
+def test_the_kinematic_and_the_physical_figures_are_written(tmp_path, session):
+    scene, samples, backbones, contacts = session
+    save_figure(tmp_path / 'kinematic.png', scene, samples, {'left_renal'})
+    save_figure(tmp_path / 'physical.png', scene, samples, {'left_renal'}, backbones, contacts)
+    save_figure(tmp_path / 'empty.png', load_scene('rings'), [], (), [], [])
+    assert png_rows(tmp_path / 'kinematic.png') > 100
+    assert png_rows(tmp_path / 'physical.png') > 100
+    assert png_rows(tmp_path / 'empty.png') > 100
+
+
+def test_snapshots_take_one_every_period_and_the_last(session):
+    _, samples, backbones, _ = session
+    chosen = snapshots(backbones, period=2.0)
+    assert len(chosen) == 4 and chosen[-1][0] is backbones[-1][1]   # at 0, 2, 4 s and the final pose
+    assert [len(c) for c in snapshots(samples)] == [2] * 4
+
+
+def test_a_tube_outline_is_its_two_walls_a_radius_either_side_of_its_axis():
+    walls = tube_outline([0.0, 5.0, 0.0], [0.03, 5.0, 0.04], 0.002, h=0)   # seen in x-z; y ignored
+    axis = np.array([0.6, 0.8])
+    for wall, side in zip(walls, (-1, 1)):
+        np.testing.assert_allclose(wall[1] - wall[0], [0.03, 0.04])
+        assert axis[0] * wall[0][1] - axis[1] * wall[0][0] == pytest.approx(side * 0.002)   # signed distance
+    assert tube_outline([0, 0, 0.1], [0, 0.05, 0.1], 0.002, h=0) is None   # end-on in x-z
+
+
+def test_samples_stay_a_period_apart_and_the_newest_is_kept():
+    kept = []
+    for t in np.arange(0.0, 1.0, 0.01):
+        keep_sampled(kept, (float(t), 'pose'), period=0.1)
+    times = [t for t, _ in kept]
+    assert np.all(np.diff(times[:-1]) >= 0.1 - 1e-9) and times[-1] == pytest.approx(0.99)
+
+
+def progress(physical):
+    return TaskProgress(scene='aorta', targets=['left_renal', 'right_renal', 'superior_mesenteric'],
+                        reached=[True, False, False], reached_after=[3.2, math.nan, math.nan],
+                        max_wall_force=[0.45, 0.1, 0.1] if physical else [0.0] * 3,
+                        max_penetration=[0.0003, 0.0, 0.0] if physical else [0.0] * 3, physical=physical)
+
+
+def test_the_summary_adds_wall_force_and_depth_for_a_physical_session():
+    scene = load_scene('aorta')
+    kinematic = summary_table(progress(False), scene).splitlines()
+    assert kinematic[0].split() == ['target', 'reached', 'after', '(s)']
+    physical = summary_table(progress(True), scene).splitlines()
+    assert physical[0].split()[-4:] == ['wall', '(N)', 'depth', '(mm)']
+    assert physical[1].split() == ['left_renal', 'yes', '3.2', '0.45', '0.30']
+    assert summary_table(None, scene).splitlines()[1].split() == ['left_renal', 'NO', 'nan']
+
+
+def test_the_status_line_shows_the_real_time_factor_when_known():
+    out = io.StringIO()
+    line = StatusLine(out)
+    line.show(10.0, None, None, real_time_factor=2.34)
+    line.show(20.0, None, None)
+    first, second = out.getvalue().splitlines()
+    assert first.endswith('rtf 2.3x') and 'rtf' not in second

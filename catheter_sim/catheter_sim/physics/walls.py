@@ -408,9 +408,10 @@ def check_walls(scene, pieces, catheter_diameter, settings=WallSettings()):
 def wall_depths(scene, points):
     """How far (m) each point ((N, 3) m, catheter_base) is outside every lumen.
 
-    0 inside some vessel's or branch's lumen, beyond a vessel's open end
-    plane, or outside every tube's axial extent (open space); else the
-    distance beyond the nearest tube's lumen surface.
+    0 inside some vessel's or branch's lumen, beyond a vessel's end planes
+    or a branch's far end (no wall stands there), or outside every tube's
+    axial extent (open space); else the distance beyond the nearest tube's
+    lumen surface.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     depth = np.full(len(points), np.inf)
@@ -420,11 +421,10 @@ def wall_depths(scene, points):
         radial = np.linalg.norm(rel - s[:, None] * tube.axis, axis=1)
         within = (s >= 0.0) & (s <= tube.length)
         outside = np.maximum(radial - tube.radius, 0.0)
-        if tube.open_beyond_ends:
-            # no wall stands beyond an open end: the space past its end plane is open
-            tube_depth = np.where(within, outside, 0.0)
-        else:
-            tube_depth = np.where(within, outside, np.inf)
+        # no wall stands beyond an open end: the space past a vessel's end planes, and past a
+        # branch's far end, is open (a branch's near end is inside its parent)
+        beyond = (s < 0.0) | (s > tube.length) if tube.open_beyond_ends else s > tube.length
+        tube_depth = np.where(within, outside, np.where(beyond, 0.0, np.inf))
         depth = np.minimum(depth, tube_depth)
     return np.where(np.isinf(depth), 0.0, depth)
 

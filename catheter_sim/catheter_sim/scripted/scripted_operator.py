@@ -5,7 +5,12 @@ with the stage's forward/back: it knows where the catheter must be for each
 target (``planning``), commands bending rates and insertion rate towards it,
 watches the measured state, and after each target straightens, retracts and
 goes on to the next. Closed loop on the measured configuration, so the
-session reaches its targets however the machine's timing varies. No rclpy.
+session reaches its targets however the machine's timing varies.
+
+Given the model and the scene, it also carries the tip-guided strategy of
+``guided_entry`` (for the physics backend, where the walls decide where the
+tip goes): a step with a measured ``tip_pose`` is steered by it. Without a
+tip pose it is the kinematic plan above, unchanged. No rclpy.
 """
 
 import enum
@@ -14,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from catheter_kinematics.inverse import solve_tip_pose
+from catheter_sim.scripted.guided_entry import GuidedOperator, GuidedPhase, GuidedSettings
 from catheter_sim.scripted.planning import plan_branch_entry
 
 
@@ -22,6 +28,11 @@ class Phase(enum.Enum):
     DWELL = 'dwell'          # hold at the target until the evaluator has seen it
     RETRACT = 'retract'      # straighten and pull back before the next target
     DONE = 'done'
+
+
+# The tip-guided strategy's phases, as the coarse phases of this operator.
+_COARSE = {GuidedPhase.DWELL: Phase.DWELL, GuidedPhase.DONE: Phase.DONE,
+           GuidedPhase.RETREAT: Phase.RETRACT, GuidedPhase.BACK_OUT: Phase.RETRACT}
 
 
 @dataclass(frozen=True)
@@ -75,15 +86,28 @@ class ScriptedOperator:
     Rings are threaded in one sweep: the operator keeps the stage moving
     forward from ring to ring without retracting. Branches need a retract
     (straighten, pull back) between them.
+
+    With ``model`` and ``scene``, a step given the measured ``tip_pose``
+    is steered by :class:`~catheter_sim.scripted.guided_entry.GuidedOperator`
+    (``guided``; ``log`` takes its lines on failed attempts); ``phase`` and
+    ``current`` then follow it. Decide once per session: either every step
+    has a tip pose or none has.
     """
 
-    def __init__(self, waypoints, settings=OperatorSettings(), retract_between=True):
+    def __init__(self, waypoints, settings=OperatorSettings(), retract_between=True, model=None, scene=None,
+                 log=None):
         self.waypoints = list(waypoints)
         self.settings = settings
         self.retract_between = retract_between
         self.index = 0
         self.phase = Phase.APPROACH if self.waypoints else Phase.DONE
         self._dwell_started = None
+        self.guided = None
+        if model is not None and scene is not None:
+            self.guided = GuidedOperator(model, scene, self.waypoints,
+                                         GuidedSettings(max_bend_rate=settings.max_bend_rate,
+                                                        max_insertion_rate=settings.max_insertion_rate,
+                                                        dwell_time=settings.dwell_time), log)
 
     @property
     def current(self):
@@ -97,11 +121,19 @@ class ScriptedOperator:
                    and abs(insertion_goal - insertion) <= s.insertion_tolerance)
         return bend, stage, arrived
 
-    def step(self, time, q, insertion, reached):
+    def step(self, time, q, insertion, reached, tip_pose=None):
         """Rates (bend rates rad/s, insertion rate m/s) for this sample.
 
         ``reached`` is the set of targets the evaluator has counted so far.
+        ``tip_pose`` (4x4, catheter_base): the measured tip, from the physics
+        backend; with it (and a model and scene given) the tip-guided
+        strategy steers.
         """
+        if tip_pose is not None and self.guided is not None:
+            bend, stage = self.guided.step(time, q, insertion, reached, tip_pose)
+            self.index = self.guided.index
+            self.phase = _COARSE.get(self.guided.phase, Phase.APPROACH)
+            return bend, stage
         q = np.asarray(q, dtype=float)
         zero = (np.zeros_like(q), 0.0)
         if self.phase is Phase.DONE:

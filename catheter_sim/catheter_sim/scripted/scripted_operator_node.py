@@ -5,12 +5,21 @@ Plans one pose per target at start (see ``catheter_sim.scripted.scripted_operato
 evaluator's ``task_progress`` into ``bend_velocity`` commands (bend mode,
 with the stage's insertion rate), as a surgeon with one stick per segment
 would. When every target is reached it sends one zero command and idles.
+
+With the physics backend (sim_node publishing ``tip_pose``), the walls decide
+where the tip goes: the operator then closes its loop on the measured tip
+pose (``catheter_sim.scripted.guided_entry``). It decides once, at start:
+after the first ``catheter_state`` it waits up to ``tip_pose_wait`` s for a
+tip pose; without one it steers the kinematic plan. A tip pose that is not
+finite (or not a unit quaternion) is refused with a rate-limited warning and
+the last good one holds.
 Like a gamepad's deadman press, it starts with zero commands (they arm
 kinematics_node), and if kinematics_node holds while it commands motion (a
 command timeout on a starved machine disarmed it) it sends a zero again.
 """
 
 import numpy as np
+from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 
 from catheter_common.entry import run
@@ -19,6 +28,7 @@ from catheter_common.qos import COMMAND_QOS, STATE_QOS
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import BendVelocity, CatheterState, TaskProgress
 from catheter_sim.scenes.scene import load_scene
+from catheter_sim.scripted.guided_entry import tip_pose_matrix
 from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
 
@@ -29,6 +39,9 @@ PARAMETERS = {
     'max_bend_rate': Param(0.5, 'Largest commanded bending rate per component, rad/s.', min=0.01, max=5.0),
     'max_insertion_rate': Param(0.01, 'Largest commanded insertion rate, m/s.', min=1e-4, max=0.1),
     'dwell_time': Param(0.5, 'Time held at each target, s.', min=0.0, max=10.0),
+    'tip_pose_wait': Param(2.0, 'Time after the first catheter_state to wait for a tip_pose (physics '
+                                'backend: steer on the tip) before steering the kinematic plan, s.',
+                           min=0.0, max=30.0),
 }
 ARMING_TICKS = 5       # zero commands sent once kinematics_node listens, before the first motion
 REARM_AFTER = 0.3      # s of 'hold' while commanding motion before sending a zero again
@@ -47,8 +60,12 @@ class OperatorNode(Node):
             raise ConfigurationError(f"parameter 'scene' ({p.scene}): {exc}") from None
         settings = OperatorSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate,
                                     dwell_time=p.dwell_time)
-        self.operator = ScriptedOperator(waypoints, settings, retract_between=not scene.rings)
+        self.operator = ScriptedOperator(waypoints, settings, retract_between=not scene.rings,
+                                         model=model, scene=scene, log=self.get_logger().warning)
         self.state = None
+        self.tip_pose = None       # 4x4: the last good measured tip pose
+        self.guided = None         # None: not decided yet; True: steer on the tip pose
+        self.first_state = None    # ns: when the first catheter_state came
         self.reached = set()
         self.finished = False
         self.zeros_left = ARMING_TICKS
@@ -57,11 +74,21 @@ class OperatorNode(Node):
         self.commands = self.create_publisher(BendVelocity, 'bend_velocity', COMMAND_QOS)
         self.create_subscription(CatheterState, 'catheter_state', self.on_state, STATE_QOS)
         self.create_subscription(TaskProgress, 'task_progress', self.on_progress, STATE_QOS)
+        self.create_subscription(PoseStamped, 'tip_pose', self.on_tip_pose, STATE_QOS)
         self.create_timer(1.0 / p.rate, self.on_tick)
         self.get_logger().info(f'scene {scene.name}: planned {[w.target for w in waypoints]}')
 
     def on_state(self, message):
+        if self.first_state is None:
+            self.first_state = self.get_clock().now().nanoseconds
         self.state = message
+
+    def on_tip_pose(self, message):
+        p, o = message.pose.position, message.pose.orientation
+        try:
+            self.tip_pose = tip_pose_matrix((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
+        except ValueError as exc:
+            self.get_logger().warning(f'tip_pose refused: {exc}', throttle_duration_sec=1.0)
 
     def on_progress(self, message):
         self.reached = {name for name, done in zip(message.targets, message.reached) if done}
@@ -72,12 +99,27 @@ class OperatorNode(Node):
                 or self.finished:
             return
         now = self.get_clock().now()
+        if self.guided is None:
+            waited = (now.nanoseconds - self.first_state) * 1e-9 if self.first_state is not None else 0.0
+            if self.tip_pose is not None:
+                self.guided = True
+                self.get_logger().info('tip_pose received: steering on the measured tip')
+            elif waited >= self.params.tip_pose_wait:
+                self.guided = False
+                self.get_logger().info('no tip_pose: steering the kinematic plan')
+            else:
+                return
         if self._send_zero(state, now):
             return
         q = np.array([[s.u, s.v] for s in state.measured]).ravel()
-        before = self.operator.phase
-        bend, stage = self.operator.step(now.nanoseconds * 1e-9, q, state.insertion_measured, self.reached)
-        if self.operator.phase is not before:
+        guided = self.operator.guided if self.guided else None
+        before = guided.phase if guided else self.operator.phase
+        bend, stage = self.operator.step(now.nanoseconds * 1e-9, q, state.insertion_measured, self.reached,
+                                         tip_pose=self.tip_pose if self.guided else None)
+        if guided and guided.phase is not before:
+            target = guided.current.target if guided.current else '-'
+            self.get_logger().info(f'{guided.phase.value} ({target})')
+        elif not guided and self.operator.phase is not before:
             target = self.operator.current.target if self.operator.current else '-'
             self.get_logger().info(f'{self.operator.phase.value} ({target})')
         message = BendVelocity(u_rate=bend[0::2].tolist(), v_rate=bend[1::2].tolist(), insertion_rate=stage)
@@ -86,7 +128,11 @@ class OperatorNode(Node):
         self.moving = bool(np.any(bend) or stage)
         if self.operator.phase is Phase.DONE:
             self.finished = True
-            self.get_logger().info('every target reached')
+            gave_up = self.operator.guided.gave_up if self.guided else {}
+            if gave_up:
+                self.get_logger().warning(f'done; given up: {gave_up}')
+            else:
+                self.get_logger().info('every target reached')
 
     def on_exit(self):
         """An operator that stops lets go: one zero while moving (run() waits for its acknowledgement)."""

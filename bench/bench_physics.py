@@ -1,0 +1,144 @@
+"""Cost of the physical catheter (sim_node's mujoco backend): prints numbers; not a test.
+
+    .venv/bin/python -m bench.bench_physics [--quick] [--json FILE]
+
+For 24 and 48 links (5 and 2.5 mm), in free space and in the aorta's walls:
+
+1. in-process: the physics alone, driven as a clinician enters the left renal
+   artery (the distal bend, a slide up the wall, the proximal bend, into the
+   branch): the CPU per MuJoCo step, the real-time factor (physics s per s of
+   the thread's CPU and of the wall clock), the contacts per step;
+2. sim_node as a process at 100 Hz following the same session's rack
+   commands from the bench's node: its CPU (share of one core) and the
+   real-time factor it reports in its diagnostics.
+"""
+
+import argparse
+import json
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+
+from bench.bench_graph import cpu_mark, cpu_since
+from catheter_common.discovery import apply_discovery_default
+from catheter_common.qos import COMMAND_QOS, DIAGNOSTICS_QOS
+from catheter_kinematics.robot import default as default_robot
+from catheter_sim.bringup.observer import PrivateNode
+from catheter_sim.bringup.processes import ProcessGroup
+from catheter_sim.physics.properties import load_properties
+from catheter_sim.physics.simulation import PhysicalCatheter
+from catheter_sim.scenes.scene import load_scene
+
+DOMAIN_ID = 97
+LINK_LENGTHS = {24: 0.005, 48: 0.0025}   # links -> m
+STEP = 0.01                               # s per call, sim_node's 100 Hz
+SEGMENT_FRAMES = (0.0, math.pi / 4)       # the default robot's segment frames
+
+
+def renal_session(kinematics):
+    """(racks m, insertion m) every STEP s: the wall-guided entry into the left renal artery."""
+    def towards_x(theta_1, theta_2):
+        return np.array([theta_1, 0.0, theta_2 * math.cos(-SEGMENT_FRAMES[1]),
+                         theta_2 * math.sin(-SEGMENT_FRAMES[1])])
+    plan = [(towards_x(0.0, 0.0), -0.035, 3.5), (towards_x(0.0, 0.628), -0.035, 1.5),
+            (towards_x(0.0, 0.628), 0.06, 9.5), (towards_x(0.66, 0.628), 0.06, 1.5),
+            (towards_x(0.66, 0.628), 0.08, 2.0)]
+    q, insertion, samples = np.zeros(4), 0.0, []
+    for goal, insertion_goal, seconds in plan:
+        for _ in range(int(round(seconds / STEP))):
+            q = q + np.clip(goal - q, -0.5 * STEP, 0.5 * STEP)
+            insertion += float(np.clip(insertion_goal - insertion, -0.01 * STEP, 0.01 * STEP))
+            samples.append((kinematics.racks_from_configuration(q), insertion))
+    return samples
+
+
+def in_process(links, walls, quick):
+    robot, scene = default_robot(), load_scene('aorta') if walls else None
+    catheter = PhysicalCatheter(robot, load_properties(robot.n_segments), scene,
+                                insertion_range=(-0.05, 0.20), link_length=LINK_LENGTHS[links])
+    session = renal_session(catheter.kinematics)
+    if quick:
+        session = session[:len(session) // 2]
+    contacts = 0
+    cpu, wall = time.thread_time(), time.perf_counter()
+    for racks, insertion in session:
+        contacts += len(catheter.step(racks, insertion, STEP).contacts)
+    cpu, wall = time.thread_time() - cpu, time.perf_counter() - wall
+    physics = len(session) * STEP
+    steps = physics / catheter.properties.timestep
+    return {'links': catheter.n_links, 'walls': len(catheter.pieces), 'physics_s': physics,
+            'step_cpu_us': cpu / steps * 1e6, 'rtf_cpu': physics / cpu, 'rtf_wall': physics / wall,
+            'contacts_per_step': contacts / len(session), 'undone': catheter.engine.failures}
+
+
+def as_process(group, links, walls, quick):
+    """sim_node at 100 Hz following the renal session's racks; its CPU and reported real-time factor."""
+    params = {'backend': 'mujoco', 'scene': 'aorta' if walls else '', 'link_length': LINK_LENGTHS[links],
+              'insertion_joint': 'insertion', 'insertion_limits': [-0.05, 0.20], 'max_speed': 0.002}
+    process = group.start('sim_node', params=params, name=f'sim_node-{links}-{walls}')
+    node = PrivateNode('bench_physics', group.domain_id, group)
+    try:
+        states, factors = [], []
+        node.node.create_subscription(JointState, 'joint_states', states.append, 10)
+        node.node.create_subscription(DiagnosticArray, 'diagnostics', lambda m: factors.extend(
+            float(v.value) for s in m.status if s.name.endswith('physics') for v in s.values
+            if v.key == 'real_time_factor'), DIAGNOSTICS_QOS)
+        commands = node.node.create_publisher(JointState, 'rack_command', COMMAND_QOS)
+        node.wait_until(lambda: states and commands.get_subscription_count() > 0, 60.0, 'sim_node')
+        robot = default_robot()
+        session = renal_session(PhysicalCatheter(robot, load_properties(2)).kinematics)
+        session = session[:len(session) // 2] if quick else session
+        names = [a.name for a in robot.actuators] + ['insertion']
+        mark = cpu_mark({'sim_node': process})
+        start = time.monotonic()
+        for i, (racks, insertion) in enumerate(session):
+            commands.publish(JointState(name=names, position=[*map(float, racks), insertion]))
+            node.spin_for(max(0.0, start + (i + 1) * STEP - time.monotonic()))
+        cpu, seconds = cpu_since(mark, {'sim_node': process})
+        node.spin_for(1.5)   # one more diagnostics period
+        finite = [f for f in factors if math.isfinite(f)]
+        return {'cpu': cpu['sim_node'], 'seconds': seconds,
+                'reported_rtf': float(np.median(finite)) if finite else math.nan}
+    finally:
+        node.close()
+        group.stop(process)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='the first half of each session')
+    parser.add_argument('--json', help='write the results to this file')
+    parser.add_argument('--domain-id', type=int, default=DOMAIN_ID)
+    args = parser.parse_args(argv)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    apply_discovery_default()
+    results = {'load_before': os.getloadavg(), 'runs': []}
+    with tempfile.TemporaryDirectory(prefix='bench_physics-') as tmp:
+        group = ProcessGroup(args.domain_id, Path(tmp))
+        try:
+            for links in LINK_LENGTHS:
+                for walls in (False, True):
+                    print(f'physics, {links} links, {"aorta" if walls else "free space"}', flush=True)
+                    run = {'walls_scene': 'aorta' if walls else '', **in_process(links, walls, args.quick)}
+                    run['sim_node'] = as_process(group, links, walls, args.quick)
+                    print('  ' + json.dumps(run), flush=True)
+                    results['runs'].append(run)
+        finally:
+            group.close()
+    results['load_after'] = os.getloadavg()
+    text = json.dumps(results, indent=1, default=float)
+    if args.json:
+        Path(args.json).write_text(text)
+    else:
+        print(text)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

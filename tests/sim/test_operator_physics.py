@@ -1,0 +1,149 @@
+"""The scripted operator reaches every target of both scenes on the physical catheter.
+
+The offline loop of the physics backend, without ROS: every 10 ms the
+operator's rates are integrated into the configuration (bend clipped to the
+limits) and the insertion (clipped to the scene's), the physics steps, and
+the evaluator (TaskTracker, with the lumen rule) is fed the physical tip and
+backbone. The operator closes its loop on the physical tip pose.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from catheter_kinematics.robot import default
+from catheter_sim.physics.properties import load_properties
+from catheter_sim.physics.simulation import PhysicalCatheter
+from catheter_sim.scenes.scene import load_scene
+from catheter_sim.scenes.tasks import TaskTracker, backbone_wall_depth, heading_error
+from catheter_sim.scripted.guided_entry import GuidedOperator, GuidedSettings
+from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
+                                                     plan_session)
+
+DT = 0.01                 # s, the command and evaluation period
+SESSION_LIMIT = 120.0     # s of simulated time a session may take
+
+
+def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings()):
+    """Run the scripted operator on ``physical`` until done; (tracker, operator, record)."""
+    model = physical.kinematics
+    lines = []
+    operator = ScriptedOperator(plan_session(model, scene), settings, retract_between=not scene.rings,
+                                model=model, scene=scene, log=lines.append)
+    tracker = TaskTracker(scene)
+    q, insertion = np.zeros(model.n_dof), 0.0
+    sample = physical.step(model.racks_from_configuration(q), insertion, DT)
+    record = {'at_reach': {}, 'max_force': 0.0, 'max_penetration': 0.0, 'max_wall_depth': 0.0,
+              'log': lines, 'rates_ok': True}
+    time = 0.0
+    while time < limit and operator.phase is not Phase.DONE:
+        pose, backbone = sample.tip_pose, sample.backbone_points
+        force = max((c.force for c in sample.contacts), default=0.0)
+        penetration = max((c.penetration for c in sample.contacts), default=0.0)
+        record['max_force'] = max(record['max_force'], force)
+        record['max_penetration'] = max(record['max_penetration'], penetration)
+        record['max_wall_depth'] = max(record['max_wall_depth'], backbone_wall_depth(scene, backbone))
+        tracker.record_contact(force, penetration)
+        for name in tracker.update(time, pose[:3, 3], pose[:3, 2], backbone, penetration):
+            record['at_reach'][name] = (pose.copy(), insertion)
+        bend, stage = operator.step(time, q, insertion, set(tracker.reached), tip_pose=pose)
+        record['rates_ok'] &= bool(np.all(np.abs(bend) <= settings.max_bend_rate + 1e-12)
+                                   and abs(stage) <= settings.max_insertion_rate + 1e-12)
+        q = _clip_bend(model, q + bend * DT)
+        insertion = float(np.clip(insertion + stage * DT, *scene.insertion_limits))
+        sample = physical.step(model.racks_from_configuration(q), insertion, DT)
+        time += DT
+    record['time'] = time
+    return tracker, operator, record
+
+
+def _clip_bend(model, q):
+    q = q.reshape(-1, 2)
+    angles = np.linalg.norm(q, axis=1)
+    scale = np.where(angles > model.max_bend, model.max_bend / np.maximum(angles, 1e-12), 1.0)
+    return (q * scale[:, None]).ravel()
+
+
+def branch_numbers(scene, name, pose):
+    """(depth past the ostium m, heading error deg) of a tip pose in branch ``name``."""
+    branch = next(b for b in scene.branches if b.name == name)
+    s = float(np.dot(pose[:3, 3] - branch.origin, branch.direction))
+    return s - branch.ostium, math.degrees(heading_error(pose[:3, 2], branch.direction))
+
+
+def _physical(scene_name):
+    robot = default()
+    scene = load_scene(scene_name)
+    return PhysicalCatheter(robot, load_properties(robot.n_segments), scene,
+                            insertion_range=scene.insertion_limits), scene
+
+
+@pytest.fixture(scope='module')
+def aorta_session():
+    physical, scene = _physical('aorta')
+    return (scene, *run_session(physical, scene))
+
+
+@pytest.fixture(scope='module')
+def rings_session():
+    physical, scene = _physical('rings')
+    return (scene, *run_session(physical, scene))
+
+
+@pytest.mark.parametrize('target', ['left_renal', 'right_renal', 'superior_mesenteric'])
+def test_every_aorta_branch_is_entered_on_the_physics(aorta_session, target):
+    scene, tracker, operator, record = aorta_session
+    assert target in tracker.reached, (record['log'], operator.guided.gave_up)
+    depth, error = branch_numbers(scene, target, record['at_reach'][target][0])
+    assert depth > 0.0 and error <= math.degrees(scene.heading_tolerance)
+
+
+def test_the_aorta_session_ends_in_bounded_time_within_the_limits(aorta_session):
+    scene, tracker, operator, record = aorta_session
+    assert operator.phase is Phase.DONE and tracker.done
+    assert record['time'] < SESSION_LIMIT
+    assert record['rates_ok']
+    assert not operator.guided.gave_up
+
+
+@pytest.mark.parametrize('target', ['ring_1', 'ring_2', 'ring_3'])
+def test_every_ring_is_threaded_on_the_physics(rings_session, target):
+    scene, tracker, operator, record = rings_session
+    assert target in tracker.reached, (record['log'], operator.guided.gave_up)
+
+
+def test_the_ring_course_is_threaded_in_order_in_bounded_time(rings_session):
+    scene, tracker, operator, record = rings_session
+    assert list(tracker.reached) == scene.targets
+    assert operator.phase is Phase.DONE and record['time'] < SESSION_LIMIT
+    assert record['rates_ok']
+
+
+# -- the strategy's logic, without the physics -------------------------------
+
+def test_a_bad_tip_pose_holds_still():
+    from catheter_kinematics.model import CatheterModel
+    model = CatheterModel(default())
+    scene = load_scene('aorta')
+    operator = GuidedOperator(model, scene, plan_session(model, scene), GuidedSettings())
+    pose = np.eye(4)
+    pose[0, 3] = math.nan
+    bend, stage = operator.step(0.0, np.zeros(model.n_dof), 0.0, set(), pose)
+    assert not np.any(bend) and stage == 0.0
+    bend, stage = operator.step(0.01, np.zeros(model.n_dof), 0.0, set(), np.eye(4))
+    assert stage < 0.0   # a good pose: back to the start under the renal ostia
+
+
+def test_without_a_tip_pose_the_kinematic_plan_steers_unchanged():
+    from catheter_kinematics.model import CatheterModel
+    model = CatheterModel(default())
+    scene = load_scene('aorta')
+    plain = ScriptedOperator(plan_session(model, scene))
+    carrying = ScriptedOperator(plan_session(model, scene), model=model, scene=scene)
+    q, insertion = np.zeros(model.n_dof), 0.0
+    for step in range(300):
+        a = plain.step(step * DT, q, insertion, set())
+        b = carrying.step(step * DT, q, insertion, set())
+        assert np.array_equal(a[0], b[0]) and a[1] == b[1] and plain.phase is carrying.phase
+        q, insertion = q + a[0] * DT, insertion + a[1] * DT

@@ -22,7 +22,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-SCRIPTS = ('bench_model.py', 'bench_bus.py', 'bench_graph.py', 'bench_faults.py')
+SCRIPTS = ('bench_model.py', 'bench_bus.py', 'bench_graph.py', 'bench_faults.py', 'bench_physics.py')
 
 
 def machine():
@@ -163,6 +163,21 @@ def table_rows(results):
         rows.append(('', 'bytes per cycle without faults, before / after the injections',
                      f"{before['bytes_per_cycle']:.1f} / {after['bytes_per_cycle']:.1f} B",
                      f"{before['expected_with_status']:.1f} B", ''))
+    rows += physics_rows(results.get('physics'))
+    return rows
+
+
+def physics_rows(physics):
+    """sim_node's physics backend: a MuJoCo step, the real-time factor and sim_node's CPU."""
+    rows = []
+    for index, run in enumerate(physics['runs'] if physics else []):
+        where = f"{run['walls']} wall pieces" if run['walls'] else 'free space'
+        node = run['sim_node']
+        rows.append(('7 physics' if index == 0 else '',
+                     f"{run['links']} links, {where}: step CPU us / real-time factor "
+                     f"(in process; sim_node reports) / sim_node CPU at 100 Hz",
+                     f"{run['step_cpu_us']:.0f} us / {run['rtf_wall']:.1f} x ({node['reported_rtf']:.1f} x) / "
+                     f"{_pct(node['cpu'])}", 'RTF >= 2', _yes(run['rtf_wall'] >= 2.0)))
     return rows
 
 

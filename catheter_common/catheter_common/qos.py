@@ -74,4 +74,10 @@ CONTRACT_QOS = {
     'joint_states': STATE_QOS,
     'catheter_state': STATE_QOS,
     'diagnostics': DIAGNOSTICS_QOS,
+    # sim_node's physics backend: the physical tip, backbone and wall contacts are state,
+    # latched like joint_states (a late subscriber gets the latest at once)
+    'tip_pose': STATE_QOS,
+    'backbone': STATE_QOS,
+    'contact_state': STATE_QOS,
+    'contact_markers': STATE_QOS,
 }

@@ -9,13 +9,14 @@
 # 51.5 deg, iliac 40.5 deg), measured from the direction the catheter
 # advances in: the turn the tip must make. Heights, radii and lengths are
 # our choice, within adult anatomy (aorta 20 mm wide, renals and SMA 6-7 mm
-# wide, 8 cm of each modelled). In free space, a 12 cm bending section that
-# turns 50-65 deg moves its tip 4.5-6 cm sideways, so the tip enters a branch
-# 4-6 cm past the ostium: the phantom's walls, which guide a real catheter
-# in, are not simulated.
-# Simplification: no contact with the vessel walls; a branch counts as entered
-# when the tip is inside its lumen, past the ostium, heading along its axis
-# within heading_tolerance_deg.
+# wide, 8 cm of each modelled).
+# On the kinematic backend nothing touches the walls: a branch counts as
+# entered when the tip is inside its lumen, past the ostium, heading along
+# its axis within heading_tolerance_deg, and in free space a 12 cm bending
+# section that turns 50-65 deg enters 4-6 cm past the ostium, its backbone
+# through the wall. On the physics backend (sim_node backend: mujoco) this
+# file also gives the walls (4 mm thick, the ostia open) and a target counts
+# only while no backbone point is more than 1 mm into a wall.
 name: aorta
 description: Abdominal aorta with both renal arteries, the SMA and the iliac bifurcation
 heading_tolerance_deg: 20.0

@@ -7,9 +7,11 @@
 # Frame catheter_base, metres: z along the straight catheter (the stage's
 # direction), x up, y to the side. Ring openings are our choice (the paper
 # gives none): 12 mm inner radius for a 2 mm catheter.
-# Simplification: the catheter behind the bending segments stays straight on
-# the stage axis (no follow-the-leader shaft), so a ring counts as passed when
-# the tip crosses its plane inside the opening.
+# The catheter behind the bending segments stays straight on the stage axis
+# (no follow-the-leader shaft), so a ring counts as passed when the tip
+# crosses its plane inside the opening. On the physics backend (sim_node
+# backend: mujoco) the rings are solid (2 mm thick annuli the catheter hits)
+# and a ring counts only while no contact penetrates more than 1 mm.
 name: rings
 description: Ring course, 3 rings 10 cm apart, the middle one 3 cm lower and 2.5 cm aside
 heading_tolerance_deg: 20.0

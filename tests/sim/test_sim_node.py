@@ -3,8 +3,15 @@
 import math
 
 import pytest
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from catheter_msgs.msg import ContactState
+from catheter_sim.physics.properties import physics_path
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 RATE = 50.0
@@ -104,7 +111,6 @@ def test_sigint_stops_it_cleanly(graph, probe):
 
 
 def test_estop_holds_until_enable_and_enable_restarts_from_where_the_racks_are(sim, probe):
-    from std_srvs.srv import SetBool, Trigger
     _, states, commands = sim
     commands.publish(rack_command([0.004, 0, 0, 0]))
     states.wait_for(lambda m: m.position[0] > 0.001, timeout=5.0)
@@ -160,9 +166,6 @@ def test_insertion_stage_is_commanded_and_reported_beside_the_racks(graph, probe
 # -- the physics backend (backend: mujoco) -----------------------------------
 
 def test_physics_backend_publishes_the_physical_shape_and_its_diagnostics(graph, probe):
-    from catheter_msgs.msg import ContactState
-    from geometry_msgs.msg import PoseStamped
-    from nav_msgs.msg import Path
     graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'aorta', 'insertion_joint': 'insertion'})
     tips = probe.collect('tip_pose', PoseStamped)
     backbones = probe.collect('backbone', Path)
@@ -181,8 +184,6 @@ def test_physics_backend_publishes_the_physical_shape_and_its_diagnostics(graph,
 
 
 def test_physics_backend_bends_the_catheter_against_the_aorta_wall(graph, probe):
-    from catheter_msgs.msg import ContactState
-    from geometry_msgs.msg import PoseStamped
     # racks at about kinematics_node's rack_speed_limit (1 mm/s), not the servo's 50 mm/s
     graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'aorta', 'rate': RATE, 'max_speed': 0.002})
     tips = probe.collect('tip_pose', PoseStamped)
@@ -211,8 +212,6 @@ def test_bad_physics_parameter_fails_fast_naming_it(graph, params, named):
 
 
 def test_bad_physical_property_stops_it_with_exit_code_2_naming_the_field(graph, tmp_path):
-    import yaml
-    from catheter_sim.physics.properties import physics_path
     data = yaml.safe_load(physics_path().read_text())
     data['tendons']['pretension'] = -1.0
     bad = tmp_path / 'physics.yaml'

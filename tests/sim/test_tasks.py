@@ -9,8 +9,8 @@ import pytest
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
 from catheter_sim.scenes.scene import load_scene, scene_from_dict
-from catheter_sim.scenes.tasks import (WALL_TOLERANCE, TaskTracker, backbone_wall_depth, branch_entered,
-                                       entered_branches, ring_crossed)
+from catheter_sim.scenes.tasks import (WALL_TOLERANCE, TaskTracker, backbone_wall_depth,
+                                       branch_entered, entered_branches, ring_crossed)
 from catheter_sim.scripted.planning import plan_branch_entry
 
 

@@ -27,7 +27,6 @@ from importlib.metadata import version
 from pathlib import Path
 
 import yaml
-
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 from rosbags.rosbag2 import Reader, Writer

@@ -32,8 +32,8 @@ their recorded offsets at 100 Hz (worst +10 ms), -0.8..+3.8 ms at 1 kHz
 then); ``--start-paused`` holds it until the service ``~/resume``
 (std_srvs/Trigger, ``/bag_play/resume`` by default) is called, and the
 wait-for conditions hold (their timeout runs from then). While held, /clock
-is published at the start time, so that nodes with use_sim_time start up. After the end the node keeps its latched topics up until SIGINT,
-unless ``--exit-when-done`` (exit code 0).
+is published at the start time, so that nodes with use_sim_time start up.
+After the end the node keeps its latched topics up until SIGINT, unless ``--exit-when-done`` (exit code 0).
 """
 
 import argparse
@@ -166,7 +166,6 @@ class BagPlayer(Node):
                                    + (' (exiting)' if self.options.exit_when_done else ''))
             if self.options.exit_when_done:
                 self.exit_code = 0
-
 
     def _check_subscribers(self):
         self.waiting = {p: n for p, n in self.waiting.items() if p.get_subscription_count() < n}

@@ -8,15 +8,8 @@ a topic outside the contract with the profile the bag says it was offered.
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from catheter_common import qos
-from catheter_common.qos import CLOCK_QOS, STATE_QOS
+from catheter_common.qos import CLOCK_QOS, CONTRACT_QOS
 from catheter_sim.bags.bag_format import offered_qos
-
-# Every topic of the contract (bag_format.CONTRACT_TYPES) with the profile its publishers
-# offer: catheter_common's, and sim_node's physics topics, latched state as joint_states is
-# (an entry of catheter_common's for the same topic wins).
-PHYSICS_QOS = {topic: STATE_QOS for topic in ('tip_pose', 'backbone', 'contact_state', 'contact_markers')}
-CONTRACT_QOS = {**PHYSICS_QOS, **qos.CONTRACT_QOS}
 
 # A recorder must not drop a sample while it writes the previous one.
 RECORD_DEPTH = 100

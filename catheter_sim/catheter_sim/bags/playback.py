@@ -4,9 +4,9 @@ Playback maps elapsed wall time to bag time (``start + rate * elapsed``)
 and advances in clock steps: bag time only takes the values ``start``, the
 multiples of ``step`` after it, and ``end``. The clock is set to
 ``start`` first; then at each step, first every message logged up to that
-bag time is released, then the clock is set to it. So a message logged at ``t`` reaches its subscribers while their clock
-still reads the step before ``t`` (as with ``ros2 bag play``, whose clock
-never runs ahead of the messages) and is there for a node's timer tick at
+bag time is released, then the clock is set to it. So a message logged at
+``t`` reaches its subscribers while their clock still reads the step before
+``t`` (as with ``ros2 bag play``, whose clock never runs ahead of the messages) and is there for a node's timer tick at
 any time >= ``t``. Because the steps are multiples of ``step`` in absolute
 bag time, a node whose timer period is a multiple of ``step`` ticks at the
 same bag times on every replay.

@@ -234,8 +234,8 @@ def summary_table(progress, scene):
     """The targets, whether and when each was reached; a physical session adds, per target,
     the largest wall force (N) and deepest penetration (mm) on the way to it."""
     physical = progress is not None and progress.physical
-    rows = [f'{"target":<22}{"reached":>9}{"after (s)":>11}' + (f'{"wall (N)":>10}{"depth (mm)":>12}'
-                                                               if physical else '')]
+    header = f'{"target":<22}{"reached":>9}{"after (s)":>11}'
+    rows = [header + (f'{"wall (N)":>10}{"depth (mm)":>12}' if physical else '')]
     reached = dict(zip(progress.targets, zip(progress.reached, progress.reached_after))) if progress else {}
     walls = (dict(zip(progress.targets, zip(progress.max_wall_force, progress.max_penetration)))
              if physical else {})

@@ -89,7 +89,7 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
     link_length = link_length or p.link_length
     joints = _links(robot, link_length)
     starts = np.concatenate([[0.0], np.cumsum([s.length for s in robot.segments])])
-    arcs, within = [], {}
+    arcs = []
     for k in range(robot.n_segments):
         ks = [j for j, (seg, _) in enumerate(joints) if seg == k]
         length = joints[ks[0]][1]

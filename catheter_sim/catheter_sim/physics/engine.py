@@ -144,9 +144,8 @@ class CatheterPhysics:
             mujoco.mj_step(self.model, self.data)
 
     def _bad_state_warnings(self):
-        w = self.data.warning
-        return tuple(int(w[i].number) for i in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                                                 mujoco.mjtWarning.mjWARN_BADQACC))
+        w, kinds = self.data.warning, mujoco.mjtWarning
+        return tuple(int(w[i].number) for i in (kinds.mjWARN_BADQPOS, kinds.mjWARN_BADQVEL, kinds.mjWARN_BADQACC))
 
     def _check(self):
         d = self.data

@@ -381,7 +381,6 @@ def _check_rings(scene, model, data):
 
 def check_walls(scene, pieces, catheter_diameter, settings=WallSettings()):
     """Raise ValueError naming the tube (or ring) and the place if its wall has a gap the catheter could pass."""
-    import mujoco
     survey = wall_survey(scene, pieces, settings, spacing=min(0.0005, catheter_diameter / 4.0))
     tubes = {t.name: t for t in _tubes(scene)}
     for name, (s_values, azimuths, beyond, reaches) in survey.items():

@@ -53,7 +53,8 @@ def ring_crossed(ring, previous_tip, tip):
         return False
     fraction = before / (before - after)
     crossing = np.asarray(previous_tip) + fraction * (np.asarray(tip) - np.asarray(previous_tip))
-    return np.linalg.norm(crossing - ring.center - np.dot(crossing - ring.center, ring.normal) * ring.normal) <= ring.inner_radius
+    offset = crossing - ring.center
+    return np.linalg.norm(offset - np.dot(offset, ring.normal) * ring.normal) <= ring.inner_radius
 
 
 def entered_branches(scene, tip, heading):

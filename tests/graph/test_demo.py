@@ -1,8 +1,9 @@
 """`make demo` (catheter_demo): the whole graph on the simulator (or the driver on the
 servo emulator), headless, in bounded time.
 
-Each run must reach every target, and leave a readable figure and a bag
-that an independent reader (rosbags) opens with the session's messages.
+Each run must reach every target (on the simulator: the physics backend,
+inside the lumen), and leave a readable figure and a bag that an
+independent reader (rosbags) opens with the session's messages.
 """
 
 import subprocess
@@ -31,5 +32,9 @@ def test_demo_reaches_every_target_headless(ros_domain, tmp_path, scene, hardwar
 
     with AnyReader([tmp_path / 'session_bag']) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-    for topic in ('/bend_velocity', '/rack_command', '/joint_states', '/catheter_state'):
+    topics = ['/bend_velocity', '/rack_command', '/joint_states', '/catheter_state']
+    if hardware == 'sim':   # the physics backend, the demo's default
+        topics += ['/tip_pose', '/backbone', '/contact_state']
+        assert 'wall (N)' in result.stdout          # the summary's largest wall force per target
+    for topic in topics:
         assert counts.get(topic, 0) > 100, counts

@@ -4,7 +4,9 @@ The offline loop of the physics backend, without ROS: every 10 ms the
 operator's rates are integrated into the configuration (bend clipped to the
 limits) and the insertion (clipped to the scene's), the physics steps, and
 the evaluator (TaskTracker, with the lumen rule) is fed the physical tip and
-backbone. The operator closes its loop on the physical tip pose.
+backbone. The operator closes its loop on the physical tip pose; the
+contacts, which it does not get, are only watched here (every leg of the
+aorta session must stay gentle).
 """
 
 import math
@@ -16,13 +18,17 @@ from catheter_kinematics.robot import default
 from catheter_sim.physics.properties import load_properties
 from catheter_sim.physics.simulation import PhysicalCatheter
 from catheter_sim.scenes.scene import load_scene
-from catheter_sim.scenes.tasks import TaskTracker, backbone_wall_depth, heading_error
+from catheter_sim.scenes.tasks import WALL_TOLERANCE, TaskTracker, backbone_wall_depth, heading_error
 from catheter_sim.scripted.guided_entry import GuidedOperator, GuidedSettings
 from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
 
 DT = 0.01                 # s, the command and evaluation period
 SESSION_LIMIT = 120.0     # s of simulated time a session may take
+# N: the largest wall contact force a leg of the aorta session may see. Measured
+# 0.16-0.24 N per leg (0.29 N in the whole session); successful entries in earlier
+# MuJoCo trials of this catheter stayed at 0.073 N per contact, a jam reached 1.6 N.
+GENTLE_FORCE = 0.5
 
 
 def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings()):
@@ -97,6 +103,23 @@ def test_every_aorta_branch_is_entered_on_the_physics(aorta_session, target):
     assert target in tracker.reached, (record['log'], operator.guided.gave_up)
     depth, error = branch_numbers(scene, target, record['at_reach'][target][0])
     assert depth > 0.0 and error <= math.degrees(scene.heading_tolerance)
+
+
+@pytest.mark.parametrize('target', ['left_renal', 'right_renal', 'superior_mesenteric'])
+def test_every_leg_of_the_aorta_session_is_gentle(aorta_session, target):
+    """On the way to each branch (leaving the last one included): small forces, nothing in a wall."""
+    scene, tracker, operator, record = aorta_session
+    force, penetration = tracker.wall_maxima(target)
+    assert force < GENTLE_FORCE, (target, force, record['log'])
+    assert penetration <= WALL_TOLERANCE, (target, penetration, record['log'])
+
+
+def test_the_whole_aorta_session_is_gentle(aorta_session):
+    scene, tracker, operator, record = aorta_session
+    assert record['max_force'] < GENTLE_FORCE
+    assert record['max_penetration'] <= WALL_TOLERANCE
+    assert record['max_wall_depth'] <= WALL_TOLERANCE
+    assert not record['log']   # no attempt failed: every branch entered on the first
 
 
 def test_the_aorta_session_ends_in_bounded_time_within_the_limits(aorta_session):

@@ -88,6 +88,7 @@ class Observer(PrivateNode):
         self.backbones = []  # (monotonic s, (N, 3) m): the physical centreline, SAMPLE_PERIOD apart
         self.contacts = []   # (monotonic s, x m, y m, z m, force N) of each contact, SAMPLE_PERIOD apart
         self.real_time_factor = None
+        self.real_time_factors = []  # each one sim_node reported (once per diagnostics period)
         self._last_contacts = -math.inf
         self.node.create_subscription(CatheterState, 'catheter_state', self._on_state, STATE_QOS)
         self.node.create_subscription(TaskProgress, 'task_progress', self._on_progress, STATE_QOS)
@@ -124,7 +125,8 @@ class Observer(PrivateNode):
                         try:
                             self.real_time_factor = float(entry.value)
                         except ValueError:
-                            pass
+                            continue
+                        self.real_time_factors.append(self.real_time_factor)
 
 
 class StatusLine:
@@ -283,6 +285,7 @@ class Session:
     interrupted: bool     # ended by Ctrl-C
     backbones: list = field(default_factory=list)  # (monotonic s, (N, 3) m) from backbone (physics)
     contacts: list = field(default_factory=list)   # (monotonic s, x, y, z m, force N) from contact_state
+    real_time_factors: list = field(default_factory=list)  # the physics' reports, about one a second
 
 
 def observe(observer, graph, status, timeout):
@@ -330,7 +333,8 @@ def run_and_observe(args, processes, output):
         graph.close()
     if observer is None:
         return Session(None, [], interrupted)
-    return Session(observer.progress, observer.samples, interrupted, observer.backbones, observer.contacts)
+    return Session(observer.progress, observer.samples, interrupted, observer.backbones, observer.contacts,
+                   observer.real_time_factors)
 
 
 def summarise(session, scene, output):
@@ -339,6 +343,10 @@ def summarise(session, scene, output):
     figure = output / FIGURE_FILE
     save_figure(figure, scene, session.samples, reached_targets(progress), session.backbones, session.contacts)
     print(summary_table(progress, scene))
+    factors = [f for f in session.real_time_factors if math.isfinite(f)]
+    if factors:
+        print(f'physics real-time factor: median {np.median(factors):.1f}x, lowest {min(factors):.1f}x '
+              f'({len(factors)} reports)')
     print(f'figure: {figure}')
     print(f'bag: {output / BAG_DIR} (ros2 bag info / bag_play)')
     print(f'node logs: {output / LOG_DIR}')

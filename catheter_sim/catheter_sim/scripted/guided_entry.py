@@ -8,20 +8,32 @@ wall as clinicians do. No rclpy here.
 
 A branch, per attempt:
 
-1. ``RETREAT``: pull back with the bends held until the tip is back in the
-   parent vessel (retracting bent out of a branch jams less than
-   straightening in it), then straighten and move the stage to the start:
-   the distal segment's base ``start_below`` under the ostium centre.
+1. ``RETREAT``: leave the branch the last attempt went into by the way the
+   tip came in, reversed (last done, first undone): pull back to where the
+   turn began (bends held), relax the proximal bend (stage held), pull back
+   to where the slide began with the distal bend held (the tip slides down
+   the wall it came up by, nose trailing) and only there, in the parent's
+   lumen, straighten and move the stage to the start: the distal segment's
+   base ``start_below`` under the ostium centre. (Pulling back with both
+   bends held flips the tip at the ostium's rim and jams it there: 10-17 N
+   in MuJoCo; the way in reversed stays under 0.4 N.) Without such a way
+   (the first target): pull back with the bends held until the tip is in a
+   vessel's lumen, then straighten; past ``phase_timeout``, straighten
+   where the tip is.
 2. ``AIM``: bend the distal segment towards the branch's azimuth.
 3. ``SLIDE``: advance; the pre-bent tip slides up the wall and drops into
-   the ostium. Done when the tip is in the branch's lumen past the ostium.
+   the ostium. Done when the tip is in the branch's lumen ``entry_margin``
+   past the ostium.
 4. ``TURN``: add the proximal bend (stage held), so that the sum of the
    bends is about the branch's take-off angle: with length-controlled
    tendons the tip's heading relative to the base is the sum of the bends,
    whatever the walls do to the shape.
-5. ``ADVANCE``: advance until the tip is ``depth`` past the ostium, while
-   the tip follows the stage (when it stops following, the shaft buckles in
-   the aorta: advancing stops there).
+5. ``ADVANCE``: advance until the evaluator has counted the branch or the
+   tip is ``depth`` past the ostium, while the tip follows the stage (when
+   it stops following, the shaft buckles in the aorta: advancing stops
+   there). No further once counted: two constant-curvature segments cannot
+   take the ostium's corner, so pushing deeper presses the body on the
+   ostium's caudal rim (5-17 N of chattering contact in MuJoCo at 5-20 mm).
 6. ``DWELL``: hold until the evaluator has counted the branch.
 
 Each phase is bounded (stage travel or time). A failed attempt retreats and
@@ -46,7 +58,7 @@ from catheter_sim.scenes.tasks import heading_error
 
 
 class GuidedPhase(enum.Enum):
-    RETREAT = 'retreat'      # bends held until in the parent, then straight and to the start
+    RETREAT = 'retreat'      # the way in reversed to the parent's lumen, then straight and to the start
     AIM = 'aim'              # distal bend towards the branch (stage held)
     SLIDE = 'slide'          # advance until the tip drops into the ostium
     TURN = 'turn'            # add the proximal bend (stage held)
@@ -70,7 +82,7 @@ class GuidedSettings:
     # Branches. One attempt per entry: (distal base below the ostium centre m,
     # sum of the bends minus the take-off angle rad).
     attempts: tuple = ((0.070, math.radians(5.0)), (0.060, math.radians(12.0)), (0.085, math.radians(-5.0)))
-    entry_margin: float = 0.004        # m past the ostium: the tip is in the branch
+    entry_margin: float = 0.006        # m past the ostium: the tip is in the branch (the turn starts)
     escape_depth: float = 0.002        # m: a tip this far outside every lumen went into a wall
     slide_travel: float = 0.06         # m of advance from the start before the slide fails
     depth: float = 0.025               # m past the ostium to advance to
@@ -78,6 +90,7 @@ class GuidedSettings:
     buckle_slack: float = 0.004        # m the stage may advance more than the tip before advancing stops
     pull_back_travel: float = 0.08     # m of pulling back bent, at most
     exit_margin: float = 0.0005        # m inside the parent's lumen: the tip is back in it
+    branch_clearance: float = 0.004    # m around a branch's lumen where the tip is still in it
     # Rings.
     ring_approach: float = 0.03        # m: the tip staged this far behind the ring's plane
     ring_overshoot: float = 0.02       # m past the plane before a threading fails
@@ -87,6 +100,14 @@ class GuidedSettings:
     # Every phase.
     phase_timeout: float = 20.0        # s
     dwell_timeout: float = 3.0         # s at a target without the evaluator counting it
+
+
+class _EntryPath:
+    """How the tip went into a branch: the distal bend, the stage where the slide and the turn began."""
+
+    def __init__(self, branch, azimuth, distal, slide_from):
+        self.branch, self.azimuth, self.distal, self.slide_from = branch, azimuth, distal, slide_from
+        self.turn_from = None     # m: the stage when the tip dropped into the ostium (None: it did not)
 
 
 def _finite_pose(tip_pose):
@@ -123,6 +144,8 @@ class GuidedOperator:
         self._insertion = 0.0         # m: the stage at the last step
         self._depth_mark = 0.0        # m: the tip's depth along the branch when the advance began
         self._correction = None       # ring: the bend correction of the crossing loop
+        self._entry = None            # branch: the way the tip went in on the last attempt (_EntryPath)
+        self._leave_step = 0          # branch: how far back along it (_leave)
         self._dt = 0.0
         self._time = 0.0
         if self.waypoints:
@@ -138,6 +161,7 @@ class GuidedOperator:
         """Enter ``phase``; its stage travel counts from ``insertion`` (default: the stage now)."""
         self.phase, self._phase_started = phase, time
         self._pulled_back = False
+        self._leave_step = 0
         self._mark = self._insertion if insertion is None else insertion
 
     def _begin_target(self, time):
@@ -224,6 +248,11 @@ class GuidedOperator:
         below, proximal, distal = self._branch_plan(branch)
         elapsed = time - self._phase_started
         if self.phase is P.RETREAT:
+            if self._entry is not None and not self._pulled_back:
+                bend, stage = self._leave(time, q, insertion)
+                if bend is not None:
+                    return bend, stage
+                self._pulled_back = self._entry is None   # back where the slide began: straighten
             bent = np.max(np.abs(q)) > s.bend_tolerance
             if bent and not self._pulled_back and not self._in_a_vessel(tip):
                 # bends held: back until the tip is in the parent vessel again
@@ -242,10 +271,12 @@ class GuidedOperator:
             bend, stage, arrived = self._towards(q, insertion, self._bend_towards([0.0, distal], azimuth),
                                                  self._mark)
             if arrived:
+                self._entry = _EntryPath(branch, azimuth, distal, insertion)
                 self._set(P.SLIDE, time, insertion)
             return bend, stage
         if self.phase is P.SLIDE:
             if self._in_branch(branch, tip):
+                self._entry.turn_from = insertion
                 self._set(P.TURN, time, insertion)
                 return zero, 0.0
             if insertion - self._mark > s.slide_travel or elapsed > s.phase_timeout \
@@ -275,7 +306,8 @@ class GuidedOperator:
                 return zero, 0.0
             bend, _, _ = self._towards(q, insertion, self._bend_towards([proximal, distal], azimuth), insertion)
             if self.phase is P.ADVANCE:
-                deep = depth >= branch.ostium + s.depth
+                # counted: pushing deeper only presses the body on the ostium's rim
+                deep = depth >= branch.ostium + s.depth or branch.name in reached
                 # the tip no longer follows the stage: the shaft buckles in the aorta
                 stuck = (insertion - self._mark) - (depth - self._depth_mark) > s.buckle_slack
                 if deep or stuck or insertion - self._mark > s.advance_travel or elapsed > s.phase_timeout \
@@ -295,11 +327,42 @@ class GuidedOperator:
             return bend, 0.0
         raise AssertionError(self.phase)
 
+    def _leave(self, time, q, insertion):
+        """Back out of the branch the last attempt went into along the way in, reversed.
+
+        (bend rates, stage rate), or (None, None) when the tip is back where
+        the slide began (the parent's lumen) and may straighten there.
+        Undone last first: the advance (stage back, bends held), the turn
+        (proximal bend relaxed, stage held), the slide (stage back with the
+        distal bend held: the tip slides down the wall it came up by).
+        """
+        s, e = self.settings, self._entry
+        if time - self._phase_started > s.phase_timeout:
+            self.log(f'{e.branch.name}: could not back out along the way in; straightening')
+            self._entry = None
+            return None, None
+        distal_only = self._bend_towards([0.0, e.distal], e.azimuth)
+        if self._leave_step == 0:
+            if e.turn_from is None or insertion <= e.turn_from + s.insertion_tolerance:
+                self._leave_step = 1
+            else:
+                return np.zeros_like(q), -s.max_insertion_rate
+        if self._leave_step == 1:
+            bend, _, _ = self._towards(q, insertion, distal_only, insertion)
+            if np.max(np.abs(distal_only - q)) > s.bend_tolerance:
+                return bend, 0.0
+            self._leave_step = 2
+        if insertion > e.slide_from + s.insertion_tolerance:
+            bend, _, _ = self._towards(q, insertion, distal_only, insertion)
+            return bend, -s.max_insertion_rate
+        self._entry = None
+        return None, None
+
     def _in_a_vessel(self, tip):
         """True when the tip is well inside a vessel's lumen and in no branch (safe to straighten)."""
         for branch in self.branches.values():
             if self._branch_coordinates(branch, tip)[0] >= branch.ostium and \
-                    self._branch_coordinates(branch, tip)[1] <= branch.radius + self.settings.entry_margin:
+                    self._branch_coordinates(branch, tip)[1] <= branch.radius + self.settings.branch_clearance:
                 return False
         for vessel in self.vessels.values():
             rel = tip - vessel.start

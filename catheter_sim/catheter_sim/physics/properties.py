@@ -8,7 +8,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
+from catheter_sim.scenes.scene import bundled_config, load_yaml_file
 
 PHYSICS_FILE = 'physics.yaml'
 
@@ -138,24 +138,9 @@ def properties_from_dict(data, n_segments):
 
 def physics_path(name_or_path=''):
     """The bundled physics.yaml, or a path."""
-    if name_or_path:
-        return Path(name_or_path)
-    bundled = Path(__file__).resolve().parent.parent.parent / 'config' / PHYSICS_FILE
-    if bundled.is_file():  # source tree or editable install
-        return bundled
-    from ament_index_python.packages import get_package_share_directory
-    return Path(get_package_share_directory('catheter_sim')) / 'config' / PHYSICS_FILE
+    return Path(name_or_path) if name_or_path else bundled_config(PHYSICS_FILE)
 
 
 def load_properties(n_segments, name_or_path=''):
-    path = physics_path(name_or_path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f'physics file {path} does not exist') from None
-    except yaml.YAMLError as exc:
-        raise ValueError(f'physics file {path}: {exc}') from None
-    try:
-        return properties_from_dict(data, n_segments)
-    except ValueError as exc:
-        raise ValueError(f'physics file {path}: {exc}') from None
+    return load_yaml_file(physics_path(name_or_path), 'physics',
+                          lambda data: properties_from_dict(data, n_segments))

@@ -176,28 +176,36 @@ def scene_from_dict(data):
                  tuple(branches), tolerance, (float(limits[0]), float(limits[1])))
 
 
-def scene_path(name_or_path):
-    """A scene file: a path, or the name of a bundled scene (``aorta``, ``rings``)."""
-    path = Path(name_or_path)
-    if path.suffix in ('.yaml', '.yml'):
-        return path
-    filename = f'{SCENE_FILE_PREFIX}{name_or_path}.yaml'
-    bundled = Path(__file__).resolve().parent.parent / 'config' / filename
-    if bundled.is_file():  # source tree or editable install
+def bundled_config(filename):
+    """A file of catheter_sim's ``config/``: the source tree's (or editable install's), else share/'s."""
+    bundled = Path(__file__).resolve().parents[2] / 'config' / filename
+    if bundled.is_file():
         return bundled
     from ament_index_python.packages import get_package_share_directory
     return Path(get_package_share_directory('catheter_sim')) / 'config' / filename
 
 
-def load_scene(name_or_path):
-    path = scene_path(name_or_path)
+def load_yaml_file(path, what, build):
+    """``build(data)`` of the YAML file at ``path``; a ValueError names the file (``what``) and the field."""
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(Path(path).read_text())
     except FileNotFoundError:
-        raise ValueError(f'scene file {path} does not exist') from None
+        raise ValueError(f'{what} file {path} does not exist') from None
     except yaml.YAMLError as exc:
-        raise ValueError(f'scene file {path}: {exc}') from None
+        raise ValueError(f'{what} file {path}: {exc}') from None
     try:
-        return scene_from_dict(data or {})
+        return build(data or {})
     except ValueError as exc:
-        raise ValueError(f'scene file {path}: {exc}') from None
+        raise ValueError(f'{what} file {path}: {exc}') from None
+
+
+def scene_path(name_or_path):
+    """A scene file: a path, or the name of a bundled scene (``aorta``, ``rings``)."""
+    path = Path(name_or_path)
+    if path.suffix in ('.yaml', '.yml'):
+        return path
+    return bundled_config(f'{SCENE_FILE_PREFIX}{name_or_path}.yaml')
+
+
+def load_scene(name_or_path):
+    return load_yaml_file(scene_path(name_or_path), 'scene', scene_from_dict)

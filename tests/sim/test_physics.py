@@ -12,7 +12,7 @@ from catheter_kinematics.robot import default as default_robot
 from catheter_sim.physics import validation
 from catheter_sim.physics.properties import load_properties, physics_path, properties_from_dict
 from catheter_sim.physics.simulation import PhysicalCatheter
-from catheter_sim.physics.walls import wall_depths
+from catheter_sim.scenes.lumen import wall_depths
 from catheter_sim.scenes.scene import load_scene
 
 FREE_SPACE_CONFIGURATIONS = 20

@@ -1,1 +1,1 @@
-"""The simulated handle: sim_node and the rack dynamics it runs (no physics of the catheter)."""
+"""The simulated handle: sim_node and the rack dynamics it runs (its physics backend is ``physics/``)."""

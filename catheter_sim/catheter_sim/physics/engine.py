@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from catheter_sim.scenes.lumen import wall_depths
+
 # MuJoCo's warnings (a NaN it reset) go to the log, not to a MUJOCO_LOG.TXT in the working directory;
 # the step that met one is undone and reported by step().
 mujoco.set_mju_user_warning(logging.getLogger('mujoco').warning)
@@ -155,7 +157,6 @@ class CatheterPhysics:
         if speed > MAX_JOINT_SPEED:
             return f'a joint turns at {speed:.3g} rad/s'
         if self.scene is not None and self.escape_depth is not None:
-            from catheter_sim.physics.walls import wall_depths
             depth = float(np.max(wall_depths(self.scene, self.backbone_points())))
             if depth > self.escape_depth:
                 return f'the backbone is {1000 * depth:.1f} mm into a wall'

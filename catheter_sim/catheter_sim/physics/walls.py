@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catheter_sim.scenes.lumen import scene_tubes
 from catheter_sim.scenes.scene import perpendicular_basis
 
 EPSILON = 1e-9  # m: how far into a lumen a piece may touch without crossing it
@@ -54,26 +55,6 @@ class WallSettings:
     ring_thickness: float = 0.002  # m along a ring's normal (the scene's rings)
     ring_boxes: int = 24          # boxes around one of the scene's rings
     junction_piece: float = 0.001  # m: the smallest piece an ostium is cut with (the largest gap it leaves)
-
-
-@dataclass(frozen=True)
-class _Tube:
-    """A vessel or a branch as one straight lumen: ``start + s * axis``, s in [0, length]."""
-    name: str
-    start: np.ndarray
-    axis: np.ndarray
-    radius: float
-    length: float
-    open_beyond_ends: bool     # a vessel: its lumen continues beyond its open ends
-    parent: str = ''
-
-
-def _tubes(scene):
-    tubes = [_Tube(v.name, np.asarray(v.start, float), v.axis, v.radius,
-                   float(np.linalg.norm(v.end - v.start)), True) for v in scene.vessels]
-    tubes += [_Tube(b.name, np.asarray(b.origin, float), np.asarray(b.direction, float), b.radius,
-                    b.ostium + b.length, False, b.parent) for b in scene.branches]
-    return tubes
 
 
 def _connected(tube, other):
@@ -254,7 +235,7 @@ def _pieces(name, boxes):
 
 def wall_pieces(scene, settings=WallSettings()):
     """The scene's static walls as convex pieces (vessels, then branches, then rings), the ostia open."""
-    tubes = _tubes(scene)
+    tubes = scene_tubes(scene)
     pieces = []
     for tube in tubes:
         cutters = [other for other in tubes if _connected(tube, other)]
@@ -324,7 +305,7 @@ def wall_survey(scene, pieces, settings=WallSettings(), spacing=0.0005):
     """
     import mujoco
     model, data = walls_model(pieces)
-    tubes = _tubes(scene)
+    tubes = scene_tubes(scene)
     survey = {}
     steps = np.linspace(0.0, settings.thickness, max(2, math.ceil(settings.thickness / 0.0002) + 1))
     for tube in tubes:
@@ -382,7 +363,7 @@ def _check_rings(scene, model, data):
 def check_walls(scene, pieces, catheter_diameter, settings=WallSettings()):
     """Raise ValueError naming the tube (or ring) and the place if its wall has a gap the catheter could pass."""
     survey = wall_survey(scene, pieces, settings, spacing=min(0.0005, catheter_diameter / 4.0))
-    tubes = {t.name: t for t in _tubes(scene)}
+    tubes = {t.name: t for t in scene_tubes(scene)}
     for name, (s_values, azimuths, beyond, reaches) in survey.items():
         spacing = s_values[1] - s_values[0] if len(s_values) > 1 else tubes[name].length
         arc = 2.0 * math.pi * tubes[name].radius / len(azimuths)
@@ -402,32 +383,3 @@ def check_walls(scene, pieces, catheter_diameter, settings=WallSettings()):
                                  f'({", ".join(f"{x * 1e3:.0f}" for x in point)}) mm')
     if scene.rings:
         _check_rings(scene, *walls_model(pieces))
-
-
-def wall_depths(scene, points):
-    """How far (m) each point ((N, 3) m, catheter_base) is outside every lumen.
-
-    0 inside some vessel's or branch's lumen, beyond a vessel's end planes
-    or a branch's far end (no wall stands there), or outside every tube's
-    axial extent (open space); else the distance beyond the nearest tube's
-    lumen surface.
-    """
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    depth = np.full(len(points), np.inf)
-    for tube in _tubes(scene):
-        rel = points - tube.start
-        s = rel @ tube.axis
-        radial = np.linalg.norm(rel - s[:, None] * tube.axis, axis=1)
-        within = (s >= 0.0) & (s <= tube.length)
-        outside = np.maximum(radial - tube.radius, 0.0)
-        # no wall stands beyond an open end: the space past a vessel's end planes, and past a
-        # branch's far end, is open (a branch's near end is inside its parent)
-        beyond = (s < 0.0) | (s > tube.length) if tube.open_beyond_ends else s > tube.length
-        tube_depth = np.where(within, outside, np.where(beyond, 0.0, np.inf))
-        depth = np.minimum(depth, tube_depth)
-    return np.where(np.isinf(depth), 0.0, depth)
-
-
-def wall_depth(scene, point):
-    """How far (m) one point (m, catheter_base) is outside every lumen (see :func:`wall_depths`)."""
-    return float(wall_depths(scene, np.asarray(point, dtype=float).reshape(1, 3))[0])

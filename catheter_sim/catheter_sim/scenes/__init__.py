@@ -1,1 +1,1 @@
-"""Task scenes: the scene files, scoring of rings and branches, markers, task_node."""
+"""Task scenes: the scene files, their lumens, scoring of rings and branches, markers, task_node."""

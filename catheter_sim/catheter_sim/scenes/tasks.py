@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from catheter_sim.physics.walls import wall_depths
+from catheter_sim.scenes.lumen import wall_depths
 
 # m: how far the physical catheter may be in a wall while a target still counts
 # (a backbone point outside the lumen, or a contact's penetration). A pushing

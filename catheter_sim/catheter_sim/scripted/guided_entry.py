@@ -53,7 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catheter_sim.physics.walls import wall_depth
+from catheter_sim.scenes.lumen import wall_depth
 from catheter_sim.scenes.tasks import heading_error
 
 

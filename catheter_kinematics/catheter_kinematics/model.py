@@ -32,6 +32,7 @@ __all__ = [
     'CatheterModel',
     'bend_coefficients',
     'quaternion_from_rotation',
+    'quaternions_from_rotations',
     'rot_z',
     'segment_transform',
 ]
@@ -96,6 +97,30 @@ def quaternion_from_rotation(R: np.ndarray) -> tuple[float, float, float, float]
     if q[3] < 0:
         q = -q
     return tuple(float(c) for c in q)
+
+
+def quaternions_from_rotations(rotations):
+    """:func:`quaternion_from_rotation` of many rotation matrices (N, 3, 3) at once: (N, 4), (x, y, z, w).
+
+    Vectorised for sim_node's physical backbone, a frame per link 100 times a second.
+    """
+    R = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+    d0, d1, d2 = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
+    # 4 q_i^2 for i = w, x, y, z; divide by the largest, as quaternion_from_rotation does
+    squares = np.stack([1 + d0 + d1 + d2, 1 + d0 - d1 - d2, 1 - d0 + d1 - d2, 1 - d0 - d1 + d2], axis=1)
+    largest = np.argmax(squares, axis=1)
+    root = np.sqrt(np.maximum(squares[np.arange(len(R)), largest], 1e-300))  # 2 |q_largest|
+    zy, yz = R[:, 2, 1] - R[:, 1, 2], R[:, 2, 1] + R[:, 1, 2]
+    xz, zx = R[:, 0, 2] - R[:, 2, 0], R[:, 0, 2] + R[:, 2, 0]
+    yx, xy = R[:, 1, 0] - R[:, 0, 1], R[:, 1, 0] + R[:, 0, 1]
+    candidates = np.stack([
+        np.stack([zy, xz, yx, root * root], axis=1),       # w largest: 4w (x, y, z, w)
+        np.stack([root * root, xy, zx, zy], axis=1),       # x largest: 4x (x, y, z, w)
+        np.stack([xy, root * root, yz, xz], axis=1),       # y largest
+        np.stack([zx, yz, root * root, yx], axis=1),       # z largest
+    ], axis=1)[np.arange(len(R)), largest] / (2 * root[:, None])
+    q = candidates / np.linalg.norm(candidates, axis=1, keepdims=True)
+    return np.where(q[:, 3:4] < 0, -q, q)
 
 
 def _segment_rows(u: float, v: float, length: float, derivatives: bool):

@@ -270,3 +270,20 @@ def test_bend_plane_is_zero_when_straight_and_in_the_half_open_interval():
     planes = model.bend_planes(np.array([-0.0, 0.0, -0.0, -0.0]))
     assert planes.tolist() == [0.0, 0.0]
     assert model.bend_planes(np.array([-0.1, -0.0, -0.1, 0.0])).tolist() == [np.pi, np.pi]
+
+
+def test_quaternions_of_many_rotations_at_once_are_those_of_each():
+    from catheter_kinematics.model import quaternion_from_rotation, quaternions_from_rotations
+    rng = np.random.default_rng(0)
+    unit = rng.normal(size=(500, 4))
+    unit /= np.linalg.norm(unit, axis=1, keepdims=True)
+    x, y, z, w = unit.T
+    rotations = np.array([[[1 - 2 * (b * b + c * c), 2 * (a * b - d * c), 2 * (a * c + d * b)],
+                           [2 * (a * b + d * c), 1 - 2 * (a * a + c * c), 2 * (b * c - d * a)],
+                           [2 * (a * c - d * b), 2 * (b * c + d * a), 1 - 2 * (a * a + b * b)]]
+                          for a, b, c, d in zip(x, y, z, w)])
+    # and the half turns, where the trace alone would divide by zero
+    rotations = np.concatenate([rotations, [np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]),
+                                            np.diag([-1.0, -1, 1])]])
+    expected = np.array([quaternion_from_rotation(R) for R in rotations])
+    np.testing.assert_allclose(quaternions_from_rotations(rotations), expected, atol=1e-12)

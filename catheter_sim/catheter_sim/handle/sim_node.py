@@ -56,7 +56,7 @@ from catheter_kinematics import robot as robot_description
 from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
 from catheter_msgs.msg import ContactState
 from catheter_sim.handle.rack_dynamics import RackSimulator
-from catheter_sim.physics.messages import (backbone_message, contact_markers, contact_state_message,
+from catheter_sim.physics.messages import (BackboneMessages, contact_markers, contact_state_message,
                                            tip_pose_message)
 
 PARAMETERS = {
@@ -146,6 +146,7 @@ class SimNode(Node):
         if self.physics is not None:
             self.tip_pose = self.create_publisher(PoseStamped, 'tip_pose', STATE_QOS)
             self.backbone = self.create_publisher(Path, 'backbone', STATE_QOS)
+            self.backbone_messages = BackboneMessages()
             self.contact_state = self.create_publisher(ContactState, 'contact_state', STATE_QOS)
             self.contact_markers = self.create_publisher(MarkerArray, 'contact_markers', STATE_QOS)
             self.create_timer(1.0 / p.marker_rate, self.publish_contact_markers)
@@ -252,7 +253,7 @@ class SimNode(Node):
                                     throttle_duration_sec=2.0)
         self.sample = sample
         self.tip_pose.publish(tip_pose_message(sample.tip_pose, stamp))
-        self.backbone.publish(backbone_message(sample.backbone_points, sample.backbone_frames, stamp))
+        self.backbone.publish(self.backbone_messages.update(sample.backbone_points, sample.backbone_frames, stamp))
         self.contact_state.publish(contact_state_message(sample.contacts, stamp))
         currents = self.physics.rack_currents(sample.rack_forces)
         extra = len(self.names) - count

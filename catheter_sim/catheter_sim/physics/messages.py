@@ -7,7 +7,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker
 
 from catheter_common.names import FRAME_BASE
-from catheter_kinematics.model import quaternion_from_rotation
+from catheter_kinematics.model import quaternion_from_rotation, quaternions_from_rotations
 from catheter_msgs.msg import ContactPoint, ContactState
 
 CONTACT_MARKER_SCALE = 0.0015   # m, the sphere at a contact
@@ -26,15 +26,29 @@ def tip_pose_message(pose, stamp):
     return message
 
 
-def backbone_message(points, frames, stamp):
-    """nav_msgs/Path of the centreline, base to tip; each pose's z axis along its link."""
-    message = Path()
-    message.header.stamp, message.header.frame_id = stamp, FRAME_BASE
-    for point, rotation in zip(points, frames):
-        pose = PoseStamped(pose=_pose(point, rotation))
-        pose.header = message.header
-        message.poses.append(pose)
-    return message
+class BackboneMessages:
+    """nav_msgs/Path of the centreline, base to tip, each pose's z axis along its link.
+
+    One Path, built once and restamped: a pose per link at 100 Hz would
+    otherwise be most of sim_node's time in message construction.
+    """
+
+    def __init__(self):
+        self.message = Path()
+        self.message.header.frame_id = FRAME_BASE
+
+    def update(self, points, frames, stamp):
+        message = self.message
+        if len(message.poses) != len(points):
+            message.poses = [PoseStamped() for _ in points]
+        message.header.stamp = stamp
+        orientations = quaternions_from_rotations(frames).tolist()
+        for pose, point, (x, y, z, w) in zip(message.poses, np.asarray(points, dtype=float).tolist(), orientations):
+            pose.header = message.header
+            position, orientation = pose.pose.position, pose.pose.orientation
+            position.x, position.y, position.z = point
+            orientation.x, orientation.y, orientation.z, orientation.w = x, y, z, w
+        return message
 
 
 def contact_state_message(contacts, stamp):

@@ -53,8 +53,13 @@ def test_a_tf_display_shows_the_frames_with_names_and_small_markers(config):
     assert names == [FRAME_BASE, FRAME_INSERTION, segment_tip_frame(1), segment_tip_frame(2), FRAME_TIP]
 
 
+def _display_of(config, class_name, topic):
+    [display] = [d for d in _displays(config, class_name) if d['Topic']['Value'] == topic]
+    return display
+
+
 def test_the_marker_display_reads_task_nodes_latched_visualization(config):
-    [display] = _displays(config, 'rviz_default_plugins/MarkerArray')
+    display = _display_of(config, 'rviz_default_plugins/MarkerArray', '/visualization')
     topic = display['Topic']
     assert topic['Value'] == '/visualization'
     # task_node publishes with STATE_QOS: a volatile subscriber would miss the latched scene
@@ -65,6 +70,14 @@ def test_the_marker_display_reads_task_nodes_latched_visualization(config):
     assert all(display['Namespaces'].values())
     for namespace in MARKER_NAMESPACES:
         assert f'``{namespace}``' in markers.__doc__, namespace
+
+
+@pytest.mark.parametrize('class_name, topic', [('rviz_default_plugins/Path', '/backbone'),
+                                               ('rviz_default_plugins/MarkerArray', '/contact_markers')])
+def test_the_physics_displays_read_sim_nodes_latched_shape_and_contacts(config, class_name, topic):
+    topic_settings = _display_of(config, class_name, topic)['Topic']
+    assert topic_settings['Durability Policy'] == DURABILITY[STATE_QOS.durability]
+    assert topic_settings['Reliability Policy'] == RELIABILITY[STATE_QOS.reliability]
 
 
 def test_a_grid_lies_in_the_catheter_base(config):

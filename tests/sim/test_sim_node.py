@@ -196,6 +196,8 @@ def test_physics_backend_bends_the_catheter_against_the_aorta_wall(graph, probe)
     commands.publish(rack_command([0.0005, 0.0, 0.0008, -0.00013]))
     touching = contacts.wait_for(lambda m: m.max_force > 0.0, timeout=20.0, what='a wall contact')
     assert touching.contacts[0].wall == 'aorta' and touching.max_penetration < 0.001
+    for contact in touching.contacts:   # the normal points from the wall into the catheter: inwards
+        assert contact.normal.x * contact.position.x + contact.normal.y * contact.position.y < 0.0
     probe.spin_for(1.0)
     assert tips.latest.pose.position.x < 0.010       # held inside by the wall
 

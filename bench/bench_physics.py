@@ -38,14 +38,12 @@ from catheter_sim.scenes.scene import load_scene
 DOMAIN_ID = 97
 LINK_LENGTHS = {24: 0.005, 48: 0.0025}   # links -> m
 STEP = 0.01                               # s per call, sim_node's 100 Hz
-SEGMENT_FRAMES = (0.0, math.pi / 4)       # the default robot's segment frames
 
 
 def renal_session(kinematics):
     """(racks m, insertion m) every STEP s: the wall-guided entry into the left renal artery."""
     def towards_x(theta_1, theta_2):
-        return np.array([theta_1, 0.0, theta_2 * math.cos(-SEGMENT_FRAMES[1]),
-                         theta_2 * math.sin(-SEGMENT_FRAMES[1])])
+        return kinematics.bend_towards([theta_1, theta_2], 0.0)
     plan = [(towards_x(0.0, 0.0), -0.035, 3.5), (towards_x(0.0, 0.628), -0.035, 1.5),
             (towards_x(0.0, 0.628), 0.06, 9.5), (towards_x(0.66, 0.628), 0.06, 1.5),
             (towards_x(0.66, 0.628), 0.08, 2.0)]

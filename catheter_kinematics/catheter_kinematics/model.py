@@ -31,8 +31,10 @@ from .robot import RobotDescription
 __all__ = [
     'CatheterModel',
     'bend_coefficients',
+    'pose_from_quaternion',
     'quaternion_from_rotation',
     'quaternions_from_rotations',
+    'rotation_from_quaternion',
     'rot_z',
     'segment_transform',
 ]
@@ -97,6 +99,38 @@ def quaternion_from_rotation(R: np.ndarray) -> tuple[float, float, float, float]
     if q[3] < 0:
         q = -q
     return tuple(float(c) for c in q)
+
+
+def rotation_from_quaternion(x: float, y: float, z: float, w: float) -> np.ndarray:
+    """The 3x3 rotation matrix of a unit quaternion (x, y, z, w): the inverse of quaternion_from_rotation."""
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+# How far from 1 the norm of a received orientation may be (a message's float64s, rounded by
+# whoever wrote them), before it is no rotation at all.
+QUATERNION_TOLERANCE = 1e-3
+
+
+def pose_from_quaternion(position, quaternion, tolerance: float = QUATERNION_TOLERANCE) -> np.ndarray:
+    """The 4x4 pose of a ``position`` (m) and a unit ``quaternion`` (x, y, z, w), as a message carries them.
+
+    The quaternion is normalised. Raises ValueError saying why they are no
+    pose: not finite, or a quaternion whose norm is more than ``tolerance``
+    from 1.
+    """
+    p = np.asarray(position, dtype=float)
+    q = np.asarray(quaternion, dtype=float)
+    if p.shape != (3,) or q.shape != (4,) or not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
+        raise ValueError(f'the pose {p.tolist()}, {q.tolist()} is not finite')
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > tolerance:
+        raise ValueError(f'the orientation {q.tolist()} is no unit quaternion (norm {norm:.4g})')
+    pose = np.eye(4)
+    pose[:3, :3] = rotation_from_quaternion(*(q / norm))
+    pose[:3, 3] = p
+    return pose
 
 
 def quaternions_from_rotations(rotations):
@@ -212,6 +246,24 @@ class CatheterModel:
         """theta_i = |b_i| in rad, per segment."""
         b = np.asarray(q, dtype=float).reshape(-1, 2)
         return np.hypot(b[:, 0], b[:, 1])
+
+    def within_bend_limits(self, q) -> np.ndarray:
+        """``q`` with each segment's bending vector shortened to its bend limit where it is beyond it."""
+        b = np.array(q, dtype=float).reshape(-1, 2)
+        angles = np.hypot(b[:, 0], b[:, 1])
+        scale = np.where(angles > self.max_bend, self.max_bend / np.maximum(angles, 1e-12), 1.0)
+        return (b * scale[:, None]).ravel()
+
+    def bend_towards(self, thetas, azimuth) -> np.ndarray:
+        """The configuration that bends segment i by ``thetas[i]`` (rad) towards ``azimuth`` (rad, about base z).
+
+        Each bending vector is in its own segment's frame, turned by the
+        offsets up to it; with no torsion, "towards the azimuth" is the same
+        direction of catheter_base for every segment.
+        """
+        thetas = np.asarray(thetas, dtype=float)
+        frames = np.cumsum(self.offsets)
+        return np.column_stack([thetas * np.cos(azimuth - frames), thetas * np.sin(azimuth - frames)]).ravel()
 
     def bend_planes(self, q) -> np.ndarray:
         """phi_i in rad in (-pi, pi], 0 for a straight segment."""

@@ -273,17 +273,29 @@ def test_bend_plane_is_zero_when_straight_and_in_the_half_open_interval():
 
 
 def test_quaternions_of_many_rotations_at_once_are_those_of_each():
-    from catheter_kinematics.model import quaternion_from_rotation, quaternions_from_rotations
+    from catheter_kinematics.model import (quaternion_from_rotation, quaternions_from_rotations,
+                                           rotation_from_quaternion)
     rng = np.random.default_rng(0)
     unit = rng.normal(size=(500, 4))
     unit /= np.linalg.norm(unit, axis=1, keepdims=True)
-    x, y, z, w = unit.T
-    rotations = np.array([[[1 - 2 * (b * b + c * c), 2 * (a * b - d * c), 2 * (a * c + d * b)],
-                           [2 * (a * b + d * c), 1 - 2 * (a * a + c * c), 2 * (b * c - d * a)],
-                           [2 * (a * c - d * b), 2 * (b * c + d * a), 1 - 2 * (a * a + b * b)]]
-                          for a, b, c, d in zip(x, y, z, w)])
+    rotations = np.array([rotation_from_quaternion(*q) for q in unit])
     # and the half turns, where the trace alone would divide by zero
     rotations = np.concatenate([rotations, [np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]),
                                             np.diag([-1.0, -1, 1])]])
     expected = np.array([quaternion_from_rotation(R) for R in rotations])
     np.testing.assert_allclose(quaternions_from_rotations(rotations), expected, atol=1e-12)
+
+
+def test_rotation_from_quaternion_inverts_quaternion_from_rotation_and_a_pose_refuses_no_rotation():
+    from catheter_kinematics.model import (pose_from_quaternion, quaternion_from_rotation,
+                                           rotation_from_quaternion)
+    q = np.array([0.1, -0.3, 0.5, 0.8])
+    q /= np.linalg.norm(q)
+    np.testing.assert_allclose(quaternion_from_rotation(rotation_from_quaternion(*q)), q, atol=1e-12)
+    pose = pose_from_quaternion([0.01, 0.02, 0.03], q * 1.0005)          # rounded: normalised
+    np.testing.assert_allclose(pose[:3, :3], rotation_from_quaternion(*q), atol=1e-12)
+    assert pose[:3, 3].tolist() == [0.01, 0.02, 0.03]
+    with pytest.raises(ValueError, match='no unit quaternion'):
+        pose_from_quaternion([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match='not finite'):
+        pose_from_quaternion([math.nan, 0.0, 0.0], q)

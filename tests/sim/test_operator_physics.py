@@ -57,19 +57,12 @@ def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings(
         bend, stage = operator.step(time, q, insertion, set(tracker.reached), tip_pose=pose)
         record['rates_ok'] &= bool(np.all(np.abs(bend) <= settings.max_bend_rate + 1e-12)
                                    and abs(stage) <= settings.max_insertion_rate + 1e-12)
-        q = _clip_bend(model, q + bend * DT)
+        q = model.within_bend_limits(q + bend * DT)
         insertion = float(np.clip(insertion + stage * DT, *scene.insertion_limits))
         sample = physical.step(model.racks_from_configuration(q), insertion, DT)
         time += DT
     record['time'] = time
     return tracker, operator, record
-
-
-def _clip_bend(model, q):
-    q = q.reshape(-1, 2)
-    angles = np.linalg.norm(q, axis=1)
-    scale = np.where(angles > model.max_bend, model.max_bend / np.maximum(angles, 1e-12), 1.0)
-    return (q * scale[:, None]).ravel()
 
 
 def branch_numbers(scene, name, pose):

@@ -138,10 +138,7 @@ def test_random_teleop_never_escapes_the_aorta(aorta, phases, start):
     dt, bend_rate, insertion_rate = 0.01, 0.5, 0.01
     for *rates, insertion_share, duration in phases:
         for _ in range(int(duration / dt)):
-            q = q + bend_rate * dt * np.asarray(rates[:4])
-            bends = kinematics.bend_angles(q)
-            scale = np.minimum(1.0, kinematics.max_bend / np.maximum(bends, 1e-12))
-            q = (q.reshape(-1, 2) * scale[:, None]).ravel()
+            q = kinematics.within_bend_limits(q + bend_rate * dt * np.asarray(rates[:4]))
             insertion = float(np.clip(insertion + insertion_rate * dt * insertion_share, low, high))
             racks = kinematics.racks_from_configuration(q)
             assert np.all(np.abs(racks) <= travel)

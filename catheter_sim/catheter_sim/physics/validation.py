@@ -56,11 +56,8 @@ def benchtop_configurations(kinematics):
 
     ``segment 2 alone``: the distal segment at its limit; ``both in one plane``: both at theirs.
     """
-    frames = np.cumsum(kinematics.offsets)
-
-    def towards_x(thetas):
-        return np.column_stack([thetas * np.cos(-frames), thetas * np.sin(-frames)]).ravel()
     limits = kinematics.max_bend
     alone = np.zeros(kinematics.n_segments)
     alone[-1] = limits[-1]
-    return {'segment 2 alone': towards_x(alone), 'both in one plane': towards_x(limits.copy())}
+    return {'segment 2 alone': kinematics.bend_towards(alone, 0.0),
+            'both in one plane': kinematics.bend_towards(limits, 0.0)}

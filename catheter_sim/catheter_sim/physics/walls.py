@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catheter_kinematics.model import rotation_from_quaternion
 from catheter_sim.scenes.lumen import scene_tubes
 from catheter_sim.scenes.scene import perpendicular_basis
 
@@ -97,11 +98,9 @@ def _quaternions(rotations):
 
 
 def quaternion_matrix(quat):
-    """The rotation matrix of a unit quaternion (w, x, y, z)."""
+    """The rotation matrix of a unit quaternion in MuJoCo's order (w, x, y, z)."""
     w, x, y, z = quat
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return rotation_from_quaternion(x, y, z, w)
 
 
 def _tube_staves(tube, settings):

@@ -35,6 +35,7 @@ from catheter_common.entry import run
 from catheter_common.names import FRAME_BASE
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_common.qos import STATE_QOS
+from catheter_kinematics.model import pose_from_quaternion
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_sim.scenes.markers import catheter_markers, scene_markers
@@ -47,16 +48,6 @@ PARAMETERS = {
     'points_per_segment': Param(12, 'Backbone points drawn per segment.', min=1, max=200),
     'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
 }
-
-QUATERNION_TOLERANCE = 1e-3  # how far from 1 the norm of the tip's orientation may be
-
-
-def rotation_from_quaternion(x, y, z, w):
-    """The 3x3 rotation matrix of a unit quaternion (x, y, z, w)."""
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def physical_backbone(message):
@@ -77,13 +68,10 @@ def physical_backbone(message):
     if not np.all(np.isfinite(values)):
         bad = int(np.argmax(~np.all(np.isfinite(values), axis=1)))
         raise ValueError(f'pose {bad} of {len(values)} is not finite')
-    quaternion = values[-1, 3:]
-    norm = float(np.linalg.norm(quaternion))
-    if abs(norm - 1.0) > QUATERNION_TOLERANCE:
-        raise ValueError(f'the tip orientation {quaternion.tolist()} is no unit quaternion (norm {norm:.4g})')
-    tip = np.eye(4)
-    tip[:3, :3] = rotation_from_quaternion(*(quaternion / norm))
-    tip[:3, 3] = values[-1, :3]
+    try:
+        tip = pose_from_quaternion(values[-1, :3], values[-1, 3:])
+    except ValueError as exc:
+        raise ValueError(f'tip: {exc}') from None
     return values[:, :3], tip
 
 

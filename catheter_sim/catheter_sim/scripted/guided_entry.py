@@ -132,7 +132,6 @@ class GuidedOperator:
         self.rings = {r.name: r for r in scene.rings}
         self.branches = {b.name: b for b in scene.branches}
         self.vessels = {v.name: v for v in scene.vessels}
-        self.frame_angles = np.cumsum(model.offsets)
         self.index = 0
         self.attempt = 0
         self.gave_up = {}             # target -> why
@@ -193,12 +192,6 @@ class GuidedOperator:
 
     # -- motion ----------------------------------------------------------
 
-    def _limit_bend(self, q):
-        q = np.array(q, dtype=float).reshape(-1, 2)
-        angles = np.linalg.norm(q, axis=1)
-        scale = np.where(angles > self.model.max_bend, self.model.max_bend / np.maximum(angles, 1e-12), 1.0)
-        return (q * scale[:, None]).ravel()
-
     def _towards(self, q, insertion, q_goal, insertion_goal):
         s = self.settings
         low, high = self.scene.insertion_limits
@@ -210,9 +203,7 @@ class GuidedOperator:
         return bend, stage, arrived
 
     def _bend_towards(self, thetas, azimuth):
-        thetas = np.minimum(np.asarray(thetas, dtype=float), self.model.max_bend)
-        return np.column_stack([thetas * np.cos(azimuth - self.frame_angles),
-                                thetas * np.sin(azimuth - self.frame_angles)]).ravel()
+        return self.model.bend_towards(np.minimum(np.asarray(thetas, dtype=float), self.model.max_bend), azimuth)
 
     # -- branches --------------------------------------------------------
 
@@ -411,7 +402,7 @@ class GuidedOperator:
                 self._correction = np.zeros_like(q)
                 self._set(P.BEND, time, insertion)
             return bend, stage
-        q_goal = self._limit_bend(waypoint.configuration + self._correction)
+        q_goal = self.model.within_bend_limits(waypoint.configuration + self._correction)
         if self.phase is P.BEND:
             bend, stage, arrived = self._towards(q, insertion, q_goal, self._mark)
             if arrived or elapsed > s.phase_timeout:
@@ -433,7 +424,7 @@ class GuidedOperator:
                 plane = np.eye(3) - np.outer(ring.normal, ring.normal)
                 step = np.linalg.lstsq(plane @ J, -error, rcond=1e-3)[0]
                 self._correction = self._correction + s.crossing_gain * step * self._dt
-                q_goal = self._limit_bend(waypoint.configuration + self._correction)
+                q_goal = self.model.within_bend_limits(waypoint.configuration + self._correction)
             bend, _, _ = self._towards(q, insertion, q_goal, insertion)
             return bend, s.max_insertion_rate
         if self.phase is P.DWELL:
@@ -477,25 +468,3 @@ class GuidedOperator:
             return zero
         return np.clip(bend, -self.settings.max_bend_rate, self.settings.max_bend_rate), \
             float(np.clip(stage, -self.settings.max_insertion_rate, self.settings.max_insertion_rate))
-
-
-QUATERNION_TOLERANCE = 1e-3   # how far from 1 the norm of a tip pose's orientation may be
-
-
-def tip_pose_matrix(position, quaternion):
-    """The 4x4 pose of a measured tip: ``position`` (x, y, z) m, unit ``quaternion`` (x, y, z, w).
-
-    Raises ValueError saying why it cannot be a pose (not finite, not a unit quaternion).
-    """
-    p = np.asarray(position, dtype=float)
-    x, y, z, w = (float(c) for c in quaternion)
-    if p.shape != (3,) or not (np.all(np.isfinite(p)) and all(math.isfinite(c) for c in (x, y, z, w))):
-        raise ValueError('the tip pose is not finite')
-    if abs(math.sqrt(x * x + y * y + z * z + w * w) - 1.0) > QUATERNION_TOLERANCE:
-        raise ValueError('the tip orientation is not a unit quaternion')
-    pose = np.eye(4)
-    pose[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
-    pose[:3, 3] = p
-    return pose

@@ -21,17 +21,14 @@ def plan_branch_entry(model, scene, branch):
     shares of the turn; keeps the solution with the least heading error.
     """
     azimuth = np.arctan2(branch.direction[1], branch.direction[0])
-    frame_angles = np.cumsum(model.offsets)
     best = None
     for fraction in (0.3, 0.5, 0.7, 0.9):
         point = branch.point(branch.ostium + fraction * branch.length)
         for proximal_share in (0.5, 0.3, 0.7):
             shares = np.full(model.n_segments, (1.0 - proximal_share) / max(1, model.n_segments - 1))
             shares[0] = proximal_share
-            theta = shares * branch.take_off_angle
-            start = np.column_stack([theta * np.cos(azimuth - frame_angles),
-                                     theta * np.sin(azimuth - frame_angles)]).ravel()
-            start = np.append(start, np.mean(scene.insertion_limits))
+            start = np.append(model.bend_towards(shares * branch.take_off_angle, azimuth),
+                              np.mean(scene.insertion_limits))
             q, insertion, error = solve_tip_pose(model, point, branch.direction, scene.insertion_limits, start)
             tip = model.forward_kinematics(q, insertion)[-1]
             if (branch_entered(branch, tip[:3, 3], tip[:3, 2], scene.heading_tolerance)

@@ -25,10 +25,10 @@ from rclpy.node import Node
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
+from catheter_kinematics.model import pose_from_quaternion
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import BendVelocity, CatheterState, TaskProgress
 from catheter_sim.scenes.scene import load_scene
-from catheter_sim.scripted.guided_entry import tip_pose_matrix
 from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
 
@@ -86,7 +86,7 @@ class OperatorNode(Node):
     def on_tip_pose(self, message):
         p, o = message.pose.position, message.pose.orientation
         try:
-            self.tip_pose = tip_pose_matrix((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
+            self.tip_pose = pose_from_quaternion((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
         except ValueError as exc:
             self.get_logger().warning(f'tip_pose refused: {exc}', throttle_duration_sec=1.0)
 

@@ -19,7 +19,7 @@ from catheter_sim.physics.properties import load_properties
 from catheter_sim.physics.simulation import PhysicalCatheter
 from catheter_sim.scenes.scene import load_scene
 from catheter_sim.scenes.tasks import (WALL_TOLERANCE, TaskTracker, backbone_wall_depth,
-                                       heading_error)
+                                       branch_coordinates, heading_error)
 from catheter_sim.scripted.guided_entry import GuidedOperator, GuidedSettings
 from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
@@ -68,7 +68,7 @@ def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings(
 def branch_numbers(scene, name, pose):
     """(depth past the ostium m, heading error deg) of a tip pose in branch ``name``."""
     branch = next(b for b in scene.branches if b.name == name)
-    s = float(np.dot(pose[:3, 3] - branch.origin, branch.direction))
+    s, _ = branch_coordinates(branch, pose[:3, 3])
     return s - branch.ostium, math.degrees(heading_error(pose[:3, 2], branch.direction))
 
 

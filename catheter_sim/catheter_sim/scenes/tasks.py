@@ -28,17 +28,21 @@ def heading_error(heading, direction):
     return math.acos(max(-1.0, min(1.0, cosine)))
 
 
+def branch_coordinates(branch, point):
+    """(s, radial) m of a point (catheter_base): along the branch's axis from its origin, and off it."""
+    offset = np.asarray(point, dtype=float) - branch.origin
+    s = float(np.dot(offset, branch.direction))
+    return s, float(np.linalg.norm(offset - s * branch.direction))
+
+
 def branch_entered(branch, tip, heading, tolerance):
     """True when the tip is in the branch's lumen, past its ostium, heading along it.
 
     ``tip`` (m) and ``heading`` (the tip frame's z axis) are in catheter_base.
     """
-    offset = np.asarray(tip, dtype=float) - branch.origin
-    s = float(np.dot(offset, branch.direction))
-    if not branch.ostium <= s <= branch.ostium + branch.length:
-        return False
-    radial = np.linalg.norm(offset - s * branch.direction)
-    return radial <= branch.radius and heading_error(heading, branch.direction) <= tolerance
+    s, radial = branch_coordinates(branch, tip)
+    return (branch.ostium <= s <= branch.ostium + branch.length and radial <= branch.radius
+            and heading_error(heading, branch.direction) <= tolerance)
 
 
 def ring_crossed(ring, previous_tip, tip):

@@ -54,7 +54,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from catheter_sim.scenes.lumen import wall_depth
-from catheter_sim.scenes.tasks import heading_error
+from catheter_sim.scenes.tasks import branch_coordinates, heading_error
+from catheter_sim.scripted.steering import rates_towards
 
 
 class GuidedPhase(enum.Enum):
@@ -193,14 +194,9 @@ class GuidedOperator:
     # -- motion ----------------------------------------------------------
 
     def _towards(self, q, insertion, q_goal, insertion_goal):
-        s = self.settings
-        low, high = self.scene.insertion_limits
-        insertion_goal = float(np.clip(insertion_goal, low, high))
-        bend = np.clip(s.gain * (q_goal - q), -s.max_bend_rate, s.max_bend_rate)
-        stage = float(np.clip(s.gain * (insertion_goal - insertion), -s.max_insertion_rate, s.max_insertion_rate))
-        arrived = (np.max(np.abs(q_goal - q)) <= s.bend_tolerance
-                   and abs(insertion_goal - insertion) <= s.insertion_tolerance)
-        return bend, stage, arrived
+        """rates_towards, with the stage's goal kept within the scene's insertion limits."""
+        insertion_goal = float(np.clip(insertion_goal, *self.scene.insertion_limits))
+        return rates_towards(self.settings, q, insertion, q_goal, insertion_goal)
 
     def _bend_towards(self, thetas, azimuth):
         return self.model.bend_towards(np.minimum(np.asarray(thetas, dtype=float), self.model.max_bend), azimuth)
@@ -222,13 +218,8 @@ class GuidedOperator:
         height = float(np.dot(ostium - parent.start, parent.axis))
         return height - below - float(np.sum(self.model.lengths[:-1]))
 
-    def _branch_coordinates(self, branch, tip):
-        offset = tip - branch.origin
-        s = float(np.dot(offset, branch.direction))
-        return s, float(np.linalg.norm(offset - s * branch.direction))
-
     def _in_branch(self, branch, tip):
-        s, radial = self._branch_coordinates(branch, tip)
+        s, radial = branch_coordinates(branch, tip)
         return branch.ostium + self.settings.entry_margin <= s <= branch.ostium + branch.length \
             and radial <= branch.radius
 
@@ -272,7 +263,7 @@ class GuidedOperator:
                 return zero, 0.0
             if insertion - self._mark > s.slide_travel or elapsed > s.phase_timeout \
                     or insertion >= self.scene.insertion_limits[1] - s.insertion_tolerance:
-                depth, _ = self._branch_coordinates(branch, tip)
+                depth, _ = branch_coordinates(branch, tip)
                 self._fail(time, f'the tip did not drop into the ostium in {(insertion - self._mark) * 1e3:.0f} mm '
                                  f'of advance (tip {(depth - branch.ostium) * 1e3:.0f} mm along the branch '
                                  f'from the ostium)')
@@ -280,17 +271,17 @@ class GuidedOperator:
             bend, _, _ = self._towards(q, insertion, self._bend_towards([0.0, distal], azimuth), insertion)
             return bend, s.max_insertion_rate
         if self.phase is P.TURN:
-            if not self._in_branch(branch, tip) and self._branch_coordinates(branch, tip)[0] < branch.ostium:
+            if not self._in_branch(branch, tip) and branch_coordinates(branch, tip)[0] < branch.ostium:
                 self._fail(time, 'the tip fell out of the ostium while the proximal segment bent')
                 return zero, 0.0
             bend, stage, arrived = self._towards(q, insertion, self._bend_towards([proximal, distal], azimuth),
                                                  self._mark)
             if arrived or elapsed > s.phase_timeout:
-                self._depth_mark = self._branch_coordinates(branch, tip)[0]
+                self._depth_mark = branch_coordinates(branch, tip)[0]
                 self._set(P.ADVANCE, time, insertion)
             return bend, stage
         if self.phase in (P.ADVANCE, P.DWELL):
-            depth, radial = self._branch_coordinates(branch, tip)
+            depth, radial = branch_coordinates(branch, tip)
             if depth < branch.ostium or radial > 2.0 * branch.radius:
                 self._fail(time, f'the tip left the branch ({(depth - branch.ostium) * 1e3:.0f} mm past the '
                                  f'ostium, {radial * 1e3:.1f} mm off its axis)')
@@ -352,8 +343,8 @@ class GuidedOperator:
     def _in_a_vessel(self, tip):
         """True when the tip is well inside a vessel's lumen and in no branch (safe to straighten)."""
         for branch in self.branches.values():
-            if self._branch_coordinates(branch, tip)[0] >= branch.ostium and \
-                    self._branch_coordinates(branch, tip)[1] <= branch.radius + self.settings.branch_clearance:
+            s, radial = branch_coordinates(branch, tip)
+            if s >= branch.ostium and radial <= branch.radius + self.settings.branch_clearance:
                 return False
         for vessel in self.vessels.values():
             rel = tip - vessel.start

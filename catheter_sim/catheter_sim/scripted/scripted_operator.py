@@ -21,6 +21,7 @@ import numpy as np
 from catheter_kinematics.inverse import solve_tip_pose
 from catheter_sim.scripted.guided_entry import GuidedOperator, GuidedPhase, GuidedSettings
 from catheter_sim.scripted.planning import plan_branch_entry
+from catheter_sim.scripted.steering import rates_towards
 
 
 class Phase(enum.Enum):
@@ -113,14 +114,6 @@ class ScriptedOperator:
     def current(self):
         return self.waypoints[self.index] if self.index < len(self.waypoints) else None
 
-    def _rates_towards(self, q, insertion, q_goal, insertion_goal):
-        s = self.settings
-        bend = np.clip(s.gain * (q_goal - q), -s.max_bend_rate, s.max_bend_rate)
-        stage = float(np.clip(s.gain * (insertion_goal - insertion), -s.max_insertion_rate, s.max_insertion_rate))
-        arrived = (np.max(np.abs(q_goal - q)) <= s.bend_tolerance
-                   and abs(insertion_goal - insertion) <= s.insertion_tolerance)
-        return bend, stage, arrived
-
     def step(self, time, q, insertion, reached, tip_pose=None):
         """Rates (bend rates rad/s, insertion rate m/s) for this sample.
 
@@ -141,7 +134,7 @@ class ScriptedOperator:
         s = self.settings
         waypoint = self.current
         if self.phase is Phase.APPROACH:
-            bend, stage, arrived = self._rates_towards(q, insertion, waypoint.configuration, waypoint.insertion)
+            bend, stage, arrived = rates_towards(s, q, insertion, waypoint.configuration, waypoint.insertion)
             if waypoint.target in reached or arrived:
                 self.phase, self._dwell_started = Phase.DWELL, time
             return bend, stage
@@ -154,7 +147,7 @@ class ScriptedOperator:
                     self.phase = Phase.RETRACT if self.retract_between else Phase.APPROACH
             return zero
         # RETRACT: straight and back, then on to the next target.
-        bend, stage, arrived = self._rates_towards(q, insertion, np.zeros_like(q), s.home_insertion)
+        bend, stage, arrived = rates_towards(s, q, insertion, np.zeros_like(q), s.home_insertion)
         if arrived:
             self.phase = Phase.APPROACH
         return bend, stage

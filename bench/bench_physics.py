@@ -59,7 +59,7 @@ def renal_session(kinematics):
 def in_process(links, walls, quick):
     robot, scene = default_robot(), load_scene('aorta') if walls else None
     catheter = PhysicalCatheter(robot, load_properties(robot.n_segments), scene,
-                                insertion_range=(-0.05, 0.20), link_length=LINK_LENGTHS[links])
+                                link_length=LINK_LENGTHS[links])
     session = renal_session(catheter.kinematics)
     if quick:
         session = session[:len(session) // 2]

@@ -75,8 +75,7 @@ def branch_numbers(scene, name, pose):
 def _physical(scene_name):
     robot = default()
     scene = load_scene(scene_name)
-    return PhysicalCatheter(robot, load_properties(robot.n_segments), scene,
-                            insertion_range=scene.insertion_limits), scene
+    return PhysicalCatheter(robot, load_properties(robot.n_segments), scene), scene
 
 
 @pytest.fixture(scope='module')

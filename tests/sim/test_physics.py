@@ -39,7 +39,7 @@ def free_space(robot, properties):
 @pytest.fixture(scope='module')
 def aorta(robot, properties):
     scene = load_scene('aorta')
-    return PhysicalCatheter(robot, properties, scene, insertion_range=scene.insertion_limits)
+    return PhysicalCatheter(robot, properties, scene)
 
 
 def test_free_space_tip_follows_the_constant_curvature_model_with_inextensible_tendons(free_space):

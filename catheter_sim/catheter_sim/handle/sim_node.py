@@ -181,9 +181,8 @@ class SimNode(Node):
             scene = load_scene(p.scene) if p.scene else None
         except ValueError as exc:
             raise ConfigurationError(f"parameter 'scene': {exc}") from None
-        insertion = tuple(p.insertion_limits) if p.insertion_joint else (0.0, 0.0)
         try:
-            physics = PhysicalCatheter(robot, properties, scene, p.tendons, insertion, p.link_length or None)
+            physics = PhysicalCatheter(robot, properties, scene, p.tendons, p.link_length or None)
         except ValueError as exc:  # a wall with a gap, a model MuJoCo refuses
             raise ConfigurationError(f"parameter 'scene' ({p.scene}): {exc}") from None
         self.get_logger().info(

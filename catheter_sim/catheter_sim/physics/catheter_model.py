@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from catheter_sim.physics.walls import walls_mjcf
+
 # Catheter links touch walls, never each other; walls touch links only.
 CATHETER_CONTACT = 'contype="1" conaffinity="0"'
 WALL_CONTACT = 'contype="0" conaffinity="1"'
@@ -56,7 +58,6 @@ class PhysicsModel:
     joint_arc: np.ndarray    # m along the chain of each joint
     length: float            # m, the bending section
     stage_mocap: int         # mocap index of the stage
-    straight_lengths: np.ndarray  # m, each tendon's length in the straight pose
     tendon_stiffness: float  # N/m of the actuators
     wall_names: dict         # geom id -> wall name
     joint_segment: np.ndarray  # segment (0-based) of each joint
@@ -162,10 +163,7 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
         lines.append(f'{pad}</body>')
 
     body_xml(0, 6)
-    walls = ''
-    if pieces:
-        from catheter_sim.physics.walls import walls_mjcf
-        walls = walls_mjcf(pieces, f'{WALL_CONTACT} {contact}')
+    walls = walls_mjcf(pieces, f'{WALL_CONTACT} {contact}') if pieces else ''
     tendon_xml = '\n'.join(
         f'    <spatial name="{route.name}" width="0.0001">'
         + ''.join(f'<site site="{s}"/>' for s in tendon_sites[route.name]) + '</spatial>'
@@ -196,10 +194,9 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
     # The walls are geoms of the world body: static, never colliding with each other, and
     # (unlike a body of their own) sorted by MuJoCo's broadphase piece by piece: a quarter
     # of the collision cost with the aorta's 5000 pieces.
-    model = mujoco.MjModel.from_xml_string(xml.replace('{walls}', walls))
     shape_model = mujoco.MjModel.from_xml_string(xml.replace('{walls}', ''))
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
+    xml = xml.replace('{walls}', walls)
+    model = mujoco.MjModel.from_xml_string(xml)
     link_bodies = np.array([model.body(f'link_{b}').id for b in range(len(body_start))])
     link_geoms = np.array([model.geom(f'link_{b}').id for b in range(len(body_start))])
     wall_names = {}
@@ -209,6 +206,6 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
             wall_names[g] = name.split(':')[1]
     segments = np.array([seg for seg, _ in joints])
     counts = np.bincount(segments, minlength=robot.n_segments)
-    return PhysicsModel(model, shape_model, xml.replace('{walls}', walls), routes, link_bodies, link_geoms, arcs, total,
-                        int(model.body_mocapid[model.body('stage').id]), data.ten_length.copy(), kp,
-                        wall_names, segments, 1.0 / counts[segments], cumulative.copy())
+    return PhysicsModel(model, shape_model, xml, routes, link_bodies, link_geoms, arcs, total,
+                        int(model.body_mocapid[model.body('stage').id]), kp, wall_names, segments,
+                        1.0 / counts[segments], cumulative.copy())

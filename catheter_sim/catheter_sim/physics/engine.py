@@ -83,7 +83,7 @@ class CatheterPhysics:
         racks imply: the same to first order, and exact for the chain.
         """
         racks = np.asarray(racks, dtype=float)
-        if not np.array_equal(racks, getattr(self, '_racks', None)):
+        if not np.array_equal(racks, self._racks):
             self._racks = racks.copy()
             lengths = self._chain_lengths(self.kinematics.configuration_from_racks(racks))
             self._targets = lengths - self.pretension / self.pm.tendon_stiffness
@@ -172,17 +172,17 @@ class CatheterPhysics:
             self.pm.length - (self.pm.joint_arc[-1] if len(self.pm.joint_arc) else 0.0))
         return np.vstack([d.xpos[bodies], tip])
 
-    def backbone_frames(self):
-        """Rotation (n_links + 1, 3, 3) of the link at each backbone point (the tip: the last link's)."""
-        mats = self.data.xmat[self.pm.link_bodies].reshape(-1, 3, 3)
-        return np.concatenate([mats, mats[-1:]])
+    def shape(self):
+        """(backbone points (n_links + 1, 3) m, the link's rotation at each (n_links + 1, 3, 3), tip pose 4x4).
 
-    def tip_pose(self):
-        """4x4 pose of the physical tip in catheter_base (the last link's frame at its end)."""
-        pose = np.eye(4)
-        pose[:3, :3] = self.data.xmat[self.pm.link_bodies[-1]].reshape(3, 3)
-        pose[:3, 3] = self.backbone_points()[-1]
-        return pose
+        The tip pose is the last link's frame at its end, in catheter_base.
+        """
+        points = self.backbone_points()
+        mats = self.data.xmat[self.pm.link_bodies].reshape(-1, 3, 3)
+        frames = np.concatenate([mats, mats[-1:]])
+        tip = np.eye(4)
+        tip[:3, :3], tip[:3, 3] = frames[-1], points[-1]
+        return points, frames, tip
 
     def tendon_tensions(self):
         """Pull of each tendon, N (>= 0), in the model's tendon order (``routes``)."""

@@ -15,10 +15,7 @@ import numpy as np
 from catheter_kinematics.model import CatheterModel
 from catheter_sim.physics.catheter_model import build_physics_model
 from catheter_sim.physics.engine import CatheterPhysics
-from catheter_sim.physics.walls import WallSettings, check_walls, quaternion_matrix, wall_pieces
-
-ACCESS_CLEARANCE = 0.002   # m: wall pieces this close to the access path are left out
-ACCESS_SAMPLE = 0.0005     # m between the points the access path is tested at
+from catheter_sim.physics.walls import WallSettings, check_walls, wall_pieces
 
 
 @dataclass
@@ -34,30 +31,6 @@ class PhysicsSample:
     failure: str
 
 
-def access_path_clear(pieces, scene, bottom, radius):
-    """Leave out the pieces that block the straight path the catheter comes in on.
-
-    The stage advances the catheter along catheter_base +z from ``bottom`` (m);
-    the path up to the vessel it starts in is the access (an iliac artery and
-    a sheath in the aorta scene). A non-target branch drawn there (the other
-    iliac) would otherwise wall it off.
-    """
-    entry = min((v.start[2] for v in scene.vessels
-                 if abs(v.axis[2]) > 0.99 and np.hypot(*v.start[:2]) < v.radius), default=None)
-    if entry is None or entry <= bottom:
-        return list(pieces)
-    z = np.arange(bottom, entry + ACCESS_SAMPLE, ACCESS_SAMPLE)
-    samples = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
-    kept = []
-    for piece in pieces:
-        local = (samples - np.asarray(piece.pos)) @ quaternion_matrix(piece.quat)
-        half = np.asarray(piece.size[:3] if piece.kind == 'box' else
-                          (piece.size[0], piece.size[0], piece.size[1] + piece.size[0]))
-        if not np.any(np.all(np.abs(local) <= half + radius + ACCESS_CLEARANCE, axis=1)):
-            kept.append(piece)
-    return kept
-
-
 class PhysicalCatheter:
     """Rack displacements and insertion in; the physical shape, pulls and contacts out.
 
@@ -70,16 +43,13 @@ class PhysicalCatheter:
         None for free space.
     tendons : str
         'inextensible' or 'physical' (see ``build_physics_model``).
-    insertion_range : (float, float)
-        m: the stage's travel (where the access path starts).
     link_length : float or None
         m; None: the properties'.
 
     Raises ValueError naming the field of a bad scene or a wall with a gap.
     """
 
-    def __init__(self, robot, properties, scene=None, tendons='inextensible', insertion_range=(0.0, 0.0),
-                 link_length=None):
+    def __init__(self, robot, properties, scene=None, tendons='inextensible', link_length=None):
         self.robot = robot
         self.properties = properties
         self.scene = scene
@@ -89,8 +59,6 @@ class PhysicalCatheter:
             settings = WallSettings(thickness=properties.wall_thickness)
             pieces = wall_pieces(scene, settings)
             check_walls(scene, pieces, properties.outer_diameter, settings)
-            pieces = access_path_clear(pieces, scene, insertion_range[0] - properties.shaft_length,
-                                       properties.radius)
         self.pieces = pieces
         self.model = build_physics_model(robot, properties, pieces, tendons, link_length)
         self.engine = CatheterPhysics(self.model, self.kinematics, properties.pretension,
@@ -117,8 +85,9 @@ class PhysicalCatheter:
         self.spent += time.perf_counter() - start
         self.stepped += self.engine.time - before
         e = self.engine
-        return PhysicsSample(e.tip_pose(), e.backbone_points(), e.backbone_frames(), e.contacts(),
-                             e.rack_forces(self.robot.n_actuators), healthy, e.failure)
+        points, frames, tip = e.shape()
+        return PhysicsSample(tip, points, frames, e.contacts(), e.rack_forces(self.robot.n_actuators), healthy,
+                             e.failure)
 
     def rack_currents(self, rack_forces):
         """Motor current (A, >= 0) the racks' pulls demand through the pinion."""

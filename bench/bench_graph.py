@@ -91,6 +91,17 @@ def process_cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / _CLOCK_TICKS
 
 
+def emit_results(results, json_path=None):
+    """Add the load average now and write ``results`` as JSON to ``json_path`` (None: print it); 0."""
+    results['load_after'] = os.getloadavg()
+    text = json.dumps(results, indent=1, default=float)
+    if json_path:
+        Path(json_path).write_text(text)
+    else:
+        print(text)
+    return 0
+
+
 def cpu_mark(processes):
     """(monotonic s, {name: CPU s}) of ``processes`` now: the start of a CPU window."""
     return time.monotonic(), {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
@@ -508,13 +519,7 @@ def main(argv=None):
         print(f'bare 100 Hz timer node, {bare_seconds:g} s per executor', flush=True)
         results['bare_timer_cpu'] = {kind: run_bare_timer(group, bare_seconds, kind)
                                      for kind in ('single', 'events')}
-    results['load_after'] = os.getloadavg()
-    text = json.dumps(results, indent=1, default=float)
-    if args.json:
-        Path(args.json).write_text(text)
-    else:
-        print(text)
-    return 0
+    return emit_results(results, args.json)
 
 
 if __name__ == '__main__':

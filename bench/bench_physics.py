@@ -25,7 +25,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from bench.bench_graph import cpu_mark, cpu_since
+from bench.bench_graph import cpu_mark, cpu_since, emit_results
 from catheter_common.discovery import apply_discovery_default
 from catheter_common.qos import COMMAND_QOS, DIAGNOSTICS_QOS
 from catheter_kinematics.robot import default as default_robot
@@ -129,13 +129,7 @@ def main(argv=None):
                     results['runs'].append(run)
         finally:
             group.close()
-    results['load_after'] = os.getloadavg()
-    text = json.dumps(results, indent=1, default=float)
-    if args.json:
-        Path(args.json).write_text(text)
-    else:
-        print(text)
-    return 0
+    return emit_results(results, args.json)
 
 
 if __name__ == '__main__':

@@ -31,11 +31,6 @@ tendons:
   # command: 99.8 % at 1e6 N/m for the distal segment).
   inextensible_stiffness: 1.0e+6
   pretension: 0.2              # N in every tendon at the straight pose (guessed: set at assembly)
-  # The pull-only actuators' force limit, N: high, so that it never clips (an actuator at its
-  # limit loses the implicit damping of the step, and the light links spin). Not the wire's
-  # strength: an 80 um wire of about 2 GPa tensile strength (molybdenum wire, handbook)
-  # breaks near 10 N.
-  max_tension: 5000.0
 shaft:
   # The passive shaft behind the bending section: straight on the stage's axis (the
   # introducer sheath holds it), moving with the stage; its wall contacts are not modelled.
@@ -45,6 +40,10 @@ motor:
   # second) * pinion radius; current = torque / torque constant.
   pinion_radius: 0.005         # m: 0.5 module, 20 teeth (the handle's pinion, paper)
   torque_constant: 0.354       # N m / A: XL330-M288 stall torque 0.52 N m at 1.47 A (ROBOTIS)
+  # The servo's Current Limit(38), A: driver_node's current_limit default. A tendon pulls at most
+  # current_limit * torque_constant / pinion_radius (70.8 N): a bend that a wall stops stalls the
+  # rack there, as the real servo stalls at its current limit, and joint_states effort saturates.
+  current_limit: 1.0
 simulation:
   timestep: 0.002              # s (1-2 ms held stable with the discrete integrator)
   link_length: 0.005           # m: 14 + 10 links for 70 + 50 mm (<= 1.4 mm tip error in trials)
@@ -58,9 +57,12 @@ simulation:
   wall_thickness: 0.004        # m (1 mm walls leaked in trials, 4 mm held)
   solref: [0.004, 1.0]         # contact time constant (s) and damping ratio, both sides of a pair
   solimp: [0.95, 0.99, 0.0005] # contact impedance: the wall stiffens within 0.5 mm
-  # The fastest a tendon's target moves, m/s (about 13 rad/s of bend). The servos can drive
-  # a rack at 50 mm/s, which would whip the light links through a wall within a step;
-  # kinematics_node never asks more than its rack_speed_limit (1 mm/s). A faster rack is
-  # followed at this speed: the physical bend lags it.
-  max_tendon_speed: 0.01
-  escape_depth: 0.003          # m: a backbone point this far into a wall means the physics failed
+  # The fastest a tendon's target moves, m/s (about 4 rad/s of bend; numerical, not physical).
+  # The servos can drive a rack at 50 mm/s; the links' armature (above) then carries them on
+  # into a wall: at 10 mm/s a full bend against the aorta's wall went 3 mm into it, at 3 mm/s
+  # it touches at 0.5 N. kinematics_node never asks more than its rack_speed_limit (1 mm/s).
+  # A faster rack is followed at this speed: the physical bend lags it by up to 0.1 s.
+  max_tendon_speed: 0.003
+  # m: the catheter's surface (its centreline plus the radius) this far beyond a lumen wall means
+  # the step failed; it is recovered (the last good shape, at rest, the tendons relaxed to it).
+  escape_depth: 0.001

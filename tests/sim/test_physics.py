@@ -1,5 +1,6 @@
 """The physical catheter (catheter_sim.physics), without ROS: validation against the kinematics,
-the paper's bench, no escape through the aorta's walls, determinism, and failures undone.
+the paper's bench, no escape through the aorta's walls, determinism, failures recovered, never
+frozen under direct rack and stage commands at any speed, and the racks' pull bounded by the servo.
 """
 
 import math
@@ -13,7 +14,7 @@ from catheter_sim.physics import validation
 from catheter_sim.physics.properties import load_properties, physics_path, properties_from_dict
 from catheter_sim.physics.simulation import PhysicalCatheter
 from catheter_sim.scenes.lumen import wall_depths
-from catheter_sim.scenes.scene import load_scene
+from catheter_sim.scenes.scene import load_scene, scene_from_dict
 
 FREE_SPACE_CONFIGURATIONS = 20
 TIP_TOLERANCE = 0.002                 # m, inextensible tendons against constant curvature
@@ -81,12 +82,13 @@ def test_same_inputs_give_the_same_outputs(free_space):
     assert np.array_equal(first.rack_forces, second.rack_forces)
 
 
-def test_a_step_that_goes_wrong_is_undone_and_never_shows_a_nan(free_space):
+def test_a_step_that_goes_wrong_is_recovered_and_never_shows_a_nan(free_space):
     validation.settle(free_space, np.array([0.2, 0.0, 0.0, 0.3]))
     good = free_space.engine.backbone_points().copy()
     free_space.engine.data.qvel[3] = math.nan
     sample = free_space.step(np.zeros(4), 0.0, 0.01)
-    assert not sample.healthy and 'not finite' in sample.failure
+    assert not sample.healthy and 'not finite' in sample.recovery and not sample.fault
+    assert free_space.engine.recoveries == 1
     assert np.all(np.isfinite(sample.backbone_points)) and np.all(np.isfinite(sample.tip_pose))
     assert np.allclose(sample.backbone_points, good, atol=1e-6)
     assert free_space.step(np.zeros(4), 0.0, 0.01).healthy   # and it goes on from there
@@ -143,7 +145,97 @@ def test_random_teleop_never_escapes_the_aorta(aorta, phases, start):
             racks = kinematics.racks_from_configuration(q)
             assert np.all(np.abs(racks) <= travel)
             sample = aorta.step(racks, insertion, dt)
-            assert sample.healthy, sample.failure
+            assert sample.healthy, sample.recovery
             assert np.all(np.isfinite(sample.backbone_points))
             depth = float(np.max(wall_depths(aorta.scene, sample.backbone_points)))
             assert depth <= WALL_DEPTH_LIMIT, f'backbone {1000 * depth:.2f} mm into a wall at insertion {insertion}'
+
+
+# Direct commands, as a user's own controller, a homing move or a replayed bag sends them to
+# sim_node: no kinematics_node, no bend limits, the racks anywhere within their travel.
+SURFACE_DEPTH_LIMIT = 0.001   # m: the catheter's surface (centreline plus its radius) beyond a lumen wall
+STRAIGHT_TOLERANCE = 0.002    # m: the tip after straightening, from where it is straight
+DEFAULT_RACK_SPEED = 0.05     # m/s: sim_node's max_speed default
+FASTEST_RACK_SPEED = 0.1      # m/s
+STAGE_SPEED = 0.01            # m/s: sim_node's insertion_max_speed default
+PLAIN_WALL_AZIMUTH = math.radians(225.0)   # between the branches: aortic wall and nothing else
+
+
+@pytest.fixture(scope='module')
+def straight_reference(aorta):
+    """The tip pose of the catheter driven straight from the start to the stage's lowest position."""
+    aorta.engine.reset()
+    drive = validation.DirectDrive(aorta, DEFAULT_RACK_SPEED, STAGE_SPEED, aorta.scene.insertion_limits)
+    return drive.straighten(aorta.scene.insertion_limits[0])
+
+
+def assert_never_frozen(aorta, drive, record, straight_reference):
+    assert record.finite, 'a NaN got out'
+    assert not record.fault, record.fault
+    assert record.surface_depth <= SURFACE_DEPTH_LIMIT, f'surface {1000 * record.surface_depth:.2f} mm into a wall'
+    tip = drive.straighten(aorta.scene.insertion_limits[0])
+    error = float(np.linalg.norm(tip[:3, 3] - straight_reference[:3, 3]))
+    assert error <= STRAIGHT_TOLERANCE, f'straightened, the tip stays {1000 * error:.1f} mm from straight'
+
+
+direct_commands = st.lists(
+    st.tuples(st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4),   # racks, share of the reach
+              st.sampled_from([0.02, 0.05, 0.2, 1.0]),                  # reach: share of the travel
+              st.floats(0.0, 1.0),                                      # stage, share of its range
+              st.floats(0.1, 1.0)),                                     # s held
+    min_size=1, max_size=3)
+
+
+@settings(max_examples=6, deadline=None, derandomize=True, phases=[Phase.generate],
+          suppress_health_check=[HealthCheck.too_slow])
+@given(commands=direct_commands, rack_speed=st.floats(0.001, FASTEST_RACK_SPEED))
+def test_random_direct_commands_never_go_deep_never_freeze_never_nan(aorta, straight_reference, commands,
+                                                                      rack_speed):
+    low, high = aorta.scene.insertion_limits
+    travel = np.array([a.travel for a in aorta.robot.actuators])
+    aorta.engine.reset()
+    drive = validation.DirectDrive(aorta, rack_speed, STAGE_SPEED, (low, high))
+    record = None
+    for racks, reach, stage, duration in commands:
+        # the stage within the lower half of its range: the way back down stays a few seconds
+        record = drive.run(np.asarray(racks) * reach * travel, low + stage * (high - low) / 2, duration, record)
+    print(f'\n{rack_speed * 1000:.0f} mm/s: surface {1000 * record.surface_depth:.2f} mm, '
+          f'{record.tendon_force:.1f} N, {record.recovered} recovered')
+    assert_never_frozen(aorta, drive, record, straight_reference)
+
+
+@pytest.mark.parametrize('rack_speed', [DEFAULT_RACK_SPEED, FASTEST_RACK_SPEED])
+@pytest.mark.parametrize('bend', ['proximal', 'both'])
+def test_full_bends_pushed_into_plain_wall(aorta, straight_reference, rack_speed, bend):
+    """The issue's push: a full bend towards aortic wall between the branches, racks commanded directly."""
+    kinematics = aorta.kinematics
+    thetas = kinematics.max_bend * (np.array([1.0, 0.0]) if bend == 'proximal' else 1.0)
+    racks = kinematics.racks_from_configuration(kinematics.bend_towards(thetas, PLAIN_WALL_AZIMUTH))
+    aorta.engine.reset()
+    drive = validation.DirectDrive(aorta, rack_speed, STAGE_SPEED, aorta.scene.insertion_limits)
+    record = drive.run(racks, 0.0, 2.0)
+    current_limit = aorta.properties.current_limit
+    print(f'\n{bend} at {rack_speed * 1000:.0f} mm/s: surface {1000 * record.surface_depth:.2f} mm, contact '
+          f'{record.contact_force:.2f} N, tendon {record.tendon_force:.1f} N, effort {record.effort:.2f} A, '
+          f'{record.recovered} recovered')
+    assert record.effort <= current_limit
+    assert record.tendon_force <= aorta.properties.max_tension * (1.0 + 1e-9)
+    assert_never_frozen(aorta, drive, record, straight_reference)
+
+
+def test_a_wall_that_stops_a_bend_stalls_the_racks_at_the_current_limit(robot, properties):
+    """In a lumen barely wider than the catheter no bend fits: the racks pull what the servo can, no more."""
+    narrow = scene_from_dict({'name': 'narrow', 'vessels': [
+        {'name': 'tube', 'start': [0.0, 0.0, -0.01], 'end': [0.0, 0.0, 0.2], 'radius': 0.0025}]})
+    catheter = PhysicalCatheter(robot, properties, narrow)
+    kinematics = catheter.kinematics
+    racks = kinematics.racks_from_configuration(kinematics.bend_towards(kinematics.max_bend, 0.0))
+    drive = validation.DirectDrive(catheter, DEFAULT_RACK_SPEED, STAGE_SPEED, (0.0, 0.1))
+    record = drive.run(racks, 0.0, 2.0)
+    print(f'\nnarrow tube: tendon {record.tendon_force:.1f} N, effort {record.effort:.3f} A, '
+          f'surface {1000 * record.surface_depth:.2f} mm')
+    assert record.effort == pytest.approx(properties.current_limit, rel=0.02)
+    assert record.tendon_force <= properties.max_tension * (1.0 + 1e-9)
+    assert record.surface_depth <= SURFACE_DEPTH_LIMIT and not record.fault
+    tip = drive.straighten(0.0)
+    assert np.linalg.norm(tip[:3, 3] - kinematics.tip_pose(np.zeros(4))[:3, 3]) <= STRAIGHT_TOLERANCE

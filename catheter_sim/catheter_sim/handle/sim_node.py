@@ -28,15 +28,21 @@ the tip reports it), ``backbone`` (nav_msgs/Path, catheter_base: the
 centreline, base to tip, a pose per link joint) and ``contact_state``
 (catheter_msgs/ContactState), and ``contact_markers`` (visualization_msgs)
 at ``marker_rate``. joint_states' effort is then the motor current the
-tendons' pull demands through the pinion. A bad physical property or scene
-stops the node at start (exit code 2, naming the field); a physics step that
-goes wrong is undone (ERROR diagnostic; the last good state holds, never a
-NaN).
+tendons' pull demands through the pinion, saturating at the physics file's
+``motor.current_limit`` as the servo's Present Current does. A bad physical
+property or scene stops the node at start (exit code 2, naming the field). A
+physics step that goes wrong is recovered (a WARN with its cause, counted in
+the ``physics`` diagnostic; never a NaN). Physics that stays stuck (every
+step recovered for half a second) is a fault: sim_node stops following
+rack_command (state ``fault``, an ERROR diagnostic saying why, joint_states
+still published) until ``clear_fault`` puts the catheter back, straight, at
+the start.
 """
 
 import collections
 import math
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
@@ -126,11 +132,12 @@ class SimNode(Node):
                     f'is outside insertion_limits {p.insertion_limits}')
             initial.append(p.insertion_initial_position)
         extra = 1 if p.insertion_joint else 0
-        self.axes = RackSimulator(
-            len(self.names), [p.max_speed] * count + [p.insertion_max_speed] * extra,
+        self._axes_settings = dict(
+            count=len(self.names), max_speed=[p.max_speed] * count + [p.insertion_max_speed] * extra,
             lower=lower, upper=upper,
             max_accel=[p.max_acceleration] * count + [p.insertion_max_acceleration] * extra,
             backlash=[p.backlash] * count + [0.0] * extra, initial=initial)
+        self.axes = self._rack_simulator()
 
         self.physics = self._build_physics() if p.backend == 'mujoco' else None
         self.enabled = p.enable_on_start
@@ -151,13 +158,18 @@ class SimNode(Node):
             self.contact_markers = self.create_publisher(MarkerArray, 'contact_markers', STATE_QOS)
             self.create_timer(1.0 / p.marker_rate, self.publish_contact_markers)
             self.sample = None
-            self.physics_failure = ''    # the last undone step's reason, until a diagnostics period passes
+            self.physics_recovery = ''   # the last recovered step's cause, until a diagnostics period passes
+            self.physics_fault = ''      # why the physics is stuck ('' while it is not)
             self.real_time_factor = math.nan
         self.last_step = self.get_clock().now()
         self.create_timer(1.0 / p.rate, self.on_step)
         self.create_timer(p.diagnostics_period, self.publish_diagnostics)
         self.get_logger().info(f'simulating {self.names} at {p.rate:g} Hz'
                                + ('' if self.enabled else '; call enable to follow rack_command'))
+
+    def _rack_simulator(self):
+        """The racks and the stage as they are at start."""
+        return RackSimulator(**self._axes_settings)
 
     def _build_physics(self):
         """The physical catheter: the kinematics' robot description, the physics file, the scene."""
@@ -193,6 +205,8 @@ class SimNode(Node):
 
     @property
     def state(self):
+        if self.physics is not None and self.physics.engine.fault:
+            return 'fault'
         return 'estop' if self.estopped else ('enabled' if self.enabled else 'configured')
 
     def on_rack_command(self, message):
@@ -205,7 +219,7 @@ class SimNode(Node):
         except BadCommand as exc:   # the last target holds
             self.command_input.refuse(str(exc))
             return
-        if not self.enabled:
+        if not self.enabled or self.state == 'fault':
             self.get_logger().warning(f'rack_command ignored: {self.state}', throttle_duration_sec=2.0)
             return
         due = self.get_clock().now().nanoseconds + int(self.params.command_latency * 1e9)
@@ -246,17 +260,27 @@ class SimNode(Node):
         position = self.axes.position
         insertion = float(position[count]) if len(position) > count else 0.0
         sample = self.physics.step(position[:count], insertion, dt)
-        if not sample.healthy:
-            self.physics_failure = sample.failure
-            self.get_logger().error(f'physics step undone: {sample.failure}; holding the last good state',
-                                    throttle_duration_sec=2.0)
+        if sample.fault:
+            if not self.physics_fault:   # once: the axes stop where they are
+                self.physics_fault = sample.fault
+                self.axes.hold()
+                self.pending.clear()
+                self.get_logger().error(f'physics stuck: {sample.fault}; rack_command is ignored until '
+                                        'clear_fault puts the catheter back, straight, at the start')
+        elif sample.recovery:
+            self.physics_recovery = sample.recovery
+            self.get_logger().warning(f'physics: a step was recovered: {sample.recovery}',
+                                      throttle_duration_sec=2.0)
         self.sample = sample
         self.tip_pose.publish(tip_pose_message(sample.tip_pose, stamp))
         self.backbone.publish(self.backbone_messages.update(sample.backbone_points, sample.backbone_frames, stamp))
         self.contact_state.publish(contact_state_message(sample.contacts, stamp))
         currents = self.physics.rack_currents(sample.rack_forces)
         extra = len(self.names) - count
-        return self.axes.effort(tension_current=list(currents) + [0.0] * extra)
+        effort = self.axes.effort(tension_current=list(currents) + [0.0] * extra)
+        # the servo's Present Current never exceeds its Current Limit: a stalled rack reads the limit
+        effort[:count] = np.minimum(effort[:count], self.physics.properties.current_limit)
+        return effort
 
     def publish_contact_markers(self):
         if self.sample is not None:
@@ -289,8 +313,18 @@ class SimNode(Node):
         return response
 
     def on_clear_fault(self, request, response):
+        if self.state != 'fault':
+            response.success = True
+            response.message = f'no fault to clear (state {self.state})'
+            return response
+        # stuck physics: the catheter straight at the start, the axes where they started
+        self.physics.engine.reset()
+        self.axes = self._rack_simulator()
+        self.physics_fault = ''
+        self.pending.clear()
         response.success = True
-        response.message = f'no fault to clear (state {self.state})'
+        response.message = f'physics reset: the catheter straight at the start (state {self.state})'
+        self.get_logger().info(response.message)
         return response
 
     def publish_diagnostics(self):
@@ -307,16 +341,20 @@ class SimNode(Node):
         factor = self.physics.real_time_factor()
         if math.isfinite(factor):
             self.real_time_factor = factor
-        failure, self.physics_failure = self.physics_failure, ''
+        recovery, self.physics_recovery = self.physics_recovery, ''
         sample = self.sample
         values = [('real_time_factor', f'{self.real_time_factor:.2f}'),
-                  ('steps_undone', str(self.physics.engine.failures)),
+                  ('steps_recovered', str(self.physics.engine.recoveries)),
                   ('contacts', str(len(sample.contacts) if sample else 0)),
                   ('max_contact_force', f'{max((c.force for c in sample.contacts), default=0.0):.4f}'
                    if sample else '0')]
-        if failure:
+        if self.physics_fault:
             return self.diagnostics.status('physics', DiagnosticStatus.ERROR,
-                                           f'a step went wrong and was undone: {failure}', values)
+                                           f'stuck, not following rack_command: {self.physics_fault}; '
+                                           'call clear_fault', values)
+        if recovery:
+            return self.diagnostics.status('physics', DiagnosticStatus.WARN,
+                                           f'a step went wrong and was recovered: {recovery}', values)
         return self.diagnostics.status('physics', DiagnosticStatus.OK,
                                        f'real-time factor {self.real_time_factor:.2f}', values)
 

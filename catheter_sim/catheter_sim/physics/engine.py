@@ -3,9 +3,13 @@
 :class:`CatheterPhysics` takes the rack displacements and the stage position
 (as the rack dynamics of the handle make them), advances MuJoCo in whole
 timesteps and reads the backbone, the tip, the tendon pulls and the wall
-contacts. When a step goes wrong (NaN, a joint spinning, the backbone through
-a wall) it puts the last good state back and says so: a caller never sees a
-NaN.
+contacts. When a step goes wrong (NaN, a joint spinning, the catheter's
+surface through a wall) it is recovered: the last good shape comes back at
+rest, with the tendons relaxed to it, and their targets move on from there
+towards the racks' (``recovery`` says why, ``recoveries`` counts them). A
+caller never sees a NaN. Only when every step for ``STUCK_AFTER`` steps in a
+row has to be recovered is the physics stuck (``fault`` says why): it then
+holds the last good state until :meth:`CatheterPhysics.reset`.
 """
 
 import logging
@@ -17,10 +21,15 @@ import numpy as np
 from catheter_sim.scenes.lumen import wall_depths
 
 # MuJoCo's warnings (a NaN it reset) go to the log, not to a MUJOCO_LOG.TXT in the working directory;
-# the step that met one is undone and reported by step().
+# the step that met one is recovered and reported by step().
 mujoco.set_mju_user_warning(logging.getLogger('mujoco').warning)
 
 MAX_JOINT_SPEED = 1e3   # rad/s: far beyond any bend a tendon makes; only a diverging step gets there
+STUCK_AFTER = 250       # steps in a row that each had to be recovered (0.5 s at 2 ms): stuck
+# After a recovery the tendon targets move slower (halved each time, down to 1/64), then speed up
+# again by this factor per good timestep (back to max_tendon_speed within about 0.3 s)
+SLOWEST_AFTER_RECOVERY = 1.0 / 64.0
+SPEED_RECOVERY_PER_STEP = 1.03
 
 
 @dataclass(frozen=True)
@@ -36,22 +45,19 @@ class Contact:
 class CatheterPhysics:
     """One physical catheter on its stage; deterministic: the same inputs give the same states."""
 
-    def __init__(self, physics_model, kinematics, pretension=0.0, scene=None, escape_depth=None,
-                 max_tendon_speed=float('inf')):
+    def __init__(self, physics_model, kinematics, properties, scene=None):
         self.pm = physics_model
         self.kinematics = kinematics  # catheter_kinematics.model.CatheterModel of the same robot
-        self.pretension = pretension  # N
-        self.max_tendon_speed = max_tendon_speed  # m/s the tendon targets move at most
+        self.pretension = properties.pretension          # N
+        self.max_tendon_speed = properties.max_tendon_speed  # m/s the tendon targets move at most
+        self.max_tension = properties.max_tension        # N: a tendon at the servo's current limit
         self.model = physics_model.model
         self.data = mujoco.MjData(self.model)
         self._shape = mujoco.MjData(physics_model.shape_model)  # scratch: the chain in a constant-curvature pose
-        self.scene = scene
-        self.escape_depth = escape_depth
+        self.scene = scene            # None: free space, no wall check
+        self.escape_depth = properties.escape_depth  # m of the catheter's surface beyond a lumen wall
+        self.radius = properties.radius
         self._good = mujoco.MjData(self.model)
-        self.failure = ''           # why the last step was undone ('' when it was not)
-        self.failures = 0           # steps undone so far
-        self.time = 0.0             # s of physics stepped
-        self._remainder = 0.0
         self._actuator = np.array([r.actuator for r in physics_model.routes])
         self._sign = np.array([r.sign for r in physics_model.routes])
         self._link_of_geom = {int(g): i for i, g in enumerate(physics_model.link_geoms)}
@@ -61,7 +67,12 @@ class CatheterPhysics:
     def reset(self):
         """Back to the straight catheter at insertion 0, time 0 (the state at construction)."""
         mujoco.mj_resetData(self.model, self.data)
-        self.time, self._remainder, self.failure, self.failures = 0.0, 0.0, '', 0
+        self.time, self._remainder = 0.0, 0.0  # s of physics stepped; the part of a step still to come
+        self.recovery = ''      # why the last step had to be recovered ('' when it did not)
+        self.recoveries = 0     # steps recovered so far
+        self.fault = ''         # why the physics is stuck ('' while it is not)
+        self._in_a_row = 0      # steps recovered in a row
+        self._speed_share = 1.0  # of max_tendon_speed the tendon targets move at (< 1 after a recovery)
         self._racks = None
         self.set_inputs(np.zeros(len(set(self._actuator))), 0.0)
         self.data.ctrl[:] = self._targets
@@ -111,28 +122,52 @@ class CatheterPhysics:
     # -- stepping ----------------------------------------------------------
 
     def step(self, duration):
-        """Advance by ``duration`` s in whole timesteps (the rest carries over); False if undone."""
+        """Advance by ``duration`` s in whole timesteps (the rest carries over); False if recovered or stuck."""
         self._remainder += max(0.0, float(duration))
         steps = int(self._remainder / self.model.opt.timestep + 1e-9)
         self._remainder -= steps * self.model.opt.timestep
         if steps == 0:
-            return True
+            return not (self.recovery or self.fault)
+        self.time += steps * self.model.opt.timestep
+        if self.fault:
+            return False
         warnings = self._bad_state_warnings()
         self._advance(steps)
-        self.time += steps * self.model.opt.timestep
+        # mj_step leaves the body poses of the state before its last integration: the shape that is
+        # checked, published and (if good) restored later is the one of the positions now
+        mujoco.mj_kinematics(self.model, self.data)
         # MuJoCo resets the state itself when it meets a NaN: that, too, is a step gone wrong
         failure = ('the state was not finite (MuJoCo reset it)' if self._bad_state_warnings() != warnings
                    else self._check())
         if failure:
-            self.failure, self.failures = failure, self.failures + 1
-            stage = self.data.mocap_pos.copy()
-            mujoco.mj_copyData(self.data, self.model, self._good)
-            self.data.mocap_pos[:] = stage
-            mujoco.mj_forward(self.model, self.data)
+            self._recover(failure)
             return False
-        self.failure = ''
+        self.recovery, self._in_a_row = '', 0
         mujoco.mj_copyData(self._good, self.model, self.data)
         return True
+
+    def _recover(self, failure):
+        """The last good shape back, at rest, the tendons relaxed to it; stuck after STUCK_AFTER in a row.
+
+        At rest: the velocity that carried the catheter into the wall would
+        carry it there again. Relaxed: the tendon targets start again from the
+        lengths the tendons have (at pretension) and move on towards the
+        racks', at half the speed of the last time (a bend that meets a wall
+        slows down; ``SPEED_RECOVERY_PER_STEP`` brings it back), so a command
+        that straightens is followed at once.
+        """
+        self.recovery, self.recoveries, self._in_a_row = failure, self.recoveries + 1, self._in_a_row + 1
+        stage = self.data.mocap_pos.copy(), self.data.mocap_quat.copy()
+        mujoco.mj_copyData(self.data, self.model, self._good)
+        self.data.mocap_pos[:], self.data.mocap_quat[:] = stage
+        self.data.qvel[:] = 0.0
+        self.data.qacc_warmstart[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        self.data.ctrl[:] = self.data.ten_length - self.pretension / self.pm.tendon_stiffness
+        self._speed_share = max(self._speed_share / 2.0, SLOWEST_AFTER_RECOVERY)
+        mujoco.mj_copyData(self._good, self.model, self.data)
+        if self._in_a_row >= STUCK_AFTER:
+            self.fault = f'{failure}, {self._in_a_row} steps in a row'
 
     def _advance(self, steps):
         """``steps`` MuJoCo steps, the tendon targets moving towards the racks' at max_tendon_speed."""
@@ -140,10 +175,17 @@ class CatheterPhysics:
         if np.array_equal(ctrl, self._targets):
             mujoco.mj_step(self.model, self.data, nstep=steps)
             return
-        limit = self.max_tendon_speed * self.model.opt.timestep
+        lead = self.max_tension / self.pm.tendon_stiffness
         for _ in range(steps):
+            limit = self._speed_share * self.max_tendon_speed * self.model.opt.timestep
             ctrl[:] = ctrl + np.clip(self._targets - ctrl, -limit, limit)
+            # A rack whose tendon pulls at the servo's current limit stalls: its target goes no
+            # further ahead of the tendon than that pull stretches it, so a command back is
+            # followed at once, not after the rack's whole overshoot has been unwound.
+            length = self.data.ten_length
+            ctrl[:] = np.clip(ctrl, length - lead, length + lead)
             mujoco.mj_step(self.model, self.data)
+            self._speed_share = min(1.0, self._speed_share * SPEED_RECOVERY_PER_STEP)
 
     def _bad_state_warnings(self):
         w, kinds = self.data.warning, mujoco.mjtWarning
@@ -156,10 +198,10 @@ class CatheterPhysics:
         speed = float(np.max(np.abs(d.qvel))) if d.qvel.size else 0.0
         if speed > MAX_JOINT_SPEED:
             return f'a joint turns at {speed:.3g} rad/s'
-        if self.scene is not None and self.escape_depth is not None:
-            depth = float(np.max(wall_depths(self.scene, self.backbone_points())))
+        if self.scene is not None:
+            depth = float(np.max(wall_depths(self.scene, self.backbone_points(), clearance=self.radius)))
             if depth > self.escape_depth:
-                return f'the backbone is {1000 * depth:.1f} mm into a wall'
+                return f"the catheter's surface is {1000 * depth:.1f} mm into a wall"
         return ''
 
     # -- outputs -----------------------------------------------------------

@@ -26,10 +26,10 @@ class PhysicalProperties:
     tendon_stiffness: float        # N/m, physical
     inextensible_stiffness: float  # N/m
     pretension: float              # N
-    max_tension: float             # N
     shaft_length: float            # m
     pinion_radius: float           # m
     torque_constant: float         # N m / A
+    current_limit: float           # A: the servo's Current Limit, the most a rack can pull
     timestep: float                # s
     link_length: float             # m
     joint_armature: float          # kg m^2
@@ -37,7 +37,7 @@ class PhysicalProperties:
     wall_thickness: float          # m
     solref: tuple                  # (s, damping ratio)
     solimp: tuple                  # (dmin, dmax, width m)
-    escape_depth: float            # m
+    escape_depth: float            # m the catheter's surface may lie beyond a lumen wall
     max_tendon_speed: float        # m/s
 
     @property
@@ -51,6 +51,11 @@ class PhysicalProperties:
         # eight channels at the pitch radius: about r^2 / 2 each on average over the angles
         channels = 8 * (math.pi / 4 * rc ** 4 + math.pi * rc ** 2 * pitch_radius ** 2 / 2)
         return self.youngs_modulus * (tube - channels) * (1.0 - self.stiffness_reduction[segment])
+
+    @property
+    def max_tension(self):
+        """N: the most a rack pulls its tendon, the servo at its current limit through the pinion."""
+        return self.current_limit * self.torque_constant / self.pinion_radius
 
     @property
     def section_area(self):
@@ -69,10 +74,10 @@ _FIELDS = [
     ('tendons', 'stiffness', 'tendon_stiffness', 0.0, 1e9),
     ('tendons', 'inextensible_stiffness', 'inextensible_stiffness', 0.0, 1e9),
     ('tendons', 'pretension', 'pretension', -1e-12, 100.0),
-    ('tendons', 'max_tension', 'max_tension', 0.0, 1e4),
     ('shaft', 'length', 'shaft_length', 0.0, 10.0),
     ('motor', 'pinion_radius', 'pinion_radius', 0.0, 1.0),
     ('motor', 'torque_constant', 'torque_constant', 0.0, 100.0),
+    ('motor', 'current_limit', 'current_limit', 0.0, 10.0),
     ('simulation', 'timestep', 'timestep', 0.0, 0.01),
     ('simulation', 'link_length', 'link_length', 0.0, 0.1),
     ('simulation', 'joint_armature', 'joint_armature', -1e-12, 1.0),

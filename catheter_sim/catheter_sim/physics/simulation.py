@@ -27,8 +27,9 @@ class PhysicsSample:
     backbone_frames: np.ndarray   # (n, 3, 3)
     contacts: list                # engine.Contact
     rack_forces: np.ndarray       # N per actuator: the pull on its rack
-    healthy: bool                 # False: the step was undone (see failure)
-    failure: str
+    healthy: bool                 # False: the step had to be recovered, or the physics is stuck
+    recovery: str                 # why the step was recovered ('' when it was not)
+    fault: str                    # why the physics is stuck ('' while it is not): it holds until reset
 
 
 class PhysicalCatheter:
@@ -61,9 +62,7 @@ class PhysicalCatheter:
             check_walls(scene, pieces, properties.outer_diameter, settings)
         self.pieces = pieces
         self.model = build_physics_model(robot, properties, pieces, tendons, link_length)
-        self.engine = CatheterPhysics(self.model, self.kinematics, properties.pretension,
-                                      scene if pieces else None, properties.escape_depth,
-                                      properties.max_tendon_speed)
+        self.engine = CatheterPhysics(self.model, self.kinematics, properties, scene if pieces else None)
         self.stepped = 0.0       # s of physics since the last real_time_factor()
         self.spent = 0.0         # s of wall time spent stepping since then
 
@@ -87,7 +86,7 @@ class PhysicalCatheter:
         e = self.engine
         points, frames, tip = e.shape()
         return PhysicsSample(tip, points, frames, e.contacts(), e.rack_forces(self.robot.n_actuators), healthy,
-                             e.failure)
+                             e.recovery, e.fault)
 
     def rack_currents(self, rack_forces):
         """Motor current (A, >= 0) the racks' pulls demand through the pinion."""

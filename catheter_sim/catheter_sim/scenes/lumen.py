@@ -31,13 +31,14 @@ def scene_tubes(scene):
     return found
 
 
-def wall_depths(scene, points):
+def wall_depths(scene, points, clearance=0.0):
     """How far (m) each point ((N, 3) m, catheter_base) is outside every lumen.
 
     0 inside some vessel's or branch's lumen, beyond a vessel's end planes
     or a branch's far end (no wall stands there), or outside every tube's
     axial extent (open space); else the distance beyond the nearest tube's
-    lumen surface.
+    lumen surface. ``clearance`` (m) narrows every lumen by that much: with
+    the catheter's radius, the depths of its surface around centreline points.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     depth = np.full(len(points), np.inf)
@@ -46,7 +47,7 @@ def wall_depths(scene, points):
         s = rel @ tube.axis
         radial = np.linalg.norm(rel - s[:, None] * tube.axis, axis=1)
         within = (s >= 0.0) & (s <= tube.length)
-        outside = np.maximum(radial - tube.radius, 0.0)
+        outside = np.maximum(radial - (tube.radius - clearance), 0.0)
         # no wall stands beyond an open end: the space past a vessel's end planes, and past a
         # branch's far end, is open (a branch's near end is inside its parent)
         beyond = (s < 0.0) | (s > tube.length) if tube.open_beyond_ends else s > tube.length

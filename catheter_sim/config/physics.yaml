@@ -32,9 +32,16 @@ tendons:
   inextensible_stiffness: 1.0e+6
   pretension: 0.2              # N in every tendon at the straight pose (guessed: set at assembly)
 shaft:
-  # The passive shaft behind the bending section: straight on the stage's axis (the
-  # introducer sheath holds it), moving with the stage; its wall contacts are not modelled.
+  # The passive shaft behind the bending section. In a scene with an access vessel (the aorta's
+  # left iliac) this much of it is physical: rigid links with wall contact, the unprofiled body's
+  # bending stiffness (the catheter section above, no laser profile), pushed at its end by the
+  # stage along the access vessel's axis. It must reach from inside the access vessel to the
+  # bending section at the scene's highest insertion. Without an access vessel it is straight on
+  # the stage's axis (the introducer sheath holds it) and has no wall contact.
   length: 0.15
+  # m: the shaft's links (numerical, guessed: six times the bending section's, as the shaft only has
+  # to follow the vessels, and each link's wall contact costs time)
+  link_length: 0.03
 motor:
   # Motor current from the tendons' pull: torque = (pull of the first tendon - pull of the
   # second) * pinion radius; current = torque / torque constant.

@@ -158,6 +158,7 @@ STRAIGHT_TOLERANCE = 0.002    # m: the tip after straightening, from where it is
 DEFAULT_RACK_SPEED = 0.05     # m/s: sim_node's max_speed default
 FASTEST_RACK_SPEED = 0.1      # m/s
 STAGE_SPEED = 0.01            # m/s: sim_node's insertion_max_speed default
+STEP_TIME = 0.01              # s per call, as sim_node at 100 Hz
 PLAIN_WALL_AZIMUTH = math.radians(225.0)   # between the branches: aortic wall and nothing else
 
 
@@ -239,3 +240,53 @@ def test_a_wall_that_stops_a_bend_stalls_the_racks_at_the_current_limit(robot, p
     assert record.surface_depth <= SURFACE_DEPTH_LIMIT and not record.fault
     tip = drive.straighten(0.0)
     assert np.linalg.norm(tip[:3, 3] - kinematics.tip_pose(np.zeros(4))[:3, 3]) <= STRAIGHT_TOLERANCE
+
+
+@pytest.fixture(scope='module')
+def aorta_from_the_iliac(robot, properties):
+    """The bundled aorta entered as in the phantom: up the left iliac artery, the shaft physical."""
+    import yaml
+    from catheter_sim.scenes.scene import bundled_config
+    data = yaml.safe_load(bundled_config('scene_aorta.yaml').read_text())
+    data.update(access='left_iliac', insertion_limits=[-0.05, 0.12])
+    return PhysicalCatheter(robot, properties, scene_from_dict(data))
+
+
+def test_the_shaft_comes_up_the_access_iliac_and_the_stage_pushes_it_in_and_out(aorta_from_the_iliac):
+    catheter = aorta_from_the_iliac
+    scene, access = catheter.scene, catheter.access
+    low, high = scene.insertion_limits
+    shaft_links = len(catheter.model.shaft_arc)
+    catheter.engine.reset(low)
+    start = catheter.step(np.zeros(4), low, STEP_TIME)
+    base = start.backbone_points[shaft_links]
+    # the bending section's base 50 mm down the iliac's axis, the stage further down it
+    assert np.linalg.norm(base - (access.origin + 0.05 * access.down)) < 0.002
+    assert np.dot(start.backbone_points[0] - access.origin, access.down) > 0.05 + 0.1
+    drive = validation.DirectDrive(catheter, DEFAULT_RACK_SPEED, STAGE_SPEED, (low, high))
+    drive.axes.drive[-1] = drive.axes.position[-1] = low
+    record = drive.run(np.zeros(4), high, (high - low) / STAGE_SPEED + 1.0)
+    print(f'\nup the iliac: surface {1000 * record.surface_depth:.2f} mm, contact {record.contact_force:.2f} N, '
+          f'{record.recovered} recovered')
+    assert record.finite and not record.fault and record.surface_depth <= SURFACE_DEPTH_LIMIT
+    points = drive.sample.backbone_points
+    assert len(points) == shaft_links + catheter.n_links + 2      # the shaft, the base, every joint, the tip
+    # the shaft bends from the iliac into the aorta: its links lie along both, inside the lumen
+    assert np.dot(points[0] - access.origin, access.down) > 0.01   # the stage still in the iliac
+    assert points[shaft_links][2] > 0.05                             # the bending section in the aorta
+    record = drive.run(np.zeros(4), low, (high - low) / STAGE_SPEED + 1.0)
+    assert not record.fault and record.surface_depth <= SURFACE_DEPTH_LIMIT
+    back = drive.sample.backbone_points[shaft_links]
+    along = float(np.dot(back - access.origin, access.down))        # pulled back down the iliac, in it
+    assert along == pytest.approx(-low, abs=0.005)
+    assert np.linalg.norm(back - access.origin - along * access.down) < access.branch.radius
+
+
+def test_a_shaft_too_short_for_the_scene_names_the_field(robot, properties):
+    import dataclasses
+    import yaml
+    from catheter_sim.scenes.scene import bundled_config
+    data = yaml.safe_load(bundled_config('scene_aorta.yaml').read_text())
+    data.update(access='left_iliac', insertion_limits=[-0.05, 0.2])
+    with pytest.raises(ValueError, match=r'shaft\.length'):
+        PhysicalCatheter(robot, dataclasses.replace(properties, shaft_length=0.1), scene_from_dict(data))

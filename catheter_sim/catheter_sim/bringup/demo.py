@@ -12,7 +12,10 @@ prints a summary table (with the physics: the largest wall force and deepest
 penetration on the way to each target) and writes a figure (backbone
 snapshots, tip path, targets; with the physics: the lumen's outline, the
 physical backbone and the wall contacts) and the session as a rosbag2 bag,
-and exits 0 only when every target was reached.
+and exits 0 only when every target was reached. With the scripted operator
+the session ends when every target is reached or the operator has given the
+rest up (its ``session`` diagnostic says so): the demo then prints the table,
+each target given up and why, and exits 1.
 
 The graph runs in its own ROS domain (default 42), so a real handle on this
 machine never hears the demo; watch it with ``ROS_DOMAIN_ID=42 rviz2``
@@ -64,6 +67,7 @@ BACKENDS = ('mujoco', 'kinematic')  # sim_node's 'backend' parameter
 # 2 s and the tip path from them; keeping each 100 Hz message would only cost memory.
 SAMPLE_PERIOD = 0.1
 PHYSICS_STATUS = 'physics'   # sim_node's diagnostic status of the physics ends in it
+OPERATOR_SESSION_STATUS = 'scripted_operator: session'   # how the scripted operator's session stands
 REAL_TIME_FACTOR = 'real_time_factor'
 
 
@@ -89,6 +93,8 @@ class Observer(PrivateNode):
         self.contacts = []   # (monotonic s, x m, y m, z m, force N) of each contact, SAMPLE_PERIOD apart
         self.real_time_factor = None
         self.real_time_factors = []  # each one sim_node reported (once per diagnostics period)
+        self.operator_done = False   # the scripted operator has reached or given up every target
+        self.given_up = ''           # its words on the targets given up ('' when none)
         self._last_contacts = -math.inf
         self.node.create_subscription(CatheterState, 'catheter_state', self._on_state, STATE_QOS)
         self.node.create_subscription(TaskProgress, 'task_progress', self._on_progress, STATE_QOS)
@@ -119,6 +125,10 @@ class Observer(PrivateNode):
 
     def _on_diagnostics(self, message):
         for status in message.status:
+            if status.name == OPERATOR_SESSION_STATUS:
+                values = {entry.key: entry.value for entry in status.values}
+                self.operator_done = values.get('done') == 'true'
+                self.given_up = status.message if values.get('given_up') else ''
             if status.name.endswith(PHYSICS_STATUS):
                 for entry in status.values:
                     if entry.key == REAL_TIME_FACTOR:
@@ -286,16 +296,18 @@ class Session:
     backbones: list = field(default_factory=list)  # (monotonic s, (N, 3) m) from backbone (physics)
     contacts: list = field(default_factory=list)   # (monotonic s, x, y, z m, force N) from contact_state
     real_time_factors: list = field(default_factory=list)  # the physics' reports, about one a second
+    given_up: str = ''    # the scripted operator's words on the targets it gave up
 
 
 def observe(observer, graph, status, timeout):
-    """Show the status line until every target is reached or ``timeout`` s passed."""
+    """Show the status line until every target is reached, the scripted operator is done (it
+    gave the rest up), or ``timeout`` s passed."""
     start = time.monotonic()
     while time.monotonic() - start < timeout:
         graph.check_alive()
         observer.spin_for(0.05)
         status.show(time.monotonic() - start, observer.state, observer.progress, observer.real_time_factor)
-        if observer.progress is not None and observer.progress.done:
+        if (observer.progress is not None and observer.progress.done) or observer.operator_done:
             observer.spin_for(0.5)  # the last samples for the figure
             break
 
@@ -334,7 +346,7 @@ def run_and_observe(args, processes, output):
     if observer is None:
         return Session(None, [], interrupted)
     return Session(observer.progress, observer.samples, interrupted, observer.backbones, observer.contacts,
-                   observer.real_time_factors)
+                   observer.real_time_factors, observer.given_up)
 
 
 def summarise(session, scene, output):
@@ -351,6 +363,8 @@ def summarise(session, scene, output):
     print(f'bag: {output / BAG_DIR} (ros2 bag info / bag_play)')
     print(f'node logs: {output / LOG_DIR}')
     done = progress is not None and progress.done
+    if session.given_up:
+        print(f'scripted operator {session.given_up}')
     print('every target reached' if done else ('interrupted' if session.interrupted
                                                else 'not every target was reached'))
     return 0 if done else 1

@@ -140,6 +140,8 @@ class SimNode(Node):
         self.axes = self._rack_simulator()
 
         self.physics = self._build_physics() if p.backend == 'mujoco' else None
+        if self.physics is not None:
+            self.physics.engine.reset(self._initial_insertion())
         self.enabled = p.enable_on_start
         self.estopped = False
         self.pending = collections.deque()  # (time due, targets) under command latency
@@ -166,6 +168,9 @@ class SimNode(Node):
         self.create_timer(p.diagnostics_period, self.publish_diagnostics)
         self.get_logger().info(f'simulating {self.names} at {p.rate:g} Hz'
                                + ('' if self.enabled else '; call enable to follow rack_command'))
+
+    def _initial_insertion(self):
+        return self.params.insertion_initial_position if self.params.insertion_joint else 0.0
 
     def _rack_simulator(self):
         """The racks and the stage as they are at start."""
@@ -318,7 +323,7 @@ class SimNode(Node):
             response.message = f'no fault to clear (state {self.state})'
             return response
         # stuck physics: the catheter straight at the start, the axes where they started
-        self.physics.engine.reset()
+        self.physics.engine.reset(self._initial_insertion())
         self.axes = self._rack_simulator()
         self.physics_fault = ''
         self.pending.clear()

@@ -15,12 +15,17 @@ radii, the actuator map) and the physical properties (``physics.yaml``) give:
 - one pull-only position actuator per tendon on its length: the rack pulls one
   tendon of its pair by its displacement and lets the other out as much, as
   the pinion between the two racks does;
-- the insertion stage as a mocap body along ``catheter_base`` +z carrying the
-  chain and the passive shaft behind it;
+- the insertion stage as a mocap body carrying the chain: along
+  ``catheter_base`` +z with the passive shaft straight behind it; or, in a
+  scene with an access vessel (``access.AccessPath``), on that vessel's axis
+  pushing the passive shaft, a chain of links of the unprofiled body's
+  stiffness with wall contact, through which the bending section enters;
 - the scene's walls (``walls.py``) as static geoms of the world.
 
 Frame: MuJoCo's world is ``catheter_base``. Links are not rotated in the
-straight pose, so a link's x and y are the base's, as ``catheter_tip``'s are.
+straight pose against the stage (turned back by the access path's bend, if
+any), so a link's x and y are the base's once the shaft has made that bend,
+as ``catheter_tip``'s are.
 """
 
 import math
@@ -53,8 +58,9 @@ class PhysicsModel:
     shape_model: mujoco.MjModel  # the same catheter without walls (tendon lengths of a pose)
     xml: str
     routes: list            # TendonRoute, in MuJoCo tendon and actuator order
-    link_bodies: np.ndarray  # body ids, base to tip
+    link_bodies: np.ndarray  # body ids, stage to tip: the shaft's links (with an access path), then the bending section's
     link_geoms: np.ndarray   # geom ids of the links, same order
+    shaft_arc: np.ndarray    # m along the chain from the stage of each shaft joint (none without an access path)
     joint_arc: np.ndarray    # m along the chain of each joint
     length: float            # m, the bending section
     stage_mocap: int         # mocap index of the stage
@@ -78,8 +84,10 @@ def _fmt(values):
     return ' '.join(f'{float(v):.9g}' for v in values)
 
 
-def build_physics_model(robot, properties, pieces=(), tendons='inextensible', link_length=None):
+def build_physics_model(robot, properties, pieces=(), tendons='inextensible', link_length=None, access=None):
     """Compile the model; ``pieces`` are the scene's WallPieces (none: free space).
+
+    ``access``: the scene's access.AccessPath (None: the stage on +z, the shaft straight and rigid).
 
     ``tendons``: 'inextensible' (the kinematics' transmission gains of 1) or
     'physical' (properties' tendon stiffness: the bend falls short).
@@ -142,19 +150,23 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
 
     lines = []
 
-    def body_xml(b, indent):
+    def hinges(name, k):
+        return [f'<joint name="{name}_{axis_name}" type="hinge" axis="{axis}" stiffness="{k:.9g}" '
+                f'damping="{k * p.joint_damping_time:.9g}" armature="{p.joint_armature:.9g}"/>'
+                for axis, axis_name in (('1 0 0', 'x'), ('0 1 0', 'y'))]
+
+    def body_xml(b, indent, offset=0.0, first_joint=None):
+        """Link b and the ones after it; link 0 at ``offset`` on its parent, hinged there if ``first_joint``."""
         pad = ' ' * indent
         length = body_end[b] - body_start[b]
-        pos = 0.0 if b == 0 else body_start[b] - body_start[b - 1]
+        pos = offset if b == 0 else body_start[b] - body_start[b - 1]
         lines.append(f'{pad}<body name="link_{b}" pos="0 0 {pos:.9g}">')
         if b > 0:
             segment, link = joints[b - 1]
-            ei = p.bending_stiffness(segment, robot.segments[segment].pitch_radius)
-            k = ei / link
-            for axis, name in (('1 0 0', 'x'), ('0 1 0', 'y')):
-                lines.append(f'{pad}  <joint name="bend_{b}_{name}" type="hinge" axis="{axis}" '
-                             f'stiffness="{k:.9g}" damping="{k * p.joint_damping_time:.9g}" '
-                             f'armature="{p.joint_armature:.9g}"/>')
+            lines.extend(f'{pad}  {j}' for j in hinges(f'bend_{b}', p.bending_stiffness(
+                segment, robot.segments[segment].pitch_radius) / link))
+        elif first_joint is not None:
+            lines.extend(f'{pad}  {j}' for j in hinges('shaft_end', first_joint))
         lines.append(f'{pad}  <geom name="link_{b}" type="capsule" fromto="0 0 0 0 0 {length:.9g}" '
                      f'size="{radius:.9g}" density="{p.density:g}" {CATHETER_CONTACT} {contact}/>')
         lines.extend(f'{pad}  {s}' for s in body_sites[b])
@@ -162,7 +174,26 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
             body_xml(b + 1, indent + 2)
         lines.append(f'{pad}</body>')
 
-    body_xml(0, 6)
+    shaft_lines, shaft_arc, pad = [], np.zeros(0), 6
+    if access is not None:
+        count = max(1, math.ceil(p.shaft_length / p.shaft_link_length - 1e-9))
+        shaft_link = p.shaft_length / count
+        k = p.body_bending_stiffness(robot.segments[0].pitch_radius) / shaft_link
+        shaft_arc = shaft_link * np.arange(1, count + 1)   # the last joint is the bending section's base
+        for i in range(count):
+            shaft_lines.append(f'{" " * pad}<body name="shaft_{i}" pos="0 0 {0.0 if i == 0 else shaft_link:.9g}">')
+            if i > 0:
+                shaft_lines.extend(f'{" " * pad}  {j}' for j in hinges(f'shaft_{i}', k))
+            shaft_lines.append(f'{" " * pad}  <geom name="shaft_{i}" type="capsule" fromto="0 0 0 0 0 {shaft_link:.9g}" '
+                               f'size="{radius:.9g}" density="{p.density:g}" {CATHETER_CONTACT} {contact}/>')
+            pad += 2
+        lines.extend(shaft_lines)
+        body_offset, first_joint = shaft_link, k
+    else:
+        body_offset, first_joint = 0.0, None
+    body_xml(0, pad, body_offset, first_joint)
+    for i in reversed(range(len(shaft_arc))):   # close the shaft's bodies around the bending section
+        lines.append(f'{" " * (6 + 2 * i)}</body>')
     walls = walls_mjcf(pieces, f'{WALL_CONTACT} {contact}') if pieces else ''
     tendon_xml = '\n'.join(
         f'    <spatial name="{route.name}" width="0.0001">'
@@ -172,14 +203,16 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
         f'    <position name="{route.name}" tendon="{route.name}" kp="{kp:.9g}" kv="{kp * p.joint_damping_time:.9g}" '
         'forcelimited="true" '
         f'forcerange="{-p.max_tension:g} 0" ctrllimited="false"/>' for route in routes)
+    rigid_shaft = '' if access is not None else (
+        f'      <geom name="shaft" type="capsule" fromto="0 0 {-p.shaft_length:.9g} 0 0 0" size="{radius:.9g}" '
+        'contype="0" conaffinity="0" mass="0.001"/>')
     xml = f'''<mujoco model="catheter">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{p.timestep:g}" integrator="discrete" cone="elliptic" impratio="10" gravity="0 0 0"/>
   <worldbody>
 {{walls}}
     <body name="stage" mocap="true" pos="0 0 0">
-      <geom name="shaft" type="capsule" fromto="0 0 {-p.shaft_length:.9g} 0 0 0" size="{radius:.9g}"
-            contype="0" conaffinity="0" mass="0.001"/>
+{rigid_shaft}
 {chr(10).join(lines)}
     </body>
   </worldbody>
@@ -197,8 +230,9 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
     shape_model = mujoco.MjModel.from_xml_string(xml.replace('{walls}', ''))
     xml = xml.replace('{walls}', walls)
     model = mujoco.MjModel.from_xml_string(xml)
-    link_bodies = np.array([model.body(f'link_{b}').id for b in range(len(body_start))])
-    link_geoms = np.array([model.geom(f'link_{b}').id for b in range(len(body_start))])
+    names = [f'shaft_{i}' for i in range(len(shaft_arc))] + [f'link_{b}' for b in range(len(body_start))]
+    link_bodies = np.array([model.body(name).id for name in names])
+    link_geoms = np.array([model.geom(name).id for name in names])
     wall_names = {}
     for g in range(model.ngeom):
         name = model.geom(g).name
@@ -206,6 +240,6 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
             wall_names[g] = name.split(':')[1]
     segments = np.array([seg for seg, _ in joints])
     counts = np.bincount(segments, minlength=robot.n_segments)
-    return PhysicsModel(model, shape_model, xml, routes, link_bodies, link_geoms, arcs, total,
+    return PhysicsModel(model, shape_model, xml, routes, link_bodies, link_geoms, shaft_arc, arcs, total,
                         int(model.body_mocapid[model.body('stage').id]), kp, wall_names, segments,
                         1.0 / counts[segments], cumulative.copy())

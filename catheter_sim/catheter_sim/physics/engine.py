@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from catheter_kinematics.model import quaternion_from_rotation
 from catheter_sim.scenes.lumen import wall_depths
 
 # MuJoCo's warnings (a NaN it reset) go to the log, not to a MUJOCO_LOG.TXT in the working directory;
@@ -39,14 +40,15 @@ class Contact:
     force: float           # N, normal
     penetration: float     # m, >= 0
     wall: str              # wall name of the scene
-    link: int              # link index, 0 at the base
+    link: int              # link index along the backbone, 0 at the stage
 
 
 class CatheterPhysics:
     """One physical catheter on its stage; deterministic: the same inputs give the same states."""
 
-    def __init__(self, physics_model, kinematics, properties, scene=None):
+    def __init__(self, physics_model, kinematics, properties, scene=None, access=None):
         self.pm = physics_model
+        self.access = access          # access.AccessPath, or None: the stage on catheter_base +z
         self.kinematics = kinematics  # catheter_kinematics.model.CatheterModel of the same robot
         self.pretension = properties.pretension          # N
         self.max_tendon_speed = properties.max_tendon_speed  # m/s the tendon targets move at most
@@ -62,11 +64,24 @@ class CatheterPhysics:
         self._sign = np.array([r.sign for r in physics_model.routes])
         self._link_of_geom = {int(g): i for i, g in enumerate(physics_model.link_geoms)}
         self._force = np.zeros(6)
+        self._shaft_dofs = 2 * len(physics_model.shaft_arc)   # the shaft's hinges come first in qpos
         self.reset()
 
-    def reset(self):
-        """Back to the straight catheter at insertion 0, time 0 (the state at construction)."""
+    def reset(self, insertion=0.0):
+        """Back to the straight catheter at ``insertion`` (m), at rest, time 0.
+
+        With an access path the chain starts laid along it (the shaft through
+        the access vessel's bend), the racks straight.
+        """
         mujoco.mj_resetData(self.model, self.data)
+        if self.access is not None:
+            x, y, z, w = quaternion_from_rotation(self.access.stage_rotation)
+            self.data.mocap_quat[self.pm.stage_mocap] = (w, x, y, z)   # MuJoCo's order
+            arcs = np.concatenate([self.pm.shaft_arc, self.access.shaft_length + self.pm.joint_arc,
+                                   [self.access.shaft_length + self.pm.length]])
+            turns = self.access.hinge_angles(insertion, arcs)[1:]
+            normal = self.access.normal   # the same in every link frame: all turn about it only
+            self.data.qpos[:] = np.column_stack([turns * normal[0], turns * normal[1]]).ravel()
         self.time, self._remainder = 0.0, 0.0  # s of physics stepped; the part of a step still to come
         self.recovery = ''      # why the last step had to be recovered ('' when it did not)
         self.recoveries = 0     # steps recovered so far
@@ -74,7 +89,7 @@ class CatheterPhysics:
         self._in_a_row = 0      # steps recovered in a row
         self._speed_share = 1.0  # of max_tendon_speed the tendon targets move at (< 1 after a recovery)
         self._racks = None
-        self.set_inputs(np.zeros(len(set(self._actuator))), 0.0)
+        self.set_inputs(np.zeros(len(set(self._actuator))), insertion)
         self.data.ctrl[:] = self._targets
         mujoco.mj_forward(self.model, self.data)
         mujoco.mj_copyData(self._good, self.model, self.data)
@@ -98,7 +113,8 @@ class CatheterPhysics:
             self._racks = racks.copy()
             lengths = self._chain_lengths(self.kinematics.configuration_from_racks(racks))
             self._targets = lengths - self.pretension / self.pm.tendon_stiffness
-        self.data.mocap_pos[self.pm.stage_mocap] = (0.0, 0.0, float(insertion))
+        self.data.mocap_pos[self.pm.stage_mocap] = (
+            (0.0, 0.0, float(insertion)) if self.access is None else self.access.stage_position(float(insertion)))
 
     def chain_pose(self, q):
         """Hinge angles (x, y per joint) that bend the chain as configuration ``q`` (rad) bends a catheter."""
@@ -112,7 +128,8 @@ class CatheterPhysics:
         return np.column_stack([-v[seg] * share, u[seg] * share]).ravel()
 
     def _chain_lengths(self, q):
-        self._shape.qpos[:] = self.chain_pose(q)
+        self._shape.qpos[:self._shaft_dofs] = 0.0   # the tendons start at the bending section's base
+        self._shape.qpos[self._shaft_dofs:] = self.chain_pose(q)
         shape = self.pm.shape_model
         mujoco.mj_kinematics(shape, self._shape)
         mujoco.mj_comPos(shape, self._shape)
@@ -207,7 +224,7 @@ class CatheterPhysics:
     # -- outputs -----------------------------------------------------------
 
     def backbone_points(self):
-        """Centreline, base to tip: the base, every joint, the tip; (n_links + 1, 3) m."""
+        """Centreline, stage to tip: the stage, every joint (the shaft's first), the tip; (links + 1, 3) m."""
         d = self.data
         bodies = self.pm.link_bodies
         tip = d.xpos[bodies[-1]] + d.xmat[bodies[-1]].reshape(3, 3)[:, 2] * (
@@ -215,7 +232,7 @@ class CatheterPhysics:
         return np.vstack([d.xpos[bodies], tip])
 
     def shape(self):
-        """(backbone points (n_links + 1, 3) m, the link's rotation at each (n_links + 1, 3, 3), tip pose 4x4).
+        """(backbone points (links + 1, 3) m, the link's rotation at each (links + 1, 3, 3), tip pose 4x4).
 
         The tip pose is the last link's frame at its end, in catheter_base.
         """

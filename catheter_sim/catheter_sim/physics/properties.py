@@ -27,6 +27,7 @@ class PhysicalProperties:
     inextensible_stiffness: float  # N/m
     pretension: float              # N
     shaft_length: float            # m
+    shaft_link_length: float       # m
     pinion_radius: float           # m
     torque_constant: float         # N m / A
     current_limit: float           # A: the servo's Current Limit, the most a rack can pull
@@ -46,11 +47,15 @@ class PhysicalProperties:
 
     def bending_stiffness(self, segment, pitch_radius):
         """EI (N m^2) of a segment (0-based): the tube less its channels, less the laser profile."""
+        return self.body_bending_stiffness(pitch_radius) * (1.0 - self.stiffness_reduction[segment])
+
+    def body_bending_stiffness(self, pitch_radius):
+        """EI (N m^2) of the unprofiled body (the passive shaft): the tube less its channels."""
         ro, ri, rc = self.outer_diameter / 2, self.inner_diameter / 2, self.tendon_channel_diameter / 2
         tube = math.pi / 4 * (ro ** 4 - ri ** 4)
         # eight channels at the pitch radius: about r^2 / 2 each on average over the angles
         channels = 8 * (math.pi / 4 * rc ** 4 + math.pi * rc ** 2 * pitch_radius ** 2 / 2)
-        return self.youngs_modulus * (tube - channels) * (1.0 - self.stiffness_reduction[segment])
+        return self.youngs_modulus * (tube - channels)
 
     @property
     def max_tension(self):
@@ -75,6 +80,7 @@ _FIELDS = [
     ('tendons', 'inextensible_stiffness', 'inextensible_stiffness', 0.0, 1e9),
     ('tendons', 'pretension', 'pretension', -1e-12, 100.0),
     ('shaft', 'length', 'shaft_length', 0.0, 10.0),
+    ('shaft', 'link_length', 'shaft_link_length', 0.0, 0.1),
     ('motor', 'pinion_radius', 'pinion_radius', 0.0, 1.0),
     ('motor', 'torque_constant', 'torque_constant', 0.0, 100.0),
     ('motor', 'current_limit', 'current_limit', 0.0, 10.0),

@@ -14,8 +14,22 @@ import numpy as np
 
 from catheter_kinematics.model import CatheterModel
 from catheter_sim.physics.catheter_model import build_physics_model
+from catheter_sim.physics.access import AccessPath
 from catheter_sim.physics.engine import CatheterPhysics
 from catheter_sim.physics.walls import WallSettings, check_walls, wall_pieces
+
+
+def access_path(scene, properties):
+    """The scene's AccessPath; ValueError if the shaft is too short for the scene's insertion limits."""
+    access = AccessPath(scene, properties.shaft_length)
+    # at the highest insertion the stage must still push from inside the access vessel
+    reach = access.stage_distance(scene.insertion_limits[1])
+    inside = access.branch.ostium + access.branch.radius
+    if reach < inside:
+        raise ValueError(f'shaft.length: {properties.shaft_length} m puts the stage {1000 * reach:.0f} mm from '
+                         f'the {access.branch.name} bifurcation at insertion {scene.insertion_limits[1]} m; '
+                         f'it must stay at least {1000 * inside:.0f} mm inside the access vessel')
+    return access
 
 
 @dataclass
@@ -61,8 +75,10 @@ class PhysicalCatheter:
             pieces = wall_pieces(scene, settings)
             check_walls(scene, pieces, properties.outer_diameter, settings)
         self.pieces = pieces
-        self.model = build_physics_model(robot, properties, pieces, tendons, link_length)
-        self.engine = CatheterPhysics(self.model, self.kinematics, properties, scene if pieces else None)
+        self.access = access_path(scene, properties) if scene is not None and scene.access else None
+        self.model = build_physics_model(robot, properties, pieces, tendons, link_length, self.access)
+        self.engine = CatheterPhysics(self.model, self.kinematics, properties, scene if pieces else None,
+                                      self.access)
         self.stepped = 0.0       # s of physics since the last real_time_factor()
         self.spent = 0.0         # s of wall time spent stepping since then
 

@@ -7,7 +7,11 @@ holds:
 - ``rings``: discs the tip must pass through (the ring course),
 - ``vessels``: straight tubes drawn for context (the aorta),
 - ``branches``: side vessels leaving a vessel at a take-off angle; those
-  with ``target: true`` are to be entered by the tip.
+  with ``target: true`` are to be entered by the tip;
+- ``access``: the branch the catheter comes up (an iliac artery), or none:
+  on the physics backend the passive shaft is then pushed up its axis and
+  bends into the parent vessel; without one the catheter comes straight
+  along ``catheter_base`` +z.
 
 A branch's ``take_off_angle`` is the angle between its axis and the axis of
 its parent vessel, measured from the direction the catheter advances in
@@ -74,6 +78,7 @@ class Scene:
     branches: tuple
     heading_tolerance: float  # rad: tip heading vs branch axis to count as entered
     insertion_limits: tuple   # (min, max) m of the insertion stage the scene needs
+    access: str = ''          # the branch the catheter comes up ('' for none: straight along +z)
 
     @property
     def targets(self):
@@ -121,7 +126,7 @@ def _known(entry, allowed, field):
 def scene_from_dict(data):
     """Build a validated Scene; a ValueError names the bad field."""
     _known(data, {'name', 'description', 'rings', 'vessels', 'branches',
-                  'heading_tolerance_deg', 'insertion_limits'}, 'scene')
+                  'heading_tolerance_deg', 'insertion_limits', 'access'}, 'scene')
     name = data.get('name')
     if not isinstance(name, str) or not name:
         raise ValueError('name: expected a non-empty string')
@@ -172,8 +177,12 @@ def scene_from_dict(data):
     if (not isinstance(limits, (list, tuple)) or len(limits) != 2
             or not all(isinstance(x, (int, float)) for x in limits) or limits[0] > limits[1]):
         raise ValueError(f'insertion_limits: expected [min, max] in m, got {limits!r}')
+    access = data.get('access') or ''
+    if access and access not in [b.name for b in branches if not b.target]:
+        raise ValueError(f'access: {access!r} is not one of the branches that are not targets '
+                         f'{[b.name for b in branches if not b.target]}')
     return Scene(name, str(data.get('description', '')), tuple(rings), tuple(vessels.values()),
-                 tuple(branches), tolerance, (float(limits[0]), float(limits[1])))
+                 tuple(branches), tolerance, (float(limits[0]), float(limits[1])), access)
 
 
 def bundled_config(filename):

@@ -4,7 +4,11 @@ Plans one pose per target at start (see ``catheter_sim.scripted.scripted_operato
 ``rate`` turns the measured configuration (``catheter_state``) and the
 evaluator's ``task_progress`` into ``bend_velocity`` commands (bend mode,
 with the stage's insertion rate), as a surgeon with one stick per segment
-would. When every target is reached it sends one zero command and idles.
+would. When every target is reached or given up it sends one zero command
+and idles. Its ``scripted_operator: session`` diagnostic (once a second)
+says how the session stands: OK while it steers, OK ``done: every target
+reached``, or WARN ``done; given up: ...`` naming each target given up and
+why (the demo ends on it).
 
 With the physics backend (sim_node publishing ``tip_pose``), the walls decide
 where the tip goes: the operator then closes its loop on the measured tip
@@ -19,9 +23,11 @@ command timeout on a starved machine disarmed it) it sends a zero again.
 """
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 
+from catheter_common.diagnostics import Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
@@ -45,6 +51,8 @@ PARAMETERS = {
 }
 ARMING_TICKS = 5       # zero commands sent once kinematics_node listens, before the first motion
 REARM_AFTER = 0.3      # s of 'hold' while commanding motion before sending a zero again
+SESSION_STATUS = 'session'  # the diagnostic status, 'scripted_operator: session'
+DIAGNOSTICS_PERIOD = 1.0    # s
 
 
 class OperatorNode(Node):
@@ -75,7 +83,9 @@ class OperatorNode(Node):
         self.create_subscription(CatheterState, 'catheter_state', self.on_state, STATE_QOS)
         self.create_subscription(TaskProgress, 'task_progress', self.on_progress, STATE_QOS)
         self.create_subscription(PoseStamped, 'tip_pose', self.on_tip_pose, STATE_QOS)
+        self.diagnostics = Diagnostics(self)
         self.create_timer(1.0 / p.rate, self.on_tick)
+        self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)
         self.get_logger().info(f'scene {scene.name}: planned {[w.target for w in waypoints]}')
 
     def on_state(self, message):
@@ -128,11 +138,28 @@ class OperatorNode(Node):
         self.moving = bool(np.any(bend) or stage)
         if self.operator.phase is Phase.DONE:
             self.finished = True
-            gave_up = self.operator.guided.gave_up if self.guided else {}
-            if gave_up:
-                self.get_logger().warning(f'done; given up: {gave_up}')
+            if self.gave_up:
+                self.get_logger().warning(f'done; given up: {self.gave_up}')
             else:
                 self.get_logger().info('every target reached')
+            self.publish_diagnostics()
+
+    @property
+    def gave_up(self):
+        """target -> why it was given up (only the guided operator gives up)."""
+        return dict(self.operator.guided.gave_up) if self.guided else {}
+
+    def publish_diagnostics(self):
+        gave_up = self.gave_up
+        if not self.finished:
+            level, text = DiagnosticStatus.OK, 'steering'
+        elif gave_up:
+            level, text = DiagnosticStatus.WARN, 'done; given up: ' + '; '.join(
+                f'{target}: {why}' for target, why in gave_up.items())
+        else:
+            level, text = DiagnosticStatus.OK, 'done: every target reached'
+        values = [('done', str(self.finished).lower()), ('given_up', ' '.join(gave_up))]
+        self.diagnostics.publish([self.diagnostics.status(SESSION_STATUS, level, text, values)])
 
     def on_exit(self):
         """An operator that stops lets go: one zero while moving (run() waits for its acknowledgement)."""

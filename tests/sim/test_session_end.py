@@ -1,0 +1,54 @@
+"""The session's end: scripted_operator's ``session`` diagnostic, and the demo ending on it
+(every target reached, or the rest given up) instead of holding until its timeout."""
+
+from types import SimpleNamespace
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from catheter_sim.bringup.demo import OPERATOR_SESSION_STATUS, Observer, Session, summarise
+from catheter_sim.scenes.scene import load_scene
+from catheter_sim.scripted.scripted_operator_node import OperatorNode
+
+
+class FakeGuided:
+    gave_up = {'left_renal': 'the tip did not drop into the ostium in 60 mm of advance'}
+
+
+def operator_status(context, finished, guided):
+    node = OperatorNode(context=context)
+    published = []
+    try:
+        node.diagnostics.publish = published.extend
+        node.finished, node.guided = finished, guided
+        if guided:
+            node.operator.guided = FakeGuided()
+        node.publish_diagnostics()
+    finally:
+        node.destroy_node()
+    (status,) = published
+    return status, {v.key: v.value for v in status.values}
+
+
+def test_the_operator_says_while_it_steers_and_when_it_is_done(context):
+    status, values = operator_status(context, finished=False, guided=True)
+    assert status.name == OPERATOR_SESSION_STATUS and values['done'] == 'false'
+    status, values = operator_status(context, finished=True, guided=False)
+    assert status.level == DiagnosticStatus.OK and values == {'done': 'true', 'given_up': ''}
+
+
+def test_a_target_given_up_is_a_warn_naming_it_and_why(context):
+    status, values = operator_status(context, finished=True, guided=True)
+    assert status.level == DiagnosticStatus.WARN and values['given_up'] == 'left_renal'
+    assert 'left_renal: the tip did not drop' in status.message
+
+
+def test_the_demo_ends_on_the_operator_giving_up_and_exits_non_zero(tmp_path, capsys):
+    observer = SimpleNamespace(operator_done=False, given_up='')
+    message = DiagnosticArray(status=[DiagnosticStatus(
+        name=OPERATOR_SESSION_STATUS, level=DiagnosticStatus.WARN, message='done; given up: left_renal: why',
+        values=[KeyValue(key='done', value='true'), KeyValue(key='given_up', value='left_renal')])])
+    Observer._on_diagnostics(observer, message)
+    assert observer.operator_done and 'left_renal' in observer.given_up
+    code = summarise(Session(None, [], False, given_up=observer.given_up), load_scene('aorta'), tmp_path)
+    assert code == 1
+    assert 'given up: left_renal' in capsys.readouterr().out

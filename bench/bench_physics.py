@@ -72,7 +72,7 @@ def in_process(links, walls, quick):
     steps = physics / catheter.properties.timestep
     return {'links': catheter.n_links, 'walls': len(catheter.pieces), 'physics_s': physics,
             'step_cpu_us': cpu / steps * 1e6, 'rtf_cpu': physics / cpu, 'rtf_wall': physics / wall,
-            'contacts_per_step': contacts / len(session), 'undone': catheter.engine.failures}
+            'contacts_per_step': contacts / len(session), 'recovered': catheter.engine.recoveries}
 
 
 def as_process(group, links, walls, quick):

@@ -58,7 +58,7 @@ class PhysicsModel:
     shape_model: mujoco.MjModel  # the same catheter without walls (tendon lengths of a pose)
     xml: str
     routes: list            # TendonRoute, in MuJoCo tendon and actuator order
-    link_bodies: np.ndarray  # body ids, stage to tip: the shaft's links (with an access path), then the bending section's
+    link_bodies: np.ndarray  # body ids, stage to tip: the shaft's (with an access path), then the bending links
     link_geoms: np.ndarray   # geom ids of the links, same order
     shaft_arc: np.ndarray    # m along the chain from the stage of each shaft joint (none without an access path)
     joint_arc: np.ndarray    # m along the chain of each joint
@@ -184,7 +184,8 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
             shaft_lines.append(f'{" " * pad}<body name="shaft_{i}" pos="0 0 {0.0 if i == 0 else shaft_link:.9g}">')
             if i > 0:
                 shaft_lines.extend(f'{" " * pad}  {j}' for j in hinges(f'shaft_{i}', k))
-            shaft_lines.append(f'{" " * pad}  <geom name="shaft_{i}" type="capsule" fromto="0 0 0 0 0 {shaft_link:.9g}" '
+            shaft_lines.append(f'{" " * pad}  <geom name="shaft_{i}" type="capsule" '
+                               f'fromto="0 0 0 0 0 {shaft_link:.9g}" '
                                f'size="{radius:.9g}" density="{p.density:g}" {CATHETER_CONTACT} {contact}/>')
             pad += 2
         lines.extend(shaft_lines)

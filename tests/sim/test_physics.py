@@ -208,7 +208,7 @@ def test_random_direct_commands_never_go_deep_never_freeze_never_nan(aorta, stra
 @pytest.mark.parametrize('rack_speed', [DEFAULT_RACK_SPEED, FASTEST_RACK_SPEED])
 @pytest.mark.parametrize('bend', ['proximal', 'both'])
 def test_full_bends_pushed_into_plain_wall(aorta, straight_reference, rack_speed, bend):
-    """The issue's push: a full bend towards aortic wall between the branches, racks commanded directly."""
+    """A full bend towards aortic wall between the branches, racks commanded directly."""
     kinematics = aorta.kinematics
     thetas = kinematics.max_bend * (np.array([1.0, 0.0]) if bend == 'proximal' else 1.0)
     racks = kinematics.racks_from_configuration(kinematics.bend_towards(thetas, PLAIN_WALL_AZIMUTH))

@@ -4,12 +4,17 @@
 #
 # Frame catheter_base, metres: z along the straight catheter = the aorta's
 # axis, cranial; x towards the patient's left, y anterior. The catheter base
-# sits at the iliac bifurcation.
+# sits at the iliac bifurcation: insertion is the bending section's base up
+# the aorta from there (negative: down the iliac it comes up).
 # Take-off angles are the paper's literature values (renal 64.1 deg, SMA
 # 51.5 deg, iliac 40.5 deg), measured from the direction the catheter
 # advances in: the turn the tip must make. Heights, radii and lengths are
 # our choice, within adult anatomy (aorta 20 mm wide, renals and SMA 6-7 mm
-# wide, 8 cm of each modelled).
+# wide, 8 cm of each modelled; the renals 95-115 mm above the bifurcation,
+# the SMA above them). The left renal is the higher one: the catheter comes
+# up the left iliac, and its bending section, its base still in the iliac's
+# bend while the tip is under 110 mm, cannot lean the tip onto the left wall
+# lower down (both bends at their limits leave it 3-5 mm short).
 # On the kinematic backend nothing touches the walls: a branch counts as
 # entered when the tip is inside its lumen, past the ostium, heading along
 # its axis within heading_tolerance_deg, and in free space a 12 cm bending
@@ -20,18 +25,24 @@
 name: aorta
 description: Abdominal aorta with both renal arteries, the SMA and the iliac bifurcation
 heading_tolerance_deg: 20.0
-insertion_limits: [-0.05, 0.20]
+# The stage's travel: from 50 mm down the iliac to where the tip, straight,
+# is past the aorta's upper end (the physical shaft reaches that far).
+# On the physics backend the catheter comes up the left iliac artery (its
+# shaft physical, pushed by the stage along the iliac's axis), as in the
+# paper's phantom; the kinematic backend has no walls and ignores it.
+insertion_limits: [-0.05, 0.13]
+access: left_iliac
 vessels:
   - {name: aorta, start: [0.0, 0.0, 0.0], end: [0.0, 0.0, 0.22], radius: 0.010}
 branches:
-  - {name: left_renal, parent: aorta, height: 0.100, azimuth_deg: 0.0, take_off_angle_deg: 64.1,
+  - {name: left_renal, parent: aorta, height: 0.115, azimuth_deg: 0.0, take_off_angle_deg: 64.1,
      radius: 0.003, length: 0.080, target: true}
   - {name: right_renal, parent: aorta, height: 0.095, azimuth_deg: 180.0, take_off_angle_deg: 64.1,
      radius: 0.003, length: 0.080, target: true}
   - {name: superior_mesenteric, parent: aorta, height: 0.125, azimuth_deg: 90.0, take_off_angle_deg: 51.5,
      radius: 0.0035, length: 0.080, target: true}
   # The iliac arteries leave the bifurcation downwards (180 - 40.5 deg from
-  # cranial); drawn for context, the catheter comes up one of them.
+  # cranial); the catheter comes up the left one (access above).
   - {name: left_iliac, parent: aorta, height: 0.0, azimuth_deg: 0.0, take_off_angle_deg: 139.5,
      radius: 0.005, length: 0.06, target: false}
   - {name: right_iliac, parent: aorta, height: 0.0, azimuth_deg: 180.0, take_off_angle_deg: 139.5,

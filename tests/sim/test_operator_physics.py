@@ -6,7 +6,9 @@ limits) and the insertion (clipped to the scene's), the physics steps, and
 the evaluator (TaskTracker, with the lumen rule) is fed the physical tip and
 backbone. The operator closes its loop on the physical tip pose; the
 contacts, which it does not get, are only watched here (every leg of the
-aorta session must stay gentle).
+aorta session must stay gentle). The aorta is entered up its left iliac:
+the catheter rests on the inner corner of that bend whatever the operator
+does, so contacts on the access vessel's wall are bounded on their own.
 """
 
 import math
@@ -30,6 +32,10 @@ SESSION_LIMIT = 120.0     # s of simulated time a session may take
 # 0.16-0.24 N per leg (0.29 N in the whole session); successful entries in earlier
 # MuJoCo trials of this catheter stayed at 0.073 N per contact, a jam reached 1.6 N.
 GENTLE_FORCE = 0.5
+# N: the largest contact on the access vessel's wall (the shaft and the bending section's base
+# around the iliac's bend into the aorta, pulled back to 40 mm down the iliac). Measured 1.15 N;
+# pulling back with the lean held wedged the shaft there at 15-20 N.
+ACCESS_BEND_FORCE = 1.5
 
 
 def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings()):
@@ -41,12 +47,14 @@ def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings(
     tracker = TaskTracker(scene)
     q, insertion = np.zeros(model.n_dof), 0.0
     sample = physical.step(model.racks_from_configuration(q), insertion, DT)
-    record = {'at_reach': {}, 'max_force': 0.0, 'max_penetration': 0.0, 'max_wall_depth': 0.0,
-              'log': lines, 'rates_ok': True}
+    record = {'at_reach': {}, 'max_force': 0.0, 'max_access_force': 0.0, 'max_penetration': 0.0,
+              'max_wall_depth': 0.0, 'log': lines, 'rates_ok': True}
     time = 0.0
     while time < limit and operator.phase is not Phase.DONE:
         pose, backbone = sample.tip_pose, sample.backbone_points
-        force = max((c.force for c in sample.contacts), default=0.0)
+        force = max((c.force for c in sample.contacts if c.wall != scene.access), default=0.0)
+        record['max_access_force'] = max([record['max_access_force']]
+                                         + [c.force for c in sample.contacts if c.wall == scene.access])
         penetration = max((c.penetration for c in sample.contacts), default=0.0)
         record['max_force'] = max(record['max_force'], force)
         record['max_penetration'] = max(record['max_penetration'], penetration)
@@ -110,6 +118,7 @@ def test_every_leg_of_the_aorta_session_is_gentle(aorta_session, target):
 def test_the_whole_aorta_session_is_gentle(aorta_session):
     scene, tracker, operator, record = aorta_session
     assert record['max_force'] < GENTLE_FORCE
+    assert record['max_access_force'] < ACCESS_BEND_FORCE
     assert record['max_penetration'] <= WALL_TOLERANCE
     assert record['max_wall_depth'] <= WALL_TOLERANCE
     assert not record['log']   # no attempt failed: every branch entered on the first

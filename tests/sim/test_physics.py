@@ -134,9 +134,9 @@ def test_random_teleop_never_escapes_the_aorta(aorta, phases, start):
     kinematics = aorta.kinematics
     low, high = aorta.scene.insertion_limits
     travel = np.array([a.travel for a in aorta.robot.actuators])
-    aorta.engine.reset()
     q = np.zeros(kinematics.n_dof)
     insertion = low + start * (high - low)
+    aorta.engine.reset(insertion)
     dt, bend_rate, insertion_rate = 0.01, 0.5, 0.01
     for *rates, insertion_share, duration in phases:
         for _ in range(int(duration / dt)):

@@ -1,5 +1,8 @@
 """kinematics_node + sim_node (physics backend, aorta) + task_node as processes: a clinician's
-sequence into the left renal artery, counted only because the physical catheter is inside the lumen.
+sequence into the right renal artery, counted only because the physical catheter is inside the lumen.
+
+The catheter comes up the left iliac (the bundled aorta's access): it leans on the aorta's right
+wall, so the right renal is entered as the paper's clinician enters a branch, with no lean.
 """
 
 import math
@@ -9,7 +12,7 @@ import numpy as np
 from catheter_msgs.msg import BendVelocity, ContactState, TaskProgress
 from tests.kinematics.driving import drive
 
-STAGE = {'insertion_joint': 'insertion', 'insertion_limits': [-0.05, 0.20]}
+STAGE = {'insertion_joint': 'insertion', 'insertion_limits': [-0.05, 0.13]}   # the scene's
 BEND_RATE = 0.5          # rad/s
 INSERTION_RATE = 0.01    # m/s
 SEGMENT_2_FRAME = math.pi / 4   # the default robot's segment offset: segment 2's frame turned 45 deg
@@ -19,7 +22,7 @@ def bend_velocity(u=(0.0, 0.0), v=(0.0, 0.0), insertion=0.0):
     return BendVelocity(u_rate=list(u), v_rate=list(v), insertion_rate=insertion)
 
 
-def test_a_wall_guided_entry_into_the_left_renal_counts_inside_the_lumen(graph, probe):
+def test_a_wall_guided_entry_into_the_right_renal_counts_inside_the_lumen(graph, probe):
     graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'aorta', **STAGE})
     graph.start('kinematics_node', params=STAGE)
     graph.start('task_node', params={'scene': 'aorta'})
@@ -27,20 +30,20 @@ def test_a_wall_guided_entry_into_the_left_renal_counts_inside_the_lumen(graph, 
     contacts = probe.collect('contact_state', ContactState)
     commands = probe.publisher('bend_velocity', BendVelocity)
     progress.wait_for(timeout=60.0, what='the first task_progress')
-    # the left renal leaves the aorta towards base +x; in segment 2's frame that is -45 deg
-    towards_x = (math.cos(-SEGMENT_2_FRAME), math.sin(-SEGMENT_2_FRAME))
+    # the right renal leaves the aorta towards base -x; in segment 2's frame that is 135 deg
+    towards = (math.cos(math.pi - SEGMENT_2_FRAME), math.sin(math.pi - SEGMENT_2_FRAME))
     distal = 0.628 / BEND_RATE
     drive(probe, commands, lambda: bend_velocity(insertion=-INSERTION_RATE), 3.5)     # retract to -35 mm
-    drive(probe, commands, lambda: bend_velocity(u=(0.0, BEND_RATE * towards_x[0]),   # distal 36 deg
-                                                 v=(0.0, BEND_RATE * towards_x[1])), distal)
-    drive(probe, commands, lambda: bend_velocity(insertion=INSERTION_RATE), 9.5)       # slide up the wall
-    drive(probe, commands, lambda: bend_velocity(u=(BEND_RATE, 0.0)), 0.66 / BEND_RATE)  # proximal 38 deg
-    drive(probe, commands, lambda: bend_velocity(insertion=INSERTION_RATE), 2.0)       # into the branch
+    drive(probe, commands, lambda: bend_velocity(u=(0.0, BEND_RATE * towards[0]),     # distal 36 deg
+                                                 v=(0.0, BEND_RATE * towards[1])), distal)
+    drive(probe, commands, lambda: bend_velocity(insertion=INSERTION_RATE), 3.0)       # slide up the wall
+    drive(probe, commands, lambda: bend_velocity(u=(-BEND_RATE, 0.0)), 0.66 / BEND_RATE)  # proximal 38 deg
+    drive(probe, commands, lambda: bend_velocity(insertion=INSERTION_RATE), 1.0)       # into the branch
     drive(probe, commands, lambda: bend_velocity(), 0.5)
-    reached = progress.wait_for(lambda m: m.reached[m.targets.index('left_renal')], timeout=15.0,
-                                what='left_renal reached')
+    reached = progress.wait_for(lambda m: m.reached[m.targets.index('right_renal')], timeout=15.0,
+                                what='right_renal reached')
     assert reached.physical
-    index = reached.targets.index('left_renal')
+    index = reached.targets.index('right_renal')
     assert 0.0 < reached.max_penetration[index] <= 0.001
     assert 0.0 < reached.max_wall_force[index] < 5.0
     assert not any(np.isnan(c.force) for m in contacts.messages for c in m.contacts)

@@ -2,6 +2,8 @@
 
 import math
 
+import numpy as np
+
 import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -12,6 +14,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from catheter_msgs.msg import ContactState
 from catheter_sim.physics.properties import physics_path
+from catheter_sim.scenes.scene import load_scene
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 RATE = 50.0
@@ -173,10 +176,19 @@ def test_physics_backend_publishes_the_physical_shape_and_its_diagnostics(graph,
     diagnostics = probe.collect('diagnostics', DiagnosticArray)
     tip = tips.wait_for(timeout=30.0, what='the first tip_pose')
     assert tip.header.frame_id == 'catheter_base'
-    assert tip.pose.position.z == pytest.approx(0.12, abs=1e-6)     # straight, insertion 0: 70 + 50 mm
+    # up the left iliac, straight, insertion 0: the bending section's base at the bifurcation, leaning
+    # on the right wall of the aorta with its 70 + 50 mm
+    position = tip.pose.position
+    assert math.hypot(position.x, position.y) < 0.010 and position.z == pytest.approx(0.12, abs=0.003)
     backbone = backbones.wait_for(timeout=5.0)
-    assert len(backbone.poses) == 26 and backbone.poses[0].pose.position.z == pytest.approx(0.0, abs=1e-9)
-    assert contacts.wait_for(timeout=5.0).max_force == 0.0                # straight on the axis: no wall
+    stage = backbone.poses[0].pose.position
+    iliac = next(b for b in load_scene('aorta').branches if b.name == 'left_iliac')
+    along = np.array([stage.x, stage.y, stage.z]) - iliac.origin
+    # the stage on the iliac's axis; 5 shaft links, then 24, then the tip
+    assert np.linalg.norm(along - np.dot(along, iliac.direction) * iliac.direction) < 1e-6
+    assert len(backbone.poses) == 31
+    state = contacts.wait_for(timeout=5.0)    # at most the shaft resting in the iliac's bend
+    assert state.max_force < 0.5 and {c.wall for c in state.contacts} <= {'left_iliac', 'aorta'}
     status = diagnostics.wait_for(lambda m: any(s.name == 'sim_node: physics' for s in m.status), timeout=10.0)
     physics = next(s for s in status.status if s.name == 'sim_node: physics')
     assert physics.level == DiagnosticStatus.OK
@@ -194,10 +206,12 @@ def test_physics_backend_bends_the_catheter_against_the_aorta_wall(graph, probe)
     # both segments to about 38 / 36 deg towards +x: in free space the tip would be 40 mm out,
     # the aorta's lumen is 10 mm
     commands.publish(rack_command([0.0005, 0.0, 0.0008, -0.00013]))
-    touching = contacts.wait_for(lambda m: m.max_force > 0.0, timeout=20.0, what='a wall contact')
-    assert touching.contacts[0].wall == 'aorta' and touching.max_penetration < 0.001
+    touching = contacts.wait_for(lambda m: any(c.wall == 'aorta' and c.position.z > 0.05 for c in m.contacts),
+                                 timeout=20.0, what="a contact on the aorta's wall")
+    assert touching.max_penetration < 0.001
     for contact in touching.contacts:   # the normal points from the wall into the catheter: inwards
-        assert contact.normal.x * contact.position.x + contact.normal.y * contact.position.y < 0.0
+        if contact.wall == 'aorta' and contact.position.z > 0.05:   # above the iliac's bend
+            assert contact.normal.x * contact.position.x + contact.normal.y * contact.position.y < 0.0
     probe.spin_for(1.0)
     assert tips.latest.pose.position.x < 0.010       # held inside by the wall
 

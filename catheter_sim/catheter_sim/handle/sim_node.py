@@ -140,6 +140,14 @@ class SimNode(Node):
         self.axes = self._rack_simulator()
 
         self.physics = self._build_physics() if p.backend == 'mujoco' else None
+        if self.physics is not None and self.physics.access is not None and p.insertion_joint:
+            highest = self.physics.access.highest_insertion()
+            if p.insertion_limits[1] > highest:   # the shaft ends there: the stage stops there
+                self.get_logger().warn(
+                    f"parameter 'insertion_limits': the physical shaft reaches insertion {highest:.3f} m in "
+                    f'scene {p.scene}, short of {p.insertion_limits[1]} m: the stage stops there')
+                self._axes_settings['upper'][-1] = highest
+                self.axes = self._rack_simulator()
         if self.physics is not None:
             self.physics.engine.reset(self._initial_insertion())
         self.enabled = p.enable_on_start
@@ -283,8 +291,7 @@ class SimNode(Node):
         currents = self.physics.rack_currents(sample.rack_forces)
         extra = len(self.names) - count
         effort = self.axes.effort(tension_current=list(currents) + [0.0] * extra)
-        # the servo's Present Current never exceeds its Current Limit: a stalled rack reads the limit
-        effort[:count] = np.minimum(effort[:count], self.physics.properties.current_limit)
+        effort[:count] = self.physics.present_current(effort[:count])   # a stalled rack reads the limit
         return effort
 
     def publish_contact_markers(self):

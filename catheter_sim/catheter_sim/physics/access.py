@@ -66,6 +66,14 @@ class AccessPath:
         """Where the stage holds the shaft's end (m) at ``insertion``: on the access vessel's axis."""
         return self.point(min(0.0, self.base_arc(insertion) - self.shaft_length))
 
+    def highest_insertion(self):
+        """The highest insertion (m) at which the stage still pushes from inside the access vessel.
+
+        Inside: at least the vessel's radius beyond its ostium, on its axis.
+        """
+        inside = self.branch.ostium + self.branch.radius
+        return 2.0 * self.tangent - self.bend_length + self.shaft_length - inside
+
     def stage_distance(self, insertion):
         """How far (m) the stage is from the meeting point of the axes, along the access vessel."""
         return float(np.dot(self.stage_position(insertion) - self.origin, self.down))
@@ -73,10 +81,12 @@ class AccessPath:
     def hinge_angles(self, insertion, joint_arcs):
         """Each joint's turn (rad, about ``normal``) that lays the chain along the path.
 
-        ``joint_arcs``: m along the chain from the stage of every joint, then of the tip.
+        ``joint_arcs``: m along the chain from the stage of every joint, then of the tip. Each link
+        after a joint lies along the path's chord to the next; the first link, fixed to the stage,
+        points up the access vessel.
         """
         start = self.base_arc(insertion) - self.shaft_length
-        points = np.array([self.stage_position(insertion)] + [self.point(start + a) for a in joint_arcs])
+        points = np.array([self.point(start + a) for a in joint_arcs])
         chords = np.diff(points, axis=0)
         chords /= np.linalg.norm(chords, axis=1)[:, None]
         previous = np.vstack([-self.down, chords[:-1]])

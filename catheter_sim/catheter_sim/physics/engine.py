@@ -31,6 +31,11 @@ STUCK_AFTER = 250       # steps in a row that each had to be recovered (0.5 s at
 # again by this factor per good timestep (back to max_tendon_speed within about 0.3 s)
 SLOWEST_AFTER_RECOVERY = 1.0 / 64.0
 SPEED_RECOVERY_PER_STEP = 1.03
+# Steps (at rest after each) that settle a chain laid along an access path onto the walls at reset:
+# the laid path is not the shaft's rest shape, and released at once the shaft's springs swing the
+# straight bending section against the far wall fast enough to go through it (7 mm at insertion 0);
+# settled, the deepest point stays within 0.4 mm, and 100 steps (0.2 s) bring it to rest
+SETTLE_STEPS = 100
 
 
 @dataclass(frozen=True)
@@ -56,10 +61,14 @@ class CatheterPhysics:
         self.model = physics_model.model
         self.data = mujoco.MjData(self.model)
         self._shape = mujoco.MjData(physics_model.shape_model)  # scratch: the chain in a constant-curvature pose
+        # The shape now, posed in the wall-less model (its bodies are the full model's: the walls are
+        # world geoms): the full model's kinematics would pose its thousands of static wall geoms too
+        self._pose = mujoco.MjData(physics_model.shape_model)
         self.scene = scene            # None: free space, no wall check
         self.escape_depth = properties.escape_depth  # m of the catheter's surface beyond a lumen wall
         self.radius = properties.radius
-        self._good = mujoco.MjData(self.model)
+        self._state_kind = mujoco.mjtState.mjSTATE_INTEGRATION   # all that the next step depends on
+        self._good = np.zeros(mujoco.mj_stateSize(self.model, self._state_kind))
         self._actuator = np.array([r.actuator for r in physics_model.routes])
         self._sign = np.array([r.sign for r in physics_model.routes])
         self._link_of_geom = {int(g): i for i, g in enumerate(physics_model.link_geoms)}
@@ -70,8 +79,8 @@ class CatheterPhysics:
     def reset(self, insertion=0.0):
         """Back to the straight catheter at ``insertion`` (m), at rest, time 0.
 
-        With an access path the chain starts laid along it (the shaft through
-        the access vessel's bend), the racks straight.
+        With an access path the chain starts laid along it (the shaft and the
+        bending section through the access vessel's bend), the racks straight.
         """
         mujoco.mj_resetData(self.model, self.data)
         if self.access is not None:
@@ -79,7 +88,7 @@ class CatheterPhysics:
             self.data.mocap_quat[self.pm.stage_mocap] = (w, x, y, z)   # MuJoCo's order
             arcs = np.concatenate([self.pm.shaft_arc, self.access.shaft_length + self.pm.joint_arc,
                                    [self.access.shaft_length + self.pm.length]])
-            turns = self.access.hinge_angles(insertion, arcs)[1:]
+            turns = self.access.hinge_angles(insertion, arcs)
             normal = self.access.normal   # the same in every link frame: all turn about it only
             self.data.qpos[:] = np.column_stack([turns * normal[0], turns * normal[1]]).ravel()
         self.time, self._remainder = 0.0, 0.0  # s of physics stepped; the part of a step still to come
@@ -92,7 +101,32 @@ class CatheterPhysics:
         self.set_inputs(np.zeros(len(set(self._actuator))), insertion)
         self.data.ctrl[:] = self._targets
         mujoco.mj_forward(self.model, self.data)
-        mujoco.mj_copyData(self._good, self.model, self.data)
+        if self.access is not None:
+            # the bending section is laid bent through the access vessel's bend: its tendons start
+            # relaxed to that shape (held straight at once, it would spring into the wall), the chain
+            # settles onto the walls, and the tendon targets move towards the racks' from there
+            self._relax_tendons()
+            for _ in range(SETTLE_STEPS):
+                mujoco.mj_step(self.model, self.data)
+                self.data.qvel[:] = 0.0
+            mujoco.mj_forward(self.model, self.data)
+            self._relax_tendons()
+            self.data.time = 0.0
+        self._pose_shape()
+        self._save_good()
+
+    def _relax_tendons(self):
+        """Tendon targets at the lengths the tendons have now, at pretension."""
+        self.data.ctrl[:] = self.data.ten_length - self.pretension / self.pm.tendon_stiffness
+
+    def _save_good(self):
+        mujoco.mj_getState(self.model, self.data, self._good, self._state_kind)
+
+    def _pose_shape(self):
+        """Pose the links at the positions now (mj_step leaves them posed before its last integration)."""
+        self._pose.qpos[:] = self.data.qpos
+        self._pose.mocap_pos[:], self._pose.mocap_quat[:] = self.data.mocap_pos, self.data.mocap_quat
+        mujoco.mj_kinematics(self.pm.shape_model, self._pose)
 
     # -- inputs ------------------------------------------------------------
 
@@ -152,7 +186,7 @@ class CatheterPhysics:
         self._advance(steps)
         # mj_step leaves the body poses of the state before its last integration: the shape that is
         # checked, published and (if good) restored later is the one of the positions now
-        mujoco.mj_kinematics(self.model, self.data)
+        self._pose_shape()
         # MuJoCo resets the state itself when it meets a NaN: that, too, is a step gone wrong
         failure = ('the state was not finite (MuJoCo reset it)' if self._bad_state_warnings() != warnings
                    else self._check())
@@ -160,7 +194,7 @@ class CatheterPhysics:
             self._recover(failure)
             return False
         self.recovery, self._in_a_row = '', 0
-        mujoco.mj_copyData(self._good, self.model, self.data)
+        self._save_good()
         return True
 
     def _recover(self, failure):
@@ -175,14 +209,15 @@ class CatheterPhysics:
         """
         self.recovery, self.recoveries, self._in_a_row = failure, self.recoveries + 1, self._in_a_row + 1
         stage = self.data.mocap_pos.copy(), self.data.mocap_quat.copy()
-        mujoco.mj_copyData(self.data, self.model, self._good)
+        mujoco.mj_setState(self.model, self.data, self._good, self._state_kind)
         self.data.mocap_pos[:], self.data.mocap_quat[:] = stage
         self.data.qvel[:] = 0.0
         self.data.qacc_warmstart[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
-        self.data.ctrl[:] = self.data.ten_length - self.pretension / self.pm.tendon_stiffness
+        self._relax_tendons()
         self._speed_share = max(self._speed_share / 2.0, SLOWEST_AFTER_RECOVERY)
-        mujoco.mj_copyData(self._good, self.model, self.data)
+        self._pose_shape()
+        self._save_good()
         if self._in_a_row >= STUCK_AFTER:
             self.fault = f'{failure}, {self._in_a_row} steps in a row'
 
@@ -225,7 +260,7 @@ class CatheterPhysics:
 
     def backbone_points(self):
         """Centreline, stage to tip: the stage, every joint (the shaft's first), the tip; (links + 1, 3) m."""
-        d = self.data
+        d = self._pose
         bodies = self.pm.link_bodies
         tip = d.xpos[bodies[-1]] + d.xmat[bodies[-1]].reshape(3, 3)[:, 2] * (
             self.pm.length - (self.pm.joint_arc[-1] if len(self.pm.joint_arc) else 0.0))
@@ -237,7 +272,7 @@ class CatheterPhysics:
         The tip pose is the last link's frame at its end, in catheter_base.
         """
         points = self.backbone_points()
-        mats = self.data.xmat[self.pm.link_bodies].reshape(-1, 3, 3)
+        mats = self._pose.xmat[self.pm.link_bodies].reshape(-1, 3, 3)
         frames = np.concatenate([mats, mats[-1:]])
         tip = np.eye(4)
         tip[:3, :3], tip[:3, 3] = frames[-1], points[-1]

@@ -23,12 +23,11 @@ def access_path(scene, properties):
     """The scene's AccessPath; ValueError if the shaft is too short for the scene's insertion limits."""
     access = AccessPath(scene, properties.shaft_length)
     # at the highest insertion the stage must still push from inside the access vessel
-    reach = access.stage_distance(scene.insertion_limits[1])
-    inside = access.branch.ostium + access.branch.radius
-    if reach < inside:
-        raise ValueError(f'shaft.length: {properties.shaft_length} m puts the stage {1000 * reach:.0f} mm from '
-                         f'the {access.branch.name} bifurcation at insertion {scene.insertion_limits[1]} m; '
-                         f'it must stay at least {1000 * inside:.0f} mm inside the access vessel')
+    if scene.insertion_limits[1] > access.highest_insertion() + 1e-9:
+        inside = access.branch.ostium + access.branch.radius
+        raise ValueError(f'shaft.length: {properties.shaft_length} m reaches insertion '
+                         f'{access.highest_insertion():.3f} m, short of the scene\'s {scene.insertion_limits[1]} m '
+                         f'(the stage must stay at least {1000 * inside:.0f} mm inside the {access.branch.name})')
     return access
 
 
@@ -108,6 +107,10 @@ class PhysicalCatheter:
         """Motor current (A, >= 0) the racks' pulls demand through the pinion."""
         p = self.properties
         return np.abs(np.asarray(rack_forces)) * p.pinion_radius / p.torque_constant
+
+    def present_current(self, demanded):
+        """What the servos read (A) for the current ``demanded``: never more than their current limit."""
+        return np.minimum(demanded, self.properties.current_limit)
 
     def real_time_factor(self):
         """Physics seconds per wall-clock second spent stepping, since the last call (nan: none)."""

@@ -114,8 +114,7 @@ class DirectDrive:
                     wall_depths(c.scene, sample.backbone_points, clearance=c.properties.radius))))
             record.contact_force = max([record.contact_force] + [x.force for x in sample.contacts])
             record.tendon_force = max(record.tendon_force, float(np.max(c.engine.tendon_tensions())))
-            record.effort = max(record.effort, float(np.max(np.minimum(
-                c.rack_currents(sample.rack_forces), c.properties.current_limit))))
+            record.effort = max(record.effort, float(np.max(c.present_current(c.rack_currents(sample.rack_forces)))))
             record.recovered += not sample.healthy and not sample.fault
             record.fault = record.fault or sample.fault
         return record

@@ -10,24 +10,36 @@ A branch, per attempt:
 
 1. ``RETREAT``: leave the branch the last attempt went into by the way the
    tip came in, reversed (last done, first undone): pull back to where the
-   turn began (bends held), relax the proximal bend (stage held), pull back
-   to where the slide began with the distal bend held (the tip slides down
-   the wall it came up by, nose trailing) and only there, in the parent's
-   lumen, straighten and move the stage to the start: the distal segment's
-   base ``start_below`` under the ostium centre. (Pulling back with both
+   turn began (bends held), relax the proximal bend to the lean (stage
+   held), pull back to where the slide began with the lean and the distal
+   bend held (the tip slides down the wall it came up by, nose trailing)
+   and only there, in the parent's lumen, straighten and move the stage to
+   the start: the distal segment's base the attempt's height (``attempts``)
+   under the ostium centre. On the way the proximal segment leans the tip
+   onto the parent's axis: a catheter up an iliac rests on the far wall,
+   and its tip, moved up that wall, drops into the branches there. The aim
+   then leans afresh. (Pulling back with both
    bends held flips the tip at the ostium's rim and jams it there: 10-17 N
-   in MuJoCo; the way in reversed stays under 0.4 N.) Without such a way
-   (the first target): pull back with the bends held until the tip is in a
-   vessel's lumen, then straighten; past ``phase_timeout``, straighten
-   where the tip is.
-2. ``AIM``: bend the distal segment towards the branch's azimuth.
+   in MuJoCo; the way in reversed stays under 0.4 N.) A slide whose tip
+   never dropped in straightens where it is. Without a way in (the first
+   target): pull back with the bends held until the tip is in a vessel's
+   lumen, then straighten; past ``phase_timeout``, straighten where the tip
+   is.
+2. ``AIM``: bend the distal segment towards the branch's azimuth, and lean
+   the proximal one until the tip lies on the parent's wall at that azimuth
+   (closed loop on the tip's position across the lumen). A catheter that
+   comes up an iliac artery enters the aorta tilted, its base off the axis:
+   without the lean the distal bend alone leaves the tip in the middle of
+   the lumen, short of the wall it must slide on.
 3. ``SLIDE``: advance; the pre-bent tip slides up the wall and drops into
-   the ostium. Done when the tip is in the branch's lumen ``entry_margin``
-   past the ostium.
-4. ``TURN``: add the proximal bend (stage held), so that the sum of the
-   bends is about the branch's take-off angle: with length-controlled
-   tendons the tip's heading relative to the base is the sum of the bends,
-   whatever the walls do to the shape.
+   the ostium. The lean follows the base's tilt (which straightens as the
+   base rises) until the tip is ``lean_hold_below`` under the ostium, then
+   holds, so that it does not pull the tip back out as it drops. Done when
+   the tip is in the branch's lumen ``entry_margin`` past the ostium.
+4. ``TURN``: add the proximal bend (stage held) on top of the lean, so that
+   the sum of the bends, less the base's tilt, is about the branch's
+   take-off angle: with length-controlled tendons the tip's heading relative
+   to the base is the sum of the bends, whatever the walls do to the shape.
 5. ``ADVANCE``: advance until the evaluator has counted the branch or the
    tip is ``depth`` past the ostium, while the tip follows the stage (when
    it stops following, the shaft buckles in the aorta: advancing stops
@@ -85,11 +97,18 @@ class GuidedSettings:
     attempts: tuple = ((0.070, math.radians(5.0)), (0.060, math.radians(12.0)), (0.085, math.radians(-5.0)))
     entry_margin: float = 0.006        # m past the ostium: the tip is in the branch (the turn starts)
     escape_depth: float = 0.002        # m: a tip this far outside every lumen went into a wall
+    # The lean: the proximal bend that puts the tip on the parent's wall at the branch's azimuth.
+    wall_offset: float = 0.0015        # m from the parent's wall to the tip's centreline (its radius and 0.5 mm)
+    lean_gain: float = 20.0            # rad/s of proximal bend per m of the tip's distance from there
+    lean_tolerance: float = 0.003      # m: the tip is on the wall (the aim is done)
+    lean_hold_below: float = 0.012     # m under the ostium centre, along the parent, where the lean holds
     slide_travel: float = 0.06         # m of advance from the start before the slide fails
     depth: float = 0.025               # m past the ostium to advance to
     advance_travel: float = 0.04       # m of advance after the turn, at most
     buckle_slack: float = 0.004        # m the stage may advance more than the tip before advancing stops
     pull_back_travel: float = 0.08     # m of pulling back bent, at most
+    slide_back_rate: float = 0.005     # m/s: down the wall the tip came up by (at 10 mm/s its nose catches
+                                       # the ostium's rim: 1.1 N in MuJoCo, against 0.4 N at 5 mm/s)
     exit_margin: float = 0.0005        # m inside the parent's lumen: the tip is back in it
     branch_clearance: float = 0.004    # m around a branch's lumen where the tip is still in it
     # Rings.
@@ -104,10 +123,10 @@ class GuidedSettings:
 
 
 class _EntryPath:
-    """How the tip went into a branch: the distal bend, the stage where the slide and the turn began."""
+    """How the tip went into a branch: the slide's bends, the stage where the slide and the turn began."""
 
-    def __init__(self, branch, azimuth, distal, slide_from):
-        self.branch, self.azimuth, self.distal, self.slide_from = branch, azimuth, distal, slide_from
+    def __init__(self, branch, slide_bend, slide_from):
+        self.branch, self.slide_bend, self.slide_from = branch, slide_bend, slide_from
         self.turn_from = None     # m: the stage when the tip dropped into the ostium (None: it did not)
 
 
@@ -146,6 +165,7 @@ class GuidedOperator:
         self._correction = None       # ring: the bend correction of the crossing loop
         self._entry = None            # branch: the way the tip went in on the last attempt (_EntryPath)
         self._leave_step = 0          # branch: how far back along it (_leave)
+        self._lean = np.zeros(model.n_dof)  # rad: the proximal bend that puts the tip on the wall
         self._dt = 0.0
         self._time = 0.0
         if self.waypoints:
@@ -161,6 +181,9 @@ class GuidedOperator:
         """Enter ``phase``; its stage travel counts from ``insertion`` (default: the stage now)."""
         self.phase, self._phase_started = phase, time
         self._pulled_back = False
+        if phase in (GuidedPhase.RETREAT, GuidedPhase.AIM):
+            # each leans afresh: the last slide's lean is in its _EntryPath, the aim starts from none
+            self._lean = np.zeros_like(self._lean)
         self._leave_step = 0
         self._mark = self._insertion if insertion is None else insertion
 
@@ -223,6 +246,39 @@ class GuidedOperator:
         return branch.ostium + self.settings.entry_margin <= s <= branch.ostium + branch.length \
             and radial <= branch.radius
 
+    def _off_the_wall(self, branch, tip, on_the_wall=True):
+        """(m) Where the tip should be across the parent's lumen, less where it is, and how far (m) the tip
+        is below the ostium centre along the parent. Where: on its wall at the branch's azimuth, or
+        (``on_the_wall`` False) on its axis."""
+        parent = self.vessels[branch.parent]
+        outward = branch.direction - np.dot(branch.direction, parent.axis) * parent.axis
+        outward = outward / np.linalg.norm(outward)
+        relative = tip - parent.start
+        along = float(np.dot(relative, parent.axis))
+        goal = (parent.radius - self.settings.wall_offset) * outward if on_the_wall else np.zeros(3)
+        below = float(np.dot(branch.point(branch.ostium) - parent.start, parent.axis)) - along
+        return goal - (relative - along * parent.axis), below
+
+    def _leaning_fully(self):
+        """The lean is at the proximal segment's bend limit: it can do no more."""
+        return float(np.linalg.norm(self._lean[:2])) >= float(self.model.max_bend[0]) - self.settings.bend_tolerance
+
+    def _steer_lean(self, branch, tip, on_the_wall=True):
+        """Lean the proximal segment towards where the tip should be (_off_the_wall); (m) how far off it is."""
+        error, _ = self._off_the_wall(branch, tip, on_the_wall)
+        size = float(np.linalg.norm(error))
+        if size > 0.0:
+            turn = min(self.settings.lean_gain * size, self.settings.max_bend_rate) * self._dt
+            thetas = np.zeros(self.model.n_segments)
+            thetas[0] = turn
+            self._lean = self._lean + self.model.bend_towards(thetas, math.atan2(error[1], error[0]))
+            self._lean = self.model.within_bend_limits(self._lean)
+        return size
+
+    def _leaned(self, q):
+        """Bends ``q`` with the lean added to the proximal segment's (within the bend limits)."""
+        return self.model.within_bend_limits(np.asarray(q, dtype=float) + self._lean)
+
     def _step_branch(self, time, q, insertion, reached, tip, heading, branch):
         s, P = self.settings, GuidedPhase
         zero = np.zeros_like(q)
@@ -245,15 +301,19 @@ class GuidedOperator:
                 else:
                     return zero, -s.max_insertion_rate
             self._pulled_back = True
-            bend, stage, arrived = self._towards(q, insertion, zero, self._start_insertion(branch, below))
+            # straight but for the lean that keeps the tip on the parent's axis: a catheter that comes
+            # up an iliac leans on the far wall, and its tip, moved up that wall, drops into a branch
+            self._steer_lean(branch, tip, on_the_wall=False)
+            bend, stage, arrived = self._towards(q, insertion, self._lean, self._start_insertion(branch, below))
             if arrived:
                 self._set(P.AIM, time, insertion)
             return bend, stage
+        slide_bend = self._leaned(self._bend_towards([0.0, distal], azimuth))
         if self.phase is P.AIM:
-            bend, stage, arrived = self._towards(q, insertion, self._bend_towards([0.0, distal], azimuth),
-                                                 self._mark)
-            if arrived:
-                self._entry = _EntryPath(branch, azimuth, distal, insertion)
+            off = self._steer_lean(branch, tip)
+            bend, stage, arrived = self._towards(q, insertion, slide_bend, self._mark)
+            if (arrived and (off < s.lean_tolerance or self._leaning_fully())) or elapsed > s.phase_timeout:
+                self._entry = _EntryPath(branch, slide_bend, insertion)
                 self._set(P.SLIDE, time, insertion)
             return bend, stage
         if self.phase is P.SLIDE:
@@ -268,13 +328,17 @@ class GuidedOperator:
                                  f'of advance (tip {(depth - branch.ostium) * 1e3:.0f} mm along the branch '
                                  f'from the ostium)')
                 return zero, 0.0
-            bend, _, _ = self._towards(q, insertion, self._bend_towards([0.0, distal], azimuth), insertion)
+            if self._off_the_wall(branch, tip)[1] > s.lean_hold_below:
+                self._steer_lean(branch, tip)
+            self._entry.slide_bend = slide_bend
+            bend, _, _ = self._towards(q, insertion, slide_bend, insertion)
             return bend, s.max_insertion_rate
         if self.phase is P.TURN:
             if not self._in_branch(branch, tip) and branch_coordinates(branch, tip)[0] < branch.ostium:
                 self._fail(time, 'the tip fell out of the ostium while the proximal segment bent')
                 return zero, 0.0
-            bend, stage, arrived = self._towards(q, insertion, self._bend_towards([proximal, distal], azimuth),
+            bend, stage, arrived = self._towards(q, insertion,
+                                                 self._leaned(self._bend_towards([proximal, distal], azimuth)),
                                                  self._mark)
             if arrived or elapsed > s.phase_timeout:
                 self._depth_mark = branch_coordinates(branch, tip)[0]
@@ -286,7 +350,8 @@ class GuidedOperator:
                 self._fail(time, f'the tip left the branch ({(depth - branch.ostium) * 1e3:.0f} mm past the '
                                  f'ostium, {radial * 1e3:.1f} mm off its axis)')
                 return zero, 0.0
-            bend, _, _ = self._towards(q, insertion, self._bend_towards([proximal, distal], azimuth), insertion)
+            bend, _, _ = self._towards(q, insertion, self._leaned(self._bend_towards([proximal, distal], azimuth)),
+                                       insertion)
             if self.phase is P.ADVANCE:
                 # counted: pushing deeper only presses the body on the ostium's rim
                 deep = depth >= branch.ostium + s.depth or branch.name in reached
@@ -315,28 +380,34 @@ class GuidedOperator:
         (bend rates, stage rate), or (None, None) when the tip is back where
         the slide began (the parent's lumen) and may straighten there.
         Undone last first: the advance (stage back, bends held), the turn
-        (proximal bend relaxed, stage held), the slide (stage back with the
-        distal bend held: the tip slides down the wall it came up by).
+        (proximal bend back to the lean, stage held), the slide (stage back
+        with the lean and the distal bend held: the tip slides down the wall
+        it came up by; straightened at the ostium's rim, it swings back in).
+        A slide that never dropped in has nothing to undo: the tip straightens
+        where it is (pulled back with the lean held, the shaft wedges in the
+        access vessel's bend: 15-20 N in MuJoCo).
         """
         s, e = self.settings, self._entry
         if time - self._phase_started > s.phase_timeout:
             self.log(f'{e.branch.name}: could not back out along the way in; straightening')
             self._entry = None
             return None, None
-        distal_only = self._bend_towards([0.0, e.distal], e.azimuth)
+        if e.turn_from is None:   # the tip never dropped in: it is in the parent's lumen already
+            self._entry = None
+            return None, None
         if self._leave_step == 0:
-            if e.turn_from is None or insertion <= e.turn_from + s.insertion_tolerance:
+            if insertion <= e.turn_from + s.insertion_tolerance:
                 self._leave_step = 1
             else:
                 return np.zeros_like(q), -s.max_insertion_rate
         if self._leave_step == 1:
-            bend, _, _ = self._towards(q, insertion, distal_only, insertion)
-            if np.max(np.abs(distal_only - q)) > s.bend_tolerance:
+            bend, _, _ = self._towards(q, insertion, e.slide_bend, insertion)
+            if np.max(np.abs(e.slide_bend - q)) > s.bend_tolerance:
                 return bend, 0.0
             self._leave_step = 2
         if insertion > e.slide_from + s.insertion_tolerance:
-            bend, _, _ = self._towards(q, insertion, distal_only, insertion)
-            return bend, -s.max_insertion_rate
+            bend, _, _ = self._towards(q, insertion, e.slide_bend, insertion)
+            return bend, -s.slide_back_rate
         self._entry = None
         return None, None
 

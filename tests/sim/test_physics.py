@@ -242,26 +242,18 @@ def test_a_wall_that_stops_a_bend_stalls_the_racks_at_the_current_limit(robot, p
     assert np.linalg.norm(tip[:3, 3] - kinematics.tip_pose(np.zeros(4))[:3, 3]) <= STRAIGHT_TOLERANCE
 
 
-@pytest.fixture(scope='module')
-def aorta_from_the_iliac(robot, properties):
-    """The bundled aorta entered as in the phantom: up the left iliac artery, the shaft physical."""
-    import yaml
-    from catheter_sim.scenes.scene import bundled_config
-    data = yaml.safe_load(bundled_config('scene_aorta.yaml').read_text())
-    data.update(access='left_iliac', insertion_limits=[-0.05, 0.12])
-    return PhysicalCatheter(robot, properties, scene_from_dict(data))
-
-
-def test_the_shaft_comes_up_the_access_iliac_and_the_stage_pushes_it_in_and_out(aorta_from_the_iliac):
-    catheter = aorta_from_the_iliac
+def test_the_shaft_comes_up_the_access_iliac_and_the_stage_pushes_it_in_and_out(aorta, properties):
+    catheter = aorta   # the bundled aorta is entered as in the phantom: up its left iliac artery
     scene, access = catheter.scene, catheter.access
     low, high = scene.insertion_limits
     shaft_links = len(catheter.model.shaft_arc)
     catheter.engine.reset(low)
     start = catheter.step(np.zeros(4), low, STEP_TIME)
     base = start.backbone_points[shaft_links]
-    # the bending section's base 50 mm down the iliac's axis, the stage further down it
-    assert np.linalg.norm(base - (access.origin + 0.05 * access.down)) < 0.002
+    # the bending section's base 50 mm down the iliac, settled on its wall; the stage further down it
+    along = float(np.dot(base - access.origin, access.down))
+    assert along == pytest.approx(0.05, abs=0.002)
+    assert np.linalg.norm(base - access.origin - along * access.down) < access.branch.radius - properties.radius
     assert np.dot(start.backbone_points[0] - access.origin, access.down) > 0.05 + 0.1
     drive = validation.DirectDrive(catheter, DEFAULT_RACK_SPEED, STAGE_SPEED, (low, high))
     drive.axes.drive[-1] = drive.axes.position[-1] = low

@@ -23,7 +23,10 @@ def bend_velocity(u=(0.0, 0.0), v=(0.0, 0.0), insertion=0.0):
 
 
 def test_a_wall_guided_entry_into_the_right_renal_counts_inside_the_lumen(graph, probe):
-    graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'aorta', **STAGE})
+    # the stage starts 35 mm down the iliac: a straight catheter pulled back there along the right
+    # wall drags its tip over the right renal's ostium (1 mm deep into its rim at 10 mm/s)
+    graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'aorta', 'insertion_initial_position': -0.035,
+                                    **STAGE})
     graph.start('kinematics_node', params=STAGE)
     graph.start('task_node', params={'scene': 'aorta'})
     progress = probe.collect('task_progress', TaskProgress)
@@ -33,7 +36,6 @@ def test_a_wall_guided_entry_into_the_right_renal_counts_inside_the_lumen(graph,
     # the right renal leaves the aorta towards base -x; in segment 2's frame that is 135 deg
     towards = (math.cos(math.pi - SEGMENT_2_FRAME), math.sin(math.pi - SEGMENT_2_FRAME))
     distal = 0.628 / BEND_RATE
-    drive(probe, commands, lambda: bend_velocity(insertion=-INSERTION_RATE), 3.5)     # retract to -35 mm
     drive(probe, commands, lambda: bend_velocity(u=(0.0, BEND_RATE * towards[0]),     # distal 36 deg
                                                  v=(0.0, BEND_RATE * towards[1])), distal)
     drive(probe, commands, lambda: bend_velocity(insertion=INSERTION_RATE), 3.0)       # slide up the wall

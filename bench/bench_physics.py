@@ -2,12 +2,15 @@
 
     .venv/bin/python -m bench.bench_physics [--quick] [--json FILE]
 
-For 24 and 48 links (5 and 2.5 mm), in free space and in the aorta's walls:
+For 12 and 24 links (10 and 5 mm), in free space and in the aorta's walls (up
+its left iliac):
 
-1. in-process: the physics alone, driven as a clinician enters the left renal
-   artery (the distal bend, a slide up the wall, the proximal bend, into the
-   branch): the CPU per MuJoCo step, the real-time factor (physics s per s of
-   the thread's CPU and of the wall clock), the contacts per step;
+1. in-process: the physics alone, driven by a fixed wall-riding session (pull
+   back, the distal bend towards base +x, up the wall, the proximal bend, on:
+   the entry into a left renal artery at 100 mm from a straight base; from
+   the iliac it rides the wall in contact the whole way): the CPU per MuJoCo
+   step, the real-time factor (physics s per s of the thread's CPU and of
+   the wall clock), the contacts per step;
 2. sim_node as a process at 100 Hz following the same session's rack
    commands from the bench's node: its CPU (share of one core) and the
    real-time factor it reports in its diagnostics.
@@ -36,12 +39,12 @@ from catheter_sim.physics.simulation import PhysicalCatheter
 from catheter_sim.scenes.scene import load_scene
 
 DOMAIN_ID = 97
-LINK_LENGTHS = {24: 0.005, 48: 0.0025}   # links -> m
+LINK_LENGTHS = {12: 0.01, 24: 0.005}     # links -> m
 STEP = 0.01                               # s per call, sim_node's 100 Hz
 
 
 def renal_session(kinematics):
-    """(racks m, insertion m) every STEP s: the wall-guided entry into the left renal artery."""
+    """(racks m, insertion m) every STEP s: the wall-riding session (see the module's docstring)."""
     def towards_x(theta_1, theta_2):
         return kinematics.bend_towards([theta_1, theta_2], 0.0)
     plan = [(towards_x(0.0, 0.0), -0.035, 3.5), (towards_x(0.0, 0.628), -0.035, 1.5),

@@ -53,7 +53,10 @@ motor:
   current_limit: 1.0
 simulation:
   timestep: 0.002              # s (1-2 ms held stable with the discrete integrator)
-  link_length: 0.005           # m: 14 + 10 links for 70 + 50 mm (<= 1.4 mm tip error in trials)
+  # m: 7 + 5 links for 70 + 50 mm. Free-space tip within 0.71 mm and 0.81 deg of the constant-
+  # curvature model over 20 random bends (5 mm links: 0.55 mm, 0.51 deg) at half the cost (the
+  # demo's session from the iliac 2.5x real time in process, against 1.3x with 5 mm links)
+  link_length: 0.01
   # Rotor inertia added to each bending joint, kg m^2: numerical, not physical (a 5 mm link's
   # own inertia is about 1e-10). It gives the contacts an effective mass: with the links'
   # own, a wall yields to a tendon's pull and the catheter tunnels through it at rack

@@ -184,9 +184,9 @@ def test_physics_backend_publishes_the_physical_shape_and_its_diagnostics(graph,
     stage = backbone.poses[0].pose.position
     iliac = next(b for b in load_scene('aorta').branches if b.name == 'left_iliac')
     along = np.array([stage.x, stage.y, stage.z]) - iliac.origin
-    # the stage on the iliac's axis; 5 shaft links, then 24, then the tip
+    # the stage on the iliac's axis; 5 shaft links, then the bending section's 12, then the tip
     assert np.linalg.norm(along - np.dot(along, iliac.direction) * iliac.direction) < 1e-6
-    assert len(backbone.poses) == 31
+    assert len(backbone.poses) == 19
     state = contacts.wait_for(timeout=5.0)    # at most the shaft resting in the iliac's bend
     assert state.max_force < 0.5 and {c.wall for c in state.contacts} <= {'left_iliac', 'aorta'}
     status = diagnostics.wait_for(lambda m: any(s.name == 'sim_node: physics' for s in m.status), timeout=10.0)

@@ -255,8 +255,7 @@ def test_the_shaft_comes_up_the_access_iliac_and_the_stage_pushes_it_in_and_out(
     assert along == pytest.approx(0.05, abs=0.002)
     assert np.linalg.norm(base - access.origin - along * access.down) < access.branch.radius - properties.radius
     assert np.dot(start.backbone_points[0] - access.origin, access.down) > 0.05 + 0.1
-    drive = validation.DirectDrive(catheter, DEFAULT_RACK_SPEED, STAGE_SPEED, (low, high))
-    drive.axes.drive[-1] = drive.axes.position[-1] = low
+    drive = validation.DirectDrive(catheter, DEFAULT_RACK_SPEED, STAGE_SPEED, (low, high), start=low)
     record = drive.run(np.zeros(4), high, (high - low) / STAGE_SPEED + 1.0)
     print(f'\nup the iliac: surface {1000 * record.surface_depth:.2f} mm, contact {record.contact_force:.2f} N, '
           f'{record.recovered} recovered')

@@ -42,7 +42,6 @@ the start.
 import collections
 import math
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
@@ -131,6 +130,14 @@ class SimNode(Node):
                     f"parameter 'insertion_initial_position': {p.insertion_initial_position} m "
                     f'is outside insertion_limits {p.insertion_limits}')
             initial.append(p.insertion_initial_position)
+        self.physics = self._build_physics() if p.backend == 'mujoco' else None
+        if self.physics is not None and self.physics.access is not None and p.insertion_joint:
+            highest = self.physics.access.highest_insertion()
+            if upper[-1] > highest:   # the shaft ends there: the stage stops there
+                self.get_logger().warn(
+                    f"parameter 'insertion_limits': the physical shaft reaches insertion {highest:.3f} m in "
+                    f'scene {p.scene}, short of {upper[-1]} m: the stage stops there')
+                upper[-1] = highest
         extra = 1 if p.insertion_joint else 0
         self._axes_settings = dict(
             count=len(self.names), max_speed=[p.max_speed] * count + [p.insertion_max_speed] * extra,
@@ -138,16 +145,6 @@ class SimNode(Node):
             max_accel=[p.max_acceleration] * count + [p.insertion_max_acceleration] * extra,
             backlash=[p.backlash] * count + [0.0] * extra, initial=initial)
         self.axes = self._rack_simulator()
-
-        self.physics = self._build_physics() if p.backend == 'mujoco' else None
-        if self.physics is not None and self.physics.access is not None and p.insertion_joint:
-            highest = self.physics.access.highest_insertion()
-            if p.insertion_limits[1] > highest:   # the shaft ends there: the stage stops there
-                self.get_logger().warn(
-                    f"parameter 'insertion_limits': the physical shaft reaches insertion {highest:.3f} m in "
-                    f'scene {p.scene}, short of {p.insertion_limits[1]} m: the stage stops there')
-                self._axes_settings['upper'][-1] = highest
-                self.axes = self._rack_simulator()
         if self.physics is not None:
             self.physics.engine.reset(self._initial_insertion())
         self.enabled = p.enable_on_start

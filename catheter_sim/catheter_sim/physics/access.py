@@ -47,6 +47,7 @@ class AccessPath:
         # vessel and the catheter, bent by the path, arrives in the parent with catheter_base's frame
         self.stage_rotation = _rotation(self.normal, -self.turn)
         self.branch = branch
+        self.stage_inside = branch.ostium + branch.radius   # m the stage keeps inside the access vessel
 
     def point(self, s):
         """The path's point (m) at ``s`` m from the start of the bend (negative: on the access axis)."""
@@ -69,14 +70,10 @@ class AccessPath:
     def highest_insertion(self):
         """The highest insertion (m) at which the stage still pushes from inside the access vessel.
 
-        Inside: at least the vessel's radius beyond its ostium, on its axis.
+        Inside: ``stage_inside`` from the meeting point of the axes (the vessel's radius beyond its
+        ostium), on its axis.
         """
-        inside = self.branch.ostium + self.branch.radius
-        return 2.0 * self.tangent - self.bend_length + self.shaft_length - inside
-
-    def stage_distance(self, insertion):
-        """How far (m) the stage is from the meeting point of the axes, along the access vessel."""
-        return float(np.dot(self.stage_position(insertion) - self.origin, self.down))
+        return 2.0 * self.tangent - self.bend_length + self.shaft_length - self.stage_inside
 
     def hinge_angles(self, insertion, joint_arcs):
         """Each joint's turn (rad, about ``normal``) that lays the chain along the path.

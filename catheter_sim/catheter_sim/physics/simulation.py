@@ -24,10 +24,10 @@ def access_path(scene, properties):
     access = AccessPath(scene, properties.shaft_length)
     # at the highest insertion the stage must still push from inside the access vessel
     if scene.insertion_limits[1] > access.highest_insertion() + 1e-9:
-        inside = access.branch.ostium + access.branch.radius
         raise ValueError(f'shaft.length: {properties.shaft_length} m reaches insertion '
                          f'{access.highest_insertion():.3f} m, short of the scene\'s {scene.insertion_limits[1]} m '
-                         f'(the stage must stay at least {1000 * inside:.0f} mm inside the {access.branch.name})')
+                         f'(the stage must stay at least {1000 * access.stage_inside:.0f} mm inside the '
+                         f'{access.branch.name})')
     return access
 
 

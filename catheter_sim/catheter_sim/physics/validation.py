@@ -83,10 +83,11 @@ class DirectDrive:
     """The racks and the stage commanded directly (no kinematics_node), as sim_node's axes follow them.
 
     ``rack_speed`` and ``stage_speed``: the axes' Profile Velocity (m/s), as
-    sim_node's ``max_speed`` and ``insertion_max_speed``.
+    sim_node's ``max_speed`` and ``insertion_max_speed``; the stage starts at
+    ``start`` (m), the racks at zero.
     """
 
-    def __init__(self, catheter, rack_speed, stage_speed, stage_limits):
+    def __init__(self, catheter, rack_speed, stage_speed, stage_limits, start=0.0):
         from catheter_sim.handle.rack_dynamics import RackSimulator
         count = catheter.robot.n_actuators
         travel = [a.travel for a in catheter.robot.actuators]
@@ -95,7 +96,7 @@ class DirectDrive:
         self.axes = RackSimulator(count + 1, [rack_speed] * count + [stage_speed],
                                   lower=[-t for t in travel] + [stage_limits[0]],
                                   upper=list(travel) + [stage_limits[1]],
-                                  max_accel=[2.0] * count + [0.1])
+                                  max_accel=[2.0] * count + [0.1], initial=[0.0] * count + [start])
         self.sample = None
 
     def run(self, racks, insertion, duration, record=None):

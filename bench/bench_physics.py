@@ -36,7 +36,7 @@ from catheter_sim.bringup.observer import PrivateNode
 from catheter_sim.bringup.processes import ProcessGroup
 from catheter_sim.physics.properties import load_properties
 from catheter_sim.physics.simulation import PhysicalCatheter
-from catheter_sim.scenes.scene import load_scene
+from catheter_navigation.vessel_map import load_scene
 
 DOMAIN_ID = 97
 LINK_LENGTHS = {12: 0.01, 24: 0.005}     # links -> m

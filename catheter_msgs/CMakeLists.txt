@@ -5,6 +5,7 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BendVelocity.msg"
@@ -13,7 +14,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TaskProgress.msg"
   "msg/ContactPoint.msg"
   "msg/ContactState.msg"
-  DEPENDENCIES std_msgs geometry_msgs
+  "action/Cannulate.action"
+  DEPENDENCIES std_msgs geometry_msgs action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -3,7 +3,7 @@
 <package format="3">
   <name>catheter_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of the catheter teleoperation stack: direct bending-rate commands and the catheter state.</description>
+  <description>Messages of the catheter teleoperation stack: direct bending-rate commands, the catheter state, contacts, task progress and the cannulate action.</description>
   <maintainer email="maintainers@catheter-teleop.org">Catheter teleoperation maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,6 +12,7 @@
 
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

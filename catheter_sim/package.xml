@@ -18,6 +18,7 @@
   <exec_depend>catheter_common</exec_depend>
   <exec_depend>catheter_msgs</exec_depend>
   <exec_depend>catheter_kinematics</exec_depend>
+  <exec_depend>catheter_navigation</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -19,7 +19,7 @@ from catheter_driver import driver_node
 from catheter_kinematics import kinematics_node
 from catheter_sim.bringup import demo
 from catheter_sim.handle import sim_node
-from catheter_sim.scenes.scene import load_scene
+from catheter_navigation.vessel_map import load_scene
 from tests.driver.driver_helpers import FakeBus
 
 STAGE_FILE = Path(__file__).resolve().parents[2] / 'catheter_common' / 'config' / 'insertion_stage.yaml'

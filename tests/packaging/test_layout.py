@@ -15,7 +15,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ('catheter_msgs', 'catheter_common', 'catheter_kinematics', 'catheter_driver',
-            'catheter_teleop', 'catheter_sim')
+            'catheter_teleop', 'catheter_navigation', 'catheter_sim')
 PYTHON_PACKAGES = PACKAGES[1:]
 
 

@@ -21,7 +21,7 @@ from tools import bootstrap
 ROOT = Path(__file__).resolve().parents[2]
 VENV = Path(sys.prefix)
 PYTHON_PACKAGES = ['catheter_common', 'catheter_kinematics', 'catheter_driver', 'catheter_teleop',
-                   'catheter_sim']
+                   'catheter_navigation', 'catheter_sim']
 PACKAGES = ['catheter_msgs'] + PYTHON_PACKAGES
 
 

@@ -13,8 +13,8 @@ from catheter_kinematics.robot import default as default_robot
 from catheter_sim.physics import validation
 from catheter_sim.physics.properties import load_properties, physics_path, properties_from_dict
 from catheter_sim.physics.simulation import PhysicalCatheter
-from catheter_sim.scenes.lumen import wall_depths
-from catheter_sim.scenes.scene import load_scene, scene_from_dict
+from catheter_navigation.lumen import wall_depths
+from catheter_navigation.vessel_map import load_scene, scene_from_dict
 
 FREE_SPACE_CONFIGURATIONS = 20
 TIP_TOLERANCE = 0.002                 # m, inextensible tendons against constant curvature
@@ -276,7 +276,7 @@ def test_the_shaft_comes_up_the_access_iliac_and_the_stage_pushes_it_in_and_out(
 def test_a_shaft_too_short_for_the_scene_names_the_field(robot, properties):
     import dataclasses
     import yaml
-    from catheter_sim.scenes.scene import bundled_config
+    from catheter_navigation.vessel_map import bundled_config
     data = yaml.safe_load(bundled_config('scene_aorta.yaml').read_text())
     data.update(access='left_iliac', insertion_limits=[-0.05, 0.2])
     with pytest.raises(ValueError, match=r'shaft\.length'):

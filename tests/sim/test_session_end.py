@@ -6,7 +6,7 @@ from types import SimpleNamespace
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from catheter_sim.bringup.demo import OPERATOR_SESSION_STATUS, Observer, Session, summarise
-from catheter_sim.scenes.scene import load_scene
+from catheter_navigation.vessel_map import load_scene
 from catheter_sim.scripted.scripted_operator_node import OperatorNode
 
 

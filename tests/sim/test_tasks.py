@@ -8,10 +8,11 @@ import pytest
 
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
-from catheter_sim.scenes.scene import load_scene, scene_from_dict
-from catheter_sim.scenes.tasks import (WALL_TOLERANCE, TaskTracker, backbone_wall_depth,
-                                       branch_entered, entered_branches, ring_crossed)
-from catheter_sim.scripted.planning import plan_branch_entry
+from catheter_navigation.vessel_map import load_scene, scene_from_dict
+from catheter_navigation.lumen import branch_entered
+from catheter_sim.scenes.tasks import (WALL_TOLERANCE, TaskTracker, backbone_wall_depth, entered_branches,
+                                       ring_crossed)
+from catheter_navigation.planning import plan_branch_entry
 
 
 @pytest.fixture(scope='module')

@@ -53,7 +53,7 @@ from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_sim.bringup.figure import save_figure
 from catheter_sim.bringup.observer import PrivateNode
 from catheter_sim.bringup.processes import ProcessGroup
-from catheter_sim.scenes.scene import load_scene
+from catheter_navigation.vessel_map import load_scene
 
 DEFAULT_DOMAIN = 42
 DRIVER_SERVICE_TIMEOUT = 30.0  # s for the driver's services (calibrate, enable) to answer

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-PACKAGES = ('catheter_kinematics', 'catheter_driver', 'catheter_teleop', 'catheter_sim')
+PACKAGES = ('catheter_kinematics', 'catheter_driver', 'catheter_teleop', 'catheter_navigation', 'catheter_sim')
 
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h

@@ -185,7 +185,7 @@ class SimNode(Node):
         """The physical catheter: the kinematics' robot description, the physics file, the scene."""
         from catheter_sim.physics.properties import load_properties
         from catheter_sim.physics.simulation import PhysicalCatheter
-        from catheter_sim.scenes.scene import load_scene
+        from catheter_navigation.vessel_map import load_scene
         p = self.params
         # the robot description parameters are kinematics_node's (one file configures both);
         # actuator_names is already ours

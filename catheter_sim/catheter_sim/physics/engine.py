@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from catheter_kinematics.model import quaternion_from_rotation
-from catheter_sim.scenes.lumen import wall_depths
+from catheter_navigation.lumen import wall_depths
 
 # MuJoCo's warnings (a NaN it reset) go to the log, not to a MUJOCO_LOG.TXT in the working directory;
 # the step that met one is recovered and reported by step().

@@ -53,7 +53,7 @@ class PhysicalCatheter:
     robot : catheter_kinematics.robot.RobotDescription
         The kinematics' description of the catheter.
     properties : catheter_sim.physics.properties.PhysicalProperties
-    scene : catheter_sim.scenes.scene.Scene or None
+    scene : catheter_navigation.vessel_map.Scene or None
         None for free space.
     tendons : str
         'inextensible' or 'physical' (see ``build_physics_model``).

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catheter_sim.scenes.lumen import wall_depths
+from catheter_navigation.lumen import wall_depths
 
 RAMP_TIME = 0.5     # s from straight to the configuration (about 1.3 rad/s at the bend limits)
 SETTLE_TIME = 0.5   # s of hold before the comparison

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from catheter_kinematics.model import rotation_from_quaternion
-from catheter_sim.scenes.lumen import scene_tubes
-from catheter_sim.scenes.scene import perpendicular_basis
+from catheter_navigation.lumen import scene_tubes
+from catheter_navigation.vessel_map import perpendicular_basis
 
 EPSILON = 1e-9  # m: how far into a lumen a piece may touch without crossing it
 RING_RAY_LEAD = 0.01  # m: rays through a ring start this far in front of it (beyond its thickness)

@@ -12,7 +12,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker
 
 from catheter_common.names import FRAME_BASE
-from catheter_sim.scenes.scene import perpendicular_basis
+from catheter_navigation.vessel_map import perpendicular_basis
 
 SEGMENT_COLOURS = [(0.2, 0.4, 1.0), (1.0, 0.3, 0.2), (0.2, 0.8, 0.3), (0.9, 0.7, 0.1)]
 BACKBONE_WIDTH = 0.002      # m: the 6 Fr catheter

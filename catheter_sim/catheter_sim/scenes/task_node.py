@@ -39,7 +39,7 @@ from catheter_kinematics.model import pose_from_quaternion
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_sim.scenes.markers import catheter_markers, scene_markers
-from catheter_sim.scenes.scene import load_scene
+from catheter_navigation.vessel_map import load_scene
 from catheter_sim.scenes.tasks import TaskTracker
 
 PARAMETERS = {

@@ -13,36 +13,13 @@ import math
 
 import numpy as np
 
-from catheter_sim.scenes.lumen import wall_depths
+from catheter_navigation.lumen import branch_coordinates, branch_entered, heading_error, wall_depths
 
 # m: how far the physical catheter may be in a wall while a target still counts
 # (a backbone point outside the lumen, or a contact's penetration). A pushing
 # contact overlaps a little in MuJoCo (its constraints are soft); more than half
 # the 6 Fr catheter's 2 mm is no longer a touch but a way through the wall.
 WALL_TOLERANCE = 0.001
-
-
-def heading_error(heading, direction):
-    """Angle (rad) between the tip heading and a unit axis."""
-    cosine = float(np.dot(heading, direction) / np.linalg.norm(heading))
-    return math.acos(max(-1.0, min(1.0, cosine)))
-
-
-def branch_coordinates(branch, point):
-    """(s, radial) m of a point (catheter_base): along the branch's axis from its origin, and off it."""
-    offset = np.asarray(point, dtype=float) - branch.origin
-    s = float(np.dot(offset, branch.direction))
-    return s, float(np.linalg.norm(offset - s * branch.direction))
-
-
-def branch_entered(branch, tip, heading, tolerance):
-    """True when the tip is in the branch's lumen, past its ostium, heading along it.
-
-    ``tip`` (m) and ``heading`` (the tip frame's z axis) are in catheter_base.
-    """
-    s, radial = branch_coordinates(branch, tip)
-    return (branch.ostium <= s <= branch.ostium + branch.length and radial <= branch.radius
-            and heading_error(heading, branch.direction) <= tolerance)
 
 
 def ring_crossed(ring, previous_tip, tip):

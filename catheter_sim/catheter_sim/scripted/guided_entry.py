@@ -65,9 +65,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catheter_sim.scenes.lumen import wall_depth
-from catheter_sim.scenes.tasks import branch_coordinates, heading_error
-from catheter_sim.scripted.steering import rates_towards
+from catheter_navigation.lumen import wall_depth
+from catheter_navigation.lumen import branch_coordinates, heading_error
+from catheter_navigation.steering import rates_towards
 
 
 class GuidedPhase(enum.Enum):

@@ -34,7 +34,7 @@ from catheter_common.qos import COMMAND_QOS, STATE_QOS
 from catheter_kinematics.model import pose_from_quaternion
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import BendVelocity, CatheterState, TaskProgress
-from catheter_sim.scenes.scene import load_scene
+from catheter_navigation.vessel_map import load_scene
 from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
 

@@ -185,13 +185,14 @@ def scene_from_dict(data):
                  tuple(branches), tolerance, (float(limits[0]), float(limits[1])), access)
 
 
-def bundled_config(filename):
-    """A file of catheter_sim's ``config/``: the source tree's (or editable install's), else share/'s."""
-    bundled = Path(__file__).resolve().parents[2] / 'config' / filename
+def bundled_config(filename, package='catheter_navigation', source=Path(__file__).resolve().parents[2]):
+    """A file of ``package``'s ``config/``: the source tree's (``source``, or an editable install's), else
+    share/'s. The bundled vessel maps are catheter_navigation's."""
+    bundled = Path(source) / 'config' / filename
     if bundled.is_file():
         return bundled
     from ament_index_python.packages import get_package_share_directory
-    return Path(get_package_share_directory('catheter_sim')) / 'config' / filename
+    return Path(get_package_share_directory(package)) / 'config' / filename
 
 
 def load_yaml_file(path, what, build):

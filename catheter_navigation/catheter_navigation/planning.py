@@ -10,7 +10,7 @@ starts to try. No rclpy here.
 import numpy as np
 
 from catheter_kinematics.inverse import solve_tip_pose
-from catheter_sim.scenes.tasks import branch_entered
+from catheter_navigation.lumen import branch_entered
 
 
 def plan_branch_entry(model, scene, branch):

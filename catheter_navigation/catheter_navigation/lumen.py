@@ -7,6 +7,8 @@ and as the task rule measures a physical catheter against it
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 
@@ -59,3 +61,26 @@ def wall_depths(scene, points, clearance=0.0):
 def wall_depth(scene, point):
     """How far (m) one point (m, catheter_base) is outside every lumen (see :func:`wall_depths`)."""
     return float(wall_depths(scene, np.asarray(point, dtype=float).reshape(1, 3))[0])
+
+
+def heading_error(heading, direction):
+    """Angle (rad) between the tip heading and a unit axis."""
+    cosine = float(np.dot(heading, direction) / np.linalg.norm(heading))
+    return math.acos(max(-1.0, min(1.0, cosine)))
+
+
+def branch_coordinates(branch, point):
+    """(s, radial) m of a point (catheter_base): along the branch's axis from its origin, and off it."""
+    offset = np.asarray(point, dtype=float) - branch.origin
+    s = float(np.dot(offset, branch.direction))
+    return s, float(np.linalg.norm(offset - s * branch.direction))
+
+
+def branch_entered(branch, tip, heading, tolerance):
+    """True when the tip is in the branch's lumen, past its ostium, heading along it.
+
+    ``tip`` (m) and ``heading`` (the tip frame's z axis) are in catheter_base.
+    """
+    s, radial = branch_coordinates(branch, tip)
+    return (branch.ostium <= s <= branch.ostium + branch.length and radial <= branch.radius
+            and heading_error(heading, branch.direction) <= tolerance)

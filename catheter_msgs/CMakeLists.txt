@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TaskProgress.msg"
   "msg/ContactPoint.msg"
   "msg/ContactState.msg"
+  "msg/Supervision.msg"
   "action/Cannulate.action"
   DEPENDENCIES std_msgs geometry_msgs action_msgs
 )

@@ -30,7 +30,7 @@ heading_tolerance_deg: 20.0
 # On the physics backend the catheter comes up the left iliac artery (its
 # shaft physical, pushed by the stage along the iliac's axis), as in the
 # paper's phantom; the kinematic backend has no walls and ignores it.
-insertion_limits: [-0.05, 0.13]
+insertion_limits: [-0.09, 0.13]
 access: left_iliac
 vessels:
   - {name: aorta, start: [0.0, 0.0, 0.0], end: [0.0, 0.0, 0.22], radius: 0.010}
@@ -41,9 +41,11 @@ branches:
      radius: 0.003, length: 0.080, target: true}
   - {name: superior_mesenteric, parent: aorta, height: 0.125, azimuth_deg: 90.0, take_off_angle_deg: 51.5,
      radius: 0.0035, length: 0.080, target: true}
+  - {name: inferior_mesenteric, parent: aorta, height: 0.045, azimuth_deg: 70.0, take_off_angle_deg: 45.0,
+     radius: 0.0025, length: 0.060, target: true}
   # The iliac arteries leave the bifurcation downwards (180 - 40.5 deg from
   # cranial); the catheter comes up the left one (access above).
   - {name: left_iliac, parent: aorta, height: 0.0, azimuth_deg: 0.0, take_off_angle_deg: 139.5,
-     radius: 0.005, length: 0.06, target: false}
+     radius: 0.005, length: 0.10, target: false}
   - {name: right_iliac, parent: aorta, height: 0.0, azimuth_deg: 180.0, take_off_angle_deg: 139.5,
-     radius: 0.005, length: 0.06, target: false}
+     radius: 0.005, length: 0.10, target: false}

@@ -1,0 +1,554 @@
+"""Entering a branch of the vessel map with the tip, closed loop on the measured tip pose. No rclpy.
+
+The navigator's logic: :class:`Cannulator` turns one goal (a target branch,
+a depth) and the measured state (bending vectors, stage, ``tip_pose``) into
+bend and insertion rates until the tip is in the branch, or the goal fails
+with a reason (:class:`Outcome`). It uses the wall as clinicians do: the
+walls, not the model, decide where a real catheter's tip goes, so every
+phase ends on what the tip pose shows.
+
+Two ways in, chosen per target from the geometry and the stage's reach
+(:meth:`Cannulator.plan`):
+
+- **slide up** (``Strategy.SLIDE_UP``): the tip starts under the ostium,
+  bent towards the branch, and is advanced up the wall until it drops in;
+- **from above** (``Strategy.FROM_ABOVE``): for an ostium the tip cannot
+  start under (low in the aorta, the stage's travel ends first) or a branch
+  that leaves at a steep angle: the tip is advanced past the ostium, bent
+  towards the wall, and pulled back down the wall until it drops in (what
+  clinicians do with reverse-curve catheters).
+
+An attempt, in phases (:class:`Phase`):
+
+1. ``RETREAT``: leave the branch the last goal went into by the way in,
+   reversed (last done, first undone: the advance, the turn, the slide or
+   the pull-back), then straighten in the parent's lumen and move the stage
+   to the attempt's start. On the way the proximal segment leans the tip onto
+   the parent's axis: a catheter up an iliac rests on the far wall, and its
+   tip, moved along that wall, drops into the branches there. A slide whose
+   tip never dropped in straightens where it is.
+2. ``AIM``: bend the distal segment towards the branch's azimuth and lean
+   the proximal one until the tip lies on the parent's wall there (closed
+   loop on the tip's position across the lumen).
+3. ``SLIDE`` (slide up: advance) or ``PULL_BACK`` (from above: pull back),
+   the lean following the base's tilt, until the tip is in the branch's
+   lumen ``entry_margin`` past the ostium. Near the ostium the lean holds, so
+   that it does not pull the tip back out as it drops in.
+4. ``TURN``: add the proximal bend (stage held) on top of the lean, so that
+   the sum of the bends is about the branch's take-off angle.
+5. ``ADVANCE``: advance until the tip is ``depth`` past the ostium (the
+   goal's, or the map's entry rule: in the branch, heading along it within
+   its ``heading_tolerance``), or until the tip stops following the stage
+   (the shaft buckles: pushing on presses the body on the ostium's rim).
+6. ``DWELL``: hold ``dwell_time`` with the tip in; the goal succeeds.
+
+Each phase is bounded (stage travel or time). A failed attempt retreats and
+retries with the next variation of the plan; after the last one the goal
+fails ``GAVE_UP`` with the last reason.
+"""
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from catheter_navigation.lumen import branch_coordinates, branch_entered, heading_error, wall_depth
+from catheter_navigation.steering import rates_towards
+
+
+class Outcome(enum.IntEnum):
+    """How a goal ended: the ``error_code`` constants of catheter_msgs/action/Cannulate."""
+    NONE = 0
+    UNKNOWN_TARGET = 1
+    NO_TIP_POSE = 2
+    OUT_OF_REACH = 3
+    WALL_FORCE_EXCEEDED = 4
+    GAVE_UP = 5
+    TIMEOUT = 6
+    OPERATOR_TOOK_OVER = 7
+    CANCELED = 8
+
+
+class Strategy(enum.Enum):
+    SLIDE_UP = 'slide_up'       # start under the ostium, advance up the wall
+    FROM_ABOVE = 'from_above'   # start past the ostium, pull back down the wall
+
+
+class Phase(enum.Enum):
+    IDLE = 'idle'            # no goal
+    RETREAT = 'retreat'      # the way in reversed, then straight and to the attempt's start
+    AIM = 'aim'              # distal bend towards the branch, the lean onto the wall (stage held)
+    SLIDE = 'slide'          # slide up: advance until the tip drops into the ostium
+    PULL_BACK = 'pull_back'  # from above: pull back until the tip drops into the ostium
+    TURN = 'turn'            # add the proximal bend (stage held)
+    ADVANCE = 'advance'      # into the branch
+    DWELL = 'dwell'          # hold with the tip in; then the goal succeeds
+    DONE = 'done'            # the goal ended (outcome says how)
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One way in: the strategy, where it starts (m along the parent from the ostium centre: the distal
+    segment's base under it for a slide, the straight tip over it for a pull-back) and the sum of the bends
+    less the take-off angle (rad)."""
+    strategy: Strategy
+    start_offset: float
+    extra_turn: float
+
+
+@dataclass(frozen=True)
+class CannulationSettings:
+    gain: float = 2.0                  # 1/s: rate = gain * error
+    max_bend_rate: float = 0.5         # rad/s per bending-vector component
+    max_insertion_rate: float = 0.01   # m/s
+    bend_tolerance: float = 0.01       # rad
+    insertion_tolerance: float = 0.0005  # m
+    dwell_time: float = 0.5            # s held with the tip in before the goal succeeds
+    # The ways in, in the order tried; those whose start the stage cannot reach are left out.
+    attempts: tuple = (Attempt(Strategy.SLIDE_UP, 0.070, math.radians(5.0)),
+                       Attempt(Strategy.SLIDE_UP, 0.060, math.radians(12.0)),
+                       Attempt(Strategy.SLIDE_UP, 0.085, math.radians(-5.0)),
+                       Attempt(Strategy.FROM_ABOVE, 0.015, math.radians(5.0)),
+                       Attempt(Strategy.FROM_ABOVE, 0.025, math.radians(12.0)),
+                       Attempt(Strategy.FROM_ABOVE, 0.010, math.radians(-5.0)))
+    max_attempts: int = 3              # attempts per goal, at most
+    entry_margin: float = 0.006        # m past the ostium: the tip is in the branch (the turn starts)
+    escape_depth: float = 0.002        # m: a tip this far outside every lumen went into a wall
+    # The lean: the proximal bend that puts the tip on the parent's wall at the branch's azimuth.
+    wall_offset: float = 0.0015        # m from the parent's wall to the tip's centreline (its radius and 0.5 mm)
+    lean_gain: float = 20.0            # rad/s of proximal bend per m of the tip's distance from there
+    lean_tolerance: float = 0.003      # m: the tip is on the wall (the aim is done)
+    lean_hold_within: float = 0.012    # m under the ostium centre, along the parent, where a slide's lean holds
+    slide_travel: float = 0.06         # m of advance (or pull-back) from the start before the entry fails
+    depth: float = 0.025               # m past the ostium, at most, when the goal gives none
+    advance_travel: float = 0.04       # m of advance after the turn, at most
+    buckle_slack: float = 0.004        # m the stage may advance more than the tip before advancing stops
+    pull_back_travel: float = 0.08     # m of pulling back bent, at most
+    slide_back_rate: float = 0.005     # m/s: along the wall the tip came by (at 10 mm/s its nose catches
+                                       # the ostium's rim: 1.1 N in MuJoCo, against 0.4 N at 5 mm/s)
+    pull_back_rate: float = 0.005      # m/s: from above, down the wall
+    pull_back_wall_offset: float = -0.002  # m: pulled back, the lean presses the tip this far beyond the wall
+    pull_back_lean_gain: float = 60.0  # rad/s per m: pulled back, the base's tilt changes fast
+    catch_margin: float = -0.001       # m past the ostium where a pulled-back tip has caught in it
+    exit_margin: float = 0.0005        # m inside the parent's lumen: the tip is back in it
+    branch_clearance: float = 0.004    # m around a branch's lumen where the tip is still in it
+    phase_timeout: float = 20.0        # s
+    dwell_timeout: float = 3.0         # s in the branch without meeting the goal's depth
+
+
+class _EntryPath:
+    """How the tip went into a branch: the slide's bends, the stage where the slide and the turn began."""
+
+    def __init__(self, branch, slide_bend, slide_from):
+        self.branch, self.slide_bend, self.slide_from = branch, slide_bend, slide_from
+        self.turn_from = None     # m: the stage when the tip dropped into the ostium (None: it did not)
+
+
+def finite_pose(tip_pose):
+    """True for a 4x4 pose of finite numbers."""
+    pose = np.asarray(tip_pose, dtype=float)
+    return pose.shape == (4, 4) and bool(np.all(np.isfinite(pose)))
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Where the tip is against the goal's branch (the action's feedback)."""
+    distance_to_ostium: float    # m, from the tip to the ostium centre
+    depth_past_ostium: float     # m along the branch axis (negative: short of it)
+    heading_error: float         # rad, between the tip's heading and the branch axis
+
+
+def progress(branch, tip_pose):
+    pose = np.asarray(tip_pose, dtype=float)
+    tip, heading = pose[:3, 3], pose[:3, 2]
+    s, _ = branch_coordinates(branch, tip)
+    return Progress(float(np.linalg.norm(tip - branch.point(branch.ostium))), s - branch.ostium,
+                    heading_error(heading, branch.direction))
+
+
+class Cannulator:
+    """One goal at a time into a branch of ``vessel_map``; it remembers the way into the last one.
+
+    ``begin`` starts a goal, ``step`` gives the rates for each sample, and
+    once ``outcome`` is set the goal has ended (``message`` says why) and
+    every step is zero. ``end`` ends a goal from outside (cancel, timeout,
+    take-over). ``log``: a callable taking one line (why an attempt failed).
+    """
+
+    def __init__(self, model, vessel_map, settings=CannulationSettings(), log=None):
+        self.model = model
+        self.map = vessel_map
+        self.settings = settings
+        self.log = log or (lambda line: None)
+        self.branches = {b.name: b for b in vessel_map.branches}
+        self.vessels = {v.name: v for v in vessel_map.vessels}
+        self.phase = Phase.IDLE
+        self.branch = None
+        self.depth = 0.0              # m past the ostium the goal asks for (0: the map's entry rule)
+        self.attempts = ()            # the goal's ways in (plan)
+        self.attempt = 0              # index into attempts
+        self.outcome = None           # Outcome once the goal ended
+        self.message = ''
+        self._phase_started = 0.0
+        self._mark = 0.0              # m: the stage where the current phase started
+        self._insertion = 0.0         # m: the stage at the last step
+        self._depth_mark = 0.0        # m: the tip's depth along the branch when the advance began
+        self._entry = None            # the way the tip went in on the last attempt (_EntryPath)
+        self._leave_step = 0          # how far back along it (_leave)
+        self._pulled_back = False
+        self._met_since = None        # s: since when the tip meets the goal (DWELL)
+        self._lean = np.zeros(model.n_dof)  # rad: the proximal bend that puts the tip on the wall
+        self._dt = 0.0
+        self._time = 0.0
+
+    # -- goals -----------------------------------------------------------
+
+    @property
+    def active(self):
+        return self.outcome is None and self.phase is not Phase.IDLE
+
+    @property
+    def strategy(self):
+        return self.attempts[self.attempt].strategy if self.attempt < len(self.attempts) else None
+
+    def plan(self, branch):
+        """(attempts, why not): the ways into ``branch`` the stage and the bend limits allow, in order."""
+        limits = self.map.insertion_limits
+        low, high = limits[0] - self.settings.insertion_tolerance, limits[1] + self.settings.insertion_tolerance
+        turn = float(np.sum(self.model.max_bend))
+        if branch.take_off_angle > turn + math.radians(10.0):
+            return (), (f'its take-off angle {math.degrees(branch.take_off_angle):.0f} deg is more than the '
+                        f'bends can turn ({math.degrees(turn):.0f} deg with both at their limits)')
+        # the straight tip at the stage's far end must get past the ostium
+        ostium_height = self._ostium_height(branch)
+        highest_tip = limits[1] + float(np.sum(self.model.lengths))
+        if highest_tip < ostium_height + self.settings.entry_margin:
+            return (), (f'the stage\'s travel ends with the straight tip {(ostium_height - highest_tip) * 1e3:.0f} mm '
+                        f'under the ostium (insertion_limits {list(limits)})')
+        feasible = [a for a in self.settings.attempts if low <= self._start_insertion(branch, a) <= high]
+        if not feasible:
+            return (), ('no way in starts within the stage\'s travel (insertion_limits '
+                        f'{list(limits)}; the ostium is {ostium_height * 1e3:.0f} mm up its parent)')
+        return tuple(feasible[:self.settings.max_attempts]), ''
+
+    def begin(self, time, target, depth=0.0):
+        """Start a goal into branch ``target``; ``depth`` m past the ostium (0: the map's entry rule).
+
+        A target that is not a branch of the map, or one no way in reaches,
+        ends the goal at once (``outcome`` set).
+        """
+        self.outcome, self.message = None, ''
+        self.branch = self.branches.get(target)
+        self.depth = max(0.0, float(depth))
+        self.attempt = 0
+        if self.branch is None or self.branch.name == self.map.access:
+            names = sorted(b.name for b in self.map.branches if b.name != self.map.access)
+            return self._end(time, Outcome.UNKNOWN_TARGET, f'{target!r} is not a branch of the map {names}')
+        self.attempts, why = self.plan(self.branch)
+        if not self.attempts:
+            return self._end(time, Outcome.OUT_OF_REACH, f'{target} is out of reach: {why}')
+        self._set(Phase.RETREAT, time)
+        return None
+
+    def end(self, time, outcome, message):
+        """End the running goal from outside (a cancel, a timeout, the operator); the catheter holds."""
+        if self.active:
+            self._end(time, outcome, message)
+
+    def _end(self, time, outcome, message):
+        self.outcome, self.message = outcome, message
+        self._set(Phase.DONE, time)
+        return outcome
+
+    def _set(self, phase, time, insertion=None):
+        """Enter ``phase``; its stage travel counts from ``insertion`` (default: the stage now)."""
+        self.phase, self._phase_started = phase, time
+        self._pulled_back, self._met_since = False, None
+        if phase in (Phase.RETREAT, Phase.AIM):
+            # each leans afresh: the last slide's lean is in its _EntryPath, the aim starts from none
+            self._lean = np.zeros_like(self._lean)
+        self._leave_step = 0
+        self._mark = self._insertion if insertion is None else insertion
+
+    def _fail(self, time, why):
+        """This attempt failed: log it, then retry with the next way in or give up."""
+        self.attempt += 1
+        self.log(f'{self.branch.name}: attempt {self.attempt} failed: {why}')
+        if self.attempt >= len(self.attempts):
+            self._end(time, Outcome.GAVE_UP, f'{self.branch.name}: given up after {self.attempt} attempts: {why}')
+        else:
+            self._set(Phase.RETREAT, time)
+
+    # -- geometry --------------------------------------------------------
+
+    def _ostium_height(self, branch):
+        """m: the ostium centre along the parent's axis from the parent's start."""
+        parent = self.vessels[branch.parent]
+        return float(np.dot(branch.point(branch.ostium) - parent.start, parent.axis))
+
+    def _start_insertion(self, branch, attempt):
+        """Stage position where ``attempt`` starts: the distal segment's base ``start_offset`` under the
+        ostium centre (slide up), or the straight tip that far over it (from above)."""
+        if attempt.strategy is Strategy.FROM_ABOVE:
+            return self._ostium_height(branch) + attempt.start_offset - float(np.sum(self.model.lengths))
+        return self._ostium_height(branch) - attempt.start_offset - float(np.sum(self.model.lengths[:-1]))
+
+    def _turns(self, branch):
+        """(proximal bend, distal bend) rad of this attempt: the sum about the take-off angle."""
+        extra = self.attempts[self.attempt].extra_turn
+        limits = self.model.max_bend
+        distal = min(float(limits[-1]), branch.take_off_angle)
+        proximal = float(np.clip(branch.take_off_angle + extra - distal, 0.0, limits[0]))
+        return proximal, distal
+
+    def _in_branch(self, branch, tip, margin=None):
+        """The tip is in the branch's lumen, ``margin`` (default ``entry_margin``) m past the ostium."""
+        margin = self.settings.entry_margin if margin is None else margin
+        s, radial = branch_coordinates(branch, tip)
+        return branch.ostium + margin <= s <= branch.ostium + branch.length and radial <= branch.radius
+
+    def _met(self, branch, tip, heading):
+        """The goal's rule: in the branch heading along it, and (a goal depth given) that deep."""
+        entered = branch_entered(branch, tip, heading, self.map.heading_tolerance)
+        if not self.depth:
+            return entered
+        return entered and branch_coordinates(branch, tip)[0] - branch.ostium >= self.depth
+
+    def _off_the_wall(self, branch, tip, on_the_wall=True, offset=None):
+        """(m) Where the tip should be across the parent's lumen, less where it is, and how far (m) the tip
+        is below the ostium centre along the parent. Where: on its wall at the branch's azimuth, or
+        (``on_the_wall`` False) on its axis."""
+        parent = self.vessels[branch.parent]
+        outward = branch.direction - np.dot(branch.direction, parent.axis) * parent.axis
+        outward = outward / np.linalg.norm(outward)
+        relative = tip - parent.start
+        along = float(np.dot(relative, parent.axis))
+        offset = self.settings.wall_offset if offset is None else offset
+        goal = (parent.radius - offset) * outward if on_the_wall else np.zeros(3)
+        below = self._ostium_height(branch) - along
+        return goal - (relative - along * parent.axis), below
+
+    def _leaning_fully(self):
+        """The lean is at the proximal segment's bend limit: it can do no more."""
+        return float(np.linalg.norm(self._lean[:2])) >= float(self.model.max_bend[0]) - self.settings.bend_tolerance
+
+    def _steer_lean(self, branch, tip, on_the_wall=True, offset=None, gain=None):
+        """Lean the proximal segment towards where the tip should be (_off_the_wall); (m) how far off it is."""
+        error, _ = self._off_the_wall(branch, tip, on_the_wall, offset)
+        size = float(np.linalg.norm(error))
+        if size > 0.0:
+            gain = self.settings.lean_gain if gain is None else gain
+            turn = min(gain * size, self.settings.max_bend_rate) * self._dt
+            thetas = np.zeros(self.model.n_segments)
+            thetas[0] = turn
+            self._lean = self._lean + self.model.bend_towards(thetas, math.atan2(error[1], error[0]))
+            self._lean = self.model.within_bend_limits(self._lean)
+        return size
+
+    def _leaned(self, q):
+        """Bends ``q`` with the lean added to the proximal segment's (within the bend limits)."""
+        return self.model.within_bend_limits(np.asarray(q, dtype=float) + self._lean)
+
+    def _bend_towards(self, thetas, azimuth):
+        return self.model.bend_towards(np.minimum(np.asarray(thetas, dtype=float), self.model.max_bend), azimuth)
+
+    def _towards(self, q, insertion, q_goal, insertion_goal):
+        """rates_towards, with the stage's goal kept within the map's insertion limits."""
+        insertion_goal = float(np.clip(insertion_goal, *self.map.insertion_limits))
+        return rates_towards(self.settings, q, insertion, q_goal, insertion_goal)
+
+    # -- the phases ------------------------------------------------------
+
+    def _step(self, time, q, insertion, tip, heading):
+        s, P, branch = self.settings, Phase, self.branch
+        zero = np.zeros_like(q)
+        azimuth = math.atan2(branch.direction[1], branch.direction[0])
+        attempt = self.attempts[self.attempt]
+        proximal, distal = self._turns(branch)
+        elapsed = time - self._phase_started
+        if self.phase is P.RETREAT:
+            return self._retreat(time, q, insertion, tip, branch, attempt, elapsed)
+        slide_bend = self._leaned(self._bend_towards([0.0, distal], azimuth))
+        if self.phase is P.AIM:
+            off = self._steer_lean(branch, tip)
+            bend, stage, arrived = self._towards(q, insertion, slide_bend, self._mark)
+            if (arrived and (off < s.lean_tolerance or self._leaning_fully())) or elapsed > s.phase_timeout:
+                self._entry = _EntryPath(branch, slide_bend, insertion)
+                self._set(P.PULL_BACK if attempt.strategy is Strategy.FROM_ABOVE else P.SLIDE, time, insertion)
+            return bend, stage
+        if self.phase in (P.SLIDE, P.PULL_BACK):
+            upwards = self.phase is P.SLIDE
+            # sliding up, the tip is in once well past the ostium; pulled back, it catches in the opening
+            # and would be dragged out again: it is in once it is at the ostium, on the branch's axis
+            if self._in_branch(branch, tip, None if upwards else s.catch_margin):
+                self._entry.turn_from = insertion
+                self._set(P.TURN, time, insertion)
+                return zero, 0.0
+            travel = abs(insertion - self._mark)
+            limit = self.map.insertion_limits[1 if upwards else 0]
+            if travel > s.slide_travel or elapsed > s.phase_timeout \
+                    or abs(insertion - limit) <= s.insertion_tolerance:
+                depth, _ = branch_coordinates(branch, tip)
+                self._fail(time, f'the tip did not drop into the ostium in {travel * 1e3:.0f} mm of '
+                                 f'{"advance" if upwards else "pull-back"} (tip {(depth - branch.ostium) * 1e3:.0f} mm '
+                                 f'along the branch from the ostium)')
+                return zero, 0.0
+            # sliding up, the lean holds near the ostium (it would pull the tip back out as it drops in);
+            # pulled back, the base sinks into the access vessel's tilt: the lean keeps the tip on the wall
+            if not upwards:
+                self._steer_lean(branch, tip, offset=s.pull_back_wall_offset, gain=s.pull_back_lean_gain)
+            elif self._off_the_wall(branch, tip)[1] > s.lean_hold_within:
+                self._steer_lean(branch, tip)
+            self._entry.slide_bend = slide_bend
+            bend, _, _ = self._towards(q, insertion, slide_bend, insertion)
+            return bend, s.max_insertion_rate if upwards else -s.pull_back_rate
+        if self.phase is P.TURN:
+            if not self._in_branch(branch, tip) and branch_coordinates(branch, tip)[0] < branch.ostium:
+                self._fail(time, 'the tip fell out of the ostium while the proximal segment bent')
+                return zero, 0.0
+            bend, stage, arrived = self._towards(q, insertion,
+                                                 self._leaned(self._bend_towards([proximal, distal], azimuth)),
+                                                 self._mark)
+            if arrived or elapsed > s.phase_timeout:
+                self._depth_mark = branch_coordinates(branch, tip)[0]
+                self._set(P.ADVANCE, time, insertion)
+            return bend, stage
+        # ADVANCE, DWELL
+        depth, radial = branch_coordinates(branch, tip)
+        if depth < branch.ostium or radial > 2.0 * branch.radius:
+            self._fail(time, f'the tip left the branch ({(depth - branch.ostium) * 1e3:.0f} mm past the '
+                             f'ostium, {radial * 1e3:.1f} mm off its axis)')
+            return zero, 0.0
+        bend, _, _ = self._towards(q, insertion, self._leaned(self._bend_towards([proximal, distal], azimuth)),
+                                   insertion)
+        met = self._met(branch, tip, heading)
+        if self.phase is P.ADVANCE:
+            # deep enough: pushing deeper only presses the body on the ostium's rim
+            deep = met or depth >= branch.ostium + max(s.depth, self.depth)
+            # the tip no longer follows the stage: the shaft buckles in the aorta
+            stuck = (insertion - self._mark) - (depth - self._depth_mark) > s.buckle_slack
+            if deep or stuck or insertion - self._mark > s.advance_travel or elapsed > s.phase_timeout \
+                    or insertion >= self.map.insertion_limits[1] - s.insertion_tolerance:
+                self._set(P.DWELL, time, insertion)
+                return bend, 0.0
+            return bend, s.max_insertion_rate
+        if met:
+            if self._met_since is None:
+                self._met_since = time
+            if time - self._met_since >= s.dwell_time:
+                self._end(time, Outcome.NONE, '')
+            return bend, 0.0
+        self._met_since = None
+        if elapsed > s.dwell_timeout:
+            self._fail(time, f'in the branch {(depth - branch.ostium) * 1e3:.0f} mm past the ostium, '
+                             f'heading {math.degrees(heading_error(heading, branch.direction)):.1f} deg '
+                             f'off its axis: short of the goal')
+            return zero, 0.0
+        return bend, 0.0
+
+    def _retreat(self, time, q, insertion, tip, branch, attempt, elapsed):
+        s = self.settings
+        zero = np.zeros_like(q)
+        if self._entry is not None and not self._pulled_back:
+            bend, stage = self._leave(time, q, insertion)
+            if bend is not None:
+                return bend, stage
+            self._pulled_back = self._entry is None   # back where the slide began: straighten
+        bent = np.max(np.abs(q)) > s.bend_tolerance
+        if bent and not self._pulled_back and not self._in_a_vessel(tip):
+            # bends held: back until the tip is in a vessel's lumen again
+            if insertion <= self.map.insertion_limits[0] + s.insertion_tolerance \
+                    or self._mark - insertion > s.pull_back_travel or elapsed > s.phase_timeout:
+                self.log(f'{branch.name}: could not pull the tip back into a vessel; straightening')
+                self._pulled_back = True
+            else:
+                return zero, -s.max_insertion_rate
+        self._pulled_back = True
+        # straight but for the lean that keeps the tip on the parent's axis: a catheter that comes
+        # up an iliac leans on the far wall, and its tip, moved along that wall, drops into a branch
+        self._steer_lean(branch, tip, on_the_wall=False)
+        bend, stage, arrived = self._towards(q, insertion, self._lean, self._start_insertion(branch, attempt))
+        if arrived or (elapsed > s.phase_timeout and abs(stage) < 1e-9):
+            self._set(Phase.AIM, time, insertion)
+        return bend, stage
+
+    def _leave(self, time, q, insertion):
+        """Back out of the branch the last attempt went into along the way in, reversed.
+
+        (bend rates, stage rate), or (None, None) when the tip is back where
+        the entry began (the parent's lumen) and may straighten there.
+        Undone last first: the advance (stage back, bends held), the turn
+        (proximal bend back to the lean, stage held), the slide or pull-back
+        (stage back to where it began with the lean and the distal bend held:
+        the tip goes along the wall it came by; straightened at the ostium's
+        rim, it swings back in). An entry whose tip never dropped in has
+        nothing to undo: the tip straightens where it is (pulled back with the
+        lean held, the shaft wedges in the access vessel's bend: 15-20 N in
+        MuJoCo).
+        """
+        s, e = self.settings, self._entry
+        if time - self._phase_started > s.phase_timeout:
+            self.log(f'{e.branch.name}: could not back out along the way in; straightening')
+            self._entry = None
+            return None, None
+        if e.turn_from is None:
+            self._entry = None
+            return None, None
+        if self._leave_step == 0:
+            if insertion <= e.turn_from + s.insertion_tolerance:
+                self._leave_step = 1
+            else:
+                return np.zeros_like(q), -s.max_insertion_rate
+        if self._leave_step == 1:
+            bend, _, _ = self._towards(q, insertion, e.slide_bend, insertion)
+            if np.max(np.abs(e.slide_bend - q)) > s.bend_tolerance:
+                return bend, 0.0
+            self._leave_step = 2
+        if abs(insertion - e.slide_from) > s.insertion_tolerance:
+            bend, _, _ = self._towards(q, insertion, e.slide_bend, insertion)
+            return bend, math.copysign(s.slide_back_rate, e.slide_from - insertion)
+        self._entry = None
+        return None, None
+
+    def _in_a_vessel(self, tip):
+        """True when the tip is well inside a vessel's lumen and in no branch (safe to straighten)."""
+        for branch in self.branches.values():
+            s, radial = branch_coordinates(branch, tip)
+            if s >= branch.ostium and radial <= branch.radius + self.settings.branch_clearance:
+                return False
+        for vessel in self.vessels.values():
+            rel = tip - vessel.start
+            along = float(np.dot(rel, vessel.axis))
+            radial = np.linalg.norm(rel - along * vessel.axis)
+            if radial <= vessel.radius - self.settings.exit_margin:
+                return True
+        return False
+
+    # -- the loop --------------------------------------------------------
+
+    def step(self, time, q, insertion, tip_pose):
+        """Rates (bend rates rad/s, insertion rate m/s) for this sample.
+
+        ``tip_pose``: the measured 4x4 tip pose in catheter_base (its z axis
+        the heading). A pose that is not finite holds still (zero rates).
+        """
+        q = np.asarray(q, dtype=float)
+        zero = (np.zeros_like(q), 0.0)
+        self._dt = float(np.clip(time - self._time, 0.0, 0.1)) if self._time else 0.0
+        self._time = time
+        self._insertion = float(insertion)
+        if not self.active or not finite_pose(tip_pose) or not np.all(np.isfinite(q)) \
+                or not math.isfinite(insertion):
+            return zero
+        pose = np.asarray(tip_pose, dtype=float)
+        tip, heading = pose[:3, 3], pose[:3, 2]
+        if self.phase in (Phase.SLIDE, Phase.PULL_BACK, Phase.TURN, Phase.ADVANCE) \
+                and wall_depth(self.map, tip) > self.settings.escape_depth:
+            self._fail(time, f'the tip is {wall_depth(self.map, tip) * 1e3:.1f} mm into a wall ({self.phase.value})')
+            return zero
+        bend, stage = self._step(time, q, insertion, tip, heading)
+        if not self.active:
+            return zero
+        return np.clip(bend, -self.settings.max_bend_rate, self.settings.max_bend_rate), \
+            float(np.clip(stage, -self.settings.max_insertion_rate, self.settings.max_insertion_rate))

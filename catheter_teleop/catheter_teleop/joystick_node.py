@@ -9,8 +9,12 @@ tip mode ``twist.linear.z`` carries the insertion stage rate) or
 deadman, losing the pad or a bad Joy message publishes one zero command at
 once; motion resumes only on a fresh deadman press. Buttons call the
 ``home``, ``estop`` and ``clear_fault`` services (std_srvs/Trigger),
-asynchronously. The rules are in :mod:`catheter_teleop.teleop`; the
-parameters and the mapping format in ``catheter_teleop/README.md``.
+asynchronously. With the deadman engaged, the ``handover`` button held and
+the sticks at rest, the navigator's ``navigation/bend_velocity`` is relayed
+to ``bend_velocity`` instead; ``supervision`` (catheter_msgs/Supervision) says
+who moves the catheter. The rules are in :mod:`catheter_teleop.teleop` and
+:mod:`catheter_teleop.handover`; the parameters and the mapping format in
+``catheter_teleop/README.md``.
 """
 
 from __future__ import annotations
@@ -31,7 +35,8 @@ from catheter_common.qos import JOY_QOS
 from catheter_teleop.device import JoystickDevice
 from catheter_teleop.mapping import Mapping, MappingError, load_mapping
 from catheter_teleop.pad import BadJoy, PadState
-from catheter_teleop.ros_io import SHARED_PARAMETERS, CommandOutput, limits_from, speed_steps_from
+from catheter_teleop.ros_io import (SHARED_PARAMETERS, CommandOutput, HandoverIO, limits_from,
+                                    speed_steps_from)
 from catheter_teleop.teleop import MODE_BEND, MODES, TeleopController, arming_patience, arming_ticks
 
 INPUTS = ('device', 'joy')
@@ -84,6 +89,7 @@ class JoystickNode(Node):
         self.output = CommandOutput(self, self.params)
         self.diagnostics = Diagnostics(self)
         self.joy_input = BadInputReporter(self, 'joy', self.diagnostics)
+        self.handover = HandoverIO(self, self.params, len(self.mapping.segments), 'joystick', self.diagnostics)
         self.connected = False
         self.ever_connected = False
         self.lost_reason = ''
@@ -103,7 +109,10 @@ class JoystickNode(Node):
         self.create_timer(self.params.diagnostics_period, self.publish_diagnostics)
         self.get_logger().info(
             f'reading the pad from {source} with mapping {self.mapping.name}; {self.teleop.mode} mode, '
-            f'speed scale {self.teleop.speed.scale:g}; hold button {self.mapping.button("deadman")} to move')
+            f'speed scale {self.teleop.speed.scale:g}; hold button {self.mapping.button("deadman")} to move'
+            + (f', and button {self.mapping.button("handover")} with it to hand over to the navigator'
+               if self.mapping.button('handover') is not None else ''))
+        self.handover.publish(self.teleop.supervision)
 
     # --- input -----------------------------------------------------------
 
@@ -113,6 +122,7 @@ class JoystickNode(Node):
         except BadJoy as exc:
             self.joy_input.refuse(str(exc))
             self.output.perform(self.teleop.disengage('bad Joy message'))
+            self.handover.update(self.teleop.supervision)
             return
         self.last_joy = time.monotonic()
         self.warn_if_short(len(message.axes), len(message.buttons))
@@ -157,7 +167,9 @@ class JoystickNode(Node):
 
     def on_tick(self) -> None:
         connected = self.poll_input()
-        self.output.perform(self.teleop.step(self.pad.take(), connected, self.output.heard()))
+        self.output.perform(self.teleop.step(self.pad.take(), connected, self.output.heard(),
+                                             self.handover.command()))
+        self.handover.publish(self.teleop.supervision)
         if not connected:
             self.pad.reset()  # after the step, so an e-stop read just before the loss still counts
 
@@ -174,8 +186,8 @@ class JoystickNode(Node):
             ('input', self.params.input), ('mapping', self.mapping.name), ('mode', self.teleop.mode),
             ('engaged', self.teleop.engaged), ('arming', self.teleop.arming.active),
             ('speed_scale', self.teleop.speed.scale),
-            ('commands_published', self.output.published)])
-        statuses = [status]
+            ('commands_published', self.output.published), *self.handover.diagnostic_values()])
+        statuses = [status, self.handover.bad_input.diagnostic_status()]
         if self.device is None:
             statuses.append(self.joy_input.diagnostic_status())
         self.diagnostics.publish(statuses)
@@ -183,6 +195,7 @@ class JoystickNode(Node):
     def on_exit(self) -> None:
         """Stopping is a release: one zero if engaged (run() then waits for its acknowledgement)."""
         self.output.perform(self.teleop.disengage('stopping'))
+        self.handover.update(self.teleop.supervision)
 
     def destroy_node(self):
         if self.device is not None:

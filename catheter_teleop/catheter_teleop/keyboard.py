@@ -9,6 +9,17 @@ zero command, as on the gamepad; so is the start: the first press publishes
 a zero at once and ``arming_ticks`` more ticks of zeros (they re-arm
 kinematics_node; see :class:`~catheter_teleop.teleop.Arming`), then the motion.
 
+The handover key hands the motion to the navigator
+(:mod:`catheter_teleop.handover`) while it is held, "held" as for a motion
+key: ``key_timeout`` after its first press, ``repeat_timeout`` after each
+autorepeat. While it is held and no motion key is live, each tick relays
+the navigator's command on ``bend_velocity`` (state AUTONOMY; from rest,
+after the same arming zeros as a motion key). A motion key takes over at
+once (state OPERATOR; a relay that was on the other topic ends on a zero);
+when the motion key expires with the handover key still held, the relay
+resumes. The handover key's release (no repeat within its timeout) stops
+with one zero, state IDLE; so do ``x``, space and ``0``.
+
 Keys (case-sensitive; see ``catheter_teleop/README.md``)::
 
     tip, in catheter_tip:   w / s  +y / -y      d / a  +x / -x  (or the arrow keys)
@@ -16,6 +27,7 @@ Keys (case-sensitive; see ``catheter_teleop/README.md``)::
     segment 2 (distal):     i / k  +v / -v      l / j  +u / -u
     insertion stage:        r advance           v retract
     speed scale:            + (or =) up         - (or _) down
+    n (hold) hand over to the navigator: its commands move the catheter while n repeats
     x stop now    space e-stop    c clear fault    0 home    Ctrl-C quit
 """
 
@@ -25,8 +37,9 @@ import math
 from dataclasses import dataclass
 
 from catheter_teleop.shaping import SpeedSteps
-from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, Arming,
-                                    BendCommand, Command, Limits, StepOutput, TipCommand)
+from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, AUTONOMY, IDLE,
+                                    OPERATOR, Arming, BendCommand, Command, Limits, StepOutput,
+                                    TipCommand)
 
 
 @dataclass(frozen=True)
@@ -60,6 +73,7 @@ STOP_KEY = 'x'
 ESTOP_KEY = ' '
 CLEAR_FAULT_KEY = 'c'
 HOME_KEY = '0'
+HANDOVER_KEY = 'n'
 
 HELP = __doc__.split('Keys', 1)[1].split('::', 1)[1].rstrip()
 
@@ -135,10 +149,26 @@ class KeyboardTeleop:
         self._key: str | None = None  # the motion key in effect
         self._deadline = 0.0
         self._command: Command | None = None
+        self._handover_until: float | None = None  # the handover key is held until then
+        self._relaying = False  # the last command was the navigator's
+        self._last_key: str | None = None
+        self._state = IDLE
 
     @property
     def moving(self) -> bool:
-        return self._command is not None
+        """A motion key or the handover key is live."""
+        return self._command is not None or self._handover_until is not None
+
+    @property
+    def supervision(self) -> int:
+        """IDLE, OPERATOR or AUTONOMY, as of the last tick or stop."""
+        return self._state
+
+    def _stream(self) -> type | None:
+        """The command type (topic) in use: the motion key's, else the relay's (bend)."""
+        if self._command is not None:
+            return type(self._command)
+        return BendCommand if self._handover_until is not None else None
 
     def on_key(self, key: str, now: float) -> StepOutput:
         """One key press at time ``now`` (s, any monotonic clock)."""
@@ -152,15 +182,29 @@ class KeyboardTeleop:
                 out.notes.append(f'key {key!r}: no insertion stage (parameter insertion_enabled)')
                 return out
             command = self._motion_command(motion)
-            from_rest = self._command is None
-            if self._command is not None and type(self._command) is not type(command):
-                self._stop(out)  # another topic: stop the old stream first
+            from_rest = not self.moving
+            stream = self._stream()
+            if stream is not None and stream is not type(command):
+                # another topic: stop the old stream first
+                if self._command is not None:
+                    self._stop_motion(out)
+                else:
+                    out.commands.append(BendCommand.zero(self.segments))  # the relay's
             repeat = key == self._key and self._command is not None
             if from_rest:  # a zero at once, then arming zeros for the ticks after this one
                 out.commands.append(self._zero(command))
                 self.arming.start()
+            if self._relaying:
+                self._relaying = False
+                out.notes.append('handover ended: the operator took over')
             self._key, self._command = key, command
             self._deadline = now + (self.repeat_timeout if repeat else self.key_timeout)
+        elif key == HANDOVER_KEY:
+            repeat = self._handover_until is not None and self._last_key == HANDOVER_KEY
+            if not self.moving:  # from rest: arming zeros, on the relay's topic
+                out.commands.append(BendCommand.zero(self.segments))
+                self.arming.start()
+            self._handover_until = now + (self.repeat_timeout if repeat else self.key_timeout)
         elif key == ESTOP_KEY:
             self._stop(out)
             out.actions.append(ACTION_ESTOP)
@@ -176,6 +220,7 @@ class KeyboardTeleop:
             if changed and self._command is not None and self._key is not None:
                 self._command = self._motion_command(MOTION_KEYS[self._key])
             out.notes.append(f'speed scale {self.speed.scale:g}')
+        self._last_key = key
         return out
 
     def stop(self) -> StepOutput:
@@ -184,28 +229,63 @@ class KeyboardTeleop:
         self._stop(out)
         return out
 
-    def tick(self, now: float, heard: bool | None = True) -> StepOutput:
+    def tick(self, now: float, heard: bool | None = True, navigator: BendCommand | None = None) -> StepOutput:
         """The timer: the current command while a key is live, one zero when it expires.
 
         ``heard``: a receiver acknowledged every command published before this tick
-        (None: nobody was subscribed to it).
+        (None: nobody was subscribed to it); ``navigator``: the command to relay while
+        the handover key is held and no motion key is live (already checked and fresh,
+        see :class:`~catheter_teleop.handover.NavigatorRelay`; None: a zero).
         """
         out = StepOutput()
-        if self._command is None:
+        handover_over = self._handover_until is None or now >= self._handover_until
+        motion_over = self._command is None or now >= self._deadline
+        if handover_over and motion_over:
+            self._stop(out)  # one zero on the topic in use, if a key was live
             return out
-        if now >= self._deadline:
-            self._stop(out)
-        elif self.arming.zero_due(heard):
-            out.commands.append(self._zero(self._command))
-        else:
-            out.commands.append(self._command)
+        if handover_over:
+            self._handover_until = None
+        elif motion_over and self._command is not None:  # back to the relay
+            if type(self._command) is not BendCommand:
+                out.commands.append(self._zero(self._command))
+            self._key, self._command = None, None
+        handing_over = self._command is None
+        command = self._relay_command(navigator) if handing_over else self._command
+        if self.arming.zero_due(heard):
+            out.commands.append(self._zero(command))
+            self._state = IDLE if handing_over else OPERATOR
+            return out
+        if handing_over and not self._relaying:
+            self._relaying = True
+            out.notes.append('handover: relaying the navigator (navigation/bend_velocity)')
+        out.commands.append(command)
+        self._state = AUTONOMY if handing_over else OPERATOR
         return out
 
-    def _stop(self, out: StepOutput) -> None:
+    def _relay_command(self, navigator: BendCommand | None) -> BendCommand:
+        if (navigator is None or len(navigator.u_rates) != self.segments
+                or len(navigator.v_rates) != self.segments):
+            return BendCommand.zero(self.segments)
+        return navigator
+
+    def _stop_motion(self, out: StepOutput) -> None:
+        """The motion key's stream ends: one zero on its topic."""
         if self._command is not None:
             out.commands.append(self._zero(self._command))
         self._key, self._command = None, None
         self.arming.stop()
+
+    def _stop(self, out: StepOutput) -> None:
+        """Everything stops: one zero on the topic in use, if any."""
+        stream = self._stream()
+        if stream is not None:
+            out.commands.append(TipCommand() if stream is TipCommand else BendCommand.zero(self.segments))
+        if self._relaying:
+            out.notes.append('handover ended: stopped')
+        self._key, self._command, self._handover_until = None, None, None
+        self._relaying = False
+        self.arming.stop()
+        self._state = IDLE
 
     def _zero(self, command: Command) -> Command:
         """The zero command of ``command``'s topic."""

@@ -5,7 +5,10 @@ buffering, Ctrl-C still interrupts) and publishes ``tip_velocity``
 (catheter_tip, m/s) or ``bend_velocity`` (rad/s) at ``rate`` while a motion
 key is live; see :mod:`catheter_teleop.keyboard` for the keys and the
 timeouts that stand in for a key-up. Space calls ``estop``, ``0`` ``home``,
-``c`` ``clear_fault`` (std_srvs/Trigger, asynchronous). The terminal's
+``c`` ``clear_fault`` (std_srvs/Trigger, asynchronous). While ``n`` is held
+(repeating) and no motion key is live, the navigator's
+``navigation/bend_velocity`` is relayed to ``bend_velocity``;
+``supervision`` (catheter_msgs/Supervision) says who moves the catheter. The terminal's
 settings are restored on every way out: a normal exit, Ctrl-C, SIGTERM,
 SIGHUP, or an exception; and while suspended by Ctrl-Z (motion stops first).
 """
@@ -27,7 +30,8 @@ from catheter_common.diagnostics import Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_teleop.keyboard import HELP, KeyboardTeleop, KeyDecoder
-from catheter_teleop.ros_io import SHARED_PARAMETERS, CommandOutput, limits_from, speed_steps_from
+from catheter_teleop.ros_io import (SHARED_PARAMETERS, CommandOutput, HandoverIO, limits_from,
+                                    speed_steps_from)
 from catheter_teleop.teleop import arming_patience, arming_ticks
 
 PARAMETERS = {
@@ -90,6 +94,7 @@ class KeyboardNode(Node):
         self.decoder = KeyDecoder()
         self.output = CommandOutput(self, self.params)
         self.diagnostics = Diagnostics(self)
+        self.handover = HandoverIO(self, self.params, self.params.segments, 'keyboard', self.diagnostics)
         self.terminal_lost = False
         self.terminal = RawTerminal(sys.stdin.fileno() if terminal_fd is None else terminal_fd)
         signal.signal(signal.SIGTSTP, self.on_suspend)
@@ -97,6 +102,7 @@ class KeyboardNode(Node):
         self.create_timer(self.params.diagnostics_period, self.publish_diagnostics)
         print(f'catheter keyboard teleop (speed scale {self.keys.speed.scale:g}); keys:{HELP}\n',
               flush=True)
+        self.handover.publish(self.keys.supervision)
 
     @staticmethod
     def now() -> float:
@@ -115,18 +121,21 @@ class KeyboardNode(Node):
             else:
                 for key in self.decoder.feed(data):
                     self.output.perform(self.keys.on_key(key, self.now()))
-        self.output.perform(self.keys.tick(self.now(), self.output.heard()))
+        self.output.perform(self.keys.tick(self.now(), self.output.heard(), self.handover.command()))
+        self.handover.publish(self.keys.supervision)
 
     def publish_diagnostics(self) -> None:
         level, message = ((DiagnosticStatus.ERROR, 'terminal lost') if self.terminal_lost
                           else (DiagnosticStatus.OK, 'reading keys'))
         self.diagnostics.publish([self.diagnostics.status('keyboard', level, message, [
             ('moving', self.keys.moving), ('speed_scale', self.keys.speed.scale),
-            ('commands_published', self.output.published)])])
+            ('commands_published', self.output.published), *self.handover.diagnostic_values()]),
+            self.handover.bad_input.diagnostic_status()])
 
     def on_suspend(self, signum, frame) -> None:
         """Ctrl-Z: stop, give the shell its terminal back, and take it again on fg/bg."""
         self.output.perform(self.keys.stop())
+        self.handover.update(self.keys.supervision)
         self.output.flush(timeout=0.5)
         self.terminal.restore()
         # SIGSTOP, not the default SIGTSTP action, which the kernel ignores in
@@ -138,6 +147,7 @@ class KeyboardNode(Node):
     def on_exit(self) -> None:
         """Stopping is a release: one zero if moving (run() then waits for its acknowledgement)."""
         self.output.perform(self.keys.stop())
+        self.handover.update(self.keys.supervision)
 
     def destroy_node(self):
         self.terminal.restore()

@@ -22,7 +22,7 @@ from typing import Any
 import yaml
 
 MAX_INDEX = 255  # js_event.number is a u8; Joy arrays are no longer in practice
-BUTTON_ROLES = ('deadman', 'mode', 'estop', 'clear_fault', 'home', 'speed_up', 'speed_down')
+BUTTON_ROLES = ('deadman', 'mode', 'estop', 'clear_fault', 'home', 'speed_up', 'speed_down', 'handover')
 
 
 class MappingError(ValueError):

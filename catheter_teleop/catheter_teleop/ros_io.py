@@ -1,8 +1,10 @@
 """What joystick_node and keyboard_node share on the ROS side.
 
-The parameters both take (speeds, speed steps, rate, service names), the
-command publishers (``tip_velocity``, ``bend_velocity``) and the
-asynchronous home / estop / clear_fault service calls. The teleop logic
+The parameters both take (speeds, speed steps, rate, service names,
+handover timeout), the command publishers (``tip_velocity``,
+``bend_velocity``), the asynchronous home / estop / clear_fault service
+calls, and the handover's ROS side (:class:`HandoverIO`: the navigator's
+``navigation/bend_velocity`` in, ``supervision`` out). The teleop logic
 itself lives in the rclpy-free modules.
 """
 
@@ -15,10 +17,12 @@ from geometry_msgs.msg import TwistStamped
 from rclpy.duration import Duration
 from std_srvs.srv import Trigger
 
+from catheter_common.diagnostics import BadInputReporter
 from catheter_common.names import FRAME_TIP
 from catheter_common.params import ConfigurationError, Param
-from catheter_common.qos import COMMAND_QOS
-from catheter_msgs.msg import BendVelocity
+from catheter_common.qos import COMMAND_QOS, STATE_QOS
+from catheter_msgs.msg import BendVelocity, Supervision
+from catheter_teleop.handover import STATE_NAMES, NavigatorRelay
 from catheter_teleop.shaping import SpeedSteps
 from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand,
                                     Command, Limits, StepOutput, TipCommand)
@@ -50,7 +54,14 @@ SHARED_PARAMETERS = {
     'clear_fault_service': Param('clear_fault', 'std_srvs/Trigger service that resets an e-stop or fault.',
                                  check=_service_name),
     'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
+    'handover_timeout': Param(0.2, 'While handed over, a navigator command (navigation/bend_velocity) is '
+                              'relayed for this long after its arrival, s (node clock); after that, and '
+                              "before the first, a zero. kinematics_node's command_timeout (0.2 s) cannot "
+                              'catch a dead navigator: the relay restamps.', min=0.02, max=1.0),
 }
+
+NAVIGATION_TOPIC = 'navigation/bend_velocity'
+SUPERVISION_TOPIC = 'supervision'
 
 
 def limits_from(params) -> Limits:
@@ -179,3 +190,59 @@ class CommandOutput:
             logger.info(f'{action}: {name} done: {response.message}')
         else:
             logger.warning(f'{action}: {name} refused: {response.message}')
+
+
+class HandoverIO:
+    """The handover's ROS side for a teleop node.
+
+    Subscribes the navigator's ``navigation/bend_velocity`` (``COMMAND_QOS``,
+    as the navigator offers it) into a :class:`~catheter_teleop.handover.NavigatorRelay`;
+    a refused message is reported through the node's bad-input path
+    (:class:`~catheter_common.diagnostics.BadInputReporter`: a rate-limited
+    warning and a WARN diagnostic ``<node>: input navigation/bend_velocity``).
+    Publishes ``supervision`` (catheter_msgs/Supervision).
+    """
+
+    def __init__(self, node, params, segments: int, source: str, diagnostics) -> None:
+        self._node = node
+        self._source = source
+        self.relay = NavigatorRelay(segments, params.handover_timeout, limits_from(params),
+                                    params.insertion_enabled)
+        self.bad_input = BadInputReporter(node, NAVIGATION_TOPIC, diagnostics)
+        node.create_subscription(BendVelocity, NAVIGATION_TOPIC, self._on_command, COMMAND_QOS)
+        # STATE_QOS (reliable, keep last 1, transient local): supervision is state, not a
+        # command stream; a late subscriber (navigator_node restarted, a recorder, rviz) must
+        # learn at once who may move the catheter, not only at the next tick.
+        self._publisher = node.create_publisher(Supervision, SUPERVISION_TOPIC, STATE_QOS)
+        self.state: int | None = None  # the last published
+
+    def _now(self) -> float:
+        return self._node.get_clock().now().nanoseconds * 1e-9
+
+    def _on_command(self, message: BendVelocity) -> None:
+        reason = self.relay.accept(message.u_rate, message.v_rate, message.insertion_rate, self._now())
+        if reason is not None:
+            self.bad_input.refuse(reason)
+
+    def command(self) -> BendCommand:
+        """What to relay now: the navigator's newest command while fresh, else a zero."""
+        return self.relay.command(self._now())
+
+    def publish(self, state: int) -> None:
+        """Publish the state (every tick: the command rate)."""
+        self.state = state
+        message = Supervision()
+        message.header.stamp = self._node.get_clock().now().to_msg()
+        message.state = state
+        message.source = self._source
+        self._publisher.publish(message)
+
+    def update(self, state: int) -> None:
+        """Publish the state if it changed (outside a tick: at once)."""
+        if state != self.state:
+            self.publish(state)
+
+    def diagnostic_values(self) -> list:
+        return [('supervision', STATE_NAMES.get(self.state, 'none')),
+                ('navigator_commands', self.relay.accepted),
+                ('navigator_fresh', self.relay.fresh(self._now()))]

@@ -20,6 +20,24 @@ returns the commands to publish and the services to call. Its rules:
 4. An analog trigger counts only after it has been seen at rest since the
    input (re)appeared: some drivers report 0 (half pressed) for a trigger
    that was never touched.
+5. Handover to the navigator (:mod:`catheter_teleop.handover`): while
+   engaged and armed (the arming zeros are done), with the ``handover``
+   button held and every stick and pedal at rest (within its deadzone, the
+   sticks of both modes), the tick relays the navigator's command (state
+   AUTONOMY) instead of the sticks' command, always as a
+   :class:`BendCommand` (also in tip mode, whose stream then ends on a
+   zero first). Any stick or pedal motion gives the sticks' command from
+   that very tick (state OPERATOR; in tip mode after a zero ending the
+   relayed stream); with the sticks back at rest and the button still held,
+   the relay resumes. Releasing the button stops the relay with a zero at
+   once (the sticks' command at rest; a bend zero ends the relay in tip
+   mode) and the operator's stream goes on (state IDLE); releasing the
+   deadman, or any other disengagement, is rule 2, its zero on
+   ``bend_velocity`` when relaying.
+
+Supervision state: AUTONOMY while relaying; OPERATOR while engaged with a
+stick or pedal out of its deadzone; IDLE otherwise (arming at rest
+included: nothing moves yet).
 
 Commands are in SI units: :class:`TipCommand` in m/s in the ``catheter_tip``
 frame, :class:`BendCommand` in rad/s (and m/s for insertion).
@@ -177,6 +195,13 @@ class BendCommand:
 Command = Union[TipCommand, BendCommand]
 
 
+# catheter_msgs/msg/Supervision's states (a test checks they match)
+IDLE = 0       # nothing moves: no deadman, or nothing commanded and no handover
+OPERATOR = 1   # the operator's own sticks or keys command motion
+AUTONOMY = 2   # handed over: the navigator's commands are relayed
+STATE_NAMES = {IDLE: 'IDLE', OPERATOR: 'OPERATOR', AUTONOMY: 'AUTONOMY'}
+
+
 def zero_command(mode: str, segments: int) -> Command:
     return TipCommand() if mode == MODE_TIP else BendCommand.zero(segments)
 
@@ -205,6 +230,17 @@ class TeleopController:
         self._mode = initial_mode
         self._engaged = False
         self._armed_pedals: set[int] = set()
+        self._relaying = False  # the last command was the navigator's
+        self._state = IDLE
+
+    @property
+    def supervision(self) -> int:
+        """IDLE, OPERATOR or AUTONOMY, as of the last tick or disengagement."""
+        return self._state
+
+    @property
+    def relaying(self) -> bool:
+        return self._relaying
 
     @property
     def mode(self) -> str:
@@ -214,10 +250,13 @@ class TeleopController:
     def engaged(self) -> bool:
         return self._engaged
 
-    def step(self, pad: PadSnapshot, connected: bool, heard: bool | None = True) -> StepOutput:
+    def step(self, pad: PadSnapshot, connected: bool, heard: bool | None = True,
+             navigator: BendCommand | None = None) -> StepOutput:
         """Advance one tick. ``connected`` False: the input is lost; ``heard``: a
         receiver acknowledged every command published before this tick (None: nobody
-        was subscribed to it)."""
+        was subscribed to it); ``navigator``: the command to relay if handed over
+        (already checked and fresh, see :class:`~catheter_teleop.handover.NavigatorRelay`;
+        None: a zero)."""
         out = StepOutput()
         button = self.mapping.button
         if pad.was_pressed(button('estop')):
@@ -256,12 +295,18 @@ class TeleopController:
             out.notes.append(f'engaged, {self._mode} mode, speed scale {self.speed.scale:g}')
 
         self._arm_pedals(pad)
-        if self._engaged and self.arming.zero_due(heard):
+        if not self._engaged:
+            return out
+        motion = self._motion(pad)
+        if self.arming.zero_due(heard):
             # zeros alone for a while: a newer sample replaces one in the receiver's
             # keep-last-1 queue if kinematics_node is too busy to take it in time
             out.commands.append(zero_command(self._mode, len(self.mapping.segments)))
-        elif self._engaged:
-            out.commands.append(self._command(pad))
+            self._state = OPERATOR if motion else IDLE
+        elif not motion and pad.held(button('handover')):
+            self._relay(out, navigator)
+        else:
+            self._operate(out, self._command(pad), motion)
         return out
 
     def disengage(self, reason: str) -> StepOutput:
@@ -274,8 +319,45 @@ class TeleopController:
         if self._engaged:
             self._engaged = False
             self.arming.stop()
-            out.commands.append(zero_command(self._mode, len(self.mapping.segments)))
+            segments = len(self.mapping.segments)
+            # the zero goes where the motion went: bend_velocity while relaying
+            out.commands.append(BendCommand.zero(segments) if self._relaying
+                                else zero_command(self._mode, segments))
             out.notes.append(f'disengaged: {reason}')
+        self._relaying = False
+        self._state = IDLE
+
+    def _relay(self, out: StepOutput, navigator: BendCommand | None) -> None:
+        """Handed over: the navigator's command (a zero if there is none)."""
+        segments = len(self.mapping.segments)
+        if navigator is None or len(navigator.u_rates) != segments or len(navigator.v_rates) != segments:
+            navigator = BendCommand.zero(segments)
+        if not self._relaying:
+            if self._mode == MODE_TIP:
+                out.commands.append(TipCommand())  # the operator's stream ends on a zero
+            self._relaying = True
+            out.notes.append('handover: relaying the navigator (navigation/bend_velocity)')
+        out.commands.append(navigator)
+        self._state = AUTONOMY
+
+    def _operate(self, out: StepOutput, command: Command, motion: bool) -> None:
+        """The operator's own command (the sticks' command: a zero at rest)."""
+        if self._relaying:
+            self._relaying = False
+            if self._mode == MODE_TIP:
+                out.commands.append(BendCommand.zero(len(self.mapping.segments)))  # the relay ends on a zero
+            out.notes.append('handover ended: ' + ('the operator took over' if motion
+                                                   else 'handover button released'))
+        out.commands.append(command)
+        self._state = OPERATOR if motion else IDLE
+
+    def _motion(self, pad: PadSnapshot) -> bool:
+        """Whether any motion input is out of its deadzone: the sticks of either mode
+        (a touch of any stick takes over) and the pedals in use."""
+        for stick in (self.mapping.tip, *self.mapping.segments):
+            if self._stick(pad, stick, 1.0) != (0.0, 0.0):
+                return True
+        return any(self._pedal(pad, p) > 0.0 for p in (self.mapping.insertion_forward, self.mapping.insertion_back))
 
     def _arm_pedals(self, pad: PadSnapshot) -> None:
         for pedal in (self.mapping.insertion_forward, self.mapping.insertion_back):

@@ -13,6 +13,7 @@ buttons:
   home: 9          # Start
   speed_up: 3      # 4 / Y / triangle
   speed_down: 1    # 2 / A / cross
+  handover: 5      # R1: hold (with the deadman, sticks at rest) to let the navigator move
 
 tip:
   x: {axis: 0, scale: -1.0}   # left stick right -> +x of catheter_tip

@@ -15,3 +15,4 @@ keyboard_node:
     estop_service: estop
     clear_fault_service: clear_fault
     diagnostics_period: 1.0       # s
+    handover_timeout: 0.2         # s a navigator command is relayed after its arrival (then a zero)

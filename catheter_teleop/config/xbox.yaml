@@ -15,6 +15,7 @@ buttons:
   home: 7          # Start (Menu): straighten the catheter
   speed_up: 3      # Y
   speed_down: 0    # A
+  handover: 5      # RB: hold (with the deadman, sticks at rest) to let the navigator move
 
 # Tip mode: left stick -> lateral tip velocity in catheter_tip.
 tip:

@@ -22,7 +22,6 @@ from catheter_sim.physics.simulation import PhysicalCatheter
 from catheter_navigation.vessel_map import load_scene
 from catheter_navigation.lumen import branch_coordinates, heading_error
 from catheter_sim.scenes.tasks import WALL_TOLERANCE, TaskTracker, backbone_wall_depth
-from catheter_sim.scripted.guided_entry import GuidedOperator, GuidedPhase, GuidedSettings
 from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
 
@@ -98,7 +97,7 @@ def rings_session():
     return (scene, *run_session(physical, scene))
 
 
-@pytest.mark.parametrize('target', ['left_renal', 'right_renal', 'superior_mesenteric'])
+@pytest.mark.parametrize('target', ['left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric'])
 def test_every_aorta_branch_is_entered_on_the_physics(aorta_session, target):
     scene, tracker, operator, record = aorta_session
     assert target in tracker.reached, (record['log'], operator.guided.gave_up)
@@ -106,7 +105,7 @@ def test_every_aorta_branch_is_entered_on_the_physics(aorta_session, target):
     assert depth > 0.0 and error <= math.degrees(scene.heading_tolerance)
 
 
-@pytest.mark.parametrize('target', ['left_renal', 'right_renal', 'superior_mesenteric'])
+@pytest.mark.parametrize('target', ['left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric'])
 def test_every_leg_of_the_aorta_session_is_gentle(aorta_session, target):
     """On the way to each branch (leaving the last one included): small forces, nothing in a wall."""
     scene, tracker, operator, record = aorta_session
@@ -147,19 +146,6 @@ def test_the_ring_course_is_threaded_in_order_in_bounded_time(rings_session):
 
 # -- the strategy's logic, without the physics -------------------------------
 
-def test_a_bad_tip_pose_holds_still():
-    from catheter_kinematics.model import CatheterModel
-    model = CatheterModel(default())
-    scene = load_scene('aorta')
-    operator = GuidedOperator(model, scene, plan_session(model, scene), GuidedSettings())
-    pose = np.eye(4)
-    pose[0, 3] = math.nan
-    bend, stage = operator.step(0.0, np.zeros(model.n_dof), 0.0, set(), pose)
-    assert not np.any(bend) and stage == 0.0
-    bend, stage = operator.step(0.01, np.zeros(model.n_dof), 0.0, set(), np.eye(4))
-    assert stage < 0.0   # a good pose: back to the start under the renal ostia
-
-
 def test_without_a_tip_pose_the_kinematic_plan_steers_unchanged():
     from catheter_kinematics.model import CatheterModel
     model = CatheterModel(default())
@@ -172,29 +158,3 @@ def test_without_a_tip_pose_the_kinematic_plan_steers_unchanged():
         b = carrying.step(step * DT, q, insertion, set())
         assert np.array_equal(a[0], b[0]) and a[1] == b[1] and plain.phase is carrying.phase
         q, insertion = q + a[0] * DT, insertion + a[1] * DT
-
-
-def test_the_aim_leans_the_proximal_segment_until_the_tip_is_on_the_wall_at_the_branch():
-    """A tip held in the middle of the aorta (as from the iliac, the base tilted): the aim leans the
-    proximal segment towards the branch's side, and stops leaning at the proximal bend limit."""
-    from catheter_kinematics.model import CatheterModel
-    model = CatheterModel(default())
-    scene = load_scene('aorta')
-    operator = GuidedOperator(model, scene, plan_session(model, scene), GuidedSettings())
-    assert operator.current.target == 'left_renal'   # towards base +x
-    operator.phase = GuidedPhase.AIM
-    operator._mark = -0.04
-    pose = np.eye(4)
-    pose[:3, 3] = (-0.005, 0.0, 0.08)     # the tip 5 mm right of the axis: 14 mm from where it should be
-    q = np.zeros(model.n_dof)
-    for step in range(1, 400):
-        bend, stage = operator.step(step * DT, q, -0.04, set(), pose)
-        assert stage == 0.0 and operator.phase is GuidedPhase.AIM
-        q = model.within_bend_limits(q + bend * DT)
-        if operator._leaning_fully():
-            break
-    lean = operator._lean[:2]
-    assert lean[0] > 0.0 and abs(lean[1]) < 1e-9          # segment 1 (frame = base) bends towards +x
-    assert np.linalg.norm(lean) == pytest.approx(model.max_bend[0], abs=GuidedSettings().bend_tolerance)
-    # the distal bend towards the branch rides on top of it
-    assert q[0] > 0.3 and np.linalg.norm(q[2:]) > 0.3

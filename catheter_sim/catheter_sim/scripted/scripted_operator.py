@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from catheter_kinematics.inverse import solve_tip_pose
+from catheter_navigation.cannulation import CannulationSettings
 from catheter_sim.scripted.guided_entry import GuidedOperator, GuidedPhase, GuidedSettings
 from catheter_navigation.planning import plan_branch_entry
 from catheter_navigation.steering import rates_towards
@@ -33,7 +34,7 @@ class Phase(enum.Enum):
 
 # The tip-guided strategy's phases, as the coarse phases of this operator.
 _COARSE = {GuidedPhase.DWELL: Phase.DWELL, GuidedPhase.DONE: Phase.DONE,
-           GuidedPhase.RETREAT: Phase.RETRACT, GuidedPhase.BACK_OUT: Phase.RETRACT}
+           GuidedPhase.BACK_OUT: Phase.RETRACT}
 
 
 @dataclass(frozen=True)
@@ -105,10 +106,10 @@ class ScriptedOperator:
         self._dwell_started = None
         self.guided = None
         if model is not None and scene is not None:
-            self.guided = GuidedOperator(model, scene, self.waypoints,
-                                         GuidedSettings(max_bend_rate=settings.max_bend_rate,
-                                                        max_insertion_rate=settings.max_insertion_rate,
-                                                        dwell_time=settings.dwell_time), log)
+            self.guided = GuidedOperator(model, scene, self.waypoints, GuidedSettings(
+                max_bend_rate=settings.max_bend_rate, max_insertion_rate=settings.max_insertion_rate,
+                dwell_time=settings.dwell_time, cannulation=CannulationSettings(
+                    max_bend_rate=settings.max_bend_rate, max_insertion_rate=settings.max_insertion_rate)), log)
 
     @property
     def current(self):

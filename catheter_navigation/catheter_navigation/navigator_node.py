@@ -1,0 +1,310 @@
+"""navigator_node: the ``cannulate`` action (catheter_msgs/action/Cannulate), closed on the measured tip.
+
+A thin adapter around :class:`~catheter_navigation.cannulation.Cannulator`:
+it takes goals as nav2's simple action server does (a new goal preempts the
+running one, which ends aborted; a cancel is accepted while a goal is
+active and ends it CANCELED), feeds the logic ``catheter_state`` (measured
+bends and stage) and ``tip_pose`` (the physics' tip, or a tracker remapped
+there) at ``rate``, publishes the rates as ``BendVelocity`` and the goal's
+feedback, and ends every goal by holding the catheter still (one zero
+command). Nothing moves while no goal is active.
+
+Supervision (``require_supervision``, default true): the commands go to
+``navigation/bend_velocity``, which only the operator's teleop relays to
+kinematics_node while the operator holds the deadman and the handover
+button (its ``supervision`` topic says AUTONOMY); while it does not, the
+goal pauses; when the operator moves the sticks or keys (OPERATOR) the goal
+ends OPERATOR_TOOK_OVER. Without supervision (the demo) the commands go to
+``bend_velocity`` directly, said in a WARN at start.
+
+Bad input never moves the catheter: a tip pose that is not finite, not a
+unit quaternion or a jump faster than ``max_tip_speed`` is refused (a
+rate-limited WARN and diagnostic) and the last good one holds; a tip pose
+older than ``tip_pose_timeout`` pauses the goal; none within
+``tip_pose_wait`` of the goal ends it NO_TIP_POSE.
+"""
+
+import math
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.node import Node
+from rclpy.task import Future
+
+from catheter_common.diagnostics import BadInputReporter, Diagnostics
+from catheter_common.entry import run
+from catheter_common.params import ConfigurationError, Param, declare_parameters
+from catheter_common.qos import COMMAND_QOS, STATE_QOS
+from catheter_kinematics.model import pose_from_quaternion
+from catheter_kinematics.robot_parameters import declare_robot_model
+from catheter_msgs.action import Cannulate
+from catheter_msgs.msg import BendVelocity, CatheterState, ContactState, Supervision
+from catheter_navigation.cannulation import CannulationSettings, Cannulator, Outcome, progress
+from catheter_navigation.goal_record import GoalRecord
+from catheter_navigation.vessel_map import load_scene
+
+PARAMETERS = {
+    'map': Param('aorta', 'Vessel map: a bundled scene name (aorta) or a path to a scene YAML file, '
+                          'registered to catheter_base.'),
+    'rate': Param(50.0, 'Command rate, Hz.', min=1.0, max=500.0),
+    'max_bend_rate': Param(0.5, 'Largest commanded bending rate per component, rad/s.', min=0.01, max=5.0),
+    'max_insertion_rate': Param(0.01, 'Largest commanded insertion rate, m/s.', min=1e-4, max=0.1),
+    'default_timeout': Param(120.0, 'Time a goal may take when it gives none, s.', min=1.0, max=3600.0),
+    'default_max_wall_force': Param(1.0, 'Wall force above which a goal that gives none aborts, N.',
+                                    min=0.01, max=100.0),
+    'tip_pose_wait': Param(2.0, 'Time a goal waits for a first tip_pose and catheter_state before it ends '
+                                'NO_TIP_POSE, s.', min=0.1, max=60.0),
+    'tip_pose_timeout': Param(0.5, 'A tip_pose older than this is stale: the goal pauses, s.',
+                              min=0.01, max=10.0),
+    'max_tip_speed': Param(0.5, 'A tip_pose this much faster than the last good one (m/s) is refused as '
+                                'impossible.', min=0.01, max=100.0),
+    'feedback_rate': Param(10.0, 'Feedback rate of a running goal, Hz.', min=0.1, max=100.0),
+    'require_supervision': Param(True, 'true: motion only through the operator teleop\'s handover '
+                                       '(navigation/bend_velocity, gated by supervision); false: '
+                                       'commands go to bend_velocity directly (the demo).'),
+    'supervision_timeout': Param(0.5, 'A supervision message older than this counts as IDLE, s.',
+                                 min=0.01, max=10.0),
+}
+DIAGNOSTICS_PERIOD = 1.0   # s
+ARMING_ZEROS = 5           # unsupervised: zeros before the first motion (they arm kinematics_node)
+
+
+class _Goal:
+    """A goal being run: its handle, what it asks and its record."""
+
+    def __init__(self, handle, start_ns, timeout, max_force):
+        self.handle, self.start_ns, self.timeout, self.max_force = handle, start_ns, timeout, max_force
+        self.record = GoalRecord(start_ns * 1e-9)
+        self.last_feedback_ns = None
+        self.zeros_left = ARMING_ZEROS
+
+
+class NavigatorNode(Node):
+
+    def __init__(self, **kwargs):
+        super().__init__('navigator', **kwargs)
+        model = declare_robot_model(self)
+        p = self.params = declare_parameters(self, PARAMETERS)
+        try:
+            self.map = load_scene(p.map)
+        except ValueError as exc:
+            raise ConfigurationError(f"parameter 'map' ({p.map}): {exc}") from None
+        if not [b for b in self.map.branches if b.target]:
+            raise ConfigurationError(f"parameter 'map' ({p.map}): it has no target branch to cannulate")
+        settings = CannulationSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate)
+        self.cannulator = Cannulator(model, self.map, settings, log=self.get_logger().warning)
+        self.n_segments = model.n_segments
+        self.state = None
+        self.tip = None            # (4x4 pose, receipt ns, message) of the last good tip pose
+        self.wall_force = 0.0      # N: the largest contact now, off the access vessel
+        self.contacts_seen = False
+        self.supervision = None    # (state, receipt ns)
+        self.goal = None
+        self.results = {}          # id(goal handle) -> the Future of its result (what execute awaits)
+        self.moving = False
+        self.diagnostics = Diagnostics(self)
+        self.tip_input = BadInputReporter(self, 'tip_pose', self.diagnostics)
+        topic = 'navigation/bend_velocity' if p.require_supervision else 'bend_velocity'
+        self.commands = self.create_publisher(BendVelocity, topic, COMMAND_QOS)
+        self.create_subscription(CatheterState, 'catheter_state', self.on_state, STATE_QOS)
+        self.create_subscription(PoseStamped, 'tip_pose', self.on_tip_pose, STATE_QOS)
+        self.create_subscription(ContactState, 'contact_state', self.on_contacts, STATE_QOS)
+        self.create_subscription(Supervision, 'supervision', self.on_supervision, STATE_QOS)
+        self.server = ActionServer(self, Cannulate, 'cannulate', execute_callback=self.execute,
+                                   goal_callback=lambda request: GoalResponse.ACCEPT,
+                                   handle_accepted_callback=self.on_accepted, cancel_callback=self.on_cancel)
+        self.create_timer(1.0 / p.rate, self.on_tick)
+        self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)
+        if not p.require_supervision:
+            self.get_logger().warning('require_supervision is false: goals move the catheter without the '
+                                      'operator\'s handover (commands on bend_velocity)')
+        targets = [b.name for b in self.map.branches if b.target]
+        self.get_logger().info(f'map {self.map.name}: cannulate {targets} (commands on {topic})')
+
+    # -- inputs ----------------------------------------------------------
+
+    def now_ns(self):
+        return self.get_clock().now().nanoseconds
+
+    def on_state(self, message):
+        self.state = message
+
+    def on_tip_pose(self, message):
+        p, o = message.pose.position, message.pose.orientation
+        try:
+            pose = pose_from_quaternion((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
+        except ValueError as exc:
+            self.tip_input.refuse(str(exc))
+            return
+        now = self.now_ns()
+        if self.tip is not None:
+            dt = max((now - self.tip[1]) * 1e-9, 1.0 / self.params.rate)
+            speed = float(np.linalg.norm(pose[:3, 3] - self.tip[0][:3, 3])) / dt
+            if speed > self.params.max_tip_speed:
+                self.tip_input.refuse(f'a jump of {speed:.2f} m/s (max_tip_speed {self.params.max_tip_speed})')
+                return
+        self.tip = (pose, now, message)
+
+    def on_contacts(self, message):
+        self.contacts_seen = True
+        forces = [c.force for c in message.contacts if c.wall != self.map.access and math.isfinite(c.force)]
+        self.wall_force = max(forces, default=0.0)
+
+    def on_supervision(self, message):
+        self.supervision = (message.state, self.now_ns())
+
+    def _supervision_state(self, now):
+        if not self.params.require_supervision:
+            return Supervision.AUTONOMY
+        if self.supervision is None or (now - self.supervision[1]) * 1e-9 > self.params.supervision_timeout:
+            return Supervision.IDLE
+        return self.supervision[0]
+
+    # -- goals -----------------------------------------------------------
+
+    def on_accepted(self, handle):
+        if self.goal is not None:
+            self._finish(Outcome.CANCELED, 'preempted by a new goal', preempted=True)
+        request = handle.request
+        timeout = request.timeout if request.timeout > 0.0 else self.params.default_timeout
+        max_force = request.max_wall_force if request.max_wall_force > 0.0 else self.params.default_max_wall_force
+        self.goal = _Goal(handle, self.now_ns(), timeout, max_force)
+        self.results[id(handle)] = Future()
+        self.get_logger().info(f'goal: cannulate {request.target!r}')
+        handle.execute()
+        outcome = self.cannulator.begin(self.now_ns() * 1e-9, request.target, request.depth)
+        if outcome is not None:
+            self._finish(outcome, self.cannulator.message)
+
+    async def execute(self, handle):
+        """The goal's result, once the timer (or a preemption) ended it."""
+        return await self.results[id(handle)]
+
+    def on_cancel(self, handle):
+        return CancelResponse.ACCEPT if self.goal is not None and self.goal.handle is handle else CancelResponse.REJECT
+
+    def _finish(self, outcome, message, preempted=False):
+        """End the running goal: hold the catheter, fill the result, set the goal's state."""
+        goal, self.goal = self.goal, None
+        now = self.now_ns()
+        self.cannulator.end(now * 1e-9, outcome, message)
+        self._publish_zero()
+        result = Cannulate.Result(error_code=int(outcome), error_msg=message,
+                                  time=goal.record.elapsed(now * 1e-9), path_length=goal.record.path_length,
+                                  max_wall_force=goal.record.max_force, mean_wall_force=goal.record.mean_force,
+                                  attempts=min(self.cannulator.attempt + 1, max(1, len(self.cannulator.attempts))))
+        if self.tip is not None and self.cannulator.branch is not None:
+            where = progress(self.cannulator.branch, self.tip[0])
+            result.depth_past_ostium, result.heading_error = where.depth_past_ostium, where.heading_error
+        handle = goal.handle
+        if outcome is Outcome.NONE:
+            handle.succeed()
+        elif outcome is Outcome.CANCELED and handle.is_cancel_requested and not preempted:
+            handle.canceled()
+        else:
+            handle.abort()
+        level = self.get_logger().info if outcome is Outcome.NONE else self.get_logger().warning
+        level(f'goal {handle.request.target!r}: {outcome.name}' + (f' ({message})' if message else ''))
+        self.results.pop(id(handle)).set_result(result)
+
+    # -- the loop --------------------------------------------------------
+
+    def on_tick(self):
+        goal = self.goal
+        if goal is None:
+            return
+        now = self.now_ns()
+        elapsed = (now - goal.start_ns) * 1e-9
+        handle = goal.handle
+        if handle.is_cancel_requested:
+            return self._finish(Outcome.CANCELED, 'canceled')
+        if elapsed > goal.timeout:
+            return self._finish(Outcome.TIMEOUT, f'not in {handle.request.target} after {goal.timeout:.0f} s')
+        if self.state is None or self.tip is None:
+            if elapsed > self.params.tip_pose_wait:
+                missing = 'tip_pose' if self.tip is None else 'catheter_state'
+                return self._finish(Outcome.NO_TIP_POSE, f'no {missing} in {self.params.tip_pose_wait:.1f} s')
+            return self._hold()
+        if self.contacts_seen:
+            goal.record.add_force(self.wall_force)
+            if self.wall_force > goal.max_force:
+                return self._finish(Outcome.WALL_FORCE_EXCEEDED,
+                                    f'{self.wall_force:.2f} N on a wall (limit {goal.max_force:.2f} N)')
+        supervision = self._supervision_state(now)
+        if supervision == Supervision.OPERATOR:
+            return self._finish(Outcome.OPERATOR_TOOK_OVER, 'the operator moved the catheter')
+        pose, stamp, message = self.tip
+        goal.record.add_tip(pose[:3, 3])
+        stale = (now - stamp) * 1e-9 > self.params.tip_pose_timeout
+        if stale or supervision != Supervision.AUTONOMY or self.state.mode in (CatheterState.MODE_WAITING,
+                                                                                CatheterState.MODE_ESTOP):
+            self._hold()
+        elif not self.params.require_supervision and goal.zeros_left:
+            if self.commands.get_subscription_count() > 0:   # a zero nobody hears arms nothing
+                goal.zeros_left -= 1
+            self._publish_zero()
+        else:
+            q = np.array([[s.u, s.v] for s in self.state.measured]).ravel()
+            bend, stage = self.cannulator.step(now * 1e-9, q, self.state.insertion_measured, pose)
+            if self.cannulator.outcome is not None:
+                return self._finish(self.cannulator.outcome, self.cannulator.message)
+            self._publish(bend, stage)
+        if goal.last_feedback_ns is None or (now - goal.last_feedback_ns) * 1e-9 >= 1.0 / self.params.feedback_rate:
+            goal.last_feedback_ns = now
+            self._feedback(goal, message, pose, elapsed)
+
+    def _feedback(self, goal, tip_message, pose, elapsed):
+        feedback = Cannulate.Feedback(phase=self.cannulator.phase.value, attempt=self.cannulator.attempt + 1,
+                                      tip=tip_message, wall_force=self.wall_force,
+                                      max_wall_force=goal.record.max_force, elapsed=elapsed)
+        where = progress(self.cannulator.branch, pose)
+        feedback.distance_to_ostium = where.distance_to_ostium
+        feedback.depth_past_ostium = where.depth_past_ostium
+        feedback.heading_error = where.heading_error
+        goal.handle.publish_feedback(feedback)
+
+    def _hold(self):
+        """Paused: zero rates (once moving, and again while held: the command stream stays alive)."""
+        self._publish_zero()
+
+    def _publish(self, bend, stage):
+        message = BendVelocity(u_rate=[float(x) for x in bend[0::2]], v_rate=[float(x) for x in bend[1::2]],
+                               insertion_rate=float(stage))
+        message.header.stamp = self.get_clock().now().to_msg()
+        self.commands.publish(message)
+        self.moving = bool(np.any(bend) or stage)
+
+    def _publish_zero(self):
+        self._publish(np.zeros(2 * self.n_segments), 0.0)
+
+    def publish_diagnostics(self):
+        goal = self.goal
+        if goal is None:
+            status = self.diagnostics.status('goal', DiagnosticStatus.OK, 'idle: no goal')
+        else:
+            target = goal.handle.request.target
+            supervision = self._supervision_state(self.now_ns())
+            paused = supervision != Supervision.AUTONOMY
+            status = self.diagnostics.status(
+                'goal', DiagnosticStatus.OK,
+                f'{target}: {self.cannulator.phase.value}' + (' (paused: no handover)' if paused else ''),
+                [('target', target), ('phase', self.cannulator.phase.value),
+                 ('attempt', self.cannulator.attempt + 1)])
+        self.diagnostics.publish([status, self.tip_input.diagnostic_status()])
+
+    def on_exit(self):
+        """A navigator that stops lets go: one zero (run() waits for its acknowledgement)."""
+        if self.goal is not None:
+            self._finish(Outcome.CANCELED, 'navigator_node stopped')
+        elif self.moving:
+            self._publish_zero()
+
+
+def main(args=None):
+    return run(NavigatorNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

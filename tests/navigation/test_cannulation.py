@@ -1,0 +1,129 @@
+"""The navigator's logic (catheter_navigation.cannulation) without ROS: goals, reach, both ways in."""
+
+import math
+
+import numpy as np
+import pytest
+
+from catheter_kinematics.model import CatheterModel
+from catheter_kinematics.robot import default
+from catheter_msgs.action import Cannulate
+from catheter_navigation.cannulation import (Attempt, CannulationSettings, Cannulator, Outcome, Phase,
+                                             Strategy)
+from catheter_navigation.vessel_map import load_scene, scene_from_dict
+from catheter_sim.evaluation.offline import OfflineLoop, run_goal
+from catheter_sim.physics.properties import load_properties
+from catheter_sim.physics.simulation import PhysicalCatheter
+
+DT = 0.01
+GENTLE_FORCE = 0.5   # N: as the scripted session's legs (tests/sim/test_operator_physics.py)
+
+
+def _model():
+    return CatheterModel(default())
+
+
+def test_the_outcomes_are_the_actions_error_codes():
+    for outcome in Outcome:
+        assert getattr(Cannulate.Result, outcome.name) == outcome.value
+
+
+def test_an_unknown_target_ends_the_goal_at_once():
+    cannulator = Cannulator(_model(), load_scene('aorta'))
+    assert cannulator.begin(0.0, 'no_such_branch') is Outcome.UNKNOWN_TARGET
+    assert not cannulator.active and 'left_renal' in cannulator.message
+    bend, stage = cannulator.step(0.01, np.zeros(4), 0.0, np.eye(4))
+    assert not np.any(bend) and stage == 0.0
+    # the access vessel is a branch of the map but no target
+    assert cannulator.begin(0.0, 'left_iliac') is Outcome.UNKNOWN_TARGET
+
+
+def _map_with(branch, limits=(-0.09, 0.13)):
+    return scene_from_dict({'name': 'test', 'insertion_limits': list(limits),
+                            'vessels': [{'name': 'aorta', 'start': [0, 0, 0], 'end': [0, 0, 0.3], 'radius': 0.01}],
+                            'branches': [{'name': 'target', 'parent': 'aorta', 'radius': 0.003, 'length': 0.08,
+                                          'azimuth_deg': 0.0, **branch}]})
+
+
+@pytest.mark.parametrize('branch, limits, reason', [
+    ({'height': 0.27, 'take_off_angle_deg': 60.0}, (-0.09, 0.13), 'the stage\'s travel ends'),
+    ({'height': 0.10, 'take_off_angle_deg': 110.0}, (-0.09, 0.13), 'more than the bends can turn'),
+    ({'height': 0.10, 'take_off_angle_deg': 60.0}, (0.10, 0.13), 'no way in starts within'),
+])
+def test_a_branch_out_of_reach_is_named_with_why(branch, limits, reason):
+    cannulator = Cannulator(_model(), _map_with(branch, limits))
+    assert cannulator.begin(0.0, 'target') is Outcome.OUT_OF_REACH
+    assert reason in cannulator.message
+
+
+def test_the_way_in_is_chosen_from_the_stages_reach():
+    """A low ostium (as the inferior mesenteric's) the slide cannot start under is entered from above."""
+    model = _model()
+    low = Cannulator(model, _map_with({'height': 0.06, 'take_off_angle_deg': 45.0}, (-0.05, 0.13)))
+    attempts, _ = low.plan(low.branches['target'])
+    assert attempts and {a.strategy for a in attempts} == {Strategy.FROM_ABOVE}
+    high = Cannulator(model, _map_with({'height': 0.10, 'take_off_angle_deg': 60.0}))
+    attempts, _ = high.plan(high.branches['target'])
+    assert attempts[0].strategy is Strategy.SLIDE_UP
+    assert len(attempts) == CannulationSettings().max_attempts
+    assert len(set(attempts)) == len(attempts)   # each retry varied
+
+
+def test_a_bad_tip_pose_holds_still():
+    model = _model()
+    cannulator = Cannulator(model, load_scene('aorta'))
+    cannulator.begin(0.0, 'left_renal')
+    pose = np.eye(4)
+    pose[0, 3] = math.nan
+    bend, stage = cannulator.step(0.0, np.zeros(model.n_dof), 0.0, pose)
+    assert not np.any(bend) and stage == 0.0
+    bend, stage = cannulator.step(0.01, np.zeros(model.n_dof), 0.0, np.eye(4))
+    assert stage < 0.0   # a good pose: back to the start under the renal ostium
+
+
+def test_the_aim_leans_the_proximal_segment_until_the_tip_is_on_the_wall_at_the_branch():
+    """A tip held in the middle of the aorta (as from the iliac, the base tilted): the aim leans the
+    proximal segment towards the branch's side, and stops leaning at the proximal bend limit."""
+    model = _model()
+    cannulator = Cannulator(model, load_scene('aorta'))
+    cannulator.begin(0.0, 'left_renal')   # towards base +x
+    cannulator.phase = Phase.AIM
+    cannulator._mark = -0.04
+    pose = np.eye(4)
+    pose[:3, 3] = (-0.005, 0.0, 0.08)     # the tip 5 mm right of the axis: 14 mm from where it should be
+    q = np.zeros(model.n_dof)
+    for step in range(1, 400):
+        bend, stage = cannulator.step(step * DT, q, -0.04, pose)
+        assert stage == 0.0 and cannulator.phase is Phase.AIM
+        q = model.within_bend_limits(q + bend * DT)
+        if cannulator._leaning_fully():
+            break
+    lean = cannulator._lean[:2]
+    assert lean[0] > 0.0 and abs(lean[1]) < 1e-9          # segment 1 (frame = base) bends towards +x
+    assert np.linalg.norm(lean) == pytest.approx(model.max_bend[0], abs=CannulationSettings().bend_tolerance)
+    assert q[0] > 0.3 and np.linalg.norm(q[2:]) > 0.3     # the distal bend towards the branch on top
+
+
+# -- on the physics --------------------------------------------------------
+
+@pytest.fixture(scope='module')
+def aorta():
+    robot = default()
+    scene = load_scene('aorta')
+    return OfflineLoop(PhysicalCatheter(robot, load_properties(robot.n_segments), scene), scene)
+
+
+def test_from_above_the_tip_is_pulled_back_into_the_left_renal(aorta):
+    only_from_above = CannulationSettings(attempts=(Attempt(Strategy.FROM_ABOVE, 0.015, math.radians(5.0)),))
+    cannulator = Cannulator(aorta.model, aorta.map, only_from_above)
+    result = run_goal(aorta, cannulator, 'left_renal', timeout=40.0)
+    assert result.outcome is Outcome.NONE, result.message
+    assert result.depth_past_ostium > 0.0 and result.heading_error <= aorta.map.heading_tolerance
+    assert result.max_wall_force < GENTLE_FORCE and result.attempts == 1
+
+
+def test_a_depth_goal_goes_that_far_past_the_ostium(aorta):
+    cannulator = Cannulator(aorta.model, aorta.map)
+    result = run_goal(aorta, cannulator, 'superior_mesenteric', depth=0.008, timeout=60.0)
+    assert result.outcome is Outcome.NONE, result.message
+    assert result.depth_past_ostium >= 0.008

@@ -27,6 +27,7 @@ setup(
             'bag_play = catheter_sim.bags.bag_play:main',
             'task_node = catheter_sim.scenes.task_node:main',
             'scripted_operator = catheter_sim.scripted.scripted_operator_node:main',
+            'cannulation_session = catheter_sim.scripted.cannulation_session:main',
         ],
     },
 )

@@ -205,8 +205,10 @@ class NavigatorNode(Node):
             handle.canceled()
         else:
             handle.abort()
-        level = self.get_logger().info if outcome is Outcome.NONE else self.get_logger().warning
-        level(f'goal {handle.request.target!r}: {outcome.name}' + (f' ({message})' if message else ''))
+        if outcome is Outcome.NONE:
+            self.get_logger().info(f'goal {handle.request.target!r}: in')
+        else:
+            self.get_logger().warning(f'goal {handle.request.target!r}: {outcome.name} ({message})')
         self.results.pop(id(handle)).set_result(result)
 
     # -- the loop --------------------------------------------------------

@@ -67,7 +67,9 @@ BACKENDS = ('mujoco', 'kinematic')  # sim_node's 'backend' parameter
 # 2 s and the tip path from them; keeping each 100 Hz message would only cost memory.
 SAMPLE_PERIOD = 0.1
 PHYSICS_STATUS = 'physics'   # sim_node's diagnostic status of the physics ends in it
-OPERATOR_SESSION_STATUS = 'scripted_operator: session'   # how the scripted operator's session stands
+# how the scripted session stands: the scripted operator's, or (physics) the cannulate client's
+OPERATOR_SESSION_STATUSES = ('scripted_operator: session', 'cannulation_session: session')
+GOAL_RESULT = 'result '      # the cannulate client's value per target: 'result <target>'
 REAL_TIME_FACTOR = 'real_time_factor'
 
 
@@ -95,6 +97,8 @@ class Observer(PrivateNode):
         self.real_time_factors = []  # each one sim_node reported (once per diagnostics period)
         self.operator_done = False   # the scripted operator has reached or given up every target
         self.given_up = ''           # its words on the targets given up ('' when none)
+        self.goal_results = {}       # target -> the cannulate goal's result, in words
+        self.session_seen = False    # a scripted session reports: the demo ends when it is done
         self._last_contacts = -math.inf
         self.node.create_subscription(CatheterState, 'catheter_state', self._on_state, STATE_QOS)
         self.node.create_subscription(TaskProgress, 'task_progress', self._on_progress, STATE_QOS)
@@ -125,10 +129,13 @@ class Observer(PrivateNode):
 
     def _on_diagnostics(self, message):
         for status in message.status:
-            if status.name == OPERATOR_SESSION_STATUS:
+            if status.name in OPERATOR_SESSION_STATUSES:
+                self.session_seen = True
                 values = {entry.key: entry.value for entry in status.values}
                 self.operator_done = values.get('done') == 'true'
                 self.given_up = status.message if values.get('given_up') else ''
+                self.goal_results = {key[len(GOAL_RESULT):]: value for key, value in values.items()
+                                     if key.startswith(GOAL_RESULT)}
             if status.name.endswith(PHYSICS_STATUS):
                 for entry in status.values:
                     if entry.key == REAL_TIME_FACTOR:
@@ -197,7 +204,11 @@ def graph_processes(args, scene, output):
                                  ros_args=stage))
     processes.append(Process('kinematics_node', params=scene_stage, ros_args=stage))
     processes.append(Process('task_node', params={'scene': args.scene}))
-    if args.input == 'replay':
+    if args.input == 'replay' and uses_navigator(args, scene):
+        # the clinician asks the navigator for each branch; unsupervised: nobody holds a deadman here
+        processes.append(Process('navigator_node', params={'map': args.scene, 'require_supervision': False}))
+        processes.append(Process('cannulation_session', params={'scene': args.scene}))
+    elif args.input == 'replay':
         processes.append(Process('scripted_operator', params={'scene': args.scene}))
     elif args.input == 'gamepad':
         processes.append(Process('joystick_node',
@@ -206,6 +217,13 @@ def graph_processes(args, scene, output):
         processes.append(Process('keyboard_node', params={'insertion_enabled': True},
                                  stdin=sys.stdin))
     return processes
+
+
+def uses_navigator(args, scene):
+    """The scripted session goes through the cannulate action: branches, and a tip pose to close on
+    (the physics backend; the emulated handle and the kinematic backend have no tip_pose)."""
+    return (args.hardware == 'sim' and args.backend == 'mujoco' and not scene.rings
+            and any(b.target for b in scene.branches))
 
 
 def emulated_handle(output, ids, scene_stage, stage):
@@ -242,12 +260,14 @@ def reached_targets(progress):
     return {n for n, r in zip(progress.targets, progress.reached) if r} if progress else set()
 
 
-def summary_table(progress, scene):
+def summary_table(progress, scene, goal_results=None):
     """The targets, whether and when each was reached; a physical session adds, per target,
-    the largest wall force (N) and deepest penetration (mm) on the way to it."""
+    the largest wall force (N) and deepest penetration (mm) on the way to it, and a session
+    through the navigator each cannulate goal's result (``goal_results``: target -> words)."""
     physical = progress is not None and progress.physical
     header = f'{"target":<22}{"reached":>9}{"after (s)":>11}'
-    rows = [header + (f'{"wall (N)":>10}{"depth (mm)":>12}' if physical else '')]
+    rows = [header + (f'{"wall (N)":>10}{"depth (mm)":>12}' if physical else '')
+            + ('   cannulate: result, time, path, wall, attempts' if goal_results else '')]
     reached = dict(zip(progress.targets, zip(progress.reached, progress.reached_after))) if progress else {}
     walls = (dict(zip(progress.targets, zip(progress.max_wall_force, progress.max_penetration)))
              if physical else {})
@@ -257,6 +277,8 @@ def summary_table(progress, scene):
         if physical:
             force, depth = walls.get(name, (math.nan, math.nan))
             row += f'{force:>10.2f}{1000 * depth:>12.2f}'
+        if goal_results:
+            row += f'   {goal_results.get(name, "no goal")}'
         rows.append(row)
     return '\n'.join(rows)
 
@@ -297,17 +319,20 @@ class Session:
     contacts: list = field(default_factory=list)   # (monotonic s, x, y, z m, force N) from contact_state
     real_time_factors: list = field(default_factory=list)  # the physics' reports, about one a second
     given_up: str = ''    # the scripted operator's words on the targets it gave up
+    goal_results: dict = field(default_factory=dict)   # target -> its cannulate goal's result, in words
 
 
 def observe(observer, graph, status, timeout):
-    """Show the status line until every target is reached, the scripted operator is done (it
-    gave the rest up), or ``timeout`` s passed."""
+    """Show the status line until the scripted session is done (its last target reached or given
+    up), every target is reached (no scripted session), or ``timeout`` s passed."""
     start = time.monotonic()
     while time.monotonic() - start < timeout:
         graph.check_alive()
         observer.spin_for(0.05)
         status.show(time.monotonic() - start, observer.state, observer.progress, observer.real_time_factor)
-        if (observer.progress is not None and observer.progress.done) or observer.operator_done:
+        # a scripted session ends with its last goal; a person's, when every target is reached
+        reached_all = observer.progress is not None and observer.progress.done and not observer.session_seen
+        if reached_all or observer.operator_done:
             observer.spin_for(0.5)  # the last samples for the figure
             break
 
@@ -346,7 +371,7 @@ def run_and_observe(args, processes, output):
     if observer is None:
         return Session(None, [], interrupted)
     return Session(observer.progress, observer.samples, interrupted, observer.backbones, observer.contacts,
-                   observer.real_time_factors, observer.given_up)
+                   observer.real_time_factors, observer.given_up, observer.goal_results)
 
 
 def summarise(session, scene, output):
@@ -354,7 +379,7 @@ def summarise(session, scene, output):
     progress = session.progress
     figure = output / FIGURE_FILE
     save_figure(figure, scene, session.samples, reached_targets(progress), session.backbones, session.contacts)
-    print(summary_table(progress, scene))
+    print(summary_table(progress, scene, session.goal_results))
     factors = [f for f in session.real_time_factors if math.isfinite(f)]
     if factors:
         print(f'physics real-time factor: median {np.median(factors):.1f}x, lowest {min(factors):.1f}x '

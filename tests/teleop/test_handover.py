@@ -1,6 +1,8 @@
 """The supervised handover to the navigator: the relay, the pad's and the keyboard's rules (no rclpy)."""
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -24,6 +26,13 @@ RATE = math.radians(10.0)
 
 def test_the_states_are_the_messages():
     assert (IDLE, OPERATOR, AUTONOMY) == (Supervision.IDLE, Supervision.OPERATOR, Supervision.AUTONOMY)
+
+
+def test_the_handover_logic_needs_no_rclpy():
+    # tests/packaging lists the pure modules file by file; this one is new: checked here, transitively
+    code = ('import sys, catheter_teleop.handover, catheter_teleop.teleop, catheter_teleop.keyboard; '
+            'sys.exit("rclpy" in sys.modules)')
+    assert subprocess.run([sys.executable, '-c', code], timeout=60).returncode == 0
 
 
 def test_both_shipped_mappings_have_a_handover_button_of_its_own():

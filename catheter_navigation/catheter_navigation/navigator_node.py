@@ -180,7 +180,9 @@ class NavigatorNode(Node):
 
     async def execute(self, handle):
         """The goal's result, once the timer (or a preemption) ended it."""
-        return await self.results[id(handle)]
+        result = await self.results[id(handle)]
+        del self.results[id(handle)]
+        return result
 
     def on_cancel(self, handle):
         return CancelResponse.ACCEPT if self.goal is not None and self.goal.handle is handle else CancelResponse.REJECT
@@ -209,7 +211,7 @@ class NavigatorNode(Node):
             self.get_logger().info(f'goal {handle.request.target!r}: in')
         else:
             self.get_logger().warning(f'goal {handle.request.target!r}: {outcome.name} ({message})')
-        self.results.pop(id(handle)).set_result(result)
+        self.results[id(handle)].set_result(result)
 
     # -- the loop --------------------------------------------------------
 

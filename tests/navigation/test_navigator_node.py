@@ -1,0 +1,235 @@
+"""navigator_node's ``cannulate`` action, as a ROS user drives it: the real entry point as a process.
+
+The contract without the physics (the test plays catheter_state and
+tip_pose): an unknown target, no tip pose, a bad tip pose, cancel and
+preemption, supervision, and a navigator killed mid-goal (kinematics_node's
+command timeout holds the catheter). On the physics (sim_node, mujoco): a
+goal into the left renal succeeds with its feedback and result filled in.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from action_msgs.msg import GoalStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from rclpy.action import ActionClient
+
+from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
+from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
+from catheter_msgs.action import Cannulate
+from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState, Supervision
+
+TIMEOUT = 20.0   # s: the longest wait of a step
+
+
+class ActionUser:
+    """The test's action client on the probe's node, with bounded waits."""
+
+    def __init__(self, probe):
+        self.probe = probe
+        self.client = ActionClient(probe.node, Cannulate, 'cannulate')
+        probe.wait_until(self.client.server_is_ready, TIMEOUT, 'the cannulate action server')
+        self.feedback = []
+
+    def send(self, target, **fields):
+        future = self.client.send_goal_async(Cannulate.Goal(target=target, **fields),
+                                             feedback_callback=lambda m: self.feedback.append(m.feedback))
+        self.probe.wait_until(future.done, TIMEOUT, f'the goal {target} to be answered')
+        handle = future.result()
+        assert handle.accepted
+        return handle
+
+    def result(self, handle, timeout=TIMEOUT):
+        future = handle.get_result_async()
+        self.probe.wait_until(future.done, timeout, 'the goal\'s result')
+        return future.result()
+
+    def cancel(self, handle):
+        future = handle.cancel_goal_async()
+        self.probe.wait_until(future.done, TIMEOUT, 'the cancel to be answered')
+        return future.result()
+
+
+class FakeFeedback:
+    """catheter_state and tip_pose as the handle and a tracker would publish them, at 50 Hz."""
+
+    def __init__(self, probe, tip=(0.0, 0.0, 0.12)):
+        self.probe = probe
+        self.state_pub = probe.publisher('catheter_state', CatheterState, STATE_QOS)
+        self.tip_pub = probe.publisher('tip_pose', PoseStamped, STATE_QOS)
+        self.tip = list(tip)
+        self.publish_tip = True
+        self.mode = CatheterState.MODE_BEND
+        probe.node.create_timer(0.02, self.publish)
+
+    def publish(self):
+        state = CatheterState(mode=self.mode, measured=[SegmentState(), SegmentState()])
+        state.header.stamp = self.probe.node.get_clock().now().to_msg()
+        self.state_pub.publish(state)
+        if self.publish_tip:
+            pose = PoseStamped()
+            pose.header.stamp = state.header.stamp
+            pose.header.frame_id = 'catheter_base'
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = self.tip
+            pose.pose.orientation.w = 1.0
+            self.tip_pub.publish(pose)
+
+
+STAGE = {'insertion_limits': [-0.09, 0.13]}   # the aorta's travel, on the shared stage file
+
+
+def _handle(graph, **sim_params):
+    """sim_node and kinematics_node with the insertion stage, as the demo starts them."""
+    stage = ['--params-file', str(config_file(INSERTION_STAGE_FILE))]
+    graph.start('sim_node', params={**STAGE, **sim_params}, ros_args=stage)
+    graph.start('kinematics_node', params=STAGE, ros_args=stage)
+
+
+def _navigator(graph, **params):
+    return graph.start('navigator_node', params={'require_supervision': False, 'tip_pose_wait': 1.0, **params})
+
+
+def _moving(message):
+    return any(message.u_rate) or any(message.v_rate) or message.insertion_rate != 0.0
+
+
+def test_an_unknown_target_ends_at_once_naming_the_branches(graph, probe):
+    _navigator(graph)
+    user = ActionUser(probe)
+    handle = user.send('left_kidney')
+    answer = user.result(handle, timeout=5.0)
+    assert answer.status == GoalStatus.STATUS_ABORTED
+    assert answer.result.error_code == Cannulate.Result.UNKNOWN_TARGET
+    assert 'left_renal' in answer.result.error_msg
+
+
+def test_without_a_tip_pose_the_goal_ends_no_tip_pose_and_nothing_moves(graph, probe):
+    _navigator(graph)
+    feedback = FakeFeedback(probe)
+    feedback.publish_tip = False
+    commands = probe.collect('bend_velocity', BendVelocity)
+    user = ActionUser(probe)
+    answer = user.result(user.send('left_renal'), timeout=10.0)
+    assert answer.result.error_code == Cannulate.Result.NO_TIP_POSE
+    assert 'tip_pose' in answer.result.error_msg
+    assert not any(_moving(m) for m in commands.messages)
+
+
+def test_a_bad_tip_pose_is_refused_with_a_diagnostic_and_the_last_good_one_holds(graph, probe):
+    _navigator(graph)
+    feedback = FakeFeedback(probe)
+    diagnostics = probe.collect('diagnostics', DiagnosticArray, DIAGNOSTICS_QOS)
+    user = ActionUser(probe)
+    handle = user.send('left_renal')
+    probe.wait_until(lambda: user.feedback, TIMEOUT, 'feedback')
+    feedback.tip = [math.nan, 0.0, 0.12]
+    diagnostics.wait_for(lambda m: any(s.name == 'navigator: input tip_pose' and s.level == DiagnosticStatus.WARN
+                                            for s in m.status),
+                         timeout=TIMEOUT, what='a WARN on tip_pose')
+    feedback.tip = [0.3, 0.0, 0.12]   # 0.3 m away in one sample: no catheter moves so fast
+    probe.spin_for(0.5)
+    assert all(math.isfinite(f.tip.pose.position.x) and abs(f.tip.pose.position.x) < 0.01 for f in user.feedback)
+    assert user.cancel(handle).return_code == 0
+    assert user.result(handle).result.error_code == Cannulate.Result.CANCELED
+
+
+def test_feedback_then_cancel_holds_still_and_a_new_goal_preempts(graph, probe):
+    _navigator(graph)
+    FakeFeedback(probe)
+    commands = probe.collect('bend_velocity', BendVelocity)
+    user = ActionUser(probe)
+    first = user.send('left_renal')
+    probe.wait_until(lambda: len(user.feedback) >= 3, TIMEOUT, 'feedback')
+    latest = user.feedback[-1]
+    assert latest.phase == 'retreat' and latest.attempt == 1
+    assert latest.tip.header.frame_id == 'catheter_base'
+    assert latest.distance_to_ostium > 0.0 and latest.elapsed > 0.0
+    commands.wait_for(_moving, timeout=TIMEOUT, what='motion towards the start')
+    # a new goal preempts: the first ends aborted, the second runs
+    second = user.send('right_renal')
+    preempted = user.result(first)
+    assert preempted.status == GoalStatus.STATUS_ABORTED
+    assert preempted.result.error_code == Cannulate.Result.CANCELED and 'preempted' in preempted.result.error_msg
+    # a cancel is accepted while the goal runs; the catheter then holds still
+    assert user.cancel(second).return_code == 0
+    canceled = user.result(second)
+    assert canceled.status == GoalStatus.STATUS_CANCELED
+    assert canceled.result.error_code == Cannulate.Result.CANCELED
+    probe.spin_for(0.3)
+    assert not _moving(commands.latest)   # the goal ended with a zero
+    commands.clear()
+    probe.spin_for(1.0)
+    assert not any(_moving(m) for m in commands.messages)   # nothing moves without a goal
+
+
+def test_supervised_it_moves_only_while_handed_over_and_the_operator_takes_over(graph, probe):
+    graph.start('navigator_node', params={'tip_pose_wait': 1.0})   # require_supervision: true
+    FakeFeedback(probe)
+    relayed = probe.collect('navigation/bend_velocity', BendVelocity)
+    direct = probe.collect('bend_velocity', BendVelocity)
+    supervision = probe.publisher('supervision', Supervision, STATE_QOS)
+    state = {'value': Supervision.IDLE}
+
+    def publish():
+        message = Supervision(state=state['value'], source='joystick')
+        message.header.stamp = probe.node.get_clock().now().to_msg()
+        supervision.publish(message)
+
+    probe.node.create_timer(0.02, publish)
+    user = ActionUser(probe)
+    handle = user.send('left_renal')
+    relayed.wait_for_count(20, timeout=TIMEOUT)
+    assert not any(_moving(m) for m in relayed.messages)   # IDLE: the goal waits for the handover
+    state['value'] = Supervision.AUTONOMY
+    relayed.wait_for(_moving, timeout=TIMEOUT, what='motion once handed over')
+    state['value'] = Supervision.IDLE
+    relayed.wait_for(lambda m: not _moving(m), timeout=2.0, what='a zero once released')
+    state['value'] = Supervision.OPERATOR
+    answer = user.result(handle)
+    assert answer.result.error_code == Cannulate.Result.OPERATOR_TOOK_OVER
+    assert not direct.messages   # supervised, it never writes kinematics_node's command itself
+
+
+def test_a_navigator_killed_mid_goal_leaves_the_catheter_held_by_the_command_timeout(graph, probe):
+    _handle(graph, backend='kinematic')
+    navigator = _navigator(graph)
+    states = probe.collect('catheter_state', CatheterState, STATE_QOS)
+    states.wait_for(lambda m: m.mode != CatheterState.MODE_WAITING, timeout=TIMEOUT, what='kinematics_node')
+    tips = probe.publisher('tip_pose', PoseStamped, STATE_QOS)
+
+    def publish_tip():   # a tracker's tip, still: the navigator steers the stage towards its start
+        pose = PoseStamped()
+        pose.header.frame_id = 'catheter_base'
+        pose.pose.position.z, pose.pose.orientation.w = 0.12, 1.0
+        tips.publish(pose)
+
+    probe.node.create_timer(0.02, publish_tip)
+    user = ActionUser(probe)
+    user.send('left_renal')
+    states.wait_for(lambda m: m.mode == CatheterState.MODE_BEND and m.insertion_commanded < -0.005,
+                    timeout=TIMEOUT, what='the navigator moving the stage')
+    graph.kill(navigator)
+    held = states.wait_for(lambda m: m.mode == CatheterState.MODE_HOLD, timeout=2.0, what='hold')
+    probe.spin_for(1.0)
+    assert abs(states.latest.insertion_commanded - held.insertion_commanded) < 1e-4
+
+
+@pytest.mark.timeout(240)
+def test_on_the_physics_a_goal_enters_the_left_renal_with_its_feedback_and_result(graph, probe):
+    _handle(graph, backend='mujoco', scene='aorta')
+    _navigator(graph)
+    probe.collect('tip_pose', PoseStamped, STATE_QOS).wait_for(timeout=60.0, what='the physics\' tip_pose')
+    user = ActionUser(probe)
+    answer = user.result(user.send('left_renal', timeout=90.0), timeout=120.0)
+    result = answer.result
+    assert answer.status == GoalStatus.STATUS_SUCCEEDED, result.error_msg
+    assert result.error_code == Cannulate.Result.NONE and result.error_msg == ''
+    assert result.depth_past_ostium > 0.0 and result.heading_error < math.radians(20.0)
+    assert 0.0 < result.max_wall_force < 1.0 and 0.0 <= result.mean_wall_force <= result.max_wall_force
+    assert result.path_length > 0.03 and result.time > 1.0 and result.attempts == 1
+    phases = [f.phase for f in user.feedback]
+    assert {'retreat', 'aim', 'slide'} <= set(phases) and phases[-1] in ('turn', 'advance', 'dwell')
+    depths = np.array([f.depth_past_ostium for f in user.feedback])
+    assert depths[-1] > depths[0]

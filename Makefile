@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 VPY := $(VENV)/bin/python
 
-.PHONY: setup demo test bench soak golden clean
+.PHONY: setup demo test bench soak golden eval clean
 
 setup:
 	@$(PYTHON) tools/bootstrap.py
@@ -26,6 +26,11 @@ soak: setup
 # Re-record the replay tests' golden bags after a deliberate change of behaviour.
 golden: setup
 	$(VPY) -m tests.replay.record_golden $(GOLDEN_ARGS)
+
+# The navigator against the kinematic baseline on 30 generated aortas (about 10-15 minutes on 2 cores):
+# EVAL_ARGS="--anatomies 4 --jobs 1" for a short run. Writes build/eval/results.json and figures.png.
+eval: setup
+	$(VPY) -m catheter_sim.evaluation.evaluate $(EVAL_ARGS)
 
 clean:
 	rm -rf $(VENV) $(VENV).lock build install log

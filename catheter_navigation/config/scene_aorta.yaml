@@ -1,6 +1,7 @@
 # A simplified abdominal aorta for the paper's in-vitro task (Sect. IV-C):
 # the catheter, advanced up the aorta on the linear stage, must enter the
-# left and right renal arteries and the superior mesenteric artery (SMA).
+# left and right renal arteries, the superior mesenteric artery (SMA) and the
+# inferior mesenteric artery (IMA).
 #
 # Frame catheter_base, metres: z along the straight catheter = the aorta's
 # axis, cranial; x towards the patient's left, y anterior. The catheter base
@@ -11,7 +12,8 @@
 # advances in: the turn the tip must make. Heights, radii and lengths are
 # our choice, within adult anatomy (aorta 20 mm wide, renals and SMA 6-7 mm
 # wide, 8 cm of each modelled; the renals 95-115 mm above the bifurcation,
-# the SMA above them). The left renal is the higher one: the catheter comes
+# the SMA above them; the IMA, 5 mm wide, 45 mm above the bifurcation,
+# anterior and a little to the left, leaving at 45 deg). The left renal is the higher one: the catheter comes
 # up the left iliac, and its bending section, its base still in the iliac's
 # bend while the tip is under 110 mm, cannot lean the tip onto the left wall
 # lower down (both bends at their limits leave it 3-5 mm short).
@@ -23,10 +25,12 @@
 # file also gives the walls (4 mm thick, the ostia open) and a target counts
 # only while no backbone point is more than 1 mm into a wall.
 name: aorta
-description: Abdominal aorta with both renal arteries, the SMA and the iliac bifurcation
+description: Abdominal aorta with both renal arteries, the SMA, the IMA and the iliac bifurcation
 heading_tolerance_deg: 20.0
-# The stage's travel: from 50 mm down the iliac to where the tip, straight,
-# is past the aorta's upper end (the physical shaft reaches that far).
+# The stage's travel: from 90 mm down the iliac (so that the distal
+# segment's base can start 70 mm under the IMA's ostium and slide up to it)
+# to where the tip, straight, is past the aorta's upper end (the physical
+# shaft reaches that far).
 # On the physics backend the catheter comes up the left iliac artery (its
 # shaft physical, pushed by the stage along the iliac's axis), as in the
 # paper's phantom; the kinematic backend has no walls and ignores it.
@@ -44,7 +48,8 @@ branches:
   - {name: inferior_mesenteric, parent: aorta, height: 0.045, azimuth_deg: 70.0, take_off_angle_deg: 45.0,
      radius: 0.0025, length: 0.060, target: true}
   # The iliac arteries leave the bifurcation downwards (180 - 40.5 deg from
-  # cranial); the catheter comes up the left one (access above).
+  # cranial); the catheter comes up the left one (access above), 10 cm of it
+  # modelled (the stage's lowest insertion is 9 cm down it).
   - {name: left_iliac, parent: aorta, height: 0.0, azimuth_deg: 0.0, take_off_angle_deg: 139.5,
      radius: 0.005, length: 0.10, target: false}
   - {name: right_iliac, parent: aorta, height: 0.0, azimuth_deg: 180.0, take_off_angle_deg: 139.5,

@@ -1,9 +1,10 @@
-"""The layering of the six packages, read from their code and package.xml files.
+"""The layering of the seven packages, read from their code and package.xml files.
 
 catheter_common is node plumbing (no model, no hardware); catheter_driver and
 catheter_teleop stand on catheter_common and catheter_msgs only;
-catheter_kinematics is the model, the controller and its node; catheter_sim
-stands on top. No cycle between packages, and every package.xml names the
+catheter_kinematics is the model, the controller and its node;
+catheter_navigation (vessel maps, the cannulate action) stands on the model,
+never on the simulator; catheter_sim stands on top. No cycle between packages, and every package.xml names the
 catheter packages its code imports.
 """
 
@@ -64,6 +65,11 @@ def test_driver_and_teleop_stand_on_common_and_msgs_only(package):
     assert 'catheter_kinematics' not in declared_dependencies(package)
 
 
+def test_navigation_stands_on_the_model_not_on_the_simulator():
+    assert catheter_imports('catheter_navigation') <= {'catheter_common', 'catheter_msgs', 'catheter_kinematics'}
+    assert 'catheter_sim' not in declared_dependencies('catheter_navigation')
+
+
 def test_common_imports_no_model_and_no_other_catheter_package():
     for path, names in package_imports('catheter_common').items():
         others = {n for n in names if n.startswith('catheter_') and n != 'catheter_common'}
@@ -105,10 +111,12 @@ def test_pure_modules_import_no_rclpy():
                                 'inverse.py', 'frames.py', 'link_quality.py'],
         'catheter_driver': ['control_table.py', 'units.py', 'protocol.py', 'emulator.py',
                             'driver_core.py', 'calibration.py'],
-        'catheter_teleop': ['teleop.py', 'mapping.py', 'pad.py', 'shaping.py', 'js_event.py',
+        'catheter_teleop': ['teleop.py', 'mapping.py', 'pad.py', 'shaping.py', 'js_event.py', 'handover.py',
                             'keyboard.py', 'device.py'],
-        'catheter_sim': ['handle/rack_dynamics.py', 'scenes/scene.py', 'scenes/tasks.py',
-                         'scripted/scripted_operator.py', 'scripted/planning.py',
+        'catheter_navigation': ['vessel_map.py', 'lumen.py', 'planning.py', 'steering.py', 'cannulation.py',
+                                'goal_record.py'],
+        'catheter_sim': ['handle/rack_dynamics.py', 'scenes/tasks.py', 'scripted/scripted_operator.py',
+                         'scripted/guided_entry.py', 'evaluation/offline.py',
                          'bags/playback.py', 'bags/recovery.py'],
     }
     for package, files in pure.items():

@@ -23,8 +23,10 @@ from catheter_driver import driver_node
 from catheter_driver.calibration import CalibrationError, load_calibration
 from catheter_kinematics import kinematics_node
 from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
+from catheter_navigation import navigator_node
 from catheter_sim.handle import sim_node
 from catheter_sim.scenes import task_node
+from catheter_sim.scripted import cannulation_session
 from catheter_sim.scripted import scripted_operator_node as operator_node
 from catheter_teleop import joystick_node, keyboard_node
 from tests.driver.driver_helpers import FakeBus
@@ -70,6 +72,8 @@ NODES = {
     'task_node': (_plain(task_node.TaskNode), {**ROBOT_PARAMETERS, **task_node.PARAMETERS}),
     'scripted_operator': (_plain(operator_node.OperatorNode),
                           {**ROBOT_PARAMETERS, **operator_node.PARAMETERS}),
+    'navigator_node': (_plain(navigator_node.NavigatorNode), {**ROBOT_PARAMETERS, **navigator_node.PARAMETERS}),
+    'cannulation_session': (_plain(cannulation_session.CannulationSession), cannulation_session.PARAMETERS),
     'joystick_node': (_plain(joystick_node.JoystickNode, {'input': 'joy'}), joystick_node.PARAMETERS),
     'keyboard_node': (_keyboard, keyboard_node.PARAMETERS),
 }
@@ -106,6 +110,8 @@ CHOSEN = [
     ('sim_node', 'actuator_names', ['rack_1', '']), ('sim_node', 'initial_positions', [0.0, 0.0]),
     ('sim_node', 'insertion_limits', [0.3, -0.05]),
     ('task_node', 'scene', 'heart'), ('task_node', 'scene', '/nonexistent/scene.yaml'),
+    ('navigator_node', 'map', 'heart'), ('navigator_node', 'map', '/nonexistent/map.yaml'),
+    ('cannulation_session', 'scene', 'heart'),
     ('joystick_node', 'mapping', 'no_such_pad'), ('joystick_node', 'input', 'serial'),
     ('joystick_node', 'speed_steps', [1.0, 0.5]), ('joystick_node', 'speed_steps', [0.5, 2.0]),
     ('joystick_node', 'initial_speed_step', 5), ('joystick_node', 'initial_mode', 'fast'),
@@ -141,7 +147,21 @@ PROCESS_CASES = [
     ('task_node', {'points_per_segment': 0}, 'points_per_segment'),
     ('joystick_node', {'mapping': ''}, 'mapping'),
     ('scripted_operator', {'rate': 0.0}, 'rate'),
+    ('navigator_node', {'default_timeout': 0.0}, 'default_timeout'),
 ]
+
+
+def test_a_bad_map_stops_the_navigator_with_exit_code_2_naming_the_field(graph, tmp_path):
+    map_file = tmp_path / 'map.yaml'
+    map_file.write_text(yaml.safe_dump({
+        'name': 'bad', 'vessels': [{'name': 'aorta', 'start': [0, 0, 0], 'end': [0, 0, 0.2], 'radius': 0.01}],
+        'branches': [{'name': 'renal', 'parent': 'aorta', 'height': 0.1, 'take_off_angle_deg': 200.0,
+                      'radius': 0.003, 'length': 0.08}]}))
+    process = graph.start('navigator_node', params={'map': str(map_file)}, expect_exit=True)
+    assert process.wait(timeout=30.0) == 2, process.output()
+    lines = [line for line in process.output().splitlines() if 'configuration error' in line]
+    assert len(lines) == 1 and "'map'" in lines[0] and 'branches[0].take_off_angle_deg' in lines[0], \
+        process.output()
 
 
 @pytest.mark.parametrize('executable, params, named', PROCESS_CASES, ids=[c[0] for c in PROCESS_CASES])

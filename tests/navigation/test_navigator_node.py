@@ -8,6 +8,7 @@ goal into the left renal succeeds with its feedback and result filled in.
 """
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -20,6 +21,9 @@ from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_msgs.action import Cannulate
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState, Supervision
+from tests.teleop.fake_pad import AXIS_FULL
+from tests.teleop.test_handover_nodes import HANDOVER
+from tests.teleop.test_joystick_node import DEADMAN, LX, device_graph  # noqa: F401 (a fixture)
 
 TIMEOUT = 20.0   # s: the longest wait of a step
 
@@ -233,3 +237,33 @@ def test_on_the_physics_a_goal_enters_the_left_renal_with_its_feedback_and_resul
     assert {'retreat', 'aim', 'slide'} <= set(phases) and phases[-1] in ('turn', 'advance', 'dwell')
     depths = np.array([f.depth_past_ostium for f in user.feedback])
     assert depths[-1] > depths[0]
+
+
+def test_the_operators_pad_hands_over_to_the_navigator_release_stops_and_a_stick_takes_over(
+        device_graph, graph, probe):  # noqa: F811
+    """joystick_node and navigator_node as processes: the navigator moves the catheter only
+    through the pad's handover; releasing the button stops the motion at once (well within
+    kinematics_node's 0.2 s command_timeout); a stick ends the goal OPERATOR_TOOK_OVER."""
+    pad, _, topics = device_graph
+    bend = topics['bend']
+    graph.start('navigator_node', params={'tip_pose_wait': 1.0})   # require_supervision: true
+    FakeFeedback(probe)
+    user = ActionUser(probe)
+    handle = user.send('left_renal')
+    probe.wait_until(lambda: user.feedback, TIMEOUT, 'feedback')
+    probe.spin_for(0.5)
+    assert not any(_moving(m) for m in bend.messages)   # no handover: nothing reaches kinematics_node
+    pad.button(HANDOVER, True)
+    pad.button(DEADMAN, True)
+    bend.wait_for(_moving, timeout=TIMEOUT, what="the navigator's motion relayed")
+    pad.button(HANDOVER, False)
+    released = time.monotonic()
+    stopped = bend.wait_for(lambda m: not _moving(m), timeout=2.0, what='a zero on release')
+    assert bend.arrivals[bend.messages.index(stopped)] - released < 0.2
+    probe.spin_for(0.3)
+    assert not _moving(bend.latest)
+    pad.button(HANDOVER, True)
+    bend.wait_for(_moving, timeout=TIMEOUT, what='the relay again')
+    pad.axis(LX, AXIS_FULL)    # the operator steers: the goal ends
+    answer = user.result(handle)
+    assert answer.result.error_code == Cannulate.Result.OPERATOR_TOOK_OVER

@@ -138,7 +138,8 @@ def _fake_records():
         ]
         records += [evaluate.goal_record(_result(t, Outcome.NONE if anatomy else Outcome.TIMEOUT,
                                                  '' if anatomy else f'{t}: not counted by the tracker: held 5 s at '
-                                                 'the planned pose', 20.0), anatomy, evaluate.BASELINE)
+                                                 'the planned pose, tip not in the branch (-3 mm past the ostium, '
+                                                 '4.0 mm off axis)', 20.0), anatomy, evaluate.BASELINE)
                     for t in anatomies.TARGETS]
     return records
 
@@ -164,7 +165,7 @@ def test_the_table_and_results_from_fake_goals(tmp_path):
     assert summary[('renal', evaluate.NAVIGATOR)]['n'] == 6
     assert summary[('renal', evaluate.NAVIGATOR)]['successes'] == 3
     assert nav['time_median'] == 10.0 and nav['force_max'] == 1.5
-    assert base['successes'] == 8 and base['failure_reasons'] == {'at the planned pose, not counted': 4}
+    assert base['successes'] == 8 and base['failure_reasons'] == {'tip not in the branch': 4}
     table = evaluate.format_table(summary)
     assert 'renal' in table and 'Wilson 95%' in table and '3 (25%)' in table
     assert 'take-off angle beyond the bends 3' in evaluate.format_reasons(summary)

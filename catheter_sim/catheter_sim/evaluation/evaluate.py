@@ -97,7 +97,10 @@ _REASONS = (
     ('into a wall', 'tip went into a wall'),
     (' N on a wall', 'wall force limit'),
     ('not at the planned pose', 'leg limit before the planned pose'),
-    ('at the planned pose', 'at the planned pose, not counted'),
+    ('the lumen rule fails (backbone', 'tip in, backbone in a wall'),
+    ('the lumen rule fails (contact', 'tip in, contact in a wall'),
+    ('deg off (tolerance', 'tip in, heading off'),
+    ('tip not in the branch', 'tip not in the branch'),
     ('not in ', 'timeout'),
 )
 
@@ -232,8 +235,9 @@ def run_baseline(scene, anatomy, leg_limit=BASELINE_LEG_LIMIT, settle=BASELINE_S
                 and (now - leg['start'] > leg_limit or holding > settle):
             let_go.add(target)
             leg['pose'] = pose.copy()
-            leg['why'] = (f'held {settle:.0f} s at the planned pose' if holding > settle
-                          else f'not at the planned pose in {leg_limit:.0f} s')
+            leg['why'] = (f'held {holding:.0f} s at the planned pose' if leg['holding_since'] is not None
+                          else f'not at the planned pose in {leg_limit:.0f} s') \
+                + ', ' + _why_not_counted(scene, branches[target], pose, backbone, penetration)
         if target in tracker.reached and 'pose' not in leg:
             leg['pose'] = pose.copy()
         bend, stage = operator.step(now, q, insertion, set(tracker.reached) | let_go)
@@ -269,6 +273,23 @@ def run_baseline(scene, anatomy, leg_limit=BASELINE_LEG_LIMIT, settle=BASELINE_S
                             1, leg['penetration'])
         records.append(goal_record(result, anatomy, BASELINE, leg['path']))
     return records
+
+
+def _why_not_counted(scene, branch, pose, backbone, penetration):
+    """Why TaskTracker does not count ``branch`` with the tip at ``pose``: which of its rules fails."""
+    from catheter_navigation.lumen import branch_coordinates, branch_entered, heading_error
+    from catheter_sim.scenes.tasks import WALL_TOLERANCE, backbone_wall_depth
+    tip, heading = pose[:3, 3], pose[:3, 2]
+    if branch_entered(branch, tip, heading, scene.heading_tolerance):
+        depth = backbone_wall_depth(scene, backbone)
+        if depth > WALL_TOLERANCE:
+            return f'tip in, the lumen rule fails (backbone {depth * 1e3:.1f} mm into a wall)'
+        return f'tip in, the lumen rule fails (contact {penetration * 1e3:.1f} mm into a wall)'
+    s, radial = branch_coordinates(branch, tip)
+    if branch.ostium <= s <= branch.ostium + branch.length and radial <= branch.radius:
+        return (f'tip in the lumen, heading {math.degrees(heading_error(heading, branch.direction)):.0f} deg '
+                f'off (tolerance {math.degrees(scene.heading_tolerance):.0f})')
+    return f'tip not in the branch ({(s - branch.ostium) * 1e3:.0f} mm past the ostium, {radial * 1e3:.1f} mm off axis)'
 
 
 def run_anatomy(task):

@@ -69,6 +69,7 @@ PARAMETERS = {
 }
 DIAGNOSTICS_PERIOD = 1.0   # s
 ARMING_ZEROS = 5           # unsupervised: zeros before the first motion (they arm kinematics_node)
+REARM_AFTER = 0.3          # s of 'hold' while commanding motion before sending a zero again
 
 
 class _Goal:
@@ -79,6 +80,7 @@ class _Goal:
         self.record = GoalRecord(start_ns * 1e-9)
         self.last_feedback_ns = None
         self.zeros_left = ARMING_ZEROS
+        self.held_since = None     # ns: kinematics_node holds although motion is commanded
 
 
 class NavigatorNode(Node):
@@ -245,7 +247,7 @@ class NavigatorNode(Node):
         if stale or supervision != Supervision.AUTONOMY or self.state.mode in (CatheterState.MODE_WAITING,
                                                                                 CatheterState.MODE_ESTOP):
             self._hold()
-        elif not self.params.require_supervision and goal.zeros_left:
+        elif not self.params.require_supervision and self._arming(goal, now):
             if self.commands.get_subscription_count() > 0:   # a zero nobody hears arms nothing
                 goal.zeros_left -= 1
             self._publish_zero()
@@ -258,6 +260,20 @@ class NavigatorNode(Node):
         if goal.last_feedback_ns is None or (now - goal.last_feedback_ns) * 1e-9 >= 1.0 / self.params.feedback_rate:
             goal.last_feedback_ns = now
             self._feedback(goal, message, pose, elapsed)
+
+    def _arming(self, goal, now):
+        """Unsupervised, the navigator arms kinematics_node itself, as a deadman press does: zeros at a
+        goal's start, and again when kinematics_node holds while motion is commanded (a command timeout
+        on a starved machine disarmed it). True while a zero is due instead of motion."""
+        if self.moving and self.state.mode == CatheterState.MODE_HOLD:
+            if goal.held_since is None:
+                goal.held_since = now
+            elif (now - goal.held_since) * 1e-9 > REARM_AFTER:
+                self.get_logger().info('kinematics_node holds: sending a zero to arm it again')
+                goal.zeros_left, goal.held_since = 1, None
+        else:
+            goal.held_since = None
+        return goal.zeros_left > 0
 
     def _feedback(self, goal, tip_message, pose, elapsed):
         feedback = Cannulate.Feedback(phase=self.cannulator.phase.value, attempt=self.cannulator.attempt + 1,

@@ -9,7 +9,8 @@ session reaches its targets however the machine's timing varies.
 
 Given the model and the scene, it also carries the tip-guided strategy of
 ``guided_entry`` (for the physics backend, where the walls decide where the
-tip goes): a step with a measured ``tip_pose`` is steered by it. Without a
+tip goes: rings threaded on the tip, branches entered by the navigator's
+``Cannulator``): a step with a measured ``tip_pose`` is steered by it. Without a
 tip pose it is the kinematic plan above, unchanged. No rclpy.
 """
 

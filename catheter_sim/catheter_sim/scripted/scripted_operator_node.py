@@ -12,7 +12,9 @@ why (the demo ends on it).
 
 With the physics backend (sim_node publishing ``tip_pose``), the walls decide
 where the tip goes: the operator then closes its loop on the measured tip
-pose (``catheter_sim.scripted.guided_entry``). It decides once, at start:
+pose (``catheter_sim.scripted.guided_entry``: rings threaded on the tip,
+branches entered with the navigator's logic; the demo's aorta on the
+physics goes through navigator_node's action instead, cannulation_session). It decides once, at start:
 after the first ``catheter_state`` it waits up to ``tip_pose_wait`` s for a
 tip pose; without one it steers the kinematic plan. A tip pose that is not
 finite (or not a unit quaternion) is refused with a rate-limited warning and

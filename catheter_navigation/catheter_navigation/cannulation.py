@@ -145,10 +145,11 @@ class _EntryPath:
         self.turn_from = None     # m: the stage when the tip dropped into the ostium (None: it did not)
 
 
-def finite_pose(tip_pose):
-    """True for a 4x4 pose of finite numbers."""
+def usable_sample(q, insertion, tip_pose):
+    """True when the bends, the stage and a 4x4 tip pose are all finite: a step may steer on them."""
     pose = np.asarray(tip_pose, dtype=float)
-    return pose.shape == (4, 4) and bool(np.all(np.isfinite(pose)))
+    return pose.shape == (4, 4) and bool(np.all(np.isfinite(pose))) and bool(np.all(np.isfinite(q))) \
+        and math.isfinite(insertion)
 
 
 @dataclass(frozen=True)
@@ -538,8 +539,7 @@ class Cannulator:
         self._dt = float(np.clip(time - self._time, 0.0, 0.1)) if self._time else 0.0
         self._time = time
         self._insertion = float(insertion)
-        if not self.active or not finite_pose(tip_pose) or not np.all(np.isfinite(q)) \
-                or not math.isfinite(insertion):
+        if not self.active or not usable_sample(q, insertion, tip_pose):
             return zero
         pose = np.asarray(tip_pose, dtype=float)
         tip, heading = pose[:3, 3], pose[:3, 2]

@@ -17,9 +17,9 @@ from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.names import INSERTION_JOINT
 from catheter_driver import driver_node
 from catheter_kinematics import kinematics_node
+from catheter_navigation.vessel_map import load_scene
 from catheter_sim.bringup import demo
 from catheter_sim.handle import sim_node
-from catheter_navigation.vessel_map import load_scene
 from tests.driver.driver_helpers import FakeBus
 
 STAGE_FILE = Path(__file__).resolve().parents[2] / 'catheter_common' / 'config' / 'insertion_stage.yaml'

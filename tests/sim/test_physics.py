@@ -10,11 +10,11 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings, strategies as st
 
 from catheter_kinematics.robot import default as default_robot
+from catheter_navigation.lumen import wall_depths
+from catheter_navigation.vessel_map import load_scene, scene_from_dict
 from catheter_sim.physics import validation
 from catheter_sim.physics.properties import load_properties, physics_path, properties_from_dict
 from catheter_sim.physics.simulation import PhysicalCatheter
-from catheter_navigation.lumen import wall_depths
-from catheter_navigation.vessel_map import load_scene, scene_from_dict
 
 FREE_SPACE_CONFIGURATIONS = 20
 TIP_TOLERANCE = 0.002                 # m, inextensible tendons against constant curvature

@@ -6,8 +6,8 @@ from types import SimpleNamespace
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from catheter_msgs.action import Cannulate
-from catheter_sim.bringup.demo import OPERATOR_SESSION_STATUSES, Observer, Session, summarise
 from catheter_navigation.vessel_map import load_scene
+from catheter_sim.bringup.demo import OPERATOR_SESSION_STATUSES, Observer, Session, summarise
 from catheter_sim.scripted.cannulation_session import CannulationSession
 from catheter_sim.scripted.scripted_operator_node import OperatorNode
 

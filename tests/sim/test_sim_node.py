@@ -13,8 +13,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from catheter_msgs.msg import ContactState
-from catheter_sim.physics.properties import physics_path
 from catheter_navigation.vessel_map import load_scene
+from catheter_sim.physics.properties import physics_path
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 RATE = 50.0

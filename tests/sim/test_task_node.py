@@ -14,9 +14,9 @@ from catheter_common.qos import STATE_QOS
 from catheter_kinematics.model import CatheterModel, quaternion_from_rotation
 from catheter_kinematics.robot import default
 from catheter_msgs.msg import CatheterState, ContactState, SegmentState, TaskProgress
-from catheter_sim.scenes.markers import quaternion_z_to
-from catheter_navigation.vessel_map import load_scene
 from catheter_navigation.planning import plan_branch_entry
+from catheter_navigation.vessel_map import load_scene
+from catheter_sim.scenes.markers import quaternion_z_to
 from tests.sim.test_tasks import lumen_backbone
 
 

@@ -8,11 +8,11 @@ import pytest
 
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
-from catheter_navigation.vessel_map import load_scene, scene_from_dict
 from catheter_navigation.lumen import branch_entered
+from catheter_navigation.planning import plan_branch_entry
+from catheter_navigation.vessel_map import load_scene, scene_from_dict
 from catheter_sim.scenes.tasks import (WALL_TOLERANCE, TaskTracker, backbone_wall_depth, entered_branches,
                                        ring_crossed)
-from catheter_navigation.planning import plan_branch_entry
 
 
 @pytest.fixture(scope='module')
@@ -41,7 +41,7 @@ def test_bundled_scenes_carry_the_papers_geometry(aorta):
     assert angles['left_renal'] == angles['right_renal'] == pytest.approx(64.1)
     assert angles['superior_mesenteric'] == pytest.approx(51.5)
     assert 180.0 - angles['left_iliac'] == pytest.approx(40.5)
-    assert aorta.targets == ['left_renal', 'right_renal', 'superior_mesenteric']
+    assert aorta.targets == ['left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric']
 
 
 @pytest.mark.parametrize('insertion', [-0.05, 0.0, 0.05, 0.1, 0.2])
@@ -50,7 +50,7 @@ def test_a_straight_catheter_enters_no_branch(model, aorta, insertion):
     assert entered_branches(aorta, tip, heading) == []
 
 
-@pytest.mark.parametrize('target', ['left_renal', 'right_renal', 'superior_mesenteric'])
+@pytest.mark.parametrize('target', ['left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric'])
 def test_a_configuration_built_to_enter_a_branch_enters_it_and_only_it(model, aorta, target):
     branch = next(b for b in aorta.branches if b.name == target)
     q, insertion = plan_branch_entry(model, aorta, branch)
@@ -166,7 +166,7 @@ def test_rings_keep_only_the_penetration_rule():
 
 def test_each_target_keeps_the_largest_force_and_deepest_penetration_on_the_way_to_it(aorta):
     tracker = TaskTracker(aorta)
-    assert [tracker.wall_maxima(name) for name in tracker.targets] == [(0.0, 0.0)] * 3
+    assert [tracker.wall_maxima(name) for name in tracker.targets] == [(0.0, 0.0)] * 4
     for force, penetration in [(0.2, 0.0001), (0.5, 0.0003), (0.3, 0.0002)]:   # N, m
         tracker.record_contact(force, penetration)
     left, heading = lumen_backbone(aorta, 'left_renal')

@@ -8,10 +8,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from catheter_sim.physics.walls import (WallSettings, check_walls, quaternion_matrix, wall_pieces,
-                                        walls_mjcf, walls_model)
 from catheter_navigation.lumen import wall_depth, wall_depths
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
+from catheter_sim.physics.walls import (WallSettings, check_walls, quaternion_matrix, wall_pieces,
+                                        walls_mjcf, walls_model)
 
 CATHETER_DIAMETER = 0.002  # m, 6 Fr
 

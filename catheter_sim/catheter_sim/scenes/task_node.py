@@ -38,8 +38,8 @@ from catheter_common.qos import STATE_QOS
 from catheter_kinematics.model import pose_from_quaternion
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
-from catheter_sim.scenes.markers import catheter_markers, scene_markers
 from catheter_navigation.vessel_map import load_scene
+from catheter_sim.scenes.markers import catheter_markers, scene_markers
 from catheter_sim.scenes.tasks import TaskTracker
 
 PARAMETERS = {

@@ -9,11 +9,9 @@ target also keeps the largest wall force and deepest penetration seen on the
 way to it. No rclpy here.
 """
 
-import math
-
 import numpy as np
 
-from catheter_navigation.lumen import branch_coordinates, branch_entered, heading_error, wall_depths
+from catheter_navigation.lumen import branch_entered, wall_depths
 
 # m: how far the physical catheter may be in a wall while a target still counts
 # (a backbone point outside the lumen, or a contact's penetration). A pushing

@@ -18,12 +18,11 @@ so that the tip's predicted crossing point is the ring's centre.
 """
 
 import enum
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from catheter_navigation.cannulation import CannulationSettings, Cannulator, Outcome, finite_pose
+from catheter_navigation.cannulation import CannulationSettings, Cannulator, Outcome, usable_sample
 from catheter_navigation.steering import rates_towards
 
 
@@ -241,8 +240,7 @@ class GuidedOperator:
         self._dt = float(np.clip(time - self._time, 0.0, 0.1)) if self._time else 0.0
         self._time = time
         self._insertion = float(insertion)
-        if self.phase is GuidedPhase.DONE or not finite_pose(tip_pose) or not np.all(np.isfinite(q)) \
-                or not math.isfinite(insertion):
+        if self.phase is GuidedPhase.DONE or not usable_sample(q, insertion, tip_pose):
             return zero
         pose = np.asarray(tip_pose, dtype=float)
         waypoint = self.current

@@ -21,9 +21,9 @@ import numpy as np
 
 from catheter_kinematics.inverse import solve_tip_pose
 from catheter_navigation.cannulation import CannulationSettings
-from catheter_sim.scripted.guided_entry import GuidedOperator, GuidedPhase, GuidedSettings
 from catheter_navigation.planning import plan_branch_entry
 from catheter_navigation.steering import rates_towards
+from catheter_sim.scripted.guided_entry import GuidedOperator, GuidedPhase, GuidedSettings
 
 
 class Phase(enum.Enum):

@@ -7,14 +7,16 @@ For each of ``--anatomies`` seeded anatomies (``anatomies.py``; ``--seed``):
   continuous physical session, as in the demo (the catheter stays where the
   last goal left it), each goal through ``offline.run_goal`` (timeout 60 s,
   the 1 N wall force limit);
-- **baseline**: on a fresh physical catheter of the same anatomy, the
+- **baseline**: on the same physical catheter reset to its start (as built), the
   kinematic plan without tip feedback (``ScriptedOperator(plan_session(...))``
   stepped without a tip pose: the old kinematic operator), scored by
   TaskTracker with the lumen rule: a target is a success when the tracker
   counted it. A target no kinematic pose reaches (plan_session's ValueError)
   is out of reach for it. Its operator waits at the planned pose until the
-  target is counted: a leg that is not counted within ``--baseline-leg-limit``
-  s fails, and the operator is let go on to the next.
+  target is counted: a leg that is not counted once the operator has held
+  there ``--baseline-settle`` s (2 s: without tip feedback nothing moves any
+  more; 5 and 60 s gave the same outcomes on the bundled aorta), or within
+  ``--baseline-leg-limit`` s, fails, and the operator is let go on to the next.
 
 Legs and goals: a navigator goal runs from its ``begin`` (retreating from the
 last branch included) to its outcome; a baseline leg from the operator taking
@@ -60,7 +62,7 @@ MAX_WALL_FORCE = 1.0         # N: the navigator's goal limit (run_goal's default
 BASELINE_LEG_LIMIT = 60.0    # s per baseline leg (default: the navigator's timeout)
 # s: a baseline leg whose operator holds at the planned pose this long uncounted fails (without tip
 # feedback nothing moves from then on: waiting out the leg limit there only costs wall time)
-BASELINE_SETTLE = 5.0
+BASELINE_SETTLE = 2.0
 PATH_EVERY = 10              # samples (0.1 s) between the stored tip path's points
 GROUPS = ('renal', 'SMA', 'IMA', 'all')
 
@@ -141,8 +143,8 @@ def physical_catheter(scene):
     return PhysicalCatheter(robot, properties, scene), properties.shaft_length
 
 
-def run_navigator(scene, anatomy, timeout=GOAL_TIMEOUT):
-    """The four goals on one physical session; their records."""
+def run_navigator(scene, anatomy, timeout=GOAL_TIMEOUT, physical=None):
+    """The four goals on one physical session (``physical``, or a new one of ``scene``); their records."""
     from catheter_navigation.cannulation import Cannulator
     from catheter_sim.evaluation.offline import OfflineLoop, run_goal
 
@@ -158,7 +160,8 @@ def run_navigator(scene, anatomy, timeout=GOAL_TIMEOUT):
             if self.steps % PATH_EVERY == 0:
                 self.path.append(self.sample.tip_pose[:3, 3].copy())
 
-    physical, _ = physical_catheter(scene)
+    if physical is None:
+        physical, _ = physical_catheter(scene)
     loop = RecordingLoop(physical, scene)
     lines = []
     cannulator = Cannulator(loop.model, scene, log=lines.append)
@@ -190,14 +193,21 @@ def baseline_plan(model, scene):
                 dataclasses.replace(b, target=False) if b.name == name else b for b in planning.branches))
 
 
-def run_baseline(scene, anatomy, leg_limit=BASELINE_LEG_LIMIT, settle=BASELINE_SETTLE):
-    """The kinematic plan without tip feedback on a fresh physical session; the four targets' records."""
+def run_baseline(scene, anatomy, leg_limit=BASELINE_LEG_LIMIT, settle=BASELINE_SETTLE, physical=None):
+    """The kinematic plan without tip feedback on a fresh physical session; the four targets' records.
+
+    ``physical``: a physical catheter of ``scene`` to reset to its start (straight at insertion 0, at
+    rest, time 0: as built, without building its walls again), or None for a new one.
+    """
     from catheter_navigation.lumen import branch_coordinates, heading_error
     from catheter_sim.evaluation.offline import DT, GoalResult
     from catheter_sim.scenes.tasks import TaskTracker
     from catheter_sim.scripted.scripted_operator import Phase, ScriptedOperator
 
-    physical, _ = physical_catheter(scene)
+    if physical is None:
+        physical, _ = physical_catheter(scene)
+    else:
+        physical.engine.reset(0.0)
     model = physical.kinematics
     waypoints, unreachable = baseline_plan(model, scene)
     operator = ScriptedOperator(waypoints)
@@ -298,10 +308,8 @@ def run_anatomy(task):
     start = wallclock.perf_counter()
     params = anatomies.parameters(seed, index)
     scene = anatomies.generate(seed, index)
-    from catheter_kinematics.robot import default
-    from catheter_sim.physics.properties import load_properties
-    shaft = shaft_length_for(scene, load_properties(default().n_segments))
-    records = run_navigator(scene, index, timeout) + run_baseline(scene, index, leg_limit, settle)
+    physical, shaft = physical_catheter(scene)
+    records = run_navigator(scene, index, timeout, physical) + run_baseline(scene, index, leg_limit, settle, physical)
     return params, shaft, records, wallclock.perf_counter() - start
 
 

@@ -132,7 +132,9 @@ def _fake_records():
                                  anatomy, evaluate.NAVIGATOR),
             evaluate.goal_record(_result('superior_mesenteric', Outcome.GAVE_UP,
                                          'superior_mesenteric: given up after 3 attempts: the tip did not drop '
-                                         'into the ostium in 60 mm of advance'), anatomy, evaluate.NAVIGATOR),
+                                         'into the ostium in 60 mm of advance'), anatomy, evaluate.NAVIGATOR,
+                                 log=['superior_mesenteric: attempt 3 failed: the tip did not drop into the '
+                                      'ostium in 60 mm of advance (tip 20 mm along the branch from the ostium)']),
             evaluate.goal_record(_result('inferior_mesenteric', Outcome.WALL_FORCE_EXCEEDED,
                                          '1.50 N on a wall (limit 1.0 N)', 0.0, 1.5), anatomy, evaluate.NAVIGATOR),
         ]
@@ -164,7 +166,9 @@ def test_the_table_and_results_from_fake_goals(tmp_path):
                                       'tip did not drop into the ostium': 3}
     assert summary[('renal', evaluate.NAVIGATOR)]['n'] == 6
     assert summary[('renal', evaluate.NAVIGATOR)]['successes'] == 3
-    assert nav['time_median'] == 10.0 and nav['force_max'] == 1.5
+    # the wall force goal ended at its first sample: it did not move, and counts in no force statistic
+    assert nav['time_median'] == 10.0 and nav['force_max'] == 0.3 and nav['moved'] == 6
+    assert nav['failed_attempts'] == {'tip did not drop into the ostium': 3}
     assert base['successes'] == 8 and base['failure_reasons'] == {'tip not in the branch': 4}
     table = evaluate.format_table(summary)
     assert 'renal' in table and 'Wilson 95%' in table and '3 (25%)' in table

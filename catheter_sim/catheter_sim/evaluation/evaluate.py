@@ -350,22 +350,26 @@ def summarize(records):
     """{(group, method): statistics} over the goal records; groups GROUPS, methods navigator and baseline.
 
     Success is over every goal (out of reach counts as a failure). Times are over the successful
-    goals; forces, safe share and path length over the goals that ran (not out of reach): the
-    largest per-goal maximum, the median of per-goal maxima, the mean of per-goal means, the mean
-    of per-goal safe shares.
+    goals; forces, safe share and path length over the goals that moved (``moved``: not out of
+    reach, and not ended at their first sample, as a navigator goal does that starts with the last
+    one's wall force over the limit): the largest per-goal maximum, the median of per-goal maxima,
+    the mean of per-goal means, the mean of per-goal safe shares.
     """
     summary = {}
     for group in GROUPS:
         for method in (NAVIGATOR, BASELINE):
             rs = [r for r in records if r['method'] == method and (group == 'all' or r['type'] == group)]
-            ran = [r for r in rs if r['outcome'] != 'OUT_OF_REACH']
+            ran = [r for r in rs if r['outcome'] != 'OUT_OF_REACH' and (r['time'] or 0.0) > 0.0]
             ok = [r for r in rs if r['success']]
             out = [r for r in rs if r['outcome'] == 'OUT_OF_REACH']
             low, high = wilson(len(ok), len(rs))
             summary[(group, method)] = {
                 'n': len(rs), 'successes': len(ok), 'success_rate': len(ok) / len(rs) if rs else float('nan'),
                 'wilson95': (low, high), 'out_of_reach': len(out), 'out_of_reach_reasons': tally(out),
-                'failure_reasons': tally([r for r in ran if not r['success']]),
+                'moved': len(ran),
+                'failure_reasons': tally([r for r in rs if r['outcome'] != 'OUT_OF_REACH' and not r['success']]),
+                'failed_attempts': tally([{'reason': reason_kind(Outcome.GAVE_UP, line)}
+                                          for r in rs for line in r.get('log', ()) if 'failed:' in line]),
                 'time_median': _median([r['time'] for r in ok]), 'time_max': _max([r['time'] for r in ok]),
                 'force_max': _max([r['max_wall_force'] for r in ran]),
                 'force_max_median': _median([r['max_wall_force'] for r in ran]),
@@ -389,6 +393,7 @@ def format_table(summary):
         ('success', lambda s: f'{s["successes"]} ({_f(100 * s["success_rate"], ".0f")}%)'),
         ('  Wilson 95%', lambda s: f'{_f(100 * s["wilson95"][0], ".0f")}-{_f(100 * s["wilson95"][1], ".0f")}%'),
         ('out of reach', lambda s: str(s['out_of_reach'])),
+        ('moved', lambda s: str(s['moved'])),
         ('time med s', lambda s: _f(s['time_median'], '.1f')),
         ('time max s', lambda s: _f(s['time_max'], '.1f')),
         ('Fmax max N', lambda s: _f(s['force_max'], '.2f')),
@@ -409,7 +414,10 @@ def format_reasons(summary):
     """Out-of-reach and failure reasons tallied, per method and branch type."""
     lines = []
     for method in (NAVIGATOR, BASELINE):
-        for key, title in (('out_of_reach_reasons', 'out of reach'), ('failure_reasons', 'failed')):
+        for key, title in (('out_of_reach_reasons', 'out of reach'), ('failure_reasons', 'failed'),
+                           ('failed_attempts', 'failed attempts (goals retry: up to 3)')):
+            if method == BASELINE and key == 'failed_attempts':
+                continue
             parts = []
             for group in GROUPS[:-1]:
                 reasons = summary[(group, method)][key]
@@ -498,7 +506,7 @@ def draw_figures(path, records, params, method=NAVIGATOR):
                 ax.plot(xyz[:, 0], xyz[:, 2], color=OUTCOME_COLOURS.get(goal['outcome'], 'k'), lw=0.8, alpha=0.85)
         wins = sum(g['success'] for g in goals.values())
         ax.set_title(f'#{p["index"]}  R{p["aorta_radius"] * 1e3:.0f} mm  {wins}/{len(goals)}', fontsize=7)
-        ax.set_xlim(-100, 100)
+        ax.set_xlim(-95, 95)
         ax.set_ylim(-70, 230)
         ax.set_aspect('equal')
         ax.tick_params(labelsize=5, length=2)
@@ -560,6 +568,8 @@ def main(argv=None):
     print()
     print(format_table(summary))
     print(format_reasons(summary))
+    print('times: successful goals; forces, <=2N share, path: goals that moved (not out of reach, not ended at '
+          'their first sample)')
     settings = {'goal_timeout_s': args.timeout, 'max_wall_force_n': MAX_WALL_FORCE,
                 'baseline_leg_limit_s': args.baseline_leg_limit, 'baseline_settle_s': args.baseline_settle,
                 'jobs': args.jobs,

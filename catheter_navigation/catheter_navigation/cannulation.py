@@ -135,6 +135,7 @@ class CannulationSettings:
     branch_clearance: float = 0.004    # m around a branch's lumen where the tip is still in it
     phase_timeout: float = 20.0        # s
     dwell_timeout: float = 3.0         # s in the branch without meeting the goal's depth
+    inherited_force_margin: float = 0.2  # N a retreat may add to a force the last goal left
 
 
 class _EntryPath:
@@ -186,6 +187,9 @@ class Cannulator:
         self.vessels = {v.name: v for v in vessel_map.vessels}
         self.phase = Phase.IDLE
         self.branch = None
+        self.timeout = self.max_wall_force = math.inf   # s, N: the goal's limits
+        self._began = 0.0             # s: when the goal began
+        self._inherited_force = None  # N: above the limit at the goal's start (0: not; None: not seen)
         self.depth = 0.0              # m past the ostium the goal asks for (0: the map's entry rule)
         self.attempts = ()            # the goal's ways in (plan)
         self.attempt = 0              # index into attempts
@@ -233,15 +237,19 @@ class Cannulator:
                         f'{list(limits)}; the ostium is {ostium_height * 1e3:.0f} mm up its parent)')
         return tuple(feasible[:self.settings.max_attempts]), ''
 
-    def begin(self, time, target, depth=0.0):
+    def begin(self, time, target, depth=0.0, timeout=math.inf, max_wall_force=math.inf):
         """Start a goal into branch ``target``; ``depth`` m past the ostium (0: the map's entry rule).
 
-        A target that is not a branch of the map, or one no way in reaches,
-        ends the goal at once (``outcome`` set).
+        The goal ends TIMEOUT after ``timeout`` s, and WALL_FORCE_EXCEEDED on a
+        wall force (given to ``step``) above ``max_wall_force`` N. A target that
+        is not a branch of the map, or one no way in reaches, ends the goal at
+        once (``outcome`` set).
         """
         self.outcome, self.message = None, ''
         self.branch = self.branches.get(target)
         self.depth = max(0.0, float(depth))
+        self.timeout, self.max_wall_force = float(timeout), float(max_wall_force)
+        self._began, self._inherited_force = time, None
         self.attempt = 0
         if self.branch is None or self.branch.name == self.map.access:
             names = sorted(b.name for b in self.map.branches if b.name != self.map.access)
@@ -528,18 +536,45 @@ class Cannulator:
 
     # -- the loop --------------------------------------------------------
 
-    def step(self, time, q, insertion, tip_pose):
+    def over_a_limit(self, time, wall_force):
+        """End the goal on its timeout or its wall-force limit; True if it did (``step`` checks it; a
+        caller that holds instead of stepping, calls it itself).
+
+        A goal that starts above its force limit (the last one left the
+        catheter pressing on a wall) may back out of it: while it retreats it
+        ends only if the force rises above what it inherited.
+        """
+        if time - self._began > self.timeout:
+            self._end(time, Outcome.TIMEOUT, f'not in {self.branch.name} after {self.timeout:.0f} s')
+            return True
+        if wall_force is None or not math.isfinite(wall_force):
+            return False
+        if self._inherited_force is None:
+            self._inherited_force = wall_force if wall_force > self.max_wall_force else 0.0
+        limit = self.max_wall_force
+        if self.phase is Phase.RETREAT and self._inherited_force:
+            limit = max(limit, self._inherited_force + self.settings.inherited_force_margin)
+        elif self.phase is not Phase.RETREAT:
+            self._inherited_force = 0.0
+        if wall_force > limit:
+            self._end(time, Outcome.WALL_FORCE_EXCEEDED,
+                      f'{wall_force:.2f} N on a wall in {self.phase.value} (limit {limit:.2f} N)')
+            return True
+        return False
+
+    def step(self, time, q, insertion, tip_pose, wall_force=None):
         """Rates (bend rates rad/s, insertion rate m/s) for this sample.
 
         ``tip_pose``: the measured 4x4 tip pose in catheter_base (its z axis
         the heading). A pose that is not finite holds still (zero rates).
+        ``wall_force``: the largest wall contact now, N (None: not measured).
         """
         q = np.asarray(q, dtype=float)
         zero = (np.zeros_like(q), 0.0)
         self._dt = float(np.clip(time - self._time, 0.0, 0.1)) if self._time else 0.0
         self._time = time
         self._insertion = float(insertion)
-        if not self.active or not usable_sample(q, insertion, tip_pose):
+        if not self.active or self.over_a_limit(time, wall_force) or not usable_sample(q, insertion, tip_pose):
             return zero
         pose = np.asarray(tip_pose, dtype=float)
         tip, heading = pose[:3, 3], pose[:3, 2]

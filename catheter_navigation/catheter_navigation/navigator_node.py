@@ -75,8 +75,8 @@ REARM_AFTER = 0.3          # s of 'hold' while commanding motion before sending 
 class _Goal:
     """A goal being run: its handle, what it asks and its record."""
 
-    def __init__(self, handle, start_ns, timeout, max_force):
-        self.handle, self.start_ns, self.timeout, self.max_force = handle, start_ns, timeout, max_force
+    def __init__(self, handle, start_ns):
+        self.handle, self.start_ns = handle, start_ns
         self.record = GoalRecord(start_ns * 1e-9)
         self.last_feedback_ns = None
         self.zeros_left = ARMING_ZEROS
@@ -172,11 +172,11 @@ class NavigatorNode(Node):
         request = handle.request
         timeout = request.timeout if request.timeout > 0.0 else self.params.default_timeout
         max_force = request.max_wall_force if request.max_wall_force > 0.0 else self.params.default_max_wall_force
-        self.goal = _Goal(handle, self.now_ns(), timeout, max_force)
+        self.goal = _Goal(handle, self.now_ns())
         self.results[id(handle)] = Future()
         self.get_logger().info(f'goal: cannulate {request.target!r}')
         handle.execute()
-        outcome = self.cannulator.begin(self.now_ns() * 1e-9, request.target, request.depth)
+        outcome = self.cannulator.begin(self.now_ns() * 1e-9, request.target, request.depth, timeout, max_force)
         if outcome is not None:
             self._finish(outcome, self.cannulator.message)
 
@@ -226,18 +226,14 @@ class NavigatorNode(Node):
         handle = goal.handle
         if handle.is_cancel_requested:
             return self._finish(Outcome.CANCELED, 'canceled')
-        if elapsed > goal.timeout:
-            return self._finish(Outcome.TIMEOUT, f'not in {handle.request.target} after {goal.timeout:.0f} s')
         if self.state is None or self.tip is None:
             if elapsed > self.params.tip_pose_wait:
                 missing = 'tip_pose' if self.tip is None else 'catheter_state'
                 return self._finish(Outcome.NO_TIP_POSE, f'no {missing} in {self.params.tip_pose_wait:.1f} s')
             return self._hold()
-        if self.contacts_seen:
-            goal.record.add_force(self.wall_force)
-            if self.wall_force > goal.max_force:
-                return self._finish(Outcome.WALL_FORCE_EXCEEDED,
-                                    f'{self.wall_force:.2f} N on a wall (limit {goal.max_force:.2f} N)')
+        wall_force = self.wall_force if self.contacts_seen else None
+        if wall_force is not None:
+            goal.record.add_force(wall_force)
         supervision = self._supervision_state(now)
         if supervision == Supervision.OPERATOR:
             return self._finish(Outcome.OPERATOR_TOOK_OVER, 'the operator moved the catheter')
@@ -246,6 +242,8 @@ class NavigatorNode(Node):
         stale = (now - stamp) * 1e-9 > self.params.tip_pose_timeout
         if stale or supervision != Supervision.AUTONOMY or self.state.mode in (CatheterState.MODE_WAITING,
                                                                                 CatheterState.MODE_ESTOP):
+            if self.cannulator.over_a_limit(now * 1e-9, wall_force):   # a paused goal times out too
+                return self._finish(self.cannulator.outcome, self.cannulator.message)
             self._hold()
         elif not self.params.require_supervision and self._arming(goal, now):
             if self.commands.get_subscription_count() > 0:   # a zero nobody hears arms nothing
@@ -253,7 +251,7 @@ class NavigatorNode(Node):
             self._publish_zero()
         else:
             q = np.array([[s.u, s.v] for s in self.state.measured]).ravel()
-            bend, stage = self.cannulator.step(now * 1e-9, q, self.state.insertion_measured, pose)
+            bend, stage = self.cannulator.step(now * 1e-9, q, self.state.insertion_measured, pose, wall_force)
             if self.cannulator.outcome is not None:
                 return self._finish(self.cannulator.outcome, self.cannulator.message)
             self._publish(bend, stage)

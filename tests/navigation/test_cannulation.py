@@ -127,3 +127,39 @@ def test_a_depth_goal_goes_that_far_past_the_ostium(aorta):
     result = run_goal(aorta, cannulator, 'superior_mesenteric', depth=0.008, timeout=60.0)
     assert result.outcome is Outcome.NONE, result.message
     assert result.depth_past_ostium >= 0.008
+
+
+def test_a_goal_ends_on_its_timeout_and_on_its_wall_force_limit():
+    model = _model()
+    cannulator = Cannulator(model, load_scene('aorta'))
+    cannulator.begin(0.0, 'left_renal', timeout=5.0, max_wall_force=1.0)
+    q = np.zeros(model.n_dof)
+    cannulator.step(0.01, q, 0.0, np.eye(4), wall_force=0.5)
+    assert cannulator.active
+    bend, stage = cannulator.step(5.5, q, 0.0, np.eye(4), wall_force=0.5)
+    assert cannulator.outcome is Outcome.TIMEOUT and not np.any(bend) and stage == 0.0
+    cannulator.begin(10.0, 'left_renal', max_wall_force=1.0)
+    cannulator.step(10.01, q, 0.0, np.eye(4), wall_force=0.5)
+    cannulator.phase = Phase.SLIDE
+    cannulator.step(10.02, q, 0.0, np.eye(4), wall_force=1.2)
+    assert cannulator.outcome is Outcome.WALL_FORCE_EXCEEDED and '1.20 N' in cannulator.message
+
+
+def test_a_goal_that_inherits_a_pressing_catheter_may_back_out_but_not_press_harder():
+    """The last goal ended on the wall-force limit and left the catheter pressing: the next goal's
+    retreat may take it off the wall, but may not raise the force; once off, the limit is the goal's."""
+    model = _model()
+    cannulator = Cannulator(model, load_scene('aorta'))
+    q = np.zeros(model.n_dof)
+    cannulator.begin(0.0, 'left_renal', max_wall_force=1.0)
+    cannulator.step(0.01, q, 0.0, np.eye(4), wall_force=1.5)
+    assert cannulator.active and cannulator.phase is Phase.RETREAT
+    cannulator.step(0.02, q, 0.0, np.eye(4), wall_force=1.6)
+    assert cannulator.active
+    cannulator.step(0.03, q, 0.0, np.eye(4), wall_force=1.8)
+    assert cannulator.outcome is Outcome.WALL_FORCE_EXCEEDED
+    cannulator.begin(1.0, 'left_renal', max_wall_force=1.0)
+    cannulator.step(1.01, q, 0.0, np.eye(4), wall_force=1.5)
+    cannulator.phase = Phase.AIM     # off the wall and on: the goal's own limit again
+    cannulator.step(1.02, q, 0.0, np.eye(4), wall_force=1.1)
+    assert cannulator.outcome is Outcome.WALL_FORCE_EXCEEDED

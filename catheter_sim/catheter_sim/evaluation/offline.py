@@ -57,20 +57,14 @@ def run_goal(loop, cannulator, target, depth=0.0, timeout=60.0, max_wall_force=1
     """One cannulate goal on ``loop`` as navigator_node runs it; a GoalResult."""
     record = GoalRecord(loop.time)
     penetration = 0.0
-    cannulator.begin(loop.time, target, depth)
+    cannulator.begin(loop.time, target, depth, timeout, max_wall_force)
     while cannulator.active:
         pose = loop.sample.tip_pose
         force = loop.wall_force()
         record.add_tip(pose[:3, 3])
         record.add_force(force)
         penetration = max([penetration] + [c.penetration for c in loop.sample.contacts if c.wall != loop.map.access])
-        if force > max_wall_force:
-            cannulator.end(loop.time, Outcome.WALL_FORCE_EXCEEDED, f'{force:.2f} N on a wall (limit {max_wall_force} N)')
-            break
-        if record.elapsed(loop.time) > timeout:
-            cannulator.end(loop.time, Outcome.TIMEOUT, f'not in {target} after {timeout:.0f} s')
-            break
-        bend, stage = cannulator.step(loop.time, loop.q, loop.insertion, pose)
+        bend, stage = cannulator.step(loop.time, loop.q, loop.insertion, pose, force)
         loop.advance(bend, stage)
     branch = cannulator.branch
     where = progress(branch, loop.sample.tip_pose) if branch is not None else None

@@ -146,6 +146,15 @@ def _fake_records():
     return records
 
 
+def test_the_reasons_of_failures():
+    assert evaluate.reason_kind(Outcome.WALL_FORCE_EXCEEDED, '1.31 N on a wall in advance (limit 1.00 N)', 12.0) \
+        == 'wall force limit in advance'
+    assert evaluate.reason_kind(Outcome.WALL_FORCE_EXCEEDED, '1.31 N on a wall (limit 1.0 N)', 0.0) \
+        == 'force > limit at the start (left by the last goal)'
+    assert evaluate.reason_kind(Outcome.TIMEOUT, 'not in superior_mesenteric after 60 s', 60.0) == 'timeout'
+    assert evaluate.reason_kind(Outcome.NONE, '', 10.0) == ''
+
+
 def test_the_wilson_interval():
     low, high = evaluate.wilson(0, 10)
     assert low == 0.0 and 0.25 < high < 0.35

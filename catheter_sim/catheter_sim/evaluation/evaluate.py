@@ -45,6 +45,7 @@ import dataclasses  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import multiprocessing  # noqa: E402
+import re  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import time as wallclock  # noqa: E402
@@ -113,6 +114,9 @@ def reason_kind(outcome, message, time=None):
         return ''
     if outcome is Outcome.WALL_FORCE_EXCEEDED and time is not None and time < 0.05:
         return 'force > limit at the start (left by the last goal)'
+    phase = re.search(r' N on a wall in (\w+)', message)
+    if outcome is Outcome.WALL_FORCE_EXCEEDED and phase:
+        return f'wall force limit in {phase.group(1)}'
     for key, short in _REASONS:
         if key in message:
             return short

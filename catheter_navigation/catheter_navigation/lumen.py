@@ -37,7 +37,7 @@ def wall_depths(scene, points, clearance=0.0):
     """How far (m) each point ((N, 3) m, catheter_base) is outside every lumen.
 
     0 inside some vessel's or branch's lumen, beyond a vessel's end planes
-    or a branch's far end (no wall stands there), or outside every tube's
+    or in the 45 deg cone past a branch's far end (no wall stands there), or outside every tube's
     axial extent (open space); else the distance beyond the nearest tube's
     lumen surface. ``clearance`` (m) narrows every lumen by that much: with
     the catheter's radius, the depths of its surface around centreline points.
@@ -51,8 +51,14 @@ def wall_depths(scene, points, clearance=0.0):
         within = (s >= 0.0) & (s <= tube.length)
         outside = np.maximum(radial - (tube.radius - clearance), 0.0)
         # no wall stands beyond an open end: the space past a vessel's end planes, and past a
-        # branch's far end, is open (a branch's near end is inside its parent)
-        beyond = (s < 0.0) | (s > tube.length) if tube.open_beyond_ends else s > tube.length
+        # branch's far end its lumen going on and spreading (the organ it feeds: a 45 deg cone;
+        # a branch's near end is inside its parent). The whole half-space past the far end would
+        # take in what lies that way, such as the upper aorta past an inferior mesenteric that
+        # leaves upwards.
+        if tube.open_beyond_ends:
+            beyond = (s < 0.0) | (s > tube.length)
+        else:
+            beyond = (s > tube.length) & (radial <= tube.radius + (s - tube.length))
         tube_depth = np.where(within, outside, np.where(beyond, 0.0, np.inf))
         depth = np.minimum(depth, tube_depth)
     return np.where(np.isinf(depth), 0.0, depth)

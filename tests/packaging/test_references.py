@@ -38,6 +38,7 @@ RUNTIME_OUTPUTS = (
     'build/bench/results.json',  # make bench writes it (bench.run_all --out)
     'demo_output/',              # make demo writes a folder per session into it
     'build/soak/',               # make soak writes results.json and logs/ into it
+    'build/eval/',               # make eval writes results.json and its figures into it
 )
 
 # -- files --------------------------------------------------------------------

@@ -173,6 +173,8 @@ def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_readme_says_s
         'sim_node': ([], {}, 'sim_node'),
         'task_node': ([], {}, 'task_node'),
         'scripted_operator': ([], {}, 'scripted_operator'),
+        'navigator_node': ([], {}, 'navigator'),
+        'cannulation_session': ([], {}, 'cannulation_session'),
         'bag_record': (['-o', str(tmp_path / 'bag')], {}, 'bag_record'),
         'bag_play': ([str(golden), '--start-paused'], {}, 'bag_play'),
     }

@@ -250,11 +250,11 @@ def test_the_shaft_comes_up_the_access_iliac_and_the_stage_pushes_it_in_and_out(
     catheter.engine.reset(low)
     start = catheter.step(np.zeros(4), low, STEP_TIME)
     base = start.backbone_points[shaft_links]
-    # the bending section's base 50 mm down the iliac, settled on its wall; the stage further down it
+    # the bending section's base 90 mm down the iliac, settled on its wall; the stage further down it
     along = float(np.dot(base - access.origin, access.down))
-    assert along == pytest.approx(0.05, abs=0.002)
+    assert along == pytest.approx(-low, abs=0.002)
     assert np.linalg.norm(base - access.origin - along * access.down) < access.branch.radius - properties.radius
-    assert np.dot(start.backbone_points[0] - access.origin, access.down) > 0.05 + 0.1
+    assert np.dot(start.backbone_points[0] - access.origin, access.down) > -low + 0.1
     drive = validation.DirectDrive(catheter, DEFAULT_RACK_SPEED, STAGE_SPEED, (low, high), start=low)
     record = drive.run(np.zeros(4), high, (high - low) / STAGE_SPEED + 1.0)
     print(f'\nup the iliac: surface {1000 * record.surface_depth:.2f} mm, contact {record.contact_force:.2f} N, '

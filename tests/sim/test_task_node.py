@@ -63,14 +63,14 @@ def test_straight_catheter_reaches_nothing_then_the_planned_pose_enters_the_left
     progress, markers, states = task_node
     states.publish(catheter_state([0.0] * 4, 0.05))
     first = progress.wait_for(timeout=10.0, what='task_progress')
-    assert list(first.targets) == ['left_renal', 'right_renal', 'superior_mesenteric']
+    assert list(first.targets) == ['left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric']
     assert not any(first.reached) and not first.done and list(first.inside) == []
     scene = load_scene('aorta')
     model = CatheterModel(default())
     q, insertion = plan_branch_entry(model, scene, scene.branches[0])
     states.publish(catheter_state(q, insertion))
     entered = progress.wait_for(lambda m: m.reached[0], timeout=10.0, what='left_renal reached')
-    assert list(entered.reached) == [True, False, False]
+    assert list(entered.reached) == [True, False, False, False]
     assert list(entered.inside) == ['left_renal']
     assert math.isfinite(entered.reached_after[0]) and math.isnan(entered.reached_after[1])
     view = markers.wait_for(timeout=5.0).markers
@@ -109,10 +109,10 @@ def test_a_physical_backbone_is_scored_with_the_lumen_rule_and_the_wall_contacts
     inside = backbone_path(points, (quaternion.x, quaternion.y, quaternion.z, quaternion.w))
     backbones.publish(inside)
     entered = progress.wait_for(lambda m: m.reached[0], timeout=10.0, what='left_renal reached physically')
-    assert entered.physical and list(entered.reached) == [True, False, False]
+    assert entered.physical and list(entered.reached) == [True, False, False, False]
     assert list(entered.inside) == ['left_renal']
-    assert list(entered.max_wall_force) == pytest.approx([0.4, 0.0, 0.0])
-    assert list(entered.max_penetration) == pytest.approx([0.0004, 0.0, 0.0])
+    assert list(entered.max_wall_force) == pytest.approx([0.4, 0.0, 0.0, 0.0])
+    assert list(entered.max_penetration) == pytest.approx([0.0004, 0.0, 0.0, 0.0])
     view = markers.wait_for(lambda m: any(k.ns == 'backbone' and len(k.points) == len(points) for k in m.markers),
                             timeout=5.0, what='the physical backbone drawn').markers
     strip = next(k for k in view if k.ns == 'backbone' and k.points)

@@ -116,10 +116,10 @@ def test_the_bundled_scenes_pass_the_gap_check_quickly(aorta, aorta_pieces):
 def test_staves_left_out_make_a_gap_the_check_names(aorta, aorta_pieces):
     def in_the_hole(piece):
         x, y, z = piece.pos
-        return piece.wall == 'aorta' and 0.044 < z < 0.056 and abs(math.atan2(y, x) - 1.0) < 0.4
+        return piece.wall == 'aorta' and 0.074 < z < 0.086 and abs(math.atan2(y, x) - 1.0) < 0.4
     holed = [p for p in aorta_pieces if not in_the_hole(p)]
     assert len(holed) < len(aorta_pieces)
-    with pytest.raises(ValueError, match=r'^aorta: gap of \d+\.\d mm at 5\d mm along it'):
+    with pytest.raises(ValueError, match=r'^aorta: gap of \d+\.\d mm at 8\d mm along it'):
         check_walls(aorta, holed, CATHETER_DIAMETER)
 
 

@@ -14,9 +14,11 @@ For each of ``--anatomies`` seeded anatomies (``anatomies.py``; ``--seed``):
   counted it. A target no kinematic pose reaches (plan_session's ValueError)
   is out of reach for it. Its operator waits at the planned pose until the
   target is counted: a leg that is not counted once the operator has held
-  there ``--baseline-settle`` s (2 s: without tip feedback nothing moves any
-  more; 5 and 60 s gave the same outcomes on the bundled aorta), or within
-  ``--baseline-leg-limit`` s, fails, and the operator is let go on to the next.
+  there ``--baseline-settle`` s (1 s: without tip feedback nothing moves any
+  more; 1, 2, 5 and 60 s gave the same outcomes on the bundled aorta), or
+  within ``--baseline-leg-limit`` s (10 s, reduced from the navigator's 60 s
+  timeout to fit the time budget: see BASELINE_LEG_LIMIT), fails, and the
+  operator is let go on to the next.
 
 Legs and goals: a navigator goal runs from its ``begin`` (retreating from the
 last branch included) to its outcome; a baseline leg from the operator taking
@@ -60,10 +62,13 @@ from catheter_sim.evaluation import anatomies  # noqa: E402
 NAVIGATOR, BASELINE = 'navigator', 'baseline'
 GOAL_TIMEOUT = 60.0          # s per navigator goal
 MAX_WALL_FORCE = 1.0         # N: the navigator's goal limit (run_goal's default)
-BASELINE_LEG_LIMIT = 60.0    # s per baseline leg (default: the navigator's timeout)
+# s per baseline leg: reduced from the navigator's 60 s to fit make eval's 15 minutes on 2 cores (with
+# 60 s and a 2 s hold the defaults took 16.8 min; the baseline's successes all came within 8.2 s of
+# their leg's start, and no leg was counted later, with 60 s either)
+BASELINE_LEG_LIMIT = 10.0
 # s: a baseline leg whose operator holds at the planned pose this long uncounted fails (without tip
 # feedback nothing moves from then on: waiting out the leg limit there only costs wall time)
-BASELINE_SETTLE = 2.0
+BASELINE_SETTLE = 1.0
 PATH_EVERY = 10              # samples (0.1 s) between the stored tip path's points
 GROUPS = ('renal', 'SMA', 'IMA', 'all')
 

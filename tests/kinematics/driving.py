@@ -7,6 +7,7 @@ from rclpy.duration import Duration
 
 # s of zeros before motion, at least: kinematics_node re-arms on one of them.
 ARMING_SECONDS = 0.1
+STALL = 0.15           # s between two commands past which kinematics_node may have timed out (0.2 s)
 
 
 def drive(probe, publisher, make_message, seconds, period=0.05):
@@ -38,10 +39,17 @@ def drive(probe, publisher, make_message, seconds, period=0.05):
 
     probe.wait_until(armed, 20.0, 'a zero acknowledged by kinematics_node')
     last = None
+    published = time.monotonic()
     for _ in range(round(seconds / period)):
+        if time.monotonic() - published > STALL:
+            # this process stalled past kinematics_node's command timeout (a loaded machine): it
+            # holds and ignores motion until a fresh zero, as after a deadman release; press again
+            zero.header.stamp = probe.node.get_clock().now().to_msg()
+            publisher.publish(zero)
         message = make_message()
         message.header.stamp = probe.node.get_clock().now().to_msg()
         publisher.publish(message)
+        published = time.monotonic()
         last = seconds_of(message.header.stamp)
         probe.spin_for(period)
     return last

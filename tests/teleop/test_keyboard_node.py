@@ -87,7 +87,10 @@ def test_space_calls_estop(graph, probe, terminal):
     press_until(probe, master, b'd', first(tip, lambda m: m.twist.linear.x > 0))
     tip.clear()
     press_until(probe, master, b' ', lambda: calls, what='the estop call')
-    assert tip.messages and tip.messages[0].twist.linear.x == 0.0  # stopped at once
+    # stopped: a zero, and nothing moves after it (a motion command already in flight when the
+    # collector was cleared may still arrive first)
+    stopped = next(i for i, m in enumerate(tip.messages) if m.twist.linear.x == 0.0)
+    assert all(m.twist.linear.x == 0.0 for m in tip.messages[stopped:])
     assert 'estop: calling' in process.output()
 
 

@@ -22,8 +22,10 @@ An attempt, in phases (:class:`Phase`):
 
 1. ``RETREAT``: leave the branch the last goal went into by the way in,
    reversed (last done, first undone: the advance, the turn, the slide or
-   the pull-back), then straighten in the parent's lumen and move the stage
-   to the attempt's start. On the way the proximal segment leans the tip onto
+   the pull-back; while the turn is undone, a wall force over
+   ``leave_force`` backs the stage out first: straightening, the proximal
+   segment swings the tip onto the branch's wall), then straighten in the
+   parent's lumen and move the stage to the attempt's start. On the way the proximal segment leans the tip onto
    the parent's axis: a catheter up an iliac rests on the far wall, and its
    tip, moved along that wall, drops into the branches there. A slide whose
    tip never dropped in straightens where it is.
@@ -113,7 +115,11 @@ class CannulationSettings:
                        Attempt(Strategy.FROM_ABOVE, 0.025, math.radians(12.0)),
                        Attempt(Strategy.FROM_ABOVE, 0.010, math.radians(-5.0)))
     max_attempts: int = 3              # attempts per goal, at most
-    entry_margin: float = 0.006        # m past the ostium: the tip is in the branch (the turn starts)
+    # rad a take-off angle may exceed the sum of the bend limits: the branch's walls turn the tip the rest
+    # (on the physics, renals to 89 deg entered half the time, none of 90 deg or more)
+    turn_margin: float = math.radians(16.0)
+    entry_margin: float = 0.003        # m past the ostium: the tip is in the branch (the turn starts; deeper,
+                                       # a steep branch's upper rim presses on the tip as it slides on)
     escape_depth: float = 0.002        # m: a tip this far outside every lumen went into a wall
     # The lean: the proximal bend that puts the tip on the parent's wall at the branch's azimuth.
     wall_offset: float = 0.0015        # m from the parent's wall to the tip's centreline (its radius and 0.5 mm)
@@ -136,6 +142,7 @@ class CannulationSettings:
     phase_timeout: float = 20.0        # s
     dwell_timeout: float = 3.0         # s in the branch without meeting the goal's depth
     inherited_force_margin: float = 0.2  # N a retreat may add to a force the last goal left
+    leave_force: float = 0.5           # N: above it, the stage backs out while the turn is undone
 
 
 class _EntryPath:
@@ -206,6 +213,7 @@ class Cannulator:
         self._lean = np.zeros(model.n_dof)  # rad: the proximal bend that puts the tip on the wall
         self._dt = 0.0
         self._time = 0.0
+        self._force = 0.0             # N: the wall force at the last step (0: not measured)
 
     # -- goals -----------------------------------------------------------
 
@@ -222,9 +230,10 @@ class Cannulator:
         limits = self.map.insertion_limits
         low, high = limits[0] - self.settings.insertion_tolerance, limits[1] + self.settings.insertion_tolerance
         turn = float(np.sum(self.model.max_bend))
-        if branch.take_off_angle > turn + math.radians(10.0):
+        if branch.take_off_angle > turn + self.settings.turn_margin:
             return (), (f'its take-off angle {math.degrees(branch.take_off_angle):.0f} deg is more than the '
-                        f'bends can turn ({math.degrees(turn):.0f} deg with both at their limits)')
+                        f'bends can turn ({math.degrees(turn):.0f} deg with both at their limits, and the '
+                        f'walls {math.degrees(self.settings.turn_margin):.0f} deg more)')
         # the straight tip at the stage's far end must get past the ostium
         ostium_height = self._ostium_height(branch)
         highest_tip = limits[1] + float(np.sum(self.model.lengths))
@@ -512,6 +521,9 @@ class Cannulator:
         if self._leave_step == 1:
             bend, _, _ = self._towards(q, insertion, e.slide_bend, insertion)
             if np.max(np.abs(e.slide_bend - q)) > s.bend_tolerance:
+                # the tip presses on the branch's wall as the proximal segment straightens: back it out first
+                if self._force > s.leave_force:
+                    return np.zeros_like(q), -s.slide_back_rate
                 return bend, 0.0
             self._leave_step = 2
         if abs(insertion - e.slide_from) > s.insertion_tolerance:
@@ -574,6 +586,7 @@ class Cannulator:
         self._dt = float(np.clip(time - self._time, 0.0, 0.1)) if self._time else 0.0
         self._time = time
         self._insertion = float(insertion)
+        self._force = float(wall_force) if wall_force is not None and math.isfinite(wall_force) else 0.0
         if not self.active or self.over_a_limit(time, wall_force) or not usable_sample(q, insertion, tip_pose):
             return zero
         pose = np.asarray(tip_pose, dtype=float)

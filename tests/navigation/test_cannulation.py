@@ -163,3 +163,25 @@ def test_a_goal_that_inherits_a_pressing_catheter_may_back_out_but_not_press_har
     cannulator.phase = Phase.AIM     # off the wall and on: the goal's own limit again
     cannulator.step(1.02, q, 0.0, np.eye(4), wall_force=1.1)
     assert cannulator.outcome is Outcome.WALL_FORCE_EXCEEDED
+
+
+
+def test_leaving_a_branch_a_tip_pressed_on_its_wall_backs_out_before_the_turn_is_undone():
+    """The last goal turned into the left renal; undoing that turn swings the tip onto the branch's wall:
+    above leave_force the stage backs out first (bends held), under it the turn is undone (stage held)."""
+    from catheter_navigation.cannulation import _EntryPath
+    settings = CannulationSettings()
+    model = _model()
+    cannulator = Cannulator(model, load_scene('aorta'), settings)
+    branch = cannulator.branches['left_renal']
+    cannulator._entry = _EntryPath(branch, np.zeros(model.n_dof), -0.04)
+    cannulator._entry.turn_from = 0.0
+    cannulator.begin(0.0, 'superior_mesenteric', max_wall_force=1.0)
+    turned = np.array([0.6, 0.0, 0.6, 0.0])    # rad: the turn the last goal left, its stage at turn_from
+    in_branch = branch.point(branch.ostium + 0.005)
+    pose = np.eye(4)
+    pose[:3, 3] = in_branch
+    bend, stage = cannulator.step(0.01, turned, 0.0, pose, wall_force=settings.leave_force + 0.1)
+    assert not np.any(bend) and stage == pytest.approx(-settings.slide_back_rate)
+    bend, stage = cannulator.step(0.02, turned, -0.0001, pose, wall_force=settings.leave_force - 0.1)
+    assert bend[0] < 0.0 and stage == 0.0

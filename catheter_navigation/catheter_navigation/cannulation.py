@@ -134,6 +134,8 @@ class CannulationSettings:
     slide_back_rate: float = 0.005     # m/s: along the wall the tip came by (at 10 mm/s its nose catches
                                        # the ostium's rim: 1.1 N in MuJoCo, against 0.4 N at 5 mm/s)
     pull_back_rate: float = 0.005      # m/s: from above, down the wall
+    approach_within: float = 0.008     # m from the ostium centre where a slide slows to approach_rate (m/s)
+    approach_rate: float = 0.005
     pull_back_wall_offset: float = -0.002  # m: pulled back, the lean presses the tip this far beyond the wall
     pull_back_lean_gain: float = 60.0  # rad/s per m: pulled back, the base's tilt changes fast
     catch_margin: float = -0.001       # m past the ostium where a pulled-back tip has caught in it
@@ -420,7 +422,11 @@ class Cannulator:
                 self._steer_lean(branch, tip)
             self._entry.slide_bend = slide_bend
             bend, _, _ = self._towards(q, insertion, slide_bend, insertion)
-            return bend, s.max_insertion_rate if upwards else -s.pull_back_rate
+            if not upwards:
+                return bend, -s.pull_back_rate
+            # near the ostium slower: at full speed the tip's nose strikes the ostium's rim
+            near = np.linalg.norm(tip - branch.point(branch.ostium)) < s.approach_within
+            return bend, s.approach_rate if near else s.max_insertion_rate
         if self.phase is P.TURN:
             if not self._in_branch(branch, tip) and branch_coordinates(branch, tip)[0] < branch.ostium:
                 self._fail(time, 'the tip fell out of the ostium while the proximal segment bent')

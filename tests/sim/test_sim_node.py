@@ -9,6 +9,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
@@ -193,6 +194,23 @@ def test_physics_backend_publishes_the_physical_shape_and_its_diagnostics(graph,
     physics = next(s for s in status.status if s.name == 'sim_node: physics')
     assert physics.level == DiagnosticStatus.OK
     assert 'real_time_factor' in {v.key for v in physics.values}
+
+
+def test_physics_backend_reports_the_tip_as_a_noisy_tracker_at_its_own_rate(graph, probe):
+    """tip_pose at 40 Hz from 100 Hz steps, with 1 mm of noise: never ahead of the tracker's grid, each
+    sample stamped at a step, and scattered about the straight tip of free space by about the noise."""
+    graph.start('sim_node', params={'backend': 'mujoco', 'rate': 100.0, 'tip_pose_rate': 40.0,
+                                    'tip_pose_noise': [0.001, 0.0], 'tip_pose_seed': 3})
+    tips = probe.collect('tip_pose', PoseStamped)
+    states = probe.collect('joint_states', JointState)
+    tips.wait_for(lambda m: len(tips.messages) >= 40, timeout=30.0, what='40 tip_pose samples')
+    stamps = [Time.from_msg(m.header.stamp).nanoseconds * 1e-9 for m in tips.messages]
+    # on the tracker's 25 ms grid: the k-th sample is taken at the first step at or after its tick
+    assert all(t - stamps[0] >= k * 0.025 - 1e-6 for k, t in enumerate(stamps))
+    step_stamps = {Time.from_msg(m.header.stamp).nanoseconds for m in states.messages}
+    assert {Time.from_msg(m.header.stamp).nanoseconds for m in tips.messages[5:30]} <= step_stamps
+    x = [m.pose.position.x for m in tips.messages]
+    assert 0.0005 < np.std(x) < 0.002
 
 
 def test_physics_backend_bends_the_catheter_against_the_aorta_wall(graph, probe):

@@ -24,7 +24,8 @@ racks and the stage then drive the physical catheter of
 ``catheter_sim.physics`` in the ``scene`` (the same values as task_node's;
 empty for free space), and sim_node also publishes, each step, ``tip_pose``
 (geometry_msgs/PoseStamped, catheter_base: the physical tip, as a tracker at
-the tip reports it), ``backbone`` (nav_msgs/Path, catheter_base: the
+the tip reports it: at ``tip_pose_rate``, with ``tip_pose_noise``, after
+``tip_pose_latency``; by default the true tip every step), ``backbone`` (nav_msgs/Path, catheter_base: the
 centreline, base to tip, a pose per link joint) and ``contact_state``
 (catheter_msgs/ContactState), and ``contact_markers`` (visualization_msgs)
 at ``marker_rate``. joint_states' effort is then the motor current the
@@ -63,6 +64,14 @@ from catheter_msgs.msg import ContactState
 from catheter_sim.handle.rack_dynamics import RackSimulator
 from catheter_sim.physics.messages import (BackboneMessages, contact_markers, contact_state_message,
                                            tip_pose_message)
+from catheter_sim.physics.tracker import Tracker
+
+def noise_pair(values):
+    """[position m, angle rad]: two finite values >= 0."""
+    if len(values) != 2 or not all(math.isfinite(v) and v >= 0.0 for v in values):
+        return 'expected [position m, angle rad], both finite and >= 0'
+    return None
+
 
 PARAMETERS = {
     'actuator_names': Param(list(DEFAULT_ACTUATORS), 'Names of the simulated racks, as in rack_command.',
@@ -102,6 +111,15 @@ PARAMETERS = {
     'link_length': Param(0.0, "mujoco: length of the catheter's rigid links, m (0: the physics file's).",
                          min=0.0, max=0.05),
     'marker_rate': Param(10.0, 'mujoco: contact_markers rate, Hz.', min=0.1, max=100.0),
+    # tip_pose as a tracker at the tip reports it (catheter_sim.physics.tracker); the defaults: the true tip
+    # every step. An NDI Aurora: rate 40, noise [0.00014, 0.0087] (0.14 mm, 0.5 deg).
+    'tip_pose_rate': Param(0.0, 'mujoco: tip_pose sample rate, Hz (0: every step).', min=0.0, max=1000.0),
+    'tip_pose_noise': Param([0.0, 0.0], 'mujoco: tip_pose noise, one standard deviation: [position m, '
+                            'angle rad].', check=noise_pair),
+    'tip_pose_latency': Param(0.0, 'mujoco: delay before a tip_pose sample is published, s (stamped when '
+                              'it was taken).', min=0.0, max=1.0),
+    'tip_pose_seed': Param(0, 'mujoco: seed of the tip_pose noise (the same seed, the same noise).',
+                           min=0, max=2 ** 31 - 1),
     'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
 }
 
@@ -159,6 +177,7 @@ class SimNode(Node):
         self.create_service(Trigger, 'clear_fault', self.on_clear_fault)
         if self.physics is not None:
             self.tip_pose = self.create_publisher(PoseStamped, 'tip_pose', STATE_QOS)
+            self.tracker = Tracker(p.tip_pose_rate, *p.tip_pose_noise, p.tip_pose_latency, p.tip_pose_seed)
             self.backbone = self.create_publisher(Path, 'backbone', STATE_QOS)
             self.backbone_messages = BackboneMessages()
             self.contact_state = self.create_publisher(ContactState, 'contact_state', STATE_QOS)
@@ -255,7 +274,7 @@ class SimNode(Node):
         dt = min(dt, 5.0 / self.params.rate) if dt > 0 else 0.0
         self.axes.step(dt)
         stamp = now.to_msg()
-        effort = self.axes.effort() if self.physics is None else self._step_physics(dt, stamp)
+        effort = self.axes.effort() if self.physics is None else self._step_physics(dt, now, stamp)
         message = JointState()
         message.header.stamp = stamp
         message.name = self.names
@@ -264,7 +283,7 @@ class SimNode(Node):
         message.effort = effort.tolist()
         self.joint_states.publish(message)
 
-    def _step_physics(self, dt, stamp):
+    def _step_physics(self, dt, now, stamp):
         """Step the physical catheter to the axes' positions, publish its shape; the axes' currents."""
         count = len(self.rack_names)
         position = self.axes.position
@@ -282,7 +301,8 @@ class SimNode(Node):
             self.get_logger().warning(f'physics: a step was recovered: {sample.recovery}',
                                       throttle_duration_sec=2.0)
         self.sample = sample
-        self.tip_pose.publish(tip_pose_message(sample.tip_pose, stamp))
+        for taken, pose in self.tracker.update(now.nanoseconds * 1e-9, sample.tip_pose, stamp):
+            self.tip_pose.publish(tip_pose_message(pose, taken))
         self.backbone.publish(self.backbone_messages.update(sample.backbone_points, sample.backbone_frames, stamp))
         self.contact_state.publish(contact_state_message(sample.contacts, stamp))
         currents = self.physics.rack_currents(sample.rack_forces)

@@ -25,10 +25,11 @@ An attempt, in phases (:class:`Phase`):
    the pull-back; while the turn is undone, a wall force over
    ``leave_force`` backs the stage out first: straightening, the proximal
    segment swings the tip onto the branch's wall), then straighten in the
-   parent's lumen and move the stage to the attempt's start. On the way the proximal segment leans the tip onto
-   the parent's axis: a catheter up an iliac rests on the far wall, and its
-   tip, moved along that wall, drops into the branches there. A slide whose
-   tip never dropped in straightens where it is.
+   parent's lumen and move the stage to the attempt's start. On the way the
+   proximal segment leans the tip onto the parent's axis: a catheter up an
+   iliac rests on the far wall, and its tip, moved along that wall, drops
+   into the branches there. A slide whose tip never dropped in straightens
+   where it is.
 2. ``AIM``: bend the distal segment towards the branch's azimuth and lean
    the proximal one until the tip lies on the parent's wall there (closed
    loop on the tip's position across the lumen).

@@ -37,10 +37,11 @@ def wall_depths(scene, points, clearance=0.0):
     """How far (m) each point ((N, 3) m, catheter_base) is outside every lumen.
 
     0 inside some vessel's or branch's lumen, beyond a vessel's end planes
-    or in the 45 deg cone past a branch's far end (no wall stands there), or outside every tube's
-    axial extent (open space); else the distance beyond the nearest tube's
-    lumen surface. ``clearance`` (m) narrows every lumen by that much: with
-    the catheter's radius, the depths of its surface around centreline points.
+    or in the 45 deg cone past a branch's far end (no wall stands there), or
+    outside every tube's axial extent (open space); else the distance beyond
+    the nearest tube's lumen surface. ``clearance`` (m) narrows every lumen
+    by that much: with the catheter's radius, the depths of its surface
+    around centreline points.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     depth = np.full(len(points), np.inf)

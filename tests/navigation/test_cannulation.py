@@ -9,7 +9,7 @@ from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
 from catheter_msgs.action import Cannulate
 from catheter_navigation.cannulation import (Attempt, CannulationSettings, Cannulator, Outcome, Phase,
-                                             Strategy)
+                                             Strategy, _EntryPath)
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
 from catheter_sim.evaluation.offline import OfflineLoop, run_goal
 from catheter_sim.physics.properties import load_properties
@@ -165,11 +165,9 @@ def test_a_goal_that_inherits_a_pressing_catheter_may_back_out_but_not_press_har
     assert cannulator.outcome is Outcome.WALL_FORCE_EXCEEDED
 
 
-
 def test_leaving_a_branch_a_tip_pressed_on_its_wall_backs_out_before_the_turn_is_undone():
     """The last goal turned into the left renal; undoing that turn swings the tip onto the branch's wall:
     above leave_force the stage backs out first (bends held), under it the turn is undone (stage held)."""
-    from catheter_navigation.cannulation import _EntryPath
     settings = CannulationSettings()
     model = _model()
     cannulator = Cannulator(model, load_scene('aorta'), settings)

@@ -25,8 +25,9 @@ racks and the stage then drive the physical catheter of
 empty for free space), and sim_node also publishes, each step, ``tip_pose``
 (geometry_msgs/PoseStamped, catheter_base: the physical tip, as a tracker at
 the tip reports it: at ``tip_pose_rate``, with ``tip_pose_noise``, after
-``tip_pose_latency``; by default the true tip every step), ``backbone`` (nav_msgs/Path, catheter_base: the
-centreline, base to tip, a pose per link joint) and ``contact_state``
+``tip_pose_latency``; by default the true tip every step), ``backbone``
+(nav_msgs/Path, catheter_base: the centreline, base to tip, a pose per link
+joint) and ``contact_state``
 (catheter_msgs/ContactState), and ``contact_markers`` (visualization_msgs)
 at ``marker_rate``. joint_states' effort is then the motor current the
 tendons' pull demands through the pinion, saturating at the physics file's
@@ -65,6 +66,7 @@ from catheter_sim.handle.rack_dynamics import RackSimulator
 from catheter_sim.physics.messages import (BackboneMessages, contact_markers, contact_state_message,
                                            tip_pose_message)
 from catheter_sim.physics.tracker import Tracker
+
 
 def noise_pair(values):
     """[position m, angle rad]: two finite values >= 0."""

@@ -57,7 +57,7 @@ class Tracker:
         """The samples (stamp, 4x4 pose) to report at ``time`` s, oldest first, given the true tip pose
         now; a sample's stamp is the ``stamp`` given when it was taken (None: its time). Time going back
         (a looped bag, a reset clock) starts the tracker afresh."""
-        if self._next_sample is not None and time < self._next_sample - max(self.period, 0.0) - 1e-9:
+        if self._next_sample is not None and time < self._next_sample - self.period - 1e-9:
             self._next_sample, self._in_flight = None, collections.deque()
         if self._next_sample is None or time >= self._next_sample - 1e-9:
             self._in_flight.append((time, time if stamp is None else stamp, self._noisy(true_pose)))

@@ -3,56 +3,73 @@
 import time
 
 from geometry_msgs.msg import TwistStamped
-from rclpy.duration import Duration
 
-# s of zeros before motion, at least: kinematics_node re-arms on one of them.
-ARMING_SECONDS = 0.1
-STALL = 0.15           # s between two commands past which kinematics_node may have timed out (0.2 s)
+from catheter_msgs.msg import CatheterState
+
+COMMAND_TIMEOUT = 0.2  # s, kinematics_node's default
+FOLLOWING = (CatheterState.MODE_BEND, CatheterState.MODE_TIP)
 
 
-def drive(probe, publisher, make_message, seconds, period=0.05):
+def drive(probe, publisher, make_message, seconds, period=0.05, arm=True):
     """Publish a freshly stamped command every ``period`` s for ``seconds``; returns the last stamp.
 
     Zeros go first, as a teleop's deadman press sends them: kinematics_node ignores
-    motion after start or a timeout until a zero arrives. For at least ARMING_SECONDS,
-    and until one of them is acknowledged: on a loaded machine the subscription may
-    take samples a while after this publisher matched it.
+    motion after start or a timeout until a zero arrives. They go on until
+    catheter_state shows a zero in force (see ``_press``); a state in hold while
+    motion goes out means kinematics_node timed out (it or this process stalled
+    on a loaded machine) and is waiting for a fresh press, so the zeros go again.
+    ``arm=False`` sends no zeros: for commands kinematics_node refuses anyway.
+    """
+    states = _catheter_states(probe)
+    armed_at = _press(probe, publisher, make_message, states) if arm else None
+    last = None
+    for _ in range(round(seconds / period)):
+        latest = states.latest
+        if arm and latest is not None and latest.mode == CatheterState.MODE_HOLD \
+                and seconds_of(latest.header.stamp) > armed_at:
+            armed_at = _press(probe, publisher, make_message, states)
+        message = make_message()
+        message.header.stamp = probe.node.get_clock().now().to_msg()
+        publisher.publish(message)
+        last = seconds_of(message.header.stamp)
+        probe.spin_for(period)
+    return last
+
+
+def _press(probe, publisher, make_message, states, period=0.05):
+    """Zeros until kinematics_node has one in force; returns when the first zero went out (s).
+
+    An acknowledged zero is not yet a zero taken: the subscription keeps one
+    sample, and motion published before kinematics_node's executor took the
+    zero replaces it. A catheter_state stamped a command timeout after the
+    first zero, in a following mode, can only follow one of these zeros.
     """
     zero = make_message()
     if isinstance(zero, TwistStamped):
         zero.twist.linear.x = zero.twist.linear.y = zero.twist.linear.z = 0.0
     else:
         zero.u_rate, zero.v_rate, zero.insertion_rate = [0.0] * len(zero.u_rate), [0.0] * len(zero.v_rate), 0.0
-    armed_at = time.monotonic() + ARMING_SECONDS
-    heard = False
+    started = seconds_of(probe.node.get_clock().now().to_msg())
 
-    def armed():
-        nonlocal heard
-        if heard and time.monotonic() >= armed_at:
+    def in_force():
+        latest = states.latest
+        if latest is not None and latest.mode in FOLLOWING \
+                and seconds_of(latest.header.stamp) >= started + COMMAND_TIMEOUT:
             return True
-        matched = publisher.get_subscription_count() > 0
         zero.header.stamp = probe.node.get_clock().now().to_msg()
         publisher.publish(zero)
         probe.spin_for(period)
-        heard = matched and publisher.wait_for_all_acked(Duration(seconds=0))
         return False
 
-    probe.wait_until(armed, 20.0, 'a zero acknowledged by kinematics_node')
-    last = None
-    published = time.monotonic()
-    for _ in range(round(seconds / period)):
-        if time.monotonic() - published > STALL:
-            # this process stalled past kinematics_node's command timeout (a loaded machine): it
-            # holds and ignores motion until a fresh zero, as after a deadman release; press again
-            zero.header.stamp = probe.node.get_clock().now().to_msg()
-            publisher.publish(zero)
-        message = make_message()
-        message.header.stamp = probe.node.get_clock().now().to_msg()
-        publisher.publish(message)
-        published = time.monotonic()
-        last = seconds_of(message.header.stamp)
-        probe.spin_for(period)
-    return last
+    probe.wait_until(in_force, 20.0, 'a zero in force in kinematics_node (catheter_state)')
+    return started
+
+
+def _catheter_states(probe):
+    """The probe's catheter_state collector, created on first use."""
+    if not hasattr(probe, 'driving_states'):
+        probe.driving_states = probe.collect('catheter_state', CatheterState)
+    return probe.driving_states
 
 
 def seconds_of(stamp):

@@ -134,12 +134,18 @@ def test_bad_commands_are_refused_and_the_racks_hold(graph, probe):
             lambda m: any(s.level == DiagnosticStatus.WARN and reason in s.message for s in m.status),
             timeout=5.0, what=f'a WARN diagnostic saying {reason!r}')
 
-    drive(probe, tip, _tip_velocity(0.001, frame='map'), seconds=0.2)
+    def armed_then(publisher, still, bad):
+        # a deadman press first (a valid zero in force), so only the refusal keeps the racks still
+        drive(probe, publisher, still, seconds=0.05)
+        drive(probe, publisher, bad, seconds=0.2, arm=False)
+
+    armed_then(tip, _tip_velocity(0.0), _tip_velocity(0.001, frame='map'))
     refused("frame 'map'")
-    drive(probe, tip, _tip_velocity(math.nan), seconds=0.2)
-    drive(probe, bend, lambda: BendVelocity(u_rate=[0.1], v_rate=[0.1]), seconds=0.2)
+    armed_then(tip, _tip_velocity(0.0), _tip_velocity(math.nan))
+    armed_then(bend, lambda: BendVelocity(u_rate=[0.0, 0.0], v_rate=[0.0, 0.0]),
+               lambda: BendVelocity(u_rate=[0.1], v_rate=[0.1]))
     refused('1 u_rate and 1 v_rate values for 2 segments')
-    drive(probe, tip, _tip_velocity(5.0), seconds=0.2)
+    armed_then(tip, _tip_velocity(0.0), _tip_velocity(5.0))
     probe.spin_for(0.3)
     assert all(np.all(_positions(m) == 0.0) for m in commands.messages)
     output = graph.processes[-1].output()

@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'kinematics_node = catheter_kinematics.kinematics_node:main',
+            'calibrate_transmission = catheter_kinematics.calibrate_transmission:main',
         ],
     },
 )

@@ -383,9 +383,15 @@ def tendon_matrix(robot: RobotDescription) -> np.ndarray:
     frame (no torsion: a tip frame keeps its base frame's angles) and at that
     segment's pitch radius ``r_k``. Bending segment k by ``(u_k, v_k)``
     shortens it by ``r_k (u_k cos alpha + v_k sin alpha)``; the rack moves that
-    much times ``direction / gain``. The blocks for k < j are the coupling:
-    the distal racks follow a proximal bend so that the distal segment keeps
-    its shape.
+    much times ``direction``, divided by ``gain`` for its own segment (the
+    stretch under the pull that bends it). The blocks for k < j are the
+    coupling: the distal racks follow a proximal bend so that the distal
+    segment keeps its shape.
+
+    A segment's ``carryover`` c_k is the share of the distal bends it takes
+    on by itself: its pairs hold ``b_k - c_k sum_j>k R_kj b_j`` (R_kj turns
+    segment j's bending vector into segment k's frame), the rest is the
+    distal tendons' pull.
     """
     n = robot.n_segments
     cumulative = np.cumsum([s.offset for s in robot.segments])
@@ -397,7 +403,15 @@ def tendon_matrix(robot: RobotDescription) -> np.ndarray:
             r = robot.segments[k].pitch_radius
             M[i, 2 * k] = r * np.cos(alpha)
             M[i, 2 * k + 1] = r * np.sin(alpha)
-        M[i] *= act.direction / act.gain
+        M[i] *= act.direction
+        M[i, 2 * j:2 * j + 2] /= act.gain
+    held = np.eye(2 * n)   # configuration -> what each segment's own pairs hold
+    for k, segment in enumerate(robot.segments):
+        for j in range(k + 1, n):
+            turn = cumulative[j] - cumulative[k]
+            c, s = np.cos(turn), np.sin(turn)
+            held[2 * k:2 * k + 2, 2 * j:2 * j + 2] = -segment.carryover * np.array([[c, -s], [s, c]])
+    M = M @ held
     # cos(pi/2) is 6e-17, not 0: keep a rack exactly still when q is
     # exactly in its neutral direction
     M[np.abs(M) < 1e-15 * np.max(np.abs(M))] = 0.0

@@ -49,6 +49,12 @@ class Segment:
         Distance of the tendon channels from the backbone in this segment, m.
     max_bend : float
         Bend angle limit theta_max in rad, 0 < theta_max < pi.
+    carryover : float
+        The share of the distal segments' bend (turned into this segment's
+        frame) that this segment takes on by itself, 0 <= carryover < 1: the
+        distal tendons' pull bends the segments they pass through unless the
+        tendons there are stiff. 0 for an ideal catheter and for the distal
+        segment, which nothing passes through.
     """
 
     name: str
@@ -56,6 +62,7 @@ class Segment:
     offset: float
     pitch_radius: float
     max_bend: float
+    carryover: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -76,8 +83,10 @@ class Actuator:
         -1 if it pulls the one at ``angle + pi`` (a unit mounted the other
         way round).
     gain : float
-        Transmission gain: tendon shortening per rack displacement (1 for an
-        ideal, inextensible tendon; below 1 when the tendon stretches).
+        Transmission gain: the share of a rack's displacement that bends its
+        own segment (1 for an ideal, inextensible tendon; below 1 when the
+        tendon stretches under the pull that bends it). The tendon's path
+        through the proximal segments is geometry and follows at 1.
     backlash : float
         Dead band of the pair in m of rack travel (slack taken up when the
         rack reverses); 0 disables the compensation.
@@ -140,6 +149,7 @@ DEFAULTS: dict[str, Any] = {
     'segment_offsets': [0.0, math.radians(45.0)],
     'pitch_radii': [0.00078, 0.00078],
     'bend_limits': [math.radians(38.0), math.radians(36.0)],
+    'bend_carryover': 0.0,          # every segment (a list: one per segment)
     'actuator_names': list(DEFAULT_ACTUATORS),
     'actuator_segments': [1, 1, 2, 2],
     'actuator_angles': [0.0, math.pi / 2, 0.0, math.pi / 2],
@@ -150,7 +160,7 @@ DEFAULTS: dict[str, Any] = {
     'rack_speed_limit': [0.001, 0.001, 0.001, 0.001],
 }
 
-_SEGMENT_FIELDS = ('segment_lengths', 'segment_offsets', 'pitch_radii', 'bend_limits')
+_SEGMENT_FIELDS = ('segment_lengths', 'segment_offsets', 'pitch_radii', 'bend_limits', 'bend_carryover')
 _ACTUATOR_FIELDS = (
     'actuator_segments', 'actuator_angles', 'actuator_directions',
     'transmission_gains', 'backlash', 'rack_travel', 'rack_speed_limit',
@@ -185,7 +195,7 @@ def from_dict(values: Mapping[str, Any]) -> RobotDescription:
 
     segments = tuple(
         Segment(f'segment_{i + 1}', seg['segment_lengths'][i], seg['segment_offsets'][i],
-                seg['pitch_radii'][i], seg['bend_limits'][i])
+                seg['pitch_radii'][i], seg['bend_limits'][i], seg['bend_carryover'][i])
         for i in range(n_seg))
     actuators = []
     for i, name in enumerate(names):
@@ -228,6 +238,9 @@ def _validate(robot: RobotDescription) -> None:
         _check(s.pitch_radius > 0, f'pitch_radii[{i}]: {s.pitch_radius} m must be > 0')
         _check(0 < s.max_bend < math.pi,
                f'bend_limits[{i}]: {s.max_bend} rad must be in (0, pi)')
+        _check(0 <= s.carryover < 1, f'bend_carryover[{i}]: {s.carryover} must be in [0, 1)')
+    _check(robot.segments[-1].carryover == 0,
+           f'bend_carryover[{len(robot.segments) - 1}]: the distal segment carries no bend over, must be 0')
     names = robot.actuator_names
     _check(len(set(names)) == len(names), f'actuator_names: duplicate names in {list(names)}')
     for i, a in enumerate(robot.actuators):

@@ -14,12 +14,14 @@ kinematics_node:
     pitch_radii: [0.00078, 0.00078]
     # 38 deg and 36 deg (paper).
     bend_limits: [0.6632251157578452, 0.6283185307179586]
+    # calibrate: share of the distal bend each segment takes on (the distal one: 0)
+    bend_carryover: [0.0, 0.0]
     actuator_names: [rack_1, rack_2, rack_3, rack_4]
     actuator_segments: [1, 1, 2, 2]          # 1-based segment where the pair ends
     # first tendon of each pair at 0 / 90 deg of its segment's frame
     actuator_angles: [0.0, 1.5707963267948966, 0.0, 1.5707963267948966]
     actuator_directions: [1, 1, 1, 1]        # +1: positive rack pulls the first tendon
-    transmission_gains: [1.0, 1.0, 1.0, 1.0] # calibrate: tendon shortening per rack motion
+    transmission_gains: [1.0, 1.0, 1.0, 1.0] # calibrate: share of rack motion that bends its segment
     backlash: [0.0, 0.0, 0.0, 0.0]           # m of rack travel; calibrate per pair
     rack_travel: [0.03, 0.03, 0.03, 0.03]    # +/-30 mm: the 6 cm rack travel (paper)
     # Our choice: 1 mm/s, about 1.3 rad/s of bend at 0.78 mm pitch radius.

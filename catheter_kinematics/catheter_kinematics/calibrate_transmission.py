@@ -1,0 +1,364 @@
+"""calibrate_transmission: fit transmission_gains, backlash and bend_carryover from a tracker.
+
+    ros2 run catheter_kinematics calibrate_transmission --output handle.yaml
+    ros2 run catheter_kinematics calibrate_transmission --from-bag BAG --params-file kinematics.yaml \\
+        --output handle.yaml
+
+Live (the default), on a running graph (driver_node or sim_node, kinematics_node and a
+``tip_pose`` source, geometry_msgs/PoseStamped in catheter_base): it reads kinematics_node's
+robot description from its parameters, then drives a seeded sweep of configurations inside
+``--extent`` of the bend limits through kinematics_node's bend mode (``bend_velocity``: every
+limit holds, and kinematics_node stays the one writer of ``rack_command``), holding each for
+``--hold`` s, and ends straight. From a bag (``--from-bag``), it reads ``rack_command`` and
+``tip_pose`` of a recorded sweep (this tool's, or any with still holds) and the description
+from ``--params-file`` (as kinematics_node was started; the defaults without one).
+
+Either way it fits the transmission (``calibration.py``), prints the held-out tip error before
+and after, and writes ``--output`` (a kinematics_node parameter file to pass after
+kinematics.yaml). Exit code 2, saying why and writing nothing: no tip_pose, too few or too
+noisy holds, a fit that does not beat the present parameters.
+"""
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.srv import GetParameters
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from sensor_msgs.msg import JointState
+
+from catheter_common.entry import run
+from catheter_common.qos import COMMAND_QOS, STATE_QOS
+from catheter_kinematics import calibration
+from catheter_kinematics.model import CatheterModel, pose_from_quaternion
+from catheter_kinematics.robot import from_dict
+from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
+from catheter_msgs.msg import BendVelocity, CatheterState
+
+PERIOD = 0.02            # s between two bend_velocity commands
+APPROACH_GAIN = 2.0      # 1/s: rate per rad still to go
+ARRIVED = 0.003          # rad of each bend from the target: arrived
+FOLLOWING = (CatheterState.MODE_BEND, CatheterState.MODE_TIP)
+
+
+def parse_options(argv):
+    parser = argparse.ArgumentParser(prog='calibrate_transmission', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--output', type=Path, help='the kinematics_node parameter file to write')
+    parser.add_argument('--from-bag', type=Path, help='fit a recorded sweep instead of driving one')
+    parser.add_argument('--params-file', type=Path, action='append', default=[],
+                        help='--from-bag: the parameter files kinematics_node ran with, in order')
+    parser.add_argument('--count', type=int, default=40, help='configurations of the sweep (40)')
+    parser.add_argument('--hold', type=float, default=1.2, help='s of each hold (1.2)')
+    parser.add_argument('--settle', type=float, default=0.6, help='s of a hold before the tip counts (0.6)')
+    parser.add_argument('--extent', type=float, default=0.9, help='share of the bend limits swept (0.9)')
+    parser.add_argument('--rate', type=float, default=0.3, help='largest bend rate of the sweep, rad/s (0.3)')
+    parser.add_argument('--seed', type=int, default=0, help='seed of the sweep (0)')
+    parser.add_argument('--held-out', type=float, default=0.25, help='share of holds kept out of the fit')
+    parser.add_argument('--max-noise', type=float, default=1.0,
+                        help="largest median spread of tip_pose within a hold, mm (1.0)")
+    parser.add_argument('--timeout', type=float, default=20.0,
+                        help="s to wait for kinematics_node's parameters and the first tip_pose (20)")
+    parser.add_argument('--kinematics-node', default='kinematics_node', help="kinematics_node's name")
+    parser.add_argument('--domain-id', type=int, help='ROS domain, as ROS_DOMAIN_ID')
+    options = parser.parse_args(argv)
+    problems = [(options.count >= 8, '--count: at least 8 configurations'),
+                (options.hold > options.settle > 0, '--hold must be longer than --settle, both > 0'),
+                (0 < options.extent <= 1, '--extent: in (0, 1]'),
+                (0 < options.rate <= 5, '--rate: in (0, 5] rad/s'),
+                (0 < options.held_out < 1, '--held-out: in (0, 1)')]
+    for ok, problem in problems:
+        if not ok:
+            parser.error(problem)
+    return options
+
+
+def sweep_targets(model, count, extent, seed):
+    """``count`` seeded configurations, each segment's bend uniform in ``extent`` of its limit's disc."""
+    rng = np.random.default_rng(seed)
+    targets = []
+    for _ in range(count):
+        theta = extent * model.max_bend * np.sqrt(rng.uniform(0.0, 1.0, model.n_segments))
+        phi = rng.uniform(-math.pi, math.pi, model.n_segments)
+        targets.append(np.column_stack([theta * np.cos(phi), theta * np.sin(phi)]).ravel())
+    return targets
+
+
+def report(result, out=sys.stdout):
+    b, a = result.before, result.after
+    print(f'{result.fit_samples + result.held_out_samples} holds: {result.fit_samples} fitted, '
+          f'{result.held_out_samples} held out; tracker spread within a hold {result.noise * 1e3:.3f} mm', file=out)
+    print('held-out tip error   position max / RMS mm   heading max / RMS deg', file=out)
+    for name, e in (('before', b), ('after', a)):
+        print(f'  {name:7s}            {e.position_max * 1e3:7.2f} / {e.position_rms * 1e3:6.2f}'
+              f'          {math.degrees(e.heading_max):6.2f} / {math.degrees(e.heading_rms):5.2f}', file=out)
+    v = result.values
+    print(f"transmission_gains {[round(float(g), 4) for g in v['transmission_gains']]}; "
+          f"backlash {[round(float(x) * 1e3, 3) for x in v['backlash']]} mm "
+          f"(fitted: {['yes' if f else 'no, kept' for f in result.backlash_fitted]}); "
+          f"bend_carryover {[round(float(c), 4) for c in v['bend_carryover']]}", file=out)
+
+
+def finish(robot_values, recorded, options, source):
+    """Fit, print and write; the exit code."""
+    try:
+        robot = from_dict(robot_values)
+        result = calibration.calibrate(robot, recorded, held_out=options.held_out,
+                                       max_noise=options.max_noise * 1e-3)
+    except (calibration.CalibrationRefused, ValueError) as exc:
+        print(f'calibrate_transmission: no calibration: {exc}', file=sys.stderr, flush=True)
+        return 2
+    report(result)
+    if options.output is not None:
+        options.output.write_text(calibration.parameter_file(result, source=source))
+        print(f'wrote {options.output}: pass it after kinematics.yaml', flush=True)
+    return 0
+
+
+# -- from a bag ---------------------------------------------------------------
+
+def robot_from_files(files):
+    """The description in kinematics_node's parameter files (later files win), defaults elsewhere."""
+    values = {}
+    for path in files:
+        content = yaml.safe_load(Path(path).read_text()) or {}
+        for section in content.values():
+            parameters = (section or {}).get('ros__parameters', {}) if isinstance(section, dict) else {}
+            values.update({k: v for k, v in parameters.items() if k in ROBOT_PARAMETERS})
+    return values
+
+
+def recording_from_bag(path, robot_values):
+    """(rack times, racks, pose times, poses) of a bag's rack_command and tip_pose (header stamps, s)."""
+    from rclpy.serialization import deserialize_message
+    from rosbags.rosbag2 import Reader
+
+    names = list(robot_values.get('actuator_names', ROBOT_PARAMETERS['actuator_names'].default))
+    rack_times, racks, pose_times, poses = [], [], [], []
+    with Reader(path) as reader:
+        wanted = [c for c in reader.connections if c.topic.lstrip('/').split('/')[-1] in ('rack_command', 'tip_pose')]
+        for connection, _, payload in reader.messages(connections=wanted):
+            if connection.topic.endswith('rack_command'):
+                message = deserialize_message(bytes(payload), JointState)
+                row = _rack_row(message, names)
+                if row is not None:
+                    rack_times.append(_seconds(message.header.stamp))
+                    racks.append(row)
+            else:
+                message = deserialize_message(bytes(payload), PoseStamped)
+                pose = _pose_matrix(message)
+                if pose is not None:
+                    pose_times.append(_seconds(message.header.stamp))
+                    poses.append(pose)
+    return rack_times, racks, pose_times, poses
+
+
+def _rack_row(message, names):
+    """The racks in actuator order, then the stage if one more joint is named; None if a rack is missing."""
+    positions = dict(zip(message.name, message.position))
+    if not all(n in positions for n in names):
+        return None
+    extra = [n for n in message.name if n not in names]
+    return [positions[n] for n in names] + ([positions[extra[0]]] if len(extra) == 1 else [])
+
+
+def _pose_matrix(message):
+    p, o = message.pose.position, message.pose.orientation
+    try:
+        return pose_from_quaternion((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
+    except ValueError:
+        return None   # not finite, or no rotation: a tracker's dropout
+
+
+def _seconds(stamp):
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+# -- live ---------------------------------------------------------------------
+
+class TransmissionSweep(Node):
+    """Drives the sweep through kinematics_node's bend mode and records rack_command and tip_pose.
+
+    A timer steps one phase at a time: parameters, the first tip_pose, a
+    deadman press (zeros until catheter_state shows one in force), then per
+    target a move and a hold, and at the end back to straight. ``exit_code``
+    ends the process (``catheter_common.entry.run``).
+    """
+
+    def __init__(self, options):
+        super().__init__('calibrate_transmission')
+        self.options = options
+        self.exit_code = None
+        self.robot_values = None
+        self.model = None
+        self.rack_times, self.racks, self.pose_times, self.poses = [], [], [], []
+        self.state = None
+        self.command = self.create_publisher(BendVelocity, 'bend_velocity', COMMAND_QOS)
+        self.create_subscription(JointState, 'rack_command', self._on_rack_command, COMMAND_QOS)
+        self.create_subscription(PoseStamped, 'tip_pose', self._on_tip_pose, STATE_QOS)
+        self.create_subscription(CatheterState, 'catheter_state', self._on_state, STATE_QOS)
+        self.parameters = self.create_client(GetParameters, f'{options.kinematics_node}/get_parameters')
+        self.pending = None
+        self.started = self._now()
+        self.phase, self.phase_started = 'parameters', self.started
+        self.targets, self.index, self.target = [], 0, None
+        self.timer = self.create_timer(PERIOD, self._tick)
+
+    def _now(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_rack_command(self, message):
+        if self.robot_values is not None:
+            row = _rack_row(message, self.robot_values['actuator_names'])
+            if row is not None:
+                self.rack_times.append(_seconds(message.header.stamp))
+                self.racks.append(row)
+
+    def _on_tip_pose(self, message):
+        pose = _pose_matrix(message)
+        if pose is not None:
+            self.pose_times.append(_seconds(message.header.stamp))
+            self.poses.append(pose)
+
+    def _on_state(self, message):
+        self.state = message
+
+    def _fail(self, why):
+        self.get_logger().error(f'no calibration: {why}')
+        self.exit_code = 2
+
+    def _send(self, rates=None):
+        n = self.model.n_segments if self.model is not None else 0
+        rates = np.zeros(2 * n) if rates is None else rates
+        message = BendVelocity(u_rate=[float(x) for x in rates[0::2]], v_rate=[float(x) for x in rates[1::2]],
+                               insertion_rate=0.0)
+        message.header.stamp = self.get_clock().now().to_msg()
+        self.command.publish(message)
+
+    def _enter(self, phase):
+        self.phase, self.phase_started = phase, self._now()
+
+    def _commanded(self):
+        if self.state is None or len(self.state.commanded) != self.model.n_segments:
+            return None
+        return np.array([[s.u, s.v] for s in self.state.commanded]).ravel()
+
+    def _tick(self):
+        if self.exit_code is not None:
+            return
+        now = self._now()
+        waited = now - self.phase_started
+        getattr(self, f'_phase_{self.phase}')(now, waited)
+
+    def _phase_parameters(self, now, waited):
+        if self.pending is None and self.parameters.service_is_ready():
+            names = list(ROBOT_PARAMETERS) + ['command_timeout', 'max_bend_rate']
+            self.pending = (names, self.parameters.call_async(GetParameters.Request(names=names)))
+        if self.pending is not None and self.pending[1].done():
+            names, future = self.pending
+            values = dict(zip(names, (parameter_value_to_python(v) for v in future.result().values)))
+            self.command_timeout = float(values.pop('command_timeout'))
+            self.max_rate = min(self.options.rate, 0.9 * float(values.pop('max_bend_rate')))
+            self.robot_values = {k: list(v) for k, v in values.items()}   # every robot field is a list
+            self.model = CatheterModel(from_dict(self.robot_values))
+            self.targets = sweep_targets(self.model, self.options.count, self.options.extent, self.options.seed)
+            self.get_logger().info(f'{self.options.kinematics_node}: {self.model.n_segments} segments, '
+                                   f'{len(self.robot_values["actuator_names"])} racks; waiting for tip_pose')
+            self._enter('tip')
+        elif waited > self.options.timeout:
+            self._fail(f"no answer from {self.options.kinematics_node}'s parameters within "
+                       f'{self.options.timeout:g} s: is kinematics_node running?')
+
+    def _phase_tip(self, now, waited):
+        if self.poses and self._commanded() is not None:
+            self.get_logger().info(f'tip_pose arrives; sweeping {len(self.targets)} configurations '
+                                   f'({self.options.extent:g} of the bend limits, {self.options.hold:g} s holds)')
+            self._enter('press')
+        elif waited > self.options.timeout:
+            self._fail(f'no tip_pose within {self.options.timeout:g} s: start the tracker (or sim_node '
+                       'with backend mujoco)' if not self.poses else 'no catheter_state from kinematics_node')
+
+    def _phase_press(self, now, waited):
+        """Zeros until one is in force: a catheter_state a command timeout later, in a following mode."""
+        state = self.state
+        if (state is not None and state.mode in FOLLOWING
+                and _seconds(state.header.stamp) >= self.phase_started + self.command_timeout):
+            self.target = self.targets[self.index] if self.index < len(self.targets) else np.zeros(self.model.n_dof)
+            self._enter('move')
+        elif waited > self.options.timeout:
+            self._fail(f'kinematics_node does not follow bend_velocity (mode {state.mode if state else None})')
+        else:
+            self._send()
+
+    def _disarmed(self):
+        state = self.state
+        return (state is not None and state.mode == CatheterState.MODE_HOLD
+                and _seconds(state.header.stamp) > self.phase_started + self.command_timeout)
+
+    def _phase_move(self, now, waited):
+        if self._disarmed():   # kinematics_node timed out (a stall): press again
+            self._enter('press')
+            return
+        q = self._commanded()
+        error = self.target - q
+        if np.max(np.abs(error)) < ARRIVED or waited > 4.0 + np.max(np.abs(error)) / self.max_rate:
+            self._send()
+            self._enter('hold')
+            return
+        rates = APPROACH_GAIN * error
+        largest = float(np.max(np.abs(rates)))
+        self._send(rates * min(1.0, self.max_rate / largest))
+
+    def _phase_hold(self, now, waited):
+        if waited < self.options.hold:
+            self._send()
+            return
+        self.index += 1
+        if self.index < len(self.targets):
+            self.target = self.targets[self.index]
+            self._enter('move')
+        elif self.index == len(self.targets):   # then back to straight
+            self.target = np.zeros(self.model.n_dof)
+            self._enter('move')
+        else:
+            self._send()
+            self.exit_code = self._fit()
+
+    def _fit(self):
+        recorded = calibration.holds(self.rack_times, self.racks, self.pose_times, self.poses,
+                                     len(self.robot_values['actuator_names']), settle=self.options.settle)
+        return finish(self.robot_values, recorded, self.options, f'live sweep of {len(self.targets)} holds')
+
+
+def main(args=None):
+    argv = list(sys.argv if args is None else args)
+    ros_start = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
+    options = parse_options(argv[1:ros_start])
+    if options.from_bag is not None:
+        robot_values = robot_from_files(options.params_file)
+        try:
+            recording = recording_from_bag(options.from_bag, robot_values)
+        except Exception as exc:  # rosbags raises its own error types per storage
+            print(f'calibrate_transmission: cannot read {options.from_bag}: {exc}', file=sys.stderr)
+            return 2
+        n = len(robot_values.get('actuator_names', ROBOT_PARAMETERS['actuator_names'].default))
+        recorded = calibration.holds(*recording, n, settle=options.settle)
+        if not recording[2]:
+            print(f'calibrate_transmission: no calibration: no tip_pose in {options.from_bag}', file=sys.stderr)
+            return 2
+        return finish(robot_values, recorded, options, f'{options.from_bag.name}')
+    ros = argv[:1] + (['--domain-id', str(options.domain_id)] if options.domain_id is not None else []) \
+        + argv[ros_start:]
+
+    def CalibrateTransmission():  # noqa: N802 - named for run()'s error line
+        return TransmissionSweep(options)
+
+    return run(CalibrateTransmission, ros)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,385 @@
+"""Transmission calibration from a tracker: holds of the racks, the tip they put, a fit (no rclpy).
+
+A *hold* is a stretch where kinematics_node's rack_command stays still; once
+the catheter has settled, the tracker's tip_pose over the rest of the hold is
+averaged into one :class:`Sample`: the commanded racks, the side each rack
+last came from, the insertion and the measured tip. The fit finds the
+transmission that explains the samples through the constant-curvature model:
+
+    q = M(gains, carryover)^+ load(racks, backlash),   tip = FK(q, insertion)
+
+with per-rack ``transmission_gains``, per-pair ``backlash`` (the tendons
+follow the commanded rack only once it has taken up the play: ``load`` is
+the play replayed over every reversal of the commands since the start; the
+commanded racks already hold kinematics_node's compensation, so the fit
+sees the whole play)
+and per-segment ``bend_carryover`` (see ``model.tendon_matrix``), by damped
+Gauss-Newton on the tip's position and heading. A share of the holds is kept
+out of the fit, and the tip error on them is what the calibration reports,
+before (the parameters it started from) and after.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .model import CatheterModel
+from .robot import RobotDescription, from_dict
+
+__all__ = [
+    'CalibrationRefused',
+    'Calibration',
+    'Holds',
+    'Sample',
+    'TipErrors',
+    'calibrate',
+    'holds',
+    'loads',
+    'parameter_file',
+    'robot_values',
+]
+
+HEADING_WEIGHT = 0.05   # m per unit of heading difference: 1 rad of heading weighs as 50 mm
+STILL = 1e-7            # m: a rack that moved less than this between two commands is still
+MIN_GAIN = 0.02         # a fitted gain below this is no transmission, the fit failed
+# A fit is worth writing when it lowers the held-out RMS position error below
+# this share of the present parameters' (less is the tracker's noise).
+LEAST_IMPROVEMENT = 0.9
+
+
+class CalibrationRefused(Exception):
+    """The data cannot give a calibration: too few or too noisy holds, or no better fit."""
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One settled hold: the commanded racks (m), where they came from, where the tip was."""
+
+    racks: np.ndarray       # m, rack_command in actuator order (kinematics_node's, compensation included)
+    turn: np.ndarray        # per rack: the index of this hold's command in Holds.turns
+    side: np.ndarray        # +1 / -1: the direction of each rack's last motion; 0 never moved
+    insertion: float        # m, the stage (0 without one)
+    position: np.ndarray    # m, the tip in catheter_base, averaged over the hold
+    heading: np.ndarray     # unit z axis of the tip in catheter_base, averaged
+    spread: float           # m, RMS distance of the tracker's positions from their mean
+    angle_spread: float     # rad, RMS angle of the tracker's headings from their mean
+    count: int              # tracker samples averaged
+
+
+@dataclass(frozen=True)
+class Holds:
+    """The settled holds of a recording, and each rack's commands where it reversed (for the play)."""
+
+    samples: list
+    turns: list             # per rack: its commanded positions at the start, each reversal and each hold
+
+
+def holds(rack_times, racks, pose_times, poses, n_actuators, settle=0.6, least=0.3, least_poses=5) -> Holds:
+    """The Holds of a recording.
+
+    ``rack_times`` (s, ascending) and ``racks`` (rows: the racks in actuator
+    order, then the insertion if there is a stage, m); ``pose_times`` (s) and
+    ``poses`` (4x4 tip poses in catheter_base). A hold is a run of equal
+    commands; the tip poses from ``settle`` s after it began to its end are
+    averaged if they span at least ``least`` s and number ``least_poses``.
+    """
+    if len(rack_times) < 2 or len(pose_times) == 0:
+        return Holds([], [])
+    rack_times = np.asarray(rack_times, dtype=float)
+    racks = np.asarray(racks, dtype=float)
+    pose_times = np.asarray(pose_times, dtype=float)
+    poses = np.asarray(poses, dtype=float)
+    moved = np.any(np.abs(np.diff(racks, axis=0)) > STILL, axis=1)
+    # runs of unchanged commands: [start, end) indices into rack_times
+    breaks = np.flatnonzero(moved) + 1
+    starts = np.concatenate([[0], breaks])
+    ends = np.concatenate([breaks, [len(rack_times)]])
+    side = np.zeros(n_actuators)
+    turns = [[racks[0, i]] for i in range(n_actuators)]
+    samples = []
+    for start, end in zip(starts, ends):
+        if start > 0:
+            step = racks[start, :n_actuators] - racks[start - 1, :n_actuators]
+            new_side = np.where(step > STILL, 1.0, np.where(step < -STILL, -1.0, side))
+            for i in np.flatnonzero((new_side != side) & (side != 0)):
+                turns[i].append(racks[start - 1, i])   # where rack i reversed
+            side = new_side
+        begin, finish = rack_times[start] + settle, rack_times[end - 1]
+        inside = (pose_times >= begin) & (pose_times <= finish)
+        if finish - begin < least or np.count_nonzero(inside) < least_poses:
+            continue
+        for i in range(n_actuators):
+            turns[i].append(racks[start, i])
+        positions, headings = poses[inside, :3, 3], poses[inside, :3, 2]
+        mean_position = positions.mean(axis=0)
+        mean_heading = headings.mean(axis=0)
+        mean_heading /= np.linalg.norm(mean_heading)
+        angles = np.arccos(np.clip(headings @ mean_heading, -1.0, 1.0))
+        samples.append(Sample(
+            racks[start, :n_actuators].copy(), np.array([len(t) - 1 for t in turns]), side.copy(),
+            float(racks[start, n_actuators]) if racks.shape[1] > n_actuators else 0.0,
+            mean_position, mean_heading,
+            float(np.sqrt(np.mean(np.sum((positions - mean_position) ** 2, axis=1)))),
+            float(np.sqrt(np.mean(angles ** 2))), int(np.count_nonzero(inside))))
+    return Holds(samples, [np.array(t) for t in turns])
+
+
+def loads(turns, backlash):
+    """Per rack, where its tendons are after each entry of ``turns`` (m): the play replayed.
+
+    The tendons start centred on the first command and move only when the
+    rack pushes them: at most half the play from the command.
+    """
+    out = []
+    for points, play in zip(turns, backlash):
+        half, load, row = play / 2, points[0], np.empty(len(points))
+        for k, command in enumerate(points):
+            load = min(max(load, command - half), command + half)
+            row[k] = load
+        out.append(row)
+    return out
+
+
+@dataclass(frozen=True)
+class TipErrors:
+    """Tip errors of a transmission over some samples: position (m) and heading (rad)."""
+
+    position: np.ndarray
+    heading: np.ndarray
+
+    @property
+    def position_max(self):
+        return float(np.max(self.position))
+
+    @property
+    def position_rms(self):
+        return float(np.sqrt(np.mean(self.position ** 2)))
+
+    @property
+    def heading_max(self):
+        return float(np.max(self.heading))
+
+    @property
+    def heading_rms(self):
+        return float(np.sqrt(np.mean(self.heading ** 2)))
+
+    def line(self):
+        return (f'position max {self.position_max * 1e3:.2f} mm, RMS {self.position_rms * 1e3:.2f} mm; '
+                f'heading max {math.degrees(self.heading_max):.2f} deg, RMS {math.degrees(self.heading_rms):.2f} deg')
+
+
+def robot_values(robot: RobotDescription) -> dict:
+    """A description as the parameter-style dict ``robot.from_dict`` takes."""
+    return {
+        'segment_lengths': [s.length for s in robot.segments],
+        'segment_offsets': [s.offset for s in robot.segments],
+        'pitch_radii': [s.pitch_radius for s in robot.segments],
+        'bend_limits': [s.max_bend for s in robot.segments],
+        'bend_carryover': [s.carryover for s in robot.segments],
+        'actuator_names': list(robot.actuator_names),
+        'actuator_segments': [a.segment + 1 for a in robot.actuators],
+        'actuator_angles': [a.angle for a in robot.actuators],
+        'actuator_directions': [a.direction for a in robot.actuators],
+        'transmission_gains': [a.gain for a in robot.actuators],
+        'backlash': [a.backlash for a in robot.actuators],
+        'rack_travel': [a.travel for a in robot.actuators],
+        'rack_speed_limit': [a.max_speed for a in robot.actuators],
+    }
+
+
+class _Transmission:
+    """The fitted parameters as one vector: log gains, backlash in mm, carryover of all but the distal segment."""
+
+    def __init__(self, robot: RobotDescription, fit_backlash):
+        self.values = robot_values(robot)
+        self.n_act = robot.n_actuators
+        self.n_carry = robot.n_segments - 1
+        self.fit_backlash = np.asarray(fit_backlash, dtype=bool)
+
+    def vector(self, values):
+        return np.concatenate([np.log(values['transmission_gains']),
+                               1e3 * np.asarray(values['backlash'])[self.fit_backlash],
+                               values['bend_carryover'][:self.n_carry]])
+
+    def values_of(self, x):
+        backlash = np.array(self.values['backlash'], dtype=float)
+        fitted = np.count_nonzero(self.fit_backlash)
+        backlash[self.fit_backlash] = 1e-3 * x[self.n_act:self.n_act + fitted]
+        carry = list(x[self.n_act + fitted:]) + [0.0]
+        return {**self.values, 'transmission_gains': list(np.exp(x[:self.n_act])),
+                'backlash': list(backlash), 'bend_carryover': carry}
+
+
+def _prediction(values, samples, turns):
+    """Model tips (positions, headings) of ``samples`` under a parameter dict; None if it is no robot."""
+    if not _valid(values):
+        return None
+    model = CatheterModel(from_dict(values))
+    load = loads(turns, values['backlash'])
+    positions, headings = [], []
+    for s in samples:
+        q = model.configuration_from_racks([row[k] for row, k in zip(load, s.turn)])
+        pose = model.tip_pose(q, s.insertion)
+        positions.append(pose[:3, 3])
+        headings.append(pose[:3, 2])
+    return np.array(positions), np.array(headings)
+
+
+def _valid(values):
+    try:
+        from_dict(values)
+    except ValueError:
+        return False
+    return True
+
+
+def tip_errors(values, samples, turns) -> TipErrors:
+    """How far the model under ``values`` puts the tip from where ``samples`` saw it."""
+    positions, headings = _prediction(values, samples, turns)
+    measured_p = np.array([s.position for s in samples])
+    measured_h = np.array([s.heading for s in samples])
+    return TipErrors(np.linalg.norm(positions - measured_p, axis=1),
+                     np.arccos(np.clip(np.sum(headings * measured_h, axis=1), -1.0, 1.0)))
+
+
+def _residuals(transmission, x, samples, turns, measured):
+    values = transmission.values_of(x)
+    predicted = _prediction(values, samples, turns)
+    if predicted is None:
+        return None
+    positions, headings = predicted
+    return np.concatenate([(positions - measured[0]).ravel(),
+                           HEADING_WEIGHT * (headings - measured[1]).ravel()])
+
+
+def _fit(transmission, x, samples, turns, iterations=100):
+    """Levenberg-Marquardt on the residuals; the best x found."""
+    measured = (np.array([s.position for s in samples]), np.array([s.heading for s in samples]))
+    r = _residuals(transmission, x, samples, turns, measured)
+    cost, damping = float(r @ r), 1e-3
+    for _ in range(iterations):
+        J = np.empty((r.size, x.size))
+        for j in range(x.size):
+            dx = np.zeros_like(x)
+            dx[j] = 1e-6
+            plus = _residuals(transmission, x + dx, samples, turns, measured)
+            minus = _residuals(transmission, x - dx, samples, turns, measured)
+            if plus is None or minus is None:   # at a bound (a carryover of 0): one-sided
+                plus = r if plus is None else plus
+                minus = r if minus is None else minus
+                J[:, j] = (plus - minus) / 1e-6
+            else:
+                J[:, j] = (plus - minus) / 2e-6
+        A, g = J.T @ J, J.T @ r
+        improved = False
+        while damping < 1e8:
+            step = np.linalg.solve(A + damping * (np.diag(np.diag(A)) + 1e-12 * np.eye(x.size)), -g)
+            trial = _clip(transmission, x + step)
+            r_trial = _residuals(transmission, trial, samples, turns, measured)
+            if r_trial is not None and float(r_trial @ r_trial) < cost:
+                gain = cost - float(r_trial @ r_trial)
+                x, r, cost = trial, r_trial, float(r_trial @ r_trial)
+                damping = max(damping / 3, 1e-9)
+                improved = True
+                break
+            damping *= 4
+        if not improved or gain < 1e-12 * cost:
+            break
+    return x
+
+
+def _clip(transmission, x):
+    """Keep the vector inside the description's ranges: backlash >= 0, 0 <= carryover < 1."""
+    x = x.copy()
+    fitted = np.count_nonzero(transmission.fit_backlash)
+    n = transmission.n_act
+    x[n:n + fitted] = np.maximum(x[n:n + fitted], 0.0)
+    x[n + fitted:] = np.clip(x[n + fitted:], 0.0, 0.95)
+    return x
+
+
+@dataclass
+class Calibration:
+    """What ``calibrate`` found: the fitted values, the errors, and what it had to go on."""
+
+    values: dict                      # the description with the fitted transmission (from_dict's keys)
+    before: TipErrors                 # held-out errors with the parameters it started from
+    after: TipErrors                  # held-out errors with the fitted ones
+    fit_samples: int
+    held_out_samples: int
+    backlash_fitted: list = field(default_factory=list)   # per rack: seen from both sides, so fitted
+    noise: float = 0.0                # m, median RMS spread of the tracker within a hold
+
+
+def calibrate(robot: RobotDescription, recorded: Holds, held_out=0.25, max_noise=1e-3,
+              max_angle_noise=math.radians(2.0), least_samples=None) -> Calibration:
+    """Fit the transmission of ``robot`` to the ``recorded`` holds; raise CalibrationRefused saying why not.
+
+    Every ``1 / held_out``-th sample is kept out of the fit. Refused: fewer
+    fit samples than ``least_samples`` (default twice the parameters) or
+    fewer than four held out; a tracker whose median spread within a hold
+    exceeds ``max_noise`` (m) or ``max_angle_noise`` (rad); a fit that does
+    not lower the held-out RMS position error below LEAST_IMPROVEMENT of the
+    present parameters'.
+    """
+    samples, turns = recorded.samples, recorded.turns
+    if not samples:
+        raise CalibrationRefused('no settled holds with tip_pose samples')
+    noise = float(np.median([s.spread for s in samples]))
+    angle_noise = float(np.median([s.angle_spread for s in samples]))
+    if noise > max_noise or angle_noise > max_angle_noise:
+        raise CalibrationRefused(
+            f'tip_pose too noisy: median spread within a hold {noise * 1e3:.2f} mm and '
+            f'{math.degrees(angle_noise):.2f} deg (at most {max_noise * 1e3:.2f} mm and '
+            f'{math.degrees(max_angle_noise):.2f} deg)')
+    every = max(2, int(round(1.0 / held_out))) if held_out > 0 else 0
+    test = [s for i, s in enumerate(samples) if every and i % every == every - 1]
+    train = [s for i, s in enumerate(samples) if not (every and i % every == every - 1)]
+    sides = np.array([s.side for s in train])
+    fit_backlash = np.all([np.count_nonzero(sides == 1.0, axis=0) >= 2,
+                           np.count_nonzero(sides == -1.0, axis=0) >= 2], axis=0)
+    transmission = _Transmission(robot, fit_backlash)
+    parameters = robot.n_actuators + int(np.count_nonzero(fit_backlash)) + robot.n_segments - 1
+    least = least_samples if least_samples is not None else 2 * parameters
+    if len(train) < least or len(test) < 4:
+        raise CalibrationRefused(f'too few settled holds: {len(train)} to fit (at least {least}) and '
+                                 f'{len(test)} held out (at least 4), of {len(samples)}')
+    start = transmission.vector(transmission.values)
+    fitted = _fit(transmission, _clip(transmission, start), train, turns)
+    values = transmission.values_of(fitted)
+    if min(values['transmission_gains']) < MIN_GAIN:
+        raise CalibrationRefused(f"the fit found no transmission (gains {_rounded(values['transmission_gains'])}): "
+                                 'do the racks move the tip the tracker sees?')
+    before, after = tip_errors(transmission.values, test, turns), tip_errors(values, test, turns)
+    if not after.position_rms < LEAST_IMPROVEMENT * before.position_rms:
+        raise CalibrationRefused(
+            f'the fit does not beat the present parameters on the held-out holds: RMS '
+            f'{after.position_rms * 1e3:.3f} mm against {before.position_rms * 1e3:.3f} mm (it must be '
+            f'below {LEAST_IMPROVEMENT:g} of it); keep them')
+    return Calibration(values, before, after, len(train), len(test), [bool(b) for b in fit_backlash], noise)
+
+
+def _rounded(values, digits=4):
+    return [round(float(v), digits) for v in values]
+
+
+def parameter_file(calibration: Calibration, node='kinematics_node', source='') -> str:
+    """A ROS parameter file of the fitted transmission, to pass after kinematics.yaml."""
+    v = calibration.values
+    b, a = calibration.before, calibration.after
+    lines = [
+        f'# Transmission calibration by calibrate_transmission{": " + source if source else ""}.',
+        f'# Held-out tip error ({calibration.held_out_samples} holds; {calibration.fit_samples} fitted):',
+        f'#   before: {b.line()}',
+        f'#   after:  {a.line()}',
+        '# Pass after kinematics.yaml: --params-file kinematics.yaml --params-file <this file>',
+        f'{node}:',
+        '  ros__parameters:',
+        f"    transmission_gains: {_rounded(v['transmission_gains'])}",
+        f"    backlash: {_rounded(v['backlash'], 7)}   # m of rack travel",
+        f"    bend_carryover: {_rounded(v['bend_carryover'])}",
+    ]
+    return '\n'.join(lines) + '\n'

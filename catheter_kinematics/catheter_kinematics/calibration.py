@@ -319,7 +319,7 @@ def calibrate(robot: RobotDescription, recorded: Holds, held_out=0.25, max_noise
     """Fit the transmission of ``robot`` to the ``recorded`` holds; raise CalibrationRefused saying why not.
 
     Every ``1 / held_out``-th sample is kept out of the fit. Refused: fewer
-    fit samples than ``least_samples`` (default twice the parameters) or
+    fit samples than ``least_samples`` (default 1.5 times the parameters) or
     fewer than four held out; a tracker whose median spread within a hold
     exceeds ``max_noise`` (m) or ``max_angle_noise`` (rad); a fit that does
     not lower the held-out RMS position error below LEAST_IMPROVEMENT of the
@@ -343,7 +343,7 @@ def calibrate(robot: RobotDescription, recorded: Holds, held_out=0.25, max_noise
                            np.count_nonzero(sides == -1.0, axis=0) >= 2], axis=0)
     transmission = _Transmission(robot, fit_backlash)
     parameters = robot.n_actuators + int(np.count_nonzero(fit_backlash)) + robot.n_segments - 1
-    least = least_samples if least_samples is not None else 2 * parameters
+    least = least_samples if least_samples is not None else math.ceil(1.5 * parameters)
     if len(train) < least or len(test) < 4:
         raise CalibrationRefused(f'too few settled holds: {len(train)} to fit (at least {least}) and '
                                  f'{len(test)} held out (at least 4), of {len(samples)}')

@@ -84,6 +84,8 @@ def test_default_robot_is_the_design():
     ({'actuator_angles': [0.0, math.pi, 0.0, 1.0]}, r'actuator_angles: segment_1 needs two'),
     ({'transmission_gains': [1, 1, 1, 0]}, r'transmission_gains\[3\]'),
     ({'backlash': [0, 0, 0.04, 0]}, r'backlash\[2\]'),
+    ({'bend_carryover': [1.0, 0.0]}, r'bend_carryover\[0\]'),
+    ({'bend_carryover': [0.5, 0.2]}, r'bend_carryover\[1\]: the distal segment'),
     ({'rack_travel': 0.0}, r'rack_travel\[0\]'),
     ({'rack_speed_limit': [0.001, 0.001, 0.001]}, r'rack_speed_limit: 3 values for 4 actuators'),
     ({'pitch_radii': 'wide'}, r'pitch_radii: expected a list of numbers'),
@@ -245,6 +247,28 @@ def test_gain_and_direction_scale_the_racks():
     q = np.array([0.2, 0.3, -0.1, 0.05])
     ratio = changed.racks_from_configuration(q) / base.racks_from_configuration(q)
     np.testing.assert_allclose(ratio, [2.0, -1.0, 1.0, 1.0])
+
+
+def test_a_gain_scales_its_own_segment_and_not_the_path_through_the_proximal_one():
+    base = CatheterModel(robot_module.default())
+    changed = CatheterModel(robot_module.from_dict({'transmission_gains': [1.0, 1.0, 0.25, 0.25]}))
+    proximal = np.array([0.2, 0.3, 0.0, 0.0])   # the distal racks follow it: geometry, at 1
+    np.testing.assert_allclose(changed.racks_from_configuration(proximal), base.racks_from_configuration(proximal))
+    distal = np.array([0.0, 0.0, -0.1, 0.05])
+    np.testing.assert_allclose(changed.racks_from_configuration(distal), 4.0 * base.racks_from_configuration(distal))
+
+
+def test_carryover_bends_the_proximal_segment_with_the_distal_one():
+    carried = CatheterModel(robot_module.from_dict({'bend_carryover': [0.6, 0.0]}))
+    base = CatheterModel(robot_module.default())
+    q = np.array([0.1, -0.2, 0.3, 0.1])
+    # the proximal pairs hold what segment 1 does not take on from segment 2 (turned by the offset)
+    offset = base.offsets[1]
+    c, s = math.cos(offset), math.sin(offset)
+    held = q.copy()
+    held[:2] -= 0.6 * np.array([[c, -s], [s, c]]) @ q[2:]
+    np.testing.assert_allclose(carried.racks_from_configuration(q), base.racks_from_configuration(held), atol=1e-15)
+    np.testing.assert_allclose(carried.configuration_from_racks(carried.racks_from_configuration(q)), q, atol=1e-12)
 
 
 def test_quaternion_from_rotation_round_trips():

@@ -41,8 +41,6 @@ from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
 from catheter_msgs.msg import BendVelocity, CatheterState
 
 PERIOD = 0.02            # s between two bend_velocity commands
-APPROACH_GAIN = 2.0      # 1/s: rate per rad still to go
-ARRIVED = 0.003          # rad of each bend from the target: arrived
 FOLLOWING = (CatheterState.MODE_BEND, CatheterState.MODE_TIP)
 
 
@@ -75,17 +73,6 @@ def parse_options(argv):
         if not ok:
             parser.error(problem)
     return options
-
-
-def sweep_targets(model, count, extent, seed):
-    """``count`` seeded configurations, each segment's bend uniform in ``extent`` of its limit's disc."""
-    rng = np.random.default_rng(seed)
-    targets = []
-    for _ in range(count):
-        theta = extent * model.max_bend * np.sqrt(rng.uniform(0.0, 1.0, model.n_segments))
-        phi = rng.uniform(-math.pi, math.pi, model.n_segments)
-        targets.append(np.column_stack([theta * np.cos(phi), theta * np.sin(phi)]).ravel())
-    return targets
 
 
 def report(result, out=sys.stdout):
@@ -184,9 +171,10 @@ class TransmissionSweep(Node):
     """Drives the sweep through kinematics_node's bend mode and records rack_command and tip_pose.
 
     A timer steps one phase at a time: parameters, the first tip_pose, a
-    deadman press (zeros until catheter_state shows one in force), then per
-    target a move and a hold, and at the end back to straight. ``exit_code``
-    ends the process (``catheter_common.entry.run``).
+    deadman press (zeros until catheter_state shows one in force), then the
+    sweep (``calibration.Sweep``: per target a move and a hold, at the end
+    back to straight), pressing again if kinematics_node stops following.
+    ``exit_code`` ends the process (``catheter_common.entry.run``).
     """
 
     def __init__(self, options):
@@ -205,7 +193,7 @@ class TransmissionSweep(Node):
         self.pending = None
         self.started = self._now()
         self.phase, self.phase_started = 'parameters', self.started
-        self.targets, self.index, self.target = [], 0, None
+        self.sweep = None
         self.timer = self.create_timer(PERIOD, self._tick)
 
     def _now(self):
@@ -232,8 +220,7 @@ class TransmissionSweep(Node):
         self.exit_code = 2
 
     def _send(self, rates=None):
-        n = self.model.n_segments if self.model is not None else 0
-        rates = np.zeros(2 * n) if rates is None else rates
+        rates = np.zeros(self.model.n_dof) if rates is None else rates
         message = BendVelocity(u_rate=[float(x) for x in rates[0::2]], v_rate=[float(x) for x in rates[1::2]],
                                insertion_rate=0.0)
         message.header.stamp = self.get_clock().now().to_msg()
@@ -265,7 +252,9 @@ class TransmissionSweep(Node):
             self.max_rate = min(self.options.rate, 0.9 * float(values.pop('max_bend_rate')))
             self.robot_values = {k: list(v) for k, v in values.items()}   # every robot field is a list
             self.model = CatheterModel(from_dict(self.robot_values))
-            self.targets = sweep_targets(self.model, self.options.count, self.options.extent, self.options.seed)
+            self.sweep = calibration.Sweep(
+                calibration.sweep_targets(self.model, self.options.count, self.options.extent, self.options.seed),
+                self.max_rate, self.options.hold)
             self.get_logger().info(f'{self.options.kinematics_node}: {self.model.n_segments} segments, '
                                    f'{len(self.robot_values["actuator_names"])} racks; waiting for tip_pose')
             self._enter('tip')
@@ -275,7 +264,7 @@ class TransmissionSweep(Node):
 
     def _phase_tip(self, now, waited):
         if self.poses and self._commanded() is not None:
-            self.get_logger().info(f'tip_pose arrives; sweeping {len(self.targets)} configurations '
+            self.get_logger().info(f'tip_pose arrives; sweeping {self.options.count} configurations '
                                    f'({self.options.extent:g} of the bend limits, {self.options.hold:g} s holds)')
             self._enter('press')
         elif waited > self.options.timeout:
@@ -287,51 +276,29 @@ class TransmissionSweep(Node):
         state = self.state
         if (state is not None and state.mode in FOLLOWING
                 and _seconds(state.header.stamp) >= self.phase_started + self.command_timeout):
-            self.target = self.targets[self.index] if self.index < len(self.targets) else np.zeros(self.model.n_dof)
-            self._enter('move')
+            self._enter('sweep')
         elif waited > self.options.timeout:
             self._fail(f'kinematics_node does not follow bend_velocity (mode {state.mode if state else None})')
         else:
             self._send()
 
-    def _disarmed(self):
+    def _phase_sweep(self, now, waited):
         state = self.state
-        return (state is not None and state.mode == CatheterState.MODE_HOLD
-                and _seconds(state.header.stamp) > self.phase_started + self.command_timeout)
-
-    def _phase_move(self, now, waited):
-        if self._disarmed():   # kinematics_node timed out (a stall): press again
-            self._enter('press')
+        if (state.mode == CatheterState.MODE_HOLD
+                and _seconds(state.header.stamp) > self.phase_started + self.command_timeout):
+            self._enter('press')   # kinematics_node timed out (a stall) and waits for a fresh press
             return
-        q = self._commanded()
-        error = self.target - q
-        if np.max(np.abs(error)) < ARRIVED or waited > 4.0 + np.max(np.abs(error)) / self.max_rate:
-            self._send()
-            self._enter('hold')
-            return
-        rates = APPROACH_GAIN * error
-        largest = float(np.max(np.abs(rates)))
-        self._send(rates * min(1.0, self.max_rate / largest))
-
-    def _phase_hold(self, now, waited):
-        if waited < self.options.hold:
-            self._send()
-            return
-        self.index += 1
-        if self.index < len(self.targets):
-            self.target = self.targets[self.index]
-            self._enter('move')
-        elif self.index == len(self.targets):   # then back to straight
-            self.target = np.zeros(self.model.n_dof)
-            self._enter('move')
-        else:
+        rates = self.sweep.rates(self._commanded(), now)
+        if rates is None:
             self._send()
             self.exit_code = self._fit()
+        else:
+            self._send(rates)
 
     def _fit(self):
         recorded = calibration.holds(self.rack_times, self.racks, self.pose_times, self.poses,
                                      len(self.robot_values['actuator_names']), settle=self.options.settle)
-        return finish(self.robot_values, recorded, self.options, f'live sweep of {len(self.targets)} holds')
+        return finish(self.robot_values, recorded, self.options, f'a live sweep of {self.options.count} configurations')
 
 
 def main(args=None):

@@ -34,12 +34,14 @@ __all__ = [
     'Calibration',
     'Holds',
     'Sample',
+    'Sweep',
     'TipErrors',
     'calibrate',
     'holds',
     'loads',
     'parameter_file',
     'robot_values',
+    'sweep_targets',
 ]
 
 HEADING_WEIGHT = 0.05   # m per unit of heading difference: 1 rad of heading weighs as 50 mm
@@ -383,3 +385,63 @@ def parameter_file(calibration: Calibration, node='kinematics_node', source='') 
         f"    bend_carryover: {_rounded(v['bend_carryover'])}",
     ]
     return '\n'.join(lines) + '\n'
+
+
+# -- the sweep ------------------------------------------------------------------
+
+APPROACH_GAIN = 2.0      # 1/s: bend rate per rad still to go
+ARRIVED = 0.003          # rad of each bend from the target: arrived
+MOVE_GRACE = 4.0         # s a move may take beyond its distance at the largest rate
+
+
+def sweep_targets(model, count, extent, seed):
+    """``count`` seeded configurations, each segment's bend uniform over ``extent`` of its limit's disc."""
+    rng = np.random.default_rng(seed)
+    targets = []
+    for _ in range(count):
+        theta = extent * model.max_bend * np.sqrt(rng.uniform(0.0, 1.0, model.n_segments))
+        phi = rng.uniform(-math.pi, math.pi, model.n_segments)
+        targets.append(np.column_stack([theta * np.cos(phi), theta * np.sin(phi)]).ravel())
+    return targets
+
+
+class Sweep:
+    """The bend rates of a calibration sweep: to each target, a hold there, and back to straight.
+
+    ``rates(q, now)`` takes the commanded configuration (rad) and the time
+    (s) and returns the bend rates to command (rad/s, zeros during a hold),
+    or None once the sweep has ended. A move ends on arrival, or after the
+    time its distance needs at ``max_rate`` plus MOVE_GRACE (a limit held it
+    back): it holds wherever it is, and the fit takes what it finds.
+    """
+
+    def __init__(self, targets, max_rate, hold):
+        self.targets = [np.asarray(t, dtype=float) for t in targets] + [np.zeros_like(targets[0])]
+        self.max_rate, self.hold = float(max_rate), float(hold)
+        self.index, self.holding = 0, False
+        self.since = self.allowed = None   # when this move or hold began (s), how long the move may take
+
+    @property
+    def done(self):
+        return self.index >= len(self.targets)
+
+    def rates(self, q, now):
+        if self.done:
+            return None
+        q = np.asarray(q, dtype=float)
+        still = np.zeros_like(q)
+        if self.holding:
+            if now - self.since < self.hold:
+                return still
+            self.index, self.holding, self.since = self.index + 1, False, None
+            if self.done:
+                return None
+        error = self.targets[self.index] - q
+        largest = float(np.max(np.abs(error)))
+        if self.since is None:
+            self.since, self.allowed = now, MOVE_GRACE + largest / self.max_rate
+        if largest < ARRIVED or now - self.since > self.allowed:
+            self.holding, self.since = True, now
+            return still
+        rates = APPROACH_GAIN * error
+        return rates * min(1.0, self.max_rate / float(np.max(np.abs(rates))))

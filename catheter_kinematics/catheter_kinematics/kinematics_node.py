@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import Pose, TransformStamped, TwistStamped
+from geometry_msgs.msg import Pose, PoseStamped, TransformStamped, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -47,10 +47,11 @@ from catheter_kinematics.frames import FrameTree
 from catheter_kinematics.link_quality import LinkQuality, asks_for_motion
 from catheter_kinematics.loop import MAX_STEP_PERIODS, WAITING_FOR_ZERO, build_loop
 from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS, declare_robot_model
+from catheter_kinematics.tip_feedback import FeedbackSettings
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 
 __all__ = ['KinematicsNode', 'ROBOT_PARAMETERS', 'INSERTION_PARAMETERS', 'CONTROL_PARAMETERS',
-           'MAX_STEP_PERIODS', 'main']
+           'FEEDBACK_PARAMETERS', 'MAX_STEP_PERIODS', 'main']
 
 INSERTION_PARAMETERS = {
     'insertion_joint': Param('', "Joint name of the insertion stage; '' for a handle without one."),
@@ -84,6 +85,23 @@ CONTROL_PARAMETERS = {
                            "(above the teleop's period, below command_timeout).", min=0.001, max=10.0),
 }
 
+_FEEDBACK = FeedbackSettings()
+FEEDBACK_PARAMETERS = {
+    'tip_feedback': Param('none', "none: open loop; tip_pose: tip-velocity commands close the loop on a "
+                          "tracker's tip_pose (catheter_base); the bend mode stays open loop.",
+                          check=choice('none', 'tip_pose')),
+    'tip_pose_timeout': Param(_FEEDBACK.timeout, 'tip_pose older than this opens the loop, s.',
+                              min=0.005, max=10.0),
+    'tip_feedback_gain': Param(_FEEDBACK.gain, 'Correction speed per m of tip error, 1/s.', min=0.01, max=100.0),
+    'tip_feedback_max_speed': Param(_FEEDBACK.max_speed, 'Largest correction, m/s.', min=1e-5, max=1.0),
+    'tip_feedback_max_error': Param(_FEEDBACK.max_error, 'How far the reference tip may lead the measured '
+                                    'one, m.', min=1e-5, max=0.1),
+    'tip_feedback_max_jump': Param(_FEEDBACK.max_jump, 'A tip_pose further than this from the last one is a '
+                                   'fault (opens the loop), m.', min=1e-4, max=1.0),
+    'tip_feedback_rejoin': Param(_FEEDBACK.rejoin, 'Consistent tip_pose samples after a fault before the '
+                                 'loop closes again.', min=1, max=1000),
+}
+
 # Event stepping: after a command's step, the timer's next step comes this many periods later.
 EVENT_TIMER_PERIODS = 1.5
 
@@ -96,8 +114,12 @@ class KinematicsNode(Node):
         robot = self.model.robot
         self.params = declare_parameters(self, CONTROL_PARAMETERS)
         stage = declare_parameters(self, INSERTION_PARAMETERS)
+        feedback = declare_parameters(self, FEEDBACK_PARAMETERS)
+        settings = None if feedback.tip_feedback == 'none' else FeedbackSettings(
+            feedback.tip_feedback_gain, feedback.tip_pose_timeout, feedback.tip_feedback_max_jump,
+            feedback.tip_feedback_max_speed, feedback.tip_feedback_max_error, feedback.tip_feedback_rejoin)
         try:
-            self.loop = build_loop(self.model, vars(self.params), vars(stage))
+            self.loop = build_loop(self.model, vars(self.params), vars(stage), settings)
         except ValueError as exc:
             raise ConfigurationError(str(exc)) from None
         self.names = list(robot.actuator_names)
@@ -112,8 +134,8 @@ class KinematicsNode(Node):
         self.diagnostics = Diagnostics(self)
         self.link = LinkQuality(self.params.link_age_warn, self.params.link_gap_warn,
                                 self.params.diagnostics_period)
-        self.inputs = {name: BadInputReporter(self, name, self.diagnostics)
-                       for name in ('tip_velocity', 'bend_velocity', 'joint_states')}
+        inputs = ('tip_velocity', 'bend_velocity', 'joint_states') + (('tip_pose',) if self.loop.feedback else ())
+        self.inputs = {name: BadInputReporter(self, name, self.diagnostics) for name in inputs}
         self.rack_command = self.create_publisher(JointState, 'rack_command', COMMAND_QOS)
         self.state = self.create_publisher(CatheterState, 'catheter_state', STATE_QOS)
         # /tf is absolute, as tf2 listens
@@ -131,6 +153,8 @@ class KinematicsNode(Node):
         self.create_subscription(TwistStamped, 'tip_velocity', self.on_tip_velocity, COMMAND_QOS)
         self.create_subscription(BendVelocity, 'bend_velocity', self.on_bend_velocity, COMMAND_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_states, FEEDBACK_QOS)
+        if self.loop.feedback is not None:
+            self.create_subscription(PoseStamped, 'tip_pose', self.on_tip_pose, STATE_QOS)
         self.create_service(Trigger, 'home', self.on_home)
         self.event_stepping = self.params.stepping == 'event'
         self.period_ns = int(round(self.loop.period * 1e9))
@@ -172,6 +196,9 @@ class KinematicsNode(Node):
                 self.inputs[detail[0]].refuse(detail[1])
             elif kind == 'held':
                 self._report_held(*detail)
+            elif kind == 'warn':   # the closed loop opened
+                self.get_logger().warning(detail)
+                self.publish_diagnostics()
             else:
                 self.get_logger().info(detail)
         self.loop.events.clear()
@@ -195,6 +222,11 @@ class KinematicsNode(Node):
         if self.loop.measured is None:
             self.get_logger().info(f'first joint_states: {self.axis_names} at {measured.tolist()} m')
         self.loop.set_measured(measured, self._now_ns())
+
+    def on_tip_pose(self, message):
+        p, o = message.pose.position, message.pose.orientation
+        refused = self.loop.accept_tip_pose((p.x, p.y, p.z), (o.x, o.y, o.z, o.w), self._now_ns())
+        self._report('tip_pose', refused)
 
     def on_home(self, request, response):
         if not self.loop.start_homing():
@@ -318,10 +350,22 @@ class KinematicsNode(Node):
                 ('mode', mode), ('active_limits', ' '.join(active_limits)),
                 ('steps_with_limits', self.limit_hits), ('armed', self.loop.armed),
                 ('ignored_while_disarmed', self.loop.ignored)])
+        feedback = self._feedback_status()
         link = self.link.report(self._now_ns())
         link_status = self.diagnostics.status(
             'link', DiagnosticStatus.WARN if link.warn else DiagnosticStatus.OK, link.message, link.values())
-        self.diagnostics.publish([status, link_status] + [r.diagnostic_status() for r in self.inputs.values()])
+        self.diagnostics.publish([status, link_status] + feedback
+                                 + [r.diagnostic_status() for r in self.inputs.values()])
+
+    def _feedback_status(self):
+        """The closed loop's status: OK closed, WARN open (and why); none without tip_feedback."""
+        feedback = self.loop.feedback
+        if feedback is None:
+            return []
+        level = DiagnosticStatus.OK if feedback.closed else DiagnosticStatus.WARN
+        text = 'closed loop on tip_pose' if feedback.closed else f'open loop: {feedback.fault}'
+        return [self.diagnostics.status('tip_feedback', level, text, [
+            ('closed', feedback.closed), ('tip_pose_refused', feedback.refused)])]
 
 
 def _stamp_ns(stamp):

@@ -32,6 +32,7 @@ from catheter_common.names import (FRAME_BASE, FRAME_TIP, MODE_BEND, MODE_HOLD, 
 from .control import BacklashCompensator, ControllerSettings, ResolvedRateController
 from .insertion import InsertionAxis, InsertionLimits
 from .model import CatheterModel, quaternion_from_rotation
+from .tip_feedback import TipFeedback
 
 __all__ = ['MODE_WAITING', 'MODE_HOLD', 'MODE_TIP', 'MODE_BEND', 'MODE_HOMING', 'MAX_STEP_PERIODS',
            'WAITING_FOR_ZERO', 'Command', 'ConfigurationReport', 'Tick', 'ControlLoop', 'build_loop']
@@ -104,14 +105,15 @@ class Tick:
         return self._both()[1]
 
 
-def build_loop(model, params, stage=None):
+def build_loop(model, params, stage=None, feedback=None):
     """The loop kinematics_node runs with its parameters.
 
     ``params``: the control parameters by name (``rate``, ``command_timeout``,
     ``damping``, ``segment_weights``, ``following_window``, ``home_speed``,
     ``max_tip_speed``, ``max_bend_rate``); ``stage``: None, or the insertion
     parameters by name (``insertion_joint``, ``insertion_limits``,
-    ``insertion_max_speed``, ``insertion_following_window``). Raises
+    ``insertion_max_speed``, ``insertion_following_window``); ``feedback``:
+    None (open loop), or the closed loop's FeedbackSettings. Raises
     ValueError with a message that names the parameter.
     """
     try:
@@ -134,7 +136,8 @@ def build_loop(model, params, stage=None):
         except ValueError as exc:
             raise ValueError(f'insertion stage: parameter {exc}') from None
     return ControlLoop(model, controller, 1.0 / params['rate'], params['command_timeout'],
-                       params['max_tip_speed'], params['max_bend_rate'], joint, limits)
+                       params['max_tip_speed'], params['max_bend_rate'], joint, limits,
+                       TipFeedback(feedback) if feedback is not None else None)
 
 
 class ControlLoop:
@@ -159,16 +162,20 @@ class ControlLoop:
         Joint name of the insertion stage (None: none fitted).
     insertion_limits : InsertionLimits or None
         Its travel, speed and following window.
+    feedback : TipFeedback or None
+        The closed loop on tip_pose for tip-velocity commands (None: open
+        loop); the bend mode stays open loop.
     """
 
     def __init__(self, model: CatheterModel, controller: ResolvedRateController, period: float,
                  command_timeout: float, max_tip_speed: float, max_bend_rate: float,
-                 stage=None, insertion_limits=None):
+                 stage=None, insertion_limits=None, feedback=None):
         self.model = model
         self.controller = controller
         self.backlash = BacklashCompensator(model)
         self.stage = stage
         self.insertion_limits = insertion_limits
+        self.feedback = feedback
         self.period = float(period)
         self.command_timeout = float(command_timeout)
         self.max_tip_speed = float(max_tip_speed)
@@ -263,6 +270,22 @@ class ControlLoop:
             self.waiting = 0
         self.command = command
         self.new_command = True
+
+    def accept_tip_pose(self, position, quaternion, now):
+        """A tip_pose sample (m, unit quaternion, catheter_base) arrived at ``now`` (ns).
+
+        Returns None if accepted (or no closed loop is configured), else why
+        it was refused; the loop is then open until tip_pose is consistent again.
+        """
+        if self.feedback is None:
+            return None
+        refused = self.feedback.measure(position, quaternion, now)
+        self._feedback_events()
+        return refused
+
+    def _feedback_events(self):
+        self.events.extend(self.feedback.events)
+        self.feedback.events.clear()
 
     def set_measured(self, positions, now=None):
         """The newest measured joints (m): the racks in actuator order, then the stage if fitted.
@@ -361,13 +384,18 @@ class ControlLoop:
         self._hold_if_feedback_lost(now)
         fresh = self._command_in_force(now)
         try:
+            if self.feedback is not None:
+                self.feedback.check(now)   # a stale tip_pose opens the loop (and says so) at once
+                if not (fresh and self.command.kind == 'tip' and not self.homing):
+                    self.feedback.release()
+                self._feedback_events()
             if self.homing:
                 return self._homing_step(dt, measured)
             if not fresh:
                 self.mode = MODE_HOLD
                 return None, 0.0
             if self.command.kind == 'tip':
-                return self._tip_step(dt, measured)
+                return self._tip_step(dt, measured, now)
             return self._bend_step(dt, measured)
         except ValueError as exc:  # checked on arrival; a last guard, never a motion
             return self._refuse(exc)
@@ -403,10 +431,12 @@ class ControlLoop:
             self.events.append(('info', 'homed: straight'))
         return result, 0.0
 
-    def _tip_step(self, dt, measured):
-        """The tip velocity command; with a stage, its z goes to the stage."""
+    def _tip_step(self, dt, measured, now):
+        """The tip velocity command (plus the closed loop's correction); with a stage, its z goes to the stage."""
         self.mode = MODE_TIP
         values, stage_rate = self.command.values, 0.0
+        if self.feedback is not None:
+            values = values + self._correction(values, dt, now)
         if self.stage:
             # z (the tip's axis, or the stage's in catheter_base) is the
             # operator's forward/back: the stage's; the bends do x/y
@@ -414,6 +444,18 @@ class ControlLoop:
         return self.controller.tip_velocity_step(
             self.configuration, values, dt, frame=self.command.frame,
             measured_racks=measured), stage_rate
+
+    def _correction(self, values, dt, now):
+        """The closed loop's correction in the command's frame (zero while the loop is open)."""
+        tip_frame = self.command.frame == FRAME_TIP
+        correction = self.feedback.correction(values, tip_frame, dt, now)
+        self._feedback_events()
+        if correction is None:
+            return np.zeros(3)
+        if tip_frame:   # the controller turns catheter_tip commands by the model's tip orientation
+            rotation, _, _ = self.model.tip_position_and_jacobian(self.configuration)
+            return rotation.T @ correction
+        return correction
 
     def _bend_step(self, dt, measured):
         """The bend rates command; with a stage, its last value is the insertion rate."""

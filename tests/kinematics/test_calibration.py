@@ -165,3 +165,31 @@ def test_from_bag_without_tip_pose_exits_2_and_writes_nothing(tmp_path):
     assert result.returncode == 2
     assert 'no tip_pose' in result.stderr
     assert not output.exists()
+
+
+def test_the_sweep_moves_to_each_target_holds_there_and_ends_straight():
+    targets = [np.array([0.2, 0.0, -0.1, 0.1]), np.array([0.0, 0.3, 0.0, 0.0])]
+    sweep = calibration.Sweep(targets, max_rate=0.3, hold=0.5)
+    q, now, visited, dt = np.zeros(4), 0.0, [], 0.01
+    while True:
+        rates = sweep.rates(q, now)
+        if rates is None:
+            break
+        assert np.max(np.abs(rates)) <= 0.3 + 1e-12
+        if not np.any(rates) and (not visited or np.max(np.abs(q - visited[-1])) > 1e-9):
+            visited.append(q.copy())   # a hold began here
+        q = q + rates * dt
+        now += dt
+        assert now < 30.0
+    assert len(visited) == 3
+    for seen, target in zip(visited, targets + [np.zeros(4)]):
+        assert np.max(np.abs(seen - target)) < calibration.ARRIVED
+
+
+def test_a_move_a_limit_holds_back_ends_in_a_hold_where_it_is():
+    sweep = calibration.Sweep([np.array([1.0, 0.0])], max_rate=0.5, hold=0.2)
+    now = 0.0
+    while sweep.index == 0 and not sweep.holding:
+        sweep.rates(np.zeros(2), now)   # the configuration never moves
+        now += 0.01
+    assert now == pytest.approx(calibration.MOVE_GRACE + 1.0 / 0.5, abs=0.02)

@@ -22,7 +22,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-SCRIPTS = ('bench_model.py', 'bench_bus.py', 'bench_graph.py', 'bench_faults.py', 'bench_physics.py')
+SCRIPTS = ('bench_model.py', 'bench_bus.py', 'bench_graph.py', 'bench_faults.py', 'bench_physics.py',
+           'bench_tip_accuracy.py')
 
 
 def machine():
@@ -164,6 +165,36 @@ def table_rows(results):
                      f"{before['bytes_per_cycle']:.1f} / {after['bytes_per_cycle']:.1f} B",
                      f"{before['expected_with_status']:.1f} B", ''))
     rows += physics_rows(results.get('physics'))
+    rows += tip_accuracy_rows(results.get('tip_accuracy'))
+    return rows
+
+
+def tip_accuracy_rows(accuracy):
+    """The physical catheter's tip: calibration, the paper's bench, the square and the hold."""
+    if not accuracy:
+        return []
+    c = accuracy['calibration']
+    rows = [('8 tip accuracy', f"calibration ({c['holds']} holds): held-out tip error max / RMS mm, before -> after",
+             f"{c['before']['position_max_mm']:.1f} / {c['before']['position_rms_mm']:.1f} -> "
+             f"{c['after']['position_max_mm']:.2f} / {c['after']['position_rms_mm']:.2f}", '', ''),
+            ('', 'fitted: gains / play mm / carryover',
+             f"{' '.join(f'{g:.3f}' for g in c['transmission_gains'])} / "
+             f"{' '.join(f'{b * 1e3:.3f}' for b in c['backlash'])} / {c['bend_carryover'][0]:.3f}", '', '')]
+    bench = accuracy['paper_bench_deg']
+    for name, goal, tolerance in (('segment 2 alone', 35.0, 3.0), ('both in one plane', 72.0, 4.0)):
+        rows.append(('', f'paper bench, calibrated: {name}, deg', f'{bench[name]:.1f}',
+                     f'{goal:.0f} +- {tolerance:.0f}', _yes(abs(bench[name] - goal) <= tolerance)))
+    goals = {'calibrated open loop': lambda r: (r['path_max_mm'] <= 5.0, '<= 5 mm max'),
+             'calibrated closed loop': lambda r: (r['path_rms_mm'] <= 1.0 and r['path_max_mm'] <= 2.0
+                                                  and r['hold_drift_mm'] <= 0.5, '<= 1 / 2 mm, drift <= 0.5')}
+    for run in accuracy['square']:
+        met, goal = goals.get(run['variant'], lambda r: (None, ''))(run)
+        free = run['where'] == 'free space'
+        rows.append(('', f"square {run['square']}, {run['where']}, {run['variant']}: path RMS / max, "
+                     f"hold drift mm, wall N",
+                     f"{run['path_rms_mm']:.2f} / {run['path_max_mm']:.2f}, {run['hold_drift_mm']:.2f}, "
+                     f"{run['max_contact_force_n']:.2f}",
+                     goal if free else '', _yes(met) if free and met is not None else ''))
     return rows
 
 

@@ -6,9 +6,12 @@ asked for the command plus ``gain`` times how far the measured tip is from
 the reference: what the model's errors (stretching tendons, play, the
 distal pull) and drift leave, the loop takes away. With the operator still
 (a zero command in force), the reference stays put and the measured tip
-holds. The correction is bounded (``max_speed``), and the reference stays
-within ``max_error`` of the measured tip (no wind-up against a limit or a
-wall). Everything else, every limit included, is the open-loop controller's.
+holds. The measured tip is the tracker's, smoothed over ``smoothing`` s;
+errors within ``deadband`` are left alone (the tracker's noise would
+otherwise dither the racks, and every reversal crosses the pinions' play).
+The correction is bounded (``max_speed``), and the reference stays within
+``max_error`` of the measured tip (no wind-up against a limit or a wall).
+Everything else, every limit included, is the open-loop controller's.
 
 The loop opens (the correction stops; nothing jumps, the racks go on from
 where they are) when tip_pose is stale (``timeout``), not finite or no
@@ -40,8 +43,14 @@ class FeedbackSettings:
     max_speed: float = 0.005   # m/s: the largest correction
     max_error: float = 0.003   # m: how far the reference may lead the measured tip
     rejoin: int = 5            # consistent samples after a fault before the loop closes again
+    deadband: float = 0.0002   # m: an error within this is the tracker's noise, not corrected
+    smoothing: float = 0.1     # s: time constant of the measured tip's smoothing (0: none)
 
     def __post_init__(self):
+        if not (np.isfinite(self.deadband) and self.deadband >= 0):
+            raise ValueError(f'tip_feedback deadband: {self.deadband} must be finite and >= 0')
+        if not (np.isfinite(self.smoothing) and self.smoothing >= 0):
+            raise ValueError(f'tip_feedback smoothing: {self.smoothing} must be finite and >= 0')
         for name in ('gain', 'timeout', 'max_jump', 'max_speed', 'max_error'):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
@@ -56,6 +65,7 @@ class TipFeedback:
     def __init__(self, settings: FeedbackSettings):
         self.settings = settings
         self.position = None      # m, the newest accepted measured tip (catheter_base)
+        self.smoothed = None      # m, the measured tip smoothed; None after a fault
         self.rotation = None      # its orientation
         self.arrived = None       # ns, when it arrived
         self.reference = None     # m, where the tip should be; None: resting on the measured tip
@@ -91,6 +101,11 @@ class TipFeedback:
                           f'(more than tip_feedback_max_jump {self.settings.max_jump * 1e3:g} mm)')
                 self._open(reason)
                 return reason
+        if self.smoothed is None or self.settings.smoothing == 0.0:
+            self.smoothed = point.copy()
+        else:
+            share = 1.0 - np.exp(-max(0.0, (now - self.arrived) * _NS) / self.settings.smoothing)
+            self.smoothed = self.smoothed + share * (point - self.smoothed)
         self.position, self.rotation, self.arrived = point, pose[:3, :3], now
         self.consistent += 1
         if self.fault and self.consistent >= self.settings.rejoin:
@@ -104,6 +119,7 @@ class TipFeedback:
             self.events.append(('warn', f'open loop: {reason}'))
         self.fault = reason
         self.reference = None
+        self.smoothed = None
 
     def check(self, now: int) -> bool:
         """Whether the loop is closed at ``now`` (ns): a stale tip_pose opens it."""
@@ -127,13 +143,15 @@ class TipFeedback:
             return None
         velocity = np.asarray(velocity, dtype=float)
         if self.reference is None:
-            self.reference = self.position.copy()
+            self.reference = self.smoothed.copy()
         self.reference = self.reference + (self.rotation @ velocity if frame_is_tip else velocity) * dt
-        lead = self.reference - self.position
+        lead = self.reference - self.smoothed
         distance = float(np.linalg.norm(lead))
         if distance > s.max_error:   # no wind-up: the reference waits for the tip
-            self.reference = self.position + lead * (s.max_error / distance)
-            lead = self.reference - self.position
-        correction = s.gain * lead
+            self.reference = self.smoothed + lead * (s.max_error / distance)
+            lead, distance = self.reference - self.smoothed, s.max_error
+        if distance <= s.deadband:
+            return np.zeros(3)
+        correction = s.gain * lead * (1.0 - s.deadband / distance)
         speed = float(np.linalg.norm(correction))
         return correction * (s.max_speed / speed) if speed > s.max_speed else correction

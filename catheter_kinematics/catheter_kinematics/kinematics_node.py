@@ -100,6 +100,10 @@ FEEDBACK_PARAMETERS = {
                                    'fault (opens the loop), m.', min=1e-4, max=1.0),
     'tip_feedback_rejoin': Param(_FEEDBACK.rejoin, 'Consistent tip_pose samples after a fault before the '
                                  'loop closes again.', min=1, max=1000),
+    'tip_feedback_deadband': Param(_FEEDBACK.deadband, "A tip error within this is left alone (the tracker's "
+                                   'noise), m.', min=0.0, max=0.01),
+    'tip_feedback_smoothing': Param(_FEEDBACK.smoothing, "Time constant of the measured tip's smoothing, s "
+                                    '(0: none).', min=0.0, max=1.0),
 }
 
 # Event stepping: after a command's step, the timer's next step comes this many periods later.
@@ -116,8 +120,10 @@ class KinematicsNode(Node):
         stage = declare_parameters(self, INSERTION_PARAMETERS)
         feedback = declare_parameters(self, FEEDBACK_PARAMETERS)
         settings = None if feedback.tip_feedback == 'none' else FeedbackSettings(
-            feedback.tip_feedback_gain, feedback.tip_pose_timeout, feedback.tip_feedback_max_jump,
-            feedback.tip_feedback_max_speed, feedback.tip_feedback_max_error, feedback.tip_feedback_rejoin)
+            gain=feedback.tip_feedback_gain, timeout=feedback.tip_pose_timeout,
+            max_jump=feedback.tip_feedback_max_jump, max_speed=feedback.tip_feedback_max_speed,
+            max_error=feedback.tip_feedback_max_error, rejoin=feedback.tip_feedback_rejoin,
+            deadband=feedback.tip_feedback_deadband, smoothing=feedback.tip_feedback_smoothing)
         try:
             self.loop = build_loop(self.model, vars(self.params), vars(stage), settings)
         except ValueError as exc:

@@ -48,3 +48,14 @@ kinematics_node:
     insertion_limits: [-0.05, 0.30]   # m
     insertion_max_speed: 0.01         # m/s
     insertion_following_window: 0.005 # m the commanded stage may run ahead of the measured
+
+    # --- closed loop on a tracker's tip_pose (catheter_base), tip-velocity commands only ---
+    tip_feedback: none                 # none | tip_pose
+    tip_pose_timeout: 0.25             # s: an older newest tip_pose opens the loop
+    tip_feedback_gain: 2.0             # 1/s: correction speed per m of tip error
+    tip_feedback_max_speed: 0.005      # m/s: the largest correction
+    tip_feedback_max_error: 0.003      # m the reference tip may lead the measured one
+    tip_feedback_max_jump: 0.01        # m between two samples: more is a fault (opens the loop)
+    tip_feedback_rejoin: 5             # consistent samples after a fault before it closes again
+    tip_feedback_deadband: 0.0002      # m: an error within this is the tracker's noise
+    tip_feedback_smoothing: 0.1        # s: smoothing of the measured tip (0: none)

@@ -6,14 +6,14 @@ import pytest
 import yaml
 
 from catheter_kinematics.kinematics_node import (
-    CONTROL_PARAMETERS, INSERTION_PARAMETERS, ROBOT_PARAMETERS)
+    CONTROL_PARAMETERS, FEEDBACK_PARAMETERS, INSERTION_PARAMETERS, ROBOT_PARAMETERS)
 
 CONFIG = Path(__file__).parents[2] / 'catheter_kinematics' / 'config' / 'kinematics.yaml'
 
 
 def test_config_file_equals_the_declared_defaults():
     values = yaml.safe_load(CONFIG.read_text())['kinematics_node']['ros__parameters']
-    declared = {**ROBOT_PARAMETERS, **CONTROL_PARAMETERS, **INSERTION_PARAMETERS}
+    declared = {**ROBOT_PARAMETERS, **CONTROL_PARAMETERS, **INSERTION_PARAMETERS, **FEEDBACK_PARAMETERS}
     assert set(values) == set(declared)
     for name, spec in declared.items():
         if isinstance(spec.default, str) or (isinstance(spec.default, list)

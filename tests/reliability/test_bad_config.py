@@ -36,7 +36,7 @@ NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 
 def _kinematics_table():
     return {**ROBOT_PARAMETERS, **kinematics_node.CONTROL_PARAMETERS,
-            **kinematics_node.INSERTION_PARAMETERS}
+            **kinematics_node.INSERTION_PARAMETERS, **kinematics_node.FEEDBACK_PARAMETERS}
 
 
 # node -> (factory(context, overrides, tmp_path), parameter table, base parameters)
@@ -107,6 +107,7 @@ CHOSEN = [
     ('kinematics_node', 'segment_lengths', [0.07, -0.05]), ('kinematics_node', 'actuator_names', ['a', 'a', 'b', 'c']),
     ('kinematics_node', 'pitch_radii', [-0.001, 0.001]), ('kinematics_node', 'insertion_joint', 'rack_1'),
     ('kinematics_node', 'actuator_segments', [1, 1, 3, 3]),
+    ('kinematics_node', 'bend_carryover', [0.5, 0.5]), ('kinematics_node', 'tip_feedback', 'tracker'),
     ('sim_node', 'actuator_names', ['rack_1', '']), ('sim_node', 'initial_positions', [0.0, 0.0]),
     ('sim_node', 'insertion_limits', [0.3, -0.05]), ('sim_node', 'tip_pose_noise', [0.001]),
     ('sim_node', 'tip_pose_noise', [-0.001, 0.0]),

@@ -16,11 +16,12 @@ process, at 100 Hz: the same code as the graph, without its timing.
 3. Tip-velocity teleop along a 10 mm square (2 mm/s, in the tip's frame at
    the start, from a moderate bend: from its corner, and centred on it,
    measured from its first corner), then 10 s still: the path error (the
-   physical tip's distance from the square: RMS, max) and the hold drift
-   (how far the tip goes from where the hold began), for the uncalibrated
-   open loop, the calibrated open loop and the calibrated closed loop.
-4. The same three in the aorta (the bundled scene, up its left iliac), from
-   a bend that leans the tip on the aortic wall: reported, no goal.
+   physical tip's distance from where the command puts it: RMS, max) and
+   the hold drift (how much further from the square's end the tip ever gets
+   than when the motion stopped), for the uncalibrated open loop, the
+   calibrated open loop and the calibrated closed loop.
+4. The same, from the corner, in the aorta (the bundled scene, 60 mm up its
+   left iliac), where the bend leans the tip on the wall: reported, no goal.
 """
 
 import argparse
@@ -168,14 +169,15 @@ def calibration_bench_configurations(values):
 
 
 def square_and_hold(values, feedback, scene=None, insertion=0.0, quick=False, centred=False):
-    """The square's path error, the hold's settling and drift, and the largest wall force; mm and N.
+    """The square's path error, the hold's drift, and the largest wall force; mm and N.
 
     The path error is the physical tip's distance from where the command
     puts it at that instant (the start plus the commanded velocity
     integrated): a tip that moves too little or lags counts. The hold begins
-    with the last motion command; ``settle_mm`` is how far the tip moves in
-    its first SETTLE s (a closed loop catching up), ``hold_drift_mm`` how far
-    it moves from there in the next HOLD s.
+    with the last motion command, the tip ``stop_error_mm`` from the
+    square's end; ``hold_drift_mm`` is how much further from the end it ever
+    gets in the HOLD s; a closed loop catching up moves the tip towards the
+    end (``hold_moved_mm``); ``end_error_mm`` is where it is at the end.
     """
     handle = OfflineHandle(values, feedback, scene, insertion)
     start = np.column_stack([START_BENDS * np.cos(START_PLANES), START_BENDS * np.sin(START_PLANES)]).ravel()
@@ -198,18 +200,17 @@ def square_and_hold(values, feedback, scene=None, insertion=0.0, quick=False, ce
             errors.append(float(np.linalg.norm(sample.tip_pose[:3, 3] - where)))
             forces.append(max((c.force for c in sample.contacts), default=0.0))
     stopped = handle.sample.tip_pose[:3, 3].copy()
-    for _ in range(int(round(SETTLE / DT))):
-        handle.tip(np.zeros(3))
-    settled = handle.sample.tip_pose[:3, 3].copy()
-    drift = 0.0
+    stop_error = float(np.linalg.norm(stopped - where))
+    drift = moved = 0.0
     for _ in range(int(round((HOLD / (2 if quick else 1)) / DT))):
-        sample = handle.tip(np.zeros(3))
-        drift = max(drift, float(np.linalg.norm(sample.tip_pose[:3, 3] - settled)))
+        tip = handle.tip(np.zeros(3)).tip_pose[:3, 3]
+        drift = max(drift, float(np.linalg.norm(tip - where)) - stop_error)
+        moved = max(moved, float(np.linalg.norm(tip - stopped)))
     errors = np.array(errors)
     feedback_state = handle.loop.feedback
     return {'path_rms_mm': float(np.sqrt(np.mean(errors ** 2))) * 1e3, 'path_max_mm': float(errors.max()) * 1e3,
-            'settle_mm': float(np.linalg.norm(settled - stopped)) * 1e3, 'hold_drift_mm': drift * 1e3,
-            'end_mm': float(np.linalg.norm(handle.sample.tip_pose[:3, 3] - origin)) * 1e3,
+            'hold_drift_mm': drift * 1e3, 'hold_moved_mm': moved * 1e3, 'stop_error_mm': stop_error * 1e3,
+            'end_error_mm': float(np.linalg.norm(handle.sample.tip_pose[:3, 3] - where)) * 1e3,
             'max_contact_force_n': max(forces, default=0.0),
             'loop_closed_at_end': None if feedback_state is None else feedback_state.closed}
 
@@ -233,7 +234,7 @@ def main(argv=None):
     aorta = load_scene('aorta')
     results['square'] = []
     for where, scene, insertion in (('free space', None, 0.0), ('aorta', aorta, 0.06)):
-        for centred in (False, True):
+        for centred in (False, True) if scene is None else (False,):
             for name, values, feedback in variants:
                 run = {'where': where, 'square': 'centred' if centred else 'from its corner', 'variant': name,
                        **square_and_hold(values, feedback, scene, insertion, args.quick, centred)}

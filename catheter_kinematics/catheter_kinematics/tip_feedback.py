@@ -7,8 +7,10 @@ the reference: what the model's errors (stretching tendons, play, the
 distal pull) and drift leave, the loop takes away. With the operator still
 (a zero command in force), the reference stays put and the measured tip
 holds. The measured tip is the tracker's, smoothed over ``smoothing`` s;
-errors within ``deadband`` are left alone (the tracker's noise would
-otherwise dither the racks, and every reversal crosses the pinions' play).
+errors within ``deadband`` are left alone, and once there until they exceed
+twice it (the tracker's noise would otherwise dither the racks, and every
+reversal crosses the pinions' play, which the compensation cancels only as
+well as it was calibrated).
 The correction is bounded (``max_speed``), and the reference stays within
 ``max_error`` of the measured tip (no wind-up against a limit or a wall).
 Everything else, every limit included, is the open-loop controller's.
@@ -69,6 +71,7 @@ class TipFeedback:
         self.rotation = None      # its orientation
         self.arrived = None       # ns, when it arrived
         self.reference = None     # m, where the tip should be; None: resting on the measured tip
+        self.resting = False      # inside the deadband's hysteresis: no correction until twice it
         self.consistent = 0       # consistent samples since the last fault
         self.fault = 'no tip_pose yet'   # why the loop is open ('' when closed)
         self.refused = 0          # samples refused, in all
@@ -150,8 +153,11 @@ class TipFeedback:
         if distance > s.max_error:   # no wind-up: the reference waits for the tip
             self.reference = self.smoothed + lead * (s.max_error / distance)
             lead, distance = self.reference - self.smoothed, s.max_error
-        if distance <= s.deadband:
+        # hysteresis: corrected down to the deadband, then left alone until twice it
+        if distance <= s.deadband or (self.resting and distance <= 2.0 * s.deadband):
+            self.resting = True
             return np.zeros(3)
+        self.resting = False
         correction = s.gain * lead * (1.0 - s.deadband / distance)
         speed = float(np.linalg.norm(correction))
         return correction * (s.max_speed / speed) if speed > s.max_speed else correction

@@ -177,6 +177,8 @@ def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_readme_says_s
         'cannulation_session': ([], {}, 'cannulation_session'),
         'bag_record': (['-o', str(tmp_path / 'bag')], {}, 'bag_record'),
         'bag_play': ([str(golden), '--start-paused'], {}, 'bag_play'),
+        # no tip_pose comes (sim_node's kinematic backend): it waits, and drives nothing
+        'calibrate_transmission': (['--timeout', '300'], {}, 'calibrate_transmission'),
     }
     not_ros = {'dxl_emulator'}
     heavy = {'catheter_demo'}  # starts a whole graph: its --help must offer --domain-id

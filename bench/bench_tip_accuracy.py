@@ -36,7 +36,7 @@ from catheter_kinematics import calibration
 from catheter_kinematics.kinematics_node import CONTROL_PARAMETERS, INSERTION_PARAMETERS
 from catheter_kinematics.loop import build_loop
 from catheter_kinematics.model import CatheterModel, quaternion_from_rotation
-from catheter_kinematics.robot import default as default_robot, from_dict
+from catheter_kinematics.robot import default as default_robot, from_dict, to_dict
 from catheter_kinematics.tip_feedback import FeedbackSettings
 from catheter_navigation.vessel_map import load_scene
 from catheter_sim.handle.rack_dynamics import RackSimulator
@@ -131,7 +131,7 @@ class OfflineHandle:
 
 
 def calibrate(quick):
-    handle = OfflineHandle(calibration.robot_values(default_robot()))
+    handle = OfflineHandle(to_dict(default_robot()))
     targets = calibration.sweep_targets(handle.model, 16 if quick else SWEEP['count'],
                                         SWEEP['extent'], SWEEP['seed'])
     sweep = calibration.Sweep(targets, SWEEP['rate'], SWEEP['hold'])
@@ -225,7 +225,7 @@ def main(argv=None):
     print('calibration sweep', flush=True)
     result, results['calibration'] = calibrate(args.quick)
     print(f"  {results['calibration']}", flush=True)
-    uncalibrated, calibrated = calibration.robot_values(default_robot()), result.values
+    uncalibrated, calibrated = to_dict(default_robot()), result.values
     results['paper_bench_deg'] = paper_bench(calibrated)
     print(f"  paper bench (calibrated): {results['paper_bench_deg']}", flush=True)
     closed = FeedbackSettings()

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .model import CatheterModel
-from .robot import RobotDescription, from_dict
+from .robot import RobotDescription, from_dict, to_dict
 
 __all__ = [
     'CalibrationRefused',
@@ -40,7 +40,6 @@ __all__ = [
     'holds',
     'loads',
     'parameter_file',
-    'robot_values',
     'sweep_targets',
 ]
 
@@ -173,30 +172,11 @@ class TipErrors:
                 f'heading max {math.degrees(self.heading_max):.2f} deg, RMS {math.degrees(self.heading_rms):.2f} deg')
 
 
-def robot_values(robot: RobotDescription) -> dict:
-    """A description as the parameter-style dict ``robot.from_dict`` takes."""
-    return {
-        'segment_lengths': [s.length for s in robot.segments],
-        'segment_offsets': [s.offset for s in robot.segments],
-        'pitch_radii': [s.pitch_radius for s in robot.segments],
-        'bend_limits': [s.max_bend for s in robot.segments],
-        'bend_carryover': [s.carryover for s in robot.segments],
-        'actuator_names': list(robot.actuator_names),
-        'actuator_segments': [a.segment + 1 for a in robot.actuators],
-        'actuator_angles': [a.angle for a in robot.actuators],
-        'actuator_directions': [a.direction for a in robot.actuators],
-        'transmission_gains': [a.gain for a in robot.actuators],
-        'backlash': [a.backlash for a in robot.actuators],
-        'rack_travel': [a.travel for a in robot.actuators],
-        'rack_speed_limit': [a.max_speed for a in robot.actuators],
-    }
-
-
 class _Transmission:
     """The fitted parameters as one vector: log gains, backlash in mm, carryover of all but the distal segment."""
 
     def __init__(self, robot: RobotDescription, fit_backlash):
-        self.values = robot_values(robot)
+        self.values = to_dict(robot)
         self.n_act = robot.n_actuators
         self.n_carry = robot.n_segments - 1
         self.fit_backlash = np.asarray(fit_backlash, dtype=bool)
@@ -217,9 +197,10 @@ class _Transmission:
 
 def _prediction(values, samples, turns):
     """Model tips (positions, headings) of ``samples`` under a parameter dict; None if it is no robot."""
-    if not _valid(values):
+    try:
+        model = CatheterModel(from_dict(values))
+    except ValueError:   # a step of the fit beyond a range of the description
         return None
-    model = CatheterModel(from_dict(values))
     load = loads(turns, values['backlash'])
     positions, headings = [], []
     for s in samples:
@@ -228,14 +209,6 @@ def _prediction(values, samples, turns):
         positions.append(pose[:3, 3])
         headings.append(pose[:3, 2])
     return np.array(positions), np.array(headings)
-
-
-def _valid(values):
-    try:
-        from_dict(values)
-    except ValueError:
-        return False
-    return True
 
 
 def tip_errors(values, samples, turns) -> TipErrors:

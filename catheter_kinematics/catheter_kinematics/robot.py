@@ -29,6 +29,7 @@ __all__ = [
     'Segment',
     'default',
     'from_dict',
+    'to_dict',
 ]
 
 
@@ -210,6 +211,25 @@ def from_dict(values: Mapping[str, Any]) -> RobotDescription:
             act['transmission_gains'][i], act['backlash'][i], act['rack_travel'][i],
             act['rack_speed_limit'][i]))
     return RobotDescription(segments, tuple(actuators))
+
+
+def to_dict(robot: RobotDescription) -> dict[str, Any]:
+    """A description as the parameter-style dict ``from_dict`` takes (its inverse)."""
+    return {
+        'segment_lengths': [s.length for s in robot.segments],
+        'segment_offsets': [s.offset for s in robot.segments],
+        'pitch_radii': [s.pitch_radius for s in robot.segments],
+        'bend_limits': [s.max_bend for s in robot.segments],
+        'bend_carryover': [s.carryover for s in robot.segments],
+        'actuator_names': list(robot.actuator_names),
+        'actuator_segments': [a.segment + 1 for a in robot.actuators],
+        'actuator_angles': [a.angle for a in robot.actuators],
+        'actuator_directions': [a.direction for a in robot.actuators],
+        'transmission_gains': [a.gain for a in robot.actuators],
+        'backlash': [a.backlash for a in robot.actuators],
+        'rack_travel': [a.travel for a in robot.actuators],
+        'rack_speed_limit': [a.max_speed for a in robot.actuators],
+    }
 
 
 def _float_list(values: Mapping[str, Any], field: str, length: int | None = None) -> list[float]:

@@ -6,6 +6,7 @@ then silence): the loop opens with a WARN, and no rack ever steps faster than it
 """
 
 import math
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -46,13 +47,18 @@ def test_the_closed_loop_takes_a_push_back_and_opens_on_a_bad_or_silent_tracker(
     commands.wait_for(timeout=20.0, what='the first rack_command')
     probe.wait_for_subscribers('tip_pose', timeout=20.0)
 
-    def feedback(level, words):
-        return diagnostics.wait_for(lambda m: any(s.name.endswith('tip_feedback') and s.level == level
-                                                  and words in s.message for s in m.status),
-                                    timeout=5.0, what=f'a tip_feedback diagnostic saying {words!r}')
+    def hold_still(seconds, position, level=None, words=None, timeout=5.0):
+        """Zero tip_velocity and (unless None) tip_pose at ``position`` for ``seconds``, and on until a
+        tip_feedback diagnostic at ``level`` saying ``words`` came in this stretch (at most ``timeout``)."""
+        cursor, started = len(diagnostics.messages), time.monotonic()
 
-    def hold_still(seconds, position):
-        for _ in range(round(seconds / PERIOD)):
+        def said():
+            return level is None or any(s.name.endswith('tip_feedback') and s.level == level and words in s.message
+                                        for m in diagnostics.messages[cursor:] for s in m.status)
+
+        while time.monotonic() - started < seconds or not said():
+            assert time.monotonic() - started < seconds + timeout, \
+                f'no tip_feedback diagnostic saying {words!r}{graph.report()}'
             if position is not None:
                 tracker.publish(_pose(probe, position))
             message = _still()
@@ -61,20 +67,16 @@ def test_the_closed_loop_takes_a_push_back_and_opens_on_a_bad_or_silent_tracker(
             probe.spin_for(PERIOD)
 
     drive(probe, operator, _still, seconds=0.1)   # the deadman press
-    hold_still(0.5, STRAIGHT_TIP)
-    feedback(DiagnosticStatus.OK, 'closed loop')
+    hold_still(0.5, STRAIGHT_TIP, DiagnosticStatus.OK, 'closed loop')
     before = np.array(commands.latest.position)
     pushed = (0.002, 0.0, 0.12)   # the tracker: the tip is 2 mm off along +x, and stays there
     hold_still(1.0, pushed)
     moved = np.array(commands.latest.position) - before
     assert np.max(np.abs(moved)) > 1e-6, 'the closed loop did not act on the measured tip'
 
-    hold_still(0.2, (math.nan, 0.0, 0.12))
-    feedback(DiagnosticStatus.WARN, 'open loop: tip_pose refused')
-    hold_still(0.5, pushed)   # consistent again: closed
-    feedback(DiagnosticStatus.OK, 'closed loop')
-    hold_still(0.6, None)     # the tracker falls silent
-    feedback(DiagnosticStatus.WARN, 'stale')
+    hold_still(0.2, (math.nan, 0.0, 0.12), DiagnosticStatus.WARN, 'open loop: tip_pose refused')
+    hold_still(0.5, pushed, DiagnosticStatus.OK, 'closed loop')   # consistent again: closed
+    hold_still(0.6, None, DiagnosticStatus.WARN, 'stale')          # the tracker falls silent
     output = graph.processes[1].output()
     assert 'open loop' in output
 

@@ -42,6 +42,7 @@ from catheter_msgs.msg import BendVelocity, CatheterState
 
 PERIOD = 0.02            # s between two bend_velocity commands
 FOLLOWING = (CatheterState.MODE_BEND, CatheterState.MODE_TIP)
+HOLD_MARGIN = 0.5        # s a hold lasts beyond --settle, at least
 
 
 def parse_options(argv):
@@ -65,7 +66,9 @@ def parse_options(argv):
     parser.add_argument('--domain-id', type=int, help='ROS domain, as ROS_DOMAIN_ID')
     options = parser.parse_args(argv)
     problems = [(options.count >= 8, '--count: at least 8 configurations'),
-                (options.hold > options.settle > 0, '--hold must be longer than --settle, both > 0'),
+                (options.settle > 0 and options.hold >= options.settle + HOLD_MARGIN,
+                 f'--hold must be at least --settle + {HOLD_MARGIN:g} s (the tip is averaged after --settle, '
+                 f'over at least {calibration.AVERAGED:g} s, and the hold must survive a tick of timing)'),
                 (0 < options.extent <= 1, '--extent: in (0, 1]'),
                 (0 < options.rate <= 5, '--rate: in (0, 5] rad/s'),
                 (0 < options.held_out < 1, '--held-out: in (0, 1)')]

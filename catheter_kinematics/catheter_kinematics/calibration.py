@@ -49,6 +49,7 @@ MIN_GAIN = 0.02         # a fitted gain below this is no transmission, the fit f
 # A fit is worth writing when it lowers the held-out RMS position error below
 # this share of the present parameters' (less is the tracker's noise).
 LEAST_IMPROVEMENT = 0.9
+AVERAGED = 0.3          # s of tracker samples after the settling a hold needs at least
 
 
 class CalibrationRefused(Exception):
@@ -78,7 +79,7 @@ class Holds:
     turns: list             # per rack: its commanded positions at the start, each reversal and each hold
 
 
-def holds(rack_times, racks, pose_times, poses, n_actuators, settle=0.6, least=0.3, least_poses=5) -> Holds:
+def holds(rack_times, racks, pose_times, poses, n_actuators, settle=0.6, least=AVERAGED, least_poses=5) -> Holds:
     """The Holds of a recording.
 
     ``rack_times`` (s, ascending) and ``racks`` (rows: the racks in actuator

@@ -14,7 +14,7 @@ def test_a_live_sweep_calibrates_the_physical_handle(graph, tmp_path):
     graph.start('sim_node', params=HANDLE)
     graph.start('kinematics_node')
     output = tmp_path / 'handle.yaml'
-    sweep = graph.start('calibrate_transmission', args=['--count', '18', '--hold', '0.9', '--output', str(output)],
+    sweep = graph.start('calibrate_transmission', args=['--count', '18', '--output', str(output)],
                         expect_exit=True)
     assert sweep.wait(timeout=240.0) == 0, sweep.output()
     report = sweep.output()
@@ -24,6 +24,7 @@ def test_a_live_sweep_calibrates_the_physical_handle(graph, tmp_path):
     from_dict({**DEFAULTS, **parameters})   # kinematics_node takes it
     assert all(0.05 < g < 0.5 for g in parameters['transmission_gains'])   # the tendons stretch
     assert all(0.5 * PLAY < b < 1.5 * PLAY for b in parameters['backlash'])
+    assert '19 holds' in report   # every configuration's hold and the straight end counted
     # the header of the file: the held-out errors before and after, after far smaller
     before, after = (float(line.split('position max ')[1].split(' mm')[0])
                      for line in output.read_text().splitlines() if 'position max' in line)

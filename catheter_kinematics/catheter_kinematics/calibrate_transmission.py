@@ -291,7 +291,11 @@ class TransmissionSweep(Node):
                 and _seconds(state.header.stamp) > self.phase_started + self.command_timeout):
             self._enter('press')   # kinematics_node timed out (a stall) and waits for a fresh press
             return
-        rates = self.sweep.rates(self._commanded(), now)
+        q = self._commanded()
+        if q is None:   # kinematics_node restarted or lost its feedback: press again (bounded by --timeout)
+            self._enter('press')
+            return
+        rates = self.sweep.rates(q, now)
         if rates is None:
             self._send()
             self.exit_code = self._fit()

@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 VPY := $(VENV)/bin/python
 
-.PHONY: setup demo test bench soak golden eval clean
+.PHONY: setup demo test test-fast bench soak golden eval clean
 
 setup:
 	@$(PYTHON) tools/bootstrap.py
@@ -11,8 +11,15 @@ setup:
 demo: setup
 	$(VPY) -m catheter_sim.bringup.demo $(DEMO_ARGS)
 
+# Every test, two at a time (each on its own ROS domain), then the 15 slowest.
+# TEST_JOBS=0 runs them one by one, in one process.
+TEST_JOBS ?= 2
 test: setup
-	$(VPY) -m pytest $(PYTEST_ARGS)
+	$(VPY) -m pytest -n $(TEST_JOBS) --durations=15 $(PYTEST_ARGS)
+
+# The pure logic only: no process, no ROS node (about a minute).
+test-fast: setup
+	$(VPY) -m pytest -m "not processes and not slow" $(PYTEST_ARGS)
 
 # BENCH_ARGS=--quick for a short run, --profile to py-spy the nodes (optional).
 bench: setup

@@ -43,9 +43,9 @@ from std_srvs.srv import SetBool, Trigger
 
 from bench import stats
 from catheter_driver.emulator_pty import send_command
-from catheter_sim.bringup.domains import hold_domain
-from catheter_sim.bringup.observer import PrivateNode
-from catheter_sim.bringup.processes import ProcessGroup
+from catheter_harness.domains import hold_domain
+from catheter_harness.observer import PrivateNode
+from catheter_harness.processes import ProcessGroup
 
 SERVOS = 4
 IDS = list(range(1, SERVOS + 1))

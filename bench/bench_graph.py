@@ -62,8 +62,8 @@ from catheter_driver.units import RackConverter, pitch_radius
 from catheter_kinematics import robot as robot_description
 from catheter_kinematics.model import CatheterModel
 from catheter_msgs.msg import BendVelocity
-from catheter_sim.bringup.observer import PrivateNode
-from catheter_sim.bringup.processes import ProcessGroup
+from catheter_harness.observer import PrivateNode
+from catheter_harness.processes import ProcessGroup
 
 DOMAIN_ID = 96
 REALTIME_PRIORITY = 50

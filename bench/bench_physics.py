@@ -33,8 +33,8 @@ from catheter_common.discovery import apply_discovery_default
 from catheter_common.qos import COMMAND_QOS, DIAGNOSTICS_QOS
 from catheter_kinematics.robot import default as default_robot
 from catheter_navigation.vessel_map import load_scene
-from catheter_sim.bringup.observer import PrivateNode
-from catheter_sim.bringup.processes import ProcessGroup
+from catheter_harness.observer import PrivateNode
+from catheter_harness.processes import ProcessGroup
 from catheter_sim.physics.properties import load_properties
 from catheter_sim.physics.simulation import PhysicalCatheter
 

@@ -54,10 +54,10 @@ from bench import soak_stats
 from bench.bench_graph import process_cpu_seconds
 from bench.run_all import machine
 from catheter_driver.emulator_pty import send_command
-from catheter_sim.bringup.domains import hold_domain
-from catheter_sim.bringup.observer import PrivateNode
-from catheter_sim.bringup.processes import ProcessGroup
-from tests.teleop.fake_pad import AXIS_FULL, FakePad
+from catheter_harness.domains import hold_domain
+from catheter_harness.observer import PrivateNode
+from catheter_harness.processes import ProcessGroup
+from catheter_teleop.fake_pad import AXIS_FULL, FakePad
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_DOMAIN = 98          # bench_graph.py runs in 96

@@ -16,6 +16,7 @@
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>catheter_common</exec_depend>
   <exec_depend>catheter_msgs</exec_depend>
+  <exec_depend>catheter_bags</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

@@ -19,6 +19,7 @@
   <exec_depend>catheter_msgs</exec_depend>
   <exec_depend>catheter_kinematics</exec_depend>
   <exec_depend>catheter_navigation</exec_depend>
+  <exec_depend>catheter_harness</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

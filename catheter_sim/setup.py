@@ -23,8 +23,6 @@ setup(
         'console_scripts': [
             'sim_node = catheter_sim.handle.sim_node:main',
             'catheter_demo = catheter_sim.bringup.demo:main',
-            'bag_record = catheter_sim.bags.bag_record:main',
-            'bag_play = catheter_sim.bags.bag_play:main',
             'task_node = catheter_sim.scenes.task_node:main',
             'scripted_operator = catheter_sim.scripted.scripted_operator_node:main',
             'cannulation_session = catheter_sim.scripted.cannulation_session:main',

@@ -31,10 +31,17 @@ def pytest_addoption(parser):
                          '0: the short CI default)')
 
 
+# A test with one of these fixtures starts processes or ROS nodes: it is not in `make test-fast`.
+# (A module that starts processes by other means says so itself: pytestmark = pytest.mark.processes.)
+PROCESS_FIXTURES = frozenset({'ros_domain', 'context', 'graph', 'probe', 'two_hosts'})
+
+
 def pytest_collection_modifyitems(config, items):
-    # a longer fault campaign needs a longer per-test timeout than pytest.ini's
     seconds = config.getoption('--campaign-seconds')
     for item in items:
+        if PROCESS_FIXTURES & set(getattr(item, 'fixturenames', ())):
+            item.add_marker(pytest.mark.processes)
+        # a longer fault campaign needs a longer per-test timeout than pytest.ini's
         if 'campaign_settings' in getattr(item, 'fixturenames', ()):
             item.add_marker(pytest.mark.timeout(max(180.0, seconds + 150.0)))
 

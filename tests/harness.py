@@ -1,6 +1,6 @@
 """Node-graph test harness: real entry points as processes, and a test-side node.
 
-``Graph`` (catheter_sim.bringup.processes.ProcessGroup, which the demo uses too)
+``Graph`` (catheter_harness.processes.ProcessGroup, which the demo uses too)
 starts the node executables (the same ones ``ros2 run`` finds) as processes
 in the test's own ROS domain, keeps their output in files, and always stops
 them: SIGINT first, then SIGKILL after a grace period. ``Probe`` is an rclpy
@@ -13,9 +13,9 @@ import time
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from catheter_sim.bringup.domains import DOMAIN_RANGE, hold_domain
-from catheter_sim.bringup.observer import PrivateNode
-from catheter_sim.bringup.processes import NodeProcess, ProcessGroup as Graph  # noqa: F401
+from catheter_harness.domains import DOMAIN_RANGE, hold_domain
+from catheter_harness.observer import PrivateNode
+from catheter_harness.processes import NodeProcess, ProcessGroup as Graph  # noqa: F401
 
 # Reliable and volatile matches every reliable publisher, latched or not;
 # the deep history keeps every sample a test may want to look at.
@@ -25,7 +25,7 @@ COLLECT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 
 
 class DomainAllocator:
-    """Hands out ROS domain ids no other test run on this machine holds (bringup.domains)."""
+    """Hands out ROS domain ids no other test run on this machine holds (catheter_harness.domains)."""
 
     def __init__(self):
         self._next = DOMAIN_RANGE[os.getpid() % len(DOMAIN_RANGE)]

@@ -42,8 +42,8 @@ INTERFACE_PACKAGES = (
     ('messages', ROOT / 'catheter_msgs'),
     ('interfaces-tf2_msgs', ROOT / 'tools' / 'interfaces' / 'tf2_msgs'),
 )
-PYTHON_PACKAGES = ('catheter_common', 'catheter_kinematics', 'catheter_driver', 'catheter_teleop',
-                   'catheter_navigation', 'catheter_sim')
+PYTHON_PACKAGES = ('catheter_common', 'catheter_bags', 'catheter_harness', 'catheter_kinematics', 'catheter_driver',
+                   'catheter_teleop', 'catheter_navigation', 'catheter_sim')
 STAMPS = VENV / '.catheter-setup'
 
 # The message wheels were built in a manylinux image under /opt/python/cpXY-cpXY.

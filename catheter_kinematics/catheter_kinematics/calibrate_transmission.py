@@ -125,25 +125,25 @@ def robot_from_files(files):
 def recording_from_bag(path, robot_values):
     """(rack times, racks, pose times, poses) of a bag's rack_command and tip_pose (header stamps, s)."""
     from rclpy.serialization import deserialize_message
-    from rosbags.rosbag2 import Reader
+
+    from catheter_bags.bag_format import bag_info, read_messages
 
     names = list(robot_values.get('actuator_names', ROBOT_PARAMETERS['actuator_names'].default))
     rack_times, racks, pose_times, poses = [], [], [], []
-    with Reader(path) as reader:
-        wanted = [c for c in reader.connections if c.topic.lstrip('/').split('/')[-1] in ('rack_command', 'tip_pose')]
-        for connection, _, payload in reader.messages(connections=wanted):
-            if connection.topic.endswith('rack_command'):
-                message = deserialize_message(bytes(payload), JointState)
-                row = _rack_row(message, names)
-                if row is not None:
-                    rack_times.append(_seconds(message.header.stamp))
-                    racks.append(row)
-            else:
-                message = deserialize_message(bytes(payload), PoseStamped)
-                pose = _pose_matrix(message)
-                if pose is not None:
-                    pose_times.append(_seconds(message.header.stamp))
-                    poses.append(pose)
+    wanted = [t for t in bag_info(path).topics if t.split('/')[-1] in ('rack_command', 'tip_pose')]
+    for message in read_messages(path, topics=wanted):
+        if message.topic.endswith('rack_command'):
+            decoded = deserialize_message(message.payload, JointState)
+            row = _rack_row(decoded, names)
+            if row is not None:
+                rack_times.append(_seconds(decoded.header.stamp))
+                racks.append(row)
+        else:
+            decoded = deserialize_message(message.payload, PoseStamped)
+            pose = _pose_matrix(decoded)
+            if pose is not None:
+                pose_times.append(_seconds(decoded.header.stamp))
+                poses.append(pose)
     return rack_times, racks, pose_times, poses
 
 
@@ -316,7 +316,7 @@ def main(args=None):
         robot_values = robot_from_files(options.params_file)
         try:
             recording = recording_from_bag(options.from_bag, robot_values)
-        except Exception as exc:  # rosbags raises its own error types per storage
+        except Exception as exc:  # no bag (BagError), or a payload that is no such message
             print(f'calibrate_transmission: cannot read {options.from_bag}: {exc}', file=sys.stderr)
             return 2
         n = len(robot_values.get('actuator_names', ROBOT_PARAMETERS['actuator_names'].default))

@@ -1,23 +1,13 @@
 """Constants and a bounded wait shared by the driver tests (a unique module name:
 every test folder may have its own conftest)."""
 
-import time
-
 import numpy as np
 
 from catheter_driver.bus import Feedback, ServoStatus
+from catheter_harness.waiting import wait_until  # noqa: F401 (the driver tests' bounded wait)
 
 IDS = [1, 2, 3, 4]
 BAUD = 1_000_000
-
-
-def wait_until(predicate, timeout, what='the condition'):
-    """Poll ``predicate`` until true; fails after ``timeout`` s."""
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f'timed out after {timeout} s waiting for {what}')
-        time.sleep(0.01)
 
 
 class FakeBus:

@@ -115,7 +115,7 @@ def test_the_tendons_stay_within_half_the_play_of_the_rack(commands, play):
 
 
 def _write_bag(path, recording, with_tip_pose=True):
-    from catheter_sim.bags.bag_format import BagWriter
+    from catheter_bags.bag_format import BagWriter
     rack_times, racks, pose_times, poses = recording
     names = DEFAULTS['actuator_names']
     with BagWriter(path) as writer:

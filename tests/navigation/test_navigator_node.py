@@ -21,7 +21,7 @@ from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_msgs.action import Cannulate
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState, Supervision
-from tests.teleop.fake_pad import AXIS_FULL
+from catheter_teleop.fake_pad import AXIS_FULL
 from tests.teleop.test_handover_nodes import HANDOVER
 from tests.teleop.test_joystick_node import DEADMAN, LX, device_graph  # noqa: F401 (a fixture)
 

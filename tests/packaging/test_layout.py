@@ -1,7 +1,8 @@
-"""The layering of the seven packages, read from their code and package.xml files.
+"""The layering of the packages, read from their code and package.xml files.
 
-catheter_common is node plumbing (no model, no hardware); catheter_driver and
-catheter_teleop stand on catheter_common and catheter_msgs only;
+catheter_common is node plumbing (no model, no hardware); catheter_driver,
+catheter_teleop and catheter_bags stand on catheter_common and catheter_msgs
+only; catheter_harness (processes and a private node) on no other package;
 catheter_kinematics is the model, the controller and its node;
 catheter_navigation (vessel maps, the cannulate action) stands on the model,
 never on the simulator; catheter_sim stands on top. No cycle between packages, and every package.xml names the
@@ -14,10 +15,11 @@ from pathlib import Path
 
 import pytest
 
+from tools import bootstrap
+
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ('catheter_msgs', 'catheter_common', 'catheter_kinematics', 'catheter_driver',
-            'catheter_teleop', 'catheter_navigation', 'catheter_sim')
-PYTHON_PACKAGES = PACKAGES[1:]
+PYTHON_PACKAGES = bootstrap.PYTHON_PACKAGES
+PACKAGES = ('catheter_msgs',) + PYTHON_PACKAGES
 
 
 def imported_modules(path):
@@ -59,10 +61,14 @@ def test_every_package_is_an_ament_package():
         assert (ROOT / package / 'resource' / package).is_file(), package
 
 
-@pytest.mark.parametrize('package', ['catheter_driver', 'catheter_teleop'])
-def test_driver_and_teleop_stand_on_common_and_msgs_only(package):
+@pytest.mark.parametrize('package', ['catheter_driver', 'catheter_teleop', 'catheter_bags'])
+def test_driver_teleop_and_bags_stand_on_common_and_msgs_only(package):
     assert catheter_imports(package) <= {'catheter_common', 'catheter_msgs'}
     assert 'catheter_kinematics' not in declared_dependencies(package)
+
+
+def test_the_harness_stands_on_no_other_package():
+    assert catheter_imports('catheter_harness') == set()
 
 
 def test_navigation_stands_on_the_model_not_on_the_simulator():
@@ -112,12 +118,13 @@ def test_pure_modules_import_no_rclpy():
         'catheter_driver': ['control_table.py', 'units.py', 'protocol.py', 'emulator.py',
                             'driver_core.py', 'calibration.py'],
         'catheter_teleop': ['teleop.py', 'mapping.py', 'pad.py', 'shaping.py', 'js_event.py', 'handover.py',
-                            'keyboard.py', 'device.py'],
+                            'keyboard.py', 'device.py', 'fake_pad.py'],
         'catheter_navigation': ['vessel_map.py', 'lumen.py', 'planning.py', 'steering.py', 'cannulation.py',
                                 'goal_record.py'],
         'catheter_sim': ['handle/rack_dynamics.py', 'scenes/tasks.py', 'scripted/scripted_operator.py',
-                         'scripted/guided_entry.py', 'evaluation/offline.py',
-                         'bags/playback.py', 'bags/recovery.py'],
+                         'scripted/guided_entry.py', 'evaluation/offline.py'],
+        'catheter_bags': ['playback.py', 'recovery.py'],
+        'catheter_harness': ['processes.py', 'domains.py', 'waiting.py'],
     }
     for package, files in pure.items():
         for name in files:

@@ -180,7 +180,7 @@ def resolve(token, citing_folder):
     """Repository-relative candidates for a cited path: from the root, and from the citing folder."""
     token = token.split('#', 1)[0]
     candidates = [posixpath.normpath(posixpath.join(citing_folder, token))]
-    if not token.startswith('.'):
+    if not token.startswith(('./', '../')):
         candidates.insert(0, posixpath.normpath(token))
     return candidates
 

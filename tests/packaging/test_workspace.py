@@ -20,8 +20,7 @@ from tools import bootstrap
 
 ROOT = Path(__file__).resolve().parents[2]
 VENV = Path(sys.prefix)
-PYTHON_PACKAGES = ['catheter_common', 'catheter_kinematics', 'catheter_driver', 'catheter_teleop',
-                   'catheter_navigation', 'catheter_sim']
+PYTHON_PACKAGES = list(bootstrap.PYTHON_PACKAGES)
 PACKAGES = ['catheter_msgs'] + PYTHON_PACKAGES
 
 

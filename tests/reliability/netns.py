@@ -8,19 +8,16 @@ its namespaces, and with them every impairment).
 Impairments of a link that stays up (this kernel has no netem qdisc): random loss and a
 blackout are nftables rules in each namespace's output hook on its end of the link (one
 table per namespace: each drops what leaves it, so each direction has its own rule); a
-throttle is a token-bucket (tbf) qdisc on each end. ``nft`` is installed with apt-get the
-first time it is needed (``ensure_nft``), as CI starts from a machine without it.
+throttle is a token-bucket (tbf) qdisc on each end. The tests install nothing: ``nft``
+comes from Debian's nftables package, which ``.ci/run`` installs where it is missing.
 """
 
-import fcntl
 import itertools
 import json
 import os
 import shutil
 import subprocess
-import tempfile
 import time
-from pathlib import Path
 
 OPERATOR_ADDRESS = '10.77.0.1'
 ROBOT_ADDRESS = '10.77.0.2'
@@ -44,53 +41,25 @@ def _ip(*args):
 
 
 NFT_PACKAGE = 'nftables'        # the Debian package of the nft command
-APT_TIMEOUT = 120.0             # s, each apt-get run (nftables and two libraries: 3 s measured)
-APT_LOCK = Path(tempfile.gettempdir()) / 'catheter-apt.lock'  # parallel test runs install once
 
 
-def _find_nft():
+def find_nft():
+    """The path of ``nft``, or None."""
     return shutil.which('nft') or next((p for p in ('/usr/sbin/nft', '/sbin/nft') if os.access(p, os.X_OK)),
                                        None)
 
 
-def ensure_nft():
-    """The path of ``nft``; installed with ``apt-get install -y nftables`` (as root) when missing.
+def cannot_impair_links():
+    """Why links cannot be impaired here (a reason to skip), or None."""
+    return cannot_create_namespaces() or (
+        None if find_nft() else f"no 'nft' command (apt-get install {NFT_PACKAGE}; .ci/run installs it)")
 
-    Anything else (not root, no apt-get, the install failing) raises RuntimeError that names
-    the Debian package.
-    """
-    found = _find_nft()
-    if found:
-        return found
-    if os.geteuid() != 0 or shutil.which('apt-get') is None:
-        raise RuntimeError(f"no 'nft' command: apt-get install {NFT_PACKAGE} (as root)")
-    with open(APT_LOCK, 'w') as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # another test run may be installing it right now
-        if not _find_nft():
-            problem = _apt_get('install', '-y', '--no-install-recommends', NFT_PACKAGE)
-            if problem and 'Unable to locate package' in problem:  # package lists never fetched
-                problem = _apt_get('update') or _apt_get('install', '-y', '--no-install-recommends',
-                                                         NFT_PACKAGE)
-            if problem:
-                raise RuntimeError(f'apt-get install {NFT_PACKAGE} failed: {problem}')
-    found = _find_nft()
-    if not found:
-        raise RuntimeError(f"no 'nft' command after apt-get install {NFT_PACKAGE}")
+
+def _nft():
+    found = find_nft()
+    if found is None:
+        raise RuntimeError(f"no 'nft' command: apt-get install {NFT_PACKAGE}")
     return found
-
-
-def _apt_get(*args):
-    """Run apt-get, bounded; the reason it failed, or None."""
-    environment = {**os.environ, 'DEBIAN_FRONTEND': 'noninteractive'}
-    command = ['apt-get', '-q', '-o', 'DPkg::Lock::Timeout=60', *args]
-    try:
-        result = subprocess.run(command, capture_output=True, text=True, timeout=APT_TIMEOUT,
-                                env=environment)
-    except subprocess.TimeoutExpired:
-        return f"{' '.join(command)} took longer than {APT_TIMEOUT:g} s"
-    if result.returncode != 0:
-        return f"{' '.join(command)}: exit code {result.returncode}: {result.stderr.strip()[-2000:]}"
-    return None
 
 
 class TwoHosts:
@@ -141,7 +110,7 @@ class TwoHosts:
         return ((self.operator, self.operator_link), (self.robot, self.robot_link))
 
     def _nft(self, namespace, script):
-        result = subprocess.run([*self.prefix(namespace), ensure_nft(), '-f', '-'], input=script,
+        result = subprocess.run([*self.prefix(namespace), _nft(), '-f', '-'], input=script,
                                 capture_output=True, text=True, timeout=10)
         if result.returncode != 0:
             raise RuntimeError(f'nft in {namespace}: {result.stderr.strip()}\n{script}')
@@ -171,7 +140,7 @@ class TwoHosts:
         """Packets the loss or blackout rules dropped so far, (to the robot, to the operator)."""
         counts = []
         for namespace, _ in self._ends():
-            result = subprocess.run([*self.prefix(namespace), ensure_nft(), 'list', 'table', 'inet',
+            result = subprocess.run([*self.prefix(namespace), _nft(), 'list', 'table', 'inet',
                                      IMPAIR_TABLE], capture_output=True, text=True, timeout=10)
             packets = [int(word) for line in result.stdout.splitlines() if 'counter packets' in line
                        for word in [line.split('counter packets')[1].split()[0]]]

@@ -6,8 +6,6 @@ The numbers are chosen to make motion easy to see on a loaded machine: a fast be
 (0.5 rad/s: about 0.4 mm/s, 50 ticks/s of rack_1) and 50 Hz everywhere.
 """
 
-import time
-
 import numpy as np
 
 from catheter_driver.calibration import Calibration, save_calibration
@@ -58,14 +56,6 @@ def start_robot(graph, tmp_path, prefix=(), env=None, driver_overrides=None):
     driver = graph.start('driver_node', params=driver_params(link, calibration, **(driver_overrides or {})),
                          name='driver_node', prefix=prefix, env=env)
     return driver, link, control
-
-
-def wait_until(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f'timed out after {timeout} s waiting for {what}')
-        time.sleep(0.02)
 
 
 def last_motion(times, samples, since, tolerance):

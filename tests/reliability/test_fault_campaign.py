@@ -39,7 +39,7 @@ from catheter_driver.emulator_pty import COMMANDS, PtyEmulator, apply_command, s
 from tests.reliability.reliability_helpers import DriverStatus
 from tests.reliability.safety import (Geometry, Tally, followed, goals_outside_travel,
                                       large_goal_steps, last_taken, outside_travel, unwrap_turns)
-from tests.teleop.fake_pad import AXIS_FULL, FakePad
+from catheter_teleop.fake_pad import AXIS_FULL, FakePad
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 IDS = (1, 2, 3, 4)
@@ -434,7 +434,6 @@ def campaign_settings(request):
     return request.config.getoption('--campaign-seconds'), request.config.getoption('--campaign-seed')
 
 
-@pytest.mark.slow
 def test_fault_campaign(graph, probe, tmp_path, campaign_settings):
     seconds, seed = campaign_settings
     rng = random.Random(seed)

@@ -385,7 +385,7 @@ def test_a_missing_estop_service_and_another_missing_service_in_one_tick_do_not_
     severity changes between calls (ERROR for estop, WARN for the others)."""
     from types import SimpleNamespace
 
-    from catheter_sim.bringup.observer import PrivateNode
+    from catheter_harness.observer import PrivateNode
     from catheter_teleop.ros_io import CommandOutput
     from catheter_teleop.teleop import ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME
     node = PrivateNode('regression_command_output', ros_domain)

@@ -25,7 +25,7 @@ from tests.reliability.robot_graph import (AXIS_FULL, COMMAND_TIMEOUT, DEADMAN, 
                                            TRIGGERS_AT_REST, WATCHDOG_TIMEOUT, ZERO_TICKS,
                                            driver_params, joystick_params, largest_step,
                                            last_motion, start_robot)
-from tests.teleop.fake_pad import FakePad
+from catheter_teleop.fake_pad import FakePad
 
 TICK = METRES_PER_TICK
 MOVED = 20 * TICK        # motion before the kill: 0.15 mm, about 0.4 s

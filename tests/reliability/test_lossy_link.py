@@ -59,10 +59,10 @@ from catheter_kinematics.model import CatheterModel
 
 from tests.reliability import cross_traffic
 from tests.reliability.across_link import start_across_link
-from tests.reliability.netns import ROBOT_ADDRESS, cannot_create_namespaces, ensure_nft
+from tests.reliability.netns import ROBOT_ADDRESS, cannot_impair_links
 from tests.reliability.robot_graph import (AXIS_FULL, COMMAND_TIMEOUT, DEADMAN, HOLD_BOUND, LX, METRES_PER_TICK,
                                            TRIGGERS_AT_REST, last_motion)
-from tests.teleop.fake_pad import FakePad
+from catheter_teleop.fake_pad import FakePad
 
 LY = 1                     # left stick y: segment 1's v (xbox mapping)
 STICK_RADIUS = 0.5         # fraction of full deflection: 0.22 rad/s of segment 1 (deadzone 0.12)
@@ -366,11 +366,10 @@ def table():
 
 @pytest.fixture(scope='module')
 def nft():
-    """nft, installed with apt-get once if missing (CI starts from a machine without it)."""
-    reason = cannot_create_namespaces()
+    """Namespaces and nft, or a skip saying what is missing (in CI a skip fails)."""
+    reason = cannot_impair_links()
     if reason:
         pytest.skip(reason)
-    return ensure_nft()
 
 
 @pytest.fixture

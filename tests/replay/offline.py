@@ -15,7 +15,7 @@ at each tick) and compares what it publishes with the recording:
 - an input sample logged at ``t`` arrived while the node's clock read the
   last /clock step before ``t`` (the start, for a sample logged at the
   start), and is in force from the first tick at or after ``t``
-  (catheter_sim.bags.playback);
+  (catheter_bags.playback);
 - feedback: the node used the newest joint_states it had received, which
   is sim_node's sample of a neighbouring tick (usually the one before;
   later, when its tick callback ran late); which one is a race between two

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 from std_srvs.srv import Trigger
 
-from catheter_sim.bags.bag_format import (CLOCK_TOPIC, CONTRACT_TYPES, INPUT_TOPICS, BagWriter,
+from catheter_bags.bag_format import (CLOCK_TOPIC, CONTRACT_TYPES, INPUT_TOPICS, BagWriter,
                                           absolute_topic, bag_info, deserialize, read_messages)
-from catheter_sim.bags.bag_qos import CONTRACT_QOS, to_bag_qos
+from catheter_bags.bag_qos import CONTRACT_QOS, to_bag_qos
 from tests.replay import sessions
 
 GOLDEN = Path(__file__).parent / 'golden'
@@ -30,7 +30,7 @@ PLAY_TIMEOUT_MARGIN = 30.0     # s of wall time beyond the session's own length
 def run_session(group, probe, input_bag, output_bag, playback_duration=None, tag=''):
     """Start the graph, play ``input_bag``'s inputs into it, record its outputs to ``output_bag``.
 
-    ``group`` is a catheter_sim.bringup.processes.ProcessGroup and ``probe`` a
+    ``group`` is a catheter_harness.processes.ProcessGroup and ``probe`` a
     harness.Probe in its domain (the tests' ``graph`` and ``probe``
     fixtures). Every process starts at once; the player, started paused
     (holding /clock at the start), is resumed when the recorder has matched

@@ -4,7 +4,7 @@ Each session is a list of phases (a command held for a while, or nothing)
 sampled at INPUT_RATE. Samples are stamped on the 10 ms grid of the
 control rate and logged LATENCY later, as a recorder receives them; so at
 replay a sample reaches kinematics_node while its clock reads the sample's
-own stamp (see catheter_sim.bags.playback), and the command timeout runs from
+own stamp (see catheter_bags.playback), and the command timeout runs from
 that stamp whatever the order in which /clock and the sample arrive.
 
 The graph that plays them, and the parameters it runs with, are GRAPH.

@@ -13,9 +13,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
-from catheter_sim.bags import bag_record
-from catheter_sim.bags.bag_format import typestore
-from catheter_sim.bags.recovery import is_complete
+from catheter_bags import bag_record
+from catheter_bags.bag_format import typestore
+from catheter_bags.recovery import is_complete
 from tests.harness import Probe
 from tests.replay.test_bag_tools import EXIT_TIMEOUT, wait_for_recorder
 

@@ -17,10 +17,10 @@ from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
-from catheter_sim.bags import bag_record
-from catheter_sim.bags.bag_format import (CONTRACT_TYPES, ROSBAGS_VERSION, BagError, BagWriter,
+from catheter_bags import bag_record
+from catheter_bags.bag_format import (CONTRACT_TYPES, ROSBAGS_VERSION, BagError, BagWriter,
                                           offered_qos, read_messages, typestore)
-from catheter_sim.bags.recovery import is_complete, mcap_records, recover, salvage_mcap
+from catheter_bags.recovery import is_complete, mcap_records, recover, salvage_mcap
 
 MS = 1_000_000
 LATCHED = offered_qos(1, 'reliable', 'transient_local')
@@ -66,7 +66,7 @@ def _read_mcap_library(file):
 def test_flush_storage_knows_this_rosbags(tmp_path):
     """BagWriter.flush reaches into rosbags' storage writers: this fails loudly when they change."""
     assert version('rosbags') == ROSBAGS_VERSION, (
-        f'rosbags {version("rosbags")}: check catheter_sim.bags.bag_format.flush_storage against '
+        f'rosbags {version("rosbags")}: check catheter_bags.bag_format.flush_storage against '
         f'its storage writers, then update ROSBAGS_VERSION')
     import sqlite3
     for storage in ('mcap', 'sqlite3'):
@@ -200,7 +200,7 @@ _KILLED_WRITER = textwrap.dedent('''
     import os, pickle, signal, sys
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
-    from catheter_sim.bags.bag_format import CONTRACT_TYPES, BagWriter, offered_qos
+    from catheter_bags.bag_format import CONTRACT_TYPES, BagWriter, offered_qos
     path, storage, sent = sys.argv[1], sys.argv[2], sys.argv[5]
     flushed, pending = int(sys.argv[3]), int(sys.argv[4])
     writer = BagWriter(path, storage)

@@ -17,7 +17,7 @@ from pathlib import Path
 from geometry_msgs.msg import TwistStamped
 
 from tests.harness import DomainAllocator, Graph, Probe
-from tests.teleop.fake_pad import AXIS_FULL, FakePad
+from catheter_teleop.fake_pad import AXIS_FULL, FakePad
 
 
 RATE = 50.0

@@ -6,7 +6,7 @@ import pytest
 
 from catheter_teleop.device import JoystickDevice
 from catheter_teleop.js_event import JsEvent, encode_js_event
-from tests.teleop.fake_pad import FakePad
+from catheter_teleop.fake_pad import FakePad
 
 
 class Clock:

@@ -10,7 +10,7 @@ from geometry_msgs.msg import TwistStamped
 from rclpy.qos import DurabilityPolicy
 
 from catheter_msgs.msg import BendVelocity, Supervision
-from tests.teleop.fake_pad import AXIS_FULL
+from catheter_teleop.fake_pad import AXIS_FULL
 from tests.teleop.test_joystick_node import DEADMAN, LX, device_graph  # noqa: F401 (a fixture)
 from tests.teleop.test_keyboard_node import start, terminal  # noqa: F401 (a fixture)
 

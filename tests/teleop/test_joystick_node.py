@@ -9,7 +9,7 @@ from sensor_msgs.msg import Joy
 from std_srvs.srv import Trigger
 
 from catheter_msgs.msg import BendVelocity
-from tests.teleop.fake_pad import AXIS_FULL, FakePad
+from catheter_teleop.fake_pad import AXIS_FULL, FakePad
 
 DEADMAN, MODE, ESTOP, HOME = 4, 6, 1, 7
 LX, LY, RX, RY = 0, 1, 3, 4

@@ -5,7 +5,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 
-from tests.teleop.fake_pad import AXIS_FULL, FakePad
+from catheter_teleop.fake_pad import AXIS_FULL, FakePad
 
 DEADMAN, LX, LY = 4, 0, 1
 RATE = 50.0  # Hz, every node: light on a shared machine

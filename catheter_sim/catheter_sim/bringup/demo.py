@@ -52,8 +52,8 @@ from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_navigation.vessel_map import load_scene
 from catheter_sim.bringup.figure import save_figure
-from catheter_sim.bringup.observer import PrivateNode
-from catheter_sim.bringup.processes import ProcessGroup
+from catheter_harness.observer import PrivateNode
+from catheter_harness.processes import ProcessGroup
 
 DEFAULT_DOMAIN = 42
 DRIVER_SERVICE_TIMEOUT = 30.0  # s for the driver's services (calibrate, enable) to answer

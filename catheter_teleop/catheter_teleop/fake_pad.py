@@ -1,4 +1,4 @@
-"""A fake joystick device for the tests: a FIFO the test writes js_event records into.
+"""A fake joystick device for the tests and the soak: a FIFO a program writes js_event records into.
 
 Opening the FIFO read-write never blocks, and keeps the pipe alive while the
 reader (re)opens it; closing it is the pad being unplugged (the reader sees

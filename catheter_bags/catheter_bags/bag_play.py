@@ -19,7 +19,7 @@ even with ``--topics``), or from ``--start-offset`` for
 message so that a graph can settle. It advances in steps of
 1/``--clock-rate`` bag seconds (default 100 Hz, the stack's control rate:
 choose a rate at least that of the nodes that follow, ideally a multiple);
-see catheter_sim.bags.playback for what is released when. Precision: a message
+see catheter_bags.playback for what is released when. Precision: a message
 is published on the clock step grid (up to one step early, half a step
 late, in bag time), plus the lateness of a wall timer of period step/rate;
 lateness does not accumulate. Measured on a shared 2-core machine at a load
@@ -49,11 +49,11 @@ from std_srvs.srv import Trigger
 
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError
-from catheter_sim.bags.bag_format import (CLOCK_TOPIC, BagError, absolute_topic, bag_info,
+from catheter_bags.bag_format import (CLOCK_TOPIC, BagError, absolute_topic, bag_info,
                                           message_class, read_messages)
-from catheter_sim.bags.bag_qos import CLOCK_QOS, DEFAULT_QOS, contract_qos, from_bag_qos
-from catheter_sim.bags.command_line import add_domain_option, split_ros_args, with_domain
-from catheter_sim.bags.playback import Playback
+from catheter_bags.bag_qos import CLOCK_QOS, DEFAULT_QOS, contract_qos, from_bag_qos
+from catheter_bags.command_line import add_domain_option, split_ros_args, with_domain
+from catheter_bags.playback import Playback
 
 NS = 1_000_000_000
 

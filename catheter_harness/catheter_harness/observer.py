@@ -1,6 +1,6 @@
 """An rclpy node in a context of its own, for programs that watch or drive a graph.
 
-The demo's observer and the tests' probe use it; a node of the graph never does.
+The demo's observer, the benches and the tests' probe use it; a node of the graph never does.
 """
 
 import time
@@ -8,6 +8,8 @@ import time
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+
+from catheter_harness.waiting import wait_until
 
 
 class PrivateNode:
@@ -37,18 +39,13 @@ class PrivateNode:
         Raises AssertionError naming ``what`` after ``timeout`` seconds, or
         at once when a process of ``graph`` ended unexpectedly.
         """
-        deadline = time.monotonic() + timeout
-        while True:
-            value = condition()
-            if value:
-                return value
-            if self.graph is not None:
-                self.graph.check_alive()
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                report = f'\n{self.graph.report()}' if self.graph is not None else ''
-                raise AssertionError(f'timed out after {timeout} s waiting for {what}{report}')
-            self.executor.spin_once(timeout_sec=min(0.05, remaining))
+        return wait_until(condition, timeout, what, between=self._spin_watching,
+                          detail=None if self.graph is None else self.graph.report)
+
+    def _spin_watching(self, seconds):
+        if self.graph is not None:
+            self.graph.check_alive()
+        self.executor.spin_once(timeout_sec=seconds)
 
     def call(self, service_type, name, request=None, timeout=10.0):
         """Call a service and return its response, waiting at most ``timeout`` s each

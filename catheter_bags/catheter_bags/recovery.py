@@ -1,7 +1,7 @@
 """Recovery of a bag whose recorder died: its index and metadata.yaml rebuilt from what is on disk.
 
 bag_record flushes what it recorded to the file every ``--flush-period``
-(catheter_sim.bags.bag_format.BagWriter.flush), but the MCAP summary (the
+(catheter_bags.bag_format.BagWriter.flush), but the MCAP summary (the
 index readers seek with) and ``metadata.yaml`` are written only when the bag
 is closed. A recorder killed with SIGKILL, or crashed, leaves an MCAP file
 that ends at its last flush, possibly in the middle of a record, and no
@@ -45,7 +45,7 @@ if sys.version_info >= (3, 14):
 else:  # what rosbags decompresses with before 3.14
     from backports import zstd
 
-from catheter_sim.bags.bag_format import BagError, BagWriter, bag_info, hold_storage_lock
+from catheter_bags.bag_format import BagError, BagWriter, bag_info, hold_storage_lock
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 # MCAP opcodes (https://mcap.dev/spec) of the records recovery reads.

@@ -23,7 +23,7 @@ out to the file (the pending MCAP chunk closed, the sqlite3 transaction
 committed), so a recorder killed with SIGKILL, or crashed, loses only what
 it received since: its bag lacks the index and metadata.yaml, which
 ``bag_record --recover session`` rebuilds from what is on disk
-(catheter_sim.bags.recovery; the MCAP is unreadable until then, as rosbags
+(catheter_bags.recovery; the MCAP is unreadable until then, as rosbags
 and the mcap library both need its summary; on a complete bag it says so
 and changes nothing; a bag a live recorder holds is refused). Measured over
 20 SIGKILLs at random moments of a 100 Hz recording, six runs of
@@ -47,11 +47,11 @@ from rclpy.node import Node
 
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError
-from catheter_sim.bags.bag_format import (CLOCK_TOPIC, CLOCK_TYPE, CONTRACT_TYPES, STORAGES,
+from catheter_bags.bag_format import (CLOCK_TOPIC, CLOCK_TYPE, CONTRACT_TYPES, STORAGES,
                                           BagError, BagWriter, message_class)
-from catheter_sim.bags.bag_qos import CLOCK_QOS, CONTRACT_QOS, recording_qos, to_bag_qos
-from catheter_sim.bags.command_line import add_domain_option, split_ros_args, with_domain
-from catheter_sim.bags.recovery import recover
+from catheter_bags.bag_qos import CLOCK_QOS, CONTRACT_QOS, recording_qos, to_bag_qos
+from catheter_bags.command_line import add_domain_option, split_ros_args, with_domain
+from catheter_bags.recovery import recover
 
 RECORDABLE = {**{topic: (CONTRACT_TYPES[topic], CONTRACT_QOS[topic]) for topic in CONTRACT_TYPES},
               CLOCK_TOPIC: (CLOCK_TYPE, CLOCK_QOS)}

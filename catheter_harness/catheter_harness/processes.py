@@ -17,6 +17,8 @@ from pathlib import Path
 
 import yaml
 
+from catheter_harness.waiting import wait_until
+
 PACKAGES = ('catheter_kinematics', 'catheter_driver', 'catheter_teleop', 'catheter_navigation', 'catheter_sim')
 
 
@@ -149,13 +151,12 @@ class ProcessGroup:
         return process
 
     def _wait_ready(self, process, paths):
-        deadline = time.monotonic() + READY_TIMEOUT
-        while not all(path.exists() for path in paths):
+        def check_alive_then_sleep(seconds):
             self.check_alive()
-            if time.monotonic() > deadline:
-                raise AssertionError(f'{process.name} made no {" / ".join(map(str, paths))} within '
-                                     f'{READY_TIMEOUT:g} s\n{self.report()}')
-            time.sleep(0.05)
+            time.sleep(seconds)
+        wait_until(lambda: all(path.exists() for path in paths), READY_TIMEOUT,
+                   f'{process.name} to make {" / ".join(map(str, paths))}', between=check_alive_then_sleep,
+                   detail=self.report)
 
     def check_alive(self):
         """Raise AssertionError, with the output, if a process ended unexpectedly."""

@@ -13,7 +13,7 @@ files (the ament index), so a venv and a colcon install both work.
 ``BagWriter.flush()`` hands everything written so far to the operating
 system (it closes the pending MCAP chunk, or commits the sqlite3
 transaction), so a writer killed after it leaves those messages on disk;
-``catheter_sim.bags.recovery`` rebuilds such a bag's index and metadata.
+``catheter_bags.recovery`` rebuilds such a bag's index and metadata.
 """
 
 from __future__ import annotations
@@ -187,7 +187,7 @@ class BagWriter:
         This is a write to the operating system, not an fsync: it survives
         the death of this process, not a power cut. Each flush of an MCAP
         ends a chunk (so compressed chunks get smaller and compress worse).
-        Cost and overhead: see catheter_sim.bags.bag_record (``--flush-period``).
+        Cost and overhead: see catheter_bags.bag_record (``--flush-period``).
         """
         flush_storage(self._writer.storage)
 

@@ -90,6 +90,7 @@ def test_the_parameter_file_passes_for_kinematics_node_and_names_its_figures():
     (dict(noise=3e-3), 'too noisy'),
     (dict(true_values=DEFAULTS, reach=1.0), 'does not beat the present parameters'),
 ])
+@pytest.mark.slow
 def test_bad_data_is_refused_saying_why(change, reason):
     recorded = calibration.holds(*sweep(**change), n_actuators=4)
     with pytest.raises(calibration.CalibrationRefused, match=reason):

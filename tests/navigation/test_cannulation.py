@@ -113,6 +113,7 @@ def aorta():
     return OfflineLoop(PhysicalCatheter(robot, load_properties(robot.n_segments), scene), scene)
 
 
+@pytest.mark.slow
 def test_from_above_the_tip_is_pulled_back_into_the_left_renal(aorta):
     only_from_above = CannulationSettings(attempts=(Attempt(Strategy.FROM_ABOVE, 0.015, math.radians(5.0)),))
     cannulator = Cannulator(aorta.model, aorta.map, only_from_above)
@@ -122,6 +123,7 @@ def test_from_above_the_tip_is_pulled_back_into_the_left_renal(aorta):
     assert result.max_wall_force < GENTLE_FORCE and result.attempts == 1
 
 
+@pytest.mark.slow
 def test_a_depth_goal_goes_that_far_past_the_ostium(aorta):
     cannulator = Cannulator(aorta.model, aorta.map)
     result = run_goal(aorta, cannulator, 'superior_mesenteric', depth=0.008, timeout=60.0)

@@ -18,6 +18,8 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 
 from tools import bootstrap
 
+pytestmark = pytest.mark.processes   # setup and colcon run as processes
+
 ROOT = Path(__file__).resolve().parents[2]
 VENV = Path(sys.prefix)
 PYTHON_PACKAGES = list(bootstrap.PYTHON_PACKAGES)

@@ -114,6 +114,7 @@ def _complete_messages(written, chunk_ends, cut):
     return [m for m in written if m[1] <= last]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('compress', [False, True])
 def test_an_mcap_cut_at_every_byte_yields_every_complete_message(tmp_path, compress):
     written = _small_bag(tmp_path / 'whole', compress=compress)
@@ -150,6 +151,7 @@ def test_salvage_never_raises_on_damaged_bytes(tmp_path):
         assert len(collected.messages) <= len(written)
 
 
+@pytest.mark.slow
 def test_recover_makes_a_complete_bag_of_a_cut_mcap(tmp_path):
     """The whole recovery (new file, metadata.yaml) on a dense sample of cuts: record edges and more."""
     written = _small_bag(tmp_path / 'whole')

@@ -25,6 +25,8 @@ from catheter_sim.scenes.tasks import WALL_TOLERANCE, TaskTracker, backbone_wall
 from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
 
+pytestmark = pytest.mark.slow   # the operators on the physics: minutes of simulated sessions
+
 DT = 0.01                 # s, the command and evaluation period
 SESSION_LIMIT = 120.0     # s of simulated time a session may take
 # N: the largest wall contact force a leg of the aorta session may see. Measured

@@ -127,6 +127,7 @@ teleop_phases = st.lists(
 
 
 # No shrinking: a session costs seconds; the failing example is printed as generated.
+@pytest.mark.slow
 @settings(max_examples=8, deadline=None, derandomize=True, phases=[Phase.generate],
           suppress_health_check=[HealthCheck.too_slow])
 @given(phases=teleop_phases, start=st.floats(0.0, 1.0))
@@ -187,6 +188,7 @@ direct_commands = st.lists(
     min_size=1, max_size=3)
 
 
+@pytest.mark.slow
 @settings(max_examples=6, deadline=None, derandomize=True, phases=[Phase.generate],
           suppress_health_check=[HealthCheck.too_slow])
 @given(commands=direct_commands, rack_speed=st.floats(0.001, FASTEST_RACK_SPEED))
@@ -205,6 +207,7 @@ def test_random_direct_commands_never_go_deep_never_freeze_never_nan(aorta, stra
     assert_never_frozen(aorta, drive, record, straight_reference)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('rack_speed', [DEFAULT_RACK_SPEED, FASTEST_RACK_SPEED])
 @pytest.mark.parametrize('bend', ['proximal', 'both'])
 def test_full_bends_pushed_into_plain_wall(aorta, straight_reference, rack_speed, bend):
@@ -224,6 +227,7 @@ def test_full_bends_pushed_into_plain_wall(aorta, straight_reference, rack_speed
     assert_never_frozen(aorta, drive, record, straight_reference)
 
 
+@pytest.mark.slow
 def test_a_wall_that_stops_a_bend_stalls_the_racks_at_the_current_limit(robot, properties):
     """In a lumen barely wider than the catheter no bend fits: the racks pull what the servo can, no more."""
     narrow = scene_from_dict({'name': 'narrow', 'vessels': [
@@ -242,6 +246,7 @@ def test_a_wall_that_stops_a_bend_stalls_the_racks_at_the_current_limit(robot, p
     assert np.linalg.norm(tip[:3, 3] - kinematics.tip_pose(np.zeros(4))[:3, 3]) <= STRAIGHT_TOLERANCE
 
 
+@pytest.mark.slow
 def test_the_shaft_comes_up_the_access_iliac_and_the_stage_pushes_it_in_and_out(aorta, properties):
     catheter = aorta   # the bundled aorta is entered as in the phantom: up its left iliac artery
     scene, access = catheter.scene, catheter.access

@@ -31,13 +31,13 @@ from pathlib import Path
 
 from bench.stats import bus_bound_cycle_rate, cycle_minimum_bytes as minimum_bytes
 from catheter_driver.bus import BusConfig, CommunicationError, DynamixelBus
-from catheter_driver.emulator_pty import send_command
+from catheter_driver.dxl_emulator import send_command
 
 
 def run(servos, baud, seconds, wire_time, firmware, directory):
     link, control = os.path.join(directory, f'tty{baud}'), os.path.join(directory, f'sock{baud}')
     ids = list(range(1, servos + 1))
-    command = [sys.executable, '-m', 'catheter_driver.emulator_pty', '--ids', *map(str, ids),
+    command = [sys.executable, '-m', 'catheter_driver.dxl_emulator', '--ids', *map(str, ids),
                '--baud', str(baud), '--firmware', str(firmware), '--link', link,
                '--control', control] + (['--wire-time'] if wire_time else [])
     emulator = subprocess.Popen(command, stdout=subprocess.DEVNULL)

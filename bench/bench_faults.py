@@ -42,7 +42,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_srvs.srv import SetBool, Trigger
 
 from bench import stats
-from catheter_driver.emulator_pty import send_command
+from catheter_driver.dxl_emulator import send_command
 from catheter_sim.bringup.domains import hold_domain
 from catheter_sim.bringup.observer import PrivateNode
 from catheter_sim.bringup.processes import ProcessGroup

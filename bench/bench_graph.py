@@ -57,7 +57,7 @@ from std_srvs.srv import SetBool, Trigger
 from bench import matching, stats
 from catheter_common.discovery import apply_discovery_default
 from catheter_common.qos import COMMAND_QOS
-from catheter_driver.emulator_pty import send_command
+from catheter_driver.dxl_emulator import send_command
 from catheter_driver.units import RackConverter, pitch_radius
 from catheter_kinematics import robot as robot_description
 from catheter_kinematics.model import CatheterModel

@@ -53,7 +53,7 @@ from std_srvs.srv import SetBool, Trigger
 from bench import soak_stats
 from bench.bench_graph import process_cpu_seconds
 from bench.run_all import machine
-from catheter_driver.emulator_pty import send_command
+from catheter_driver.dxl_emulator import send_command
 from catheter_sim.bringup.domains import hold_domain
 from catheter_sim.bringup.observer import PrivateNode
 from catheter_sim.bringup.processes import ProcessGroup

@@ -22,7 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'driver_node = catheter_driver.driver_node:main',
-            'dxl_emulator = catheter_driver.emulator_pty:main',
+            'dxl_emulator = catheter_driver.dxl_emulator:main',
         ],
     },
 )

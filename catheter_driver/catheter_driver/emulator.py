@@ -3,7 +3,7 @@
 Pure logic, no I/O and no rclpy: :class:`EmulatedBus` takes instruction
 packets (from :class:`catheter_driver.protocol.Framer`) and returns the
 status packets to send, each with the delay before it. The pty transport
-(:mod:`catheter_driver.emulator_pty`) is a thin layer over it. Time comes
+(:mod:`catheter_driver.dxl_emulator`) is a thin layer over it. Time comes
 from an injected clock, so tests can step it.
 
 What is modelled, from the XL330-M288 control table (e-manual):

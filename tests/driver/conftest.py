@@ -3,8 +3,8 @@
 import pytest
 
 from catheter_driver.bus import DynamixelBus
+from catheter_driver.dxl_emulator import PtyEmulator
 from catheter_driver.emulator import EmulatedBus
-from catheter_driver.emulator_pty import PtyEmulator
 from tests.driver.driver_helpers import BAUD, IDS
 
 

@@ -18,8 +18,8 @@ from std_srvs.srv import SetBool, Trigger
 
 from catheter_driver import control_table as ct, driver_core as core, protocol as p
 from catheter_driver.bus import BusConfig, CommunicationError, DynamixelBus, parse_fast_sync_read
+from catheter_driver.dxl_emulator import send_command
 from catheter_driver.emulator import EmulatedBus
-from catheter_driver.emulator_pty import send_command
 from catheter_driver.units import pitch_radius
 from tests.driver.driver_helpers import BAUD, IDS
 

@@ -7,7 +7,7 @@ import pytest
 from catheter_driver import control_table as ct
 from catheter_driver.bus import (BusConfig, CommunicationError, DynamixelBus, IdentificationError,
                                  PortError)
-from catheter_driver.emulator_pty import send_command
+from catheter_driver.dxl_emulator import send_command
 from tests.driver.driver_helpers import BAUD, IDS, wait_until
 
 

@@ -9,7 +9,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from catheter_driver.emulator_pty import send_command
+from catheter_driver.dxl_emulator import send_command
 from tests.driver.driver_helpers import wait_until
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']

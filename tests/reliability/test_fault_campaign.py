@@ -34,8 +34,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from catheter_driver import control_table as ct
+from catheter_driver.dxl_emulator import COMMANDS, PtyEmulator, apply_command, send_command
 from catheter_driver.emulator import EmulatedBus
-from catheter_driver.emulator_pty import COMMANDS, PtyEmulator, apply_command, send_command
 from tests.reliability.reliability_helpers import DriverStatus
 from tests.reliability.safety import (Geometry, Tally, followed, goals_outside_travel,
                                       large_goal_steps, last_taken, outside_travel, unwrap_turns)

@@ -17,7 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from catheter_driver.emulator_pty import send_command
+from catheter_driver.dxl_emulator import send_command
 from catheter_kinematics.loop import WAITING_FOR_ZERO
 from catheter_teleop.js_event import JsEvent
 from tests.reliability.robot_graph import (AXIS_FULL, COMMAND_TIMEOUT, DEADMAN, FOLLOWING_WINDOW,

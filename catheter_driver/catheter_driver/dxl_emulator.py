@@ -1,4 +1,4 @@
-"""The emulator's transport: a pseudo-terminal, a control socket, and main().
+"""`dxl_emulator`, the servo emulator as a program: a pseudo-terminal, a control socket, main().
 
 The driver opens the pty's slave side (or the stable symlink ``--link``)
 exactly as it opens a U2D2's /dev/ttyUSB0; this module moves bytes between
@@ -7,7 +7,8 @@ speed the driver set is read back from the pty (master and slave share one
 termios), so a servo at another Baud Rate(8) hears nothing, as on a real bus.
 
 Control channel: a Unix stream socket taking one text command per line and
-answering one JSON line (commands in :data:`COMMANDS`)::
+answering one JSON line (commands in :data:`COMMANDS`: the usage of each
+beside what carries it out, so ``--help`` and every error quote the one table)::
 
     echo 'no_reply 2 on' | socat - UNIX-CONNECT:/tmp/dxl.sock
     dxl_emulator --send /tmp/dxl.sock 'hw_error 3 overload'
@@ -26,7 +27,7 @@ import termios
 import threading
 import time
 import tty
-from typing import Optional
+from typing import Callable, NamedTuple, Optional
 
 from catheter_driver import control_table as ct
 from catheter_driver.emulator import EmulatedBus
@@ -34,26 +35,6 @@ from catheter_driver.protocol import Framer
 
 _SPEEDS = {getattr(termios, f'B{bps}'): bps for bps in ct.BAUD_RATES.values()
            if hasattr(termios, f'B{bps}')}
-
-COMMANDS = {
-    'no_reply': 'no_reply ID on|off   the servo answers nothing',
-    'crc': 'crc ID on|off        status packets with a corrupted CRC',
-    'hw_error': 'hw_error ID overload|overheating|input_voltage|electrical_shock|motor_encoder',
-    'stall': 'stall ID on|off [OVERLOAD_AFTER_S]   the shaft cannot follow its goal',
-    'slow': 'slow ID SECONDS      extra delay before every reply',
-    'power_cycle': 'power_cycle ID       RAM reset, multi-turn count lost',
-    'unplug': 'unplug               the port vanishes (pty closed, link removed)',
-    'replug': 'replug               the port comes back (new pty, same link)',
-    'clear': 'clear                remove every injected servo fault',
-    'snapshot': 'snapshot             state of every servo',
-    'stats': 'stats                bytes and packets seen on the wire',
-    'record': 'record on|off        record every applied Goal Position write and the times of '
-              'the feedback reads (for tests and benchmarks)',
-    'goals': 'goals                the goal writes recorded since the last goals (then forgotten)',
-    'reads': 'reads                the feedback read times recorded since the last reads (then forgotten)',
-    'events': 'events               hardware errors latched and torque writes since the last events',
-}
-
 
 #: A reply delayed at least this long (s) is the slow-servo fault, not a Return Delay
 #: Time (at most 508 us): what the master sends meanwhile is not heard.
@@ -68,75 +49,114 @@ class EmulatorError(ValueError):
     """A control command that cannot be carried out."""
 
 
+class Arguments:
+    """The words after a control command's name, read with the command's usage at hand."""
+
+    def __init__(self, name: str, usage: str, words: list[str]):
+        self.name, self.usage, self.words = name, usage, words
+
+    def misused(self, detail: str = '') -> EmulatorError:
+        return EmulatorError(f'{self.name}: {detail}usage: {self.usage}')
+
+    def servo_id(self) -> int:
+        """The first word, a servo ID."""
+        if not self.words:
+            raise self.misused('needs a servo ID; ')
+        try:
+            return int(self.words[0])
+        except ValueError:
+            raise EmulatorError(f'{self.name}: servo ID must be an integer, '
+                                f'got {self.words[0]!r}') from None
+
+    def switch(self, index: int = 1) -> bool:
+        """The word at ``index``, on or off."""
+        if len(self.words) <= index or self.words[index] not in ('on', 'off'):
+            raise self.misused()
+        return self.words[index] == 'on'
+
+
+def _hardware_error(emulator: 'PtyEmulator', args: Arguments) -> None:
+    dxl_id = args.servo_id()
+    try:
+        bits = ct.HardwareError[args.words[1].upper()]
+    except (IndexError, KeyError):
+        raise args.misused() from None
+    emulator.bus.raise_hardware_error(dxl_id, bits)
+
+
+def _stall(emulator: 'PtyEmulator', args: Arguments) -> None:
+    dxl_id, enabled = args.servo_id(), args.switch()
+    overload_after = float(args.words[2]) if len(args.words) > 2 else None
+    emulator.bus.set_stalled(dxl_id, enabled, overload_after)
+
+
+def _slow(emulator: 'PtyEmulator', args: Arguments) -> None:
+    dxl_id = args.servo_id()
+    if len(args.words) < 2:
+        raise args.misused()
+    emulator.bus.set_slow(dxl_id, float(args.words[1]))
+
+
+class Command(NamedTuple):
+    """A control command: its usage line (``--help``, errors), and what carries it out
+    (returns the answer's fields beyond ``ok``, or None)."""
+
+    usage: str
+    run: Callable[['PtyEmulator', Arguments], Optional[dict]]
+
+
+COMMANDS: dict[str, Command] = {
+    'no_reply': Command('no_reply ID on|off   the servo answers nothing',
+                        lambda emulator, args: emulator.bus.set_no_reply(args.servo_id(),
+                                                                         args.switch())),
+    'crc': Command('crc ID on|off        status packets with a corrupted CRC',
+                   lambda emulator, args: emulator.bus.set_corrupt_crc(args.servo_id(),
+                                                                       args.switch())),
+    'hw_error': Command('hw_error ID overload|overheating|input_voltage|electrical_shock|'
+                        'motor_encoder', _hardware_error),
+    'stall': Command('stall ID on|off [OVERLOAD_AFTER_S]   the shaft cannot follow its goal',
+                     _stall),
+    'slow': Command('slow ID SECONDS      extra delay before every reply', _slow),
+    'power_cycle': Command('power_cycle ID       RAM reset, multi-turn count lost',
+                           lambda emulator, args: emulator.bus.power_cycle(args.servo_id())),
+    'unplug': Command('unplug               the port vanishes (pty closed, link removed)',
+                      lambda emulator, args: emulator.unplug()),
+    'replug': Command('replug               the port comes back (new pty, same link)',
+                      lambda emulator, args: emulator.replug()),
+    'clear': Command('clear                remove every injected servo fault',
+                     lambda emulator, args: emulator.bus.clear_faults()),
+    'snapshot': Command('snapshot             state of every servo',
+                        lambda emulator, args: {'servos': {str(k): v for k, v in
+                                                           emulator.bus.snapshot().items()}}),
+    'stats': Command('stats                bytes and packets seen on the wire',
+                     lambda emulator, args: emulator.bus.stats()),
+    'record': Command('record on|off        record every applied Goal Position write and the '
+                      'times of the feedback reads (for tests and benchmarks)',
+                      lambda emulator, args: emulator.bus.record_goals(args.switch(0))),
+    'goals': Command('goals                the goal writes recorded since the last goals (then '
+                     'forgotten)', lambda emulator, args: {'goals': emulator.bus.take_goal_log()}),
+    'reads': Command('reads                the feedback read times recorded since the last reads '
+                     '(then forgotten)',
+                     lambda emulator, args: {'reads': emulator.bus.take_feedback_reads()}),
+    'events': Command('events               hardware errors latched and torque writes since the '
+                      'last events', lambda emulator, args: {'events': emulator.bus.take_events()}),
+}
+
+
 def apply_command(emulator: 'PtyEmulator', line: str) -> dict:
     """Carry out one control command; returns the JSON-able answer."""
     words = line.split()
     if not words:
         raise EmulatorError('empty command')
-    name, args = words[0], words[1:]
-    bus = emulator.bus
-
-    def servo_id() -> int:
-        if not args:
-            raise EmulatorError(f'{name}: needs a servo ID; usage: {COMMANDS[name]}')
-        try:
-            return int(args[0])
-        except ValueError:
-            raise EmulatorError(f'{name}: servo ID must be an integer, got {args[0]!r}') from None
-
-    def switch() -> bool:
-        if len(args) < 2 or args[1] not in ('on', 'off'):
-            raise EmulatorError(f'{name}: usage: {COMMANDS[name]}')
-        return args[1] == 'on'
-
+    name = words[0]
+    command = COMMANDS.get(name)
+    if command is None:
+        raise EmulatorError(f'unknown command {name!r}; commands: {", ".join(COMMANDS)}')
     try:
-        if name == 'no_reply':
-            bus.set_no_reply(servo_id(), switch())
-        elif name == 'crc':
-            bus.set_corrupt_crc(servo_id(), switch())
-        elif name == 'hw_error':
-            dxl_id = servo_id()
-            try:
-                bits = ct.HardwareError[args[1].upper()]
-            except (IndexError, KeyError):
-                raise EmulatorError(f'hw_error: usage: {COMMANDS[name]}') from None
-            bus.raise_hardware_error(dxl_id, bits)
-        elif name == 'stall':
-            dxl_id, enabled = servo_id(), switch()
-            overload_after = float(args[2]) if len(args) > 2 else None
-            bus.set_stalled(dxl_id, enabled, overload_after)
-        elif name == 'slow':
-            dxl_id = servo_id()
-            if len(args) < 2:
-                raise EmulatorError(f'slow: usage: {COMMANDS[name]}')
-            bus.set_slow(dxl_id, float(args[1]))
-        elif name == 'power_cycle':
-            bus.power_cycle(servo_id())
-        elif name == 'unplug':
-            emulator.unplug()
-        elif name == 'replug':
-            emulator.replug()
-        elif name == 'clear':
-            bus.clear_faults()
-        elif name == 'snapshot':
-            return {'ok': True, 'servos': {str(k): v for k, v in bus.snapshot().items()}}
-        elif name == 'stats':
-            return {'ok': True, **bus.stats()}
-        elif name == 'record':
-            if not args or args[0] not in ('on', 'off'):
-                raise EmulatorError(f'record: usage: {COMMANDS[name]}')
-            bus.record_goals(args[0] == 'on')
-        elif name == 'goals':
-            return {'ok': True, 'goals': bus.take_goal_log()}
-        elif name == 'reads':
-            return {'ok': True, 'reads': bus.take_feedback_reads()}
-        elif name == 'events':
-            return {'ok': True, 'events': bus.take_events()}
-        else:
-            raise EmulatorError(f'unknown command {name!r}; commands: {", ".join(COMMANDS)}')
-    except KeyError as error:
+        answer = command.run(emulator, Arguments(name, command.usage, words[1:]))
+    except KeyError as error:   # a servo ID the bus does not have
         raise EmulatorError(str(error.args[0])) from None
-    return {'ok': True}
+    return {'ok': True, **(answer or {})}
 
 
 class PtyEmulator:
@@ -363,7 +383,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog='dxl_emulator',
         description='Emulated XL330-M288-T servos on a pseudo-terminal (Dynamixel Protocol 2.0).',
-        epilog='control commands:\n  ' + '\n  '.join(COMMANDS.values()),
+        epilog='control commands:\n  ' + '\n  '.join(c.usage for c in COMMANDS.values()),
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--ids', type=int, nargs='+', default=[1, 2, 3, 4], help='servo IDs')
     parser.add_argument('--baud', type=int, default=1_000_000,

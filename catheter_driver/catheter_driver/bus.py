@@ -1,7 +1,7 @@
 """The Dynamixel bus layer over dynamixel-sdk: open, identify, configure, cycle.
 
-No rclpy: the driver node takes a :class:`DynamixelBus` (or anything with
-the same methods) injected, so tests can pass the emulator or a fake. Every
+No rclpy: the driver core drives any :class:`Bus`, and the node takes one
+injected (tests pass a :class:`DynamixelBus` on the emulator, or a fake). Every
 failure is a :class:`BusError` whose message names the port or the servo ID
 and the register; the SDK's own failures (it raises pyserial's exceptions
 when the port vanishes mid-transaction) are turned into :class:`PortError`.
@@ -23,7 +23,7 @@ import os
 import termios
 import time
 from dataclasses import dataclass
-from typing import Callable, Optional, Sequence, Union
+from typing import Callable, Optional, Protocol, Sequence, Union
 
 import dynamixel_sdk as sdk
 import numpy as np
@@ -174,6 +174,45 @@ class ServoStatus:
     @property
     def errors(self) -> list[str]:
         return ct.decode_hardware_error(self.hardware_error)
+
+
+class Bus(Protocol):
+    """What the driver core needs of a bus: :class:`DynamixelBus`, or a test's fake.
+
+    Every method raises :class:`BusError` (:class:`PortError` when the port is gone).
+    """
+
+    port_name: str
+    fast_sync_read: bool   # the feedback read is a Fast Sync Read (firmware v46 or newer)
+
+    @property
+    def is_open(self) -> bool: ...
+
+    def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def identify(self) -> dict[int, ServoInfo]: ...
+
+    def power_cycled(self) -> list[int]: ...
+
+    def configure(self, config: BusConfig) -> None: ...
+
+    def mark_configured(self) -> None: ...
+
+    def set_torque(self, enabled: bool) -> None: ...
+
+    def reboot(self, dxl_id: int) -> None: ...
+
+    def read_register(self, dxl_id: int, name: str) -> int: ...
+
+    def write_goals(self, ticks: Sequence[int]) -> None: ...
+
+    def read_feedback(self) -> Feedback: ...
+
+    def read_status(self) -> dict[int, ServoStatus]: ...
+
+    def find_silent(self) -> list[int]: ...
 
 
 class DynamixelBus:
@@ -521,19 +560,3 @@ def latency_timer_warning(port: str, sysfs: str = '/sys/bus/usb-serial/devices')
     return (f'{port}: FTDI latency_timer is {latency_ms} ms, which caps the control loop near '
             f'{1000 // (2 * latency_ms)} Hz; fix: echo 1 | sudo tee {path} '
             '(or the udev rule in catheter_driver/README.md)')
-
-
-def resolve_turn_offset(present_ticks: int, zero_ticks: int, travel_ticks: int) -> Optional[int]:
-    """Whole turns to add to a just-powered-on servo's position, or None if ambiguous.
-
-    In the multi-turn modes an XL330 forgets its turn count at power-off and
-    comes back within one turn (DynamixelSDK#515), so the calibrated zero
-    may be off by whole turns. The turn count ``k`` is recovered only when
-    exactly one ``present + k * 4096`` lies on the rack travel
-    (``zero +/- travel_ticks``); otherwise the driver must be recalibrated
-    rather than drive to a wrong zero.
-    """
-    rev = ct.TICKS_PER_REV
-    candidates = [k for k in range(-260, 261)
-                  if abs(present_ticks + k * rev - zero_ticks) <= travel_ticks]
-    return candidates[0] if len(candidates) == 1 else None

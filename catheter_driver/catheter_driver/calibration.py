@@ -1,15 +1,20 @@
-"""The calibration file: the tick count of every actuator at the straight pose.
+"""The calibration: the tick count of every actuator at the straight pose, and its turns.
 
-Written by the driver's ``calibrate`` service (the user straightens the
-catheter; the driver stores the present ticks as zeros), read at start.
-YAML, one entry per actuator name::
+The file is written by the driver's ``calibrate`` service (the user
+straightens the catheter; the driver stores the present ticks as zeros),
+read at start. YAML, one entry per actuator name::
 
     version: 1
     operating_mode: current_based_position
     actuators:
       rack_1: {id: 1, zero_ticks: 2048}
 
-Every error names the file and the field. No rclpy here.
+Every error names the file and the field.
+
+Both operating modes are multi-turn, and an XL330 forgets its turn count at
+power-off (DynamixelSDK#515): :func:`resolve_zeros` checks the file's zeros
+against the present ticks and recovers a lost turn where only one fits,
+:func:`zeros_after_reboot` keeps them across a REBOOT. No rclpy here.
 """
 
 from __future__ import annotations
@@ -18,9 +23,12 @@ import datetime
 import os
 import tempfile
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Collection, Mapping, Optional, Sequence
 
+import numpy as np
 import yaml
+
+from catheter_driver.control_table import TICKS_PER_REV
 
 FORMAT_VERSION = 1
 
@@ -116,3 +124,77 @@ def save_calibration(path: str, calibration: Calibration) -> None:
         if os.path.exists(temporary):
             os.unlink(temporary)
         raise
+
+
+def resolve_turn_offset(present_ticks: int, zero_ticks: int, travel_ticks: int) -> Optional[int]:
+    """Whole turns to add to a just-powered-on servo's position, or None if ambiguous.
+
+    In the multi-turn modes an XL330 forgets its turn count at power-off and
+    comes back within one turn (DynamixelSDK#515), so the calibrated zero
+    may be off by whole turns. The turn count ``k`` is recovered only when
+    exactly one ``present + k * 4096`` lies on the rack travel
+    (``zero +/- travel_ticks``); otherwise the driver must be recalibrated
+    rather than drive to a wrong zero.
+    """
+    candidates = [k for k in range(-260, 261)
+                  if abs(present_ticks + k * TICKS_PER_REV - zero_ticks) <= travel_ticks]
+    return candidates[0] if len(candidates) == 1 else None
+
+
+@dataclass(frozen=True)
+class Zeros:
+    """The zero ticks the driver drives from: the calibration file's, each shifted by the
+    whole turns its servo lost at a power cycle."""
+
+    file: tuple[int, ...]
+    shift: tuple[int, ...]   # ticks, whole turns
+
+    @property
+    def ticks(self) -> np.ndarray:
+        return np.array(self.file, dtype=np.int64) + np.array(self.shift, dtype=np.int64)
+
+
+def resolve_zeros(file_zeros: Sequence[int], present: Sequence[int], ids: Sequence[int],
+                  names: Sequence[str], power_cycled: Collection[int],
+                  travel_ticks: Sequence[int], kept: Optional[Zeros] = None) -> Zeros:
+    """The zeros to drive from, for the file's zeros and each servo's present ticks.
+
+    A servo in ``power_cycled`` (IDs) gets its lost turns from
+    :func:`resolve_turn_offset`. ``kept`` is what the driver drove from so far:
+    while the file's zeros are the same, the turns found for servos that lost
+    power earlier stand (those servos still count from there).
+    ``travel_ticks`` is each actuator's farther travel end from its zero.
+
+    Raises
+    ------
+    CalibrationError
+        Naming the servo: a power-cycled one whose turn is ambiguous, or one
+        more than half a turn beyond its travel from its zero.
+    """
+    zeros = np.asarray(file_zeros, dtype=np.int64)
+    shift = (np.array(kept.shift, dtype=np.int64) if kept is not None
+             and list(kept.file) == zeros.tolist() else np.zeros(len(zeros), dtype=np.int64))
+    for index, dxl_id in enumerate(ids):
+        ticks = int(present[index])
+        if dxl_id in power_cycled:
+            turns = resolve_turn_offset(ticks, int(zeros[index]), int(travel_ticks[index]))
+            if turns is None:
+                raise CalibrationError(
+                    f'servo ID {dxl_id} ({names[index]}) was powered off since it was '
+                    'configured: its multi-turn count is lost (DynamixelSDK#515); '
+                    'straighten the catheter and call calibrate')
+            shift[index] = -turns * TICKS_PER_REV
+        elif abs(ticks - int(zeros[index] + shift[index])) > (travel_ticks[index]
+                                                               + TICKS_PER_REV // 2):
+            raise CalibrationError(
+                f'servo ID {dxl_id} ({names[index]}) is {ticks - int(zeros[index] + shift[index])} '
+                'ticks from its calibrated zero, beyond the rack travel; recalibrate')
+    return Zeros(tuple(zeros.tolist()), tuple(shift.tolist()))
+
+
+def zeros_after_reboot(zero_ticks: Sequence[int], before: Sequence[int],
+                       after: Sequence[int]) -> np.ndarray:
+    """The zeros once a REBOOT may have reset the turn counts: the shafts did not move, so
+    the whole turns between the ticks ``before`` and ``after`` it are counts lost."""
+    turns = np.rint((np.asarray(before) - np.asarray(after)) / TICKS_PER_REV).astype(np.int64)
+    return np.asarray(zero_ticks, dtype=np.int64) - turns * TICKS_PER_REV

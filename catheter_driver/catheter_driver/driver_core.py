@@ -1,6 +1,10 @@
-"""The driver's logic, without rclpy: state machine, limits, faults, reconnect.
+"""The driver's logic, without rclpy: state machine, limits, faults, goal writing.
 
-States (the ``state`` attribute)::
+It drives a :class:`catheter_driver.bus.Bus`, from the zeros that
+:mod:`catheter_driver.calibration` resolves, and reconnects a lost port on a
+:class:`catheter_driver.backoff.Backoff`.
+
+States (the ``state`` attribute, a :class:`DriverState`)::
 
     unconfigured --connect--> configured --enable--> enabled
          ^                        ^   ^                 |  \\
@@ -36,6 +40,7 @@ Times are seconds from the caller's clock.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import functools
 import math
 from dataclasses import dataclass
@@ -45,14 +50,25 @@ import numpy as np
 
 from catheter_common.joint_command import check_travel
 from catheter_driver import control_table as ct
-from catheter_driver.bus import (BusConfig, BusError, DynamixelBus, PortError, ServoStatus,
-                                 resolve_turn_offset)
-from catheter_driver.calibration import (Calibration, CalibrationError, load_calibration,
-                                         save_calibration)
+from catheter_driver.backoff import Backoff
+from catheter_driver.bus import Bus, BusConfig, BusError, Feedback, PortError, ServoStatus
+from catheter_driver.calibration import (Calibration, CalibrationError, Zeros, load_calibration,
+                                         resolve_zeros, save_calibration, zeros_after_reboot)
 from catheter_driver.units import RackConverter
 
-UNCONFIGURED, CONFIGURED, ENABLED, ESTOP, FAULT = (
-    'unconfigured', 'configured', 'enabled', 'estop', 'fault')
+
+class DriverState(str, enum.Enum):
+    """The driver's states; each reads as its value (diagnostics, logs, service answers)."""
+
+    UNCONFIGURED = 'unconfigured'
+    CONFIGURED = 'configured'
+    ENABLED = 'enabled'
+    ESTOP = 'estop'
+    FAULT = 'fault'
+
+    def __str__(self) -> str:
+        return self.value
+
 
 #: m beyond its travel at which a measured rack means a wrong zero (overshoot is far less)
 OUT_OF_TRAVEL_MARGIN = 0.002
@@ -132,7 +148,7 @@ class Counters:
 class DriverCore:
     """Drives the servos of one bus; the node calls :meth:`cycle` at its rate."""
 
-    def __init__(self, bus: DynamixelBus, settings: DriverSettings, log=print):
+    def __init__(self, bus: Bus, settings: DriverSettings, log=print):
         self.bus = bus
         self.settings = settings
         self.log = log
@@ -140,16 +156,16 @@ class DriverCore:
         if len(settings.ids) != n or len(settings.directions) != n:
             raise ValueError(f'{n} names, {len(settings.ids)} ids and '
                              f'{len(settings.directions)} directions must match')
-        self.state = UNCONFIGURED
+        self.state = DriverState.UNCONFIGURED
         self.fault_reason = ''
         self.calibrated = False
         self.calibration_problem = ''
         self.converter: Optional[RackConverter] = None
-        self._zero_file: Optional[list[int]] = None
+        self._zeros: Optional[Zeros] = None           # resolved from the calibration file
         self.target: Optional[np.ndarray] = None      # commanded rack positions, m
         self._written: Optional[np.ndarray] = None    # the goal ticks last written
         self._written_by_command = False              # ... by command(), since the last cycle
-        self.raw: Optional[object] = None             # last Feedback
+        self.raw: Optional[Feedback] = None           # the last feedback read
         self._present_of: Optional[tuple] = None      # (Feedback, converter) of _present
         self._present: Optional[np.ndarray] = None
         self.status: dict[int, ServoStatus] = {}
@@ -157,9 +173,7 @@ class DriverCore:
         self._failing_since = 0.0
         self._last_status = -math.inf
         self._resume_enabled = False
-        self._backoff = settings.backoff_initial
-        self._next_attempt = -math.inf
-        self._turn_shift = np.zeros(n, dtype=np.int64)
+        self._reconnect = Backoff(settings.backoff_initial, settings.backoff_max)
         self._faults_reported = 0
 
     # --- connection ---
@@ -183,45 +197,29 @@ class DriverCore:
         except BusError:
             self.bus.close()
             raise
-        self.state = CONFIGURED
+        self.state = DriverState.CONFIGURED
         self._last_status = -math.inf
         self.target = None
         self.log('info', f'connected to servos {list(s.ids)} on {self.bus.port_name} '
                          f'(fast sync read: {self.bus.fast_sync_read})')
 
     def _check_calibration(self, power_cycled: Sequence[int]) -> None:
+        """The calibration file's zeros against the servos' present ticks (``power_cycled``:
+        the IDs that lost their turn count): calibrated, or not with the reason."""
         s = self.settings
         try:
             calibration = load_calibration(s.calibration_file, s.names, s.ids, s.operating_mode)
+            file_zeros = calibration.zeros_for(s.names)
+            # the farther end of each actuator's travel from its zero
+            travel_ticks = RackConverter(s.radius, s.directions, file_zeros).travel_ticks(
+                np.maximum(np.abs(s.lower), np.abs(s.upper)))
+            zeros = resolve_zeros(file_zeros, self.raw.position, s.ids, s.names, power_cycled,
+                                  travel_ticks, kept=self._zeros if self.calibrated else None)
         except CalibrationError as error:
             self._set_uncalibrated(str(error))
             return
-        zeros = np.array(calibration.zeros_for(s.names), dtype=np.int64)
-        # the turns resolved for servos that lost power before hold while the others keep power
-        shift = (self._turn_shift.copy() if self.calibrated and self._zero_file == zeros.tolist()
-                 else np.zeros(len(zeros), dtype=np.int64))
-        converter = RackConverter(s.radius, s.directions, zeros)
-        # the farther end of each actuator's travel from its zero
-        travel_ticks = converter.travel_ticks(np.maximum(np.abs(s.lower), np.abs(s.upper)))
-        for index, dxl_id in enumerate(s.ids):
-            present = int(self.raw.position[index])
-            if dxl_id in power_cycled:
-                turns = resolve_turn_offset(present, int(zeros[index]), int(travel_ticks[index]))
-                if turns is None:
-                    self._set_uncalibrated(
-                        f'servo ID {dxl_id} ({s.names[index]}) was powered off since it was '
-                        'configured: its multi-turn count is lost (DynamixelSDK#515); '
-                        'straighten the catheter and call calibrate')
-                    return
-                shift[index] = -turns * ct.TICKS_PER_REV
-            elif abs(present - int(zeros[index] + shift[index])) > travel_ticks[index] + ct.TICKS_PER_REV // 2:
-                self._set_uncalibrated(
-                    f'servo ID {dxl_id} ({s.names[index]}) is {present - int(zeros[index] + shift[index])} '
-                    'ticks from its calibrated zero, beyond the rack travel; recalibrate')
-                return
-        self._zero_file = zeros.tolist()
-        self._turn_shift = shift
-        self.converter = RackConverter(s.radius, s.directions, zeros + shift)
+        self._zeros = zeros
+        self.converter = RackConverter(s.radius, s.directions, zeros.ticks)
         self.calibrated, self.calibration_problem = True, ''
 
     def _set_uncalibrated(self, reason: str) -> None:
@@ -234,17 +232,17 @@ class DriverCore:
     # --- services ---
     def enable(self, on: bool) -> tuple[bool, str]:
         if not on:
-            if self.state in (ENABLED, ESTOP):
+            if self.state in (DriverState.ENABLED, DriverState.ESTOP):
                 try:
                     self.bus.set_torque(False)
                 except BusError as error:
                     return False, f'torque off failed: {error}'
-                self.state = CONFIGURED
+                self.state = DriverState.CONFIGURED
                 self._resume_enabled = False
             return True, f'state {self.state}'
-        if self.state == ENABLED:
+        if self.state == DriverState.ENABLED:
             return True, 'already enabled'
-        if self.state not in (CONFIGURED, ESTOP):
+        if self.state not in (DriverState.CONFIGURED, DriverState.ESTOP):
             return False, f'cannot enable in state {self.state}: {self.fault_reason}'
         if not self.calibrated:
             return False, f'not calibrated: {self.calibration_problem}'
@@ -253,7 +251,7 @@ class DriverCore:
             self.bus.set_torque(True)
         except BusError as error:
             return False, f'enable failed: {error}'
-        self.state = ENABLED
+        self.state = DriverState.ENABLED
         self._resume_enabled = True
         return True, 'enabled, holding the measured positions'
 
@@ -265,11 +263,11 @@ class DriverCore:
         self.target = self.converter.ticks_to_rack(self.raw.position)
 
     def estop(self) -> tuple[bool, str]:
-        if self.state not in (ENABLED, CONFIGURED, ESTOP):
+        if self.state not in (DriverState.ENABLED, DriverState.CONFIGURED, DriverState.ESTOP):
             return False, f'no motion to stop in state {self.state}'
         self._resume_enabled = False
         try:
-            if self.settings.estop_torque_off or self.state == CONFIGURED:
+            if self.settings.estop_torque_off or self.state == DriverState.CONFIGURED:
                 self.bus.set_torque(False)
             else:
                 self.raw = self.bus.read_feedback()
@@ -277,13 +275,13 @@ class DriverCore:
         except BusError as error:
             self._fault(f'estop: {error}')
             return True, f'estop: bus failed ({error}); servos stop through the bus watchdog'
-        self.state = ESTOP
+        self.state = DriverState.ESTOP
         self.target = None
         return True, 'estop: ' + ('torque off' if self.settings.estop_torque_off
                                   else 'holding position')
 
     def clear_fault(self, now: float) -> tuple[bool, str]:
-        if self.state != FAULT:
+        if self.state != DriverState.FAULT:
             return True, f'no fault (state {self.state})'
         try:
             if not self.bus.is_open:
@@ -299,11 +297,10 @@ class DriverCore:
         except BusError as error:
             return False, f'clear_fault failed: {error}'
         if self.converter is not None and self.calibrated:
-            # a reboot may reset the turn count: we know the shaft did not move
-            turns = np.rint((before - after) / ct.TICKS_PER_REV).astype(np.int64)
-            self.converter = RackConverter(self.settings.radius, self.settings.directions,
-                                           self.converter.zero_ticks - turns * ct.TICKS_PER_REV)
-        self.state, self.fault_reason = CONFIGURED, ''
+            self.converter = RackConverter(
+                self.settings.radius, self.settings.directions,
+                zeros_after_reboot(self.converter.zero_ticks, before, after))
+        self.state, self.fault_reason = DriverState.CONFIGURED, ''
         self.target = None
         self.status = {}
         self.counters.consecutive_errors = 0
@@ -311,7 +308,7 @@ class DriverCore:
 
     def calibrate(self) -> tuple[bool, str]:
         """Store the present ticks as the zeros (the catheter is straight now)."""
-        if self.state != CONFIGURED:
+        if self.state != DriverState.CONFIGURED:
             return False, (f'calibrate needs torque off (state configured), state is {self.state}; '
                            'disable, straighten the catheter, calibrate')
         s = self.settings
@@ -340,7 +337,7 @@ class DriverCore:
         """
         lower, upper = self.settings.lower, self.settings.upper
         check_travel(self.settings.names, rack_m, lower, upper)
-        if self.state != ENABLED:
+        if self.state != DriverState.ENABLED:
             return
         self.target = np.clip(rack_m, lower, upper)   # within the rounding
         if self.settings.goals_on_command and now is not None and not self.beyond_travel():
@@ -369,60 +366,70 @@ class DriverCore:
     # --- the cycle ---
     def cycle(self, now: float) -> Optional[Measurement]:
         """One control cycle; returns the measurement, or None when there is none."""
-        if self.state == UNCONFIGURED or (self.state == FAULT and not self.bus.is_open):
+        if self.state == DriverState.UNCONFIGURED or (self.state == DriverState.FAULT
+                                                       and not self.bus.is_open):
             self._try_reconnect(now)
             return None
-        if self.state == FAULT:
+        if self.state == DriverState.FAULT:
             return self._read_only(now)
         try:
             self.raw = self.bus.read_feedback()
-            alert = getattr(self.raw, 'alert', ())
-            if alert:
+            if self.raw.alert:
                 # a hardware error, in this cycle's own status packets: no goal, torque off
-                self._hardware_alert(alert)
-                self.counters.cycles += 1
-                self.counters.consecutive_errors = 0
-                return self.measurement()
-            beyond = self.beyond_travel() if self.state == ENABLED else []
-            if beyond:
-                self._last_status = -math.inf   # a lost turn count? read the status now
-            elif self.state == ENABLED and self.target is not None:
-                self._write_goals(changed_only=self._written_by_command)
-            self._written_by_command = False
-            if now - self._last_status >= self.settings.status_period:
-                self._last_status = now
-                self.status = self.bus.read_status()
-                broken = {i: s for i, s in self.status.items() if s.hardware_error}
-                restarted = [i for i, s in self.status.items() if s.power_cycled]
-                tripped = [i for i, s in self.status.items() if s.watchdog_tripped]
-                if broken:
-                    self._fault('hardware error: ' + '; '.join(
-                        f'servo ID {i}: {", ".join(s.errors)}' for i, s in broken.items()))
-                elif restarted:
-                    # RAM reset: torque off, watchdog off, turn count maybe lost
-                    if self.calibrated:
-                        self._check_calibration(restarted)
-                    self._fault(f'servo IDs {restarted} lost power (RAM reset); '
-                                'clear_fault re-configures')
-                elif tripped:
-                    # the servos heard nothing for the watchdog time: stopped, and their
-                    # goal registers refuse every write until re-configured
-                    self._fault(f'servo IDs {tripped}: bus watchdog tripped (the bus was silent '
-                                'too long): stopped; clear_fault re-configures')
-            if beyond and self.state == ENABLED:
-                self._fault(f'{[self.settings.names[i] for i in beyond]} measured beyond the '
-                            'travel, which the goals never leave: a wrong zero or a forced '
-                            'rack; torque off, check and recalibrate')
-                self._set_uncalibrated('a rack was measured beyond its travel')
-        except PortError as error:
-            self._bus_failed(now, error)
-            return None
-        except BusError as error:
+                self._hardware_alert(self.raw.alert)
+            else:
+                self._drive(now)
+        except BusError as error:   # a lost port too: _bus_failed tells them apart
             self._bus_failed(now, error)
             return None
         self.counters.cycles += 1
         self.counters.consecutive_errors = 0
         return self.measurement()
+
+    def _drive(self, now: float) -> None:
+        """The rest of a cycle after a clean feedback read: goals, status, the travel check."""
+        beyond = self.beyond_travel() if self.state == DriverState.ENABLED else []
+        if beyond:
+            self._last_status = -math.inf   # a lost turn count? read the status now
+        elif self.state == DriverState.ENABLED and self.target is not None:
+            self._write_goals(changed_only=self._written_by_command)
+        self._written_by_command = False
+        if self._poll_status(now):
+            self._status_fault()
+        if beyond and self.state == DriverState.ENABLED:
+            self._fault(f'{[self.settings.names[i] for i in beyond]} measured beyond the '
+                        'travel, which the goals never leave: a wrong zero or a forced '
+                        'rack; torque off, check and recalibrate')
+            self._set_uncalibrated('a rack was measured beyond its travel')
+
+    def _poll_status(self, now: float) -> bool:
+        """The slow status read, once ``status_period`` has passed; True if it read."""
+        if now - self._last_status < self.settings.status_period:
+            return False
+        self._last_status = now
+        self.status = self.bus.read_status()
+        return True
+
+    def _status_fault(self) -> None:
+        """Fault on what the status read found: a hardware error, a power loss, a tripped
+        bus watchdog (in that order: one reason)."""
+        broken = {i: s for i, s in self.status.items() if s.hardware_error}
+        restarted = [i for i, s in self.status.items() if s.power_cycled]
+        tripped = [i for i, s in self.status.items() if s.watchdog_tripped]
+        if broken:
+            self._fault('hardware error: ' + '; '.join(
+                f'servo ID {i}: {", ".join(s.errors)}' for i, s in broken.items()))
+        elif restarted:
+            # RAM reset: torque off, watchdog off, turn count maybe lost
+            if self.calibrated:
+                self._check_calibration(restarted)
+            self._fault(f'servo IDs {restarted} lost power (RAM reset); '
+                        'clear_fault re-configures')
+        elif tripped:
+            # the servos heard nothing for the watchdog time: stopped, and their
+            # goal registers refuse every write until re-configured
+            self._fault(f'servo IDs {tripped}: bus watchdog tripped (the bus was silent '
+                        'too long): stopped; clear_fault re-configures')
 
     def _hardware_alert(self, ids: Sequence[int]) -> None:
         """Servos ``ids`` set the Alert bit: read their Hardware Error Status(70), fault.
@@ -456,16 +463,14 @@ class DriverCore:
         return new
 
     def _read_only(self, now: float) -> Optional[Measurement]:
+        """A cycle in ``fault``: feedback and status for joint_states and diagnostics only."""
         try:
             self.raw = self.bus.read_feedback()
-            if now - self._last_status >= self.settings.status_period:
-                self._last_status = now
-                self.status = self.bus.read_status()
+            self._poll_status(now)
         except BusError as error:
             self.counters.bus_errors += 1
             if isinstance(error, PortError):
-                self.bus.close()
-                self._schedule_reconnect(now)
+                self._port_lost(now)
             return None
         return self.measurement()
 
@@ -503,7 +508,7 @@ class DriverCore:
     def following_error(self) -> Optional[np.ndarray]:
         """Commanded minus measured rack position, m, while enabled."""
         measured = self.measurement()
-        if self.state != ENABLED or self.target is None or measured is None:
+        if self.state != DriverState.ENABLED or self.target is None or measured is None:
             return None
         return self.target - measured.position
 
@@ -515,6 +520,8 @@ class DriverCore:
                            c.current_to_amps(self.raw.current))
 
     def _bus_failed(self, now: float, error: BusError) -> None:
+        """A bus operation failed while running: a lost port (PortError) is a fault at once,
+        resumed after the reconnect; any other error once it has lasted ``error_tolerance``."""
         self.counters.bus_errors += 1
         self.counters.consecutive_errors += 1
         if self.counters.consecutive_errors == 1:
@@ -522,26 +529,25 @@ class DriverCore:
             # (a slow start, a busy machine) is not time of a failing bus
             self._failing_since = now
         self.log('warn', f'bus error ({self.counters.consecutive_errors} in a row): {error}')
-        lost = isinstance(error, PortError)
+        if isinstance(error, PortError):
+            self._fault(str(error), resume=True)
+            self._port_lost(now)
+            return
         failing = now - self._failing_since
-        if lost or failing >= self.settings.error_tolerance:
-            if not lost:
-                try:
-                    silent = self.bus.find_silent()
-                except BusError:
-                    silent = []
-                if silent:
-                    error = BusError(f'{error}; not answering: servo IDs {silent}')
-            self._fault(f'bus failed for {failing:.2f} s: {error}' if not lost
-                        else str(error), resume=lost)
-            if lost:
-                self.bus.close()
-                self._schedule_reconnect(now)
+        if failing < self.settings.error_tolerance:
+            return
+        try:
+            silent = self.bus.find_silent()
+        except BusError:
+            silent = []
+        if silent:
+            error = BusError(f'{error}; not answering: servo IDs {silent}')
+        self._fault(f'bus failed for {failing:.2f} s: {error}')
 
     def _fault(self, reason: str, resume: bool = False) -> None:
         """Enter ``fault``; ``resume``: re-enable by itself after a reconnect (port lost only)."""
-        was_enabled = self.state == ENABLED
-        self.state, self.fault_reason = FAULT, reason
+        was_enabled = self.state == DriverState.ENABLED
+        self.state, self.fault_reason = DriverState.FAULT, reason
         self.counters.faults += 1
         self._resume_enabled = resume and was_enabled
         self.log('error', f'fault: {reason}')
@@ -551,22 +557,24 @@ class DriverCore:
             except BusError:
                 pass   # the bus watchdog stops the servos that did not hear it
 
-    def _schedule_reconnect(self, now: float) -> None:
-        self._next_attempt = now + self._backoff
-        self._backoff = min(self._backoff * 2.0, self.settings.backoff_max)
+    def _port_lost(self, now: float) -> None:
+        """Close the port; :meth:`cycle` reopens it on the backoff."""
+        self.bus.close()
+        self._reconnect.schedule(now)
 
     def _try_reconnect(self, now: float) -> None:
-        if now < self._next_attempt:
+        if not self._reconnect.due(now):
             return
         resume = self._resume_enabled
         try:
             self.connect(now)
         except BusError as error:
-            self.log('warn', f'reconnect failed, next try in {self._backoff:.2f} s: {error}')
-            self._schedule_reconnect(now)
+            self.log('warn', f'reconnect failed, next try in {self._reconnect.delay:.2f} s: '
+                             f'{error}')
+            self._reconnect.schedule(now)
             return
         self.counters.reconnects += 1
-        self._backoff = self.settings.backoff_initial
+        self._reconnect.reset()
         self.fault_reason = ''
         if resume:
             ok, message = self.enable(True)
@@ -576,7 +584,7 @@ class DriverCore:
         """The safe state on exit (hold the present position, or torque off), then close."""
         if self.bus.is_open:
             try:
-                if torque_off or self.state != ENABLED:
+                if torque_off or self.state != DriverState.ENABLED:
                     self.bus.set_torque(False)
                 else:
                     self.raw = self.bus.read_feedback()
@@ -585,4 +593,4 @@ class DriverCore:
                 self.log('warn', f'safe state on exit failed ({error}); '
                                  'the bus watchdog stops the servos')
         self.bus.close()
-        self.state = UNCONFIGURED
+        self.state = DriverState.UNCONFIGURED

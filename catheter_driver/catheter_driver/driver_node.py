@@ -1,8 +1,8 @@
 """driver_node: the XL330 servos of the handle, over dynamixel-sdk.
 
 A thin adapter over :class:`catheter_driver.driver_core.DriverCore` (the
-state machine, limits and faults) and :class:`catheter_driver.bus.DynamixelBus`
-(which the node takes injected, so tests can pass a fake or the emulator).
+state machine, limits and faults) and a :class:`catheter_driver.bus.Bus`
+(a :class:`catheter_driver.bus.DynamixelBus`, or one injected: a test's fake).
 
 Topics: subscribes ``rack_command`` (sensor_msgs/JointState, m); publishes
 ``joint_states`` (position m, velocity m/s, effort = motor current A, signed
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import Optional
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.clock import Clock, ClockType
@@ -38,7 +39,7 @@ from catheter_common.params import (ConfigurationError, Param, choice, declare_p
                                     distinct_names)
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
 from catheter_driver import control_table as ct, driver_core as core
-from catheter_driver.bus import BusError, DynamixelBus, latency_timer_warning
+from catheter_driver.bus import Bus, BusError, DynamixelBus, latency_timer_warning
 from catheter_driver.settings import driver_settings
 
 CONNECT_ATTEMPTS = 3        # at start, before a bus failure counts as a configuration error
@@ -111,7 +112,7 @@ PARAMETERS = {
 
 class DriverNode(Node):
 
-    def __init__(self, bus=None, **kwargs):
+    def __init__(self, bus: Optional[Bus] = None, **kwargs):
         super().__init__('driver_node', **kwargs)
         p = self.params = declare_parameters(self, PARAMETERS)
         settings = driver_settings(p)
@@ -221,14 +222,14 @@ class DriverNode(Node):
 
     def publish_diagnostics(self):
         c = self.core
-        if c.state == core.FAULT:
+        if c.state == core.DriverState.FAULT:
             level, text = DiagnosticStatus.ERROR, f'fault: {c.fault_reason}'
-        elif c.state == core.UNCONFIGURED:
+        elif c.state == core.DriverState.UNCONFIGURED:
             level, text = DiagnosticStatus.ERROR, 'not connected'
         elif not c.calibrated:
             level, text = DiagnosticStatus.WARN, f'{c.state}, not calibrated: {c.calibration_problem}'
         else:
-            level, text = DiagnosticStatus.OK, c.state
+            level, text = DiagnosticStatus.OK, c.state.value
         counters = c.counters
         statuses = [self.diagnostics.status('bus', level, text, [
             ('state', c.state), ('port', self.params.port), ('calibrated', c.calibrated),

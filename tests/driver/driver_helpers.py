@@ -21,7 +21,8 @@ def wait_until(predicate, timeout, what='the condition'):
 
 
 class FakeBus:
-    """Stands in for DynamixelBus: shafts jump to whatever the test says."""
+    """A :class:`catheter_driver.bus.Bus` in place of DynamixelBus: shafts jump to whatever
+    the test says, and every servo answers without an error."""
 
     port_name = 'fake'
     fast_sync_read = True
@@ -50,8 +51,14 @@ class FakeBus:
     def mark_configured(self):
         pass
 
-    def set_torque(self, on):
+    def set_torque(self, enabled):
         pass
+
+    def reboot(self, dxl_id):
+        pass
+
+    def read_register(self, dxl_id, name):
+        return 0
 
     def read_feedback(self):
         n = len(self.ids)
@@ -62,3 +69,6 @@ class FakeBus:
 
     def read_status(self):
         return {i: ServoStatus(0, 5.0, 30.0) for i in self.ids}
+
+    def find_silent(self):
+        return []

@@ -1,12 +1,15 @@
-"""Pure logic: unit conversions, the calibration file, the turn-count and latency checks."""
+"""Pure logic: unit conversions, the calibration file and its zeros (turn counts), the
+latency check."""
 
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from catheter_driver.bus import BusConfig, latency_timer_warning, resolve_turn_offset, watchdog_counts
-from catheter_driver.calibration import (Calibration, CalibrationError, load_calibration,
-                                         save_calibration)
+from catheter_driver.bus import BusConfig, latency_timer_warning, watchdog_counts
+from catheter_driver.calibration import (Calibration, CalibrationError, Zeros, load_calibration,
+                                         resolve_turn_offset, resolve_zeros, save_calibration,
+                                         zeros_after_reboot)
+from catheter_driver.control_table import TICKS_PER_REV
 from catheter_driver.control_table import REGISTERS, decode_hardware_error
 from catheter_driver.units import (RackConverter, amps_to_current_counts, pitch_radius,
                                    rack_speed_to_profile_velocity)
@@ -114,6 +117,53 @@ def test_turn_offset_is_recovered_only_when_unambiguous():
     assert resolve_turn_offset(present_ticks=100, zero_ticks=100, travel_ticks=1000) == 0
     # the default rack travel (+/-30 mm = +/-3912 ticks) spans ~2 turns: ambiguous
     assert resolve_turn_offset(present_ticks=100, zero_ticks=2048, travel_ticks=3912) is None
+
+
+IDS = [1, 2, 3, 4]
+TRAVEL_TICKS = [1000] * 4     # one turn fits a power-cycled servo back on its travel
+
+
+def test_zeros_are_the_files_while_every_servo_is_on_its_travel():
+    zeros = resolve_zeros([1000, 2000, 3000, 4000], [1500, 2000, 2100, 4000], IDS, NAMES, [],
+                          TRAVEL_TICKS)
+    assert zeros == Zeros((1000, 2000, 3000, 4000), (0, 0, 0, 0))
+    assert zeros.ticks.tolist() == [1000, 2000, 3000, 4000]
+
+
+def test_a_power_cycled_servo_gets_its_lost_turns_back_when_one_fits():
+    # servo 2 stood at 2000 + 2 turns = 10192; after power-off it reads within one turn
+    zeros = resolve_zeros([1000, 10192, 3000, 4000], [1000, 2100, 3000, 4000], IDS, NAMES, [2],
+                          TRAVEL_TICKS)
+    assert zeros.shift == (0, -2 * TICKS_PER_REV, 0, 0)
+    assert zeros.ticks.tolist() == [1000, 2000, 3000, 4000]
+
+
+def test_turns_found_before_stand_while_the_file_is_the_same():
+    found = Zeros((1000, 10192, 3000, 4000), (0, -2 * TICKS_PER_REV, 0, 0))
+    present = [1000, 2100, 3000, 4000]
+    kept = resolve_zeros(list(found.file), present, IDS, NAMES, [], TRAVEL_TICKS, kept=found)
+    assert kept == found
+    # a file calibrated anew: its zeros alone, and servo 2 is two turns off it
+    with pytest.raises(CalibrationError, match=r'^servo ID 2 \(rack_2\) is -8092 ticks from its '
+                                               'calibrated zero, beyond the rack travel'):
+        resolve_zeros([1000, 10192, 3000, 4001], present, IDS, NAMES, [], TRAVEL_TICKS, kept=found)
+
+
+def test_an_ambiguous_turn_or_a_servo_far_off_its_zero_is_no_calibration():
+    with pytest.raises(CalibrationError, match=r'^servo ID 3 \(rack_3\) was powered off since it '
+                                               'was configured: its multi-turn count is lost'):
+        resolve_zeros([1000, 2000, 3000, 4000], [1000, 2000, 100, 4000], IDS, NAMES, [3],
+                      [3912] * 4)
+    # beyond the travel and half a turn, 3 * 1000 + 2048 ticks: a wrong file, not a lost turn
+    assert resolve_zeros([0] * 4, [0, 0, 0, 3048], IDS, NAMES, [], TRAVEL_TICKS).shift == (0,) * 4
+    with pytest.raises(CalibrationError, match=r'^servo ID 4 \(rack_4\) is 3049 ticks'):
+        resolve_zeros([0] * 4, [0, 0, 0, 3049], IDS, NAMES, [], TRAVEL_TICKS)
+
+
+def test_zeros_after_a_reboot_follow_the_turns_it_reset():
+    # the shafts did not move: a servo that reads a turn less counts from a zero a turn less
+    assert zeros_after_reboot([1000, 2000], before=[5000, 2010], after=[904, 2010]).tolist() == [
+        1000 - TICKS_PER_REV, 2000]
 
 
 def test_latency_timer_warning(tmp_path):

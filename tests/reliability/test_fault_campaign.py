@@ -180,11 +180,11 @@ def test_a_tripped_bus_watchdog_is_a_fault_and_clear_fault_makes_the_servos_obey
         time.sleep(0.3)                              # silent for 3 watchdog periods
         assert bus.snapshot()[1]['bus_watchdog'] == -1
         cycles(0.2)
-        assert driver.state == core.FAULT and 'watchdog' in driver.fault_reason
+        assert driver.state == core.DriverState.FAULT and 'watchdog' in driver.fault_reason
         assert driver.clear_fault(time.monotonic())[0] and driver.enable(True)[0]
         driver.command(np.array([0.001, 0.0, 0.0, 0.0]))
         cycles(0.5)
-        assert driver.state == core.ENABLED
+        assert driver.state == core.DriverState.ENABLED
         assert bus.snapshot()[1]['position'] > START_TICKS[0] + 100   # 1 mm: 130 ticks
 
 
@@ -210,12 +210,12 @@ def test_a_turn_count_resolved_after_one_power_cycle_survives_the_next_of_anothe
         assert bus.snapshot()[4]['position'] > 4096
         bus.power_cycle(4)                                  # 4130 -> 34
         cycles(0.1)
-        assert driver.state == core.FAULT and driver.calibrated
+        assert driver.state == core.DriverState.FAULT and driver.calibrated
         recover()
         assert abs(driver.measurement().position[3] + 0.001) < 2e-5
         bus.power_cycle(2)
         cycles(0.1)
-        assert driver.state == core.FAULT
+        assert driver.state == core.DriverState.FAULT
         assert driver.calibrated, driver.calibration_problem
         recover()
         assert abs(driver.measurement().position[3] + 0.001) < 2e-5

@@ -69,7 +69,7 @@ DOMAIN_ID = 96
 REALTIME_PRIORITY = 50
 SERVOS = 4
 NAMES = [f'rack_{i + 1}' for i in range(SERVOS)]
-# Chosen executors (by what bench_graph measured: README, Performance).
+# Chosen executors (by what bench_graph measured: docs/performance.md).
 CHOSEN = {'kinematics_node': 'events', 'driver_node': 'events'}
 # Both nodes' ``stepping`` (their default), and the design it is compared with in the same run.
 CHOSEN_STEPPING, OTHER_STEPPING = 'event', 'timer'

@@ -84,7 +84,7 @@ def run(node_factory, args=None, executor_factory=None, executor='single'):
 
     ``--domain-id N`` before ``--ros-args`` selects the DDS domain (as
     ROS_DOMAIN_ID does); ``--executor single|events`` overrides the node's
-    ``executor`` (each node's is chosen by measurement: README, Performance).
+    ``executor`` (each node's is chosen by measurement: docs/performance.md).
     A ConfigurationError raised while the node is built ends the process
     with exit code 2 and one line naming the parameter. A node that sets its
     ``exit_code`` attribute to an int (a player at the end of its bag) ends

@@ -273,7 +273,7 @@ class DriverNode(Node):
 
 
 def main(args=None):
-    # EventsExecutor: less CPU and timer jitter than the default (make bench; README, Performance)
+    # EventsExecutor: less CPU and timer jitter than the default (make bench; docs/performance.md, Executors)
     return run(DriverNode, args, executor='events')
 
 

@@ -402,7 +402,7 @@ def _pose(report):
 
 
 def main(args=None):
-    # EventsExecutor: less CPU and timer jitter than the default (make bench; README, Performance)
+    # EventsExecutor: less CPU and timer jitter than the default (make bench; docs/performance.md, Executors)
     return run(KinematicsNode, args, executor='events')
 
 

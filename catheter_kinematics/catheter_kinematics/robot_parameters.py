@@ -1,7 +1,9 @@
 """The robot description as ROS parameters, shared by every node that needs the model.
 
-kinematics_node, task_node and scripted_operator declare the same
-parameters, so one parameter file (``/**:``) configures them all alike.
+kinematics_node, task_node, scripted_operator and navigator_node declare
+the same parameters (sim_node too, with its physics backend, but for its own
+``actuator_names`` and ``backlash``), so one parameter file (``/**:``)
+configures them all alike.
 """
 
 from catheter_common.params import ConfigurationError, Param, declare_parameters

@@ -8,7 +8,7 @@ graph on this machine, and every entry point takes the domain as a parameter.
   robot's address in its ROS_STATIC_PEERS, can neither read joint_states nor publish
   tip_velocity into the graph. The same intruder does both once the robot opts in to that
   link: the test would see an open door.
-- ``--domain-id N`` works on every ROS entry point and the README says so.
+- ``--domain-id N`` works on every ROS entry point and docs/operations.md says so.
 """
 
 import os
@@ -157,7 +157,7 @@ def _entry_points():
     return scripts
 
 
-def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_readme_says_so(graph, probe, tmp_path):
+def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_docs_say_so(graph, probe, tmp_path):
     scripts = _entry_points()
     assert {'kinematics_node', 'driver_node', 'joystick_node', 'sim_node'} <= set(scripts)
     link, control = str(tmp_path / 'ttyDXL'), str(tmp_path / 'dxl.sock')
@@ -203,6 +203,6 @@ def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_readme_says_s
                           capture_output=True, text=True, timeout=60)
     assert '--domain-id' in demo.stdout
 
-    readme = (REPOSITORY / 'README.md').read_text()
-    security = readme[readme.index('## Security'):]
+    operations = (REPOSITORY / 'docs' / 'operations.md').read_text()
+    security = operations[operations.index('## Security'):]
     assert '--domain-id N' in security and 'every entry point' in security

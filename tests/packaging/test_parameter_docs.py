@@ -55,6 +55,8 @@ from pathlib import Path
 
 import pytest
 
+from catheter_common.params import declare_parameters
+
 ROOT = Path(__file__).resolve().parents[2]
 
 # -- declarations: read from the code --------------------------------------------------
@@ -115,7 +117,6 @@ def _definition(thing):
 
 def declarations_in(tree, namespace, where, seen):
     """name -> Param (None for a plain ``declare_parameter``) of every declaration reachable from ``tree``."""
-    from catheter_common.params import declare_parameters
     found = {}
     for call in (node for node in ast.walk(tree) if isinstance(node, ast.Call)):
         function = _resolve(call.func, namespace)
@@ -216,10 +217,9 @@ def sections_of(path, text):
         heading = _HEADING.match(line)
         if heading:
             title = heading.group(2).replace('`', '')
-            anchor = slug(title)
-            if anchors[anchor]:
-                anchor = f'{anchor}-{anchors[slug(title)]}'
-            anchors[slug(title)] += 1
+            base = slug(title)
+            anchor = f'{base}-{anchors[base]}' if anchors[base] else base  # a repeated heading's: -1, -2, ...
+            anchors[base] += 1
             sections.append(Section(path, title, anchor, number))
             continue
         section = sections[-1]
@@ -277,7 +277,7 @@ def parameter_doc_problems(nodes, sections):
             target = by_anchor.get((path, anchor))
             if target is None:
                 problems.append(f'{own.path}:{line}: link to {path}#{anchor}: no such section')
-            elif target.rows and target is not own:
+            elif target.rows and target is not own and all(target is not s for s in linked):
                 linked.append(target)
                 linking[id(target)].add(node)
         counts = Counter(name for _, names in own.rows for name in names)
@@ -406,6 +406,16 @@ def test_a_table_of_nobody_and_a_broken_link_fail():
                for p in problems_of(GOOD + '\n## Other\n\n| parameter | x |\n| --- | --- |\n| `rate` | 1 |\n'))
     assert any('link to docs/x.md#shared: no such section' in p
                for p in problems_of(GOOD.replace('(#shared-parameters).', '(#shared).')))
+
+
+def test_a_second_link_to_the_same_shared_section_counts_once():
+    assert problems_of(GOOD.replace('and the [shared ones](#shared-parameters).',
+                                    'and the [shared ones](#shared-parameters), [again](#shared-parameters).')) == []
+
+
+def test_a_repeated_heading_gets_a_numbered_anchor():
+    assert [s.anchor for s in sections_of('x.md', '# A\n## Notes\n## Notes\n## Notes\n')] == [
+        '', 'a', 'notes', 'notes-1', 'notes-2']
 
 
 @pytest.mark.parametrize('heading, anchor', [

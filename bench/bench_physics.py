@@ -14,6 +14,7 @@ its left iliac):
 2. sim_node as a process at 100 Hz following the same session's rack
    commands from the bench's node: its CPU (share of one core) and the
    real-time factor it reports in its diagnostics.
+3. sim_node's start-up check of the bundled scenes' walls for gaps (``check_walls``): s of CPU each.
 """
 
 import argparse
@@ -31,12 +32,13 @@ from sensor_msgs.msg import JointState
 from bench.bench_graph import cpu_mark, cpu_since, emit_results
 from catheter_common.discovery import apply_discovery_default
 from catheter_common.qos import COMMAND_QOS, DIAGNOSTICS_QOS
-from catheter_kinematics.robot import default as default_robot
-from catheter_navigation.vessel_map import load_scene
 from catheter_harness.observer import PrivateNode
 from catheter_harness.processes import ProcessGroup
+from catheter_kinematics.robot import default as default_robot
+from catheter_navigation.vessel_map import load_scene
 from catheter_sim.physics.properties import load_properties
 from catheter_sim.physics.simulation import PhysicalCatheter
+from catheter_sim.physics.walls import WallSettings, check_walls, wall_pieces
 
 DOMAIN_ID = 97
 LINK_LENGTHS = {12: 0.01, 24: 0.005}     # links -> m
@@ -111,6 +113,20 @@ def as_process(group, links, walls, quick):
         group.stop(process)
 
 
+def wall_checks():
+    """CPU s of each bundled scene's gap check, the one sim_node runs at start."""
+    properties = load_properties(default_robot().n_segments)
+    settings = WallSettings(thickness=properties.wall_thickness)
+    out = {}
+    for name in ('aorta', 'rings'):
+        scene = load_scene(name)
+        pieces = wall_pieces(scene, settings)
+        started = time.process_time()
+        check_walls(scene, pieces, properties.outer_diameter, settings)
+        out[name] = time.process_time() - started
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='the first half of each session')
@@ -119,7 +135,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     apply_discovery_default()
-    results = {'load_before': os.getloadavg(), 'runs': []}
+    results = {'load_before': os.getloadavg(), 'runs': [], 'wall_check_cpu_s': wall_checks()}
+    print(f"wall gap check, CPU s: {results['wall_check_cpu_s']}", flush=True)
     with tempfile.TemporaryDirectory(prefix='bench_physics-') as tmp:
         group = ProcessGroup(args.domain_id, Path(tmp))
         try:

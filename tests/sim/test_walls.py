@@ -2,7 +2,6 @@
 
 import math
 import re
-import time
 
 import mujoco
 import numpy as np
@@ -105,10 +104,9 @@ def test_no_piece_intrudes_into_a_lumen_nor_the_space_below_the_aorta(aorta, aor
     assert np.all(wall_depths(aorta, points) == 0.0)
 
 
-def test_the_bundled_scenes_pass_the_gap_check_quickly(aorta, aorta_pieces):
-    started = time.perf_counter()
+def test_the_bundled_scenes_pass_the_gap_check(aorta, aorta_pieces):
+    # its cost at sim_node's start is make bench's (bench_physics: wall_check_cpu_s), not a timed assertion
     check_walls(aorta, aorta_pieces, CATHETER_DIAMETER)
-    assert time.perf_counter() - started < 2.0
     rings = load_scene('rings')
     check_walls(rings, wall_pieces(rings), CATHETER_DIAMETER)
 

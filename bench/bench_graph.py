@@ -59,11 +59,11 @@ from catheter_common.discovery import apply_discovery_default
 from catheter_common.qos import COMMAND_QOS
 from catheter_driver.dxl_emulator import send_command
 from catheter_driver.units import RackConverter, pitch_radius
+from catheter_harness.observer import PrivateNode
+from catheter_harness.processes import ProcessGroup
 from catheter_kinematics import robot as robot_description
 from catheter_kinematics.model import CatheterModel
 from catheter_msgs.msg import BendVelocity
-from catheter_harness.observer import PrivateNode
-from catheter_harness.processes import ProcessGroup
 
 DOMAIN_ID = 96
 REALTIME_PRIORITY = 50

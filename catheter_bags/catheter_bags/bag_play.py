@@ -47,13 +47,13 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMessage
 from std_srvs.srv import Trigger
 
-from catheter_common.entry import run
-from catheter_common.params import ConfigurationError
 from catheter_bags.bag_format import (CLOCK_TOPIC, BagError, absolute_topic, bag_info,
-                                          message_class, read_messages)
+                                      message_class, read_messages)
 from catheter_bags.bag_qos import CLOCK_QOS, DEFAULT_QOS, contract_qos, from_bag_qos
 from catheter_bags.command_line import add_domain_option, split_ros_args, with_domain
 from catheter_bags.playback import Playback
+from catheter_common.entry import run
+from catheter_common.params import ConfigurationError
 
 NS = 1_000_000_000
 

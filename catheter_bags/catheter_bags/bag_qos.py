@@ -8,8 +8,8 @@ a topic outside the contract with the profile the bag says it was offered.
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from catheter_common.qos import CLOCK_QOS, CONTRACT_QOS
 from catheter_bags.bag_format import offered_qos
+from catheter_common.qos import CLOCK_QOS, CONTRACT_QOS
 
 # A recorder must not drop a sample while it writes the previous one.
 RECORD_DEPTH = 100

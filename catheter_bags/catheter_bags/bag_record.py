@@ -45,13 +45,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
-from catheter_common.entry import run
-from catheter_common.params import ConfigurationError
 from catheter_bags.bag_format import (CLOCK_TOPIC, CLOCK_TYPE, CONTRACT_TYPES, STORAGES,
-                                          BagError, BagWriter, message_class)
+                                      BagError, BagWriter, message_class)
 from catheter_bags.bag_qos import CLOCK_QOS, CONTRACT_QOS, recording_qos, to_bag_qos
 from catheter_bags.command_line import add_domain_option, split_ros_args, with_domain
 from catheter_bags.recovery import recover
+from catheter_common.entry import run
+from catheter_common.params import ConfigurationError
 
 RECORDABLE = {**{topic: (CONTRACT_TYPES[topic], CONTRACT_QOS[topic]) for topic in CONTRACT_TYPES},
               CLOCK_TOPIC: (CLOCK_TYPE, CLOCK_QOS)}

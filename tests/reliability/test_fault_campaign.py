@@ -223,7 +223,7 @@ def test_a_turn_count_resolved_after_one_power_cycle_survives_the_next_of_anothe
 
 # --- the campaign -------------------------------------------------------------------------
 
-class Session:
+class CampaignGraph:
     """The graph of the campaign and the operator's hands on the pad."""
 
     def __init__(self, graph, probe, tmp_path, rng, tally):
@@ -438,7 +438,7 @@ def test_fault_campaign(graph, probe, tmp_path, campaign_settings):
     seconds, seed = campaign_settings
     rng = random.Random(seed)
     tally = Tally(seed=seed)
-    session = Session(graph, probe, tmp_path, rng, tally)
+    session = CampaignGraph(graph, probe, tmp_path, rng, tally)
     assert session.obeys_good_commands(), tally.events
     started = time.monotonic()
     done = set()

@@ -210,7 +210,7 @@ class CircleOperator:
         self.thread.join(timeout=5.0)
 
 
-class Session:
+class LinkCase:
     """One case's graph, operator and link."""
 
     def __init__(self, hosts, graph, tmp_path, link, operator, model):
@@ -381,7 +381,7 @@ def session(nft, two_hosts, graph, tmp_path):
     try:
         link = start_across_link(two_hosts, graph, tmp_path, pad, robot_topics=ROBOT_TOPICS,
                                  operator_topics=OPERATOR_TOPICS)
-        yield Session(two_hosts, graph, tmp_path, link, operator, model)
+        yield LinkCase(two_hosts, graph, tmp_path, link, operator, model)
     finally:
         operator.stop()
         pad.unplug()

@@ -13,9 +13,9 @@ import time
 
 import numpy as np
 
+from catheter_teleop.fake_pad import FakePad
 from tests.reliability.across_link import press_and_push, start_across_link
 from tests.reliability.robot_graph import COMMAND_TIMEOUT, HOLD_BOUND, METRES_PER_TICK, TRIGGERS_AT_REST, last_motion
-from catheter_teleop.fake_pad import FakePad
 
 
 def test_teleop_across_a_link_holds_when_it_is_cut_and_resumes_only_on_a_fresh_press(

@@ -16,7 +16,7 @@ import numpy as np
 from std_srvs.srv import Trigger
 
 from catheter_bags.bag_format import (CLOCK_TOPIC, CONTRACT_TYPES, INPUT_TOPICS, BagWriter,
-                                          absolute_topic, bag_info, deserialize, read_messages)
+                                      absolute_topic, bag_info, deserialize, read_messages)
 from catheter_bags.bag_qos import CONTRACT_QOS, to_bag_qos
 from tests.replay import sessions
 

@@ -12,8 +12,8 @@ from sensor_msgs.msg import JointState
 
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 from catheter_bags.bag_format import (CONTRACT_TYPES, BagError, BagWriter, bag_info,
-                                          deserialize, message_definitions_folder, offered_qos,
-                                          read_messages, typestore)
+                                      deserialize, message_definitions_folder, offered_qos,
+                                      read_messages, typestore)
 from catheter_bags.playback import Playback
 
 MS = 1_000_000

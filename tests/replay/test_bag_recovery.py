@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 
 from catheter_bags import bag_record
 from catheter_bags.bag_format import (CONTRACT_TYPES, ROSBAGS_VERSION, BagError, BagWriter,
-                                          offered_qos, read_messages, typestore)
+                                      offered_qos, read_messages, typestore)
 from catheter_bags.recovery import is_complete, mcap_records, recover, salvage_mcap
 
 MS = 1_000_000

@@ -13,10 +13,10 @@ from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.enums import StoragePlugin
 from rosgraph_msgs.msg import Clock
 
-from catheter_msgs.msg import BendVelocity, CatheterState
 from catheter_bags import bag_play, bag_record
 from catheter_bags.bag_format import typestore
 from catheter_bags.bag_qos import CLOCK_QOS
+from catheter_msgs.msg import BendVelocity, CatheterState
 
 NS = 1_000_000_000
 EXIT_TIMEOUT = 30.0  # s for a process to start, do its job and exit on a busy machine

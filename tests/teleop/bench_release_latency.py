@@ -16,8 +16,8 @@ from pathlib import Path
 
 from geometry_msgs.msg import TwistStamped
 
-from tests.harness import DomainAllocator, Graph, Probe
 from catheter_teleop.fake_pad import AXIS_FULL, FakePad
+from tests.harness import DomainAllocator, Graph, Probe
 
 
 RATE = 50.0

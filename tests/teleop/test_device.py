@@ -5,8 +5,8 @@ import struct
 import pytest
 
 from catheter_teleop.device import JoystickDevice
-from catheter_teleop.js_event import JsEvent, encode_js_event
 from catheter_teleop.fake_pad import FakePad
+from catheter_teleop.js_event import JsEvent, encode_js_event
 
 
 class Clock:

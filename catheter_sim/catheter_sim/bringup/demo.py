@@ -49,11 +49,11 @@ from std_srvs.srv import SetBool, Trigger
 
 from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
+from catheter_harness.observer import PrivateNode
+from catheter_harness.processes import ProcessGroup
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_navigation.vessel_map import load_scene
 from catheter_sim.bringup.figure import save_figure
-from catheter_harness.observer import PrivateNode
-from catheter_harness.processes import ProcessGroup
 
 DEFAULT_DOMAIN = 42
 DRIVER_SERVICE_TIMEOUT = 30.0  # s for the driver's services (calibrate, enable) to answer

@@ -243,7 +243,7 @@ class SimNode(Node):
     def on_rack_command(self, message):
         try:
             targets = parse_joint_positions(message.name, message.position, self.names, allow_subset=True)
-            missing = [n for n, t in zip(self.rack_names, targets) if t != t]
+            missing = [n for n, t in zip(self.rack_names, targets) if math.isnan(t)]
             if missing:
                 raise BadCommand(f'missing names {missing}')
             check_travel(self.names, targets, self.axes.lower, self.axes.upper)
@@ -262,8 +262,8 @@ class SimNode(Node):
             targets = self.pending.popleft()[1]
         if targets is None:
             return
-        # An axis a command does not name (the stage) keeps its target.
-        targets = [t if t == t else old for t, old in zip(targets, self.axes.target)]
+        # An axis a command does not name (NaN: the stage) keeps its target.
+        targets = [old if math.isnan(t) else t for t, old in zip(targets, self.axes.target)]
         self.axes.command(targets)   # clips only the rounding check_travel lets through
 
     def on_step(self):

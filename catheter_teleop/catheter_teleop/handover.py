@@ -7,7 +7,7 @@ and relays the navigator's newest command only while the operator hands
 over: on the pad, deadman engaged (armed) and the ``handover`` button held
 with every stick and pedal at rest; on the keyboard, the handover key held
 (repeating) with no motion key live. The rules of the two state machines are
-in :mod:`catheter_teleop.teleop` and :mod:`catheter_teleop.keyboard`; this
+in :mod:`catheter_teleop.gamepad` and :mod:`catheter_teleop.keyboard`; this
 module holds what they share:
 
 - the supervision states (the constants of ``catheter_msgs/Supervision``);
@@ -26,8 +26,8 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-# the supervision states live with the state machines that set them
-from catheter_teleop.teleop import AUTONOMY, IDLE, OPERATOR, STATE_NAMES, BendCommand, Limits
+# the supervision states live with the commands the state machines share
+from catheter_teleop.commands import AUTONOMY, IDLE, OPERATOR, STATE_NAMES, BendCommand, Limits
 
 __all__ = ['AUTONOMY', 'IDLE', 'OPERATOR', 'STATE_NAMES', 'NavigatorRelay']
 

@@ -12,7 +12,7 @@ once; motion resumes only on a fresh deadman press. Buttons call the
 asynchronously. With the deadman engaged, the ``handover`` button held and
 the sticks at rest, the navigator's ``navigation/bend_velocity`` is relayed
 to ``bend_velocity`` instead; ``supervision`` (catheter_msgs/Supervision) says
-who moves the catheter. The rules are in :mod:`catheter_teleop.teleop` and
+who moves the catheter. The rules are in :mod:`catheter_teleop.gamepad` and
 :mod:`catheter_teleop.handover`; the parameters and the mapping format in
 ``catheter_teleop/README.md``.
 """
@@ -32,12 +32,13 @@ from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_common.qos import JOY_QOS
+from catheter_teleop.commands import arming_patience, arming_ticks
 from catheter_teleop.device import JoystickDevice
+from catheter_teleop.gamepad import MODE_BEND, MODES, GamepadController
 from catheter_teleop.mapping import Mapping, MappingError, load_mapping
 from catheter_teleop.pad import BadJoy, PadState
 from catheter_teleop.ros_io import (SHARED_PARAMETERS, CommandOutput, HandoverIO, limits_from,
                                     speed_steps_from)
-from catheter_teleop.teleop import MODE_BEND, MODES, TeleopController, arming_patience, arming_ticks
 
 INPUTS = ('device', 'joy')
 
@@ -82,9 +83,9 @@ class JoystickNode(Node):
             raise ConfigurationError(f"parameter 'mapping' = {self.params.mapping!r}: {exc}") from None
         if not self.params.insertion_enabled:  # no stage: the triggers must do nothing
             self.mapping = dataclasses.replace(self.mapping, insertion_forward=None, insertion_back=None)
-        self.teleop = TeleopController(self.mapping, limits_from(self.params), speed_steps_from(self.params),
-                                       self.params.initial_mode, arming_ticks(self.params.rate),
-                                       arming_patience(self.params.rate))
+        self.controller = GamepadController(self.mapping, limits_from(self.params), speed_steps_from(self.params),
+                                            self.params.initial_mode, arming_ticks(self.params.rate),
+                                            arming_patience(self.params.rate))
         self.pad = PadState()
         self.output = CommandOutput(self, self.params)
         self.diagnostics = Diagnostics(self)
@@ -108,11 +109,11 @@ class JoystickNode(Node):
         self.create_timer(1.0 / self.params.rate, self.on_tick)
         self.create_timer(self.params.diagnostics_period, self.publish_diagnostics)
         self.get_logger().info(
-            f'reading the pad from {source} with mapping {self.mapping.name}; {self.teleop.mode} mode, '
-            f'speed scale {self.teleop.speed.scale:g}; hold button {self.mapping.button("deadman")} to move'
+            f'reading the pad from {source} with mapping {self.mapping.name}; {self.controller.mode} mode, '
+            f'speed scale {self.controller.speed.scale:g}; hold button {self.mapping.button("deadman")} to move'
             + (f', and button {self.mapping.button("handover")} with it to hand over to the navigator'
                if self.mapping.button('handover') is not None else ''))
-        self.handover.publish(self.teleop.supervision)
+        self.handover.publish(self.controller.supervision)
 
     # --- input -----------------------------------------------------------
 
@@ -121,8 +122,8 @@ class JoystickNode(Node):
             self.pad.apply_joy(message.axes, message.buttons)
         except BadJoy as exc:
             self.joy_input.refuse(str(exc))
-            self.output.perform(self.teleop.disengage('bad Joy message'))
-            self.handover.update(self.teleop.supervision)
+            self.output.perform(self.controller.disengage('bad Joy message'))
+            self.handover.update(self.controller.supervision)
             return
         self.last_joy = time.monotonic()
         self.warn_if_short(len(message.axes), len(message.buttons))
@@ -167,9 +168,9 @@ class JoystickNode(Node):
 
     def on_tick(self) -> None:
         connected = self.poll_input()
-        self.output.perform(self.teleop.step(self.pad.take(), connected, self.output.heard(),
+        self.output.perform(self.controller.step(self.pad.take(), connected, self.output.heard(),
                                              self.handover.command()))
-        self.handover.publish(self.teleop.supervision)
+        self.handover.publish(self.controller.supervision)
         if not connected:
             self.pad.reset()  # after the step, so an e-stop read just before the loss still counts
 
@@ -183,9 +184,9 @@ class JoystickNode(Node):
             message = (f'waiting for the pad: {self.device.status}' if self.device is not None
                        else 'waiting for Joy messages')
         status = self.diagnostics.status('pad', level, message, [
-            ('input', self.params.input), ('mapping', self.mapping.name), ('mode', self.teleop.mode),
-            ('engaged', self.teleop.engaged), ('arming', self.teleop.arming.active),
-            ('speed_scale', self.teleop.speed.scale),
+            ('input', self.params.input), ('mapping', self.mapping.name), ('mode', self.controller.mode),
+            ('engaged', self.controller.engaged), ('arming', self.controller.arming.active),
+            ('speed_scale', self.controller.speed.scale),
             ('commands_published', self.output.published), *self.handover.diagnostic_values()])
         statuses = [status, self.handover.bad_input.diagnostic_status()]
         if self.device is None:
@@ -194,8 +195,8 @@ class JoystickNode(Node):
 
     def on_exit(self) -> None:
         """Stopping is a release: one zero if engaged (run() then waits for its acknowledgement)."""
-        self.output.perform(self.teleop.disengage('stopping'))
-        self.handover.update(self.teleop.supervision)
+        self.output.perform(self.controller.disengage('stopping'))
+        self.handover.update(self.controller.supervision)
 
     def destroy_node(self):
         if self.device is not None:

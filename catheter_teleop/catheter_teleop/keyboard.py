@@ -7,7 +7,7 @@ the first press, long enough to bridge the terminal's autorepeat delay
 repeat, so motion stops promptly when the key is let go. The stop is one
 zero command, as on the gamepad; so is the start: the first press publishes
 a zero at once and ``arming_ticks`` more ticks of zeros (they re-arm
-kinematics_node; see :class:`~catheter_teleop.teleop.Arming`), then the motion.
+kinematics_node; see :class:`~catheter_teleop.commands.Arming`), then the motion.
 
 The handover key hands the motion to the navigator
 (:mod:`catheter_teleop.handover`) while it is held, "held" as for a motion
@@ -36,10 +36,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from catheter_teleop.commands import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, AUTONOMY, IDLE,
+                                      OPERATOR, Arming, BendCommand, Command, Limits, StepOutput,
+                                      TipCommand)
 from catheter_teleop.shaping import SpeedSteps
-from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, AUTONOMY, IDLE,
-                                    OPERATOR, Arming, BendCommand, Command, Limits, StepOutput,
-                                    TipCommand)
 
 
 @dataclass(frozen=True)
@@ -112,7 +112,7 @@ class KeyDecoder:
         return keys
 
 
-class KeyboardTeleop:
+class KeyboardController:
     """Key presses and ticks -> commands.
 
     Parameters

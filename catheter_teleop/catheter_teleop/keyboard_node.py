@@ -29,10 +29,10 @@ from rclpy.node import Node
 from catheter_common.diagnostics import Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
-from catheter_teleop.keyboard import HELP, KeyboardTeleop, KeyDecoder
+from catheter_teleop.commands import arming_patience, arming_ticks
+from catheter_teleop.keyboard import HELP, KeyboardController, KeyDecoder
 from catheter_teleop.ros_io import (SHARED_PARAMETERS, CommandOutput, HandoverIO, limits_from,
                                     speed_steps_from)
-from catheter_teleop.teleop import arming_patience, arming_ticks
 
 PARAMETERS = {
     'segments': Param(2, 'Segment count: the length of the bend_velocity arrays.', min=1, max=8),
@@ -87,10 +87,10 @@ class KeyboardNode(Node):
     def __init__(self, terminal_fd: int | None = None, **kwargs):
         super().__init__('keyboard_node', **kwargs)
         self.params = declare_parameters(self, PARAMETERS)
-        self.keys = KeyboardTeleop(self.params.segments, limits_from(self.params), speed_steps_from(self.params),
-                                   self.params.key_timeout, self.params.repeat_timeout,
-                                   self.params.insertion_enabled, arming_ticks(self.params.rate),
-                                   arming_patience(self.params.rate))
+        self.controller = KeyboardController(self.params.segments, limits_from(self.params),
+                                             speed_steps_from(self.params), self.params.key_timeout,
+                                             self.params.repeat_timeout, self.params.insertion_enabled,
+                                             arming_ticks(self.params.rate), arming_patience(self.params.rate))
         self.decoder = KeyDecoder()
         self.output = CommandOutput(self, self.params)
         self.diagnostics = Diagnostics(self)
@@ -100,9 +100,9 @@ class KeyboardNode(Node):
         signal.signal(signal.SIGTSTP, self.on_suspend)
         self.create_timer(1.0 / self.params.rate, self.on_tick)
         self.create_timer(self.params.diagnostics_period, self.publish_diagnostics)
-        print(f'catheter keyboard teleop (speed scale {self.keys.speed.scale:g}); keys:{HELP}\n',
+        print(f'catheter keyboard teleop (speed scale {self.controller.speed.scale:g}); keys:{HELP}\n',
               flush=True)
-        self.handover.publish(self.keys.supervision)
+        self.handover.publish(self.controller.supervision)
 
     @staticmethod
     def now() -> float:
@@ -116,26 +116,26 @@ class KeyboardNode(Node):
             if data is None:
                 self.terminal_lost = True
                 self.get_logger().error('the terminal is gone: stopped; no more keys will be read')
-                self.output.perform(self.keys.stop())
+                self.output.perform(self.controller.stop())
                 self.publish_diagnostics()
             else:
                 for key in self.decoder.feed(data):
-                    self.output.perform(self.keys.on_key(key, self.now()))
-        self.output.perform(self.keys.tick(self.now(), self.output.heard(), self.handover.command()))
-        self.handover.publish(self.keys.supervision)
+                    self.output.perform(self.controller.on_key(key, self.now()))
+        self.output.perform(self.controller.tick(self.now(), self.output.heard(), self.handover.command()))
+        self.handover.publish(self.controller.supervision)
 
     def publish_diagnostics(self) -> None:
         level, message = ((DiagnosticStatus.ERROR, 'terminal lost') if self.terminal_lost
                           else (DiagnosticStatus.OK, 'reading keys'))
         self.diagnostics.publish([self.diagnostics.status('keyboard', level, message, [
-            ('moving', self.keys.moving), ('speed_scale', self.keys.speed.scale),
+            ('moving', self.controller.moving), ('speed_scale', self.controller.speed.scale),
             ('commands_published', self.output.published), *self.handover.diagnostic_values()]),
             self.handover.bad_input.diagnostic_status()])
 
     def on_suspend(self, signum, frame) -> None:
         """Ctrl-Z: stop, give the shell its terminal back, and take it again on fg/bg."""
-        self.output.perform(self.keys.stop())
-        self.handover.update(self.keys.supervision)
+        self.output.perform(self.controller.stop())
+        self.handover.update(self.controller.supervision)
         self.output.flush(timeout=0.5)
         self.terminal.restore()
         # SIGSTOP, not the default SIGTSTP action, which the kernel ignores in
@@ -146,8 +146,8 @@ class KeyboardNode(Node):
 
     def on_exit(self) -> None:
         """Stopping is a release: one zero if moving (run() then waits for its acknowledgement)."""
-        self.output.perform(self.keys.stop())
-        self.handover.update(self.keys.supervision)
+        self.output.perform(self.controller.stop())
+        self.handover.update(self.controller.supervision)
 
     def destroy_node(self):
         self.terminal.restore()

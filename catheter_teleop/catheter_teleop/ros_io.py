@@ -22,10 +22,10 @@ from catheter_common.names import FRAME_TIP
 from catheter_common.params import ConfigurationError, Param
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
 from catheter_msgs.msg import BendVelocity, Supervision
+from catheter_teleop.commands import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand,
+                                      Command, Limits, StepOutput, TipCommand)
 from catheter_teleop.handover import STATE_NAMES, NavigatorRelay
 from catheter_teleop.shaping import SpeedSteps
-from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand,
-                                    Command, Limits, StepOutput, TipCommand)
 
 
 def _service_name(value):

@@ -387,7 +387,7 @@ def test_a_missing_estop_service_and_another_missing_service_in_one_tick_do_not_
 
     from catheter_sim.bringup.observer import PrivateNode
     from catheter_teleop.ros_io import CommandOutput
-    from catheter_teleop.teleop import ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME
+    from catheter_teleop.commands import ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME
     node = PrivateNode('regression_command_output', ros_domain)
     try:
         output = CommandOutput(node.node, SimpleNamespace(

@@ -9,13 +9,14 @@ import pytest
 from hypothesis import given, strategies as st
 
 from catheter_msgs.msg import Supervision
+from catheter_teleop.commands import ACTION_ESTOP, BendCommand, TipCommand
+from catheter_teleop.gamepad import MODE_BEND, MODE_TIP, GamepadController
 from catheter_teleop.handover import AUTONOMY, IDLE, OPERATOR, NavigatorRelay
 from catheter_teleop.keyboard import (CLEAR_FAULT_KEY, ESTOP_KEY, HANDOVER_KEY, HELP, HOME_KEY, MOTION_KEYS,
-                                     SPEED_DOWN_KEYS, SPEED_UP_KEYS, STOP_KEY, KeyboardTeleop)
+                                     SPEED_DOWN_KEYS, SPEED_UP_KEYS, STOP_KEY, KeyboardController)
 from catheter_teleop.mapping import load_mapping, parse_mapping
 from catheter_teleop.shaping import SpeedSteps
-from catheter_teleop.teleop import ACTION_ESTOP, MODE_BEND, MODE_TIP, BendCommand, TeleopController, TipCommand
-from tests.teleop.test_teleop import DEADMAN, ESTOP, FULL, LIMITS, LT, LX, MODE, RT, RX, Rig
+from tests.teleop.test_gamepad import DEADMAN, ESTOP, FULL, LIMITS, LT, LX, MODE, RT, RX, Rig
 
 CONFIG = Path(__file__).resolve().parents[2] / 'catheter_teleop' / 'config'
 HANDOVER = 5  # RB
@@ -30,7 +31,7 @@ def test_the_states_are_the_messages():
 
 def test_the_handover_logic_needs_no_rclpy():
     # tests/packaging lists the pure modules file by file; this one is new: checked here, transitively
-    code = ('import sys, catheter_teleop.handover, catheter_teleop.teleop, catheter_teleop.keyboard; '
+    code = ('import sys, catheter_teleop.handover, catheter_teleop.commands, catheter_teleop.gamepad, catheter_teleop.keyboard; '
             'sys.exit("rclpy" in sys.modules)')
     assert subprocess.run([sys.executable, '-c', code], timeout=60).returncode == 0
 
@@ -109,11 +110,11 @@ class HandoverRig(Rig):
     """A Rig whose ticks pass the navigator's command (NAV unless told)."""
 
     def tick(self, heard=True, navigator=NAV):
-        return self.teleop.step(self.pad.take(), self.connected, heard, navigator)
+        return self.controller.step(self.pad.take(), self.connected, heard, navigator)
 
     @property
     def state(self):
-        return self.teleop.supervision
+        return self.controller.supervision
 
     def handed_over(self, handover=True):
         """Deadman pressed (its arming tick done), handover held, sticks at rest."""
@@ -151,7 +152,7 @@ def test_no_autonomy_with_a_mapping_without_a_handover_button():
     data = {'buttons': {'deadman': 4}, 'tip': {'x': {'axis': 0}, 'y': {'axis': 1}},
             'segments': [{'u': {'axis': 0}, 'v': {'axis': 1}}, {'u': {'axis': 3}, 'v': {'axis': 4}}]}
     rig = HandoverRig()
-    rig.teleop = TeleopController(parse_mapping(data), LIMITS, SpeedSteps([1.0], 0), MODE_BEND)
+    rig.controller = GamepadController(parse_mapping(data), LIMITS, SpeedSteps([1.0], 0), MODE_BEND)
     rig.handed_over()
     assert rig.tick().commands == [ZERO] and rig.state == IDLE
 
@@ -165,7 +166,7 @@ def test_releasing_the_handover_button_stops_the_relay_with_a_zero_at_once(mode)
     # the relay's stream ends on a zero; the operator's (sticks at rest) goes on
     assert out.commands == ([ZERO, TipCommand()] if mode == MODE_TIP else [ZERO])
     assert rig.state == IDLE and 'handover button released' in out.notes[0]
-    assert rig.teleop.engaged  # the deadman is still held: the sticks work without a new press
+    assert rig.controller.engaged  # the deadman is still held: the sticks work without a new press
     rig.button(HANDOVER, True)
     assert rig.tick().commands[-1] == NAV and rig.state == AUTONOMY
 
@@ -251,7 +252,7 @@ def test_estop_mode_switch_and_a_lost_pad_end_the_relay_on_bend_velocity(mode):
 
     rig = HandoverRig(mode=mode).handed_over()
     rig.tick()
-    assert rig.teleop.disengage('bad Joy message').commands == [ZERO] and rig.state == IDLE
+    assert rig.controller.disengage('bad Joy message').commands == [ZERO] and rig.state == IDLE
 
 
 def test_a_navigator_command_of_the_wrong_length_is_never_relayed():
@@ -271,17 +272,17 @@ def test_the_navigator_moves_only_with_deadman_handover_and_sticks_at_rest(steps
         relayed = NAV in out.commands
         assert relayed == (rig.state == AUTONOMY)
         if relayed:
-            assert deadman and handover and abs(stick) <= 0.12 * FULL and rig.teleop.engaged
+            assert deadman and handover and abs(stick) <= 0.12 * FULL and rig.controller.engaged
             assert not any(isinstance(c, TipCommand) for c in out.commands)
         if rig.state == OPERATOR:
-            assert rig.teleop.engaged and abs(stick) > 0.12 * FULL
+            assert rig.controller.engaged and abs(stick) > 0.12 * FULL
 
 
 # --- the keyboard -------------------------------------------------------------------
 
 @pytest.fixture
 def keys():
-    return KeyboardTeleop(2, LIMITS, SpeedSteps([0.5, 1.0], 1), key_timeout=0.6, repeat_timeout=0.15)
+    return KeyboardController(2, LIMITS, SpeedSteps([0.5, 1.0], 1), key_timeout=0.6, repeat_timeout=0.15)
 
 
 def hold(keys, until, start=0.0, period=0.03):

@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from catheter_teleop.keyboard import HELP, KeyboardTeleop, KeyDecoder
+from catheter_teleop.commands import ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand, Limits, TipCommand
+from catheter_teleop.keyboard import HELP, KeyboardController, KeyDecoder
 from catheter_teleop.shaping import SpeedSteps
-from catheter_teleop.teleop import ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand, Limits, TipCommand
 
 LIMITS = Limits(max_tip_speed=0.005, max_bend_rate=math.radians(10.0), max_insertion_speed=0.002)
 RATE = math.radians(10.0)
@@ -14,7 +14,7 @@ RATE = math.radians(10.0)
 
 @pytest.fixture
 def keys():
-    return KeyboardTeleop(2, LIMITS, SpeedSteps([0.5, 1.0], 1), key_timeout=0.6, repeat_timeout=0.15)
+    return KeyboardController(2, LIMITS, SpeedSteps([0.5, 1.0], 1), key_timeout=0.6, repeat_timeout=0.15)
 
 
 def test_decoder_keeps_plain_keys_and_arrows_and_drops_other_escapes():
@@ -37,7 +37,7 @@ def test_a_tap_moves_for_the_key_timeout_then_one_zero(keys):
 
 
 def test_the_first_key_sends_zeros_for_the_arming_ticks_then_moves():
-    keys = KeyboardTeleop(2, LIMITS, SpeedSteps([0.5, 1.0], 1), arming_ticks=3)
+    keys = KeyboardController(2, LIMITS, SpeedSteps([0.5, 1.0], 1), arming_ticks=3)
     assert keys.on_key('w', 0.0).commands == [TipCommand()]
     assert [keys.tick(t).commands for t in (0.02, 0.04, 0.06)] == [[TipCommand()]] * 3
     assert keys.tick(0.08).commands == [TipCommand(0.0, 0.005, 0.0)]
@@ -99,7 +99,7 @@ def test_speed_steps_apply_to_the_live_motion(keys):
 
 
 def test_unknown_keys_and_missing_segments_do_nothing():
-    keys = KeyboardTeleop(1, LIMITS, SpeedSteps([1.0], 0))
+    keys = KeyboardController(1, LIMITS, SpeedSteps([1.0], 0))
     for key in ('Q', '\x03', 'A', '9', 'é'):
         assert keys.on_key(key, 0.0).commands == []
     out = keys.on_key('i', 0.0)  # segment 2 of a 1-segment catheter
@@ -112,10 +112,10 @@ def test_help_lists_the_keys():
 
 def test_bad_timeouts():
     with pytest.raises(ValueError, match='repeat_timeout'):
-        KeyboardTeleop(2, LIMITS, SpeedSteps([1.0], 0), repeat_timeout=0.0)
+        KeyboardController(2, LIMITS, SpeedSteps([1.0], 0), repeat_timeout=0.0)
 
 
 def test_insertion_keys_do_nothing_without_a_stage():
-    keys = KeyboardTeleop(2, LIMITS, SpeedSteps([1.0], 0), insertion=False)
+    keys = KeyboardController(2, LIMITS, SpeedSteps([1.0], 0), insertion=False)
     out = keys.on_key('r', 0.0)
     assert 'no insertion stage' in out.notes[0] and keys.tick(0.0).commands == []

@@ -10,9 +10,9 @@ from catheter_teleop.js_event import JsEvent
 from catheter_teleop.mapping import load_mapping
 from catheter_teleop.pad import BadJoy, PadState
 from catheter_teleop.shaping import SpeedSteps
-from catheter_teleop.teleop import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, MODE_BEND,
-                                    MODE_TIP, BendCommand, Limits, TeleopController, TipCommand,
-                                    arming_patience, arming_ticks)
+from catheter_teleop.commands import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand, Limits,
+                                      TipCommand, arming_patience, arming_ticks)
+from catheter_teleop.gamepad import MODE_BEND, MODE_TIP, GamepadController
 
 XBOX = load_mapping(Path(__file__).resolve().parents[2] / 'catheter_teleop' / 'config' / 'xbox.yaml')
 LIMITS = Limits(max_tip_speed=0.005, max_bend_rate=math.radians(10.0), max_insertion_speed=0.002)
@@ -26,8 +26,8 @@ class Rig:
 
     def __init__(self, mode=MODE_TIP, steps=(0.5, 1.0), initial_step=1, arming_ticks=1, arming_patience=None):
         self.pad = PadState()
-        self.teleop = TeleopController(XBOX, LIMITS, SpeedSteps(steps, initial_step), mode, arming_ticks,
-                                       arming_patience)
+        self.controller = GamepadController(XBOX, LIMITS, SpeedSteps(steps, initial_step), mode, arming_ticks,
+                                            arming_patience)
         self.connected = True
         # The kernel's initial state: triggers at rest, everything else centred.
         self.events([JsEvent(0, -FULL if n in (LT, RT) else 0, True, n, True) for n in range(8)]
@@ -45,13 +45,13 @@ class Rig:
         self.pad.apply_event(JsEvent(0, raw, True, number))
 
     def tick(self, heard=True):
-        return self.teleop.step(self.pad.take(), self.connected, heard)
+        return self.controller.step(self.pad.take(), self.connected, heard)
 
     def engage_tick(self):
         """The tick of a deadman press: one zero alone (it re-arms kinematics_node)."""
         out = self.tick()
-        assert out.commands == [TipCommand() if self.teleop.mode == MODE_TIP else BendCommand.zero(2)]
-        assert self.teleop.engaged
+        assert out.commands == [TipCommand() if self.controller.mode == MODE_TIP else BendCommand.zero(2)]
+        assert self.controller.engaged
         return out
 
     def lose(self):
@@ -69,7 +69,7 @@ def test_nothing_moves_without_the_deadman():
     rig.engage_tick()
     out = rig.tick()
     assert out.commands == [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]  # stick left: -x
-    assert rig.teleop.engaged
+    assert rig.controller.engaged
 
 
 def test_a_press_sends_zeros_for_the_arming_ticks_then_the_sticks():
@@ -145,7 +145,7 @@ def test_arming_time_in_ticks():
     assert arming_ticks(50.0) == 5 and arming_ticks(100.0) == 10
     assert arming_ticks(1.0) == 1                 # at least one zero
     with pytest.raises(ValueError, match='arming_ticks'):
-        TeleopController(XBOX, LIMITS, SpeedSteps([1.0], 0), arming_ticks=0)
+        GamepadController(XBOX, LIMITS, SpeedSteps([1.0], 0), arming_ticks=0)
 
 
 def test_tip_mode_maps_the_left_stick_to_the_tip_frame():
@@ -259,7 +259,7 @@ def test_mode_switch_stops_the_old_stream_and_needs_a_fresh_press():
     rig.button(MODE, True)
     out = rig.tick()
     assert out.commands == [TipCommand()]
-    assert rig.teleop.mode == MODE_BEND
+    assert rig.controller.mode == MODE_BEND
     assert rig.tick().commands == []
     rig.button(DEADMAN, False)
     rig.tick()
@@ -379,9 +379,9 @@ def test_motion_only_with_the_deadman_held_and_never_beyond_the_limits(sequence,
         rig.events(events)
         rig.connected = connected
         snapshot_held = rig.pad.take()
-        was_engaged = rig.teleop.engaged
-        out = rig.teleop.step(snapshot_held, connected)
-        if rig.teleop.engaged and not was_engaged:  # a press: a zero first, alone
+        was_engaged = rig.controller.engaged
+        out = rig.controller.step(snapshot_held, connected)
+        if rig.controller.engaged and not was_engaged:  # a press: a zero first, alone
             assert len(out.commands) == 1 and out.commands[0].is_zero
         if not connected:
             rig.pad.reset()
@@ -395,7 +395,7 @@ def test_motion_only_with_the_deadman_held_and_never_beyond_the_limits(sequence,
         # Silence, or at most one zero, while the deadman is not held.
         if not (connected and snapshot_held.held(DEADMAN)):
             assert len(out.commands) <= 1 and all(c.is_zero for c in out.commands)
-            assert not rig.teleop.engaged
+            assert not rig.controller.engaged
 
 
 @settings(max_examples=100, deadline=None)
@@ -412,5 +412,5 @@ def test_after_a_loss_nothing_moves_before_a_real_press(sequence):
         # Only INIT events (a reconnect's state report) and axis motion: never a real press.
         rig.events([JsEvent(0, e.value, e.is_axis, e.number, True) if e.is_button else e for e in events])
         out = rig.tick()
-        pressed_since = pressed_since or rig.teleop.engaged
+        pressed_since = pressed_since or rig.controller.engaged
         assert all(c.is_zero for c in out.commands) and not pressed_since

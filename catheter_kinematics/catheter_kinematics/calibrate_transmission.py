@@ -170,7 +170,7 @@ def _seconds(stamp):
 
 # -- live ---------------------------------------------------------------------
 
-class TransmissionSweep(Node):
+class CalibrateTransmissionNode(Node):
     """Drives the sweep through kinematics_node's bend mode and records rack_command and tip_pose.
 
     A timer steps one phase at a time: parameters, the first tip_pose, a
@@ -329,7 +329,7 @@ def main(args=None):
         + argv[ros_start:]
 
     def CalibrateTransmission():  # noqa: N802 - named for run()'s error line
-        return TransmissionSweep(options)
+        return CalibrateTransmissionNode(options)
 
     return run(CalibrateTransmission, ros)
 

@@ -26,8 +26,7 @@ from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
 from catheter_navigation import navigator_node
 from catheter_sim.handle import sim_node
 from catheter_sim.scenes import task_node
-from catheter_sim.scripted import cannulation_session
-from catheter_sim.scripted import scripted_operator_node as operator_node
+from catheter_sim.scripted import cannulation_session, scripted_operator_node
 from catheter_teleop import joystick_node, keyboard_node
 from tests.driver.driver_helpers import FakeBus
 
@@ -70,8 +69,8 @@ NODES = {
     'kinematics_node': (_plain(kinematics_node.KinematicsNode), _kinematics_table()),
     'sim_node': (_plain(sim_node.SimNode), sim_node.PARAMETERS),
     'task_node': (_plain(task_node.TaskNode), {**ROBOT_PARAMETERS, **task_node.PARAMETERS}),
-    'scripted_operator': (_plain(operator_node.OperatorNode),
-                          {**ROBOT_PARAMETERS, **operator_node.PARAMETERS}),
+    'scripted_operator': (_plain(scripted_operator_node.ScriptedOperatorNode),
+                          {**ROBOT_PARAMETERS, **scripted_operator_node.PARAMETERS}),
     'navigator_node': (_plain(navigator_node.NavigatorNode), {**ROBOT_PARAMETERS, **navigator_node.PARAMETERS}),
     'cannulation_session': (_plain(cannulation_session.CannulationSession), cannulation_session.PARAMETERS),
     'joystick_node': (_plain(joystick_node.JoystickNode, {'input': 'joy'}), joystick_node.PARAMETERS),

@@ -9,7 +9,7 @@ from catheter_msgs.action import Cannulate
 from catheter_navigation.vessel_map import load_scene
 from catheter_sim.bringup.demo import OPERATOR_SESSION_STATUSES, Observer, Session, summarise
 from catheter_sim.scripted.cannulation_session import CannulationSession
-from catheter_sim.scripted.scripted_operator_node import OperatorNode
+from catheter_sim.scripted.scripted_operator_node import ScriptedOperatorNode
 
 
 class FakeGuided:
@@ -17,7 +17,7 @@ class FakeGuided:
 
 
 def operator_status(context, finished, guided):
-    node = OperatorNode(context=context)
+    node = ScriptedOperatorNode(context=context)
     published = []
     try:
         node.diagnostics.publish = published.extend

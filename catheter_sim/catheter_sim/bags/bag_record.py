@@ -167,10 +167,10 @@ def main(args=None):
     if options.recover is not None:
         return recover_bag(options.recover)
 
-    def BagRecorderNode():  # noqa: N802 - named for run()'s error line
+    def bag_record():  # named for run()'s error line
         return BagRecorder(options.output, options.storage, options.topics, options.flush_period)
 
-    return run(BagRecorderNode, with_domain(ros, options.domain_id))
+    return run(bag_record, with_domain(ros, options.domain_id))
 
 
 if __name__ == '__main__':

@@ -57,7 +57,7 @@ SESSION_STATUS = 'session'  # the diagnostic status, 'scripted_operator: session
 DIAGNOSTICS_PERIOD = 1.0    # s
 
 
-class OperatorNode(Node):
+class ScriptedOperatorNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('scripted_operator', **kwargs)
@@ -193,7 +193,7 @@ class OperatorNode(Node):
 
 
 def main(args=None):
-    return run(OperatorNode, args)
+    return run(ScriptedOperatorNode, args)
 
 
 if __name__ == '__main__':

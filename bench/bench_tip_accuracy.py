@@ -31,7 +31,7 @@ import time
 import numpy as np
 
 from bench.bench_graph import emit_results
-from catheter_common.names import FRAME_BASE
+from catheter_common.names import FRAME_BASE, INSERTION_JOINT
 from catheter_kinematics import calibration
 from catheter_kinematics.kinematics_node import CONTROL_PARAMETERS, INSERTION_PARAMETERS
 from catheter_kinematics.loop import build_loop
@@ -53,7 +53,6 @@ SWEEP = dict(count=24, hold=1.2, extent=0.9, rate=0.3, seed=0)
 # where the square starts: both segments bent 15 deg, segment 1 towards base +x, segment 2 towards +y
 START_BENDS = np.radians([15.0, 15.0])
 START_PLANES = np.radians([0.0, 45.0])
-STAGE = 'insertion'
 
 
 def _defaults(parameters):
@@ -67,19 +66,21 @@ class OfflineHandle:
         nominal = default_robot()
         self.physical = PhysicalCatheter(nominal, load_properties(nominal.n_segments), scene, 'physical')
         n = nominal.n_actuators
-        stage = scene is not None
+        has_stage = scene is not None
         travel = [a.travel for a in nominal.actuators]
-        limits = list(scene.insertion_limits) if stage else [0.0, 0.0]
-        self.axes = RackSimulator(n + stage, [RACK_SPEED] * n + [0.01] * stage,
-                                  lower=[-t for t in travel] + limits[:1] * stage,
-                                  upper=travel + limits[1:] * stage, max_accel=[RACK_ACCEL] * n + [0.1] * stage,
-                                  backlash=[PLAY] * n + [0.0] * stage, initial=[0.0] * n + [insertion] * stage)
+        limits = list(scene.insertion_limits) if has_stage else [0.0, 0.0]
+        self.axes = RackSimulator(n + has_stage, [RACK_SPEED] * n + [0.01] * has_stage,
+                                  lower=[-t for t in travel] + limits[:1] * has_stage,
+                                  upper=travel + limits[1:] * has_stage,
+                                  max_accel=[RACK_ACCEL] * n + [0.1] * has_stage,
+                                  backlash=[PLAY] * n + [0.0] * has_stage,
+                                  initial=[0.0] * n + [insertion] * has_stage)
         self.physical.engine.reset(insertion)
-        self.n, self.stage = n, stage
+        self.n, self.has_stage = n, has_stage
         self.model = CatheterModel(from_dict(robot_values))
-        stage_params = {**_defaults(INSERTION_PARAMETERS), 'insertion_joint': STAGE if stage else '',
-                        'insertion_limits': limits}
-        self.loop = build_loop(self.model, _defaults(CONTROL_PARAMETERS), stage_params, feedback)
+        stage_parameters = {**_defaults(INSERTION_PARAMETERS),
+                            'insertion_joint': INSERTION_JOINT if has_stage else '', 'insertion_limits': limits}
+        self.loop = build_loop(self.model, _defaults(CONTROL_PARAMETERS), stage_parameters, feedback)
         self.tracker = Tracker(**TRACKER, seed=seed)
         self.time = 0.0
         self.rack_times, self.racks, self.pose_times, self.poses = [], [], [], []
@@ -98,7 +99,7 @@ class OfflineHandle:
             self.rack_times.append(self.time)
             self.racks.append(tick.rack_command[:self.n].copy())
         self.axes.step(DT)
-        insertion = float(self.axes.position[-1]) if self.stage else 0.0
+        insertion = float(self.axes.position[-1]) if self.has_stage else 0.0
         self.sample = self.physical.step(self.axes.position[:self.n], insertion, DT)
         self.time += DT
         for stamp, pose in self.tracker.update(self.time, self.sample.tip_pose):

@@ -55,14 +55,14 @@ class FrameTree:
     configuration.
     """
 
-    def __init__(self, model: CatheterModel, stage: bool = False):
+    def __init__(self, model: CatheterModel, has_stage: bool = False):
         self.model = model
-        self.stage = bool(stage)
+        self.has_stage = bool(has_stage)
         n = model.n_segments
         tips = [segment_tip_frame(k + 1) for k in range(n)]
-        first_parent = FRAME_INSERTION if self.stage else FRAME_BASE
+        first_parent = FRAME_INSERTION if self.has_stage else FRAME_BASE
         #: (parent, child) of every link, base to tip
-        self.edges = ([(FRAME_BASE, FRAME_INSERTION)] if self.stage else []) + \
+        self.edges = ([(FRAME_BASE, FRAME_INSERTION)] if self.has_stage else []) + \
             list(zip([first_parent] + tips[:-1], tips)) + [(tips[-1], FRAME_TIP)]
         self._offset_rotations = [rot_z(float(o)) for o in model.offsets]
         # catheter_tip in the last segment's tip frame: constant
@@ -80,11 +80,11 @@ class FrameTree:
         q = self.model.check_configuration(q)
         segments = self.model.segment_transforms(q)
         out = []
-        if self.stage:
+        if self.has_stage:
             out.append(_translation_z(insertion))
         for k in range(self.model.n_segments):
             out.append(self._offset_rotations[k] @ segments[k])
-        if not self.stage and insertion != 0.0:
+        if not self.has_stage and insertion != 0.0:
             out[0] = _translation_z(insertion) @ out[0]
         out.append(self._tip_link.copy())  # a caller may change what it gets
         return out
@@ -98,9 +98,9 @@ class FrameTree:
                 for i, ((parent, child), T) in enumerate(zip(self.edges, transforms))]
 
 
-def frame_chain(model: CatheterModel, q, insertion: float = 0.0, stage: bool = False) -> list[FrameLink]:
-    """The chain of ``q`` at ``insertion`` (m): ``FrameTree(model, stage).links(q, insertion)``."""
-    return FrameTree(model, stage).links(q, insertion)
+def frame_chain(model: CatheterModel, q, insertion: float = 0.0, has_stage: bool = False) -> list[FrameLink]:
+    """The chain of ``q`` at ``insertion`` (m): ``FrameTree(model, has_stage).links(q, insertion)``."""
+    return FrameTree(model, has_stage).links(q, insertion)
 
 
 def _translation_z(distance: float) -> np.ndarray:

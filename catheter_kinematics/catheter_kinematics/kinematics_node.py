@@ -117,7 +117,7 @@ class KinematicsNode(Node):
         self.model = declare_robot_model(self)
         robot = self.model.robot
         self.params = declare_parameters(self, CONTROL_PARAMETERS)
-        stage = declare_parameters(self, INSERTION_PARAMETERS)
+        stage_parameters = declare_parameters(self, INSERTION_PARAMETERS)
         feedback = declare_parameters(self, FEEDBACK_PARAMETERS)
         settings = None if feedback.tip_feedback == 'none' else FeedbackSettings(
             gain=feedback.tip_feedback_gain, timeout=feedback.tip_pose_timeout,
@@ -125,13 +125,13 @@ class KinematicsNode(Node):
             max_error=feedback.tip_feedback_max_error, rejoin=feedback.tip_feedback_rejoin,
             deadband=feedback.tip_feedback_deadband, smoothing=feedback.tip_feedback_smoothing)
         try:
-            self.loop = build_loop(self.model, vars(self.params), vars(stage), settings)
+            self.loop = build_loop(self.model, vars(self.params), vars(stage_parameters), settings)
         except ValueError as exc:
             raise ConfigurationError(str(exc)) from None
         self.names = list(robot.actuator_names)
-        self.stage = self.loop.stage  # the stage's joint name, if fitted
+        self.insertion_joint = self.loop.insertion_joint  # the stage's joint name, if fitted
         # joint names of rack_command / joint_states: the racks, then the stage
-        self.axis_names = self.names + ([self.stage] if self.stage else [])
+        self.axis_names = self.names + ([self.insertion_joint] if self.insertion_joint else [])
         self.limit_hits = 0
         self.started = self.get_clock().now()
         self.startup_warned = False
@@ -145,7 +145,7 @@ class KinematicsNode(Node):
         self.rack_command = self.create_publisher(JointState, 'rack_command', COMMAND_QOS)
         self.state = self.create_publisher(CatheterState, 'catheter_state', STATE_QOS)
         # /tf is absolute, as tf2 listens
-        self.frames = FrameTree(self.model, stage=bool(self.stage))
+        self.frames = FrameTree(self.model, has_stage=bool(self.insertion_joint))
         self.tf = self.create_publisher(TFMessage, '/tf', TF_QOS)
         # Each output message is built once; a tick sets its stamp and what changed (a tick
         # while holding, the servos at rest, reports the same configurations as the last).

@@ -105,16 +105,17 @@ class Tick:
         return self._both()[1]
 
 
-def build_loop(model, params, stage=None, feedback=None):
+def build_loop(model, params, stage_parameters=None, feedback=None):
     """The loop kinematics_node runs with its parameters.
 
     ``params``: the control parameters by name (``rate``, ``command_timeout``,
     ``damping``, ``segment_weights``, ``following_window``, ``home_speed``,
-    ``max_tip_speed``, ``max_bend_rate``); ``stage``: None, or the insertion
-    parameters by name (``insertion_joint``, ``insertion_limits``,
-    ``insertion_max_speed``, ``insertion_following_window``); ``feedback``:
-    None (open loop), or the closed loop's FeedbackSettings. Raises
-    ValueError with a message that names the parameter.
+    ``max_tip_speed``, ``max_bend_rate``); ``stage_parameters``: None, or the
+    insertion stage's parameters by name (``insertion_joint``,
+    ``insertion_limits``, ``insertion_max_speed``,
+    ``insertion_following_window``); ``feedback``: None (open loop), or the
+    closed loop's FeedbackSettings. Raises ValueError with a message that
+    names the parameter.
     """
     try:
         controller = ResolvedRateController(model, ControllerSettings(
@@ -123,16 +124,17 @@ def build_loop(model, params, stage=None, feedback=None):
     except ValueError as exc:
         raise ValueError(f'controller: parameter {exc}') from None
     limits = None
-    joint = (stage or {}).get('insertion_joint') or None
+    joint = (stage_parameters or {}).get('insertion_joint') or None
     if joint:
         if joint in model.robot.actuator_names:
             raise ValueError(f"parameter 'insertion_joint': {joint!r} is also an actuator name")
-        if len(stage['insertion_limits']) != 2:
+        if len(stage_parameters['insertion_limits']) != 2:
             raise ValueError("parameter 'insertion_limits': expected [lower, upper], "
-                             f"got {list(stage['insertion_limits'])}")
+                             f"got {list(stage_parameters['insertion_limits'])}")
         try:
-            limits = InsertionLimits(*stage['insertion_limits'], stage['insertion_max_speed'],
-                                     stage['insertion_following_window'])
+            limits = InsertionLimits(*stage_parameters['insertion_limits'],
+                                     stage_parameters['insertion_max_speed'],
+                                     stage_parameters['insertion_following_window'])
         except ValueError as exc:
             raise ValueError(f'insertion stage: parameter {exc}') from None
     return ControlLoop(model, controller, 1.0 / params['rate'], params['command_timeout'],
@@ -158,7 +160,7 @@ class ControlLoop:
         A faster tip velocity or insertion rate (m/s) is refused as absurd.
     max_bend_rate : float
         A faster bend rate (rad/s) is refused as absurd.
-    stage : str or None
+    insertion_joint : str or None
         Joint name of the insertion stage (None: none fitted).
     insertion_limits : InsertionLimits or None
         Its travel, speed and following window.
@@ -169,11 +171,11 @@ class ControlLoop:
 
     def __init__(self, model: CatheterModel, controller: ResolvedRateController, period: float,
                  command_timeout: float, max_tip_speed: float, max_bend_rate: float,
-                 stage=None, insertion_limits=None, feedback=None):
+                 insertion_joint=None, insertion_limits=None, feedback=None):
         self.model = model
         self.controller = controller
         self.backlash = BacklashCompensator(model)
-        self.stage = stage
+        self.insertion_joint = insertion_joint
         self.insertion_limits = insertion_limits
         self.feedback = feedback
         self.period = float(period)
@@ -245,7 +247,7 @@ class ControlLoop:
             return (f'insertion_rate {insertion_rate:.4g} m/s is above max_tip_speed '
                     f'{self.max_tip_speed:g} m/s')
         # without a stage, insertion_rate has nothing to move and is ignored
-        values = np.append(rates, insertion_rate) if self.stage else rates
+        values = np.append(rates, insertion_rate) if self.insertion_joint else rates
         self._accept('bend', values, '', stamp, now)
         return None
 
@@ -295,7 +297,7 @@ class ControlLoop:
         """
         positions = np.asarray(positions, dtype=float)
         self.measured_time = now
-        if self.stage:
+        if self.insertion_joint:
             self.measured_insertion = float(positions[-1])
             positions = positions[:-1]
         self.measured = positions
@@ -338,7 +340,7 @@ class ControlLoop:
             self.configuration = self.model.configuration_from_racks(
                 self.backlash.tendon_racks(self.measured))
             self.racks = self.model.racks_from_configuration(self.configuration)
-            if self.stage:
+            if self.insertion_joint:
                 self.insertion_axis = InsertionAxis(self.insertion_limits, self.measured_insertion)
             self.last_step = now
         dt = (now - self.last_step) * _NS
@@ -358,7 +360,7 @@ class ControlLoop:
         if self.insertion_axis is not None and dt > 0.0:
             limits.update(self.insertion_axis.step(stage_rate, dt, self.measured_insertion))
         self.active_limits = tuple(sorted(limits))
-        command = [float(p) for p in racks] + ([self.insertion] if self.stage else [])
+        command = [float(p) for p in racks] + ([self.insertion] if self.insertion_joint else [])
         measured_q = self.model.configuration_from_racks(self.backlash.tendon_racks(self.measured))
         commanded = (self.configuration, self.insertion)
         measured = (measured_q, self.measured_insertion)
@@ -437,7 +439,7 @@ class ControlLoop:
         values, stage_rate = self.command.values, 0.0
         if self.feedback is not None:
             values = values + self._correction(values, dt, now)
-        if self.stage:
+        if self.insertion_joint:
             # z (the tip's axis, or the stage's in catheter_base) is the
             # operator's forward/back: the stage's; the bends do x/y
             stage_rate, values = float(values[2]), np.array([values[0], values[1], 0.0])
@@ -461,7 +463,7 @@ class ControlLoop:
         """The bend rates command; with a stage, its last value is the insertion rate."""
         self.mode = MODE_BEND
         values, n_dof = self.command.values, self.model.n_dof
-        stage_rate = float(values[n_dof]) if self.stage else 0.0
+        stage_rate = float(values[n_dof]) if self.insertion_joint else 0.0
         return self.controller.bend_rate_step(
             self.configuration, values[:n_dof], dt, measured), stage_rate
 

@@ -393,11 +393,11 @@ class Cannulator:
         slide_bend = self._leaned(self._bend_towards([0.0, distal], azimuth))
         if self.phase is P.AIM:
             off = self._steer_lean(branch, tip)
-            bend, stage, arrived = self._towards(q, insertion, slide_bend, self._mark)
+            bend, insertion_rate, arrived = self._towards(q, insertion, slide_bend, self._mark)
             if (arrived and (off < s.lean_tolerance or self._leaning_fully())) or elapsed > s.phase_timeout:
                 self._entry = _EntryPath(branch, slide_bend, insertion)
                 self._set(P.PULL_BACK if attempt.strategy is Strategy.FROM_ABOVE else P.SLIDE, time, insertion)
-            return bend, stage
+            return bend, insertion_rate
         if self.phase in (P.SLIDE, P.PULL_BACK):
             upwards = self.phase is P.SLIDE
             # sliding up, the tip is in once well past the ostium; pulled back, it catches in the opening
@@ -432,13 +432,12 @@ class Cannulator:
             if not self._in_branch(branch, tip) and branch_coordinates(branch, tip)[0] < branch.ostium:
                 self._fail(time, 'the tip fell out of the ostium while the proximal segment bent')
                 return zero, 0.0
-            bend, stage, arrived = self._towards(q, insertion,
-                                                 self._leaned(self._bend_towards([proximal, distal], azimuth)),
-                                                 self._mark)
+            bend, insertion_rate, arrived = self._towards(
+                q, insertion, self._leaned(self._bend_towards([proximal, distal], azimuth)), self._mark)
             if arrived or elapsed > s.phase_timeout:
                 self._depth_mark = branch_coordinates(branch, tip)[0]
                 self._set(P.ADVANCE, time, insertion)
-            return bend, stage
+            return bend, insertion_rate
         # ADVANCE, DWELL
         depth, radial = branch_coordinates(branch, tip)
         if depth < branch.ostium or radial > 2.0 * branch.radius:
@@ -476,9 +475,9 @@ class Cannulator:
         s = self.settings
         zero = np.zeros_like(q)
         if self._entry is not None and not self._pulled_back:
-            bend, stage = self._leave(time, q, insertion)
+            bend, insertion_rate = self._leave(time, q, insertion)
             if bend is not None:
-                return bend, stage
+                return bend, insertion_rate
             self._pulled_back = self._entry is None   # back where the slide began: straighten
         bent = np.max(np.abs(q)) > s.bend_tolerance
         if bent and not self._pulled_back and not self._in_a_vessel(tip):
@@ -493,10 +492,11 @@ class Cannulator:
         # straight but for the lean that keeps the tip on the parent's axis: a catheter that comes
         # up an iliac leans on the far wall, and its tip, moved along that wall, drops into a branch
         self._steer_lean(branch, tip, on_the_wall=False)
-        bend, stage, arrived = self._towards(q, insertion, self._lean, self._start_insertion(branch, attempt))
-        if arrived or (elapsed > s.phase_timeout and abs(stage) < 1e-9):
+        bend, insertion_rate, arrived = self._towards(q, insertion, self._lean,
+                                                      self._start_insertion(branch, attempt))
+        if arrived or (elapsed > s.phase_timeout and abs(insertion_rate) < 1e-9):
             self._set(Phase.AIM, time, insertion)
-        return bend, stage
+        return bend, insertion_rate
 
     def _leave(self, time, q, insertion):
         """Back out of the branch the last attempt went into along the way in, reversed.
@@ -602,8 +602,8 @@ class Cannulator:
                 and wall_depth(self.map, tip) > self.settings.escape_depth:
             self._fail(time, f'the tip is {wall_depth(self.map, tip) * 1e3:.1f} mm into a wall ({self.phase.value})')
             return zero
-        bend, stage = self._step(time, q, insertion, tip, heading)
+        bend, insertion_rate = self._step(time, q, insertion, tip, heading)
         if not self.active:
             return zero
         return np.clip(bend, -self.settings.max_bend_rate, self.settings.max_bend_rate), \
-            float(np.clip(stage, -self.settings.max_insertion_rate, self.settings.max_insertion_rate))
+            float(np.clip(insertion_rate, -self.settings.max_insertion_rate, self.settings.max_insertion_rate))

@@ -251,10 +251,11 @@ class NavigatorNode(Node):
             self._publish_zero()
         else:
             q = np.array([[s.u, s.v] for s in self.state.measured]).ravel()
-            bend, stage = self.cannulator.step(now * 1e-9, q, self.state.insertion_measured, pose, wall_force)
+            bend, insertion_rate = self.cannulator.step(now * 1e-9, q, self.state.insertion_measured, pose,
+                                                        wall_force)
             if self.cannulator.outcome is not None:
                 return self._finish(self.cannulator.outcome, self.cannulator.message)
-            self._publish(bend, stage)
+            self._publish(bend, insertion_rate)
         if goal.last_feedback_ns is None or (now - goal.last_feedback_ns) * 1e-9 >= 1.0 / self.params.feedback_rate:
             goal.last_feedback_ns = now
             self._feedback(goal, message, pose, elapsed)
@@ -287,12 +288,12 @@ class NavigatorNode(Node):
         """Paused: zero rates (once moving, and again while held: the command stream stays alive)."""
         self._publish_zero()
 
-    def _publish(self, bend, stage):
+    def _publish(self, bend, insertion_rate):
         message = BendVelocity(u_rate=[float(x) for x in bend[0::2]], v_rate=[float(x) for x in bend[1::2]],
-                               insertion_rate=float(stage))
+                               insertion_rate=float(insertion_rate))
         message.header.stamp = self.get_clock().now().to_msg()
         self.commands.publish(message)
-        self.moving = bool(np.any(bend) or stage)
+        self.moving = bool(np.any(bend) or insertion_rate)
 
     def _publish_zero(self):
         self._publish(np.zeros(2 * self.n_segments), 0.0)

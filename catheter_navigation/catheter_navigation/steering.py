@@ -12,7 +12,8 @@ def rates_towards(settings, q, insertion, q_goal, insertion_goal):
     """
     s = settings
     bend = np.clip(s.gain * (q_goal - q), -s.max_bend_rate, s.max_bend_rate)
-    stage = float(np.clip(s.gain * (insertion_goal - insertion), -s.max_insertion_rate, s.max_insertion_rate))
+    insertion_rate = float(np.clip(s.gain * (insertion_goal - insertion),
+                                   -s.max_insertion_rate, s.max_insertion_rate))
     arrived = (np.max(np.abs(q_goal - q)) <= s.bend_tolerance
                and abs(insertion_goal - insertion) <= s.insertion_tolerance)
-    return bend, stage, arrived
+    return bend, insertion_rate, arrived

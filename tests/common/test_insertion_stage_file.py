@@ -107,7 +107,7 @@ def test_the_file_fits_the_stage_to_each_node(stage_context, tmp_path):
         Parameter('port', value='/dev/null'),
         Parameter('calibration_file', value=str(tmp_path / 'calibration.yaml'))])
     try:
-        assert sim.names[-1] == kinematics.stage == driver.names[-1] == INSERTION_JOINT
+        assert sim.names[-1] == kinematics.insertion_joint == driver.names[-1] == INSERTION_JOINT
         assert (sim.axes.lower[-1], sim.axes.upper[-1]) == (lower, upper)
         assert sim.params.insertion_max_acceleration == values['insertion_max_acceleration']
         assert driver.ids[-1] == values['insertion_id']

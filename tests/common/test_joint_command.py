@@ -41,7 +41,7 @@ def test_optional_axes_and_extra_joints_for_feedback():
 
 def test_check_travel_refuses_a_joint_beyond_its_travel_and_lets_float_rounding_through():
     lower, upper = [-0.03, 0.0], [0.03, 0.01]
-    check_travel(['rack_1', 'stage'], [0.03 + 0.5 * TRAVEL_ROUNDING, math.nan], lower, upper)
+    check_travel(['rack_1', 'insertion'], [0.03 + 0.5 * TRAVEL_ROUNDING, math.nan], lower, upper)
     with pytest.raises(BadCommand, match=r'^beyond the travel: rack_1 -0\.031 m not in \[-0\.03, 0\.03\] m, '
-                                         r'stage 0\.02 m not in \[0, 0\.01\] m$'):
-        check_travel(['rack_1', 'stage'], [-0.031, 0.02], lower, upper)
+                                         r'insertion 0\.02 m not in \[0, 0\.01\] m$'):
+        check_travel(['rack_1', 'insertion'], [-0.031, 0.02], lower, upper)

@@ -13,7 +13,7 @@ from catheter_driver.driver_node import PARAMETERS
 from catheter_driver.settings import driver_settings
 
 DEFAULTS = {name: spec.default for name, spec in PARAMETERS.items()}
-STAGE = {'insertion_joint': INSERTION_JOINT}
+STAGE_PARAMETERS = {'insertion_joint': INSERTION_JOINT}
 
 
 def settings(**overrides):
@@ -52,7 +52,7 @@ def test_units_profile_velocity_current_watchdog_and_return_delay_counts():
 
 
 def test_a_stage_is_one_more_actuator_with_its_own_lead_travel_and_speed():
-    s = settings(**STAGE, insertion_id=7, insertion_direction=-1,
+    s = settings(**STAGE_PARAMETERS, insertion_id=7, insertion_direction=-1,
                  insertion_limits=[-0.01, 0.2])
     assert list(s.names) == list(DEFAULT_ACTUATORS) + [INSERTION_JOINT]
     assert list(s.ids) == [1, 2, 3, 4, 7]
@@ -76,10 +76,10 @@ def test_accepts_the_namespace_that_declare_parameters_returns():
 @pytest.mark.parametrize('overrides, parameter', [
     ({'ids': [1, 2, 3]}, 'ids'),
     ({'directions': [1, 1, 1, 1, 1]}, 'directions'),
-    ({**STAGE, 'insertion_id': 3}, 'insertion_id'),
+    ({**STAGE_PARAMETERS, 'insertion_id': 3}, 'insertion_id'),
     ({'insertion_joint': 'rack_2'}, 'insertion_joint'),
     ({'pinion_teeth': 6, 'pinion_module': 1e-5, 'max_speed': 0.1}, 'max_speed'),
-    ({**STAGE, 'insertion_travel_per_rev': 1e-4, 'insertion_max_speed': 0.2},
+    ({**STAGE_PARAMETERS, 'insertion_travel_per_rev': 1e-4, 'insertion_max_speed': 0.2},
      'insertion_max_speed'),
 ])
 def test_each_bad_combination_names_its_parameter(overrides, parameter):

@@ -18,7 +18,7 @@ from catheter_kinematics.model import CatheterModel
 MS = 1_000_000
 SLACK = 1e-12  # m or rad of rounding
 PARAMS = {name: spec.default for name, spec in CONTROL_PARAMETERS.items()}
-STAGE = {**{name: spec.default for name, spec in INSERTION_PARAMETERS.items()},
+STAGE_PARAMETERS = {**{name: spec.default for name, spec in INSERTION_PARAMETERS.items()},
          'insertion_joint': 'insertion'}
 MODEL = CatheterModel(robot_description.default())
 TRAVEL = MODEL.robot.array('travel')
@@ -47,13 +47,13 @@ def _accept(loop, kind, values, frame, now):
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(sequence=events, rate=st.sampled_from([10.0, 100.0, 500.0, 1000.0]),
-       event_stepping=st.booleans(), with_stage=st.booleans(), blocked=st.booleans())
+       event_stepping=st.booleans(), has_stage=st.booleans(), blocked=st.booleans())
 def test_no_arrival_times_move_a_rack_faster_or_further_than_its_limits(
-        sequence, rate, event_stepping, with_stage, blocked):
-    loop = loop_module.build_loop(MODEL, {**PARAMS, 'rate': rate}, STAGE if with_stage else None)
+        sequence, rate, event_stepping, has_stage, blocked):
+    loop = loop_module.build_loop(MODEL, {**PARAMS, 'rate': rate}, STAGE_PARAMETERS if has_stage else None)
     stage_limits = loop.insertion_limits
     now = 1_000 * MS
-    start = np.zeros(N_RACKS + (1 if with_stage else 0))
+    start = np.zeros(N_RACKS + (1 if has_stage else 0))
     loop.set_measured(start, now)
     ticks = [loop.step(now)]             # (the timer's first tick: starts from the measured racks)
     for gap, (kind, values, frame) in sequence:
@@ -81,10 +81,10 @@ def test_no_arrival_times_move_a_rack_faster_or_further_than_its_limits(
             elapsed = (tick.stamp - earlier.stamp) * 1e-9
             moved = np.abs(racks - earlier.rack_command[:N_RACKS])
             assert np.all(moved <= SPEED * elapsed * (1 + 1e-9) + SLACK), (elapsed, moved)
-            if with_stage:
+            if has_stage:
                 advance = abs(tick.rack_command[-1] - earlier.rack_command[-1])
                 assert advance <= stage_limits.speed * elapsed * (1 + 1e-9) + SLACK
-        if with_stage:
+        if has_stage:
             assert stage_limits.lower - SLACK <= tick.rack_command[-1] <= stage_limits.upper + SLACK
         ticks.append(tick)
 

@@ -61,11 +61,11 @@ def _composed(links, from_numbers=True):
     return T
 
 
-def _check_chain(model, links, stage):
+def _check_chain(model, links, has_stage):
     n = model.n_segments
     tips = [segment_tip_frame(k + 1) for k in range(n)]
-    parents = ([FRAME_BASE, FRAME_INSERTION] if stage else [FRAME_BASE]) + tips
-    children = ([FRAME_INSERTION] if stage else []) + tips + [FRAME_TIP]
+    parents = ([FRAME_BASE, FRAME_INSERTION] if has_stage else [FRAME_BASE]) + tips
+    children = ([FRAME_INSERTION] if has_stage else []) + tips + [FRAME_TIP]
     assert [link.parent for link in links] == parents
     assert [link.child for link in links] == children
     for link in links:
@@ -75,16 +75,16 @@ def _check_chain(model, links, stage):
 
 
 @pytest.mark.parametrize('n_segments', SEGMENT_COUNTS)
-@pytest.mark.parametrize('stage', [False, True], ids=['no stage', 'stage'])
-def test_the_chain_composes_to_the_tip_pose(n_segments, stage):
+@pytest.mark.parametrize('has_stage', [False, True], ids=['no stage', 'stage'])
+def test_the_chain_composes_to_the_tip_pose(n_segments, has_stage):
     model = MODELS[n_segments]
-    tree = FrameTree(model, stage=stage)
+    tree = FrameTree(model, has_stage=has_stage)
     rng = np.random.default_rng(20 + n_segments)
     for _ in range(50):
         q = _random_configuration(model, rng)
-        insertion = rng.uniform(-0.05, 0.30) if stage else 0.0
+        insertion = rng.uniform(-0.05, 0.30) if has_stage else 0.0
         links = tree.links(q, insertion)
-        _check_chain(model, links, stage)
+        _check_chain(model, links, has_stage)
         tip = model.tip_pose(q, insertion)
         np.testing.assert_allclose(_composed(links, from_numbers=False), tip, atol=1e-15)
         np.testing.assert_allclose(_composed(links), tip, atol=1e-15)
@@ -96,7 +96,7 @@ def test_each_link_is_relative_to_its_parent_in_the_models_frames(n_segments):
     rng = np.random.default_rng(40 + n_segments)
     q, insertion = _random_configuration(model, rng), 0.12
     frames = model.forward_kinematics(q, insertion)
-    links = FrameTree(model, stage=True).links(q, insertion)
+    links = FrameTree(model, has_stage=True).links(q, insertion)
     # catheter_insertion is frames[0]; catheter_segment_k_tip is frames[k]
     np.testing.assert_allclose(links[0].transform, frames[0], atol=1e-15)
     for k in range(1, n_segments + 1):
@@ -114,13 +114,13 @@ def test_each_link_is_relative_to_its_parent_in_the_models_frames(n_segments):
 
 
 @pytest.mark.parametrize('n_segments', SEGMENT_COUNTS)
-@pytest.mark.parametrize('stage', [False, True], ids=['no stage', 'stage'])
-def test_the_straight_pose_is_exact(n_segments, stage):
+@pytest.mark.parametrize('has_stage', [False, True], ids=['no stage', 'stage'])
+def test_the_straight_pose_is_exact(n_segments, has_stage):
     model = MODELS[n_segments]
-    insertion = 0.1 if stage else 0.0
-    links = FrameTree(model, stage=stage).links(np.zeros(model.n_dof), insertion)
-    segments = links[1:-1] if stage else links[:-1]
-    if stage:
+    insertion = 0.1 if has_stage else 0.0
+    links = FrameTree(model, has_stage=has_stage).links(np.zeros(model.n_dof), insertion)
+    segments = links[1:-1] if has_stage else links[:-1]
+    if has_stage:
         assert links[0].translation == (0.0, 0.0, 0.1)
         assert links[0].rotation == (0.0, 0.0, 0.0, 1.0)
     for k, link in enumerate(segments):
@@ -140,7 +140,7 @@ def test_without_a_stage_an_insertion_still_composes_and_frame_chain_is_the_tree
     links = frame_chain(model, q, 0.04)
     assert links[0].parent == FRAME_BASE and links[0].child == segment_tip_frame(1)
     np.testing.assert_allclose(_composed(links), model.tip_pose(q, 0.04), atol=1e-15)
-    assert [link.child for link in frame_chain(model, q, 0.04, stage=True)][0] == FRAME_INSERTION
+    assert [link.child for link in frame_chain(model, q, 0.04, has_stage=True)][0] == FRAME_INSERTION
 
 
 def test_a_configuration_of_the_wrong_length_is_refused():
@@ -149,15 +149,15 @@ def test_a_configuration_of_the_wrong_length_is_refused():
 
 
 @settings(max_examples=200, deadline=None)
-@given(n_segments=st.sampled_from(SEGMENT_COUNTS), stage=st.booleans(),
+@given(n_segments=st.sampled_from(SEGMENT_COUNTS), has_stage=st.booleans(),
        radii=st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4),
        angles=st.lists(st.floats(-math.pi, math.pi), min_size=4, max_size=4),
        insertion=st.floats(-0.05, 0.30))
-def test_property_any_configuration_within_the_bend_limits_composes(n_segments, stage, radii,
+def test_property_any_configuration_within_the_bend_limits_composes(n_segments, has_stage, radii,
                                                                     angles, insertion):
     model = MODELS[n_segments]
     q = _within_bend_limits(model, radii[:n_segments], angles[:n_segments])
-    insertion = insertion if stage else 0.0
-    links = FrameTree(model, stage=stage).links(q, insertion)
-    _check_chain(model, links, stage)
+    insertion = insertion if has_stage else 0.0
+    links = FrameTree(model, has_stage=has_stage).links(q, insertion)
+    _check_chain(model, links, has_stage)
     np.testing.assert_allclose(_composed(links), model.tip_pose(q, insertion), atol=1e-14)

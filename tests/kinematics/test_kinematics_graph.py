@@ -165,13 +165,13 @@ def test_bad_parameter_fails_fast_naming_it(graph, params, named):
 def test_slow_racks_stop_wind_up_and_the_insertion_stage_moves_beside_them(graph, probe):
     window = 0.0002  # m, following_window
     sim_speed = 0.0001  # m/s: the sim's racks follow 10x slower than commanded
-    stage = {'insertion_joint': 'insertion', 'insertion_limits': [-0.05, 0.30]}
-    graph.start('sim_node', params={'rate': RATE, 'max_speed': sim_speed, **stage})
+    stage_parameters = {'insertion_joint': 'insertion', 'insertion_limits': [-0.05, 0.30]}
+    graph.start('sim_node', params={'rate': RATE, 'max_speed': sim_speed, **stage_parameters})
     states = probe.collect('joint_states', JointState)
     states.wait_for(timeout=20.0, what='the first joint_states')
     commands = probe.collect('rack_command', JointState)
     catheter = probe.collect('catheter_state', CatheterState)
-    graph.start('kinematics_node', params={'rate': RATE, 'following_window': window, **stage})
+    graph.start('kinematics_node', params={'rate': RATE, 'following_window': window, **stage_parameters})
     first = commands.wait_for(timeout=20.0, what='the first rack_command')
     assert list(first.name) == NAMES + ['insertion']
     bend = probe.publisher('bend_velocity', BendVelocity)

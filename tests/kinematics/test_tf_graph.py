@@ -18,7 +18,7 @@ from tests.kinematics.driving import drive
 
 RATE = 50.0  # Hz, both nodes: light on a shared machine
 MODEL = CatheterModel(robot_module.default())
-STAGE = {'insertion_joint': INSERTION_JOINT, 'insertion_limits': [-0.05, 0.30]}
+STAGE_PARAMETERS = {'insertion_joint': INSERTION_JOINT, 'insertion_limits': [-0.05, 0.30]}
 POSITION_TOLERANCE = 1e-6  # m
 ANGLE_TOLERANCE = 1e-6     # rad
 
@@ -43,14 +43,14 @@ def _angle_between(R1, R2):
     return 2 * math.asin(min(1.0, np.linalg.norm(R1 - R2) / (2 * math.sqrt(2))))
 
 
-@pytest.mark.parametrize('stage', [True, False], ids=['with stage', 'without stage'])
-def test_tf_carries_the_measured_chain_of_catheter_state(graph, probe, stage):
-    stage_params = STAGE if stage else {}
-    graph.start('sim_node', params={'rate': RATE, **stage_params})
+@pytest.mark.parametrize('has_stage', [True, False], ids=['with stage', 'without stage'])
+def test_tf_carries_the_measured_chain_of_catheter_state(graph, probe, has_stage):
+    stage_parameters = STAGE_PARAMETERS if has_stage else {}
+    graph.start('sim_node', params={'rate': RATE, **stage_parameters})
     probe.collect('joint_states', JointState).wait_for(timeout=20.0, what='the first joint_states')
     tf = probe.collect('/tf', TFMessage)
     states = probe.collect('catheter_state', CatheterState)
-    graph.start('kinematics_node', params={'rate': RATE, 'command_timeout': 0.2, **stage_params})
+    graph.start('kinematics_node', params={'rate': RATE, 'command_timeout': 0.2, **stage_parameters})
     tf.wait_for(timeout=20.0, what='the first /tf message')
     bend = probe.publisher('bend_velocity', BendVelocity)
     probe.wait_for_subscribers('bend_velocity', timeout=20.0)
@@ -60,16 +60,16 @@ def test_tf_carries_the_measured_chain_of_catheter_state(graph, probe, stage):
                                              insertion_rate=0.005), seconds=1.0)
     bent = states.wait_for(lambda m: m.mode != CatheterState.MODE_WAITING and m.measured
                            and min(s.bend_angle for s in m.measured) > 0.05
-                           and (not stage or m.insertion_measured > 0.001),
+                           and (not has_stage or m.insertion_measured > 0.001),
                            timeout=10.0, what='a catheter_state bent (and inserted) by the commands')
     # the /tf of that tick leaves after its catheter_state: wait until it (or a later one) came
     probe.wait_until(lambda: any(_stamp_ns(m.transforms[0].header.stamp) >= _stamp_ns(bent.header.stamp)
                                  for m in tf.messages), 10.0, 'the /tf of the bent tick')
 
     tips = [segment_tip_frame(k + 1) for k in range(MODEL.n_segments)]
-    parents = ([FRAME_BASE, FRAME_INSERTION] if stage else [FRAME_BASE]) + tips
-    children = ([FRAME_INSERTION] if stage else []) + tips + [FRAME_TIP]
-    tree = FrameTree(MODEL, stage=stage)
+    parents = ([FRAME_BASE, FRAME_INSERTION] if has_stage else [FRAME_BASE]) + tips
+    children = ([FRAME_INSERTION] if has_stage else []) + tips + [FRAME_TIP]
+    tree = FrameTree(MODEL, has_stage=has_stage)
     by_stamp = {_stamp_ns(m.transforms[0].header.stamp): m for m in tf.messages}
     # Every catheter_state of a tick (not the waiting ones, which know no configuration)
     # came with its /tf, from the first /tf on. Up to the last /tf: a tick's /tf leaves
@@ -97,7 +97,7 @@ def test_tf_carries_the_measured_chain_of_catheter_state(graph, probe, stage):
         for transform, link in zip(message.transforms, tree.links(q, state.insertion_measured)):
             actual = _matrix(transform.transform.translation, transform.transform.rotation)
             np.testing.assert_allclose(actual, link.transform, atol=1e-12)
-        if stage:
+        if has_stage:
             assert message.transforms[0].transform.translation.z == state.insertion_measured
         compared += 1
     assert compared >= 10, compared  # about 75 at 50 Hz; fewer on a starved machine

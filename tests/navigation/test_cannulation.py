@@ -32,8 +32,8 @@ def test_an_unknown_target_ends_the_goal_at_once():
     cannulator = Cannulator(_model(), load_scene('aorta'))
     assert cannulator.begin(0.0, 'no_such_branch') is Outcome.UNKNOWN_TARGET
     assert not cannulator.active and 'left_renal' in cannulator.message
-    bend, stage = cannulator.step(0.01, np.zeros(4), 0.0, np.eye(4))
-    assert not np.any(bend) and stage == 0.0
+    bend, insertion_rate = cannulator.step(0.01, np.zeros(4), 0.0, np.eye(4))
+    assert not np.any(bend) and insertion_rate == 0.0
     # the access vessel is a branch of the map but no target
     assert cannulator.begin(0.0, 'left_iliac') is Outcome.UNKNOWN_TARGET
 
@@ -75,10 +75,10 @@ def test_a_bad_tip_pose_holds_still():
     cannulator.begin(0.0, 'left_renal')
     pose = np.eye(4)
     pose[0, 3] = math.nan
-    bend, stage = cannulator.step(0.0, np.zeros(model.n_dof), 0.0, pose)
-    assert not np.any(bend) and stage == 0.0
-    bend, stage = cannulator.step(0.01, np.zeros(model.n_dof), 0.0, np.eye(4))
-    assert stage < 0.0   # a good pose: back to the start under the renal ostium
+    bend, insertion_rate = cannulator.step(0.0, np.zeros(model.n_dof), 0.0, pose)
+    assert not np.any(bend) and insertion_rate == 0.0
+    bend, insertion_rate = cannulator.step(0.01, np.zeros(model.n_dof), 0.0, np.eye(4))
+    assert insertion_rate < 0.0   # a good pose: back to the start under the renal ostium
 
 
 def test_the_aim_leans_the_proximal_segment_until_the_tip_is_on_the_wall_at_the_branch():
@@ -93,8 +93,8 @@ def test_the_aim_leans_the_proximal_segment_until_the_tip_is_on_the_wall_at_the_
     pose[:3, 3] = (-0.005, 0.0, 0.08)     # the tip 5 mm right of the axis: 14 mm from where it should be
     q = np.zeros(model.n_dof)
     for step in range(1, 400):
-        bend, stage = cannulator.step(step * DT, q, -0.04, pose)
-        assert stage == 0.0 and cannulator.phase is Phase.AIM
+        bend, insertion_rate = cannulator.step(step * DT, q, -0.04, pose)
+        assert insertion_rate == 0.0 and cannulator.phase is Phase.AIM
         q = model.within_bend_limits(q + bend * DT)
         if cannulator._leaning_fully():
             break
@@ -136,8 +136,8 @@ def test_a_goal_ends_on_its_timeout_and_on_its_wall_force_limit():
     q = np.zeros(model.n_dof)
     cannulator.step(0.01, q, 0.0, np.eye(4), wall_force=0.5)
     assert cannulator.active
-    bend, stage = cannulator.step(5.5, q, 0.0, np.eye(4), wall_force=0.5)
-    assert cannulator.outcome is Outcome.TIMEOUT and not np.any(bend) and stage == 0.0
+    bend, insertion_rate = cannulator.step(5.5, q, 0.0, np.eye(4), wall_force=0.5)
+    assert cannulator.outcome is Outcome.TIMEOUT and not np.any(bend) and insertion_rate == 0.0
     cannulator.begin(10.0, 'left_renal', max_wall_force=1.0)
     cannulator.step(10.01, q, 0.0, np.eye(4), wall_force=0.5)
     cannulator.phase = Phase.SLIDE
@@ -179,7 +179,7 @@ def test_leaving_a_branch_a_tip_pressed_on_its_wall_backs_out_before_the_turn_is
     in_branch = branch.point(branch.ostium + 0.005)
     pose = np.eye(4)
     pose[:3, 3] = in_branch
-    bend, stage = cannulator.step(0.01, turned, 0.0, pose, wall_force=settings.leave_force + 0.1)
-    assert not np.any(bend) and stage == pytest.approx(-settings.slide_back_rate)
-    bend, stage = cannulator.step(0.02, turned, -0.0001, pose, wall_force=settings.leave_force - 0.1)
-    assert bend[0] < 0.0 and stage == 0.0
+    bend, insertion_rate = cannulator.step(0.01, turned, 0.0, pose, wall_force=settings.leave_force + 0.1)
+    assert not np.any(bend) and insertion_rate == pytest.approx(-settings.slide_back_rate)
+    bend, insertion_rate = cannulator.step(0.02, turned, -0.0001, pose, wall_force=settings.leave_force - 0.1)
+    assert bend[0] < 0.0 and insertion_rate == 0.0

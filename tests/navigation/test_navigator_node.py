@@ -81,14 +81,14 @@ class FakeFeedback:
             self.tip_pub.publish(pose)
 
 
-STAGE = {'insertion_limits': [-0.09, 0.13]}   # the aorta's travel, on the shared stage file
+STAGE_PARAMETERS = {'insertion_limits': [-0.09, 0.13]}   # the aorta's travel, on the shared stage file
 
 
 def _handle(graph, **sim_params):
     """sim_node and kinematics_node with the insertion stage, as the demo starts them."""
-    stage = ['--params-file', str(config_file(INSERTION_STAGE_FILE))]
-    graph.start('sim_node', params={**STAGE, **sim_params}, ros_args=stage)
-    graph.start('kinematics_node', params=STAGE, ros_args=stage)
+    stage_file_args = ['--params-file', str(config_file(INSERTION_STAGE_FILE))]
+    graph.start('sim_node', params={**STAGE_PARAMETERS, **sim_params}, ros_args=stage_file_args)
+    graph.start('kinematics_node', params=STAGE_PARAMETERS, ros_args=stage_file_args)
 
 
 def _navigator(graph, **params):

@@ -22,9 +22,9 @@ def test_operator_reaches_every_target_within_the_limits(scene_name):
     for step in range(10000):
         tip = model.forward_kinematics(q, insertion)[-1]
         tracker.update(step * dt, tip[:3, 3], tip[:3, 2])
-        bend, stage = operator.step(step * dt, q, insertion, set(tracker.reached))
-        assert np.all(np.abs(bend) <= settings.max_bend_rate) and abs(stage) <= settings.max_insertion_rate
-        q, insertion = q + bend * dt, insertion + stage * dt
+        bend, insertion_rate = operator.step(step * dt, q, insertion, set(tracker.reached))
+        assert np.all(np.abs(bend) <= settings.max_bend_rate) and abs(insertion_rate) <= settings.max_insertion_rate
+        q, insertion = q + bend * dt, insertion + insertion_rate * dt
         assert np.all(model.bend_angles(q) <= model.max_bend + 1e-9)
         assert scene.insertion_limits[0] - 1e-9 <= insertion <= scene.insertion_limits[1] + 1e-9
         if operator.phase is Phase.DONE:

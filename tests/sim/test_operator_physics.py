@@ -61,11 +61,11 @@ def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings(
         tracker.record_contact(force, penetration)
         for name in tracker.update(time, pose[:3, 3], pose[:3, 2], backbone, penetration):
             record['at_reach'][name] = (pose.copy(), insertion)
-        bend, stage = operator.step(time, q, insertion, set(tracker.reached), tip_pose=pose)
+        bend, insertion_rate = operator.step(time, q, insertion, set(tracker.reached), tip_pose=pose)
         record['rates_ok'] &= bool(np.all(np.abs(bend) <= settings.max_bend_rate + 1e-12)
-                                   and abs(stage) <= settings.max_insertion_rate + 1e-12)
+                                   and abs(insertion_rate) <= settings.max_insertion_rate + 1e-12)
         q = model.within_bend_limits(q + bend * DT)
-        insertion = float(np.clip(insertion + stage * DT, *scene.insertion_limits))
+        insertion = float(np.clip(insertion + insertion_rate * DT, *scene.insertion_limits))
         sample = physical.step(model.racks_from_configuration(q), insertion, DT)
         time += DT
     record['time'] = time

@@ -197,9 +197,10 @@ def test_random_direct_commands_never_go_deep_never_freeze_never_nan(aorta, stra
     aorta.engine.reset()
     drive = validation.DirectDrive(aorta, rack_speed, STAGE_SPEED, (low, high))
     record = None
-    for racks, reach, stage, duration in commands:
+    for racks, reach, stage_share, duration in commands:
         # the stage within the lower half of its range: the way back down stays a few seconds
-        record = drive.run(np.asarray(racks) * reach * travel, low + stage * (high - low) / 2, duration, record)
+        record = drive.run(np.asarray(racks) * reach * travel, low + stage_share * (high - low) / 2, duration,
+                           record)
     print(f'\n{rack_speed * 1000:.0f} mm/s: surface {1000 * record.surface_depth:.2f} mm, '
           f'{record.tendon_force:.1f} N, {record.recovered} recovered')
     assert_never_frozen(aorta, drive, record, straight_reference)

@@ -12,7 +12,7 @@ import numpy as np
 from catheter_msgs.msg import BendVelocity, ContactState, TaskProgress
 from tests.kinematics.driving import drive
 
-STAGE = {'insertion_joint': 'insertion', 'insertion_limits': [-0.05, 0.13]}   # the scene's
+STAGE_PARAMETERS = {'insertion_joint': 'insertion', 'insertion_limits': [-0.05, 0.13]}   # the scene's
 BEND_RATE = 0.5          # rad/s
 INSERTION_RATE = 0.01    # m/s
 SEGMENT_2_FRAME = math.pi / 4   # the default robot's segment offset: segment 2's frame turned 45 deg
@@ -26,8 +26,8 @@ def test_a_wall_guided_entry_into_the_right_renal_counts_inside_the_lumen(graph,
     # the stage starts 35 mm down the iliac: a straight catheter pulled back there along the right
     # wall drags its tip over the right renal's ostium (1 mm deep into its rim at 10 mm/s)
     graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'aorta', 'insertion_initial_position': -0.035,
-                                    **STAGE})
-    graph.start('kinematics_node', params=STAGE)
+                                    **STAGE_PARAMETERS})
+    graph.start('kinematics_node', params=STAGE_PARAMETERS)
     graph.start('task_node', params={'scene': 'aorta'})
     progress = probe.collect('task_progress', TaskProgress)
     contacts = probe.collect('contact_state', ContactState)

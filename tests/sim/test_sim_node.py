@@ -182,9 +182,9 @@ def test_physics_backend_publishes_the_physical_shape_and_its_diagnostics(graph,
     position = tip.pose.position
     assert math.hypot(position.x, position.y) < 0.010 and position.z == pytest.approx(0.12, abs=0.003)
     backbone = backbones.wait_for(timeout=5.0)
-    stage = backbone.poses[0].pose.position
+    stage_position = backbone.poses[0].pose.position
     iliac = next(b for b in load_scene('aorta').branches if b.name == 'left_iliac')
-    along = np.array([stage.x, stage.y, stage.z]) - iliac.origin
+    along = np.array([stage_position.x, stage_position.y, stage_position.z]) - iliac.origin
     # the stage on the iliac's axis; 5 shaft links, then the bending section's 12, then the tip
     assert np.linalg.norm(along - np.dot(along, iliac.direction) * iliac.direction) < 1e-6
     assert len(backbone.poses) == 19

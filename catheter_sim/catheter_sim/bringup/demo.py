@@ -192,17 +192,17 @@ class Process:
 def graph_processes(args, scene, output):
     """The processes of the demo's graph, in start order: the recorder first."""
     stage_file = config_file(INSERTION_STAGE_FILE)
-    stage = ['--params-file', str(stage_file)]
+    stage_file_args = ['--params-file', str(stage_file)]
     # the scene plans within its own insertion limits, so the handle and kinematics keep to them
-    scene_stage = {'insertion_limits': list(scene.insertion_limits)}
+    scene_stage_parameters = {'insertion_limits': list(scene.insertion_limits)}
     processes = [Process('bag_record', args=['-o', str(output / BAG_DIR)])]  # every topic of the contract
     if args.hardware == 'emulator':
         stage_id = yaml.safe_load(stage_file.read_text())['/**']['ros__parameters']['insertion_id']
-        processes += emulated_handle(output, [*RACK_IDS, stage_id], scene_stage, stage)
+        processes += emulated_handle(output, [*RACK_IDS, stage_id], scene_stage_parameters, stage_file_args)
     else:  # the physics builds the scene's walls: sim_node's 'scene' is task_node's
-        processes.append(Process('sim_node', params={**scene_stage, 'backend': args.backend, 'scene': args.scene},
-                                 ros_args=stage))
-    processes.append(Process('kinematics_node', params=scene_stage, ros_args=stage))
+        processes.append(Process('sim_node', params={**scene_stage_parameters, 'backend': args.backend,
+                                                     'scene': args.scene}, ros_args=stage_file_args))
+    processes.append(Process('kinematics_node', params=scene_stage_parameters, ros_args=stage_file_args))
     processes.append(Process('task_node', params={'scene': args.scene}))
     if args.input == 'replay' and uses_navigator(args, scene):
         # the clinician asks the navigator for each branch; unsupervised: nobody holds a deadman here
@@ -226,17 +226,17 @@ def uses_navigator(args, scene):
             and any(b.target for b in scene.branches))
 
 
-def emulated_handle(output, ids, scene_stage, stage):
+def emulated_handle(output, ids, scene_stage_parameters, stage_file_args):
     """dxl_emulator (four rack servos and the stage's: ``ids``) and driver_node on it."""
     link, control = output / 'ttyDXL', output / 'ttyDXL.sock'
     return [
         Process('dxl_emulator', args=['--ids', *map(str, ids), '--link', str(link),
                                       '--control', str(control)], ready=(link, control)),
-        Process('driver_node', ros_args=stage, params={
+        Process('driver_node', ros_args=stage_file_args, params={
             'port': str(link), 'calibration_file': str(output / 'calibration.yaml'),
             # the demo shares its machine (a CI runner, a laptop): a 100 ms stall of a process
             # would trip the default 0.1 s watchdog, a fault that a real handle must stop on
-            'watchdog_timeout': DEMO_WATCHDOG_TIMEOUT, **scene_stage})]
+            'watchdog_timeout': DEMO_WATCHDOG_TIMEOUT, **scene_stage_parameters})]
 
 
 def start_processes(graph, processes):

@@ -163,8 +163,8 @@ def run_navigator(scene, anatomy, timeout=GOAL_TIMEOUT, physical=None):
             self.steps, self.path = 0, []
             super().__init__(physical, vessel_map)
 
-        def advance(self, bend, stage):
-            super().advance(bend, stage)
+        def advance(self, bend, insertion_rate):
+            super().advance(bend, insertion_rate)
             self.steps += 1
             if self.steps % PATH_EVERY == 0:
                 self.path.append(self.sample.tip_pose[:3, 3].copy())
@@ -259,9 +259,9 @@ def run_baseline(scene, anatomy, leg_limit=BASELINE_LEG_LIMIT, settle=BASELINE_S
                 + ', ' + _why_not_counted(scene, branches[target], pose, backbone, penetration)
         if target in tracker.reached and 'pose' not in leg:
             leg['pose'] = pose.copy()
-        bend, stage = operator.step(now, q, insertion, set(tracker.reached) | let_go)
+        bend, insertion_rate = operator.step(now, q, insertion, set(tracker.reached) | let_go)
         q = model.within_bend_limits(q + bend * DT)
-        insertion = float(np.clip(insertion + stage * DT, *scene.insertion_limits))
+        insertion = float(np.clip(insertion + insertion_rate * DT, *scene.insertion_limits))
         sample = physical.step(model.racks_from_configuration(q), insertion, DT)
         now += DT
         steps += 1

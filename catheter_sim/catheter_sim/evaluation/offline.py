@@ -46,9 +46,9 @@ class OfflineLoop:
         """The largest contact force on the map's walls but the access vessel's (the shaft rests there)."""
         return max((c.force for c in self.sample.contacts if c.wall != self.map.access), default=0.0)
 
-    def advance(self, bend, stage):
+    def advance(self, bend, insertion_rate):
         self.q = self.model.within_bend_limits(self.q + np.asarray(bend) * DT)
-        self.insertion = float(np.clip(self.insertion + stage * DT, *self.map.insertion_limits))
+        self.insertion = float(np.clip(self.insertion + insertion_rate * DT, *self.map.insertion_limits))
         self.sample = self.physical.step(self.model.racks_from_configuration(self.q), self.insertion, DT)
         self.time += DT
 
@@ -64,8 +64,8 @@ def run_goal(loop, cannulator, target, depth=0.0, timeout=60.0, max_wall_force=1
         record.add_tip(pose[:3, 3])
         record.add_force(force)
         penetration = max([penetration] + [c.penetration for c in loop.sample.contacts if c.wall != loop.map.access])
-        bend, stage = cannulator.step(loop.time, loop.q, loop.insertion, pose, force)
-        loop.advance(bend, stage)
+        bend, insertion_rate = cannulator.step(loop.time, loop.q, loop.insertion, pose, force)
+        loop.advance(bend, insertion_rate)
     branch = cannulator.branch
     where = progress(branch, loop.sample.tip_pose) if branch is not None else None
     return GoalResult(target, cannulator.outcome, cannulator.message, record.elapsed(loop.time), record.path_length,

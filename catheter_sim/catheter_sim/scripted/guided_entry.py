@@ -11,7 +11,7 @@ A branch: the navigator's logic enters it
 counted it. A goal that fails gives the target up (``gave_up`` says why).
 
 A ring: back out of the previous ring with the bends held (the body would
-drag through it if it straightened there), straighten, stage the tip
+drag through it if it straightened there), straighten, bring the tip
 ``ring_approach`` behind the ring's plane, make the bend of the kinematic
 plan's waypoint there, then advance through the ring while steering the bend
 so that the tip's predicted crossing point is the ring's centre.
@@ -29,7 +29,7 @@ from catheter_navigation.steering import rates_towards
 class GuidedPhase(enum.Enum):
     CANNULATE = 'cannulate'  # branch: the navigator's logic enters it
     BACK_OUT = 'back_out'    # ring: pull back bent behind the last ring's plane
-    STAGE = 'stage'          # ring: straight, tip behind the ring's plane
+    APPROACH = 'approach'    # ring: straight, tip ``ring_approach`` behind the ring's plane
     BEND = 'bend'            # ring: make the waypoint's bend (stage held)
     THREAD = 'thread'        # ring: advance through, steering the crossing point
     DWELL = 'dwell'          # hold until the evaluator has the target
@@ -45,7 +45,7 @@ class GuidedSettings:
     insertion_tolerance: float = 0.0005  # m
     dwell_time: float = 0.5            # s held at a reached target
     # Rings.
-    ring_approach: float = 0.03        # m: the tip staged this far behind the ring's plane
+    ring_approach: float = 0.03        # m: the approach ends with the tip this far behind the ring's plane
     ring_overshoot: float = 0.02       # m past the plane before a threading fails
     ring_clearance: float = 0.01       # m behind a ring's plane to back out to
     crossing_gain: float = 1.5         # 1/s: bend correction per m of predicted crossing error
@@ -173,10 +173,10 @@ class GuidedOperator:
         s, P = self.settings, GuidedPhase
         zero = np.zeros_like(q)
         elapsed = time - self._phase_started
-        # the stage that puts the tip of the waypoint's bend ring_approach behind the plane
+        # the stage position that puts the tip of the waypoint's bend ring_approach behind the plane
         tip_at_zero = self.model.tip_pose(waypoint.configuration, 0.0)[:3, 3]
         along = max(float(ring.normal[2]), 0.3)   # the stage moves along catheter_base z
-        stage_at = (-float(np.dot(tip_at_zero - ring.center, ring.normal)) - s.ring_approach) / along
+        approach_insertion = (-float(np.dot(tip_at_zero - ring.center, ring.normal)) - s.ring_approach) / along
         if self.phase is P.BACK_OUT:
             ahead = [r for r in (self._last_ring, ring)
                      if r is not None and self._behind(r, tip) > -s.ring_clearance]
@@ -185,22 +185,22 @@ class GuidedOperator:
                     and insertion > self.scene.insertion_limits[0] + s.insertion_tolerance:
                 return zero, -s.max_insertion_rate
             self._pulled_back = True
-            bend, stage, arrived = self._towards(q, insertion, zero, insertion)
+            bend, insertion_rate, arrived = self._towards(q, insertion, zero, insertion)
             if arrived:
-                self._set(P.STAGE, time, insertion)
-            return bend, stage
-        if self.phase is P.STAGE:
-            bend, stage, arrived = self._towards(q, insertion, zero, stage_at)
+                self._set(P.APPROACH, time, insertion)
+            return bend, insertion_rate
+        if self.phase is P.APPROACH:
+            bend, insertion_rate, arrived = self._towards(q, insertion, zero, approach_insertion)
             if arrived:
                 self._correction = np.zeros_like(q)
                 self._set(P.BEND, time, insertion)
-            return bend, stage
+            return bend, insertion_rate
         q_goal = self.model.within_bend_limits(waypoint.configuration + self._correction)
         if self.phase is P.BEND:
-            bend, stage, arrived = self._towards(q, insertion, q_goal, self._mark)
+            bend, insertion_rate, arrived = self._towards(q, insertion, q_goal, self._mark)
             if arrived or elapsed > s.phase_timeout:
                 self._set(P.THREAD, time, insertion)
-            return bend, stage
+            return bend, insertion_rate
         if self.phase is P.THREAD:
             if ring.name in reached:
                 self._set(P.DWELL, time, insertion)
@@ -245,11 +245,11 @@ class GuidedOperator:
         pose = np.asarray(tip_pose, dtype=float)
         waypoint = self.current
         if waypoint.target in self.rings:
-            bend, stage = self._step_ring(time, q, insertion, reached, pose[:3, 3], pose[:3, 2],
-                                          self.rings[waypoint.target], waypoint)
+            bend, insertion_rate = self._step_ring(time, q, insertion, reached, pose[:3, 3], pose[:3, 2],
+                                                   self.rings[waypoint.target], waypoint)
         else:
-            bend, stage = self._step_branch(time, q, insertion, reached, pose, waypoint.target)
+            bend, insertion_rate = self._step_branch(time, q, insertion, reached, pose, waypoint.target)
         if self.phase is GuidedPhase.DONE:
             return zero
         return np.clip(bend, -self.settings.max_bend_rate, self.settings.max_bend_rate), \
-            float(np.clip(stage, -self.settings.max_insertion_rate, self.settings.max_insertion_rate))
+            float(np.clip(insertion_rate, -self.settings.max_insertion_rate, self.settings.max_insertion_rate))

@@ -125,10 +125,10 @@ class ScriptedOperator:
         strategy steers.
         """
         if tip_pose is not None and self.guided is not None:
-            bend, stage = self.guided.step(time, q, insertion, reached, tip_pose)
+            bend, insertion_rate = self.guided.step(time, q, insertion, reached, tip_pose)
             self.index = self.guided.index
             self.phase = _COARSE.get(self.guided.phase, Phase.APPROACH)
-            return bend, stage
+            return bend, insertion_rate
         q = np.asarray(q, dtype=float)
         zero = (np.zeros_like(q), 0.0)
         if self.phase is Phase.DONE:
@@ -136,10 +136,11 @@ class ScriptedOperator:
         s = self.settings
         waypoint = self.current
         if self.phase is Phase.APPROACH:
-            bend, stage, arrived = rates_towards(s, q, insertion, waypoint.configuration, waypoint.insertion)
+            bend, insertion_rate, arrived = rates_towards(s, q, insertion, waypoint.configuration,
+                                                          waypoint.insertion)
             if waypoint.target in reached or arrived:
                 self.phase, self._dwell_started = Phase.DWELL, time
-            return bend, stage
+            return bend, insertion_rate
         if self.phase is Phase.DWELL:
             if waypoint.target in reached and time - self._dwell_started >= s.dwell_time:
                 self.index += 1
@@ -149,7 +150,7 @@ class ScriptedOperator:
                     self.phase = Phase.RETRACT if self.retract_between else Phase.APPROACH
             return zero
         # RETRACT: straight and back, then on to the next target.
-        bend, stage, arrived = rates_towards(s, q, insertion, np.zeros_like(q), s.home_insertion)
+        bend, insertion_rate, arrived = rates_towards(s, q, insertion, np.zeros_like(q), s.home_insertion)
         if arrived:
             self.phase = Phase.APPROACH
-        return bend, stage
+        return bend, insertion_rate

@@ -126,18 +126,19 @@ class ScriptedOperatorNode(Node):
         q = np.array([[s.u, s.v] for s in state.measured]).ravel()
         guided = self.operator.guided if self.guided else None
         before = guided.phase if guided else self.operator.phase
-        bend, stage = self.operator.step(now.nanoseconds * 1e-9, q, state.insertion_measured, self.reached,
-                                         tip_pose=self.tip_pose if self.guided else None)
+        bend, insertion_rate = self.operator.step(now.nanoseconds * 1e-9, q, state.insertion_measured,
+                                                  self.reached, tip_pose=self.tip_pose if self.guided else None)
         if guided and guided.phase is not before:
             target = guided.current.target if guided.current else '-'
             self.get_logger().info(f'{guided.phase.value} ({target})')
         elif not guided and self.operator.phase is not before:
             target = self.operator.current.target if self.operator.current else '-'
             self.get_logger().info(f'{self.operator.phase.value} ({target})')
-        message = BendVelocity(u_rate=bend[0::2].tolist(), v_rate=bend[1::2].tolist(), insertion_rate=stage)
+        message = BendVelocity(u_rate=bend[0::2].tolist(), v_rate=bend[1::2].tolist(),
+                               insertion_rate=insertion_rate)
         message.header.stamp = now.to_msg()
         self.commands.publish(message)  # the last one, when done, is all zeros
-        self.moving = bool(np.any(bend) or stage)
+        self.moving = bool(np.any(bend) or insertion_rate)
         if self.operator.phase is Phase.DONE:
             self.finished = True
             if self.gave_up:

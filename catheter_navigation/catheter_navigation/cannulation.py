@@ -20,10 +20,10 @@ Two ways in, chosen per target from the geometry and the stage's reach
 
 An attempt, in phases (:class:`Phase`):
 
-1. ``RETREAT``: leave the branch the last goal went into by the way in,
-   reversed (last done, first undone: the advance, the turn, the slide or
+1. ``BACK_OUT``: back out of the branch the last goal went into by the way
+   in, reversed (last done, first undone: the advance, the turn, the slide or
    the pull-back; while the turn is undone, a wall force over
-   ``leave_force`` backs the stage out first: straightening, the proximal
+   ``back_out_force`` backs the stage out first: straightening, the proximal
    segment swings the tip onto the branch's wall), then straighten in the
    parent's lumen and move the stage to the attempt's start. On the way the
    proximal segment leans the tip onto the parent's axis: a catheter up an
@@ -45,7 +45,7 @@ An attempt, in phases (:class:`Phase`):
    (the shaft buckles: pushing on presses the body on the ostium's rim).
 6. ``DWELL``: hold ``dwell_time`` with the tip in; the goal succeeds.
 
-Each phase is bounded (stage travel or time). A failed attempt retreats and
+Each phase is bounded (stage travel or time). A failed attempt backs out and
 retries with the next variation of the plan; after the last one the goal
 fails ``GAVE_UP`` with the last reason.
 """
@@ -80,7 +80,7 @@ class Strategy(enum.Enum):
 
 class Phase(enum.Enum):
     IDLE = 'idle'            # no goal
-    RETREAT = 'retreat'      # the way in reversed, then straight and to the attempt's start
+    BACK_OUT = 'retreat'     # the way in reversed, then straight and to the attempt's start (the feedback's name)
     AIM = 'aim'              # distal bend towards the branch, the lean onto the wall (stage held)
     SLIDE = 'slide'          # slide up: advance until the tip drops into the ostium
     PULL_BACK = 'pull_back'  # from above: pull back until the tip drops into the ostium
@@ -131,8 +131,8 @@ class CannulationSettings:
     depth: float = 0.025               # m past the ostium, at most, when the goal gives none
     advance_travel: float = 0.04       # m of advance after the turn, at most
     buckle_slack: float = 0.004        # m the stage may advance more than the tip before advancing stops
-    pull_back_travel: float = 0.08     # m of pulling back bent, at most
-    slide_back_rate: float = 0.005     # m/s: along the wall the tip came by (at 10 mm/s its nose catches
+    back_out_travel: float = 0.08      # m of backing out bent, at most
+    back_out_rate: float = 0.005       # m/s: along the wall the tip came by (at 10 mm/s its nose catches
                                        # the ostium's rim: 1.1 N in MuJoCo, against 0.4 N at 5 mm/s)
     pull_back_rate: float = 0.005      # m/s: from above, down the wall
     approach_within: float = 0.008     # m from the ostium centre where a slide slows to approach_rate (m/s)
@@ -144,8 +144,8 @@ class CannulationSettings:
     branch_clearance: float = 0.004    # m around a branch's lumen where the tip is still in it
     phase_timeout: float = 20.0        # s
     dwell_timeout: float = 3.0         # s in the branch without meeting the goal's depth
-    inherited_force_margin: float = 0.2  # N a retreat may add to a force the last goal left
-    leave_force: float = 0.5           # N: above it, the stage backs out while the turn is undone
+    inherited_force_margin: float = 0.2  # N backing out may add to a force the last goal left
+    back_out_force: float = 0.5        # N: above it, the stage backs out while the turn is undone
 
 
 class _EntryPath:
@@ -210,8 +210,8 @@ class Cannulator:
         self._insertion = 0.0         # m: the stage at the last step
         self._depth_mark = 0.0        # m: the tip's depth along the branch when the advance began
         self._entry = None            # the way the tip went in on the last attempt (_EntryPath)
-        self._leave_step = 0          # how far back along it (_leave)
-        self._pulled_back = False
+        self._reverse_step = 0        # how far back along it (_reverse_entry)
+        self._backed_out = False
         self._met_since = None        # s: since when the tip meets the goal (DWELL)
         self._lean = np.zeros(model.n_dof)  # rad: the proximal bend that puts the tip on the wall
         self._dt = 0.0
@@ -269,7 +269,7 @@ class Cannulator:
         self.attempts, why = self.plan(self.branch)
         if not self.attempts:
             return self._end(time, Outcome.OUT_OF_REACH, f'{target} is out of reach: {why}')
-        self._set(Phase.RETREAT, time)
+        self._set(Phase.BACK_OUT, time)
         return None
 
     def end(self, time, outcome, message):
@@ -285,11 +285,11 @@ class Cannulator:
     def _set(self, phase, time, insertion=None):
         """Enter ``phase``; its stage travel counts from ``insertion`` (default: the stage now)."""
         self.phase, self._phase_started = phase, time
-        self._pulled_back, self._met_since = False, None
-        if phase in (Phase.RETREAT, Phase.AIM):
+        self._backed_out, self._met_since = False, None
+        if phase in (Phase.BACK_OUT, Phase.AIM):
             # each leans afresh: the last slide's lean is in its _EntryPath, the aim starts from none
             self._lean = np.zeros_like(self._lean)
-        self._leave_step = 0
+        self._reverse_step = 0
         self._mark = self._insertion if insertion is None else insertion
 
     def _fail(self, time, why):
@@ -299,7 +299,7 @@ class Cannulator:
         if self.attempt >= len(self.attempts):
             self._end(time, Outcome.GAVE_UP, f'{self.branch.name}: given up after {self.attempt} attempts: {why}')
         else:
-            self._set(Phase.RETREAT, time)
+            self._set(Phase.BACK_OUT, time)
 
     # -- geometry --------------------------------------------------------
 
@@ -388,8 +388,8 @@ class Cannulator:
         attempt = self.attempts[self.attempt]
         proximal, distal = self._turns(branch)
         elapsed = time - self._phase_started
-        if self.phase is P.RETREAT:
-            return self._retreat(time, q, insertion, tip, branch, attempt, elapsed)
+        if self.phase is P.BACK_OUT:
+            return self._back_out(time, q, insertion, tip, branch, attempt, elapsed)
         slide_bend = self._leaned(self._bend_towards([0.0, distal], azimuth))
         if self.phase is P.AIM:
             off = self._steer_lean(branch, tip)
@@ -471,24 +471,24 @@ class Cannulator:
             return zero, 0.0
         return bend, 0.0
 
-    def _retreat(self, time, q, insertion, tip, branch, attempt, elapsed):
+    def _back_out(self, time, q, insertion, tip, branch, attempt, elapsed):
         s = self.settings
         zero = np.zeros_like(q)
-        if self._entry is not None and not self._pulled_back:
-            bend, insertion_rate = self._leave(time, q, insertion)
+        if self._entry is not None and not self._backed_out:
+            bend, insertion_rate = self._reverse_entry(time, q, insertion)
             if bend is not None:
                 return bend, insertion_rate
-            self._pulled_back = self._entry is None   # back where the slide began: straighten
+            self._backed_out = self._entry is None   # back where the slide began: straighten
         bent = np.max(np.abs(q)) > s.bend_tolerance
-        if bent and not self._pulled_back and not self._in_a_vessel(tip):
+        if bent and not self._backed_out and not self._in_a_vessel(tip):
             # bends held: back until the tip is in a vessel's lumen again
             if insertion <= self.map.insertion_limits[0] + s.insertion_tolerance \
-                    or self._mark - insertion > s.pull_back_travel or elapsed > s.phase_timeout:
+                    or self._mark - insertion > s.back_out_travel or elapsed > s.phase_timeout:
                 self.log(f'{branch.name}: could not pull the tip back into a vessel; straightening')
-                self._pulled_back = True
+                self._backed_out = True
             else:
                 return zero, -s.max_insertion_rate
-        self._pulled_back = True
+        self._backed_out = True
         # straight but for the lean that keeps the tip on the parent's axis: a catheter that comes
         # up an iliac leans on the far wall, and its tip, moved along that wall, drops into a branch
         self._steer_lean(branch, tip, on_the_wall=False)
@@ -498,7 +498,7 @@ class Cannulator:
             self._set(Phase.AIM, time, insertion)
         return bend, insertion_rate
 
-    def _leave(self, time, q, insertion):
+    def _reverse_entry(self, time, q, insertion):
         """Back out of the branch the last attempt went into along the way in, reversed.
 
         (bend rates, stage rate), or (None, None) when the tip is back where
@@ -508,7 +508,7 @@ class Cannulator:
         (stage back to where it began with the lean and the distal bend held:
         the tip goes along the wall it came by; straightened at the ostium's
         rim, it swings back in). An entry whose tip never dropped in has
-        nothing to undo: the tip straightens where it is (pulled back with the
+        nothing to undo: the tip straightens where it is (backed out with the
         lean held, the shaft wedges in the access vessel's bend: 15-20 N in
         MuJoCo).
         """
@@ -520,22 +520,22 @@ class Cannulator:
         if e.turn_from is None:
             self._entry = None
             return None, None
-        if self._leave_step == 0:
+        if self._reverse_step == 0:
             if insertion <= e.turn_from + s.insertion_tolerance:
-                self._leave_step = 1
+                self._reverse_step = 1
             else:
                 return np.zeros_like(q), -s.max_insertion_rate
-        if self._leave_step == 1:
+        if self._reverse_step == 1:
             bend, _, _ = self._towards(q, insertion, e.slide_bend, insertion)
             if np.max(np.abs(e.slide_bend - q)) > s.bend_tolerance:
                 # the tip presses on the branch's wall as the proximal segment straightens: back it out first
-                if self._force > s.leave_force:
-                    return np.zeros_like(q), -s.slide_back_rate
+                if self._force > s.back_out_force:
+                    return np.zeros_like(q), -s.back_out_rate
                 return bend, 0.0
-            self._leave_step = 2
+            self._reverse_step = 2
         if abs(insertion - e.slide_from) > s.insertion_tolerance:
             bend, _, _ = self._towards(q, insertion, e.slide_bend, insertion)
-            return bend, math.copysign(s.slide_back_rate, e.slide_from - insertion)
+            return bend, math.copysign(s.back_out_rate, e.slide_from - insertion)
         self._entry = None
         return None, None
 
@@ -560,7 +560,7 @@ class Cannulator:
         caller that holds instead of stepping, calls it itself).
 
         A goal that starts above its force limit (the last one left the
-        catheter pressing on a wall) may back out of it: while it retreats it
+        catheter pressing on a wall) may back out of it: while it does, it
         ends only if the force rises above what it inherited.
         """
         if time - self._began > self.timeout:
@@ -571,9 +571,9 @@ class Cannulator:
         if self._inherited_force is None:
             self._inherited_force = wall_force if wall_force > self.max_wall_force else 0.0
         limit = self.max_wall_force
-        if self.phase is Phase.RETREAT and self._inherited_force:
+        if self.phase is Phase.BACK_OUT and self._inherited_force:
             limit = max(limit, self._inherited_force + self.settings.inherited_force_margin)
-        elif self.phase is not Phase.RETREAT:
+        elif self.phase is not Phase.BACK_OUT:
             self._inherited_force = 0.0
         if wall_force > limit:
             self._end(time, Outcome.WALL_FORCE_EXCEEDED,

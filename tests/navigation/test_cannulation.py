@@ -147,13 +147,13 @@ def test_a_goal_ends_on_its_timeout_and_on_its_wall_force_limit():
 
 def test_a_goal_that_inherits_a_pressing_catheter_may_back_out_but_not_press_harder():
     """The last goal ended on the wall-force limit and left the catheter pressing: the next goal's
-    retreat may take it off the wall, but may not raise the force; once off, the limit is the goal's."""
+    back-out may take it off the wall, but may not raise the force; once off, the limit is the goal's."""
     model = _model()
     cannulator = Cannulator(model, load_scene('aorta'))
     q = np.zeros(model.n_dof)
     cannulator.begin(0.0, 'left_renal', max_wall_force=1.0)
     cannulator.step(0.01, q, 0.0, np.eye(4), wall_force=1.5)
-    assert cannulator.active and cannulator.phase is Phase.RETREAT
+    assert cannulator.active and cannulator.phase is Phase.BACK_OUT
     cannulator.step(0.02, q, 0.0, np.eye(4), wall_force=1.6)
     assert cannulator.active
     cannulator.step(0.03, q, 0.0, np.eye(4), wall_force=1.8)
@@ -165,9 +165,9 @@ def test_a_goal_that_inherits_a_pressing_catheter_may_back_out_but_not_press_har
     assert cannulator.outcome is Outcome.WALL_FORCE_EXCEEDED
 
 
-def test_leaving_a_branch_a_tip_pressed_on_its_wall_backs_out_before_the_turn_is_undone():
+def test_backing_out_of_a_branch_a_tip_pressed_on_its_wall_backs_the_stage_out_before_the_turn_is_undone():
     """The last goal turned into the left renal; undoing that turn swings the tip onto the branch's wall:
-    above leave_force the stage backs out first (bends held), under it the turn is undone (stage held)."""
+    above back_out_force the stage backs out first (bends held), under it the turn is undone (stage held)."""
     settings = CannulationSettings()
     model = _model()
     cannulator = Cannulator(model, load_scene('aorta'), settings)
@@ -179,7 +179,7 @@ def test_leaving_a_branch_a_tip_pressed_on_its_wall_backs_out_before_the_turn_is
     in_branch = branch.point(branch.ostium + 0.005)
     pose = np.eye(4)
     pose[:3, 3] = in_branch
-    bend, insertion_rate = cannulator.step(0.01, turned, 0.0, pose, wall_force=settings.leave_force + 0.1)
-    assert not np.any(bend) and insertion_rate == pytest.approx(-settings.slide_back_rate)
-    bend, insertion_rate = cannulator.step(0.02, turned, -0.0001, pose, wall_force=settings.leave_force - 0.1)
+    bend, insertion_rate = cannulator.step(0.01, turned, 0.0, pose, wall_force=settings.back_out_force + 0.1)
+    assert not np.any(bend) and insertion_rate == pytest.approx(-settings.back_out_rate)
+    bend, insertion_rate = cannulator.step(0.02, turned, -0.0001, pose, wall_force=settings.back_out_force - 0.1)
     assert bend[0] < 0.0 and insertion_rate == 0.0

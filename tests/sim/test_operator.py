@@ -16,7 +16,7 @@ def test_operator_reaches_every_target_within_the_limits(scene_name):
     model = CatheterModel(default())
     scene = load_scene(scene_name)
     settings = OperatorSettings()
-    operator = ScriptedOperator(plan_session(model, scene), settings, retract_between=not scene.rings)
+    operator = ScriptedOperator(plan_session(model, scene), settings, back_out_between=not scene.rings)
     tracker = TaskTracker(scene)
     q, insertion, dt = np.zeros(model.n_dof), 0.0, 0.01
     for step in range(10000):

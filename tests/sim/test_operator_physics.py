@@ -32,8 +32,8 @@ SESSION_LIMIT = 120.0     # s of simulated time a session may take
 # MuJoCo trials of this catheter stayed at 0.073 N per contact, a jam reached 1.6 N.
 GENTLE_FORCE = 0.5
 # N: the largest contact on the access vessel's wall (the shaft and the bending section's base
-# around the iliac's bend into the aorta, pulled back to 40 mm down the iliac). Measured 1.15 N;
-# pulling back with the lean held wedged the shaft there at 15-20 N.
+# around the iliac's bend into the aorta, backed out to 40 mm down the iliac). Measured 1.15 N;
+# backing out with the lean held wedged the shaft there at 15-20 N.
 ACCESS_BEND_FORCE = 1.5
 
 
@@ -41,7 +41,7 @@ def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings(
     """Run the scripted operator on ``physical`` until done; (tracker, operator, record)."""
     model = physical.kinematics
     lines = []
-    operator = ScriptedOperator(plan_session(model, scene), settings, retract_between=not scene.rings,
+    operator = ScriptedOperator(plan_session(model, scene), settings, back_out_between=not scene.rings,
                                 model=model, scene=scene, log=lines.append)
     tracker = TaskTracker(scene)
     q, insertion = np.zeros(model.n_dof), 0.0
@@ -107,7 +107,7 @@ def test_every_aorta_branch_is_entered_on_the_physics(aorta_session, target):
 
 @pytest.mark.parametrize('target', ['left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric'])
 def test_every_leg_of_the_aorta_session_is_gentle(aorta_session, target):
-    """On the way to each branch (leaving the last one included): small forces, nothing in a wall."""
+    """On the way to each branch (backing out of the last one included): small forces, nothing in a wall."""
     scene, tracker, operator, record = aorta_session
     force, penetration = tracker.wall_maxima(target)
     assert force < GENTLE_FORCE, (target, force, record['log'])

@@ -20,9 +20,9 @@ For each of ``--anatomies`` seeded anatomies (``anatomies.py``; ``--seed``):
   timeout to fit the time budget: see BASELINE_LEG_LIMIT), fails, and the
   operator is let go on to the next.
 
-Legs and goals: a navigator goal runs from its ``begin`` (retreating from the
+Legs and goals: a navigator goal runs from its ``begin`` (backing out of the
 last branch included) to its outcome; a baseline leg from the operator taking
-up the target (retracting from the last one included) to the tracker counting
+up the target (backing out of the last one included) to the tracker counting
 it, or the leg limit. Times are simulated seconds.
 
 The physical catheter is the bundled one (config/physics.yaml) but for the

@@ -28,7 +28,7 @@ from catheter_navigation.steering import rates_towards
 
 class GuidedPhase(enum.Enum):
     CANNULATE = 'cannulate'  # branch: the navigator's logic enters it
-    BACK_OUT = 'back_out'    # ring: pull back bent behind the last ring's plane
+    BACK_OUT = 'back_out'    # ring: back out bent behind the last ring's plane
     APPROACH = 'approach'    # ring: straight, tip ``ring_approach`` behind the ring's plane
     BEND = 'bend'            # ring: make the waypoint's bend (stage held)
     THREAD = 'thread'        # ring: advance through, steering the crossing point
@@ -78,7 +78,7 @@ class GuidedOperator:
         self.phase = GuidedPhase.DONE
         self._phase_started = 0.0
         self._mark = 0.0              # m: the stage where the current phase started
-        self._pulled_back = False
+        self._backed_out = False
         self._last_ring = None        # the last ring reached
         self._insertion = 0.0         # m: the stage at the last step
         self._correction = None       # ring: the bend correction of the crossing loop
@@ -96,7 +96,7 @@ class GuidedOperator:
     def _set(self, phase, time, insertion=None):
         """Enter ``phase``; its stage travel counts from ``insertion`` (default: the stage now)."""
         self.phase, self._phase_started = phase, time
-        self._pulled_back = False
+        self._backed_out = False
         self._mark = self._insertion if insertion is None else insertion
 
     def _begin_target(self, time):
@@ -181,10 +181,10 @@ class GuidedOperator:
             ahead = [r for r in (self._last_ring, ring)
                      if r is not None and self._behind(r, tip) > -s.ring_clearance]
             bent = np.max(np.abs(q)) > s.bend_tolerance
-            if bent and ahead and not self._pulled_back and elapsed < s.phase_timeout \
+            if bent and ahead and not self._backed_out and elapsed < s.phase_timeout \
                     and insertion > self.scene.insertion_limits[0] + s.insertion_tolerance:
                 return zero, -s.max_insertion_rate
-            self._pulled_back = True
+            self._backed_out = True
             bend, insertion_rate, arrived = self._towards(q, insertion, zero, insertion)
             if arrived:
                 self._set(P.APPROACH, time, insertion)

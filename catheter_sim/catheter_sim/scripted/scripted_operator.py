@@ -3,7 +3,7 @@
 It works like a surgeon in the paper's bend mode (one stick per segment)
 with the stage's forward/back: it knows where the catheter must be for each
 target (``planning``), commands bending rates and insertion rate towards it,
-watches the measured state, and after each target straightens, retracts and
+watches the measured state, and after each target straightens, backs out and
 goes on to the next. Closed loop on the measured configuration, so the
 session reaches its targets however the machine's timing varies.
 
@@ -29,13 +29,13 @@ from catheter_sim.scripted.guided_entry import GuidedOperator, GuidedPhase, Guid
 class Phase(enum.Enum):
     APPROACH = 'approach'    # bend and insert towards the planned pose
     DWELL = 'dwell'          # hold at the target until the evaluator has seen it
-    RETRACT = 'retract'      # straighten and pull back before the next target
+    BACK_OUT = 'back_out'    # straighten and back out before the next target
     DONE = 'done'
 
 
 # The tip-guided strategy's phases, as the coarse phases of this operator.
 _COARSE = {GuidedPhase.DWELL: Phase.DWELL, GuidedPhase.DONE: Phase.DONE,
-           GuidedPhase.BACK_OUT: Phase.RETRACT}
+           GuidedPhase.BACK_OUT: Phase.BACK_OUT}
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ class OperatorSettings:
     bend_tolerance: float = 0.01    # rad: close enough to a planned bend
     insertion_tolerance: float = 0.0005  # m
     dwell_time: float = 0.5         # s at a target before moving on
-    home_insertion: float = 0.0     # m: where to retract to
+    home_insertion: float = 0.0     # m: where to back out to
 
 
 def plan_session(model, scene, ring_lead=0.01):
@@ -87,8 +87,8 @@ class ScriptedOperator:
     """Turns the measured state into bend and insertion rates, waypoint by waypoint.
 
     Rings are threaded in one sweep: the operator keeps the stage moving
-    forward from ring to ring without retracting. Branches need a retract
-    (straighten, pull back) between them.
+    forward from ring to ring without backing out. Branches need a back-out
+    (straighten, back to ``home_insertion``) between them.
 
     With ``model`` and ``scene``, a step given the measured ``tip_pose``
     is steered by :class:`~catheter_sim.scripted.guided_entry.GuidedOperator`
@@ -97,11 +97,11 @@ class ScriptedOperator:
     has a tip pose or none has.
     """
 
-    def __init__(self, waypoints, settings=OperatorSettings(), retract_between=True, model=None, scene=None,
+    def __init__(self, waypoints, settings=OperatorSettings(), back_out_between=True, model=None, scene=None,
                  log=None):
         self.waypoints = list(waypoints)
         self.settings = settings
-        self.retract_between = retract_between
+        self.back_out_between = back_out_between
         self.index = 0
         self.phase = Phase.APPROACH if self.waypoints else Phase.DONE
         self._dwell_started = None
@@ -147,9 +147,9 @@ class ScriptedOperator:
                 if self.current is None:
                     self.phase = Phase.DONE
                 else:
-                    self.phase = Phase.RETRACT if self.retract_between else Phase.APPROACH
+                    self.phase = Phase.BACK_OUT if self.back_out_between else Phase.APPROACH
             return zero
-        # RETRACT: straight and back, then on to the next target.
+        # BACK_OUT: straight and back, then on to the next target.
         bend, insertion_rate, arrived = rates_towards(s, q, insertion, np.zeros_like(q), s.home_insertion)
         if arrived:
             self.phase = Phase.APPROACH

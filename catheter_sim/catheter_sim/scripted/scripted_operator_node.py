@@ -70,7 +70,7 @@ class ScriptedOperatorNode(Node):
             raise ConfigurationError(f"parameter 'scene' ({p.scene}): {exc}") from None
         settings = OperatorSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate,
                                     dwell_time=p.dwell_time)
-        self.operator = ScriptedOperator(waypoints, settings, retract_between=not scene.rings,
+        self.operator = ScriptedOperator(waypoints, settings, back_out_between=not scene.rings,
                                          model=model, scene=scene, log=self.get_logger().warning)
         self.state = None
         self.tip_pose = None       # 4x4: the last good measured tip pose

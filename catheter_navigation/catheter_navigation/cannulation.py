@@ -80,7 +80,8 @@ class Strategy(enum.Enum):
 
 class Phase(enum.Enum):
     IDLE = 'idle'            # no goal
-    BACK_OUT = 'retreat'     # the way in reversed, then straight and to the attempt's start (the feedback's name)
+    # the way in reversed, then straight and to the attempt's start (the feedback calls it 'retreat')
+    BACK_OUT = 'retreat'
     AIM = 'aim'              # distal bend towards the branch, the lean onto the wall (stage held)
     SLIDE = 'slide'          # slide up: advance until the tip drops into the ostium
     PULL_BACK = 'pull_back'  # from above: pull back until the tip drops into the ostium

@@ -31,8 +31,8 @@ def test_the_states_are_the_messages():
 
 def test_the_handover_logic_needs_no_rclpy():
     # tests/packaging lists the pure modules file by file; this one is new: checked here, transitively
-    code = ('import sys, catheter_teleop.handover, catheter_teleop.commands, catheter_teleop.gamepad, catheter_teleop.keyboard; '
-            'sys.exit("rclpy" in sys.modules)')
+    code = ('import sys, catheter_teleop.handover, catheter_teleop.commands, catheter_teleop.gamepad, '
+            'catheter_teleop.keyboard; sys.exit("rclpy" in sys.modules)')
     assert subprocess.run([sys.executable, '-c', code], timeout=60).returncode == 0
 
 

@@ -29,7 +29,7 @@ from catheter_navigation.steering import rates_towards
 class GuidedPhase(enum.Enum):
     CANNULATE = 'cannulate'  # branch: the navigator's logic enters it
     BACK_OUT = 'back_out'    # ring: back out bent behind the last ring's plane
-    APPROACH = 'approach'    # ring: straight, tip ``ring_approach`` behind the ring's plane
+    APPROACH = 'approach'    # ring: straight, tip ring_approach behind the ring's plane
     BEND = 'bend'            # ring: make the waypoint's bend (stage held)
     THREAD = 'thread'        # ring: advance through, steering the crossing point
     DWELL = 'dwell'          # hold until the evaluator has the target

@@ -34,8 +34,8 @@ SESSION_LIMIT = 120.0     # s of simulated time a session may take
 # MuJoCo trials of this catheter stayed at 0.073 N per contact, a jam reached 1.6 N.
 GENTLE_FORCE = 0.5
 # N: the largest contact on the access vessel's wall (the shaft and the bending section's base
-# around the iliac's bend into the aorta, pulled back to 40 mm down the iliac). Measured 1.15 N;
-# pulling back with the lean held wedged the shaft there at 15-20 N.
+# around the iliac's bend into the aorta, backed out to 40 mm down the iliac). Measured 1.15 N;
+# backing out with the lean held wedged the shaft there at 15-20 N.
 ACCESS_BEND_FORCE = 1.5
 
 
@@ -43,7 +43,7 @@ def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings(
     """Run the scripted operator on ``physical`` until done; (tracker, operator, record)."""
     model = physical.kinematics
     lines = []
-    operator = ScriptedOperator(plan_session(model, scene), settings, retract_between=not scene.rings,
+    operator = ScriptedOperator(plan_session(model, scene), settings, back_out_between=not scene.rings,
                                 model=model, scene=scene, log=lines.append)
     tracker = TaskTracker(scene)
     q, insertion = np.zeros(model.n_dof), 0.0
@@ -63,11 +63,11 @@ def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings(
         tracker.record_contact(force, penetration)
         for name in tracker.update(time, pose[:3, 3], pose[:3, 2], backbone, penetration):
             record['at_reach'][name] = (pose.copy(), insertion)
-        bend, stage = operator.step(time, q, insertion, set(tracker.reached), tip_pose=pose)
+        bend, insertion_rate = operator.step(time, q, insertion, set(tracker.reached), tip_pose=pose)
         record['rates_ok'] &= bool(np.all(np.abs(bend) <= settings.max_bend_rate + 1e-12)
-                                   and abs(stage) <= settings.max_insertion_rate + 1e-12)
+                                   and abs(insertion_rate) <= settings.max_insertion_rate + 1e-12)
         q = model.within_bend_limits(q + bend * DT)
-        insertion = float(np.clip(insertion + stage * DT, *scene.insertion_limits))
+        insertion = float(np.clip(insertion + insertion_rate * DT, *scene.insertion_limits))
         sample = physical.step(model.racks_from_configuration(q), insertion, DT)
         time += DT
     record['time'] = time
@@ -109,7 +109,7 @@ def test_every_aorta_branch_is_entered_on_the_physics(aorta_session, target):
 
 @pytest.mark.parametrize('target', ['left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric'])
 def test_every_leg_of_the_aorta_session_is_gentle(aorta_session, target):
-    """On the way to each branch (leaving the last one included): small forces, nothing in a wall."""
+    """On the way to each branch (backing out of the last one included): small forces, nothing in a wall."""
     scene, tracker, operator, record = aorta_session
     force, penetration = tracker.wall_maxima(target)
     assert force < GENTLE_FORCE, (target, force, record['log'])

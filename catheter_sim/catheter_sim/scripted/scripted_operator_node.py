@@ -57,7 +57,7 @@ SESSION_STATUS = 'session'  # the diagnostic status, 'scripted_operator: session
 DIAGNOSTICS_PERIOD = 1.0    # s
 
 
-class OperatorNode(Node):
+class ScriptedOperatorNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('scripted_operator', **kwargs)
@@ -70,7 +70,7 @@ class OperatorNode(Node):
             raise ConfigurationError(f"parameter 'scene' ({p.scene}): {exc}") from None
         settings = OperatorSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate,
                                     dwell_time=p.dwell_time)
-        self.operator = ScriptedOperator(waypoints, settings, retract_between=not scene.rings,
+        self.operator = ScriptedOperator(waypoints, settings, back_out_between=not scene.rings,
                                          model=model, scene=scene, log=self.get_logger().warning)
         self.state = None
         self.tip_pose = None       # 4x4: the last good measured tip pose
@@ -126,18 +126,19 @@ class OperatorNode(Node):
         q = np.array([[s.u, s.v] for s in state.measured]).ravel()
         guided = self.operator.guided if self.guided else None
         before = guided.phase if guided else self.operator.phase
-        bend, stage = self.operator.step(now.nanoseconds * 1e-9, q, state.insertion_measured, self.reached,
-                                         tip_pose=self.tip_pose if self.guided else None)
+        bend, insertion_rate = self.operator.step(now.nanoseconds * 1e-9, q, state.insertion_measured,
+                                                  self.reached, tip_pose=self.tip_pose if self.guided else None)
         if guided and guided.phase is not before:
             target = guided.current.target if guided.current else '-'
             self.get_logger().info(f'{guided.phase.value} ({target})')
         elif not guided and self.operator.phase is not before:
             target = self.operator.current.target if self.operator.current else '-'
             self.get_logger().info(f'{self.operator.phase.value} ({target})')
-        message = BendVelocity(u_rate=bend[0::2].tolist(), v_rate=bend[1::2].tolist(), insertion_rate=stage)
+        message = BendVelocity(u_rate=bend[0::2].tolist(), v_rate=bend[1::2].tolist(),
+                               insertion_rate=insertion_rate)
         message.header.stamp = now.to_msg()
         self.commands.publish(message)  # the last one, when done, is all zeros
-        self.moving = bool(np.any(bend) or stage)
+        self.moving = bool(np.any(bend) or insertion_rate)
         if self.operator.phase is Phase.DONE:
             self.finished = True
             if self.gave_up:
@@ -193,7 +194,7 @@ class OperatorNode(Node):
 
 
 def main(args=None):
-    return run(OperatorNode, args)
+    return run(ScriptedOperatorNode, args)
 
 
 if __name__ == '__main__':

@@ -246,7 +246,7 @@ def test_the_shaft_comes_up_the_access_iliac_and_the_stage_pushes_it_in_and_out(
     catheter = aorta   # the bundled aorta is entered as in the phantom: up its left iliac artery
     scene, access = catheter.scene, catheter.access
     low, high = scene.insertion_limits
-    shaft_links = len(catheter.model.shaft_arc)
+    shaft_links = len(catheter.model.chain.shaft_arc)
     catheter.engine.reset(low)
     start = catheter.step(np.zeros(4), low, STEP_TIME)
     base = start.backbone_points[shaft_links]

@@ -1,7 +1,6 @@
 """The scene's walls as MuJoCo geoms: the lumens clear, the ostia open, no gap a catheter could pass."""
 
 import math
-import re
 import time
 
 import mujoco
@@ -10,8 +9,8 @@ import pytest
 
 from catheter_navigation.lumen import wall_depth, wall_depths
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
-from catheter_sim.physics.walls import (WallSettings, check_walls, quaternion_matrix, wall_pieces,
-                                        walls_mjcf, walls_model)
+from catheter_sim.physics.walls import (WallSettings, add_wall_geoms, check_walls, quaternion_matrix,
+                                        wall_pieces, walls_model)
 
 CATHETER_DIAMETER = 0.002  # m, 6 Fr
 
@@ -163,11 +162,13 @@ def test_wall_depth_is_zero_in_the_lumens_and_open_space_and_grows_into_the_wall
     assert np.all(wall_depths(load_scene('rings'), points) == 0.0)  # no tubes: nothing is a wall
 
 
-def test_the_same_scene_gives_the_same_pieces_and_the_mjcf_names_them(aorta, aorta_pieces):
+def test_the_same_scene_gives_the_same_pieces_and_the_geoms_are_named_and_set_as_asked(aorta, aorta_pieces):
     assert wall_pieces(aorta) == aorta_pieces
-    mjcf = walls_mjcf(aorta_pieces[:3] + aorta_pieces[-2:], 'contype="1" conaffinity="2"')
-    lines = mjcf.splitlines()
-    assert len(lines) == 5 and all(line.endswith('contype="1" conaffinity="2"/>') for line in lines)
-    names = [re.search(r'name="([^"]+)"', line).group(1) for line in lines]
+    spec = mujoco.MjSpec()
+    geoms = add_wall_geoms(spec.worldbody, aorta_pieces[:3] + aorta_pieces[-2:], contype=1, conaffinity=2)
+    model = spec.compile()
+    assert len(geoms) == model.ngeom == 5
+    assert list(model.geom_contype) == [1] * 5 and list(model.geom_conaffinity) == [2] * 5
+    names = [model.geom(geom.id).name for geom in geoms]
     assert names[:3] == ['wall:aorta:0', 'wall:aorta:1', 'wall:aorta:2']
     assert names[3:] == ['wall:right_iliac:0', 'wall:right_iliac:1']

@@ -73,7 +73,7 @@ class CatheterPhysics:
         self._sign = np.array([r.sign for r in physics_model.routes])
         self._link_of_geom = {int(g): i for i, g in enumerate(physics_model.link_geoms)}
         self._force = np.zeros(6)
-        self._shaft_dofs = 2 * len(physics_model.shaft_arc)   # the shaft's hinges come first in qpos
+        self._shaft_dofs = 2 * len(physics_model.chain.shaft_arc)   # the shaft's hinges come first in qpos
         self.reset()
 
     def reset(self, insertion=0.0):
@@ -86,8 +86,8 @@ class CatheterPhysics:
         if self.access is not None:
             x, y, z, w = quaternion_from_rotation(self.access.stage_rotation)
             self.data.mocap_quat[self.pm.stage_mocap] = (w, x, y, z)   # MuJoCo's order
-            arcs = np.concatenate([self.pm.shaft_arc, self.access.shaft_length + self.pm.joint_arc,
-                                   [self.access.shaft_length + self.pm.length]])
+            arcs = np.concatenate([self.pm.chain.shaft_arc, self.access.shaft_length + self.pm.chain.joint_arc,
+                                   [self.access.shaft_length + self.pm.chain.length]])
             turns = self.access.hinge_angles(insertion, arcs)
             normal = self.access.normal   # the same in every link frame: all turn about it only
             self.data.qpos[:] = np.column_stack([turns * normal[0], turns * normal[1]]).ravel()
@@ -153,11 +153,11 @@ class CatheterPhysics:
     def chain_pose(self, q):
         """Hinge angles (x, y per joint) that bend the chain as configuration ``q`` (rad) bends a catheter."""
         b = np.asarray(q, dtype=float).reshape(-1, 2)
-        c, s = np.cos(self.pm.segment_frames), np.sin(self.pm.segment_frames)
+        c, s = np.cos(self.pm.chain.segment_frames), np.sin(self.pm.chain.segment_frames)
         u = c * b[:, 0] - s * b[:, 1]     # the bend in the links' frame (segment frames are turned)
         v = s * b[:, 0] + c * b[:, 1]
-        share = self.pm.joint_share
-        seg = self.pm.joint_segment
+        share = self.pm.chain.joint_share
+        seg = self.pm.chain.joint_segment
         # a turn about +y bends towards +x, one about +x towards -y
         return np.column_stack([-v[seg] * share, u[seg] * share]).ravel()
 
@@ -263,7 +263,7 @@ class CatheterPhysics:
         d = self._pose
         bodies = self.pm.link_bodies
         tip = d.xpos[bodies[-1]] + d.xmat[bodies[-1]].reshape(3, 3)[:, 2] * (
-            self.pm.length - (self.pm.joint_arc[-1] if len(self.pm.joint_arc) else 0.0))
+            self.pm.chain.length - (self.pm.chain.joint_arc[-1] if len(self.pm.chain.joint_arc) else 0.0))
         return np.vstack([d.xpos[bodies], tip])
 
     def shape(self):

@@ -83,7 +83,7 @@ class PhysicalCatheter:
 
     @property
     def n_links(self):
-        return len(self.model.joint_arc)
+        return len(self.model.chain.joint_arc)
 
     def step(self, racks, insertion, duration):
         """Drive the racks (m) and the stage (m), advance ``duration`` s; the PhysicsSample after it.

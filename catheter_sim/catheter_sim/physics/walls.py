@@ -244,29 +244,29 @@ def wall_pieces(scene, settings=WallSettings()):
     return pieces
 
 
-def _number(x):
-    return f'{x:.9g}'
-
-
-def walls_mjcf(pieces, contact_attributes=''):
-    """``<geom/>`` lines for one static body, named ``wall:<wall>:<i>`` (i counting within each wall)."""
+def add_wall_geoms(body, pieces, **attributes):
+    """The pieces as geoms of ``body`` (a ``mujoco.MjsBody``), named ``wall:<wall>:<i>`` (i counting within
+    each wall), with ``attributes`` (MjsGeom fields: contact settings); the geoms, in the pieces' order."""
+    import mujoco
+    types = {'box': mujoco.mjtGeom.mjGEOM_BOX, 'capsule': mujoco.mjtGeom.mjGEOM_CAPSULE}
     counts = {}
-    lines = []
-    extra = f' {contact_attributes.strip()}' if contact_attributes.strip() else ''
+    geoms = []
     for piece in pieces:
         index = counts.get(piece.wall, 0)
         counts[piece.wall] = index + 1
-        lines.append(f'<geom name="wall:{piece.wall}:{index}" type="{piece.kind}" '
-                     f'size="{" ".join(map(_number, piece.size))}" pos="{" ".join(map(_number, piece.pos))}" '
-                     f'quat="{" ".join(map(_number, piece.quat))}"{extra}/>')
-    return '\n'.join(lines)
+        geom = body.add_geom(name=f'wall:{piece.wall}:{index}', type=types[piece.kind], pos=piece.pos,
+                             quat=piece.quat, **attributes)
+        geom.size[:len(piece.size)] = piece.size   # a capsule's two numbers leave the third as it is
+        geoms.append(geom)
+    return geoms
 
 
 def walls_model(pieces):
-    """A throwaway MuJoCo model and data holding nothing but the walls (for ray tests)."""
+    """A throwaway MuJoCo model and data holding nothing but the walls (for ray tests); geom i is piece i."""
     import mujoco
-    xml = f'<mujoco><worldbody><body name="walls">\n{walls_mjcf(pieces)}\n</body></worldbody></mujoco>'
-    model = mujoco.MjModel.from_xml_string(xml)
+    spec = mujoco.MjSpec()
+    add_wall_geoms(spec.worldbody.add_body(name='walls'), pieces)
+    model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)  # the geoms' world poses, which rays test against
     return model, data
@@ -340,9 +340,9 @@ def wall_survey(scene, pieces, settings=WallSettings(), spacing=0.0005):
     return survey
 
 
-def _check_rings(scene, model, data):
+def _check_rings(scene, pieces, model, data):
     import mujoco
-    names = [model.geom(i).name.split(':')[1] for i in range(model.ngeom)]
+    names = [piece.wall for piece in pieces]   # walls_model's geom i is piece i
     geom = np.zeros(1, np.int32)
     for ring in scene.rings:
         normal = np.asarray(ring.normal, float)
@@ -381,4 +381,4 @@ def check_walls(scene, pieces, catheter_diameter, settings=WallSettings()):
                                  f'along it, azimuth {math.degrees(azimuths[j]):.0f} deg '
                                  f'({", ".join(f"{x * 1e3:.0f}" for x in point)}) mm')
     if scene.rings:
-        _check_rings(scene, *walls_model(pieces))
+        _check_rings(scene, pieces, *walls_model(pieces))

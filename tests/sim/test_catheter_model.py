@@ -7,22 +7,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from catheter_kinematics.robot import default as default_robot
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
 from catheter_sim.physics.access import AccessPath
 from catheter_sim.physics.catheter_model import build_physics_model
-from catheter_sim.physics.properties import load_properties
 from catheter_sim.physics.walls import wall_pieces
-
-
-@pytest.fixture(scope='module')
-def robot():
-    return default_robot()
-
-
-@pytest.fixture(scope='module')
-def properties(robot):
-    return load_properties(robot.n_segments)
 
 
 @pytest.fixture(scope='module')

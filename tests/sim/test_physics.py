@@ -9,27 +9,16 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings, strategies as st
 
-from catheter_kinematics.robot import default as default_robot
 from catheter_navigation.lumen import wall_depths
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
 from catheter_sim.physics import validation
-from catheter_sim.physics.properties import load_properties, physics_path, properties_from_dict
+from catheter_sim.physics.properties import physics_path, properties_from_dict
 from catheter_sim.physics.simulation import PhysicalCatheter
 
 FREE_SPACE_CONFIGURATIONS = 20
 TIP_TOLERANCE = 0.002                 # m, inextensible tendons against constant curvature
 HEADING_TOLERANCE = math.radians(3.0)
 WALL_DEPTH_LIMIT = 0.001              # m: the task rule, "no point more than 1 mm into a wall"
-
-
-@pytest.fixture(scope='module')
-def robot():
-    return default_robot()
-
-
-@pytest.fixture(scope='module')
-def properties(robot):
-    return load_properties(robot.n_segments)
 
 
 @pytest.fixture(scope='module')

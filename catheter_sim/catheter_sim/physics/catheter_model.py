@@ -40,7 +40,6 @@ import numpy as np
 
 from catheter_sim.physics.walls import add_wall_geoms
 
-STAGE = 'stage'
 # Catheter links touch walls, never each other; walls touch links only.
 CATHETER_CONTACT = {'contype': 1, 'conaffinity': 0}
 WALL_CONTACT = {'contype': 0, 'conaffinity': 1}
@@ -95,8 +94,8 @@ class PhysicsModel:
 
     @property
     def stage_mocap(self):
-        """Mocap index of the stage."""
-        return int(self.model.body(STAGE).mocapid[0])
+        """Mocap index of the stage, which carries the first link."""
+        return int(self.model.body_mocapid[self.model.body_parentid[self.link_bodies[0]]])
 
     @property
     def tendon_stiffness(self):
@@ -261,7 +260,7 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
     # physics.yaml gives solimp's first three (dmin, dmax, width); its midpoint and power stay MuJoCo's
     solimp = np.concatenate([p.solimp, spec.default.geom.solimp[len(p.solimp):]])
     contact = {'condim': 3, 'friction': (p.friction, 0.005, 0.0001), 'solref': p.solref, 'solimp': solimp}
-    stage = spec.worldbody.add_body(name=STAGE, mocap=True)
+    stage = spec.worldbody.add_body(name='stage', mocap=True)
     if access is None:
         stage.add_geom(name='shaft', type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=(0, 0, -p.shaft_length, 0, 0, 0),
                        size=(p.radius, 0, 0), contype=0, conaffinity=0, mass=RIGID_SHAFT_MASS)

@@ -159,10 +159,10 @@ def _tendon_routes(robot, chain):
     return tuple(routes)
 
 
-def _links(robot, p, chain, joints, access):
+def _links(robot, p, chain, joints):
     """The chain's links from the stage: the shaft's (with an access path), then the bending section's."""
     links = []
-    if access is not None:
+    if len(chain.shaft_arc):
         shaft_link = chain.shaft_arc[0]   # the first shaft joint is one link from the stage
         k = p.body_bending_stiffness(robot.segments[0].pitch_radius) / shaft_link
         links = [_Link(f'shaft_{i}', shaft_link, f'shaft_{i}' if i else '', k) for i in range(len(chain.shaft_arc))]
@@ -264,7 +264,7 @@ def build_physics_model(robot, properties, pieces=(), tendons='inextensible', li
     if access is None:
         stage.add_geom(name='shaft', type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=(0, 0, -p.shaft_length, 0, 0, 0),
                        size=(p.radius, 0, 0), contype=0, conaffinity=0, mass=RIGID_SHAFT_MASS)
-    bodies = _add_chain(stage, _links(robot, p, chain, joints, access), p, contact)
+    bodies = _add_chain(stage, _links(robot, p, chain, joints), p, contact)
     _add_tendons(spec, robot, p, chain, routes, bodies[len(chain.shaft_arc):],
                  p.tendon_stiffness if tendons == 'physical' else p.inextensible_stiffness)
     shape_model = spec.compile()

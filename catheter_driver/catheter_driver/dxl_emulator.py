@@ -17,6 +17,7 @@ beside what carries it out, so ``--help`` and every error quote the one table)::
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import os
 import select
@@ -274,7 +275,12 @@ class PtyEmulator:
                 master = self._master
             readers = [self._stop_r] + ([master] if master is not None else [])
             readers += ([self._control] if self._control else []) + self._clients
-            ready, _, _ = select.select(readers, [], [], _POLL)
+            try:
+                ready, _, _ = select.select(readers, [], [], _POLL)
+            except OSError as exc:
+                if exc.errno != errno.EBADF:
+                    raise
+                continue   # unplug(), called from another thread, closed the pty after we read it: look again
             if self._stop_r in ready:
                 return
             self._wake()

@@ -1,10 +1,14 @@
 """The bus layer through the real dynamixel-sdk against the emulator on a pty."""
 
+import select
+import threading
 import time
+from types import SimpleNamespace
 
 import pytest
 
 from catheter_driver import control_table as ct
+from catheter_driver import dxl_emulator
 from catheter_driver.bus import (BusConfig, CommunicationError, DynamixelBus, IdentificationError,
                                  PortError)
 from catheter_driver.dxl_emulator import send_command
@@ -135,6 +139,28 @@ def test_port_vanishes_and_comes_back(bus, emulator):
     with pytest.raises(PortError, match='cannot open'):
         bus.open()
     assert send_command(emulator.control_path, 'replug') == {'ok': True}
+    bus.open()
+    assert sorted(bus.identify()) == IDS
+
+
+def test_an_unplug_from_another_thread_between_two_looks_at_the_pty_leaves_the_emulator_serving(
+        bus, emulator, monkeypatch):
+    """The in-process emulator's unplug() closes the pty from the caller's thread: when that
+    falls between the serving thread's look at the pty and its select, the select sees a
+    closed descriptor, and the emulator must serve on (it used to die with EBADF)."""
+    bus.identify()
+    unplugged = threading.Event()
+
+    def select_after_an_unplug(readers, *args):
+        if not unplugged.is_set():
+            unplugged.set()
+            emulator.unplug()   # the descriptor in ``readers`` is closed now
+        return select.select(readers, *args)
+
+    monkeypatch.setattr(dxl_emulator, 'select', SimpleNamespace(select=select_after_an_unplug))
+    wait_until(unplugged.is_set, 2.0, 'the serving thread to select')
+    bus.close()
+    emulator.replug()
     bus.open()
     assert sorted(bus.identify()) == IDS
 

@@ -15,7 +15,7 @@ demo: setup
 # TEST_JOBS=0 runs them one by one, in one process.
 TEST_JOBS ?= 2
 test: setup
-	$(VPY) -m pytest -n $(TEST_JOBS) --durations=15 $(PYTEST_ARGS)
+	$(VPY) -m pytest -n $(TEST_JOBS) --dist worksteal --durations=15 $(PYTEST_ARGS)
 
 # The pure logic only: no process, no ROS node (about a minute).
 test-fast: setup

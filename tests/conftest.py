@@ -44,6 +44,9 @@ def pytest_collection_modifyitems(config, items):
         # a longer fault campaign needs a longer per-test timeout than pytest.ini's
         if 'campaign_settings' in getattr(item, 'fixturenames', ()):
             item.add_marker(pytest.mark.timeout(max(180.0, seconds + 150.0)))
+    # The long tests first (graph and slow), the many short pure ones after them: run two at a
+    # time, the workers then finish together instead of one waiting out a long test alone.
+    items.sort(key=lambda item: not (item.get_closest_marker('processes') or item.get_closest_marker('slow')))
 
 
 @pytest.fixture

@@ -36,10 +36,11 @@ from std_srvs.srv import SetBool, Trigger
 from catheter_driver import control_table as ct
 from catheter_driver.dxl_emulator import COMMANDS, PtyEmulator, apply_command, send_command
 from catheter_driver.emulator import EmulatedBus
+from catheter_msgs.msg import CatheterState
+from catheter_teleop.fake_pad import AXIS_FULL, FakePad
 from tests.reliability.reliability_helpers import DriverStatus
 from tests.reliability.safety import (Geometry, Tally, followed, goals_outside_travel,
                                       large_goal_steps, last_taken, outside_travel, unwrap_turns)
-from catheter_teleop.fake_pad import AXIS_FULL, FakePad
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 IDS = (1, 2, 3, 4)
@@ -244,6 +245,9 @@ class CampaignGraph:
             'max_speed': 0.02})
         self.states = probe.collect('joint_states', JointState)
         self.commands = probe.collect('rack_command', JointState)
+        # kinematics_node's mode says why a stick moved nothing: 'waiting' (no zero ever reached it:
+        # not armed) or 'hold' (armed, no motion command reached it)
+        self.catheter_states = probe.collect('catheter_state', CatheterState)
         self.driver = DriverStatus(probe.collect('diagnostics', DiagnosticArray), 'driver_node')
         self.states.wait_for(timeout=30.0, what='the first joint_states of the driver')
         response = probe.call(Trigger, 'calibrate', timeout=15.0)
@@ -372,7 +376,9 @@ class CampaignGraph:
                 lambda m: max(abs(a - b) for a, b in zip(m.position, start)) > 3e-4,
                 timeout=10.0, what='the racks following the stick')
         except AssertionError:
-            self.note(f'no motion for a stick move: racks {self.racks()}')
+            latest = self.catheter_states.latest
+            self.note(f'no motion for a stick move: racks {self.racks()}, kinematics_node mode '
+                      f'{latest.mode if latest is not None else "(no catheter_state)"}')
             self.deadman(False)
             return False
         self.spin(self.rng.uniform(0.1, 0.5))

@@ -11,11 +11,13 @@ setup:
 demo: setup
 	$(VPY) -m catheter_sim.bringup.demo $(DEMO_ARGS)
 
-# Every test, two at a time (each on its own ROS domain), then the 15 slowest.
-# TEST_JOBS=0 runs them one by one, in one process.
+# Every test, two at a time (each on its own ROS domain), then the 15 slowest; then the tests
+# marked `alone` (their checks are bounds on timing), one by one on a machine left to them.
+# TEST_JOBS=0 runs the first part one by one, in one process.
 TEST_JOBS ?= 2
 test: setup
-	$(VPY) -m pytest -n $(TEST_JOBS) --dist worksteal --durations=15 $(PYTEST_ARGS)
+	$(VPY) -m pytest -n $(TEST_JOBS) --dist worksteal --durations=15 -m "not alone" $(PYTEST_ARGS)
+	$(VPY) -m pytest -m alone $(PYTEST_ARGS); status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
 
 # The pure logic only: no process, no ROS node (about a minute).
 test-fast: setup

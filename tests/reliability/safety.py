@@ -98,19 +98,14 @@ def goals_outside_travel(records, geometry: Geometry) -> int:
     return outside_travel(positions, geometry.travel, geometry.tick)
 
 
-def large_goal_steps(records, geometry: Geometry) -> int:
-    """Goal writes further than ``max_step`` (+ one tick) from the position the driver read."""
+def large_goal_steps(records, geometry: Geometry) -> list:
+    """The goal writes further than ``max_step`` (+ one tick) from the position the driver read
+    (or based on no read at all): the records themselves, so that a failure says which."""
     limit = geometry.max_step + geometry.tick
-    count = 0
-    for record in records:
-        if record['read'] is None:
-            count += 1        # a goal not based on any measurement at all
-            continue
-        step = abs(geometry.rack_of(record['id'], record['goal'])
-                   - geometry.rack_of(record['id'], record['read']))
-        if step > limit:
-            count += 1
-    return count
+    return [record for record in records
+            if record['read'] is None
+            or abs(geometry.rack_of(record['id'], record['goal'])
+                   - geometry.rack_of(record['id'], record['read'])) > limit]
 
 
 def followed(measured, commanded, tolerance: float) -> bool:

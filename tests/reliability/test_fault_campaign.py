@@ -113,8 +113,8 @@ def test_the_safety_counts_of_recorded_samples():
     unread = {'id': 4, 'goal': START_TICKS[3], 'read': None, 'position': START_TICKS[3]}
     assert goals_outside_travel([inside], GEOMETRY) == 0
     assert goals_outside_travel([inside, beyond], GEOMETRY) == 1     # the goal; the position is at the edge
-    assert large_goal_steps([inside, beyond], GEOMETRY) == 0
-    assert large_goal_steps([inside, jump, unread], GEOMETRY) == 2
+    assert large_goal_steps([inside, beyond], GEOMETRY) == []
+    assert large_goal_steps([inside, jump, unread], GEOMETRY) == [jump, unread]
     assert outside_travel([0.0, -0.002, 0.0021, math.nan], TRAVEL, GEOMETRY.tick) == 2
     assert followed([0.002, -0.001], [0.002, -0.00101], 2e-5)
     assert not followed([0.0015, -0.001], [0.0016, -0.001], 2e-5)
@@ -440,6 +440,7 @@ def campaign_settings(request):
     return request.config.getoption('--campaign-seconds'), request.config.getoption('--campaign-seed')
 
 
+@pytest.mark.alone   # a servo 81 ms late, a bus down 0.5 s: its safety counts are bounds on timing
 def test_fault_campaign(graph, probe, tmp_path, campaign_settings):
     seconds, seed = campaign_settings
     rng = random.Random(seed)
@@ -464,7 +465,10 @@ def test_fault_campaign(graph, probe, tmp_path, campaign_settings):
         tally.goal_writes = len(session.goal_records)
         records = unwrap_turns(session.goal_records)
         tally.racks_outside_travel = goals_outside_travel(records, GEOMETRY)
-        tally.large_goal_steps = large_goal_steps(records, GEOMETRY)
+        large = large_goal_steps(records, GEOMETRY)
+        tally.large_goal_steps = len(large)
+        for record in large:   # which write, and where the servo was: the events place it
+            session.note(f"goal step larger than max_goal_step: {record}")
         positions = [x for m in session.states.messages for x in m.position]
         tally.joint_states = len(session.states.messages)
         tally.joint_states_outside_travel = outside_travel(positions, TRAVEL, GEOMETRY.tick)

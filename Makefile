@@ -12,7 +12,7 @@ demo: setup
 	$(VPY) -m catheter_sim.bringup.demo $(DEMO_ARGS)
 
 # Every test, two at a time (each on its own ROS domain), then the 15 slowest; then the tests
-# marked `alone` (their checks are bounds on timing), one by one on a machine left to them.
+# marked `alone` (tests/reliability: their checks are bounds on timing), one by one.
 # TEST_JOBS=0 runs the first part one by one, in one process.
 TEST_JOBS ?= 2
 test: setup

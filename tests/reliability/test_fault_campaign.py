@@ -440,7 +440,6 @@ def campaign_settings(request):
     return request.config.getoption('--campaign-seconds'), request.config.getoption('--campaign-seed')
 
 
-@pytest.mark.alone   # a servo 81 ms late, a bus down 0.5 s: its safety counts are bounds on timing
 def test_fault_campaign(graph, probe, tmp_path, campaign_settings):
     seconds, seed = campaign_settings
     rng = random.Random(seed)

@@ -11,10 +11,10 @@ setup:
 demo: setup
 	$(VPY) -m catheter_sim.bringup.demo $(DEMO_ARGS)
 
-# Every test, two at a time (each on its own ROS domain), then the 15 slowest; then the tests
-# marked `alone` (tests/reliability: their checks are bounds on timing), one by one.
-# TEST_JOBS=0 runs the first part one by one, in one process.
-TEST_JOBS ?= 2
+# Every test, then the 15 slowest; then the tests marked `alone` (tests/reliability: their
+# checks are bounds on timing). TEST_JOBS=2 runs the first part two at a time (each test on its
+# own ROS domain): about 10 minutes instead of 20, but some timing checks do not hold under it yet.
+TEST_JOBS ?= 0
 test: setup
 	$(VPY) -m pytest -n $(TEST_JOBS) --dist worksteal --durations=15 -m "not alone" $(PYTEST_ARGS)
 	$(VPY) -m pytest -m alone $(PYTEST_ARGS); status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]

@@ -330,7 +330,9 @@ class DriverCore:
     # --- commands ---
     def command(self, rack_m: np.ndarray, now: Optional[float] = None) -> None:
         """Set the target (m, actuator order, finite); with ``goals_on_command`` and ``now``
-        (s), also write its goals at once (one Sync Write) rather than at the next cycle.
+        (s), also write its goals at once (one Sync Write) rather than at the next cycle, but
+        only while the last feedback read was clean: after a failed one the present position
+        is stale (the servos moved on since), and the next clean cycle writes the goals.
 
         Raises BadCommand when a joint is beyond its travel: the whole command
         is refused and the last target, a safe state, holds (docs/design.md, safety rules).
@@ -340,7 +342,8 @@ class DriverCore:
         if self.state != DriverState.ENABLED:
             return
         self.target = np.clip(rack_m, lower, upper)   # within the rounding
-        if self.settings.goals_on_command and now is not None and not self.beyond_travel():
+        if (self.settings.goals_on_command and now is not None
+                and self.counters.consecutive_errors == 0 and not self.beyond_travel()):
             try:
                 self._written_by_command |= self._write_goals(changed_only=True)
             except BusError as error:

@@ -36,6 +36,7 @@ __all__ = [
     'quaternions_from_rotations',
     'rotation_from_quaternion',
     'rot_z',
+    'rotation_about',
     'segment_transform',
 ]
 
@@ -73,6 +74,13 @@ def rot_z(angle: float) -> np.ndarray:
     """Homogeneous 4x4 rotation about z by ``angle`` rad."""
     ca, sa = np.cos(angle), np.sin(angle)
     return np.array([[ca, -sa, 0, 0], [sa, ca, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=float)
+
+
+def rotation_about(axis, angle: float) -> np.ndarray:
+    """3x3 rotation about the unit vector ``axis`` by ``angle`` rad (Rodrigues)."""
+    x, y, z = axis
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
 
 
 def quaternion_from_rotation(R: np.ndarray) -> tuple[float, float, float, float]:

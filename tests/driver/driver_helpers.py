@@ -3,7 +3,7 @@ every test folder may have its own conftest)."""
 
 import numpy as np
 
-from catheter_driver.bus import Feedback, ServoStatus
+from catheter_driver.bus import BusError, Feedback, ServoStatus
 from catheter_harness.waiting import wait_until  # noqa: F401 (the driver tests' bounded wait)
 
 IDS = [1, 2, 3, 4]
@@ -22,6 +22,7 @@ class FakeBus:
         self.position = np.full(n, 2048, dtype=np.int64)
         self.goals = []
         self.is_open = False
+        self.failing_reads = False   # True: read_feedback raises BusError (the reply was lost)
 
     def open(self):
         self.is_open = True
@@ -51,6 +52,8 @@ class FakeBus:
         return 0
 
     def read_feedback(self):
+        if self.failing_reads:
+            raise BusError('no status packet (the test said so)')
         n = len(self.ids)
         return Feedback(self.position.copy(), np.zeros(n, np.int64), np.zeros(n, np.int64))
 

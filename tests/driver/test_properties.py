@@ -66,19 +66,23 @@ def test_goals_stay_on_the_travel_and_within_max_step_of_the_present_position(tm
         assert np.all(np.abs(goal - clamped_present) <= MAX_STEP_TICKS)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(st.lists(st.one_of(
-    st.tuples(st.just('command'), st.lists(st.floats(-0.2, 0.2), min_size=4, max_size=4)),
-    st.tuples(st.just('cycle'), st.lists(st.integers(-3000, 3000), min_size=4, max_size=4))),
+    st.tuples(st.just('command'), st.lists(st.one_of(st.floats(-0.03, 0.03), st.floats(-0.2, 0.2)),
+                                           min_size=4, max_size=4)),
+    st.tuples(st.sampled_from(['cycle', 'failed_cycle']),
+              st.lists(st.integers(-3000, 3000), min_size=4, max_size=4))),
     min_size=1, max_size=30))
 def test_goals_written_on_arrival_stay_on_the_travel_and_within_max_step_and_none_is_left_stale(
         tmp_path_factory, events):
     """Event stepping: goals are written when a command arrives, between cycles at any time;
-    every write keeps the limits of the last measured position, and a cycle without such a
-    write writes the goals again (a lost Sync Write is never left standing)."""
+    every write keeps the limits of the last measured position, none follows a failed feedback
+    read (the shafts moved on unseen), and a cycle without such a write writes the goals again
+    (a lost Sync Write is never left standing)."""
     bus, driver = _enabled_driver(tmp_path_factory, goals_on_command=True)
     read = bus.position.copy()         # what the driver last measured
     wrote_since_cycle = False
+    last_read_failed = False
     for now, (kind, values) in enumerate(events, start=1):
         bus.goals.clear()
         if kind == 'command':
@@ -87,12 +91,18 @@ def test_goals_written_on_arrival_stay_on_the_travel_and_within_max_step_and_non
             except BadCommand:
                 pass   # beyond the travel: refused, the last target holds
             assert len(bus.goals) <= 1
+            assert not (bus.goals and last_read_failed), 'goals from a stale position'
             wrote_since_cycle |= bool(bus.goals)
         else:
             bus.position = 2048 + np.array(values)
+            bus.failing_reads = last_read_failed = kind == 'failed_cycle'
             driver.cycle(float(now))
+            bus.failing_reads = False
+            if last_read_failed:
+                assert not bus.goals, 'goals after a failed feedback read'
+                continue
             read = bus.position.copy()
-            if not wrote_since_cycle:
+            if not wrote_since_cycle and driver.state == core.DriverState.ENABLED:   # not a fault yet
                 assert len(bus.goals) == 1, 'a cycle after no write on arrival refreshes the goals'
             wrote_since_cycle = False
         for goal in bus.goals:

@@ -248,7 +248,8 @@ class CampaignGraph:
         # kinematics_node's mode says why a stick moved nothing: 'waiting' (no zero ever reached it:
         # not armed) or 'hold' (armed, no motion command reached it)
         self.catheter_states = probe.collect('catheter_state', CatheterState)
-        self.driver = DriverStatus(probe.collect('diagnostics', DiagnosticArray), 'driver_node')
+        self.diagnostics = probe.collect('diagnostics', DiagnosticArray)
+        self.driver = DriverStatus(self.diagnostics, 'driver_node')
         self.states.wait_for(timeout=30.0, what='the first joint_states of the driver')
         response = probe.call(Trigger, 'calibrate', timeout=15.0)
         assert response.success, response.message
@@ -299,6 +300,14 @@ class CampaignGraph:
         self.pad.button(button, True)
         self.probe.spin_for(0.1)
         self.pad.button(button, False)
+
+    def teleop_values(self):
+        """joystick_node's newest pad diagnostic (engaged, arming, commands published...)."""
+        for message in reversed(self.diagnostics.messages):
+            for status in message.status:
+                if status.name == 'joystick_node: pad':
+                    return {kv.key: kv.value for kv in status.values}
+        return '(no diagnostic)'
 
     def racks(self):
         latest = self.states.latest
@@ -378,7 +387,8 @@ class CampaignGraph:
         except AssertionError:
             latest = self.catheter_states.latest
             self.note(f'no motion for a stick move: racks {self.racks()}, kinematics_node mode '
-                      f'{latest.mode if latest is not None else "(no catheter_state)"}')
+                      f'{latest.mode if latest is not None else "(no catheter_state)"}, '
+                      f'joystick_node {self.teleop_values()}')
             self.deadman(False)
             return False
         self.spin(self.rng.uniform(0.1, 0.5))

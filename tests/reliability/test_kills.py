@@ -90,6 +90,19 @@ class Operator:
         samples = [racks(m) for m in self.states.messages[cursor - 1:]]
         return last_motion(times, samples, killed_at, TICK / 2) - killed_at
 
+    def wait_settled(self, quiet=0.5, timeout=10.0):
+        """Until the measured racks have not changed for ``quiet`` s (bounded); the last sample."""
+        cursor = len(self.states.messages)
+
+        def settled():
+            times, samples = self.states.arrivals[cursor:], [racks(m) for m in self.states.messages[cursor:]]
+            if not samples:
+                return False
+            still = next(i for i in range(len(samples)) if np.ptp(samples[i:], axis=0).max() <= TICK / 2)
+            return times[-1] - times[still] >= quiet
+        self.probe.wait_until(settled, timeout, f'the racks still for {quiet} s')
+        return racks(self.states.latest)
+
     def assert_still(self, seconds, what):
         """Neither the measured racks nor rack_command change for ``seconds``."""
         states, commands = len(self.states.messages), len(self.commands.messages)
@@ -209,8 +222,7 @@ def test_sigkill_of_driver_node_stops_the_servos_through_the_bus_watchdog_and_a_
     # disarmed when joint_states stopped), although the operator still pushes the stick.
     response = probe.call(SetBool, 'enable', SetBool.Request(data=True), timeout=15.0)
     assert response.success, response.message
-    probe.spin_for(1.0)
-    after_enable = racks(operator.states.latest)
+    after_enable = operator.wait_settled()
     assert np.max(np.abs(after_enable - measured)) <= FOLLOWING_WINDOW + 2 * TICK
     held = operator.assert_still(1.0, 'the operator has not pressed the deadman again')
 

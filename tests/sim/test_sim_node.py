@@ -204,11 +204,19 @@ def test_physics_backend_reports_the_tip_as_a_noisy_tracker_at_its_own_rate(grap
     tips = probe.collect('tip_pose', PoseStamped)
     states = probe.collect('joint_states', JointState)
     tips.wait_for(lambda m: len(tips.messages) >= 40, timeout=30.0, what='40 tip_pose samples')
-    stamps = [Time.from_msg(m.header.stamp).nanoseconds * 1e-9 for m in tips.messages]
-    # on the tracker's 25 ms grid: the k-th sample is taken at the first step at or after its tick
-    assert all(t - stamps[0] >= k * 0.025 - 1e-6 for k, t in enumerate(stamps))
-    step_stamps = {Time.from_msg(m.header.stamp).nanoseconds for m in states.messages}
-    assert {Time.from_msg(m.header.stamp).nanoseconds for m in tips.messages[5:30]} <= step_stamps
+    first = Time.from_msg(tips.messages[0].header.stamp).nanoseconds
+    stamps = [(Time.from_msg(m.header.stamp).nanoseconds - first) * 1e-9 for m in tips.messages]
+    steps = sorted({(Time.from_msg(m.header.stamp).nanoseconds - first) * 1e-9 for m in states.messages})
+    assert set(stamps[5:30]) <= set(steps)
+    # On the tracker's 25 ms grid, whose origin the test does not know (the first sample it saw may
+    # not be the tracker's first): each sample is taken at the first step at or after a tick, so
+    # some grid phase puts a tick after the step before every sample and at or before the sample.
+    # The latest such phase is a sample's own (mod 25 ms); 1 us: the tracker's float seconds.
+    before = [max((s for s in steps if s < t), default=-math.inf) for t in stamps]
+
+    def ticks_fit(phase):
+        return all((t - phase + 1e-6) % 0.025 - 1e-6 < t - b for t, b in zip(stamps, before))
+    assert any(ticks_fit(t % 0.025) for t in stamps), 'a sample not at the first step after a tick'
     x = [m.pose.position.x for m in tips.messages]
     assert 0.0005 < np.std(x) < 0.002
 

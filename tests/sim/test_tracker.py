@@ -40,6 +40,18 @@ def test_a_40_hz_tracker_samples_40_times_a_second_on_its_own_grid():
     assert np.mean(gaps) == pytest.approx(0.025, abs=0.001)
 
 
+def test_the_grid_does_not_drift_at_wall_clock_times():
+    """Times in s since the epoch, as sim_node's clock gives them: after an hour of 100 Hz steps
+    every sample is still at the first step at or after a tick of the first sample's grid."""
+    tracker, start = Tracker(rate=40.0), 1.77e9
+    taken = []
+    for k in range(360_000):
+        taken += [t for t, _ in tracker.update(start + k * STEP, _pose())]
+    ticks = (np.array(taken) - taken[0]) / 0.025
+    assert len(taken) == 144_000
+    assert np.all(ticks - np.floor(ticks + 1e-4) < STEP / 0.025)   # within a step after its tick
+
+
 def test_latency_delays_each_sample_which_keeps_the_time_it_was_taken():
     samples = _run(Tracker(rate=40.0, latency=0.05), seconds=1.0)
     for time, taken, pose in samples:

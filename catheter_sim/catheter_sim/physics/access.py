@@ -18,13 +18,9 @@ import math
 
 import numpy as np
 
+from catheter_kinematics.model import rotation_about
+
 BEND_RADIUS = 0.03   # m: the path's bend between the axes (stays within 2 mm of the vessels' axes at 40 deg)
-
-
-def _rotation(axis, angle):
-    """Rotation matrix about a unit ``axis`` by ``angle`` rad (Rodrigues)."""
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * k @ k
 
 
 class AccessPath:
@@ -45,7 +41,7 @@ class AccessPath:
         self.shaft_length = shaft_length
         # the stage's frame: catheter_base turned back by the bend, so that its z is up the access
         # vessel and the catheter, bent by the path, arrives in the parent with catheter_base's frame
-        self.stage_rotation = _rotation(self.normal, -self.turn)
+        self.stage_rotation = rotation_about(self.normal, -self.turn)
         self.branch = branch
         self.stage_inside = branch.ostium + branch.radius   # m the stage keeps inside the access vessel
 
@@ -57,7 +53,7 @@ class AccessPath:
             return self.origin + (self.tangent + s - self.bend_length) * self.up
         start = self.origin + self.tangent * self.down
         centre = start + BEND_RADIUS * np.cross(self.normal, -self.down)
-        return centre + _rotation(self.normal, s / BEND_RADIUS) @ (start - centre)
+        return centre + rotation_about(self.normal, s / BEND_RADIUS) @ (start - centre)
 
     def base_arc(self, insertion):
         """s of the bending section's base at ``insertion``: ``insertion`` up the parent's axis."""

@@ -22,12 +22,7 @@ import math
 
 import numpy as np
 
-
-def _rotation(axis, angle):
-    """3x3 rotation about unit ``axis`` by ``angle`` rad (Rodrigues)."""
-    x, y, z = axis
-    skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + math.sin(angle) * skew + (1.0 - math.cos(angle)) * (skew @ skew)
+from catheter_kinematics.model import rotation_about
 
 
 class Tracker:
@@ -40,8 +35,15 @@ class Tracker:
         self.period = 1.0 / rate if rate > 0.0 else 0.0   # s between samples (0: every step)
         self.position_noise, self.angle_noise, self.latency = position_noise, angle_noise, latency
         self.random = np.random.default_rng(seed)
-        self._next_sample = None        # s: when the next sample is due
+        self._origin = None             # s: when the first sample was taken (the grid's origin)
+        self._tick = 0                  # the grid tick the next sample is due at
         self._in_flight = collections.deque()   # (time taken, stamp, pose) not yet reported
+
+    @property
+    def _next_sample(self):
+        """s: when the next sample is due; the origin plus whole periods, so the grid never drifts
+        (times are float seconds since the epoch: a period added at each sample would round)."""
+        return self._origin + self._tick * self.period
 
     def _noisy(self, pose):
         pose = np.array(pose, dtype=float)
@@ -50,22 +52,21 @@ class Tracker:
         if self.angle_noise > 0.0:
             axis = self.random.normal(size=3)
             axis /= np.linalg.norm(axis)
-            pose[:3, :3] = _rotation(axis, self.random.normal(0.0, self.angle_noise)) @ pose[:3, :3]
+            pose[:3, :3] = rotation_about(axis, self.random.normal(0.0, self.angle_noise)) @ pose[:3, :3]
         return pose
 
     def update(self, time, true_pose, stamp=None):
         """The samples (stamp, 4x4 pose) to report at ``time`` s, oldest first, given the true tip pose
         now; a sample's stamp is the ``stamp`` given when it was taken (None: its time). Time going back
         (a looped bag, a reset clock) starts the tracker afresh."""
-        if self._next_sample is not None and time < self._next_sample - self.period - 1e-9:
-            self._next_sample, self._in_flight = None, collections.deque()
-        if self._next_sample is None or time >= self._next_sample - 1e-9:
+        if self._origin is not None and time < self._next_sample - self.period - 1e-9:
+            self._origin, self._in_flight = None, collections.deque()
+        if self._origin is None or time >= self._next_sample - 1e-9:
             self._in_flight.append((time, time if stamp is None else stamp, self._noisy(true_pose)))
-            # the next sample on the tracker's own grid; a step slower than the rate skips to the next tick
-            if self._next_sample is None or self.period == 0.0:
-                self._next_sample = time + self.period
-            else:
-                self._next_sample += self.period * max(1, math.floor((time - self._next_sample) / self.period) + 1)
+            if self._origin is None or self.period == 0.0:
+                self._origin, self._tick = time, 1
+            else:   # the next tick after now: a step slower than the rate skips ticks
+                self._tick = max(self._tick + 1, math.floor((time - self._origin) / self.period + 1e-9) + 1)
         due = []
         while self._in_flight and self._in_flight[0][0] + self.latency <= time + 1e-9:
             due.append(self._in_flight.popleft()[1:])

@@ -32,8 +32,10 @@ from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from sensor_msgs.msg import JointState
 
+from catheter_common.arming import press_lost, zero_in_force
 from catheter_common.entry import run
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
+from catheter_common.stamps import stamp_seconds
 from catheter_kinematics import calibration
 from catheter_kinematics.model import CatheterModel, pose_from_quaternion
 from catheter_kinematics.robot import from_dict
@@ -41,7 +43,6 @@ from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
 from catheter_msgs.msg import BendVelocity, CatheterState
 
 PERIOD = 0.02            # s between two bend_velocity commands
-FOLLOWING = (CatheterState.MODE_BEND, CatheterState.MODE_TIP)
 HOLD_MARGIN = 0.5        # s a hold lasts beyond --settle, at least
 
 
@@ -136,13 +137,13 @@ def recording_from_bag(path, robot_values):
             decoded = deserialize_message(message.payload, JointState)
             row = _rack_row(decoded, names)
             if row is not None:
-                rack_times.append(_seconds(decoded.header.stamp))
+                rack_times.append(stamp_seconds(decoded.header.stamp))
                 racks.append(row)
         else:
             decoded = deserialize_message(message.payload, PoseStamped)
             pose = _pose_matrix(decoded)
             if pose is not None:
-                pose_times.append(_seconds(decoded.header.stamp))
+                pose_times.append(stamp_seconds(decoded.header.stamp))
                 poses.append(pose)
     return rack_times, racks, pose_times, poses
 
@@ -162,10 +163,6 @@ def _pose_matrix(message):
         return pose_from_quaternion((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
     except ValueError:
         return None   # not finite, or no rotation: a tracker's dropout
-
-
-def _seconds(stamp):
-    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 # -- live ---------------------------------------------------------------------
@@ -206,13 +203,13 @@ class CalibrateTransmissionNode(Node):
         if self.robot_values is not None:
             row = _rack_row(message, self.robot_values['actuator_names'])
             if row is not None:
-                self.rack_times.append(_seconds(message.header.stamp))
+                self.rack_times.append(stamp_seconds(message.header.stamp))
                 self.racks.append(row)
 
     def _on_tip_pose(self, message):
         pose = _pose_matrix(message)
         if pose is not None:
-            self.pose_times.append(_seconds(message.header.stamp))
+            self.pose_times.append(stamp_seconds(message.header.stamp))
             self.poses.append(pose)
 
     def _on_state(self, message):
@@ -277,8 +274,7 @@ class CalibrateTransmissionNode(Node):
     def _phase_press(self, now, waited):
         """Zeros until one is in force: a catheter_state a command timeout later, in a following mode."""
         state = self.state
-        if (state is not None and state.mode in FOLLOWING
-                and _seconds(state.header.stamp) >= self.phase_started + self.command_timeout):
+        if zero_in_force(state, self.phase_started, self.command_timeout):
             self._enter('sweep')
         elif waited > self.options.timeout:
             self._fail(f'kinematics_node does not follow bend_velocity (mode {state.mode if state else None})')
@@ -287,8 +283,7 @@ class CalibrateTransmissionNode(Node):
 
     def _phase_sweep(self, now, waited):
         state = self.state
-        if (state.mode == CatheterState.MODE_HOLD
-                and _seconds(state.header.stamp) > self.phase_started + self.command_timeout):
+        if press_lost(state, self.phase_started, self.command_timeout):
             self._enter('press')   # kinematics_node timed out (a stall) and waits for a fresh press
             return
         q = self._commanded()

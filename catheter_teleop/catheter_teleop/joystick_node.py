@@ -187,7 +187,7 @@ class JoystickNode(Node):
             ('input', self.params.input), ('mapping', self.mapping.name), ('mode', self.controller.mode),
             ('engaged', self.controller.engaged), ('arming', self.controller.arming.active),
             ('speed_scale', self.controller.speed.scale),
-            ('commands_published', self.output.published), *self.handover.diagnostic_values()])
+            *self.output.diagnostic_values(), *self.handover.diagnostic_values()])
         statuses = [status, self.handover.bad_input.diagnostic_status()]
         if self.device is None:
             statuses.append(self.joy_input.diagnostic_status())

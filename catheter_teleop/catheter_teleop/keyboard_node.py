@@ -129,7 +129,7 @@ class KeyboardNode(Node):
                           else (DiagnosticStatus.OK, 'reading keys'))
         self.diagnostics.publish([self.diagnostics.status('keyboard', level, message, [
             ('moving', self.controller.moving), ('speed_scale', self.controller.speed.scale),
-            ('commands_published', self.output.published), *self.handover.diagnostic_values()]),
+            *self.output.diagnostic_values(), *self.handover.diagnostic_values()]),
             self.handover.bad_input.diagnostic_status()])
 
     def on_suspend(self, signum, frame) -> None:

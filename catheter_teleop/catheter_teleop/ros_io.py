@@ -134,6 +134,13 @@ class CommandOutput:
         self._last = (publisher, command.is_zero, matched, sent)
         self.published += 1
 
+    def diagnostic_values(self) -> list:
+        """What was published, and who listens: each command publisher's matched subscriptions,
+        as this node sees them (a press waits for one; discovery is per pair of nodes)."""
+        return [('commands_published', self.published),
+                ('tip_velocity_subscribers', self._tip.get_subscription_count()),
+                ('bend_velocity_subscribers', self._bend.get_subscription_count())]
+
     def heard(self) -> bool | None:
         """Whether the subscribers acknowledged the last command (motion after a press waits
         for it); None when nobody was subscribed to it."""

@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from catheter_common.stamps import stamp_seconds
 from catheter_driver import control_table as ct, driver_core as core, protocol as p
 from catheter_driver.bus import BusConfig, CommunicationError, DynamixelBus, parse_fast_sync_read
 from catheter_driver.driver_core import DriverState
@@ -304,10 +305,6 @@ def test_an_overload_latched_by_a_stall_faults_within_one_cycle_of_the_latch(mak
 
 # --- driver_node as a process --------------------------------------------------------------
 
-def stamp_seconds(header):
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
-
-
 def test_driver_node_says_a_latched_overload_at_once_not_at_its_diagnostics_period(graph, probe,
                                                                                    tmp_path):
     link, control = str(tmp_path / 'ttyDXL'), str(tmp_path / 'dxl.sock')
@@ -335,11 +332,11 @@ def test_driver_node_says_a_latched_overload_at_once_not_at_its_diagnostics_peri
     latch = next(e['time'] for e in events if e['event'] == 'hardware_error' and e['id'] == 3)
     # the emulator's latch (monotonic clock) on the driver's clock (system time), this machine
     latch_stamp = latch + (time.time() - time.monotonic())
-    reported = stamp_seconds(report.header)
+    reported = stamp_seconds(report.header.stamp)
     assert reported > latch_stamp - 0.01
     # the control cycles the driver published between the latch and the report: each
     # cycle reads the feedback, and the first after the latch carries the Alert bit
-    between = [m for m in states.messages if latch_stamp < stamp_seconds(m.header) < reported]
+    between = [m for m in states.messages if latch_stamp < stamp_seconds(m.header.stamp) < reported]
     assert len(between) <= 2, (f'{len(between)} control cycles between the latch and the '
                                f'ERROR diagnostic ({(reported - latch_stamp) * 1e3:.0f} ms)')
     snapshot = send_command(control, 'snapshot')['servos']

@@ -1,13 +1,12 @@
 """Driving kinematics_node from a test's probe as a teleop does: a deadman press, then commands."""
 
-import time
-
 from geometry_msgs.msg import TwistStamped
 
+from catheter_common.arming import press_lost, zero_in_force
+from catheter_common.stamps import stamp_seconds
 from catheter_msgs.msg import CatheterState
 
 COMMAND_TIMEOUT = 0.2  # s, kinematics_node's default
-FOLLOWING = (CatheterState.MODE_BEND, CatheterState.MODE_TIP)
 
 
 def drive(probe, publisher, make_message, seconds, period=0.05, arm=True):
@@ -24,14 +23,12 @@ def drive(probe, publisher, make_message, seconds, period=0.05, arm=True):
     armed_at = _press(probe, publisher, make_message, states) if arm else None
     last = None
     for _ in range(round(seconds / period)):
-        latest = states.latest
-        if arm and latest is not None and latest.mode == CatheterState.MODE_HOLD \
-                and seconds_of(latest.header.stamp) > armed_at:
+        if arm and press_lost(states.latest, armed_at, COMMAND_TIMEOUT):
             armed_at = _press(probe, publisher, make_message, states)
         message = make_message()
         message.header.stamp = probe.node.get_clock().now().to_msg()
         publisher.publish(message)
-        last = seconds_of(message.header.stamp)
+        last = stamp_seconds(message.header.stamp)
         probe.spin_for(period)
     return last
 
@@ -39,22 +36,17 @@ def drive(probe, publisher, make_message, seconds, period=0.05, arm=True):
 def _press(probe, publisher, make_message, states, period=0.05):
     """Zeros until kinematics_node has one in force; returns when the first zero went out (s).
 
-    An acknowledged zero is not yet a zero taken: the subscription keeps one
-    sample, and motion published before kinematics_node's executor took the
-    zero replaces it. A catheter_state stamped a command timeout after the
-    first zero, in a following mode, can only follow one of these zeros.
+    An acknowledged zero is not yet a zero taken (catheter_common.arming says why).
     """
     zero = make_message()
     if isinstance(zero, TwistStamped):
         zero.twist.linear.x = zero.twist.linear.y = zero.twist.linear.z = 0.0
     else:
         zero.u_rate, zero.v_rate, zero.insertion_rate = [0.0] * len(zero.u_rate), [0.0] * len(zero.v_rate), 0.0
-    started = seconds_of(probe.node.get_clock().now().to_msg())
+    started = stamp_seconds(probe.node.get_clock().now().to_msg())
 
     def in_force():
-        latest = states.latest
-        if latest is not None and latest.mode in FOLLOWING \
-                and seconds_of(latest.header.stamp) >= started + COMMAND_TIMEOUT:
+        if zero_in_force(states.latest, started, COMMAND_TIMEOUT):
             return True
         zero.header.stamp = probe.node.get_clock().now().to_msg()
         publisher.publish(zero)
@@ -70,8 +62,3 @@ def _catheter_states(probe):
     if not hasattr(probe, 'driving_states'):
         probe.driving_states = probe.collect('catheter_state', CatheterState)
     return probe.driving_states
-
-
-def seconds_of(stamp):
-    """A header stamp in s."""
-    return stamp.sec + 1e-9 * stamp.nanosec

@@ -11,11 +11,12 @@ from geometry_msgs.msg import TwistStamped
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from catheter_common.stamps import stamp_seconds
 from catheter_kinematics import robot as robot_module
 from catheter_kinematics.kinematics_node import MAX_STEP_PERIODS
 from catheter_kinematics.model import CatheterModel
 from catheter_msgs.msg import BendVelocity, CatheterState
-from tests.kinematics.driving import drive, seconds_of
+from tests.kinematics.driving import drive
 
 NAMES = ['rack_1', 'rack_2', 'rack_3', 'rack_4']
 RATE = 50.0  # Hz, both nodes: light on a shared machine
@@ -78,7 +79,7 @@ def test_tip_velocity_moves_the_measured_tip_that_way_and_release_stops_it(graph
         # Stamps from the node clock: no rack command after the command's age
         # passed command_timeout (plus the period of the step that noticed) moved.
         stopped_after = last_stamp + TIMEOUT + 1.0 / RATE
-        late = [m for m in commands.messages if seconds_of(m.header.stamp) > stopped_after]
+        late = [m for m in commands.messages if stamp_seconds(m.header.stamp) > stopped_after]
         assert len(late) >= 5  # about 19 at 50 Hz; fewer on a starved machine
         for a, b in pairwise(late):
             assert np.array_equal(_positions(a), _positions(b))
@@ -103,15 +104,15 @@ def test_start_off_zero_does_not_jump_and_home_brings_it_straight(graph, probe):
     drive(probe, publisher, _tip_velocity(0.0, 0.003), seconds=0.5)
     limit = MODEL.robot.array('max_speed')
     previous = np.array(initial)
-    previous_stamp = seconds_of(first.header.stamp)
+    previous_stamp = stamp_seconds(first.header.stamp)
     moved = False
     for message in commands.messages:
         positions = _positions(message)
-        dt = seconds_of(message.header.stamp) - previous_stamp
+        dt = stamp_seconds(message.header.stamp) - previous_stamp
         assert np.all(np.abs(positions - previous)
                       <= limit * min(dt, MAX_STEP_PERIODS / RATE) + 1e-12)
         moved |= bool(np.any(positions != previous))
-        previous, previous_stamp = positions, seconds_of(message.header.stamp)
+        previous, previous_stamp = positions, stamp_seconds(message.header.stamp)
     assert moved
 
     # home: back to straight, then holding

@@ -7,6 +7,7 @@ The numbers are chosen to make motion easy to see on a loaded machine: a fast be
 """
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 
 from catheter_driver.calibration import Calibration, save_calibration
 
@@ -29,6 +30,17 @@ KINEMATICS = {'rate': 50.0, 'command_timeout': COMMAND_TIMEOUT, 'diagnostics_per
 def joystick_params(device):
     return {'rate': 50.0, 'device': str(device), 'initial_mode': 'bend',
             'initial_speed_step': 2, 'max_bend_rate': 0.5}
+
+
+def wait_teleop_ready(diagnostics, node='joystick_node', timeout=30.0):
+    """Until ``node`` has its pad and sees kinematics_node's bend_velocity subscription itself
+    (``diagnostics``: a probe's collector). The probe seeing both nodes is not enough: discovery
+    is per pair, and a press waits for its zeros to be heard."""
+    def ready(message):
+        return any(s.name == f'{node}: pad' and s.level == DiagnosticStatus.OK
+                   and {kv.key: kv.value for kv in s.values}.get('bend_velocity_subscribers', '0') != '0'
+                   for s in message.status)
+    diagnostics.wait_for(ready, timeout=timeout, what=f'{node} with its pad, heard on bend_velocity')
 
 
 def write_calibration(path):

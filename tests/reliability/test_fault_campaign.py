@@ -39,6 +39,7 @@ from catheter_driver.emulator import EmulatedBus
 from catheter_msgs.msg import CatheterState
 from catheter_teleop.fake_pad import AXIS_FULL, FakePad
 from tests.reliability.reliability_helpers import DriverStatus
+from tests.reliability.robot_graph import wait_teleop_ready
 from tests.reliability.safety import (Geometry, Tally, followed, goals_outside_travel,
                                       large_goal_steps, last_taken, outside_travel, unwrap_turns)
 
@@ -261,7 +262,7 @@ class CampaignGraph:
         graph.start('joystick_node', name='joystick_node', params={
             'rate': RATE, 'device': self.pad.path, 'initial_mode': 'bend',
             'initial_speed_step': 2, 'max_bend_rate': 0.6})
-        probe.wait_for_subscribers('bend_velocity', timeout=30.0)
+        wait_teleop_ready(self.diagnostics)
         probe.wait_for_publishers('rack_command', timeout=30.0)
         self.commands.wait_for(timeout=30.0, what='rack_command from kinematics_node')
 

@@ -32,6 +32,8 @@ from hypothesis import HealthCheck, example, given, settings
 from sensor_msgs.msg import JointState, Joy
 from std_srvs.srv import SetBool, Trigger
 
+from catheter_common.arming import press_lost, zero_in_force
+from catheter_common.stamps import stamp_seconds
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 from catheter_teleop.ros_io import SHARED_PARAMETERS
 from tests.reliability import fuzz_strategies as fs
@@ -116,6 +118,7 @@ def assert_within(messages, travel, what):
 
 # kinematics_node's log line when joint_states stopped for longer than command_timeout
 FEEDBACK_LOST = 'no joint_states for longer than command_timeout'
+COMMAND_TIMEOUT = 0.2   # s, kinematics_node's default
 
 
 def test_fuzz_kinematics_node_inputs(graph, probe, request):
@@ -152,29 +155,43 @@ def test_fuzz_kinematics_node_inputs(graph, probe, request):
                 assert segment.bend_angle <= limit + 1e-6, f'bend {segment.bend_angle} beyond {limit}'
 
     def obey_a_good_command():
-        """A press (a zero) and a stream of motion, as a teleop sends them, move the racks.
+        """A press (zeros until kinematics_node has one in force) and a stream of motion, as a
+        teleop sends them, move the racks.
 
-        On a loaded machine sim_node's joint_states can stop for longer than
-        command_timeout; kinematics_node then holds and disarms, as it must, and
-        says so, and the operator presses again (until the feedback is back). A
-        silence without that fails.
+        One zero is not a press: motion published before kinematics_node's executor took
+        it replaces it (catheter_common.arming). On a loaded machine sim_node's
+        joint_states can also stop for longer than command_timeout; kinematics_node then
+        holds and disarms, as it must, and says so, and the operator presses again (until
+        the feedback is back). A silence without either fails.
         """
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
             losses = kinematics.output().count(FEEDBACK_LOST)
-            start = np.array(hold())
+            pressed_at = stamp_seconds(now_stamp(probe))
+
+            def in_force():
+                if zero_in_force(states.latest, pressed_at, COMMAND_TIMEOUT):
+                    return True
+                publish_bend([0.0, 0.0], [0.0, 0.0])
+                probe.spin_for(0.05)
+                return False
+            probe.wait_until(in_force, 5.0, 'a zero in force in kinematics_node (catheter_state)')
+            start = np.array(commands.wait_for(timeout=5.0).position)
 
             def moved():
                 if commands.messages and np.max(np.abs(np.array(commands.messages[-1].position) - start)) > 1e-7:
                     return 'moved'
                 if kinematics.output().count(FEEDBACK_LOST) > losses:
                     return 'feedback lost'
+                if press_lost(states.latest, pressed_at, COMMAND_TIMEOUT):
+                    return 'press lost'
                 publish_bend([0.3, 0.0], [0.0, 0.2])
+                probe.spin_for(0.02)
                 return None
 
             if probe.wait_until(moved, 5.0, 'rack_command following a good bend_velocity') == 'moved':
                 return
-        pytest.fail('kinematics_node kept losing its joint_states for 10 s')
+        pytest.fail('kinematics_node kept losing its joint_states or the press for 10 s')
 
     def check_case(topic, fields):
         _count(f'kinematics_node/{topic}')

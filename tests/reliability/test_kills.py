@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
@@ -24,7 +24,7 @@ from tests.reliability.robot_graph import (AXIS_FULL, COMMAND_TIMEOUT, DEADMAN, 
                                            HOLD_BOUND, KINEMATICS, LX, METRES_PER_TICK, NAMES,
                                            TRIGGERS_AT_REST, WATCHDOG_TIMEOUT, ZERO_TICKS,
                                            driver_params, joystick_params, largest_step,
-                                           last_motion, start_robot)
+                                           last_motion, start_robot, wait_teleop_ready)
 from catheter_teleop.fake_pad import FakePad
 
 TICK = METRES_PER_TICK
@@ -52,17 +52,13 @@ class Operator:
         self.kinematics = self.start_kinematics()
         self.joystick = self.start_joystick()
         self.commands.wait_for(timeout=20.0, what='the first rack_command')
-        probe.wait_for_publishers('bend_velocity', timeout=20.0)
-        probe.wait_for_subscribers('bend_velocity', timeout=20.0)
-        probe.spin_for(1.0)  # joystick_node's publisher matches kinematics_node's subscription
 
     def start_kinematics(self):
         return self.graph.start('kinematics_node', params=KINEMATICS, name='kinematics_node')
 
     def start_joystick(self):
         process = self.graph.start('joystick_node', params=joystick_params(self.pad.path), name='joystick_node')
-        self.diagnostics.wait_for(lambda m: any(s.name.endswith(': pad') and s.level == DiagnosticStatus.OK
-                                                for s in m.status), timeout=20.0, what='joystick_node has the pad')
+        wait_teleop_ready(self.diagnostics)
         return process
 
     def measured(self):
@@ -90,17 +86,21 @@ class Operator:
         samples = [racks(m) for m in self.states.messages[cursor - 1:]]
         return last_motion(times, samples, killed_at, TICK / 2) - killed_at
 
-    def wait_settled(self, quiet=0.5, timeout=10.0):
-        """Until the measured racks have not changed for ``quiet`` s (bounded); the last sample."""
+    def wait_settled(self, quiet=0.5, timeout=15.0):
+        """Until the measured racks reached the last rack_command (within a tick of rounding) and
+        have not changed for ``quiet`` s (bounded); the last sample. A racks' standstill alone is
+        no proof: on a loaded machine the motion after an enable may not have begun yet."""
         cursor = len(self.states.messages)
 
         def settled():
             times, samples = self.states.arrivals[cursor:], [racks(m) for m in self.states.messages[cursor:]]
-            if not samples:
+            if not samples or self.commands.latest is None:
+                return False
+            if np.max(np.abs(samples[-1] - racks(self.commands.latest))) > TICK:
                 return False
             still = next(i for i in range(len(samples)) if np.ptp(samples[i:], axis=0).max() <= TICK / 2)
             return times[-1] - times[still] >= quiet
-        self.probe.wait_until(settled, timeout, f'the racks still for {quiet} s')
+        self.probe.wait_until(settled, timeout, f'the racks at the last rack_command, still for {quiet} s')
         return racks(self.states.latest)
 
     def assert_still(self, seconds, what):

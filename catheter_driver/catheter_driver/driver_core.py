@@ -297,9 +297,11 @@ class DriverCore:
         except BusError as error:
             return False, f'clear_fault failed: {error}'
         if self.converter is not None and self.calibrated:
-            self.converter = RackConverter(
-                self.settings.radius, self.settings.directions,
-                zeros_after_reboot(self.converter.zero_ticks, before, after))
+            zeros = zeros_after_reboot(self.converter.zero_ticks, before, after)
+            if self._zeros is not None:   # the turns lost stand for the next check of the calibration
+                lost = zeros - np.asarray(self.converter.zero_ticks, dtype=np.int64)
+                self._zeros = Zeros(self._zeros.file, tuple((np.array(self._zeros.shift) + lost).tolist()))
+            self.converter = RackConverter(self.settings.radius, self.settings.directions, zeros)
         self.state, self.fault_reason = DriverState.CONFIGURED, ''
         self.target = None
         self.status = {}
@@ -324,6 +326,7 @@ class DriverCore:
         except OSError as error:
             return False, f'cannot write {s.calibration_file}: {error}'
         self.converter = RackConverter(s.radius, s.directions, zeros)
+        self._zeros = Zeros(tuple(zeros), (0,) * len(zeros))   # no turns lost from the new zeros
         self.calibrated, self.calibration_problem = True, ''
         return True, f'zeros {zeros} written to {s.calibration_file}'
 

@@ -166,6 +166,40 @@ def test_zeros_after_a_reboot_follow_the_turns_it_reset():
         1000 - TICKS_PER_REV, 2000]
 
 
+def test_turns_a_reboot_reset_stand_when_another_servo_loses_power_or_after_a_recalibration(tmp_path):
+    """A REBOOT (clear_fault) may reset a turn count: the zeros follow it, and so do the turns the
+    next check of the calibration keeps (after another servo's power cycle); calibrate starts afresh."""
+    from catheter_driver import driver_core as core
+    from tests.driver.driver_helpers import FakeBus
+
+    bus = FakeBus(4)
+    bus.position[:] = [2048, 2048 + TICKS_PER_REV, 2048, 2048]   # servo 2 a turn up its count
+    driver = core.DriverCore(bus, core.DriverSettings(
+        names=['a', 'b', 'c', 'd'], ids=bus.ids, radius=RADIUS, directions=[1, -1, 1, -1],
+        travel=0.03, max_step=0.002, bus_config=BusConfig(), operating_mode='current_based_position',
+        calibration_file=str(tmp_path / 'calibration.yaml'), status_period=0.0), log=lambda *a: None)
+    driver.connect(0.0)
+    assert driver.calibrate()[0]
+
+    def reboot(dxl_id):   # servo 2's REBOOT resets its turn count; the shaft does not move
+        if dxl_id == 2:
+            bus.position[1] -= TICKS_PER_REV
+    bus.reboot = reboot
+    driver.state = core.DriverState.FAULT   # what clear_fault clears (any fault)
+    assert driver.clear_fault(1.0)[0]
+    assert np.allclose(driver.measurement().position, 0.0)
+    bus.power_cycled = lambda: [3]          # servo 3 lost power: the calibration is checked again
+    driver.connect(2.0)
+    assert driver.calibrated, driver.calibration_problem
+    assert np.allclose(driver.measurement().position, 0.0)
+
+    bus.power_cycled = lambda: []
+    assert driver.calibrate()[0]            # new zeros: no turn lost from them
+    driver.connect(3.0)
+    assert driver.calibrated, driver.calibration_problem
+    assert np.allclose(driver.measurement().position, 0.0)
+
+
 def test_latency_timer_warning(tmp_path):
     device = tmp_path / 'ttyUSB0'
     device.write_text('')

@@ -12,6 +12,7 @@ throttle is a token-bucket (tbf) qdisc on each end. The tests install nothing: `
 comes from Debian's nftables package, which ``.ci/run`` installs where it is missing.
 """
 
+import functools
 import itertools
 import json
 import os
@@ -43,8 +44,9 @@ def _ip(*args):
 NFT_PACKAGE = 'nftables'        # the Debian package of the nft command
 
 
+@functools.cache
 def find_nft():
-    """The path of ``nft``, or None."""
+    """The path of ``nft``, or None (looked up once: every impairment runs it)."""
     return shutil.which('nft') or next((p for p in ('/usr/sbin/nft', '/sbin/nft') if os.access(p, os.X_OK)),
                                        None)
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,7 @@ __all__ = [
     'Segment',
     'default',
     'from_dict',
+    'ideal_transmission',
     'to_dict',
 ]
 
@@ -211,6 +212,18 @@ def from_dict(values: Mapping[str, Any]) -> RobotDescription:
             act['transmission_gains'][i], act['backlash'][i], act['rack_travel'][i],
             act['rack_speed_limit'][i]))
     return RobotDescription(segments, tuple(actuators))
+
+
+def ideal_transmission(robot: RobotDescription) -> RobotDescription:
+    """The same geometry with an ideal transmission: gains 1, no carryover, no backlash.
+
+    What the racks do to the tendons of a catheter, before its tendons
+    stretch: the simulator's physical catheter is driven by this, whatever
+    transmission the kinematics were calibrated to.
+    """
+    return RobotDescription(
+        tuple(replace(s, carryover=0.0) for s in robot.segments),
+        tuple(replace(a, gain=1.0, backlash=0.0) for a in robot.actuators))
 
 
 def to_dict(robot: RobotDescription) -> dict[str, Any]:

@@ -276,3 +276,55 @@ def test_a_shaft_too_short_for_the_scene_names_the_field(robot, properties):
     data.update(access='left_iliac', insertion_limits=[-0.05, 0.2])
     with pytest.raises(ValueError, match=r'shaft\.length'):
         PhysicalCatheter(robot, dataclasses.replace(properties, shaft_length=0.1), scene_from_dict(data))
+
+
+def _pull_and_bend(catheter, rack, displacements, settle=0.6):
+    """Per displacement of one rack (the others at 0), settled: (its pull N, the tip's angle rad)."""
+    catheter.engine.reset()
+    out = []
+    for x in displacements:
+        racks = np.zeros(catheter.robot.n_actuators)
+        racks[rack] = x
+        for _ in range(int(settle / 0.01)):
+            sample = catheter.step(racks, 0.0, 0.01)
+        out.append((sample.rack_forces[rack], math.acos(np.clip(sample.tip_pose[2, 2], -1.0, 1.0))))
+    return np.array(out)
+
+
+@pytest.mark.parametrize('rack', [0, 2])
+def test_physical_tendons_bend_further_the_further_the_rack_pulls(robot, properties, rack):
+    """No snap-through: far beyond the racks that bend an ideal catheter to its limits (0.5 mm), as a
+    stretching tendon needs them, the pull and the bend keep rising with the rack. (The tendons' targets
+    were the chain's lengths in the pose the racks imply: at 3.5 mm of segment 2's rack, 270 deg of
+    bend, a joint's chord closed up and the bend fell back to straight by 7 mm.)"""
+    catheter = PhysicalCatheter(robot, properties, tendons='physical')
+    pulls, angles = _pull_and_bend(catheter, rack, np.arange(1, 9) * 1e-3).T
+    print(f'\nrack_{rack + 1} 1..8 mm: pull {np.round(pulls, 2).tolist()} N, '
+          f'tip {np.round(np.degrees(angles), 1).tolist()} deg')
+    assert np.all(np.diff(pulls) > 0.5) and np.all(np.diff(angles) > math.radians(3.0))
+
+
+def test_physical_bend_is_the_same_with_finer_links_and_closer_sites(robot, properties):
+    """Not an artefact of the chain: 5 mm links or sites 0.2 mm from the joints bend alike (within 3 deg
+    at a 60 deg tip, segment 2's rack at 4 mm)."""
+    import dataclasses
+    reference = _pull_and_bend(PhysicalCatheter(robot, properties, tendons='physical'), 2, [0.002, 0.004])
+    for catheter in (PhysicalCatheter(robot, properties, tendons='physical', link_length=0.005),
+                     PhysicalCatheter(robot, dataclasses.replace(properties, tendon_site_offset=0.0002),
+                                      tendons='physical')):
+        other = _pull_and_bend(catheter, 2, [0.002, 0.004])
+        np.testing.assert_allclose(other[:, 1], reference[:, 1], atol=math.radians(3.0))
+        np.testing.assert_allclose(other[:, 0], reference[:, 0], rtol=0.05)
+
+
+def test_a_calibrated_description_drives_the_same_physical_catheter(robot, properties):
+    """The racks move the tendons by the geometry: the kinematics' calibrated transmission (gains,
+    carryover, play) describes the physical tendons, it does not change them."""
+    import dataclasses
+    from catheter_kinematics.robot import RobotDescription
+    calibrated = RobotDescription(
+        tuple(dataclasses.replace(s, carryover=0.6 if i == 0 else 0.0) for i, s in enumerate(robot.segments)),
+        tuple(dataclasses.replace(a, gain=0.17, backlash=0.0002) for a in robot.actuators))
+    first = _pull_and_bend(PhysicalCatheter(robot, properties, tendons='physical'), 2, [0.003])
+    second = _pull_and_bend(PhysicalCatheter(calibrated, properties, tendons='physical'), 2, [0.003])
+    np.testing.assert_array_equal(first, second)

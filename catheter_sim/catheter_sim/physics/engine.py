@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from catheter_kinematics.model import quaternion_from_rotation
+from catheter_kinematics.model import CatheterModel, quaternion_from_rotation
+from catheter_kinematics.robot import ideal_transmission
 from catheter_navigation.lumen import wall_depths
 
 # MuJoCo's warnings (a NaN it reset) go to the log, not to a MUJOCO_LOG.TXT in the working directory;
@@ -55,6 +56,8 @@ class CatheterPhysics:
         self.pm = physics_model
         self.access = access          # access.AccessPath, or None: the stage on catheter_base +z
         self.kinematics = kinematics  # catheter_kinematics.model.CatheterModel of the same robot
+        # racks -> tendon lengths: the robot's geometry, its transmission ideal (see set_inputs)
+        self.transmission = CatheterModel(ideal_transmission(kinematics.robot))
         self.pretension = properties.pretension          # N
         self.max_tendon_speed = properties.max_tendon_speed  # m/s the tendon targets move at most
         self.max_tension = properties.max_tension        # N: a tendon at the servo's current limit
@@ -135,17 +138,35 @@ class CatheterPhysics:
 
         A rack pulls one tendon of its pair by its displacement and lets the
         other out as much: the tendon lengths of a continuous catheter whose
-        racks stand there. The chain of links is not continuous: its chord
-        over each joint lengthens both tendons of a pair by a second-order
-        term (with 0.4 mm sites, 30 um over a 36 deg segment), which would
-        stretch the let-out tendon and fight the pulled one. So the targets
-        are the chain's own tendon lengths in the constant-curvature pose the
-        racks imply: the same to first order, and exact for the chain.
+        racks stand there, linear in the racks however far they go. The chain
+        of links is not continuous: its chord over each joint lengthens both
+        tendons of a pair by a second-order term (with 0.4 mm sites, 30 um
+        over a 36 deg segment), which would stretch the let-out tendon and
+        fight the pulled one. So within the bend limits the targets are the
+        chain's own tendon lengths in the constant-curvature pose the racks
+        imply (the same to first order, and exact for the chain); beyond
+        them, the pose is held at the limit and the rest of each rack's
+        displacement pulls (lets out) its tendons one for one.
+
+        Not the chain's lengths in the whole pose: with stretching tendons the
+        racks go far beyond what bends the catheter to its limits (at a
+        transmission gain of 0.2, five times), and the pose they imply bends
+        each joint so far that the pulled tendon's chord (``2 (a cos(t/2) -
+        r sin(t/2))`` for sites ``a`` either side of a joint at pitch radius
+        ``r``) shrinks to nothing (at ``t = 2 atan(a / r)``, 54 deg a joint
+        with the defaults) and then grows again: the target would turn back
+        and the bend fall while the rack went on. The racks' map is the
+        robot's geometry only (no transmission gains, no carryover): those
+        describe how the physical tendons behave, which is this model's
+        business, not its input's.
         """
         racks = np.asarray(racks, dtype=float)
         if not np.array_equal(racks, self._racks):
             self._racks = racks.copy()
-            lengths = self._chain_lengths(self.kinematics.configuration_from_racks(racks))
+            t = self.transmission
+            pose = t.within_bend_limits(t.configuration_from_racks(racks))
+            beyond = racks - t.racks_from_configuration(pose)   # of each rack, beyond the pose at the limits
+            lengths = self._chain_lengths(pose) - self._sign * beyond[self._actuator]
             self._targets = lengths - self.pretension / self.pm.tendon_stiffness
         self.data.mocap_pos[self.pm.stage_mocap] = (
             (0.0, 0.0, float(insertion)) if self.access is None else self.access.stage_position(float(insertion)))

@@ -9,7 +9,9 @@ noise, driven by kinematics_node's own loop (``loop.py``), offline and in one
 process, at 100 Hz: the same code as the graph, without its timing.
 
 1. Calibration: calibrate_transmission's sweep (24 configurations, 1.2 s
-   holds) through the bend mode of the uncalibrated loop, and its fit.
+   holds) through the bend mode of the uncalibrated loop, and its fit; then
+   a second pass through the loop with the first pass's parameters, whose
+   bend limits reach the physical catheter's whole range, fitted from them.
 2. The paper's bench with the calibrated transmission: segment 2 alone and
    both segments in one plane, commanded to the bend limits: the physical
    tip's angle (paper: 35 and 72 deg).
@@ -132,21 +134,28 @@ class OfflineHandle:
 
 
 def calibrate(quick):
-    handle = OfflineHandle(to_dict(default_robot()))
-    targets = calibration.sweep_targets(handle.model, 16 if quick else SWEEP['count'],
-                                        SWEEP['extent'], SWEEP['seed'])
-    sweep = calibration.Sweep(targets, SWEEP['rate'], SWEEP['hold'])
-    handle.bend(np.zeros(handle.model.n_dof))
-    started = time.monotonic()
-    while not sweep.done:
-        rates = sweep.rates(handle.commanded, handle.time)
-        handle.bend(rates if rates is not None else np.zeros(handle.model.n_dof))
-    recorded = calibration.holds(handle.rack_times, handle.racks, handle.pose_times, handle.poses, handle.n)
-    result = calibration.calibrate(default_robot(), recorded, least_samples=10 if quick else None)
-    return result, {'holds': len(recorded.samples), 'sweep_s': handle.time, 'wall_s': time.monotonic() - started,
-                    'before': _errors(result.before), 'after': _errors(result.after),
-                    'transmission_gains': result.values['transmission_gains'],
-                    'backlash': result.values['backlash'], 'bend_carryover': result.values['bend_carryover']}
+    """calibrate_transmission's two passes: the first through the uncalibrated loop, the second through the
+    first's (its bend limits then reach the physical catheter's whole range); the second's result and both
+    passes' figures."""
+    values, passes = to_dict(default_robot()), []
+    for seed in (SWEEP['seed'], SWEEP['seed'] + 1):
+        handle = OfflineHandle(values)
+        targets = calibration.sweep_targets(handle.model, 16 if quick else SWEEP['count'], SWEEP['extent'], seed)
+        sweep = calibration.Sweep(targets, SWEEP['rate'], SWEEP['hold'])
+        handle.bend(np.zeros(handle.model.n_dof))
+        started = time.monotonic()
+        while not sweep.done:
+            rates = sweep.rates(handle.commanded, handle.time)
+            handle.bend(rates if rates is not None else np.zeros(handle.model.n_dof))
+        recorded = calibration.holds(handle.rack_times, handle.racks, handle.pose_times, handle.poses, handle.n)
+        result = calibration.calibrate(from_dict(values), recorded, least_samples=10 if quick else None,
+                                       fit_backlash=seed == SWEEP['seed'])
+        passes.append({'holds': len(recorded.samples), 'sweep_s': handle.time, 'wall_s': time.monotonic() - started,
+                       'before': _errors(result.before), 'after': _errors(result.after),
+                       'transmission_gains': result.values['transmission_gains'],
+                       'backlash': result.values['backlash'], 'bend_carryover': result.values['bend_carryover']})
+        values = result.values
+    return result, passes
 
 
 def _errors(e):
@@ -225,7 +234,8 @@ def main(argv=None):
     results = {}
     print('calibration sweep', flush=True)
     result, results['calibration'] = calibrate(args.quick)
-    print(f"  {results['calibration']}", flush=True)
+    for i, figures in enumerate(results['calibration']):
+        print(f"  pass {i + 1}: {figures}", flush=True)
     uncalibrated, calibrated = to_dict(default_robot()), result.values
     results['paper_bench_deg'] = paper_bench(calibrated)
     print(f"  paper bench (calibrated): {results['paper_bench_deg']}", flush=True)

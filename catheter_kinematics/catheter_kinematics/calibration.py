@@ -291,7 +291,7 @@ class Calibration:
 
 
 def calibrate(robot: RobotDescription, recorded: Holds, held_out=0.25, max_noise=1e-3,
-              max_angle_noise=math.radians(2.0), least_samples=None) -> Calibration:
+              max_angle_noise=math.radians(2.0), least_samples=None, fit_backlash=True) -> Calibration:
     """Fit the transmission of ``robot`` to the ``recorded`` holds; raise CalibrationRefused saying why not.
 
     Every ``1 / held_out``-th sample is kept out of the fit. Refused: fewer
@@ -300,6 +300,9 @@ def calibrate(robot: RobotDescription, recorded: Holds, held_out=0.25, max_noise
     exceeds ``max_noise`` (m) or ``max_angle_noise`` (rad); a fit that does
     not lower the held-out RMS position error below LEAST_IMPROVEMENT of the
     present parameters'.
+
+    ``fit_backlash`` False keeps the description's backlash (a second pass
+    over the whole range: see ``calibrate_transmission``).
     """
     samples, turns = recorded.samples, recorded.turns
     if not samples:
@@ -316,7 +319,7 @@ def calibrate(robot: RobotDescription, recorded: Holds, held_out=0.25, max_noise
     train = [s for i, s in enumerate(samples) if not (every and i % every == every - 1)]
     sides = np.array([s.side for s in train])
     fit_backlash = np.all([np.count_nonzero(sides == 1.0, axis=0) >= 2,
-                           np.count_nonzero(sides == -1.0, axis=0) >= 2], axis=0)
+                           np.count_nonzero(sides == -1.0, axis=0) >= 2], axis=0) & bool(fit_backlash)
     transmission = _Transmission(robot, fit_backlash)
     parameters = robot.n_actuators + int(np.count_nonzero(fit_backlash)) + robot.n_segments - 1
     least = least_samples if least_samples is not None else math.ceil(1.5 * parameters)

@@ -17,6 +17,14 @@ Either way it fits the transmission (``calibration.py``), prints the held-out ti
 and after, and writes ``--output`` (a kinematics_node parameter file to pass after
 kinematics.yaml). Exit code 2, saying why and writing nothing: no tip_pose, too few or too
 noisy holds, a fit that does not beat the present parameters.
+
+Two passes: the transmission is not linear over the whole range (near straight, within about
+0.2 mm of rack, both tendons of a pair are taut and a rack bends about 1.6 times as far per mm
+as beyond), and a sweep inside the uncalibrated limits covers only the small physical bends
+(with tendons that stretch, about a fifth of the command). So run it once, restart
+kinematics_node with its file, and run it again with ``--keep-backlash``: the second sweep,
+inside the calibrated limits, covers the whole range and refits the gains and carryover from
+the first pass's values; the play, which the first pass saw best, is kept.
 """
 
 import argparse
@@ -57,6 +65,8 @@ def parse_options(argv):
     parser.add_argument('--extent', type=float, default=0.9, help='share of the bend limits swept (0.9)')
     parser.add_argument('--rate', type=float, default=0.3, help='largest bend rate of the sweep, rad/s (0.3)')
     parser.add_argument('--seed', type=int, default=0, help='seed of the sweep (0)')
+    parser.add_argument('--keep-backlash', action='store_true',
+                        help="keep kinematics_node's backlash, fit the gains and carryover only (the second pass)")
     parser.add_argument('--held-out', type=float, default=0.25, help='share of holds kept out of the fit')
     parser.add_argument('--max-noise', type=float, default=1.0,
                         help="largest median spread of tip_pose within a hold, mm (1.0)")
@@ -98,7 +108,7 @@ def finish(robot_values, recorded, options, source):
     try:
         robot = from_dict(robot_values)
         result = calibration.calibrate(robot, recorded, held_out=options.held_out,
-                                       max_noise=options.max_noise * 1e-3)
+                                       max_noise=options.max_noise * 1e-3, fit_backlash=not options.keep_backlash)
     except (calibration.CalibrationRefused, ValueError) as exc:
         print(f'calibrate_transmission: no calibration: {exc}', file=sys.stderr, flush=True)
         return 2

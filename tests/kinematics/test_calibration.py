@@ -76,6 +76,20 @@ def test_the_fit_recovers_known_gains_play_and_carryover_within_5_percent():
     assert result.after.position_max < 0.5e-3
 
 
+def test_a_second_pass_keeps_the_play_and_refits_the_gains_from_the_first():
+    """--keep-backlash: the description's play stays as it is (even where the racks came from both
+    sides), the gains and carryover are fitted from the description's values."""
+    first = {**DEFAULTS, 'transmission_gains': [0.2] * 4, 'backlash': [1.9e-4, 1.6e-4, 2.1e-4, 2.4e-4],
+             'bend_carryover': [0.5, 0.0]}
+    recorded = calibration.holds(*sweep(seed=1), n_actuators=4)
+    result = calibration.calibrate(from_dict(first), recorded, fit_backlash=False)
+    found = result.values
+    assert found['backlash'] == first['backlash']
+    assert result.backlash_fitted == [False] * 4
+    assert found['transmission_gains'] == pytest.approx(TRUE['transmission_gains'], rel=0.05)
+    assert found['bend_carryover'][0] == pytest.approx(TRUE['bend_carryover'][0], rel=0.05)
+
+
 def test_the_parameter_file_passes_for_kinematics_node_and_names_its_figures():
     result = calibration.calibrate(default(), calibration.holds(*sweep(), n_actuators=4))
     text = calibration.parameter_file(result, source='a test')

@@ -164,9 +164,11 @@ class CatheterPhysics:
         if not np.array_equal(racks, self._racks):
             self._racks = racks.copy()
             t = self.transmission
-            pose = t.within_bend_limits(t.configuration_from_racks(racks))
-            beyond = racks - t.racks_from_configuration(pose)   # of each rack, beyond the pose at the limits
-            lengths = self._chain_lengths(pose) - self._sign * beyond[self._actuator]
+            implied = t.configuration_from_racks(racks)
+            pose = t.within_bend_limits(implied)
+            lengths = self._chain_lengths(pose)
+            if not np.array_equal(pose, implied):   # each rack's displacement beyond the pose at the limits
+                lengths -= self._sign * (racks - t.racks_from_configuration(pose))[self._actuator]
             self._targets = lengths - self.pretension / self.pm.tendon_stiffness
         self.data.mocap_pos[self.pm.stage_mocap] = (
             (0.0, 0.0, float(insertion)) if self.access is None else self.access.stage_position(float(insertion)))

@@ -153,7 +153,8 @@ def calibrate(quick):
         passes.append({'holds': len(recorded.samples), 'sweep_s': handle.time, 'wall_s': time.monotonic() - started,
                        'before': _errors(result.before), 'after': _errors(result.after),
                        'transmission_gains': result.values['transmission_gains'],
-                       'backlash': result.values['backlash'], 'bend_carryover': result.values['bend_carryover']})
+                       'backlash': result.values['backlash'], 'bend_carryover': result.values['bend_carryover'],
+                       'pretension_stretch': result.values['pretension_stretch']})
         values = result.values
     return result, passes
 

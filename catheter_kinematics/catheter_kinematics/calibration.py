@@ -6,14 +6,15 @@ averaged into one :class:`Sample`: the commanded racks, the side each rack
 last came from, the insertion and the measured tip. The fit finds the
 transmission that explains the samples through the constant-curvature model:
 
-    q = M(gains, carryover)^+ load(racks, backlash),   tip = FK(q, insertion)
+    q = M(gains, carryover)^+ tendon_loads(load(racks, backlash)),   tip = FK(q, insertion)
 
 with per-rack ``transmission_gains``, per-pair ``backlash`` (the tendons
 follow the commanded rack only once it has taken up the play: ``load`` is
 the play replayed over every reversal of the commands since the start; the
 commanded racks already hold kinematics_node's compensation, so the fit
-sees the whole play)
-and per-segment ``bend_carryover`` (see ``model.tendon_matrix``), by damped
+sees the whole play),
+per-segment ``bend_carryover`` (see ``model.tendon_matrix``) and one
+``pretension_stretch`` for every pair (see ``model.CatheterModel.tendon_loads``), by damped
 Gauss-Newton on the tip's position and heading. A share of the holds is kept
 out of the fit, and the tip error on them is what the calibration reports,
 before (the parameters it started from) and after.
@@ -174,26 +175,36 @@ class TipErrors:
 
 
 class _Transmission:
-    """The fitted parameters as one vector: log gains, backlash in mm, carryover of all but the distal segment."""
+    """The fitted parameters as one vector: log gains, backlash in mm, carryover of all but the distal
+    segment, and (if fitted) one pretension stretch in mm for every pair."""
 
-    def __init__(self, robot: RobotDescription, fit_backlash):
+    def __init__(self, robot: RobotDescription, fit_backlash, fit_pretension=True):
         self.values = to_dict(robot)
         self.n_act = robot.n_actuators
         self.n_carry = robot.n_segments - 1
         self.fit_backlash = np.asarray(fit_backlash, dtype=bool)
+        self.fit_pretension = bool(fit_pretension)
+
+    @property
+    def size(self):
+        return self.n_act + int(np.count_nonzero(self.fit_backlash)) + self.n_carry + self.fit_pretension
 
     def vector(self, values):
+        stretch = [1e3 * float(np.mean(values['pretension_stretch']))] if self.fit_pretension else []
         return np.concatenate([np.log(values['transmission_gains']),
                                1e3 * np.asarray(values['backlash'])[self.fit_backlash],
-                               values['bend_carryover'][:self.n_carry]])
+                               values['bend_carryover'][:self.n_carry], stretch])
 
     def values_of(self, x):
         backlash = np.array(self.values['backlash'], dtype=float)
         fitted = np.count_nonzero(self.fit_backlash)
         backlash[self.fit_backlash] = 1e-3 * x[self.n_act:self.n_act + fitted]
-        carry = list(x[self.n_act + fitted:]) + [0.0]
+        start = self.n_act + fitted
+        carry = list(x[start:start + self.n_carry]) + [0.0]
+        stretch = ([1e-3 * float(x[-1])] * self.n_act if self.fit_pretension
+                   else list(self.values['pretension_stretch']))
         return {**self.values, 'transmission_gains': list(np.exp(x[:self.n_act])),
-                'backlash': list(backlash), 'bend_carryover': carry}
+                'backlash': list(backlash), 'bend_carryover': carry, 'pretension_stretch': stretch}
 
 
 def _prediction(values, samples, turns):
@@ -268,12 +279,14 @@ def _fit(transmission, x, samples, turns, iterations=100):
 
 
 def _clip(transmission, x):
-    """Keep the vector inside the description's ranges: backlash >= 0, 0 <= carryover < 1."""
+    """Keep the vector inside the description's ranges: backlash >= 0, 0 <= carryover < 1, stretch >= 0."""
     x = x.copy()
     fitted = np.count_nonzero(transmission.fit_backlash)
-    n = transmission.n_act
+    n, carry = transmission.n_act, transmission.n_carry
     x[n:n + fitted] = np.maximum(x[n:n + fitted], 0.0)
-    x[n + fitted:] = np.clip(x[n + fitted:], 0.0, 0.95)
+    x[n + fitted:n + fitted + carry] = np.clip(x[n + fitted:n + fitted + carry], 0.0, 0.95)
+    if transmission.fit_pretension:
+        x[-1] = max(float(x[-1]), 0.0)
     return x
 
 
@@ -291,7 +304,8 @@ class Calibration:
 
 
 def calibrate(robot: RobotDescription, recorded: Holds, held_out=0.25, max_noise=1e-3,
-              max_angle_noise=math.radians(2.0), least_samples=None, fit_backlash=True) -> Calibration:
+              max_angle_noise=math.radians(2.0), least_samples=None, fit_backlash=True,
+              fit_pretension=True) -> Calibration:
     """Fit the transmission of ``robot`` to the ``recorded`` holds; raise CalibrationRefused saying why not.
 
     Every ``1 / held_out``-th sample is kept out of the fit. Refused: fewer
@@ -302,7 +316,9 @@ def calibrate(robot: RobotDescription, recorded: Holds, held_out=0.25, max_noise
     present parameters'.
 
     ``fit_backlash`` False keeps the description's backlash (a second pass
-    over the whole range: see ``calibrate_transmission``).
+    over the whole range: see ``calibrate_transmission``); ``fit_pretension``
+    False keeps its ``pretension_stretch`` (else one value for every pair is
+    fitted).
     """
     samples, turns = recorded.samples, recorded.turns
     if not samples:
@@ -320,8 +336,8 @@ def calibrate(robot: RobotDescription, recorded: Holds, held_out=0.25, max_noise
     sides = np.array([s.side for s in train])
     fit_backlash = np.all([np.count_nonzero(sides == 1.0, axis=0) >= 2,
                            np.count_nonzero(sides == -1.0, axis=0) >= 2], axis=0) & bool(fit_backlash)
-    transmission = _Transmission(robot, fit_backlash)
-    parameters = robot.n_actuators + int(np.count_nonzero(fit_backlash)) + robot.n_segments - 1
+    transmission = _Transmission(robot, fit_backlash, fit_pretension)
+    parameters = transmission.size
     least = least_samples if least_samples is not None else math.ceil(1.5 * parameters)
     if len(train) < least or len(test) < 4:
         raise CalibrationRefused(f'too few settled holds: {len(train)} to fit (at least {least}) and '
@@ -360,6 +376,7 @@ def parameter_file(calibration: Calibration, node='kinematics_node', source='') 
         f"    transmission_gains: {_rounded(v['transmission_gains'])}",
         f"    backlash: {_rounded(v['backlash'], 7)}   # m of rack travel",
         f"    bend_carryover: {_rounded(v['bend_carryover'])}",
+        f"    pretension_stretch: {_rounded(v['pretension_stretch'], 7)}   # m of rack travel",
     ]
     return '\n'.join(lines) + '\n'
 

@@ -16,6 +16,10 @@ configuration ``q`` (see ``model.py``):
    uniformly (same direction) to the rack boxes (travel, and how far the
    command may run ahead of the measured racks) and the rack speed limits.
 
+The rack limits are held on the tendon loads ``M q`` (``model.tendon_loads``:
+the racks themselves with no pretension stretch); the racks that hold them
+are never further from straight than the loads and never move faster.
+
 Every limit set is convex and is widened to contain the current state, so a
 state that starts outside a limit (racks measured off their travel) never
 moves further out, and moving back in is always allowed. Limit names follow
@@ -209,7 +213,7 @@ class ResolvedRateController:
         follow_lo = follow_hi = self._no_actuators
         window = self.settings.following_window
         if measured_racks is not None and window is not None:
-            measured = _finite_vector(measured_racks, len(self._travel), 'measured racks')
+            measured = self.model.tendon_loads(_finite_vector(measured_racks, len(self._travel), 'measured racks'))
             follow_lo = measured - window > lo
             follow_hi = measured + window < hi
             lo = np.maximum(lo, measured - window)
@@ -233,9 +237,10 @@ class ResolvedRateController:
         linear = self._linear_limits(bends, theta, theta_limit, racks, box)
         dq, slid_along = self._slide_along_limits(hessian, gradient, dq, linear)
         dq, bend_limits = self._onto_bend_disks(q, dq, theta_limit)
-        new_q, new_racks, box_limits = self._scaled_into_box(q, dq, racks, box, dt)
+        new_q, new_loads, box_limits = self._scaled_into_box(q, dq, racks, box, dt)
         limits = speed_limits | slid_along | bend_limits | box_limits
-        return StepResult(new_q, new_racks, tuple(sorted(limits)))
+        # the limits hold for the loads M q; the racks are never further out nor faster (tendon_loads)
+        return StepResult(new_q, self.model.racks_from_loads(new_loads), tuple(sorted(limits)))
 
     def _speed_scaled_request(self, hessian, gradient, dt):
         """The unconstrained step, scaled back uniformly to the rack speeds: (dq, gradient, limits).

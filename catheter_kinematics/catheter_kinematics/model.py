@@ -230,6 +230,13 @@ class CatheterModel:
         # the robot description), so this is the exact inverse for a square
         # map and the least-squares one for redundant actuators.
         self.tendon_matrix_inverse = np.linalg.pinv(self.tendon_matrix)
+        # the pretension band of each rack (see tendon_loads)
+        gains = robot.array('gain')
+        self._stretch = robot.array('pretension_stretch')
+        self._banded = (self._stretch > 0) & (gains < 1)
+        g = np.where(self._banded, gains, 0.0)
+        self._band = np.where(self._banded, self._stretch * (1 + g) / (1 - g), 0.0)   # m of rack
+        self._band_slope = 2.0 / (1.0 + g)
 
     # -- configuration helpers -------------------------------------------
 
@@ -366,13 +373,42 @@ class CatheterModel:
     def racks_from_configuration(self, q) -> np.ndarray:
         """Rack displacements (m, one per actuator) that hold configuration q.
 
-        Without backlash compensation (see ``control.BacklashCompensator``).
+        ``racks_from_loads(M q)``; without backlash compensation (see
+        ``control.BacklashCompensator``).
         """
-        return self.tendon_matrix @ np.asarray(q, dtype=float)
+        return self.racks_from_loads(self.tendon_matrix @ np.asarray(q, dtype=float))
 
     def configuration_from_racks(self, racks) -> np.ndarray:
-        """The configuration the rack displacements (m) imply: the linear inverse."""
-        return self.tendon_matrix_inverse @ np.asarray(racks, dtype=float)
+        """The configuration the rack displacements (m) imply: ``M^+ tendon_loads(racks)``."""
+        return self.tendon_matrix_inverse @ self.tendon_loads(racks)
+
+    def tendon_loads(self, racks) -> np.ndarray:
+        """What the tendon map ``M`` sees of each rack (m): its displacement, and near straight more.
+
+        A pair's tendons are pretensioned: while a rack is within ``w`` of
+        straight both of them pull, the pair is twice as stiff, and the rack
+        bends its segment ``2 / (1 + gain)`` times as far per mm; beyond, the
+        let-out tendon is slack and the load is the displacement plus
+        ``pretension_stretch`` ``e`` (towards it), where ``w = e (1 + g) / (1 - g)``
+        makes the two meet. The identity where ``e`` is 0 or the gain is not
+        below 1 (an inextensible tendon: no stretch to take up). Odd,
+        continuous and increasing; never smaller than the displacement.
+        """
+        x = np.asarray(racks, dtype=float)
+        if not self._banded.any():
+            return x
+        inside = np.abs(x) <= self._band
+        loads = np.where(inside, x * self._band_slope, x + np.sign(x) * self._stretch)
+        return np.where(self._banded, loads, x)
+
+    def racks_from_loads(self, loads) -> np.ndarray:
+        """The inverse of ``tendon_loads``: never further from 0 than the load, never faster."""
+        y = np.asarray(loads, dtype=float)
+        if not self._banded.any():
+            return y
+        inside = np.abs(y) <= self._band * self._band_slope
+        racks = np.where(inside, y / self._band_slope, y - np.sign(y) * self._stretch)
+        return np.where(self._banded, racks, y)
 
 
 def tendon_matrix(robot: RobotDescription) -> np.ndarray:

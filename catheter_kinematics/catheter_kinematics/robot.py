@@ -96,6 +96,12 @@ class Actuator:
         Half travel: the rack stays within +/- travel m of its zero.
     max_speed : float
         Rack speed limit in m/s.
+    pretension_stretch : float
+        m of rack travel: the stretch of the pair's tendons under their
+        pretension. Near straight both tendons are taut, and the rack bends
+        its segment ``2 / (1 + gain)`` times as far per mm as beyond, where
+        the let-out tendon is slack and the bend is ``gain`` times the rack's
+        displacement plus this much (see ``model.tendon_loads``); 0: none.
     """
 
     name: str
@@ -106,6 +112,7 @@ class Actuator:
     backlash: float
     travel: float
     max_speed: float
+    pretension_stretch: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -158,6 +165,7 @@ DEFAULTS: dict[str, Any] = {
     'actuator_directions': [1, 1, 1, 1],
     'transmission_gains': [1.0, 1.0, 1.0, 1.0],
     'backlash': [0.0, 0.0, 0.0, 0.0],
+    'pretension_stretch': 0.0,      # every actuator (a list: one per actuator)
     'rack_travel': [0.030, 0.030, 0.030, 0.030],
     'rack_speed_limit': [0.001, 0.001, 0.001, 0.001],
 }
@@ -165,7 +173,7 @@ DEFAULTS: dict[str, Any] = {
 _SEGMENT_FIELDS = ('segment_lengths', 'segment_offsets', 'pitch_radii', 'bend_limits', 'bend_carryover')
 _ACTUATOR_FIELDS = (
     'actuator_segments', 'actuator_angles', 'actuator_directions',
-    'transmission_gains', 'backlash', 'rack_travel', 'rack_speed_limit',
+    'transmission_gains', 'backlash', 'rack_travel', 'rack_speed_limit', 'pretension_stretch',
 )
 
 
@@ -210,12 +218,12 @@ def from_dict(values: Mapping[str, Any]) -> RobotDescription:
         actuators.append(Actuator(
             str(name), int(seg_number) - 1, act['actuator_angles'][i], int(direction),
             act['transmission_gains'][i], act['backlash'][i], act['rack_travel'][i],
-            act['rack_speed_limit'][i]))
+            act['rack_speed_limit'][i], act['pretension_stretch'][i]))
     return RobotDescription(segments, tuple(actuators))
 
 
 def ideal_transmission(robot: RobotDescription) -> RobotDescription:
-    """The same geometry with an ideal transmission: gains 1, no carryover, no backlash.
+    """The same geometry with an ideal transmission: gains 1, no carryover, backlash or pretension stretch.
 
     What the racks do to the tendons of a catheter, before its tendons
     stretch: the simulator's physical catheter is driven by this, whatever
@@ -223,7 +231,7 @@ def ideal_transmission(robot: RobotDescription) -> RobotDescription:
     """
     return RobotDescription(
         tuple(replace(s, carryover=0.0) for s in robot.segments),
-        tuple(replace(a, gain=1.0, backlash=0.0) for a in robot.actuators))
+        tuple(replace(a, gain=1.0, backlash=0.0, pretension_stretch=0.0) for a in robot.actuators))
 
 
 def to_dict(robot: RobotDescription) -> dict[str, Any]:
@@ -240,6 +248,7 @@ def to_dict(robot: RobotDescription) -> dict[str, Any]:
         'actuator_directions': [a.direction for a in robot.actuators],
         'transmission_gains': [a.gain for a in robot.actuators],
         'backlash': [a.backlash for a in robot.actuators],
+        'pretension_stretch': [a.pretension_stretch for a in robot.actuators],
         'rack_travel': [a.travel for a in robot.actuators],
         'rack_speed_limit': [a.max_speed for a in robot.actuators],
     }
@@ -287,6 +296,8 @@ def _validate(robot: RobotDescription) -> None:
         _check(0 <= a.backlash < a.travel,
                f'backlash[{i}]: {a.backlash} m must be in [0, rack_travel)')
         _check(a.max_speed > 0, f'rack_speed_limit[{i}]: {a.max_speed} m/s must be > 0')
+        _check(0 <= a.pretension_stretch < a.travel,
+               f'pretension_stretch[{i}]: {a.pretension_stretch} m must be in [0, rack_travel)')
     # Each segment's two bending DOF must be steerable by its own tendons: the
     # pairs ending there need two independent directions (0 and 90 deg, not 0
     # and 180).

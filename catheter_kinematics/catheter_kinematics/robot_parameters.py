@@ -29,6 +29,9 @@ ROBOT_PARAMETERS = {
     'transmission_gains': Param(_ROBOT['transmission_gains'],
                                 "Share of a rack's displacement that bends its segment (1 = ideal)."),
     'backlash': Param(_ROBOT['backlash'], 'Dead band per pair, m of rack travel (0 = none).'),
+    'pretension_stretch': Param([_ROBOT['pretension_stretch']] * len(_ROBOT['actuator_names']),
+                                "Stretch of each pair's tendons under their pretension, m of rack travel "
+                                '(0 = none): within it of straight both pull.'),
     'rack_travel': Param(_ROBOT['rack_travel'], 'Half travel per rack, m.'),
     'rack_speed_limit': Param(_ROBOT['rack_speed_limit'], 'Speed limit per rack, m/s.'),
 }

@@ -23,6 +23,7 @@ kinematics_node:
     actuator_directions: [1, 1, 1, 1]        # +1: positive rack pulls the first tendon
     transmission_gains: [1.0, 1.0, 1.0, 1.0] # calibrate: share of rack motion that bends its segment
     backlash: [0.0, 0.0, 0.0, 0.0]           # m of rack travel; calibrate per pair
+    pretension_stretch: [0.0, 0.0, 0.0, 0.0] # m of rack travel: the pairs' pretension; calibrate
     rack_travel: [0.03, 0.03, 0.03, 0.03]    # +/-30 mm: the 6 cm rack travel (paper)
     # Our choice: 1 mm/s, about 1.3 rad/s of bend at 0.78 mm pitch radius.
     rack_speed_limit: [0.001, 0.001, 0.001, 0.001]

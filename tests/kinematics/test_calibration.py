@@ -76,6 +76,17 @@ def test_the_fit_recovers_known_gains_play_and_carryover_within_5_percent():
     assert result.after.position_max < 0.5e-3
 
 
+def test_the_fit_recovers_a_known_pretension_stretch_within_5_percent():
+    """Pretensioned pairs: near straight a rack bends its segment further per mm (both tendons pull)."""
+    true = {**TRUE, 'pretension_stretch': [1.5e-4] * 4}
+    recorded = calibration.holds(*sweep(true_values=true), n_actuators=4)
+    found = calibration.calibrate(default(), recorded).values
+    print(f"\ngains {found['transmission_gains']}\npretension_stretch {found['pretension_stretch']}")
+    assert found['pretension_stretch'] == pytest.approx(true['pretension_stretch'], rel=0.05)
+    assert found['transmission_gains'] == pytest.approx(true['transmission_gains'], rel=0.05)
+    assert found['backlash'] == pytest.approx(true['backlash'], rel=0.05)
+
+
 def test_a_second_pass_keeps_the_play_and_refits_the_gains_from_the_first():
     """--keep-backlash: the description's play stays as it is (even where the racks came from both
     sides), the gains and carryover are fitted from the description's values."""
@@ -94,7 +105,7 @@ def test_the_parameter_file_passes_for_kinematics_node_and_names_its_figures():
     result = calibration.calibrate(default(), calibration.holds(*sweep(), n_actuators=4))
     text = calibration.parameter_file(result, source='a test')
     parameters = yaml.safe_load(text)['kinematics_node']['ros__parameters']
-    assert set(parameters) == {'transmission_gains', 'backlash', 'bend_carryover'}
+    assert set(parameters) == {'transmission_gains', 'backlash', 'bend_carryover', 'pretension_stretch'}
     from_dict({**DEFAULTS, **parameters})   # a valid description
     assert 'before: position max' in text and 'after:  position max' in text
 

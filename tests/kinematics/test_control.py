@@ -32,7 +32,11 @@ THREE_SEGMENTS = _controller({
     'actuator_angles': [0.0, math.pi / 2, 0.3, 2.0, 0.0, math.pi / 2],
     'actuator_directions': [1, -1, 1, 1, -1, 1], 'transmission_gains': [1.0, 0.8, 1.0, 0.6, 1.0, 1.0],
     'backlash': 0.0, 'rack_travel': 0.0004, 'rack_speed_limit': [0.001, 0.0005, 0.002, 0.001, 0.001, 0.001]})
-CONTROLLERS = [DEFAULT, SHORT_TRAVEL, THREE_SEGMENTS]
+# Calibrated to stretching, pretensioned tendons (the racks go far, bend more per mm near straight),
+# with a travel that binds.
+PRETENSIONED = _controller({'transmission_gains': [0.1, 0.11, 0.13, 0.14], 'bend_carryover': [0.6, 0.0],
+                            'backlash': 0.0002, 'pretension_stretch': 0.00014, 'rack_travel': 0.004})
+CONTROLLERS = [DEFAULT, SHORT_TRAVEL, THREE_SEGMENTS, PRETENSIONED]
 
 
 def _travel(controller):

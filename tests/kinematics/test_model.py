@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from catheter_kinematics import robot as robot_module
 from catheter_kinematics.model import CatheterModel, bend_coefficients, segment_transform
@@ -323,3 +324,33 @@ def test_rotation_from_quaternion_inverts_quaternion_from_rotation_and_a_pose_re
         pose_from_quaternion([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0])
     with pytest.raises(ValueError, match='not finite'):
         pose_from_quaternion([math.nan, 0.0, 0.0], q)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(-0.01, 0.01), min_size=4, max_size=4), st.floats(0.0, 5e-4),
+       st.lists(st.floats(0.05, 1.0), min_size=4, max_size=4))
+def test_the_pretension_band_is_odd_increasing_invertible_and_never_makes_a_rack_go_further(racks, stretch, gains):
+    from catheter_kinematics.robot import DEFAULTS, from_dict
+    model = CatheterModel(from_dict({**DEFAULTS, 'pretension_stretch': [stretch] * 4, 'transmission_gains': gains}))
+    x = np.array(racks)
+    loads = model.tendon_loads(x)
+    np.testing.assert_allclose(model.racks_from_loads(loads), x, atol=1e-15)
+    np.testing.assert_array_equal(model.tendon_loads(-x), -loads)
+    assert np.all(np.abs(loads) >= np.abs(x)) and np.all(np.sign(loads) == np.sign(x))
+    # increasing and continuous: a small step of the rack is a small step of the load, the same way
+    step = 1e-7
+    change = model.tendon_loads(x + step) - loads
+    assert np.all(change > 0) and np.all(change <= step * 2.0 / (1.0 + np.array(gains)) + 1e-12)
+    np.testing.assert_allclose(model.configuration_from_racks(model.racks_from_configuration(
+        model.configuration_from_racks(x))), model.configuration_from_racks(x), atol=1e-12)
+
+
+def test_no_pretension_stretch_or_an_ideal_gain_leaves_the_racks_as_they_are():
+    from catheter_kinematics.robot import DEFAULTS, from_dict
+    x = np.array([3e-4, -1e-4, 2e-3, 0.0])
+    for values in ({}, {'pretension_stretch': [1e-4] * 4}):   # gains 1: inextensible
+        model = CatheterModel(from_dict({**DEFAULTS, **values}))
+        assert np.array_equal(model.tendon_loads(x), x)
+    banded = CatheterModel(from_dict({**DEFAULTS, 'pretension_stretch': [1e-4] * 4, 'transmission_gains': 0.2}))
+    # within the band (w = e 1.2 / 0.8 = 0.15 mm) 2 / 1.2 of the rack; beyond, the rack plus e
+    np.testing.assert_allclose(banded.tendon_loads(x), [4e-4, -1e-4 / 0.6, 2.1e-3, 0.0])

@@ -114,8 +114,9 @@ def build_loop(model, params, stage_parameters=None, feedback=None):
     insertion stage's parameters by name (``insertion_joint``,
     ``insertion_limits``, ``insertion_max_speed``,
     ``insertion_following_window``); ``feedback``: None (open loop), or the
-    closed loop's FeedbackSettings. Raises ValueError with a message that
-    names the parameter.
+    closed loop's FeedbackSettings (without a stage it corrects across the
+    tip's axis only: ``TipFeedback``'s ``axial``). Raises ValueError with a
+    message that names the parameter.
     """
     try:
         controller = ResolvedRateController(model, ControllerSettings(
@@ -139,7 +140,7 @@ def build_loop(model, params, stage_parameters=None, feedback=None):
             raise ValueError(f'insertion stage: parameter {exc}') from None
     return ControlLoop(model, controller, 1.0 / params['rate'], params['command_timeout'],
                        params['max_tip_speed'], params['max_bend_rate'], joint, limits,
-                       TipFeedback(feedback) if feedback is not None else None)
+                       TipFeedback(feedback, axial=bool(joint)) if feedback is not None else None)
 
 
 class ControlLoop:

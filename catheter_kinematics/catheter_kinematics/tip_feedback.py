@@ -14,6 +14,11 @@ well as it was calibrated).
 The correction is bounded (``max_speed``), and the reference stays within
 ``max_error`` of the measured tip (no wind-up against a limit or a wall).
 Everything else, every limit included, is the open-loop controller's.
+Without an insertion stage (``axial`` False) the loop corrects only the
+error across the tip's axis, and the reference follows the measured tip
+along it: the bends move a tip along its own axis only by bending far
+(near straight not at all), so an axial error would be taken back by a
+lateral detour, and would stay.
 
 The loop opens (the correction stops; nothing jumps, the racks go on from
 where they are) when tip_pose is stale (``timeout``), not finite or no
@@ -64,8 +69,9 @@ class FeedbackSettings:
 class TipFeedback:
     """The reference tip, the newest measured tip, and whether the loop is closed."""
 
-    def __init__(self, settings: FeedbackSettings):
+    def __init__(self, settings: FeedbackSettings, axial: bool = True):
         self.settings = settings
+        self.axial = axial        # False (no insertion stage): the tip's own axis is not corrected
         self.position = None      # m, the newest accepted measured tip (catheter_base)
         self.smoothed = None      # m, the measured tip smoothed; None after a fault
         self.rotation = None      # its orientation
@@ -149,6 +155,10 @@ class TipFeedback:
             self.reference = self.smoothed.copy()
         self.reference = self.reference + (self.rotation @ velocity if frame_is_tip else velocity) * dt
         lead = self.reference - self.smoothed
+        if not self.axial:   # the reference follows the measured tip along the tip's axis
+            axis = self.rotation[:, 2]
+            lead = lead - (lead @ axis) * axis
+            self.reference = self.smoothed + lead
         distance = float(np.linalg.norm(lead))
         if distance > s.max_error:   # no wind-up: the reference waits for the tip
             self.reference = self.smoothed + lead * (s.max_error / distance)

@@ -58,6 +58,21 @@ def test_the_correction_pulls_the_tip_back_to_where_the_hold_began_bounded():
     assert np.linalg.norm(correction) == pytest.approx(s.max_speed)
 
 
+def test_without_a_stage_only_the_error_across_the_tips_axis_is_corrected():
+    """The bends cannot move the tip along its own axis: an axial error is not wound up."""
+    feedback = TipFeedback(FeedbackSettings(smoothing=0.0), axial=False)
+    for k in range(feedback.settings.rejoin):
+        feedback.measure((0.0, 0.0, 0.1), IDENTITY, _ns(0.025 * k))
+    now = _ns(0.025 * (feedback.settings.rejoin - 1))
+    feedback.correction(np.zeros(3), False, DT, now)
+    feedback.measure((0.001, 0.0, 0.102), IDENTITY, now + _ns(0.025))   # 1 mm along +x, 2 mm along the axis
+    correction = feedback.correction(np.zeros(3), False, DT, now + _ns(0.03))
+    s = feedback.settings
+    assert correction[0] == pytest.approx(-s.gain * (0.001 - s.deadband))
+    assert correction[1] == 0.0 and correction[2] == pytest.approx(0.0, abs=1e-15)
+    np.testing.assert_allclose(feedback.reference, [0.0, 0.0, 0.102], atol=1e-12)   # it followed along z
+
+
 def test_an_error_within_the_deadband_is_left_alone():
     feedback, now = _closed()
     feedback.correction(np.zeros(3), False, DT, now)

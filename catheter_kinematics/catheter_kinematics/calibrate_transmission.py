@@ -100,7 +100,8 @@ def report(result, out=sys.stdout):
     print(f"transmission_gains {[round(float(g), 4) for g in v['transmission_gains']]}; "
           f"backlash {[round(float(x) * 1e3, 3) for x in v['backlash']]} mm "
           f"(fitted: {['yes' if f else 'no, kept' for f in result.backlash_fitted]}); "
-          f"bend_carryover {[round(float(c), 4) for c in v['bend_carryover']]}", file=out)
+          f"bend_carryover {[round(float(c), 4) for c in v['bend_carryover']]}; "
+          f"pretension_stretch {round(float(v['pretension_stretch'][0]) * 1e3, 3)} mm", file=out)
 
 
 def finish(robot_values, recorded, options, source):

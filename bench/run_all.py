@@ -173,13 +173,16 @@ def tip_accuracy_rows(accuracy):
     """The physical catheter's tip: calibration, the paper's bench, the square and the hold."""
     if not accuracy:
         return []
-    c = accuracy['calibration']
-    rows = [('8 tip accuracy', f"calibration ({c['holds']} holds): held-out tip error max / RMS mm, before -> after",
-             f"{c['before']['position_max_mm']:.1f} / {c['before']['position_rms_mm']:.1f} -> "
-             f"{c['after']['position_max_mm']:.2f} / {c['after']['position_rms_mm']:.2f}", '', ''),
-            ('', 'fitted: gains / play mm / carryover',
-             f"{' '.join(f'{g:.3f}' for g in c['transmission_gains'])} / "
-             f"{' '.join(f'{b * 1e3:.3f}' for b in c['backlash'])} / {c['bend_carryover'][0]:.3f}", '', '')]
+    rows = []
+    for i, c in enumerate(accuracy['calibration']):   # the two passes of calibrate_transmission
+        rows += [('8 tip accuracy' if i == 0 else '',
+                  f"calibration pass {i + 1} ({c['holds']} holds): held-out tip error max / RMS mm, before -> after",
+                  f"{c['before']['position_max_mm']:.1f} / {c['before']['position_rms_mm']:.1f} -> "
+                  f"{c['after']['position_max_mm']:.2f} / {c['after']['position_rms_mm']:.2f}", '', ''),
+                 ('', 'fitted: gains / play mm / carryover / pretension stretch mm',
+                  f"{' '.join(f'{g:.3f}' for g in c['transmission_gains'])} / "
+                  f"{' '.join(f'{b * 1e3:.3f}' for b in c['backlash'])} / {c['bend_carryover'][0]:.3f} / "
+                  f"{c['pretension_stretch'][0] * 1e3:.3f}", '', '')]
     bench = accuracy['paper_bench_deg']
     for name, goal, tolerance in (('segment 2 alone', 35.0, 3.0), ('both in one plane', 72.0, 4.0)):
         rows.append(('', f'paper bench, calibrated: {name}, deg', f'{bench[name]:.1f}',

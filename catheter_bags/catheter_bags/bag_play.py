@@ -33,7 +33,8 @@ then); ``--start-paused`` holds it until the service ``~/resume``
 (std_srvs/Trigger, ``/bag_play/resume`` by default) is called, and the
 wait-for conditions hold (their timeout runs from then). While held, /clock
 is published at the start time, so that nodes with use_sim_time start up.
-After the end the node keeps its latched topics up until SIGINT, unless ``--exit-when-done`` (exit code 0).
+After the end /clock is held there for 0.1 s (END_CLOCK_HOLD), then the node keeps its latched
+topics up until SIGINT, unless ``--exit-when-done`` (exit code 0).
 """
 
 import argparse
@@ -56,6 +57,12 @@ from catheter_common.entry import run
 from catheter_common.params import ConfigurationError
 
 NS = 1_000_000_000
+
+
+# s of wall time /clock is held at the bag's end, republished every step, before the timer stops
+# (and --exit-when-done exits): a best-effort sample has no acknowledgment to wait for, and the
+# last one, published just before the process ended, was lost now and then on a busy machine
+END_CLOCK_HOLD = 0.1
 
 
 class BagPlayer(Node):
@@ -92,6 +99,7 @@ class BagPlayer(Node):
         self.paused = options.start_paused
         self.create_service(Trigger, '~/resume', self.on_resume)
         self.exit_code = None  # set at the end: run() then stops the process in order
+        self.end_held_until = None   # monotonic s: /clock is held at the end until then
         self.published = 0
         # Wall time drives playback even when this node has use_sim_time set.
         self.timer = self.create_timer(step / NS / options.rate, self.on_timer,
@@ -160,10 +168,16 @@ class BagPlayer(Node):
         self.published += len(messages)
         if clock is not None:
             self._publish_clock(clock)
-        if self.playback.done:
-            self.timer.cancel()
+        if not self.playback.done:
+            return
+        if self.end_held_until is None:
+            self.end_held_until = time.monotonic() + END_CLOCK_HOLD
             self.get_logger().info(f'done: {self.published} messages published'
                                    + (' (exiting)' if self.options.exit_when_done else ''))
+        elif time.monotonic() < self.end_held_until:
+            self._publish_clock(self.playback.end)
+        else:
+            self.timer.cancel()
             if self.options.exit_when_done:
                 self.exit_code = 0
 
@@ -238,7 +252,8 @@ def main(args=None):
     def bag_play():  # named for run()'s error line
         return BagPlayer(options)
 
-    # run() waits, at the end, until the last messages and /clock are acknowledged
+    # run() waits, at the end, until the last messages are acknowledged (/clock is best effort:
+    # the player holds it at the end instead, END_CLOCK_HOLD)
     return run(bag_play, with_domain(ros, options.domain_id))
 
 

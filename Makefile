@@ -11,13 +11,11 @@ setup:
 demo: setup
 	$(VPY) -m catheter_sim.bringup.demo $(DEMO_ARGS)
 
-# Every test, then the 15 slowest; then the tests marked `alone` (tests/reliability: their
-# checks are bounds on timing). TEST_JOBS=2 runs the first part two at a time (each test on its
-# own ROS domain): about 10 minutes instead of 20, but some timing checks do not hold under it yet.
-TEST_JOBS ?= 0
+# Every test, two at a time (each on its own ROS domain: about 10 minutes on 2 cores), then the
+# 15 slowest. TEST_JOBS=0 runs them one by one (about 20 minutes).
+TEST_JOBS ?= 2
 test: setup
-	$(VPY) -m pytest -n $(TEST_JOBS) --dist worksteal --durations=15 -m "not alone" $(PYTEST_ARGS)
-	$(VPY) -m pytest -m alone $(PYTEST_ARGS); status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ]
+	$(VPY) -m pytest -n $(TEST_JOBS) --dist worksteal --durations=15 $(PYTEST_ARGS)
 
 # The pure logic only: no process, no ROS node (about a minute).
 test-fast: setup

@@ -41,10 +41,6 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if PROCESS_FIXTURES & set(getattr(item, 'fixturenames', ())):
             item.add_marker(pytest.mark.processes)
-        # the reliability tests' checks are bounds on timing under injected faults and kills:
-        # make test runs them after the others, one by one (two at a time broke them)
-        if item.nodeid.startswith('tests/reliability/'):
-            item.add_marker(pytest.mark.alone)
         # a longer fault campaign needs a longer per-test timeout than pytest.ini's
         if 'campaign_settings' in getattr(item, 'fixturenames', ()):
             item.add_marker(pytest.mark.timeout(max(180.0, seconds + 150.0)))

@@ -15,7 +15,10 @@ run takes about a second. Steps:
    is used, and ``tools/`` carries colcon's and rosdep's ignore markers);
 5. install the ament_python packages editable and register them in the ament
    index under the venv prefix, the layout ``ros2 run`` and
-   ``ament_index_python`` look up.
+   ``ament_index_python`` look up;
+6. fetch three.js, the console's 3D library, from the npm registry (``npm
+   pack``, the pinned version; the tarball's sha512 checked against the
+   pinned integrity) into ``.venv/share/catheter_console/three``.
 
 The venv then looks like a ROS install: ``AMENT_PREFIX_PATH=.venv`` (set by
 a ``.pth`` file, so every venv program has it) finds the packages, and
@@ -43,8 +46,14 @@ INTERFACE_PACKAGES = (
     ('interfaces-tf2_msgs', ROOT / 'tools' / 'interfaces' / 'tf2_msgs'),
 )
 PYTHON_PACKAGES = ('catheter_common', 'catheter_bags', 'catheter_harness', 'catheter_kinematics', 'catheter_driver',
-                   'catheter_teleop', 'catheter_navigation', 'catheter_sim')
+                   'catheter_teleop', 'catheter_navigation', 'catheter_console', 'catheter_sim')
 STAMPS = VENV / '.catheter-setup'
+# three.js for catheter_console's page, as the npm registry serves it: version and the tarball's integrity
+# (npm's 'dist.integrity'); only these files of it are kept (the page's import map names them).
+THREE_VERSION = '0.188.0'
+THREE_INTEGRITY = 'sha512-GaivmqgAanchd5Jcw3qV2BY6HwWjkJsYDIuG7MHFNAiVFqrJJjgUtZR+wfCNNIfoWb7pFGcI5nywzfeyvCamYg=='
+THREE_FILES = ('LICENSE', 'package.json', 'build/three.module.js', 'build/three.core.js',
+               'examples/jsm/controls/OrbitControls.js')
 
 # The message wheels were built in a manylinux image under /opt/python/cpXY-cpXY.
 BUILD_MACHINE_PYTHON_INCLUDE = re.compile(r'/opt/python/cp3\d+-cp3\d+/include/python3\.\d+')
@@ -240,6 +249,37 @@ def write_environment_hook():
         "dict.fromkeys([sys.prefix] + [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]))\n")
 
 
+def install_three():
+    """three.js into the venv's share/catheter_console/three: ``npm pack`` of the pinned version, checked."""
+    import base64
+    import tarfile
+    import tempfile
+    target = VENV / 'share' / 'catheter_console' / 'three'
+    key = f'{THREE_VERSION} {THREE_INTEGRITY}'
+    if up_to_date('three', key) and all((target / f).is_file() for f in THREE_FILES):
+        return
+    if shutil.which('npm') is None:
+        raise SetupError('the console\'s page needs three.js from the npm registry, and npm is missing: '
+                         'apt-get install npm')
+    log(f'fetching three.js {THREE_VERSION} (npm pack, about 4 MB)')
+    with tempfile.TemporaryDirectory() as scratch:
+        run(['npm', 'pack', f'three@{THREE_VERSION}', '--pack-destination', scratch, '--silent',
+             '--ignore-scripts', '--no-fund', '--no-audit'], cwd=scratch)
+        tarball = Path(scratch) / f'three-{THREE_VERSION}.tgz'
+        algorithm, _, expected = THREE_INTEGRITY.partition('-')
+        actual = base64.b64encode(hashlib.new(algorithm, tarball.read_bytes()).digest()).decode()
+        if actual != expected:
+            raise SetupError(f'three-{THREE_VERSION}.tgz: {algorithm} {actual} is not the pinned {expected}')
+        shutil.rmtree(target, ignore_errors=True)
+        with tarfile.open(tarball) as archive:
+            for name in THREE_FILES:
+                member = archive.getmember(f'package/{name}')
+                out = target / name
+                out.parent.mkdir(parents=True, exist_ok=True)
+                out.write_bytes(archive.extractfile(member).read())
+    mark_done('three', key)
+
+
 def main():
     VENV.parent.mkdir(parents=True, exist_ok=True)
     lock_path = Path(str(VENV) + '.lock')
@@ -255,6 +295,7 @@ def main():
             for step, source in INTERFACE_PACKAGES:
                 build_interface_package(step, source)
             install_python_packages()
+            install_three()
         except SetupError as exc:
             print(f'[setup] error: {exc}', file=sys.stderr)
             return 1

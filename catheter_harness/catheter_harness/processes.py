@@ -19,7 +19,8 @@ import yaml
 
 from catheter_harness.waiting import wait_until
 
-PACKAGES = ('catheter_kinematics', 'catheter_driver', 'catheter_teleop', 'catheter_navigation', 'catheter_sim')
+PACKAGES = ('catheter_kinematics', 'catheter_driver', 'catheter_teleop', 'catheter_navigation', 'catheter_console',
+            'catheter_sim')
 
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h

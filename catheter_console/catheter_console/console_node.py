@@ -1,0 +1,314 @@
+"""catheter_console: the operator's console in a browser, a node of the graph.
+
+Serves a page on ``http://127.0.0.1:8080/`` (``--host``, ``--port``; a
+non-loopback host needs ``--token``) that shows, live at ``rate`` Hz over
+a websocket, the vessel map with the catheter in it (front and side
+projections as a biplane C-arm shows them, and a 3D view), the wall-force
+gauge, task progress, the teleop's and the handle's state, every node's
+diagnostics, the keyboard's key map and the navigation goal; and offers
+controls that act on a click only: ``estop``, ``enable``, ``clear_fault``,
+``home``, a ``cannulate`` goal per target and ``cancel_goal``.
+
+It subscribes (state topics with STATE_QOS, so a late console has the
+current state at once) ``catheter_state``, ``backbone``, ``tip_pose``,
+``contact_state``, ``task_progress``, ``diagnostics`` (DIAGNOSTICS_QOS)
+and the ``cannulate`` action's feedback and status topics; it calls the
+services and the action asynchronously, never blocking its executor. The
+logic is in modules without rclpy: :mod:`catheter_console.state` (messages
+to the snapshot), :mod:`catheter_console.views` (the scene, projections,
+colours), :mod:`catheter_console.controls` (what a click may ask) and
+:mod:`catheter_console.access` (token, Host and Origin checks); the web
+server is :mod:`catheter_console.server`.
+"""
+
+import argparse
+import os
+import queue
+import sys
+import uuid
+from pathlib import Path
+
+from action_msgs.msg import GoalStatusArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path as PathMessage
+from rclpy.action import ActionClient
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import SetBool, Trigger
+from unique_identifier_msgs.msg import UUID
+
+from catheter_common.diagnostics import BadInputReporter, Diagnostics
+from catheter_common.entry import run
+from catheter_common.params import ConfigurationError, Param, declare_parameters
+from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
+from catheter_console import controls
+from catheter_console.access import AccessError, check_configuration
+from catheter_console.server import ConsoleServer
+from catheter_console.state import ConsoleState
+from catheter_console.views import colours, scene_shapes, views
+from catheter_kinematics.robot_parameters import declare_robot_model
+from catheter_msgs.action import Cannulate
+from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
+from catheter_navigation.vessel_map import load_scene
+from catheter_teleop.keyboard import HELP as KEYBOARD_HELP
+
+THREE_ENV = 'CATHETER_CONSOLE_THREE'   # a three.js package folder, instead of share/catheter_console/three
+VIEW_ASPECT = 4 / 3                    # width / height of the page's projections
+
+
+def _name(value):
+    return None if value else 'must not be empty'
+
+
+PARAMETERS = {
+    'host': Param('127.0.0.1', 'Address to serve on (also --host); any but a loopback address needs a token.',
+                  check=_name),
+    'port': Param(8080, 'TCP port of the page (also --port); 0: any free port (the log says which).',
+                  min=0, max=65535),
+    'token': Param('', 'Secret every request must carry (?token=, then a cookie; also --token); '
+                   "'' on loopback only.", ),
+    'rate': Param(20.0, 'Snapshots sent to the page per second, Hz.', min=1.0, max=60.0),
+    'scene': Param('aorta', "The vessel map drawn: a bundled scene's name (aorta, rings) or a scene YAML file; "
+                   "task_node's and navigator_node's.", check=_name),
+    'force_threshold': Param(1.0, "Wall force of the gauge's line and of the colour scale's red, N "
+                             "(the navigator's default max_wall_force).", min=0.01, max=100.0),
+    'points_per_segment': Param(10, "Points per segment of the model's shape (without a physical backbone).",
+                                min=1, max=100),
+    'stale_after': Param(1.0, 'A backbone, tip_pose or contact_state older than this no longer shows, s.',
+                         min=0.05, max=60.0),
+    'estop_service': Param('estop', 'std_srvs/Trigger of the handle: the estop button.', check=_name),
+    'enable_service': Param('enable', 'std_srvs/SetBool of the handle: the enable button (true).', check=_name),
+    'clear_fault_service': Param('clear_fault', 'std_srvs/Trigger of the handle: the clear_fault button.',
+                                 check=_name),
+    'home_service': Param('home', "std_srvs/Trigger of kinematics_node: the home button.", check=_name),
+    'cannulate_action': Param('cannulate', "navigator_node's action: a target's button sends a goal.",
+                              check=_name),
+    'goal_timeout': Param(0.0, "Timeout of a cannulate goal the console sends, s (0: the navigator's default).",
+                          min=0.0, max=3600.0),
+    'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
+}
+
+# The action's feedback and status topics, as rcl_action offers them.
+FEEDBACK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+GOAL_STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def three_dir():
+    """The three.js package folder that ``make setup`` fetched (or CATHETER_CONSOLE_THREE names), or None."""
+    candidates = [os.environ.get(THREE_ENV)]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(str(Path(get_package_share_directory('catheter_console')) / 'three'))
+    except (ImportError, LookupError, ValueError):
+        pass
+    for candidate in candidates:
+        if candidate and (Path(candidate) / 'build' / 'three.module.js').is_file():
+            return Path(candidate)
+    return None
+
+
+class ConsoleNode(Node):
+    def __init__(self, cli_overrides=()):
+        super().__init__('catheter_console', parameter_overrides=list(cli_overrides))
+        self.params = p = declare_parameters(self, PARAMETERS)
+        try:
+            check_configuration(p.host, p.token)
+        except AccessError as exc:
+            raise ConfigurationError(str(exc)) from None
+        try:
+            self.scene = load_scene(p.scene)
+        except (ValueError, OSError) as exc:
+            raise ConfigurationError(f"parameter 'scene': {exc}") from None
+        model = declare_robot_model(self)
+        self.three = three_dir()
+        if self.three is None:
+            raise ConfigurationError(
+                f"three.js is not installed (share/catheter_console/three, or ${THREE_ENV}): "
+                'make setup fetches it; see catheter_console/README.md')
+        self.targets = [b.name for b in self.scene.branches if b.target]
+        self.state = ConsoleState(model, p.force_threshold, p.points_per_segment, p.stale_after)
+        self.diagnostics = Diagnostics(self)
+        self.page_input = BadInputReporter(self, 'websocket', self.diagnostics)
+        self.refusals = BadInputReporter(self, 'http', self.diagnostics)
+        self.inbox = queue.SimpleQueue()      # (kind, text) from the server's thread
+        self.seq = 0
+
+        self.create_subscription(CatheterState, 'catheter_state', self.state.on_catheter_state, STATE_QOS)
+        self.create_subscription(PathMessage, 'backbone', lambda m: self.state.on_backbone(m, self.now()),
+                                 STATE_QOS)
+        self.create_subscription(PoseStamped, 'tip_pose', lambda m: self.state.on_tip_pose(m, self.now()),
+                                 STATE_QOS)
+        self.create_subscription(ContactState, 'contact_state', lambda m: self.state.on_contacts(m, self.now()),
+                                 STATE_QOS)
+        self.create_subscription(TaskProgress, 'task_progress', self.state.on_progress, STATE_QOS)
+        self.create_subscription(DiagnosticArray, 'diagnostics', lambda m: self.state.on_diagnostics(m, self.now()),
+                                 DIAGNOSTICS_QOS)
+        action = p.cannulate_action
+        self.create_subscription(Cannulate.Impl.FeedbackMessage, f'{action}/_action/feedback',
+                                 self.state.on_goal_feedback, FEEDBACK_QOS)
+        self.create_subscription(GoalStatusArray, f'{action}/_action/status', self.state.on_goal_status,
+                                 GOAL_STATUS_QOS)
+        self.control_clients = {controls.ESTOP: self.create_client(Trigger, p.estop_service),
+                         controls.ENABLE: self.create_client(SetBool, p.enable_service),
+                         controls.CLEAR_FAULT: self.create_client(Trigger, p.clear_fault_service),
+                         controls.HOME: self.create_client(Trigger, p.home_service)}
+        self.cannulate = ActionClient(self, Cannulate, action)
+        self.goal_handle = None
+        # the server's thread wakes the executor at once: a click's e-stop waits for no timer
+        self.wake = self.create_guard_condition(self.on_inbox)
+
+        scene = {'type': 'scene', 'scene': scene_shapes(self.scene), 'targets': self.targets,
+                 'views': views(scene_shapes(self.scene)['bounds'], VIEW_ASPECT), 'aspect': VIEW_ASPECT,
+                 'keymap': KEYBOARD_HELP.strip('\n'), 'threshold': p.force_threshold, 'colours': colours(),
+                 'controls': [controls.button_id(c) for c in controls.CONTROLS if c != controls.CANNULATE]
+                 + [controls.button_id(controls.CANNULATE, t) for t in self.targets]}
+        self.server = ConsoleServer(p.host, p.port, p.token, scene, self.three,
+                                    on_message=lambda text: self._post('message', text),
+                                    on_refused=lambda reason: self._post('refused', reason))
+        try:
+            self.server.start()
+        except OSError as exc:
+            raise ConfigurationError(f"parameter 'port' = {p.port} on host {p.host!r}: {exc}") from None
+        self.create_timer(1.0 / p.rate, self.on_tick)
+        self.create_timer(p.diagnostics_period, self.publish_diagnostics)
+        # the URL as one line of its own: the demo and the tests read it from the log
+        self.get_logger().info(f'console at {self.server.url()}')
+
+    def now(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # -- the page's messages (server thread -> executor) --------------------------------
+
+    def _post(self, kind, text):
+        self.inbox.put((kind, text))
+        self.wake.trigger()
+
+    def on_inbox(self):
+        while True:
+            try:
+                kind, text = self.inbox.get_nowait()
+            except queue.Empty:
+                return
+            if kind == 'refused':
+                self.refusals.refuse(text)
+                continue
+            try:
+                control = controls.parse_control(text, self.targets)
+            except controls.ControlError as exc:
+                self.state.refused += 1
+                self.page_input.refuse(str(exc))
+                continue
+            self.act(control)
+
+    def act(self, control):
+        """One click: a service call or a goal, asynchronous; its answer shows on the page."""
+        name = control.name
+        if name == controls.CANNULATE:
+            return self.send_goal(control.target)
+        if name == controls.CANCEL_GOAL:
+            return self.cancel_goal()
+        client = self.control_clients[name]
+        if not client.service_is_ready():
+            self.answer(name, False, f'service {client.srv_name} is not available; nothing was called')
+            return
+        self.get_logger().info(f'{name}: calling {client.srv_name} (a click on the console)')
+        request = SetBool.Request(data=True) if name == controls.ENABLE else Trigger.Request()
+        client.call_async(request).add_done_callback(lambda future: self._on_service_answer(name, future))
+
+    def _on_service_answer(self, name, future):
+        try:
+            response = future.result()
+        except Exception as exc:  # noqa: BLE001 (the transport failed: report, never crash)
+            return self.answer(name, False, f'failed: {exc}')
+        self.answer(name, response.success, response.message)
+
+    def answer(self, name, ok, message):
+        self.state.on_control_answer(name, ok, message, self.now())
+        if not ok:
+            self.get_logger().warning(f'{name}: {message}')
+        self.on_tick()   # at once, not at the next tick
+
+    def send_goal(self, target):
+        if not self.cannulate.server_is_ready():
+            return self.answer(controls.CANNULATE, False, f'{target}: no {self.params.cannulate_action} '
+                               'action server (navigator_node); nothing was sent')
+        goal_uuid = UUID(uuid=list(uuid.uuid4().bytes))
+        self.state.on_goal_sent(bytes(goal_uuid.uuid).hex(), target)
+        self.get_logger().info(f'cannulate: sending a goal for {target} (a click on the console)')
+        future = self.cannulate.send_goal_async(Cannulate.Goal(target=target, timeout=self.params.goal_timeout),
+                                                goal_uuid=goal_uuid)
+        future.add_done_callback(lambda f: self._on_goal_response(target, f))
+
+    def _on_goal_response(self, target, future):
+        try:
+            handle = future.result()
+        except Exception as exc:  # noqa: BLE001
+            return self.answer(controls.CANNULATE, False, f'{target}: failed: {exc}')
+        if not handle.accepted:
+            return self.answer(controls.CANNULATE, False, f'{target}: goal rejected')
+        self.goal_handle = handle
+        self.answer(controls.CANNULATE, True, f'{target}: goal accepted')
+        handle.get_result_async().add_done_callback(lambda f: self._on_result(handle, target, f))
+
+    def _on_result(self, handle, target, future):
+        try:
+            result = future.result().result
+        except Exception as exc:  # noqa: BLE001
+            return self.answer(controls.CANNULATE, False, f'{target}: no result: {exc}')
+        self.state.on_goal_result(bytes(handle.goal_id.uuid).hex(), result.error_code, result.error_msg)
+        ok = result.error_code == Cannulate.Result.NONE
+        self.answer(controls.CANNULATE, ok, f'{target}: ' + ('reached' if ok else result.error_msg))
+
+    def cancel_goal(self):
+        handle = self.goal_handle
+        if handle is None:
+            return self.answer(controls.CANCEL_GOAL, False, 'no goal of this console to cancel')
+        handle.cancel_goal_async().add_done_callback(
+            lambda f: self.answer(controls.CANCEL_GOAL, True, 'cancel requested'))
+
+    # -- timers ----------------------------------------------------------------------
+
+    def on_tick(self):
+        self.seq += 1
+        self.server.publish(self.state.snapshot(self.now(), self.seq))
+
+    def publish_diagnostics(self):
+        self.diagnostics.publish([
+            self.diagnostics.status('server', DiagnosticStatus.OK, f'serving {self.server.url(with_token=False)}', [
+                ('clients', len(self.server.clients)), ('snapshots_sent', self.server.sent),
+                ('requests_refused', self.server.refused), ('rate', self.params.rate)]),
+            self.page_input.diagnostic_status(), self.refusals.diagnostic_status()])
+
+    def destroy_node(self):
+        self.server.stop()
+        super().destroy_node()
+
+
+def parse_cli(argv):
+    """``--host``, ``--port`` and ``--token`` before ``--ros-args``: parameter overrides; the rest to run()."""
+    ros_start = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
+    parser = argparse.ArgumentParser(prog='catheter_console', description=__doc__.splitlines()[0])
+    parser.add_argument('--host', help='address to serve on (default 127.0.0.1)')
+    parser.add_argument('--port', type=int, help='TCP port (default 8080; 0: any free port)')
+    parser.add_argument('--token', help='secret every request must carry (needed off loopback)')
+    own, rest = parser.parse_known_args(argv[1:ros_start])
+    overrides = [Parameter(name, value=value) for name, value in
+                 (('host', own.host), ('port', own.port), ('token', own.token)) if value is not None]
+    return overrides, argv[:1] + rest + argv[ros_start:]
+
+
+def main(args=None):
+    overrides, argv = parse_cli(list(sys.argv if args is None else args))
+
+    def factory():
+        return ConsoleNode(overrides)
+    factory.__name__ = 'catheter_console'
+    return run(factory, argv)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

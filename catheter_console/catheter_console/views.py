@@ -1,0 +1,125 @@
+"""The scene as the page draws it, the two C-arm projections and the force colour scale (no rclpy).
+
+A biplane C-arm shows the patient from the front (anterior-posterior: the
+catheter's x to the right, z up) and from the side (lateral: y to the
+right, z up). The page draws both with orthographic cameras whose centre
+and half height :func:`views` fixes from the scene's extent, and
+:func:`project` says where a point of ``catheter_base`` lands in a view's
+pixels: the browser tests look for the catheter's and the lumen's colours
+there.
+"""
+
+import math
+
+import numpy as np
+
+# The page's colours (also what the browser tests look for), as '#rrggbb'.
+BACKGROUND = '#0d1117'
+LUMEN = '#3b78c4'           # the vessel walls, drawn translucent
+LUMEN_OPACITY = 0.35
+CATHETER = '#3ee06a'        # the backbone (physical or model)
+TIP = '#ff4fd8'
+TARGET = '#ffb000'          # a target not reached yet
+TARGET_REACHED = '#2fbf4f'
+FORCE_LOW = (255, 230, 0)   # a contact at no force: yellow
+FORCE_HIGH = (230, 0, 0)    # at or above the threshold: red
+
+MARGIN = 0.1        # share of the extent added around the scene in the projections
+MIN_EXTENT = 0.05   # m: the smallest half height of a projection
+
+
+def _point(p):
+    return [round(float(x), 5) for x in p]
+
+
+def scene_shapes(scene):
+    """The scene's lumens and targets as plain data: cylinders (start, end, radius m) and rings.
+
+    A branch's cylinder runs from where its axis leaves the parent's axis to
+    its far end (ostium + length); its target marker sits at the ostium.
+    """
+    vessels = [{'name': v.name, 'start': _point(v.start), 'end': _point(v.end), 'radius': float(v.radius)}
+               for v in scene.vessels]
+    branches = [{'name': b.name, 'parent': b.parent, 'start': _point(b.origin),
+                 'end': _point(b.point(b.ostium + b.length)), 'radius': float(b.radius),
+                 'ostium': _point(b.point(b.ostium)), 'target': bool(b.target)} for b in scene.branches]
+    rings = [{'name': r.name, 'center': _point(r.center), 'normal': _point(r.normal),
+              'inner_radius': float(r.inner_radius), 'outer_radius': float(r.outer_radius)}
+             for r in scene.rings]
+    targets = [{'name': r['name'], 'position': r['center']} for r in rings]
+    targets += [{'name': b['name'], 'position': b['ostium']} for b in branches if b['target']]
+    return {'name': scene.name, 'description': scene.description, 'vessels': vessels,
+            'branches': branches, 'rings': rings, 'targets': targets, 'bounds': bounds(scene)}
+
+
+def bounds(scene):
+    """(min, max) corners, m, of everything the scene draws, the catheter's base included."""
+    points = [np.zeros(3)]
+    for v in scene.vessels:
+        points += [v.start - v.radius, v.start + v.radius, v.end - v.radius, v.end + v.radius]
+    for b in scene.branches:
+        end = b.point(b.ostium + b.length)
+        points += [end - b.radius, end + b.radius]
+    for r in scene.rings:
+        points += [r.center - r.outer_radius, r.center + r.outer_radius]
+    stacked = np.array(points, dtype=float)
+    return [_point(stacked.min(axis=0)), _point(stacked.max(axis=0))]
+
+
+# right and up unit vectors of each projection, and where its camera looks from
+VIEW_AXES = {
+    'front': {'right': (1.0, 0.0, 0.0), 'up': (0.0, 0.0, 1.0), 'towards': (0.0, 1.0, 0.0)},
+    'side': {'right': (0.0, 1.0, 0.0), 'up': (0.0, 0.0, 1.0), 'towards': (-1.0, 0.0, 0.0)},
+}
+
+
+def views(scene_bounds, aspect=1.0):
+    """The two projections' orthographic cameras: axes, centre (m) and half height (m).
+
+    ``aspect`` is the width / height of the page's views; both views share
+    one half height, so a length looks the same in each.
+    """
+    low, high = np.array(scene_bounds[0]), np.array(scene_bounds[1])
+    centre = (low + high) / 2
+    half = (high - low) / 2
+    out = {}
+    needed = MIN_EXTENT
+    for axes in VIEW_AXES.values():
+        right, up = np.array(axes['right']), np.array(axes['up'])
+        needed = max(needed, abs(half @ up), abs(half @ right) / aspect)
+    needed *= 1 + MARGIN
+    for name, axes in VIEW_AXES.items():
+        out[name] = {'right': list(axes['right']), 'up': list(axes['up']), 'towards': list(axes['towards']),
+                     'centre': _point(centre), 'half_height': round(float(needed), 5)}
+    return out
+
+
+def project(point, view, width, height):
+    """Pixel (x right, y down) of a ``catheter_base`` point in a view of ``width`` x ``height`` px."""
+    offset = np.asarray(point, dtype=float) - np.asarray(view['centre'], dtype=float)
+    half_height = view['half_height']
+    half_width = half_height * width / height
+    x = offset @ np.asarray(view['right']) / half_width
+    y = offset @ np.asarray(view['up']) / half_height
+    return (width / 2) * (1 + x), (height / 2) * (1 - y)
+
+
+def force_colour(force, threshold):
+    """'#rrggbb' of a contact force: yellow at 0 N to red at ``threshold`` N and above."""
+    if not math.isfinite(force) or threshold <= 0:
+        share = 1.0
+    else:
+        share = min(max(force / threshold, 0.0), 1.0)
+    rgb = [round(lo + share * (hi - lo)) for lo, hi in zip(FORCE_LOW, FORCE_HIGH)]
+    return '#' + ''.join(f'{c:02x}' for c in rgb)
+
+
+def hex_rgb(colour):
+    """(r, g, b) 0-255 of '#rrggbb'."""
+    return tuple(int(colour[i:i + 2], 16) for i in (1, 3, 5))
+
+
+def colours():
+    """The page's colours, as the scene message gives them to its script."""
+    return {'background': BACKGROUND, 'lumen': LUMEN, 'lumen_opacity': LUMEN_OPACITY, 'catheter': CATHETER,
+            'tip': TIP, 'target': TARGET, 'target_reached': TARGET_REACHED}

@@ -3,7 +3,9 @@ servo emulator), headless, in bounded time.
 
 Each run must reach every target (on the simulator: the physics backend,
 inside the lumen), and leave a readable figure and a bag that an
-independent reader (rosbags) opens with the session's messages.
+independent reader (rosbags) opens with the session's messages. The physics run
+starts the operator's console too, on a free port (two demo tests at a time
+never meet on 8080), and prints its URL; the others leave it out.
 """
 
 import subprocess
@@ -19,12 +21,14 @@ from rosbags.highlevel import AnyReader
                                              ('aorta', 'emulator')])
 def test_demo_reaches_every_target_headless(ros_domain, tmp_path, scene, hardware):
     demo = Path(sys.executable).parent / 'catheter_demo'
-    result = subprocess.run([str(demo), '--scene', scene, '--hardware', hardware,
+    console = ['--console-port', '0'] if (scene, hardware) == ('aorta', 'sim') else ['--no-console']
+    result = subprocess.run([str(demo), '--scene', scene, '--hardware', hardware, *console,
                              '--domain-id', str(ros_domain),
                              '--output-dir', str(tmp_path), '--timeout', '120'],
                             capture_output=True, text=True, timeout=170, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert 'every target reached' in result.stdout
+    assert ('console: http://127.0.0.1:' in result.stdout) == (console[0] == '--console-port'), result.stdout
 
     figure = tmp_path / 'session.png'
     assert figure.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

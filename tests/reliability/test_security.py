@@ -176,6 +176,7 @@ def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_docs_say_so(g
         'navigator_node': ([], {}, 'navigator'),
         'cannulation_session': ([], {}, 'cannulation_session'),
         'bag_record': (['-o', str(tmp_path / 'bag')], {}, 'bag_record'),
+        'catheter_console': (['--port', '0'], {}, 'catheter_console'),   # any free port: on loopback
         'bag_play': ([str(golden), '--start-paused'], {}, 'bag_play'),
         # no tip_pose comes (sim_node's kinematic backend): it waits, and drives nothing
         'calibrate_transmission': (['--timeout', '300'], {}, 'calibrate_transmission'),

@@ -65,6 +65,7 @@ function makeView(name, canvas, aspect, info) {
 
 function buildScene(message) {
   sceneInfo = message;
+  window.consoleScene = message;
   Object.assign(COLOURS, message.colours);
   const s = message.scene;
   $('scene_name').textContent = `scene ${s.name}`;

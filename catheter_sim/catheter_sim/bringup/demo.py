@@ -7,8 +7,10 @@ catheter against the scene's walls, ``--backend kinematic`` for the rack
 simulator alone; or, with ``--hardware emulator``, driver_node against
 emulated servos), kinematics_node, task_node and an input: by default
 scripted_operator, which steers into each target branch of the aortic
-scene; or you, on a gamepad or the keyboard. While it runs, one status line is refreshed in place; at the end it
-prints a summary table (with the physics: the largest wall force and deepest
+scene; or you, on a gamepad or the keyboard; and catheter_console, the
+operator's console in a browser (its URL printed at start; ``--no-console``
+leaves it out, ``--console-port`` moves it). While it runs, one status line
+is refreshed in place; at the end it prints a summary table (with the physics: the largest wall force and deepest
 penetration on the way to each target) and writes a figure (backbone
 snapshots, tip path, targets; with the physics: the lumen's outline, the
 physical backbone and the wall contacts) and the session as a rosbag2 bag,
@@ -34,6 +36,7 @@ The figure is :mod:`catheter_sim.bringup.figure`.
 import argparse
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -51,6 +54,7 @@ from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_harness.observer import PrivateNode
 from catheter_harness.processes import ProcessGroup
+from catheter_harness.waiting import wait_until
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_navigation.vessel_map import load_scene
 from catheter_sim.bringup.figure import save_figure
@@ -71,6 +75,10 @@ PHYSICS_STATUS = 'physics'   # sim_node's diagnostic status of the physics ends 
 OPERATOR_SESSION_STATUSES = ('scripted_operator: session', 'cannulation_session: session')
 GOAL_RESULT = 'result '      # the cannulate client's value per target: 'result <target>'
 REAL_TIME_FACTOR = 'real_time_factor'
+CONSOLE = 'catheter_console'
+CONSOLE_PORT = 8080
+CONSOLE_URL = re.compile(r'console at (\S+)')   # the line catheter_console logs once it serves
+CONSOLE_START_TIMEOUT = 30.0                    # s for the console to serve (a busy 2-core machine)
 
 
 def keep_sampled(samples, sample, period=SAMPLE_PERIOD):
@@ -216,7 +224,20 @@ def graph_processes(args, scene, output):
     else:  # the terminal is the keyboard node's; the status line shares it
         processes.append(Process('keyboard_node', params={'insertion_enabled': True},
                                  stdin=sys.stdin))
+    if args.console:   # the operator's page: it acts on a click only, never by itself
+        processes.append(Process(CONSOLE, args=['--port', str(args.console_port)], params={'scene': args.scene}))
     return processes
+
+
+def console_url(graph, timeout=CONSOLE_START_TIMEOUT):
+    """The URL catheter_console serves on, from its log (bounded wait; a console that died fails it)."""
+    console = next(p for p in graph.processes if p.name == CONSOLE)
+
+    def check_alive_then_sleep(seconds):
+        graph.check_alive()
+        time.sleep(seconds)
+    return wait_until(lambda: (CONSOLE_URL.search(console.output()) or [None, None])[1], timeout,
+                      f'{CONSOLE} to serve', between=check_alive_then_sleep, detail=graph.report)
 
 
 def uses_navigator(args, scene):
@@ -298,6 +319,10 @@ def parse_args(argv):
                              'Ignored with --hardware emulator')
     parser.add_argument('--timeout', type=float, default=None,
                         help='give up after this many seconds (default 150 for replay, none interactive)')
+    parser.add_argument('--no-console', dest='console', action='store_false',
+                        help="leave out catheter_console, the operator's console in the browser")
+    parser.add_argument('--console-port', type=int, default=CONSOLE_PORT,
+                        help=f'TCP port of the console on 127.0.0.1 (default {CONSOLE_PORT}; 0: any free port)')
     parser.add_argument('--domain-id', type=int, default=DEFAULT_DOMAIN,
                         help=f'ROS domain of the demo graph (default {DEFAULT_DOMAIN})')
     parser.add_argument('--output-dir', type=Path, default=None,
@@ -350,8 +375,11 @@ def run_and_observe(args, processes, output):
     interrupted = False
     try:
         start_processes(graph, processes)
+        if any(p.executable == CONSOLE for p in processes):
+            print(f'console: {console_url(graph)}  (open it in a browser)', flush=True)
         if args.input == 'keyboard':
-            print('steer with the keyboard in this terminal: see catheter_teleop/README.md')
+            print('steer with the keyboard in this terminal (the keys are on the console too): '
+                  'see catheter_teleop/README.md')
         observer = Observer(args.domain_id, graph)
         if args.hardware == 'emulator':
             enable_emulated_handle(observer)

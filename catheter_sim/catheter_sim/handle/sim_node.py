@@ -331,6 +331,7 @@ class SimNode(Node):
             response.message = 'disabled: holding, rack_command ignored'
         response.success = True
         self.get_logger().info(response.message)
+        self.publish_diagnostics()   # the new state at once (a console shows it), not at the next period
         return response
 
     def on_estop(self, request, response):
@@ -341,6 +342,7 @@ class SimNode(Node):
         response.success = True
         response.message = 'e-stop: holding where the axes are; call enable (true) to resume'
         self.get_logger().warning(response.message)
+        self.publish_diagnostics()
         return response
 
     def on_clear_fault(self, request, response):
@@ -356,6 +358,7 @@ class SimNode(Node):
         response.success = True
         response.message = f'physics reset: the catheter straight at the start (state {self.state})'
         self.get_logger().info(response.message)
+        self.publish_diagnostics()
         return response
 
     def publish_diagnostics(self):

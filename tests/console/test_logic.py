@@ -1,0 +1,307 @@
+"""catheter_console's logic without ROS: access checks, the views and projections, the colour scale,
+the snapshot built from messages, the controls a page may send, and the web server on loopback."""
+
+import json
+import math
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import Path as PathMessage
+
+from catheter_console import access, controls, views
+from catheter_console.server import ConsoleServer
+from catheter_console.state import ConsoleState, ForceGauge
+from catheter_kinematics import robot
+from catheter_kinematics.model import CatheterModel
+from catheter_msgs.msg import CatheterState, ContactPoint, ContactState, SegmentState, TaskProgress
+from catheter_navigation.vessel_map import load_scene
+
+NO_NETWORK = urllib.request.build_opener(urllib.request.ProxyHandler({}))
+
+
+# -- access ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize('host, loopback', [('127.0.0.1', True), ('127.0.0.2', True), ('::1', True),
+                                            ('localhost', True), ('0.0.0.0', False), ('192.168.1.5', False),
+                                            ('::', False), ('example.org', False)])
+def test_loopback_addresses(host, loopback):
+    assert access.is_loopback(host) == loopback
+
+
+def test_a_network_address_needs_a_token_and_the_error_names_it():
+    access.check_configuration('127.0.0.1', '')
+    access.check_configuration('0.0.0.0', 'a-long-secret')
+    with pytest.raises(access.AccessError, match="parameter 'token'"):
+        access.check_configuration('0.0.0.0', '')
+    with pytest.raises(access.AccessError, match="parameter 'token'.*8 characters"):
+        access.check_configuration('127.0.0.1', 'short')
+    with pytest.raises(access.AccessError, match="parameter 'host'"):
+        access.check_configuration('', '')
+
+
+def test_every_request_without_the_token_is_refused():
+    headers = {'Host': '127.0.0.1:8080'}
+    assert access.refusal('/', headers, '', '127.0.0.1', 8080) is None
+    assert access.refusal('/', headers, 'a-long-secret', '127.0.0.1', 8080) == 'wrong or missing token'
+    assert access.refusal('/?token=wrong-token', headers, 'a-long-secret', '127.0.0.1', 8080)
+    assert access.refusal('/?token=a-long-secret', headers, 'a-long-secret', '127.0.0.1', 8080) is None
+    cookie = {**headers, 'Cookie': f'other=1; {access.COOKIE}=a-long-secret'}
+    assert access.refusal('/console.js', cookie, 'a-long-secret', '127.0.0.1', 8080) is None
+    bearer = {**headers, 'Authorization': 'Bearer a-long-secret'}
+    assert access.refusal('/ws', bearer, 'a-long-secret', '127.0.0.1', 8080, websocket=True) is None
+
+
+def test_another_host_name_or_page_is_refused():
+    assert access.refusal('/', {'Host': 'evil.example:8080'}, '', '127.0.0.1', 8080)   # DNS rebinding
+    assert access.refusal('/', {'Host': '127.0.0.1:9999'}, '', '127.0.0.1', 8080)
+    assert access.refusal('/', {}, '', '127.0.0.1', 8080)
+    assert access.refusal('/', {'Host': 'localhost:8080'}, '', '127.0.0.1', 8080) is None
+    assert access.refusal('/', {'Host': '[::1]:8080'}, '', '::1', 8080) is None
+    page = {'Host': '127.0.0.1:8080', 'Origin': 'http://127.0.0.1:8080'}
+    assert access.refusal('/ws', page, '', '127.0.0.1', 8080, websocket=True) is None
+    other = {'Host': '127.0.0.1:8080', 'Origin': 'http://evil.example'}
+    assert 'Origin' in access.refusal('/ws', other, '', '127.0.0.1', 8080, websocket=True)
+
+
+# -- views ----------------------------------------------------------------------------
+
+def test_the_scene_shapes_and_the_projections_of_the_biplane_views():
+    scene = load_scene('aorta')
+    shapes = views.scene_shapes(scene)
+    assert {v['name'] for v in shapes['vessels']} == {v.name for v in scene.vessels}
+    assert [t['name'] for t in shapes['targets']] == scene.targets
+    camera = views.views(shapes['bounds'], aspect=4 / 3)
+    low, high = np.array(shapes['bounds'][0]), np.array(shapes['bounds'][1])
+    width, height = 400, 300
+    for name in ('front', 'side'):
+        view = camera[name]
+        x, y = views.project(view['centre'], view, width, height)
+        assert (x, y) == pytest.approx((200, 150))
+        for corner in (low, high):   # everything the scene draws is inside both views
+            x, y = views.project(corner, view, width, height)
+            assert 0 <= x <= width and 0 <= y <= height, (name, corner, x, y)
+    centre = np.array(camera['front']['centre'])
+    # front: x to the right, z up, y (depth) does not move a point; side: y to the right
+    right = views.project(centre + [0.01, 0.05, 0.0], camera['front'], width, height)
+    up = views.project(centre + [0.0, 0.0, 0.01], camera['front'], width, height)
+    assert right[0] > width / 2 and right[1] == pytest.approx(height / 2)
+    assert up[1] < height / 2 and up[0] == pytest.approx(width / 2)
+    side = views.project(centre + [0.05, 0.01, 0.0], camera['side'], width, height)
+    assert side[0] > width / 2 and side[1] == pytest.approx(height / 2)
+
+
+def test_the_force_colour_scale_runs_from_yellow_to_red_at_the_threshold():
+    assert views.force_colour(0.0, 1.0) == '#ffe600'
+    assert views.force_colour(1.0, 1.0) == '#e60000'
+    assert views.force_colour(5.0, 1.0) == '#e60000'
+    assert views.force_colour(math.nan, 1.0) == '#e60000'
+    greens = [views.hex_rgb(views.force_colour(f, 1.0))[1] for f in (0.0, 0.25, 0.5, 0.75, 1.0)]
+    assert greens == sorted(greens, reverse=True)
+
+
+# -- the snapshot ----------------------------------------------------------------------
+
+def _model():
+    return CatheterModel(robot.default())
+
+
+def _state(q=(0.2, 0.0, 0.0, 0.3), insertion=0.01, mode='bend'):
+    message = CatheterState(mode=mode, insertion_measured=insertion)
+    message.measured = [SegmentState(u=q[0], v=q[1]), SegmentState(u=q[2], v=q[3])]
+    return message
+
+
+def _diagnostic(name, level, message='', **values):
+    return DiagnosticStatus(name=name, level=bytes([level]), message=message,
+                            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+
+
+def test_the_catheter_is_the_physical_backbone_where_it_exists_else_the_model():
+    state = ConsoleState(_model(), stale_after=1.0)
+    assert state.snapshot(0.0)['catheter'] == {'points': [], 'source': None, 'tip': None, 'tip_source': None}
+    state.on_catheter_state(_state())
+    catheter = state.snapshot(0.0)['catheter']
+    assert catheter['source'] == 'model' and len(catheter['points']) == 21 and catheter['tip_source'] == 'model'
+    expected = _model().backbone_points(np.array([0.2, 0.0, 0.0, 0.3]), 10, 0.01)
+    assert np.allclose(catheter['points'], expected, atol=1e-5)
+
+    path = PathMessage()
+    path.poses = [PoseStamped() for _ in range(3)]
+    for i, pose in enumerate(path.poses):
+        pose.pose.position.z = 0.01 * i
+    path.poses[1].pose.position.x = math.nan   # a bad point is left out
+    state.on_backbone(path, now=10.0)
+    tip = PoseStamped()
+    tip.pose.position.z = 0.021
+    state.on_tip_pose(tip, now=10.0)
+    catheter = state.snapshot(10.5)['catheter']
+    assert catheter['source'] == 'backbone' and catheter['points'] == [[0, 0, 0], [0, 0, 0.02]]
+    assert catheter['tip'] == [0, 0, 0.021] and catheter['tip_source'] == 'tip_pose'
+    assert state.snapshot(11.5)['catheter']['source'] == 'model'   # stale: the physics stopped
+
+
+def test_contacts_are_coloured_by_force_and_the_gauge_keeps_the_approachs_largest():
+    state = ConsoleState(_model(), threshold=1.0)
+    contacts = ContactState(max_force=0.8, contacts=[
+        ContactPoint(position=Point(x=0.0, y=0.0, z=0.05), force=0.8, wall='aorta'),
+        ContactPoint(position=Point(x=math.inf), force=0.1, wall='aorta')])
+    state.on_contacts(contacts, now=1.0)
+    snapshot = state.snapshot(1.0)
+    assert [c['colour'] for c in snapshot['contacts']] == [views.force_colour(0.8, 1.0)]
+    state.on_contacts(ContactState(max_force=0.2), now=1.1)
+    assert state.snapshot(1.1)['force'] == {'now': 0.2, 'approach': 0.8, 'threshold': 1.0}
+    progress = TaskProgress(targets=['a', 'b'], reached=[True, False], reached_after=[3.0, 0.0],
+                            max_wall_force=[0.8, 0.0], max_penetration=[0.0, 0.0])
+    state.on_progress(progress)   # a target reached: a new approach
+    assert state.snapshot(1.2)['force']['approach'] == 0.2
+    assert state.snapshot(1.2)['progress']['reached'] == [True, False]
+    gauge = ForceGauge()
+    gauge.update(math.nan)
+    assert gauge.now == 0.0
+
+
+def test_handle_teleop_and_diagnostics_from_the_nodes_statuses():
+    state = ConsoleState(_model())
+    state.on_catheter_state(_state(mode='tip'))
+    state.on_diagnostics(DiagnosticArray(status=[
+        _diagnostic('sim_node: axes', 1, 'estop', state='estop'),
+        _diagnostic('keyboard_node: keyboard', 0, 'reading keys', moving=True, speed_scale=0.5,
+                    supervision='OPERATOR'),
+        _diagnostic('kinematics_node: controller', 2, 'at a limit')]), now=5.0)
+    snapshot = state.snapshot(5.0)
+    assert snapshot['handle'] == {'node': 'sim_node', 'state': 'estop', 'enabled': False, 'estop': True,
+                                  'fault': False, 'level': 'WARN', 'message': 'estop'}
+    assert snapshot['teleop'] == {'node': 'keyboard_node', 'deadman': True, 'mode': 'tip', 'speed_scale': 0.5,
+                                  'supervision': 'OPERATOR', 'level': 'OK', 'message': 'reading keys'}
+    assert [d['level'] for d in snapshot['diagnostics']] == ['ERROR', 'WARN', 'OK']   # worst first
+    state.on_diagnostics(DiagnosticArray(status=[
+        _diagnostic('joystick_node: pad', 0, 'pad connected', mode='bend', engaged=False, speed_scale=1.0,
+                    supervision='IDLE')]), now=6.0)
+    assert state.snapshot(6.0)['teleop']['deadman'] is False
+    assert state.snapshot(6.0)['teleop']['mode'] == 'bend'
+    assert state.snapshot(20.0)['handle'] is None   # the handle went quiet
+    json.dumps(state.snapshot(6.0))   # JSON-ready
+
+
+def test_a_navigation_goal_with_its_status_feedback_and_result():
+    from action_msgs.msg import GoalInfo, GoalStatus, GoalStatusArray
+    from catheter_msgs.action import Cannulate
+    state = ConsoleState(_model())
+    uuid = bytes(range(16))
+    state.on_goal_sent(uuid.hex(), 'left_renal')
+    info = GoalInfo()
+    info.goal_id.uuid = list(uuid)
+    state.on_goal_status(GoalStatusArray(status_list=[GoalStatus(goal_info=info, status=GoalStatus.STATUS_EXECUTING)]))
+    feedback = Cannulate.Impl.FeedbackMessage()
+    feedback.goal_id.uuid = list(uuid)
+    feedback.feedback.phase = 'approach'
+    feedback.feedback.distance_to_ostium = 0.012
+    feedback.feedback.heading_error = math.nan
+    state.on_goal_feedback(feedback)
+    navigation = state.snapshot(0.0)['navigation']
+    assert navigation['target'] == 'left_renal' and navigation['status'] == 'executing'
+    assert navigation['feedback']['phase'] == 'approach' and navigation['feedback']['heading_error'] is None
+    state.on_goal_result(uuid.hex(), 0, '')
+    assert state.snapshot(0.0)['navigation']['result'] == {'error_code': 0, 'error_msg': ''}
+
+
+# -- controls ----------------------------------------------------------------------------
+
+def test_a_click_is_one_known_control_and_anything_else_is_refused():
+    targets = ['left_renal']
+    assert controls.parse_control('{"control": "estop"}', targets) == controls.Control('estop')
+    assert controls.parse_control('{"control": "cannulate", "target": "left_renal"}', targets) \
+        == controls.Control('cannulate', 'left_renal')
+    for bad, reason in [('not json', 'not JSON'), ('[1]', 'object'), ('{"control": "fire"}', 'unknown control'),
+                        ('{"control": "cannulate", "target": "heart"}', 'unknown target'),
+                        ('{"control": "estop", "target": "left_renal"}', 'no target'),
+                        ('{"control": "home", "speed": 9}', 'unknown fields'), ('x' * 1000, 'at most'),
+                        (b'{"control": "estop"}', 'binary')]:
+        with pytest.raises(controls.ControlError, match=reason):
+            controls.parse_control(bad, targets)
+    assert controls.button_id('cannulate', 'left_renal') == 'cannulate_left_renal'
+    assert controls.button_id('estop') == 'estop'
+
+
+def test_the_throttle_lets_one_event_through_per_period():
+    throttle = controls.Throttle(1.0)
+    assert [throttle.allow(t) for t in (0.0, 0.5, 1.0, 1.2, 2.5)] == [True, False, True, False, True]
+    assert throttle.held == 2
+
+
+# -- the web server ------------------------------------------------------------------------
+
+@pytest.fixture
+def server(tmp_path):
+    three = tmp_path / 'three'
+    (three / 'build').mkdir(parents=True)
+    (three / 'build' / 'three.module.js').write_text('export const x = 1;\n')
+    received = []
+    server = ConsoleServer('127.0.0.1', 0, 'a-long-secret', {'type': 'scene'}, three, received.append)
+    server.start()
+    server.received = received
+    yield server
+    server.stop()
+
+
+def _get(url, headers=None):
+    request = urllib.request.Request(url, headers=headers or {})
+    try:
+        with NO_NETWORK.open(request, timeout=10) as answer:
+            return answer.status, answer.read(), answer.headers
+    except urllib.error.HTTPError as error:
+        return error.code, error.read(), error.headers
+
+
+def test_the_server_serves_the_page_with_the_token_and_refuses_without(server):
+    base = f'http://127.0.0.1:{server.port}'
+    status, body, headers = _get(f'{base}/?token=a-long-secret')
+    assert status == 200 and b'id="estop"' in body
+    cookie = headers['Set-Cookie'].split(';')[0]
+    assert _get(f'{base}/three/build/three.module.js', {'Cookie': cookie})[0] == 200
+    assert _get(f'{base}/console.js', {'Cookie': cookie})[2]['Content-Type'].startswith('text/javascript')
+    assert _get(f'{base}/')[0] == 403
+    assert _get(f'{base}/?token=wrong-token-x')[0] == 403
+    assert _get(f'{base}/../../etc/passwd', {'Cookie': cookie})[0] == 404
+    assert _get(f'{base}/three/build/three.core.js', {'Cookie': cookie})[0] == 404   # not installed here
+    assert server.refused == 2
+
+
+def test_the_websocket_sends_the_scene_then_snapshots_and_hands_on_what_a_client_sends(server):
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+    with pytest.raises(InvalidStatus, match='403'):
+        connect(f'ws://127.0.0.1:{server.port}/ws', proxy=None, open_timeout=10)
+    with pytest.raises(InvalidStatus, match='403'):
+        connect(f'ws://127.0.0.1:{server.port}/ws?token=a-long-secret', proxy=None, open_timeout=10,
+                origin='http://evil.example')
+    with connect(f'ws://127.0.0.1:{server.port}/ws?token=a-long-secret', proxy=None, open_timeout=10) as client:
+        assert json.loads(client.recv(timeout=10)) == {'type': 'scene'}
+        from catheter_harness.waiting import wait_until
+        wait_until(lambda: server.clients, 10, 'the client to be registered')
+        server.publish({'type': 'state', 'seq': 1})
+        assert json.loads(client.recv(timeout=10)) == {'type': 'state', 'seq': 1}
+        client.send('{"control": "estop"}')
+        client.send('garbage')
+        wait_until(lambda: len(server.received) == 2, 10, 'two messages handed on')
+    assert server.received == ['{"control": "estop"}', 'garbage']
+
+
+def test_a_taken_port_fails_at_start(server, tmp_path):
+    other = ConsoleServer('127.0.0.1', server.port, '', {}, None, lambda text: None)
+    with pytest.raises(OSError):
+        other.start()
+
+
+def test_the_page_has_every_controls_stable_id():
+    from catheter_console.server import WEB
+    page = (WEB / 'index.html').read_text()
+    for control in controls.CONTROLS:
+        if control != controls.CANNULATE:
+            assert f'id="{control}"' in page
+    script = (WEB / 'console.js').read_text()
+    assert 'button.id = `cannulate_${name}`' in script

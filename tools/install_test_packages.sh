@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # The Debian packages the tests need beyond `make setup`'s, installed where missing (as root):
-# nftables (the lossy-link tests impair a link between two network namespaces with nft).
+# nftables (the lossy-link tests impair a link between two network namespaces with nft) and
+# chromium (the console's browser tests: headless, WebGL on SwiftShader, driven over DevTools).
 # CI runs this before `make test`; on a workstation, run it once with sudo, or the tests
 # that need a package skip, saying which.
 set -euo pipefail
 missing=()
 command -v nft >/dev/null || [ -x /usr/sbin/nft ] || missing+=(nftables)
+[ -x /usr/bin/chromium ] || missing+=(chromium)
 [ ${#missing[@]} -eq 0 ] && exit 0
 if [ "$(id -u)" -ne 0 ]; then
     echo "install_test_packages: not root; the tests that need ${missing[*]} will skip (sudo $0)" >&2

@@ -66,7 +66,8 @@ class Browser:
                               between=self._check_alive, detail=self.output)
             page = wait_until(lambda: self._page_target(port), START_TIMEOUT, 'chromium\'s first page',
                               between=self._check_alive, detail=self.output)
-            self.socket = connect(page, max_size=None, open_timeout=START_TIMEOUT, proxy=None)
+            self._connection = connect(page, max_size=None, open_timeout=START_TIMEOUT, proxy=None)
+            self.socket = self._connection.__enter__()
             self.call('Page.enable')
             self.call('Runtime.enable')
             self.call('Network.enable')
@@ -107,9 +108,10 @@ class Browser:
         return pages[0]['webSocketDebuggerUrl'] if pages else None
 
     def close(self):
-        socket = getattr(self, 'socket', None)
-        if socket is not None:
-            socket.close()
+        connection = getattr(self, '_connection', None)
+        if connection is not None:
+            connection.__exit__(None, None, None)
+            self._connection = None
         if self.popen.poll() is None:
             try:
                 os.killpg(self.popen.pid, signal.SIGTERM)

@@ -5,7 +5,8 @@ catheter_teleop and catheter_bags stand on catheter_common and catheter_msgs
 only; catheter_harness (processes and a private node) on no other package;
 catheter_kinematics is the model, the controller and its node;
 catheter_navigation (vessel maps, the cannulate action) stands on the model,
-never on the simulator; catheter_sim stands on top. No cycle between packages, and every package.xml names the
+never on the simulator; catheter_console (the operator's page) stands on
+navigation and teleop, never on the simulator; catheter_sim stands on top. No cycle between packages, and every package.xml names the
 catheter packages its code imports.
 """
 
@@ -76,6 +77,15 @@ def test_navigation_stands_on_the_model_not_on_the_simulator():
     assert 'catheter_sim' not in declared_dependencies('catheter_navigation')
 
 
+def test_the_console_stands_on_navigation_and_teleop_not_on_the_simulator():
+    # the operator's: for a real handle as much as for the simulator
+    assert catheter_imports('catheter_console') <= {'catheter_common', 'catheter_msgs', 'catheter_kinematics',
+                                                    'catheter_navigation', 'catheter_teleop'}
+    assert 'catheter_sim' not in declared_dependencies('catheter_console')
+    for package in PYTHON_PACKAGES:   # nothing imports the console: it is a page, not a library
+        assert package == 'catheter_console' or 'catheter_console' not in catheter_imports(package), package
+
+
 def test_common_imports_no_model_and_no_other_catheter_package():
     for path, names in package_imports('catheter_common').items():
         others = {n for n in names if n.startswith('catheter_') and n != 'catheter_common'}
@@ -124,7 +134,8 @@ def test_pure_modules_import_no_rclpy():
         'catheter_sim': ['handle/rack_dynamics.py', 'scenes/tasks.py', 'scripted/scripted_operator.py',
                          'scripted/guided_entry.py', 'evaluation/offline.py'],
         'catheter_bags': ['playback.py', 'recovery.py'],
-        'catheter_harness': ['processes.py', 'domains.py', 'waiting.py'],
+        'catheter_harness': ['processes.py', 'domains.py', 'waiting.py', 'browser.py'],
+        'catheter_console': ['access.py', 'views.py', 'state.py', 'controls.py', 'server.py'],
     }
     for package, files in pure.items():
         for name in files:

@@ -1,0 +1,233 @@
+"""The console in a real browser: headless Chromium beside a running graph.
+
+One graph for the module (sim_node's kinematic backend, kinematics_node
+and catheter_console on a free port with a token; the test's probe stands
+in for task_node), one browser: the page draws the catheter and the lumen
+(pixels of their colours where they project), a state change shows within
+1 s, the ``estop`` button e-stops sim_node, the page acts on a click only,
+a wrong token is refused. One more graph, on the physics backend, for the
+physical backbone. No display: Chromium renders WebGL on SwiftShader.
+Needs Debian's chromium (tools/install_test_packages.sh installs it).
+"""
+
+import io
+import json
+import re
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from PIL import Image
+from std_srvs.srv import SetBool, Trigger
+
+from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
+from catheter_console.views import CATHETER, LUMEN, BACKGROUND, hex_rgb, project
+from catheter_harness.browser import Browser, chromium_path
+from catheter_harness.waiting import wait_until
+from catheter_msgs.msg import TaskProgress
+from tests.harness import DomainAllocator, Graph, Probe
+
+pytestmark = [pytest.mark.processes,
+              pytest.mark.skipif(chromium_path() is None,
+                                 reason='no chromium: apt-get install chromium (tools/install_test_packages.sh)')]
+
+TOKEN = 'console-test-token'
+URL = re.compile(r'console at (\S+)')
+SHOW_WITHIN = 1.0   # s: the console's bound from a state change to the page
+
+
+def console_url(graph, process):
+    return wait_until(lambda: (URL.search(process.output()) or [None, None])[1], 60.0, 'catheter_console to serve',
+                      between=lambda s: (graph.check_alive(), time.sleep(s)), detail=graph.report)
+
+
+class Setup:
+    """A graph in a domain of its own, its probe, the console's URL and a browser."""
+
+    def __init__(self, tmp, handle_params):
+        self.domain, self.lock = DomainAllocator().acquire()
+        self.graph = Graph(self.domain, tmp)
+        self.probe = self.browser = None
+        try:
+            self.graph.start('sim_node', params=handle_params)
+            self.graph.start('kinematics_node')
+            self.console = self.graph.start('catheter_console', args=['--port', '0', '--token', TOKEN],
+                                            params={'scene': 'aorta'})
+            self.url = console_url(self.graph, self.console)
+            self.probe = Probe(self.domain, self.graph)
+            self.diagnostics = self.probe.collect('diagnostics', DiagnosticArray, DIAGNOSTICS_QOS)
+            self.browser = Browser()
+        except BaseException:
+            self.close()
+            raise
+
+    def open_console(self):
+        assert self.browser.open(self.url) == 200
+        self.browser.wait_for('window.consoleScene && Number(document.body.dataset.rendered) > 1', 30,
+                              'the page to draw its scene')
+
+    def handle_state(self, timeout=10.0):
+        """sim_node's own word on its state, from its diagnostics."""
+        def state():
+            for message in reversed(self.diagnostics.messages):
+                for status in message.status:
+                    if status.name == 'sim_node: axes':
+                        return {v.key: v.value for v in status.values}.get('state')
+            return None
+        return state()
+
+    def close(self):
+        if self.browser is not None:
+            self.browser.close()
+        if self.probe is not None:
+            self.probe.close()
+        self.graph.close()
+        self.lock.close()
+
+
+@pytest.fixture(scope='module')
+def setup(tmp_path_factory):
+    setup = Setup(tmp_path_factory.mktemp('console_graph'), {'backend': 'kinematic'})
+    yield setup
+    setup.close()
+
+
+def near(image, x, y, colour, radius=3, tolerance=40):
+    """Whether a pixel within ``radius`` px of (x, y) is within ``tolerance`` of ``colour`` (RGB)."""
+    pixels = np.asarray(image.convert('RGB'), dtype=int)
+    x0, x1 = max(0, int(x) - radius), min(pixels.shape[1], int(x) + radius + 1)
+    y0, y1 = max(0, int(y) - radius), min(pixels.shape[0], int(y) + radius + 1)
+    patch = pixels[y0:y1, x0:x1].reshape(-1, 3)
+    return patch.size > 0 and bool(np.any(np.abs(patch - np.array(colour)).max(axis=1) <= tolerance))
+
+
+def lumen_like(image, x, y, radius=2):
+    """A translucent lumen over the background: bluish, brighter than the background."""
+    pixels = np.asarray(image.convert('RGB'), dtype=int)
+    patch = pixels[max(0, int(y) - radius):int(y) + radius + 1, max(0, int(x) - radius):int(x) + radius + 1]
+    patch = patch.reshape(-1, 3)
+    background = hex_rgb(BACKGROUND)
+    return bool(np.any((patch[:, 2] - patch[:, 0] >= 35) & (patch[:, 2] >= background[2] + 35)))
+
+
+def check_drawn(browser, view_name):
+    """The catheter's points and a branch's axis, projected into a view, are of their colours there."""
+    scene = browser.evaluate('window.consoleScene')
+    catheter = browser.evaluate('window.consoleState.catheter')
+    image = Image.open(io.BytesIO(browser.screenshot(f'view_{view_name}')))
+    width, height = browser.rect(f'view_{view_name}')[2:]
+    assert image.size == (round(width), round(height))
+    view = scene['views'][view_name]
+    points = catheter['points'][:-1]   # the tip's sphere covers the last one
+    hits = [near(image, *project(p, view, width, height), hex_rgb(CATHETER)) for p in points]
+    assert sum(hits) >= 0.8 * len(points), (view_name, hits)
+    branch = scene['scene']['branches'][0]
+    start, end = np.array(branch['start']), np.array(branch['end'])
+    assert lumen_like(image, *project(start + 0.8 * (end - start), view, width, height)), (view_name, branch)
+    assert hex_rgb(LUMEN) != hex_rgb(CATHETER)
+    return image
+
+
+def test_a_wrong_token_is_refused(setup):
+    base = setup.url.split('?')[0]
+    assert setup.browser.open(base + '?token=not-the-token') == 403
+    assert 'refused' in setup.browser.evaluate('document.body.innerText')
+    assert setup.browser.open(base) == 403
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+    with pytest.raises(InvalidStatus, match='403'):
+        connect(base.replace('http', 'ws') + 'ws?token=not-the-token', proxy=None, open_timeout=10)
+
+
+def test_the_page_draws_the_catheter_and_the_lumen_in_both_projections(setup):
+    setup.open_console()
+    setup.browser.wait_for("document.body.dataset.catheter === 'model'", 20, "the model's shape")
+    for view in ('front', 'side'):
+        check_drawn(setup.browser, view)
+    three_d = np.asarray(Image.open(io.BytesIO(setup.browser.screenshot('view_3d'))).convert('RGB'))
+    assert len(np.unique(three_d.reshape(-1, 3), axis=0)) > 3   # the 3D view draws too
+    assert setup.browser.evaluate("document.getElementById('keymap').textContent").count('e-stop') == 1
+
+
+def test_the_page_acts_on_a_click_only_and_its_estop_stops_sim_node(setup):
+    setup.open_console()
+    setup.probe.call(SetBool, 'enable', SetBool.Request(data=True))
+    setup.probe.wait_until(lambda: setup.handle_state() == 'enabled', 10, 'sim_node enabled')
+    setup.probe.spin_for(1.0)   # the page is live a while: it calls nothing by itself
+    assert 'a click on the console' not in setup.console.output()
+    assert setup.handle_state() == 'enabled'
+
+    setup.browser.click('estop')
+    setup.probe.wait_until(lambda: setup.handle_state() == 'estop', 10, "sim_node's state: estop")
+    setup.browser.wait_for("document.getElementById('handle').dataset.state === 'estop'", 5)
+    assert 'estop: e-stop' in setup.browser.evaluate("document.getElementById('control_result').textContent")
+
+    setup.browser.click('enable')
+    setup.probe.wait_until(lambda: setup.handle_state() == 'enabled', 10, "sim_node's state: enabled")
+    setup.browser.click('cannulate_left_renal')   # no navigator_node in this graph: the page says so
+    setup.browser.wait_for("document.getElementById('control_result').textContent.includes('no cannulate')", 5)
+
+
+def test_a_state_change_shows_within_a_second(setup):
+    setup.open_console()
+    browser = setup.browser
+    setup.probe.call(SetBool, 'enable', SetBool.Request(data=True))
+    browser.wait_for("document.getElementById('handle').dataset.state === 'enabled'", 10)
+    setup.probe.call(Trigger, 'estop')   # as the keyboard's space bar does
+    start = time.monotonic()
+    browser.wait_for("document.getElementById('handle').dataset.state === 'estop'", 5)
+    estop_shown = time.monotonic() - start
+
+    publisher = setup.probe.node.create_publisher(TaskProgress, 'task_progress', STATE_QOS)
+    targets = browser.evaluate('window.consoleScene.scene.targets.map(t => t.name)')
+    progress = TaskProgress(scene='aorta', targets=targets, reached=[False] * len(targets),
+                            reached_after=[0.0] * len(targets), max_wall_force=[0.0] * len(targets),
+                            max_penetration=[0.0] * len(targets))
+    publisher.publish(progress)
+    browser.wait_for(f"document.getElementById('target_{targets[0]}').dataset.reached === 'false'", 10)
+    progress.reached = [True] + [False] * (len(targets) - 1)
+    progress.reached_after = [12.5] + [0.0] * (len(targets) - 1)
+    publisher.publish(progress)
+    start = time.monotonic()
+    browser.wait_for(f"document.getElementById('target_{targets[0]}').dataset.reached === 'true'", 5)
+    reached_shown = time.monotonic() - start
+    print(f'e-stop shown after {estop_shown:.3f} s, a target reached after {reached_shown:.3f} s')
+    assert estop_shown < SHOW_WITHIN and reached_shown < SHOW_WITHIN
+    setup.probe.call(SetBool, 'enable', SetBool.Request(data=True))
+
+
+def test_bad_messages_from_a_page_move_nothing_and_are_reported(setup):
+    from websockets.sync.client import connect
+    base = setup.url.split('?')[0].replace('http', 'ws')
+    setup.probe.call(SetBool, 'enable', SetBool.Request(data=True))
+    with connect(f'{base}ws?token={TOKEN}', proxy=None, open_timeout=10) as client:
+        assert json.loads(client.recv(timeout=10))['type'] == 'scene'
+        for bad in ['not json', '{"control": "launch"}', '{"control": "cannulate", "target": "heart"}', '[]']:
+            client.send(bad)
+
+    def refused():
+        for message in setup.diagnostics.messages:
+            for status in message.status:
+                if status.name == 'catheter_console: input websocket' and status.level == b'\x01':
+                    return status
+        return None
+    status = setup.probe.wait_until(refused, 10, "the console's WARN on the page's bad input")
+    assert 'refused' in status.message
+    setup.probe.spin_for(0.5)
+    setup.graph.check_alive()
+    assert setup.handle_state() == 'enabled'
+
+
+def test_the_physical_backbone_on_the_physics_backend(tmp_path):
+    setup = Setup(tmp_path, {'backend': 'mujoco', 'scene': 'aorta'})
+    try:
+        setup.open_console()
+        setup.browser.wait_for("document.body.dataset.catheter === 'backbone'", 60, 'the physical backbone')
+        assert setup.browser.evaluate('window.consoleState.catheter.tip_source') == 'tip_pose'
+        for view in ('front', 'side'):
+            check_drawn(setup.browser, view)
+        force = setup.browser.evaluate('window.consoleState.force')
+        assert force['threshold'] == 1.0 and force['now'] >= 0.0
+    finally:
+        setup.close()

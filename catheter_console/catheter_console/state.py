@@ -245,6 +245,17 @@ class ConsoleState:
             tip, tip_source = None, None
         return {'points': points, 'source': source, 'tip': tip, 'tip_source': tip_source}
 
+    def navigation(self, now, max_age=5.0):
+        """The goal in view; another client's target is named by navigator_node's ``goal`` diagnostic."""
+        if self.goal is None:
+            return None
+        goal = dict(self.goal)
+        if goal['target'] is None:
+            status = self._status((NAVIGATOR_STATUS,), now, max_age)
+            if status is not None:
+                goal['target'] = status['values'].get('target')
+        return goal
+
     def progress_json(self):
         p = self.progress
         if p is None:
@@ -277,7 +288,7 @@ class ConsoleState:
             'progress': self.progress_json(),
             'teleop': self.teleop(now),
             'handle': self.handle(now),
-            'navigation': self.goal,
+            'navigation': self.navigation(now),
             'diagnostics': [{k: s[k] for k in ('name', 'level', 'message')} for s in diagnostics],
             'last_control': self.last_control,
             'refused': self.refused,

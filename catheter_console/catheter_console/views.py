@@ -24,7 +24,7 @@ TARGET_REACHED = '#2fbf4f'
 FORCE_LOW = (255, 230, 0)   # a contact at no force: yellow
 FORCE_HIGH = (230, 0, 0)    # at or above the threshold: red
 
-MARGIN = 0.1        # share of the extent added around the scene in the projections
+MARGIN = 0.15       # share of the extent added around the scene in the projections
 MIN_EXTENT = 0.05   # m: the smallest half height of a projection
 
 

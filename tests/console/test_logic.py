@@ -205,6 +205,15 @@ def test_a_navigation_goal_with_its_status_feedback_and_result():
     navigation = state.snapshot(0.0)['navigation']
     assert navigation['target'] == 'left_renal' and navigation['status'] == 'executing'
     assert navigation['feedback']['phase'] == 'approach' and navigation['feedback']['heading_error'] is None
+    other = GoalInfo()
+    other.goal_id.uuid = list(bytes(16))
+    other.stamp.sec = 5   # a newer goal, another client's: navigator_node's diagnostic names its target
+    state.on_diagnostics(DiagnosticArray(status=[_diagnostic('navigator: goal', 0, 'x', target='right_renal')]),
+                         now=0.0)
+    state.on_goal_status(GoalStatusArray(status_list=[GoalStatus(goal_info=info, status=GoalStatus.STATUS_EXECUTING),
+                                                      GoalStatus(goal_info=other, status=GoalStatus.STATUS_EXECUTING)]))
+    assert state.snapshot(0.0)['navigation']['target'] == 'right_renal'
+    state.on_goal_status(GoalStatusArray(status_list=[GoalStatus(goal_info=info, status=GoalStatus.STATUS_EXECUTING)]))
     state.on_goal_result(uuid.hex(), 0, '')
     assert state.snapshot(0.0)['navigation']['result'] == {'error_code': 0, 'error_msg': ''}
 

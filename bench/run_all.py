@@ -23,7 +23,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 SCRIPTS = ('bench_model.py', 'bench_bus.py', 'bench_graph.py', 'bench_faults.py', 'bench_physics.py',
-           'bench_tip_accuracy.py')
+           'bench_tip_accuracy.py', 'bench_console.py')
 
 
 def machine():
@@ -166,6 +166,29 @@ def table_rows(results):
                      f"{before['expected_with_status']:.1f} B", ''))
     rows += physics_rows(results.get('physics'))
     rows += tip_accuracy_rows(results.get('tip_accuracy'))
+    rows += console_rows(results.get('console'))
+    return rows
+
+
+def console_rows(console):
+    """The console's CPU at 20 Hz with a client, and the demo graph's real-time factor without and with it."""
+    if not console:
+        return []
+    runs = {run['console']: run for run in console['runs']}
+    without, with_console = runs.get(False), runs.get(True)
+    rows = []
+    if with_console:
+        rows.append(('9 console', f"catheter_console CPU, s per s, with one client "
+                     f"({with_console['client_snapshots_per_s']:.1f} snapshots/s received)",
+                     f"{with_console['cpu']['catheter_console']:.3f}", '', ''))
+    goal = console['lowest_rtf_goal']
+    for run, what in ((without, 'without'), (with_console, 'with')):
+        if run:
+            rtf = run['rtf']
+            rows.append(('' if rows else '9 console', f"demo graph {what} the console: sim_node real-time factor "
+                         f"median / lowest ({rtf['reports']} reports)",
+                         f"{rtf['median']:.2f} / {rtf['lowest']:.2f} x", f'lowest >= {goal:g} x',
+                         _yes(rtf['lowest'] >= goal)))
     return rows
 
 

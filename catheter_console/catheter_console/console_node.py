@@ -32,6 +32,7 @@ from action_msgs.msg import GoalStatusArray
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMessage
+import rclpy
 from rclpy.action import ActionClient
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -56,6 +57,11 @@ from catheter_teleop.keyboard import HELP as KEYBOARD_HELP
 
 THREE_ENV = 'CATHETER_CONSOLE_THREE'   # a three.js package folder, instead of share/catheter_console/three
 VIEW_ASPECT = 4 / 3                    # width / height of the page's projections
+SAMPLED_DEPTH = 20                     # contact_state samples kept between two ticks (100 Hz / 20 Hz = 5)
+
+
+def _ignore(message):
+    """The sampled subscriptions' callback: never called (no executor waits on them)."""
 
 
 def _name(value):
@@ -137,13 +143,25 @@ class ConsoleNode(Node):
         self.inbox = queue.SimpleQueue()      # (kind, text) from the server's thread
         self.seq = 0
 
-        self.create_subscription(CatheterState, 'catheter_state', self.state.on_catheter_state, STATE_QOS)
-        self.create_subscription(PathMessage, 'backbone', lambda m: self.state.on_backbone(m, self.now()),
-                                 STATE_QOS)
-        self.create_subscription(PoseStamped, 'tip_pose', lambda m: self.state.on_tip_pose(m, self.now()),
-                                 STATE_QOS)
-        self.create_subscription(ContactState, 'contact_state', lambda m: self.state.on_contacts(m, self.now()),
-                                 STATE_QOS)
+        # The state topics come at the handle's rate (100 Hz) and the page shows them at 20 Hz: they
+        # are sampled at each tick from subscriptions of a node the executor does not wait on (as
+        # rclpy.wait_for_message takes), the newest of catheter_state, backbone and tip_pose (depth 1:
+        # the middleware drops the older ones) and every contact_state (so the gauge's largest force
+        # on an approach misses none). Woken 400 times a second instead, the executor alone cost more
+        # CPU than everything else the console does.
+        self.sampler = rclpy.create_node('catheter_console_sampler', context=self.context,
+                                         start_parameter_services=False, enable_rosout=False)
+        every = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLED_DEPTH,
+                           reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.sampled = [
+            (self.sampler.create_subscription(CatheterState, 'catheter_state', _ignore, STATE_QOS),
+             lambda m, now: self.state.on_catheter_state(m), True),
+            (self.sampler.create_subscription(PathMessage, 'backbone', _ignore, STATE_QOS),
+             self.state.on_backbone, True),
+            (self.sampler.create_subscription(PoseStamped, 'tip_pose', _ignore, STATE_QOS),
+             self.state.on_tip_pose, True),
+            (self.sampler.create_subscription(ContactState, 'contact_state', _ignore, every),
+             self.state.on_contacts, False)]
         self.create_subscription(TaskProgress, 'task_progress', self.state.on_progress, STATE_QOS)
         self.create_subscription(DiagnosticArray, 'diagnostics', lambda m: self.state.on_diagnostics(m, self.now()),
                                  DIAGNOSTICS_QOS)
@@ -180,6 +198,22 @@ class ConsoleNode(Node):
 
     def now(self):
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def _sample(self):
+        """Take what the sampled subscriptions hold: the newest message, or every one."""
+        now = self.now()
+        for subscription, handler, newest_only in self.sampled:
+            newest = None
+            while True:
+                taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+                if taken is None:
+                    break
+                if newest_only:
+                    newest = taken[0]
+                else:
+                    handler(taken[0], now)
+            if newest is not None:
+                handler(newest, now)
 
     # -- the page's messages (server thread -> executor) --------------------------------
 
@@ -273,6 +307,7 @@ class ConsoleNode(Node):
     # -- timers ----------------------------------------------------------------------
 
     def on_tick(self):
+        self._sample()
         self.seq += 1
         self.server.publish(self.state.snapshot(self.now(), self.seq))
 
@@ -285,6 +320,7 @@ class ConsoleNode(Node):
 
     def destroy_node(self):
         self.server.stop()
+        self.sampler.destroy_node()
         super().destroy_node()
 
 

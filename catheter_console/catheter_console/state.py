@@ -102,12 +102,22 @@ class ConsoleState:
         self.goal_targets = {}        # goal uuid hex -> target (the console's own goals)
         self.last_control = None      # the answer to the last control: dict
         self.refused = 0              # malformed messages from the page
+        self._model_dirty = False
+        self._backbone_message = self._tip_message = self._contacts_message = None   # (time s, message)
 
     # -- messages in ---------------------------------------------------------------
 
+    # The state topics come at the handle's rate (100 Hz) and the page at 20 Hz: a callback keeps
+    # the message, and the snapshot derives what it shows from the newest one only.
+
     def on_catheter_state(self, message):
         self.catheter_state = message
-        if not message.measured:
+        self._model_dirty = True
+
+    def _update_model_shape(self):
+        message = self.catheter_state
+        self._model_dirty = False
+        if message is None or not message.measured:
             return   # 'waiting': kinematics_node has no joint_states yet
         q = np.array([[s.u, s.v] for s in message.measured], dtype=float).ravel()
         insertion = float(message.insertion_measured)
@@ -119,16 +129,32 @@ class ConsoleState:
         self.model_tip = self.model_points[-1] if self.model_points else None
 
     def on_backbone(self, message, now):
+        self._backbone_message = (now, message)
+
+    def _update_backbone(self):
+        now, message = self._backbone_message
+        self._backbone_message = None
         points = finite_points([_xyz(p.pose.position) for p in message.poses]) if message.poses else []
         if len(points) >= 2:
             self.backbone = (now, points)
 
     def on_tip_pose(self, message, now):
+        self._tip_message = (now, message)
+
+    def _update_tip(self):
+        now, message = self._tip_message
+        self._tip_message = None
         tip = _xyz(message.pose.position)
         if np.all(np.isfinite(tip)):
             self.tip_pose = (now, [round(float(x), 5) for x in tip])
 
     def on_contacts(self, message, now):
+        self._contacts_message = (now, message)
+        self.gauge.update(float(message.max_force))   # every sample: the approach's largest is exact
+
+    def _update_contacts(self):
+        now, message = self._contacts_message
+        self._contacts_message = None
         contacts = []
         for c in message.contacts:
             p, force = _xyz(c.position), float(c.force)
@@ -136,7 +162,6 @@ class ConsoleState:
                 contacts.append({'position': [round(float(x), 5) for x in p], 'force': round(force, 4),
                                  'colour': force_colour(force, self.threshold), 'wall': c.wall})
         self.contacts, self.contacts_time = contacts, now
-        self.gauge.update(float(message.max_force))
 
     def on_progress(self, message):
         before = sum(self.progress.reached) if self.progress is not None else 0
@@ -270,8 +295,20 @@ class ConsoleState:
                 'reached_after': column(p.reached_after, None), 'max_wall_force': column(p.max_wall_force, None),
                 'inside': list(p.inside), 'physical': bool(p.physical), 'done': bool(p.done)}
 
+    def _derive(self):
+        """What the newest messages show; each is read once, however many arrived since."""
+        if self._model_dirty:
+            self._update_model_shape()
+        if self._backbone_message is not None:
+            self._update_backbone()
+        if self._tip_message is not None:
+            self._update_tip()
+        if self._contacts_message is not None:
+            self._update_contacts()
+
     def snapshot(self, now, seq=0):
         """Everything the page shows now, as plain data (``now``: the node's clock, s)."""
+        self._derive()
         contacts = self.contacts if now - self.contacts_time <= self.stale_after else []
         state = self.catheter_state
         diagnostics = sorted((s for t, s in self.diagnostics.values() if now - t <= 10.0),

@@ -166,12 +166,18 @@ class Browser:
     def open(self, url, timeout=20.0):
         """Navigate to ``url``; returns the HTTP status of the page."""
         self.events.clear()
-        self.call('Page.navigate', url=url)
-        wait_until(lambda: self.evaluate('document.readyState') == 'complete', timeout, f'{url} to load',
-                   between=time.sleep, detail=self.output)
-        statuses = [e['params']['response']['status'] for e in self.events
-                    if e.get('method') == 'Network.responseReceived'] or [None]
-        return statuses[0]
+        loader = self.call('Page.navigate', url=url).get('loaderId')
+
+        def status():   # the answer to this navigation's document (a late event of the last one is not)
+            for event in self.events:
+                params = event.get('params', {})
+                if (event.get('method') == 'Network.responseReceived' and params.get('type') == 'Document'
+                        and params.get('loaderId') == loader):
+                    return params['response']['status']
+            return None
+        wait_until(lambda: self.evaluate('document.readyState') == 'complete' and status() is not None, timeout,
+                   f'{url} to load', between=time.sleep, detail=self.output)
+        return status()
 
     def wait_for(self, expression, timeout=10.0, what=None):
         """Poll a JavaScript expression until it is truthy; its value."""

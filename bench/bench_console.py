@@ -4,8 +4,9 @@
 
 Runs the demo's graph (``catheter_sim.bringup.demo.graph_processes``: bag_record,
 sim_node on the physics backend in the aorta, kinematics_node, task_node,
-navigator_node and the cannulation session) twice for the same time: first
-without the console, then with it and one websocket client attached that
+navigator_node and the cannulation session) for the same time without the
+console and with it, in turns (``--pairs``, 2 by default: the machine's
+load drifts), with one websocket client attached that
 reads every snapshot as a browser's page does (the page's drawing is the
 browser's CPU, not the console's). Each run reports sim_node's real-time
 factor (its ``physics`` diagnostic, about once a second: median and
@@ -95,7 +96,8 @@ def one_run(domain_id, directory, seconds, console):
             group.check_alive()
             observer.spin_for(0.2)
         cpu, wall = cpu_since(mark, watched)
-        result = {'console': console, 'seconds': wall, 'rtf': summary(observer.real_time_factors[first_report:]),
+        reports = observer.real_time_factors[first_report:]
+        result = {'console': console, 'seconds': wall, 'rtf': summary(reports), 'rtf_reports': reports,
                   'cpu': cpu, 'targets_reached': len(demo.reached_targets(observer.progress))}
         if client:
             result['client_snapshots_per_s'] = (client.messages - messages) / wall
@@ -113,17 +115,20 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='20 s per run instead of 40')
     parser.add_argument('--seconds', type=float, default=None, help='s per run (default 40, --quick 20)')
+    parser.add_argument('--pairs', type=int, default=None, help='runs without and with, in turns (default 2, '
+                        '--quick 1)')
     parser.add_argument('--json', help='write the results to this file')
     parser.add_argument('--domain-id', type=int, default=DOMAIN_ID)
     args = parser.parse_args(argv)
     seconds = args.seconds or (20.0 if args.quick else 40.0)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     apply_discovery_default()
+    pairs = args.pairs or (1 if args.quick else 2)
     results = {'load_before': os.getloadavg(), 'lowest_rtf_goal': LOWEST_RTF_GOAL, 'runs': []}
     with tempfile.TemporaryDirectory(prefix='bench_console-') as tmp:
-        for console in (False, True):
+        for index, console in enumerate([False, True] * pairs):
             print(f'the demo graph {"with" if console else "without"} the console, {seconds:.0f} s', flush=True)
-            run = one_run(args.domain_id, Path(tmp) / ('with' if console else 'without'), seconds, console)
+            run = one_run(args.domain_id, Path(tmp) / str(index), seconds, console)
             rtf = run['rtf']
             line = f"  sim_node real-time factor median {rtf['median']:.2f}x, lowest {rtf['lowest']:.2f}x " \
                    f"({rtf['reports']} reports); sim_node CPU {run['cpu']['sim_node']:.2f}"
@@ -133,7 +138,25 @@ def main(argv=None):
                         f"({run['client_kb_per_snapshot']:.1f} kB each)"
             print(line, flush=True)
             results['runs'].append(run)
+    results['pooled'] = pooled(results['runs'])
     return emit_results(results, args.json)
+
+
+def pooled(runs):
+    """Per condition (without, with the console): the real-time factor over every run's reports, the
+    console's CPU as the mean of its runs, and the snapshots a client got per second."""
+    out = {}
+    for console in (False, True):
+        chosen = [r for r in runs if r['console'] == console]
+        if not chosen:
+            continue
+        factors = [f for r in chosen for f in r['rtf_reports']]
+        entry = {'console': console, 'runs': len(chosen), 'rtf': summary(factors),
+                 'cpu': {name: float(np.mean([r['cpu'][name] for r in chosen])) for name in chosen[0]['cpu']}}
+        if console:
+            entry['client_snapshots_per_s'] = float(np.mean([r['client_snapshots_per_s'] for r in chosen]))
+        out['with' if console else 'without'] = entry
+    return out
 
 
 if __name__ == '__main__':

@@ -174,8 +174,8 @@ def console_rows(console):
     """The console's CPU at 20 Hz with a client, and the demo graph's real-time factor without and with it."""
     if not console:
         return []
-    runs = {run['console']: run for run in console['runs']}
-    without, with_console = runs.get(False), runs.get(True)
+    pooled = console['pooled']
+    without, with_console = pooled.get('without'), pooled.get('with')
     rows = []
     if with_console:
         rows.append(('9 console', f"catheter_console CPU, s per s, with one client "
@@ -186,7 +186,7 @@ def console_rows(console):
         if run:
             rtf = run['rtf']
             rows.append(('' if rows else '9 console', f"demo graph {what} the console: sim_node real-time factor "
-                         f"median / lowest ({rtf['reports']} reports)",
+                         f"median / lowest ({run['runs']} runs, {rtf['reports']} reports)",
                          f"{rtf['median']:.2f} / {rtf['lowest']:.2f} x", f'lowest >= {goal:g} x',
                          _yes(rtf['lowest'] >= goal)))
     return rows

@@ -27,6 +27,7 @@ import numpy as np
 
 from bench.bench_graph import cpu_mark, cpu_since, emit_results
 from catheter_common.discovery import apply_discovery_default
+from catheter_harness.domains import hold_domain
 from catheter_harness.processes import ProcessGroup
 from catheter_navigation.vessel_map import load_scene
 from catheter_sim.bringup import demo
@@ -124,11 +125,13 @@ def main(argv=None):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     apply_discovery_default()
     pairs = args.pairs or (1 if args.quick else 2)
+    # a domain nobody else holds (a test run or another bench on this machine would mix its graph in)
+    domain_id, lock = hold_domain(args.domain_id)
     results = {'load_before': os.getloadavg(), 'lowest_rtf_goal': LOWEST_RTF_GOAL, 'runs': []}
     with tempfile.TemporaryDirectory(prefix='bench_console-') as tmp:
         for index, console in enumerate([False, True] * pairs):
             print(f'the demo graph {"with" if console else "without"} the console, {seconds:.0f} s', flush=True)
-            run = one_run(args.domain_id, Path(tmp) / str(index), seconds, console)
+            run = one_run(domain_id, Path(tmp) / str(index), seconds, console)
             rtf = run['rtf']
             line = f"  sim_node real-time factor median {rtf['median']:.2f}x, lowest {rtf['lowest']:.2f}x " \
                    f"({rtf['reports']} reports); sim_node CPU {run['cpu']['sim_node']:.2f}"
@@ -138,6 +141,7 @@ def main(argv=None):
                         f"({run['client_kb_per_snapshot']:.1f} kB each)"
             print(line, flush=True)
             results['runs'].append(run)
+    lock.close()
     results['pooled'] = pooled(results['runs'])
     return emit_results(results, args.json)
 

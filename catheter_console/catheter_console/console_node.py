@@ -118,8 +118,8 @@ def three_dir():
 
 
 class ConsoleNode(Node):
-    def __init__(self, cli_overrides=()):
-        super().__init__('catheter_console', parameter_overrides=list(cli_overrides))
+    def __init__(self, parameter_overrides=(), **kwargs):
+        super().__init__('catheter_console', parameter_overrides=list(parameter_overrides), **kwargs)
         self.params = p = declare_parameters(self, PARAMETERS)
         try:
             check_configuration(p.host, p.token)
@@ -190,6 +190,7 @@ class ConsoleNode(Node):
         try:
             self.server.start()
         except OSError as exc:
+            self.sampler.destroy_node()
             raise ConfigurationError(f"parameter 'port' = {p.port} on host {p.host!r}: {exc}") from None
         self.create_timer(1.0 / p.rate, self.on_tick)
         self.create_timer(p.diagnostics_period, self.publish_diagnostics)

@@ -19,6 +19,7 @@ import yaml
 from rclpy.parameter import Parameter
 
 from catheter_common.params import ConfigurationError
+from catheter_console import console_node
 from catheter_driver import driver_node
 from catheter_driver.calibration import CalibrationError, load_calibration
 from catheter_kinematics import kinematics_node
@@ -75,6 +76,9 @@ NODES = {
     'cannulation_session': (_plain(cannulation_session.CannulationSession), cannulation_session.PARAMETERS),
     'joystick_node': (_plain(joystick_node.JoystickNode, {'input': 'joy'}), joystick_node.PARAMETERS),
     'keyboard_node': (_keyboard, keyboard_node.PARAMETERS),
+    # any free port: a console that is not refused must not need 8080
+    'catheter_console': (_plain(console_node.ConsoleNode, {'port': 0}),
+                         {**ROBOT_PARAMETERS, **console_node.PARAMETERS}),
 }
 
 
@@ -117,6 +121,9 @@ CHOSEN = [
     ('joystick_node', 'speed_steps', [1.0, 0.5]), ('joystick_node', 'speed_steps', [0.5, 2.0]),
     ('joystick_node', 'initial_speed_step', 5), ('joystick_node', 'initial_mode', 'fast'),
     ('keyboard_node', 'speed_steps', []), ('keyboard_node', 'home_service', ''),
+    ('catheter_console', 'host', '0.0.0.0'),   # off loopback without a token: the error names both
+    ('catheter_console', 'token', 'short'), ('catheter_console', 'scene', 'heart'),
+    ('catheter_console', 'estop_service', ''),
 ]
 
 
@@ -149,6 +156,7 @@ PROCESS_CASES = [
     ('joystick_node', {'mapping': ''}, 'mapping'),
     ('scripted_operator', {'rate': 0.0}, 'rate'),
     ('navigator_node', {'default_timeout': 0.0}, 'default_timeout'),
+    ('catheter_console', {'host': '0.0.0.0'}, 'token'),
 ]
 
 

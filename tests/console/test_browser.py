@@ -119,9 +119,11 @@ def check_drawn(browser, view_name):
     width, height = browser.rect(f'view_{view_name}')[2:]
     assert image.size == (round(width), round(height))
     view = scene['views'][view_name]
-    points = catheter['points'][:-1]   # the tip's sphere covers the last one
-    hits = [near(image, *project(p, view, width, height), hex_rgb(CATHETER)) for p in points]
-    assert sum(hits) >= 0.8 * len(points), (view_name, hits)
+    pixels = [project(p, view, width, height) for p in catheter['points'][:-1]]   # the tip's sphere: the last
+    inside = [(x, y) for x, y in pixels if 0 <= x < width and 0 <= y < height]   # the shaft leaves the view
+    assert len(inside) >= 0.5 * len(pixels), (view_name, pixels)
+    hits = [near(image, x, y, hex_rgb(CATHETER)) for x, y in inside]
+    assert sum(hits) >= 0.8 * len(inside), (view_name, hits)
     branch = scene['scene']['branches'][0]
     start, end = np.array(branch['start']), np.array(branch['end'])
     assert lumen_like(image, *project(start + 0.8 * (end - start), view, width, height)), (view_name, branch)

@@ -184,6 +184,11 @@ def test_handle_teleop_and_diagnostics_from_the_nodes_statuses():
     assert state.snapshot(6.0)['teleop']['deadman'] is False
     assert state.snapshot(6.0)['teleop']['mode'] == 'bend'
     assert state.snapshot(20.0)['handle'] is None   # the handle went quiet
+    state.on_diagnostics(DiagnosticArray(status=[_diagnostic('driver_node: bus', 2, 'fault: overload',
+                                                             state='fault', calibrated=True)]), now=21.0)
+    handle = state.snapshot(21.0)['handle']   # driver_node's summary: the same panel
+    assert (handle['node'], handle['fault'], handle['enabled'], handle['level']) == ('driver_node', True, False,
+                                                                                      'ERROR')
     json.dumps(state.snapshot(6.0))   # JSON-ready
 
 

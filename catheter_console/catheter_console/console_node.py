@@ -171,9 +171,9 @@ class ConsoleNode(Node):
         self.create_subscription(GoalStatusArray, f'{action}/_action/status', self.state.on_goal_status,
                                  GOAL_STATUS_QOS)
         self.control_clients = {controls.ESTOP: self.create_client(Trigger, p.estop_service),
-                         controls.ENABLE: self.create_client(SetBool, p.enable_service),
-                         controls.CLEAR_FAULT: self.create_client(Trigger, p.clear_fault_service),
-                         controls.HOME: self.create_client(Trigger, p.home_service)}
+                                controls.ENABLE: self.create_client(SetBool, p.enable_service),
+                                controls.CLEAR_FAULT: self.create_client(Trigger, p.clear_fault_service),
+                                controls.HOME: self.create_client(Trigger, p.home_service)}
         self.cannulate = ActionClient(self, Cannulate, action)
         self.goal_handle = None
         # the server's thread wakes the executor at once: a click's e-stop waits for no timer

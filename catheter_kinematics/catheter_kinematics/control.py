@@ -331,29 +331,71 @@ class BacklashCompensator:
     When a rack reverses, its pair's slack (``backlash`` m of rack travel) must
     be taken up before the other tendon pulls. The compensator keeps an offset
     that moves to ``+backlash/2`` while the rack advances and ``-backlash/2``
-    while it retreats. The offset moves within what is left of the rack's
-    speed limit in that period, and the controller keeps the racks
-    ``backlash/2`` inside their travel, so neither limit is crossed.
+    while it retreats, within what is left of the rack's speed limit in that
+    period. While a pinion crosses its play the tendons do not move, so the
+    take-up is not left only what the step leaves: ``take_up_share`` says how
+    much of a step to make so that every reversing rack keeps at least
+    ``share`` of its speed for its take-up (all it needs, if less); 0 leaves it
+    only what the step leaves. Below 1, a rack that barely moves never holds
+    the others back (its take-up has the speed the step leaves it anyway),
+    and no step is shortened to nothing. The controller
+    keeps the racks ``backlash/2`` inside their travel, so neither limit is
+    crossed.
     """
 
-    def __init__(self, model: CatheterModel):
+    def __init__(self, model: CatheterModel, share: float = 0.0):
+        share = float(share)
+        if not 0.0 <= share < 1.0:
+            raise ValueError(f'backlash_take_up_share: {share} must be >= 0 and < 1')
         robot = model.robot
+        self._model = model
+        self.share = share
         self._half_band = robot.array('backlash') / 2
         self._max_speed = robot.array('max_speed')
         self.offset = np.zeros(robot.n_actuators)
         self._side = np.zeros(robot.n_actuators)
+        self.slowing = np.zeros(robot.n_actuators, dtype=bool)   # the racks that shortened the last step
 
     def reset(self) -> None:
         self.offset[:] = 0.0
         self._side[:] = 0.0
+
+    def _sides(self, moved) -> np.ndarray:
+        return np.where(moved > _TOLERANCE, 1.0, np.where(moved < -_TOLERANCE, -1.0, self._side))
+
+    def take_up_share(self, racks_before, racks_after, dt: float) -> float:
+        """How much (0..1) of a step from ``racks_before`` to ``racks_after`` (m) to make.
+
+        The same share of the step for every rack (the tip keeps its
+        direction) leaves each reversing rack ``share`` of its speed limit for
+        its take-up, or what that needs if less, or what the whole step leaves
+        if more. The racks that set it are in ``slowing``.
+        """
+        before = np.asarray(racks_before, dtype=float)
+        after = np.asarray(racks_after, dtype=float)
+        moved = after - before
+        side = self._side = self._sides(moved)   # kept by command() if the shortened step is ~0
+        limit = self._max_speed * dt
+        needed = np.abs(side * self._half_band - self.offset)
+        take_up = np.minimum(needed, np.maximum(limit - np.abs(moved), self.share * limit))
+        room = np.maximum(limit - take_up, 0.0)
+        over = (take_up > 0.0) & (np.abs(moved) > room)
+        self.slowing = over
+        if not np.any(over):
+            return 1.0
+        # The racks are a monotone map of the loads (CatheterModel.tendon_loads), which
+        # move linearly with the share: the share at which a rack has moved just its room.
+        loads = self._model.tendon_loads
+        start = loads(before)
+        reach = loads(before + np.sign(moved) * room) - start
+        return float(np.clip(np.min(reach[over] / (loads(after) - start)[over]), 0.0, 1.0))
 
     def command(self, racks_before, racks_after, dt: float) -> np.ndarray:
         """Rack command (m) for the tendon-map racks ``racks_after`` (m)."""
         before = np.asarray(racks_before, dtype=float)
         after = np.asarray(racks_after, dtype=float)
         moved = after - before
-        self._side = np.where(moved > _TOLERANCE, 1.0,
-                              np.where(moved < -_TOLERANCE, -1.0, self._side))
+        self._side = self._sides(moved)
         budget = np.maximum(self._max_speed * dt - np.abs(moved), 0.0)
         self.offset += np.clip(self._side * self._half_band - self.offset, -budget, budget)
         return after + self.offset

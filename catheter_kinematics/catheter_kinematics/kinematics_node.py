@@ -74,6 +74,9 @@ CONTROL_PARAMETERS = {
     'following_window': Param(0.0002, 'How far a commanded rack may run ahead of the measured one, m.',
                               min=1e-6, max=0.06),
     'home_speed': Param(0.3, 'Bend rate while homing, rad/s.', min=1e-3, max=10.0),
+    'backlash_take_up_share': Param(0.8, "The least share of a reversing rack's speed that takes up its "
+                                    'play (the whole step slows for it); 0: only what the step leaves.',
+                                    min=0.0, max=0.95),
     'max_tip_speed': Param(0.05, 'A faster tip_velocity is refused as absurd, m/s.', min=1e-4, max=10.0),
     'max_bend_rate': Param(5.0, 'A faster bend_velocity rate is refused as absurd, rad/s.',
                            min=1e-3, max=100.0),

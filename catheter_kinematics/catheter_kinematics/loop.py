@@ -29,7 +29,7 @@ import numpy as np
 from catheter_common.names import (FRAME_BASE, FRAME_TIP, MODE_BEND, MODE_HOLD, MODE_HOMING,
                                    MODE_TIP, MODE_WAITING)
 
-from .control import BacklashCompensator, ControllerSettings, ResolvedRateController
+from .control import BacklashCompensator, ControllerSettings, ResolvedRateController, StepResult
 from .insertion import InsertionAxis, InsertionLimits
 from .model import CatheterModel, quaternion_from_rotation
 from .tip_feedback import TipFeedback
@@ -110,7 +110,7 @@ def build_loop(model, params, stage_parameters=None, feedback=None):
 
     ``params``: the control parameters by name (``rate``, ``command_timeout``,
     ``damping``, ``segment_weights``, ``following_window``, ``home_speed``,
-    ``max_tip_speed``, ``max_bend_rate``); ``stage_parameters``: None, or the
+    ``max_tip_speed``, ``max_bend_rate``, ``backlash_take_up_share``); ``stage_parameters``: None, or the
     insertion stage's parameters by name (``insertion_joint``,
     ``insertion_limits``, ``insertion_max_speed``,
     ``insertion_following_window``); ``feedback``: None (open loop), or the
@@ -138,9 +138,13 @@ def build_loop(model, params, stage_parameters=None, feedback=None):
                                      stage_parameters['insertion_following_window'])
         except ValueError as exc:
             raise ValueError(f'insertion stage: parameter {exc}') from None
-    return ControlLoop(model, controller, 1.0 / params['rate'], params['command_timeout'],
-                       params['max_tip_speed'], params['max_bend_rate'], joint, limits,
-                       TipFeedback(feedback, axial=bool(joint)) if feedback is not None else None)
+    feedback = TipFeedback(feedback, axial=bool(joint)) if feedback is not None else None
+    try:
+        return ControlLoop(model, controller, 1.0 / params['rate'], params['command_timeout'],
+                           params['max_tip_speed'], params['max_bend_rate'], joint, limits, feedback,
+                           params['backlash_take_up_share'])
+    except ValueError as exc:
+        raise ValueError(f'backlash compensation: parameter {exc}') from None
 
 
 class ControlLoop:
@@ -168,14 +172,17 @@ class ControlLoop:
     feedback : TipFeedback or None
         The closed loop on tip_pose for tip-velocity commands (None: open
         loop); the bend mode stays open loop.
+    backlash_take_up_share : float
+        The least share of a reversing rack's speed its play's take-up gets
+        (``BacklashCompensator``; 0: only what the step leaves).
     """
 
     def __init__(self, model: CatheterModel, controller: ResolvedRateController, period: float,
                  command_timeout: float, max_tip_speed: float, max_bend_rate: float,
-                 insertion_joint=None, insertion_limits=None, feedback=None):
+                 insertion_joint=None, insertion_limits=None, feedback=None, backlash_take_up_share=0.0):
         self.model = model
         self.controller = controller
-        self.backlash = BacklashCompensator(model)
+        self.backlash = BacklashCompensator(model, backlash_take_up_share)
         self.insertion_joint = insertion_joint
         self.insertion_limits = insertion_limits
         self.feedback = feedback
@@ -368,6 +375,25 @@ class ControlLoop:
         return Tick(now, np.array(command), self.active_limits, self.mode,
                     lambda: self._tick_reports(commanded, measured))
 
+    def _take_up_first(self, result, dt):
+        """The step, shortened (same direction) so that reversing racks take up their play first.
+
+        While a pinion crosses its play the tendons do not move: a step that
+        spent a reversing rack's whole speed on the tendon map would leave the
+        play untaken and the tendons a play behind the model (see
+        ``BacklashCompensator.take_up_share``). A shorter step towards the
+        same configuration keeps every limit (each limit set is convex and
+        contains the present state).
+        """
+        share = self.backlash.take_up_share(self.racks, result.racks, dt)
+        if share >= 1.0:
+            return result
+        configuration = self.configuration + share * (result.configuration - self.configuration)
+        slowed = {f'{self.model.robot.actuator_names[i]}.speed'
+                  for i in np.flatnonzero(self.backlash.slowing)}
+        return StepResult(configuration, self.model.racks_from_configuration(configuration),
+                          tuple(sorted(set(result.active_limits) | slowed)))
+
     def _tick_reports(self, *configurations):
         """The reports of ``configurations`` ((q, insertion) each); one that the last tick
         reported too (the racks holding, the servos at rest) is not computed again."""
@@ -428,7 +454,7 @@ class ControlLoop:
     def _homing_step(self, dt, measured):
         """The bends towards straight; the stage stays where it is."""
         self.mode = MODE_HOMING
-        result = self.controller.homing_step(self.configuration, dt, measured)
+        result = self._take_up_first(self.controller.homing_step(self.configuration, dt, measured), dt)
         if not np.any(result.configuration):
             self.homing = False
             self.events.append(('info', 'homed: straight'))
@@ -444,9 +470,9 @@ class ControlLoop:
             # z (the tip's axis, or the stage's in catheter_base) is the
             # operator's forward/back: the stage's; the bends do x/y
             stage_rate, values = float(values[2]), np.array([values[0], values[1], 0.0])
-        return self.controller.tip_velocity_step(
+        return self._take_up_first(self.controller.tip_velocity_step(
             self.configuration, values, dt, frame=self.command.frame,
-            measured_racks=measured), stage_rate
+            measured_racks=measured), dt), stage_rate
 
     def _correction(self, values, dt, now):
         """The closed loop's correction in the command's frame (zero while the loop is open)."""
@@ -465,8 +491,8 @@ class ControlLoop:
         self.mode = MODE_BEND
         values, n_dof = self.command.values, self.model.n_dof
         stage_rate = float(values[n_dof]) if self.insertion_joint else 0.0
-        return self.controller.bend_rate_step(
-            self.configuration, values[:n_dof], dt, measured), stage_rate
+        return self._take_up_first(self.controller.bend_rate_step(
+            self.configuration, values[:n_dof], dt, measured), dt), stage_rate
 
     def _refuse(self, exc):
         """A controller ValueError: report it, drop the command (and homing) and hold."""

@@ -37,6 +37,7 @@ kinematics_node:
     segment_weights: [4.0, 1.0]  # proximal moves 4x costlier: distal steers, proximal follows
     following_window: 0.0002  # m a commanded rack may run ahead of the measured one
     home_speed: 0.3           # rad/s while homing (the insertion stays)
+    backlash_take_up_share: 0.8  # least share of a reversing rack's speed that takes up its play first
     max_tip_speed: 0.05       # m/s: faster tip_velocity is refused
     max_bend_rate: 5.0        # rad/s: faster bend_velocity is refused
     diagnostics_period: 1.0   # s

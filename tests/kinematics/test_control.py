@@ -262,3 +262,124 @@ def test_non_finite_input_never_reaches_the_output(controller_index, position, b
         else:
             controller.homing_step(q, bad)
     assert np.array_equal(q, before)
+
+
+# -- the backlash take-up through the loop --------------------------------------------
+
+def _loop_with_play(share, model=None):
+    from catheter_kinematics.kinematics_node import CONTROL_PARAMETERS
+    from catheter_kinematics.loop import build_loop
+    params = {name: spec.default for name, spec in CONTROL_PARAMETERS.items()}
+    loop = build_loop(model or PRETENSIONED.model, {**params, 'backlash_take_up_share': share})
+    loop.set_measured(np.zeros(4), 0)
+    loop.step(0)
+    loop.accept_bend_velocity([0.0, 0.0], [0.0, 0.0], 0.0, 0, 0)   # the deadman press
+    return loop
+
+
+def _drive(loop, rates, steps, start):
+    """Bend-rate commands for ``steps`` periods, the servos where commanded; the rack commands."""
+    commands = []
+    for k in range(start, start + steps):
+        now = int(round(k * DT * 1e9))
+        loop.accept_bend_velocity(rates[0::2], rates[1::2], 0.0, now, now)
+        tick = loop.step(now)
+        loop.set_measured(tick.rack_command, now)
+        commands.append(tick.rack_command.copy())
+    return np.array(commands)
+
+
+def test_a_rack_reversing_at_full_speed_takes_up_its_play_first():
+    """A rack that reverses at its speed limit (beyond its pretension band): with no share
+    the whole speed goes to the tendon map and the play is never taken up (the tendons a play
+    behind the model); with a share the step slows, keeps its direction, and the play is
+    taken up at that share of the speed."""
+    model = PRETENSIONED.model
+    half = model.robot.array('backlash')[0] / 2
+    speed = model.robot.array('max_speed')[0]
+    rates = np.array([3.0, 0.0, 0.0, 0.0])   # far above rack_1's speed limit
+    for share in (0.0, 0.8):
+        loop = _loop_with_play(share, model)
+        _drive(loop, rates, 100, 1)
+        assert loop.backlash.offset[0] == pytest.approx(half)
+        q_before = loop.configuration.copy()
+        periods = int(math.ceil(2 * half / (0.8 * speed * DT) - 1e-9))   # 25
+        commands = _drive(loop, -rates, periods, 101)
+        assert np.all(np.abs(np.diff(commands[:, 0])) <= speed * DT * (1 + 1e-9) + SLACK)
+        moved = loop.configuration - q_before
+        assert moved[0] < 0 and np.all(moved[1:] == 0.0)   # the commanded direction
+        if share == 0.0:
+            assert loop.backlash.offset[0] == pytest.approx(half)   # starved: never taken up
+            assert 'rack_1.speed' in loop.active_limits
+            continue
+        assert loop.backlash.offset[0] == pytest.approx(-half)     # taken up at 0.8 of the speed
+        assert 'rack_1.speed' in loop.active_limits
+        # the step went on at the rest of the speed: 0.2 of it while the play was taken up
+        assert -moved[0] * model.tendon_matrix[0, 0] == pytest.approx(0.2 * speed * DT * periods, rel=0.05)
+        _drive(loop, -rates, 5, 101 + periods)   # taken up: the step has the whole speed again
+        assert loop.backlash.offset[0] == pytest.approx(-half)
+        assert not loop.backlash.slowing.any()
+
+
+def test_take_up_share_out_of_range_is_refused():
+    for bad in (-0.1, 1.0, math.nan):
+        with pytest.raises(ValueError, match='backlash_take_up_share'):
+            _loop_with_play(bad)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(sequence=st.lists(st.tuples(st.sampled_from(['tip', 'bend']),
+                                   st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4),
+                                   st.integers(1, 30)), min_size=1, max_size=8),
+       share=st.sampled_from([0.0, 0.5, 0.8, 0.95]))
+def test_the_take_up_keeps_every_limit_and_is_never_starved(sequence, share):
+    """Through the loop, with play and pretension: the compensated racks stay within their
+    travel and speed, the bends within their limits, and every period a rack's take-up gets
+    at least ``share`` of its speed (or what it needs)."""
+    loop = _loop_with_play(share)
+    model = loop.model
+    robot = model.robot
+    travel, speed, half = robot.array('travel'), robot.array('max_speed'), robot.array('backlash') / 2
+    previous = np.zeros(4)
+    k = 1
+    for mode, values, steps in sequence:
+        values = np.array(values)
+        for _ in range(steps):
+            now = int(round(k * DT * 1e9))
+            if mode == 'tip':
+                loop.accept_tip_velocity(0.01 * values[:3], 'catheter_base', now, now)
+            else:
+                loop.accept_bend_velocity(values[0::2], values[1::2], 0.0, now, now)
+            offset = loop.backlash.offset.copy()
+            tick = loop.step(now)
+            command = tick.rack_command
+            assert np.all(np.abs(command) <= travel + SLACK)
+            assert np.all(np.abs(command - previous) <= speed * DT * (1 + 1e-9) + SLACK)
+            assert np.all(model.bend_angles(loop.configuration) <= model.max_bend + SLACK)
+            needed = np.abs(loop.backlash._side * half - offset)
+            taken = np.abs(loop.backlash.offset - offset)
+            assert np.all(taken >= np.minimum(needed, share * speed * DT) - SLACK)
+            loop.set_measured(command, now)
+            previous = command.copy()
+            k += 1
+
+
+def test_homing_with_play_still_ends_exactly_straight():
+    """A homing step shortened for a take-up is not the last one: homing ends at q = 0.
+
+    A small bend (one homing step from straight), its racks still advancing: homing
+    reverses them all, and its one step is shortened for their take-up."""
+    loop = _loop_with_play(0.8)
+    _drive(loop, np.array([0.05, 0.0, 0.0, 0.0]), 2, 1)
+    assert 0 < loop.model.bend_angles(loop.configuration)[0] < loop.controller.settings.home_speed * DT
+    assert loop.start_homing()
+    for k in range(3, 200):
+        now = int(round(k * DT * 1e9))
+        tick = loop.step(now)
+        loop.set_measured(tick.rack_command, now)
+        if k == 3:
+            assert loop.homing and np.any(loop.configuration)   # shortened: not there yet
+        if not loop.homing:
+            break
+    assert not loop.homing and not np.any(loop.configuration)
+    assert ('info', 'homed: straight') in loop.events

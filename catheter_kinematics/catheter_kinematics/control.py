@@ -332,15 +332,15 @@ class BacklashCompensator:
     be taken up before the other tendon pulls. The compensator keeps an offset
     that moves to ``+backlash/2`` while the rack advances and ``-backlash/2``
     while it retreats, within what is left of the rack's speed limit in that
-    period. While a pinion crosses its play the tendons do not move, so the
-    take-up is not left only what the step leaves: ``take_up_share`` says how
-    much of a step to make so that every reversing rack keeps at least
-    ``share`` of its speed for its take-up (all it needs, if less); 0 leaves it
-    only what the step leaves. Below 1, a rack that barely moves never holds
-    the others back (its take-up has the speed the step leaves it anyway),
-    and no step is shortened to nothing. The controller
-    keeps the racks ``backlash/2`` inside their travel, so neither limit is
-    crossed.
+    period. While a pinion crosses its play the tendons do not move, so a rack
+    that reverses at its speed limit would leave nothing for the take-up and
+    its tendons a whole play behind the model. ``take_up_share`` therefore
+    says how much of a step to make so that every reversing rack keeps at
+    least ``share`` of its speed for its take-up (all it needs, if less); 0
+    leaves it only what the step leaves. Below 1, a rack that barely moves
+    never holds the others back (the step leaves its take-up enough), and no
+    step is shortened to nothing. The controller keeps the racks
+    ``backlash/2`` inside their travel, so neither limit is crossed.
     """
 
     def __init__(self, model: CatheterModel, share: float = 0.0):
@@ -359,6 +359,7 @@ class BacklashCompensator:
     def reset(self) -> None:
         self.offset[:] = 0.0
         self._side[:] = 0.0
+        self.slowing[:] = False
 
     def _sides(self, moved) -> np.ndarray:
         return np.where(moved > _TOLERANCE, 1.0, np.where(moved < -_TOLERANCE, -1.0, self._side))

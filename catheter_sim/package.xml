@@ -20,6 +20,11 @@
   <exec_depend>catheter_kinematics</exec_depend>
   <exec_depend>catheter_navigation</exec_depend>
   <exec_depend>catheter_harness</exec_depend>
+  <!-- the demo starts their nodes as processes (no import): -->
+  <exec_depend>catheter_driver</exec_depend>
+  <exec_depend>catheter_teleop</exec_depend>
+  <exec_depend>catheter_bags</exec_depend>
+  <exec_depend>catheter_console</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

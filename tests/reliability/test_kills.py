@@ -98,7 +98,13 @@ class Operator:
                 return False
             if np.max(np.abs(samples[-1] - racks(self.commands.latest))) > TICK:
                 return False
-            still = next(i for i in range(len(samples)) if np.ptp(samples[i:], axis=0).max() <= TICK / 2)
+            low = high = samples[-1]
+            still = len(samples) - 1      # the first of the samples since which nothing moved
+            while still > 0:
+                low, high = np.minimum(low, samples[still - 1]), np.maximum(high, samples[still - 1])
+                if (high - low).max() > TICK / 2:
+                    break
+                still -= 1
             return times[-1] - times[still] >= quiet
         self.probe.wait_until(settled, timeout, f'the racks at the last rack_command, still for {quiet} s')
         return racks(self.states.latest)

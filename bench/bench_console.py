@@ -82,7 +82,7 @@ def one_run(domain_id, directory, seconds, console):
         demo.start_processes(group, demo.graph_processes(args, scene, directory))
         processes = {p.name: p for p in group.processes}
         if console:
-            client = Client(demo.console_url(group))
+            client = Client(demo.console_url(group, processes[demo.CONSOLE]))
         observer = demo.Observer(domain_id, group)
         observer.wait_until(lambda: observer.real_time_factors, 60.0, "sim_node's first real-time factor")
         observer.spin_for(WARM_UP)

@@ -152,12 +152,16 @@ class ProcessGroup:
         return process
 
     def _wait_ready(self, process, paths):
+        self.wait_until(lambda: all(path.exists() for path in paths), READY_TIMEOUT,
+                        f'{process.name} to make {" / ".join(map(str, paths))}')
+
+    def wait_until(self, condition, timeout, what):
+        """The one bounded wait (waiting.wait_until), failing at once, with every process's
+        output, when a process ended unexpectedly."""
         def check_alive_then_sleep(seconds):
             self.check_alive()
             time.sleep(seconds)
-        wait_until(lambda: all(path.exists() for path in paths), READY_TIMEOUT,
-                   f'{process.name} to make {" / ".join(map(str, paths))}', between=check_alive_then_sleep,
-                   detail=self.report)
+        return wait_until(condition, timeout, what, between=check_alive_then_sleep, detail=self.report)
 
     def check_alive(self):
         """Raise AssertionError, with the output, if a process ended unexpectedly."""

@@ -12,7 +12,6 @@ Needs Debian's chromium (tools/install_test_packages.sh installs it).
 
 import io
 import json
-import re
 import time
 
 import numpy as np
@@ -24,8 +23,8 @@ from std_srvs.srv import SetBool, Trigger
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_console.views import CATHETER, LUMEN, BACKGROUND, hex_rgb, project
 from catheter_harness.browser import Browser, chromium_path
-from catheter_harness.waiting import wait_until
 from catheter_msgs.msg import TaskProgress
+from catheter_sim.bringup.demo import console_url
 from tests.harness import DomainAllocator, Graph, Probe
 
 pytestmark = [pytest.mark.processes,
@@ -33,13 +32,7 @@ pytestmark = [pytest.mark.processes,
                                  reason='no chromium: apt-get install chromium (tools/install_test_packages.sh)')]
 
 TOKEN = 'console-test-token'
-URL = re.compile(r'console at (\S+)')
 SHOW_WITHIN = 1.0   # s: the console's bound from a state change to the page
-
-
-def console_url(graph, process):
-    return wait_until(lambda: (URL.search(process.output()) or [None, None])[1], 60.0, 'catheter_console to serve',
-                      between=lambda s: (graph.check_alive(), time.sleep(s)), detail=graph.report)
 
 
 class Setup:
@@ -54,7 +47,7 @@ class Setup:
             self.graph.start('kinematics_node')
             self.console = self.graph.start('catheter_console', args=['--port', '0', '--token', TOKEN],
                                             params={'scene': 'aorta'})
-            self.url = console_url(self.graph, self.console)
+            self.url = console_url(self.graph, self.console, timeout=60.0)
             self.probe = Probe(self.domain, self.graph)
             self.diagnostics = self.probe.collect('diagnostics', DiagnosticArray, DIAGNOSTICS_QOS)
             self.browser = Browser()

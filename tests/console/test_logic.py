@@ -13,12 +13,13 @@ from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path as PathMessage
 
 from catheter_console import access, controls, views
-from catheter_console.server import ConsoleServer
+from catheter_console.server import ConsoleServer, static_files
 from catheter_console.state import ConsoleState, ForceGauge
 from catheter_kinematics import robot
 from catheter_kinematics.model import CatheterModel
 from catheter_msgs.msg import CatheterState, ContactPoint, ContactState, SegmentState, TaskProgress
 from catheter_navigation.vessel_map import load_scene
+from tools import bootstrap
 
 NO_NETWORK = urllib.request.build_opener(urllib.request.ProxyHandler({}))
 
@@ -319,3 +320,8 @@ def test_the_page_has_every_controls_stable_id():
             assert f'id="{control}"' in page
     script = (WEB / 'console.js').read_text()
     assert 'button.id = `cannulate_${name}`' in script
+
+
+def test_the_three_js_files_served_are_those_setup_installs():
+    served = {path.removeprefix('/three/') for path in static_files('three') if path.startswith('/three/')}
+    assert served and served <= set(bootstrap.THREE_FILES)

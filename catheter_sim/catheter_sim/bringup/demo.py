@@ -54,7 +54,6 @@ from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_harness.observer import PrivateNode
 from catheter_harness.processes import ProcessGroup
-from catheter_harness.waiting import wait_until
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_navigation.vessel_map import load_scene
 from catheter_sim.bringup.figure import save_figure
@@ -229,15 +228,11 @@ def graph_processes(args, scene, output):
     return processes
 
 
-def console_url(graph, timeout=CONSOLE_START_TIMEOUT):
-    """The URL catheter_console serves on, from its log (bounded wait; a console that died fails it)."""
-    console = next(p for p in graph.processes if p.name == CONSOLE)
-
-    def check_alive_then_sleep(seconds):
-        graph.check_alive()
-        time.sleep(seconds)
-    return wait_until(lambda: (CONSOLE_URL.search(console.output()) or [None, None])[1], timeout,
-                      f'{CONSOLE} to serve', between=check_alive_then_sleep, detail=graph.report)
+def console_url(graph, console, timeout=CONSOLE_START_TIMEOUT):
+    """The URL the ``console`` process of ``graph`` serves on, from its log (bounded wait; a
+    console that died fails it)."""
+    return graph.wait_until(lambda: (CONSOLE_URL.search(console.output()) or [None, None])[1], timeout,
+                            f'{CONSOLE} to serve')
 
 
 def uses_navigator(args, scene):
@@ -375,8 +370,9 @@ def run_and_observe(args, processes, output):
     interrupted = False
     try:
         start_processes(graph, processes)
-        if any(p.executable == CONSOLE for p in processes):
-            print(f'console: {console_url(graph)}  (open it in a browser)', flush=True)
+        console = next((p for p in graph.processes if p.name == CONSOLE), None)
+        if console is not None:
+            print(f'console: {console_url(graph, console)}  (open it in a browser)', flush=True)
         if args.input == 'keyboard':
             print('steer with the keyboard in this terminal (the keys are on the console too): '
                   'see catheter_teleop/README.md')

@@ -9,7 +9,7 @@ setup:
 	@$(PYTHON) tools/bootstrap.py
 
 demo: setup
-	$(VPY) -m catheter_sim.bringup.demo $(DEMO_ARGS)
+	$(VPY) -m catheter_bringup.demo $(DEMO_ARGS)
 
 # Every test, two at a time (each on its own ROS domain: about 10 minutes on 2 cores), then the
 # 15 slowest. TEST_JOBS=0 runs them one by one (about 20 minutes).
@@ -37,7 +37,7 @@ golden: setup
 # The navigator against the kinematic baseline on 30 generated aortas (about 10-15 minutes on 2 cores):
 # EVAL_ARGS="--anatomies 4 --jobs 1" for a short run. Writes build/eval/results.json and figures.png.
 eval: setup
-	$(VPY) -m catheter_sim.evaluation.evaluate $(EVAL_ARGS)
+	$(VPY) -m catheter_evaluation.evaluate $(EVAL_ARGS)
 
 clean:
 	rm -rf $(VENV) $(VENV).lock build install log

@@ -2,7 +2,7 @@
 
     .venv/bin/python -m bench.bench_console [--quick] [--seconds 40] [--json out.json]
 
-Runs the demo's graph (``catheter_sim.bringup.demo.graph_processes``: bag_record,
+Runs the demo's graph (``catheter_bringup.demo.graph_processes``: bag_record,
 sim_node on the physics backend in the aorta, kinematics_node, task_node,
 navigator_node and the cannulation session) for the same time without the
 console and with it, in turns (``--pairs``, 2 by default: the machine's
@@ -30,7 +30,7 @@ from catheter_common.discovery import apply_discovery_default
 from catheter_harness.domains import hold_domain
 from catheter_harness.processes import ProcessGroup
 from catheter_navigation.vessel_map import load_scene
-from catheter_sim.bringup import demo
+from catheter_bringup import demo
 
 DOMAIN_ID = 96
 WARM_UP = 5.0      # s after the start before the window: start-up (the walls' check, the first goal)

@@ -3,7 +3,7 @@
 <package format="3">
   <name>catheter_sim</name>
   <version>0.1.0</version>
-  <description>Simulator of the catheter handle, task scenes and the one-command demo.</description>
+  <description>Simulator of the catheter handle: the racks alone, or the physical catheter in a vessel on MuJoCo (sim_node).</description>
   <maintainer email="maintainers@catheter-teleop.org">Catheter teleoperation maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -19,17 +19,9 @@
   <exec_depend>catheter_msgs</exec_depend>
   <exec_depend>catheter_kinematics</exec_depend>
   <exec_depend>catheter_navigation</exec_depend>
-  <exec_depend>catheter_harness</exec_depend>
-  <!-- the demo starts their nodes as processes (no import): -->
-  <exec_depend>catheter_driver</exec_depend>
-  <exec_depend>catheter_teleop</exec_depend>
-  <exec_depend>catheter_bags</exec_depend>
-  <exec_depend>catheter_console</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -17,15 +17,11 @@ setup(
     zip_safe=True,
     maintainer='Catheter teleoperation maintainers',
     maintainer_email='maintainers@catheter-teleop.org',
-    description='Simulator of the catheter handle, task scenes and the one-command demo.',
+    description='Simulator of the catheter handle: the racks alone, or the physical catheter in a vessel on MuJoCo.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'sim_node = catheter_sim.handle.sim_node:main',
-            'catheter_demo = catheter_sim.bringup.demo:main',
-            'task_node = catheter_sim.scenes.task_node:main',
-            'scripted_operator = catheter_sim.scripted.scripted_operator_node:main',
-            'cannulation_session = catheter_sim.scripted.cannulation_session:main',
         ],
     },
 )

@@ -20,7 +20,7 @@ import yaml
 from catheter_harness.waiting import wait_until
 
 PACKAGES = ('catheter_kinematics', 'catheter_driver', 'catheter_teleop', 'catheter_navigation', 'catheter_console',
-            'catheter_sim')
+            'catheter_sim', 'catheter_bringup', 'catheter_evaluation', 'catheter_bags')
 
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h

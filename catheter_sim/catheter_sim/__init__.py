@@ -1,1 +1,1 @@
-"""Simulator of the catheter handle, task scenes and the one-command demo."""
+"""Simulator of the catheter handle: the racks alone, or the physical catheter in a vessel on MuJoCo (sim_node)."""

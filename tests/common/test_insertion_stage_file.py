@@ -18,7 +18,7 @@ from catheter_common.names import INSERTION_JOINT
 from catheter_driver import driver_node
 from catheter_kinematics import kinematics_node
 from catheter_navigation.vessel_map import load_scene
-from catheter_sim.bringup import demo
+from catheter_bringup import demo
 from catheter_sim.handle import sim_node
 from tests.driver.driver_helpers import FakeBus
 

@@ -11,12 +11,12 @@ from catheter_msgs.action import Cannulate
 from catheter_navigation.cannulation import (Attempt, CannulationSettings, Cannulator, Outcome, Phase,
                                              Strategy, _EntryPath)
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
-from catheter_sim.evaluation.offline import OfflineLoop, run_goal
+from catheter_evaluation.offline import OfflineLoop, run_goal
 from catheter_sim.physics.properties import load_properties
 from catheter_sim.physics.simulation import PhysicalCatheter
 
 DT = 0.01
-GENTLE_FORCE = 0.5   # N: as the scripted session's legs (tests/sim/test_operator_physics.py)
+GENTLE_FORCE = 0.5   # N: as the scripted session's legs (tests/bringup/test_operator_physics.py)
 
 
 def _model():

@@ -6,8 +6,13 @@ only; catheter_harness (processes and a private node) on no other package;
 catheter_kinematics is the model, the controller and its node;
 catheter_navigation (vessel maps, the cannulate action) stands on the model,
 never on the simulator; catheter_console (the operator's page) stands on
-navigation and teleop, never on the simulator; catheter_sim stands on top. No cycle between packages, and every package.xml names the
-catheter packages its code imports.
+navigation and teleop, never on the simulator; catheter_sim (the simulated
+handle and the physics) on the model and the vessel maps only, never on what
+starts a graph; catheter_bringup (the demo, the scripted clinician, the task
+scoring) on navigation and the harness, and starts the simulator as a
+process, never importing it; catheter_evaluation (make eval) stands on top,
+on the physics and the bring-up's scripted clinician. No cycle between
+packages, and every package.xml names the catheter packages its code imports.
 """
 
 import ast
@@ -86,6 +91,27 @@ def test_the_console_stands_on_navigation_and_teleop_not_on_the_simulator():
         assert package == 'catheter_console' or 'catheter_console' not in catheter_imports(package), package
 
 
+def test_the_simulator_is_only_the_simulator():
+    # the handle and the physics: nothing that starts a graph, scores a session or evaluates
+    assert catheter_imports('catheter_sim') <= {'catheter_common', 'catheter_msgs', 'catheter_kinematics',
+                                                'catheter_navigation'}
+    rooms = {path.parent.name for path in (ROOT / 'catheter_sim' / 'catheter_sim').rglob('*.py')}
+    assert rooms <= {'catheter_sim', 'handle', 'physics'}, sorted(rooms)
+
+
+def test_the_bringup_starts_the_simulator_but_never_imports_it():
+    assert catheter_imports('catheter_bringup') <= {'catheter_common', 'catheter_msgs', 'catheter_kinematics',
+                                                    'catheter_navigation', 'catheter_harness'}
+    assert 'catheter_sim' in declared_dependencies('catheter_bringup')   # exec_depend: the demo runs sim_node
+
+
+def test_the_evaluation_stands_on_top_and_nothing_stands_on_it():
+    assert catheter_imports('catheter_evaluation') <= {'catheter_common', 'catheter_msgs', 'catheter_kinematics',
+                                                       'catheter_navigation', 'catheter_sim', 'catheter_bringup'}
+    for package in PYTHON_PACKAGES:
+        assert package == 'catheter_evaluation' or 'catheter_evaluation' not in catheter_imports(package), package
+
+
 def test_common_imports_no_model_and_no_other_catheter_package():
     for path, names in package_imports('catheter_common').items():
         others = {n for n in names if n.startswith('catheter_') and n != 'catheter_common'}
@@ -131,8 +157,11 @@ def test_pure_modules_import_no_rclpy():
                             'handover.py', 'keyboard.py', 'device.py', 'fake_pad.py'],
         'catheter_navigation': ['vessel_map.py', 'lumen.py', 'planning.py', 'steering.py', 'cannulation.py',
                                 'goal_record.py'],
-        'catheter_sim': ['handle/rack_dynamics.py', 'scenes/tasks.py', 'scripted/scripted_operator.py',
-                         'scripted/guided_entry.py', 'evaluation/offline.py'],
+        'catheter_sim': ['handle/rack_dynamics.py', 'physics/simulation.py', 'physics/walls.py',
+                         'physics/engine.py', 'physics/access.py', 'physics/tracker.py'],
+        'catheter_bringup': ['scoring/tasks.py', 'scripted/scripted_operator.py', 'scripted/guided_entry.py',
+                             'figure.py'],
+        'catheter_evaluation': [p.name for p in (ROOT / 'catheter_evaluation' / 'catheter_evaluation').glob('*.py')],
         'catheter_bags': ['playback.py', 'recovery.py'],
         'catheter_harness': ['processes.py', 'domains.py', 'waiting.py', 'browser.py'],
         'catheter_console': ['access.py', 'views.py', 'state.py', 'controls.py', 'server.py'],

@@ -26,8 +26,8 @@ from catheter_kinematics import kinematics_node
 from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
 from catheter_navigation import navigator_node
 from catheter_sim.handle import sim_node
-from catheter_sim.scenes import task_node
-from catheter_sim.scripted import cannulation_session, scripted_operator_node
+from catheter_bringup.scoring import task_node
+from catheter_bringup.scripted import cannulation_session, scripted_operator_node
 from catheter_teleop import joystick_node, keyboard_node
 from tests.driver.driver_helpers import FakeBus
 

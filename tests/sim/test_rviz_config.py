@@ -13,10 +13,10 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
 from catheter_common.names import FRAME_BASE, FRAME_INSERTION, FRAME_TIP, segment_tip_frame
 from catheter_common.qos import STATE_QOS
-from catheter_sim.scenes import markers
+from catheter_bringup.scoring import markers
 
 CONFIG = Path(__file__).resolve().parents[2] / 'catheter_sim' / 'config' / 'catheter.rviz'
-MARKER_NAMESPACES = {'scene', 'backbone', 'tip'}  # catheter_sim.scenes.markers's docstring
+MARKER_NAMESPACES = {'scene', 'backbone', 'tip'}  # catheter_bringup.scoring.markers's docstring
 
 # rviz2's spelling of the QoS policies in a display's Topic property
 DURABILITY = {DurabilityPolicy.TRANSIENT_LOCAL: 'Transient Local', DurabilityPolicy.VOLATILE: 'Volatile'}

@@ -1,4 +1,4 @@
-"""The evaluation's generated anatomies (catheter_sim.evaluation.anatomies) and its tables, without physics.
+"""The evaluation's generated anatomies (catheter_evaluation.anatomies) and its tables, without physics.
 
 Seeds used here (1, 7, 12345) are not the evaluation's default (2026).
 """
@@ -11,8 +11,8 @@ import pytest
 
 from catheter_navigation.cannulation import Outcome
 from catheter_navigation.vessel_map import scene_from_dict
-from catheter_sim.evaluation import anatomies, evaluate
-from catheter_sim.evaluation.offline import GoalResult
+from catheter_evaluation import anatomies, evaluate
+from catheter_evaluation.offline import GoalResult
 
 SEEDS = (1, 7, 12345)
 

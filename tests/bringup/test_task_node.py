@@ -16,8 +16,8 @@ from catheter_kinematics.robot import default
 from catheter_msgs.msg import CatheterState, ContactState, SegmentState, TaskProgress
 from catheter_navigation.planning import plan_branch_entry
 from catheter_navigation.vessel_map import load_scene
-from catheter_sim.scenes.markers import quaternion_z_to
-from tests.sim.test_tasks import lumen_backbone
+from catheter_bringup.scoring.markers import quaternion_z_to
+from tests.bringup.test_tasks import lumen_backbone
 
 
 def catheter_state(q, insertion):

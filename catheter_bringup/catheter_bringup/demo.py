@@ -30,7 +30,7 @@ sim_node or driver_node) comes from catheter_common's shared
 The steps of ``main``: :func:`parse_args`; :func:`graph_processes` (what
 runs, with which parameters); :func:`run_and_observe` (start, enable a
 driver, watch until done); :func:`summarise` (table, figure, exit code).
-The figure is :mod:`catheter_sim.bringup.figure`.
+The figure is :mod:`catheter_bringup.figure`.
 """
 
 import argparse
@@ -56,7 +56,7 @@ from catheter_harness.observer import PrivateNode
 from catheter_harness.processes import ProcessGroup
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_navigation.vessel_map import load_scene
-from catheter_sim.bringup.figure import save_figure
+from catheter_bringup.figure import save_figure
 
 DEFAULT_DOMAIN = 42
 DRIVER_SERVICE_TIMEOUT = 30.0  # s for the driver's services (calibrate, enable) to answer

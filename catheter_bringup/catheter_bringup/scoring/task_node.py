@@ -10,7 +10,7 @@ and ``contact_state`` (catheter_msgs/ContactState). At ``rate`` it:
   backbone has arrived the shape is physical: the tip is the backbone's last
   pose (heading: its z axis), and a target counts only while the catheter is
   in the lumen, not through a wall (the lumen rule of
-  ``catheter_sim.scenes.tasks``); the largest wall force and deepest
+  ``catheter_bringup.scoring.tasks``); the largest wall force and deepest
   penetration on the way to each target are kept. Without a backbone (the
   kinematic simulator, hardware) the model's tip from catheter_state decides;
 - publishes ``task_progress`` (catheter_msgs/TaskProgress, latched: the last
@@ -39,8 +39,8 @@ from catheter_kinematics.model import pose_from_quaternion
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_navigation.vessel_map import load_scene
-from catheter_sim.scenes.markers import catheter_markers, scene_markers
-from catheter_sim.scenes.tasks import TaskTracker
+from catheter_bringup.scoring.markers import catheter_markers, scene_markers
+from catheter_bringup.scoring.tasks import TaskTracker
 
 PARAMETERS = {
     'scene': Param('aorta', 'Task scene: a bundled name (aorta, rings) or a path to a scene YAML file.'),

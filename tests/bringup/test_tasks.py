@@ -11,7 +11,7 @@ from catheter_kinematics.robot import default
 from catheter_navigation.lumen import branch_entered
 from catheter_navigation.planning import plan_branch_entry
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
-from catheter_sim.scenes.tasks import (WALL_TOLERANCE, TaskTracker, backbone_wall_depth, entered_branches,
+from catheter_bringup.scoring.tasks import (WALL_TOLERANCE, TaskTracker, backbone_wall_depth, entered_branches,
                                        ring_crossed)
 
 

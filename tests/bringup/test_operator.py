@@ -6,8 +6,8 @@ import pytest
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
 from catheter_navigation.vessel_map import load_scene
-from catheter_sim.scenes.tasks import TaskTracker
-from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
+from catheter_bringup.scoring.tasks import TaskTracker
+from catheter_bringup.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
 
 

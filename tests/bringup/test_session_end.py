@@ -7,9 +7,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from catheter_msgs.action import Cannulate
 from catheter_navigation.vessel_map import load_scene
-from catheter_sim.bringup.demo import OPERATOR_SESSION_STATUSES, Observer, Session, summarise
-from catheter_sim.scripted.cannulation_session import CannulationSession
-from catheter_sim.scripted.scripted_operator_node import ScriptedOperatorNode
+from catheter_bringup.demo import OPERATOR_SESSION_STATUSES, Observer, Session, summarise
+from catheter_bringup.scripted.cannulation_session import CannulationSession
+from catheter_bringup.scripted.scripted_operator_node import ScriptedOperatorNode
 
 
 class FakeGuided:

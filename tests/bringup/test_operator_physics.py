@@ -21,8 +21,8 @@ from catheter_navigation.lumen import branch_coordinates, heading_error
 from catheter_navigation.vessel_map import load_scene
 from catheter_sim.physics.properties import load_properties
 from catheter_sim.physics.simulation import PhysicalCatheter
-from catheter_sim.scenes.tasks import WALL_TOLERANCE, TaskTracker, backbone_wall_depth
-from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
+from catheter_bringup.scoring.tasks import WALL_TOLERANCE, TaskTracker, backbone_wall_depth
+from catheter_bringup.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
 
 pytestmark = pytest.mark.slow   # the operators on the physics: minutes of simulated sessions

@@ -23,7 +23,7 @@ from catheter_kinematics.inverse import solve_tip_pose
 from catheter_navigation.cannulation import CannulationSettings
 from catheter_navigation.planning import plan_branch_entry
 from catheter_navigation.steering import rates_towards
-from catheter_sim.scripted.guided_entry import GuidedOperator, GuidedPhase, GuidedSettings
+from catheter_bringup.scripted.guided_entry import GuidedOperator, GuidedPhase, GuidedSettings
 
 
 class Phase(enum.Enum):
@@ -91,7 +91,7 @@ class ScriptedOperator:
     (straighten, back to ``home_insertion``) between them.
 
     With ``model`` and ``scene``, a step given the measured ``tip_pose``
-    is steered by :class:`~catheter_sim.scripted.guided_entry.GuidedOperator`
+    is steered by :class:`~catheter_bringup.scripted.guided_entry.GuidedOperator`
     (``guided``; ``log`` takes its lines on failed attempts); ``phase`` and
     ``current`` then follow it. Decide once per session: either every step
     has a tip pose or none has.

@@ -9,7 +9,7 @@ from visualization_msgs.msg import Marker
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
 from catheter_navigation.vessel_map import load_scene
-from catheter_sim.scenes.markers import catheter_markers, quaternion_z_to, scene_markers
+from catheter_bringup.scoring.markers import catheter_markers, quaternion_z_to, scene_markers
 
 
 def assert_well_formed(marker):

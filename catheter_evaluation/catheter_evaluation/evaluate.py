@@ -57,7 +57,7 @@ import numpy as np  # noqa: E402
 
 from catheter_navigation.cannulation import Outcome  # noqa: E402
 from catheter_navigation.goal_record import GoalRecord  # noqa: E402
-from catheter_sim.evaluation import anatomies  # noqa: E402
+from catheter_evaluation import anatomies  # noqa: E402
 
 NAVIGATOR, BASELINE = 'navigator', 'baseline'
 GOAL_TIMEOUT = 60.0          # s per navigator goal
@@ -155,7 +155,7 @@ def physical_catheter(scene):
 def run_navigator(scene, anatomy, timeout=GOAL_TIMEOUT, physical=None):
     """The four goals on one physical session (``physical``, or a new one of ``scene``); their records."""
     from catheter_navigation.cannulation import Cannulator
-    from catheter_sim.evaluation.offline import OfflineLoop, run_goal
+    from catheter_evaluation.offline import OfflineLoop, run_goal
 
     class RecordingLoop(OfflineLoop):
         """OfflineLoop keeping the tip's positions."""
@@ -188,7 +188,7 @@ def run_navigator(scene, anatomy, timeout=GOAL_TIMEOUT, physical=None):
 
 def baseline_plan(model, scene):
     """(waypoints, {target: why}): plan_session on ``scene`` less the targets no kinematic pose reaches."""
-    from catheter_sim.scripted.scripted_operator import plan_session
+    from catheter_bringup.scripted.scripted_operator import plan_session
     planning, unreachable = scene, {}
     while True:
         try:
@@ -209,9 +209,9 @@ def run_baseline(scene, anatomy, leg_limit=BASELINE_LEG_LIMIT, settle=BASELINE_S
     rest, time 0: as built, without building its walls again), or None for a new one.
     """
     from catheter_navigation.lumen import branch_coordinates, heading_error
-    from catheter_sim.evaluation.offline import DT, GoalResult
-    from catheter_sim.scenes.tasks import TaskTracker
-    from catheter_sim.scripted.scripted_operator import Phase, ScriptedOperator
+    from catheter_evaluation.offline import DT, GoalResult
+    from catheter_bringup.scoring.tasks import TaskTracker
+    from catheter_bringup.scripted.scripted_operator import Phase, ScriptedOperator
 
     if physical is None:
         physical, _ = physical_catheter(scene)
@@ -297,7 +297,7 @@ def run_baseline(scene, anatomy, leg_limit=BASELINE_LEG_LIMIT, settle=BASELINE_S
 def _why_not_counted(scene, branch, pose, backbone, penetration):
     """Why TaskTracker does not count ``branch`` with the tip at ``pose``: which of its rules fails."""
     from catheter_navigation.lumen import branch_coordinates, branch_entered, heading_error
-    from catheter_sim.scenes.tasks import WALL_TOLERANCE, backbone_wall_depth
+    from catheter_bringup.scoring.tasks import WALL_TOLERANCE, backbone_wall_depth
     tip, heading = pose[:3, 3], pose[:3, 2]
     if branch_entered(branch, tip, heading, scene.heading_tolerance):
         depth = backbone_wall_depth(scene, backbone)
@@ -587,7 +587,7 @@ def main(argv=None):
     draw_figures(output / 'figures_baseline.png', records, params, BASELINE)
     wall = wallclock.perf_counter() - started
     write_json(output / 'results.json', results_document(records, params, shafts, args.seed, args.anatomies,
-                                                         ['python', '-m', 'catheter_sim.evaluation.evaluate'] + list(argv), settings, wall))
+                                                         ['python', '-m', 'catheter_evaluation.evaluate'] + list(argv), settings, wall))
     print(f'wrote {output / "results.json"}, {output / "figures.png"}, {output / "figures_baseline.png"}')
     print(f'wall time {wall:.0f} s ({wall / 60:.1f} min)')
     return 0

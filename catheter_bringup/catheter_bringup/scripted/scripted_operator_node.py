@@ -1,6 +1,6 @@
 """scripted_operator: the demo's operator, steering into every target of a scene.
 
-Plans one pose per target at start (see ``catheter_sim.scripted.scripted_operator``), then at
+Plans one pose per target at start (see ``catheter_bringup.scripted.scripted_operator``), then at
 ``rate`` turns the measured configuration (``catheter_state``) and the
 evaluator's ``task_progress`` into ``bend_velocity`` commands (bend mode,
 with the stage's insertion rate), as a surgeon with one stick per segment
@@ -12,7 +12,7 @@ why (the demo ends on it).
 
 With the physics backend (sim_node publishing ``tip_pose``), the walls decide
 where the tip goes: the operator then closes its loop on the measured tip
-pose (``catheter_sim.scripted.guided_entry``: rings threaded on the tip,
+pose (``catheter_bringup.scripted.guided_entry``: rings threaded on the tip,
 branches entered with the navigator's logic; the demo's aorta on the
 physics goes through navigator_node's action instead, cannulation_session). It decides once, at start:
 after the first ``catheter_state`` it waits up to ``tip_pose_wait`` s for a
@@ -37,7 +37,7 @@ from catheter_kinematics.model import pose_from_quaternion
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import BendVelocity, CatheterState, TaskProgress
 from catheter_navigation.vessel_map import load_scene
-from catheter_sim.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
+from catheter_bringup.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
 
 PARAMETERS = {

@@ -1,1 +1,0 @@
-"""Bring-up: process groups, the observer node, catheter_demo and its figure."""

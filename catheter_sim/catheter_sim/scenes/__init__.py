@@ -1,1 +1,0 @@
-"""Task scenes: the scene files, their lumens, scoring of rings and branches, markers, task_node."""

@@ -1,1 +1,0 @@
-"""The scripted operator of the demo: a planned pose per target, steered closed loop."""

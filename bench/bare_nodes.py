@@ -63,7 +63,7 @@ def kinematics_io_node(rate):
     from tf2_msgs.msg import TFMessage
 
     from catheter_common.names import DEFAULT_ACTUATORS
-    from catheter_common.qos import FEEDBACK_QOS, STATE_QOS, TF_QOS
+    from catheter_common.qos import JOINT_FEEDBACK_QOS, STATE_QOS, TF_QOS
     from catheter_kinematics.kinematics_node import EVENT_TIMER_PERIODS
     from catheter_msgs.msg import CatheterState, SegmentState
 
@@ -96,7 +96,7 @@ def kinematics_io_node(rate):
             publish()
 
         timer = node.create_timer(1.0 / rate, on_timer)
-        node.create_subscription(JointState, 'joint_states', lambda message: None, FEEDBACK_QOS)
+        node.create_subscription(JointState, 'joint_states', lambda message: None, JOINT_FEEDBACK_QOS)
         node.create_subscription(BendVelocity, 'bend_velocity', on_command, COMMAND_QOS)
         node.create_subscription(TwistStamped, 'tip_velocity', on_command, COMMAND_QOS)
         return node

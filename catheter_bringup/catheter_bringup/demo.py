@@ -198,7 +198,7 @@ class Process:
 
 def graph_processes(args, scene, output):
     """The processes of the demo's graph, in start order: the recorder first."""
-    stage_file = config_file(INSERTION_STAGE_FILE)
+    stage_file = config_file('catheter_common', INSERTION_STAGE_FILE)
     stage_file_args = ['--params-file', str(stage_file)]
     # the scene plans within its own insertion limits, so the handle and kinematics keep to them
     scene_stage_parameters = {'insertion_limits': list(scene.insertion_limits)}
@@ -213,7 +213,7 @@ def graph_processes(args, scene, output):
     processes.append(Process('task_node', params={'scene': args.scene}))
     if args.input == 'replay' and uses_navigator(args, scene):
         # the clinician asks the navigator for each branch; unsupervised: nobody holds a deadman here
-        processes.append(Process('navigator_node', params={'map': args.scene, 'require_supervision': False}))
+        processes.append(Process('navigator_node', params={'scene': args.scene, 'require_supervision': False}))
         processes.append(Process('cannulation_session', params={'scene': args.scene}))
     elif args.input == 'replay':
         processes.append(Process('scripted_operator', params={'scene': args.scene}))

@@ -12,7 +12,7 @@ PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES
 
 def loopback_profile():
     """Path of the Fast DDS loopback-only profile that the default loads."""
-    return config_file(LOOPBACK_PROFILE)
+    return config_file('catheter_common', LOOPBACK_PROFILE)
 
 
 def apply_discovery_default(environ=os.environ):

@@ -37,7 +37,7 @@ DIAGNOSTICS_QOS = QoSProfile(
 # matters, and best effort + volatile match every publisher (our latched
 # driver and sim, and a plain or sensor-data one such as ros2_control's
 # joint_state_broadcaster); at 100 Hz the first sample comes within a period.
-FEEDBACK_QOS = QoSProfile(
+JOINT_FEEDBACK_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,
     reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -60,6 +60,22 @@ TF_QOS = QoSProfile(
     depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
+)
+
+# Listening to an action's topics as rcl_action offers them, for a node that watches every
+# client's goals (the console): the feedback of each goal (no message of a running goal
+# lost behind another's) and the goals' status (latched: a late listener has it at once).
+ACTION_FEEDBACK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+ACTION_STATUS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
 # What rclpy's TimeSource subscribes /clock with (rclpy/time_source.py).

@@ -96,11 +96,6 @@ PARAMETERS = {
     'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
 }
 
-# The action's feedback and status topics, as rcl_action offers them.
-FEEDBACK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-GOAL_STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def three_dir():
@@ -167,9 +162,9 @@ class ConsoleNode(Node):
                                  DIAGNOSTICS_QOS)
         action = p.cannulate_action
         self.create_subscription(Cannulate.Impl.FeedbackMessage, f'{action}/_action/feedback',
-                                 self.state.on_goal_feedback, FEEDBACK_QOS)
+                                 self.state.on_goal_feedback, ACTION_FEEDBACK_QOS)
         self.create_subscription(GoalStatusArray, f'{action}/_action/status', self.state.on_goal_status,
-                                 GOAL_STATUS_QOS)
+                                 ACTION_STATUS_QOS)
         self.control_clients = {controls.ESTOP: self.create_client(Trigger, p.estop_service),
                                 controls.ENABLE: self.create_client(SetBool, p.enable_service),
                                 controls.CLEAR_FAULT: self.create_client(Trigger, p.clear_fault_service),

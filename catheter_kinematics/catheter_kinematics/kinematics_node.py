@@ -42,7 +42,7 @@ from catheter_common.entry import run
 from catheter_common.joint_command import BadCommand, parse_joint_positions
 from catheter_common.names import FRAME_BASE
 from catheter_common.params import ConfigurationError, Param, choice, declare_parameters
-from catheter_common.qos import COMMAND_QOS, FEEDBACK_QOS, STATE_QOS, TF_QOS
+from catheter_common.qos import COMMAND_QOS, JOINT_FEEDBACK_QOS, STATE_QOS, TF_QOS
 from catheter_kinematics.frames import FrameTree
 from catheter_kinematics.link_quality import LinkQuality, asks_for_motion
 from catheter_kinematics.loop import MAX_STEP_PERIODS, WAITING_FOR_ZERO, build_loop
@@ -161,7 +161,7 @@ class KinematicsNode(Node):
         self.tf_of = None      # the measured report the tf message holds
         self.create_subscription(TwistStamped, 'tip_velocity', self.on_tip_velocity, COMMAND_QOS)
         self.create_subscription(BendVelocity, 'bend_velocity', self.on_bend_velocity, COMMAND_QOS)
-        self.create_subscription(JointState, 'joint_states', self.on_joint_states, FEEDBACK_QOS)
+        self.create_subscription(JointState, 'joint_states', self.on_joint_states, JOINT_FEEDBACK_QOS)
         if self.loop.feedback is not None:
             self.create_subscription(PoseStamped, 'tip_pose', self.on_tip_pose, STATE_QOS)
         self.create_service(Trigger, 'home', self.on_home)

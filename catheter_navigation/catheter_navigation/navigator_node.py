@@ -46,8 +46,9 @@ from catheter_navigation.goal_record import GoalRecord
 from catheter_navigation.vessel_map import load_scene
 
 PARAMETERS = {
-    'map': Param('aorta', 'Vessel map: a bundled scene name (aorta) or a path to a scene YAML file, '
-                          'registered to catheter_base.'),
+    'scene': Param('aorta', 'Vessel map: a bundled scene name (aorta) or a path to a scene YAML file, '
+                            'registered to catheter_base.'),
+    'map': Param('', 'The old name of scene, accepted for one release with a WARN; when set, it is used.'),
     'rate': Param(50.0, 'Command rate, Hz.', min=1.0, max=500.0),
     'max_bend_rate': Param(0.5, 'Largest commanded bending rate per component, rad/s.', min=0.01, max=5.0),
     'max_insertion_rate': Param(0.01, 'Largest commanded insertion rate, m/s.', min=1e-4, max=0.1),
@@ -89,14 +90,20 @@ class NavigatorNode(Node):
         super().__init__('navigator', **kwargs)
         model = declare_robot_model(self)
         p = self.params = declare_parameters(self, PARAMETERS)
+        scene_parameter = 'scene'
+        if p.map:
+            self.get_logger().warning(f"parameter 'map' is renamed 'scene' (accepted for one release): "
+                                      f"using map:={p.map}; set scene:={p.map} instead")
+            scene_parameter, p.scene = 'map', p.map
         try:
-            self.map = load_scene(p.map)
+            self.scene = load_scene(p.scene)
         except ValueError as exc:
-            raise ConfigurationError(f"parameter 'map' ({p.map}): {exc}") from None
-        if not [b for b in self.map.branches if b.target]:
-            raise ConfigurationError(f"parameter 'map' ({p.map}): it has no target branch to cannulate")
+            raise ConfigurationError(f"parameter '{scene_parameter}' ({p.scene}): {exc}") from None
+        if not [b for b in self.scene.branches if b.target]:
+            raise ConfigurationError(f"parameter '{scene_parameter}' ({p.scene}): it has no target branch to "
+                                     'cannulate')
         settings = CannulationSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate)
-        self.cannulator = Cannulator(model, self.map, settings, log=self.get_logger().warning)
+        self.cannulator = Cannulator(model, self.scene, settings, log=self.get_logger().warning)
         self.n_segments = model.n_segments
         self.state = None
         self.tip = None            # (4x4 pose, receipt ns, message) of the last good tip pose
@@ -122,8 +129,8 @@ class NavigatorNode(Node):
         if not p.require_supervision:
             self.get_logger().warning('require_supervision is false: goals move the catheter without the '
                                       'operator\'s handover (commands on bend_velocity)')
-        targets = [b.name for b in self.map.branches if b.target]
-        self.get_logger().info(f'map {self.map.name}: cannulate {targets} (commands on {topic})')
+        targets = [b.name for b in self.scene.branches if b.target]
+        self.get_logger().info(f'scene {self.scene.name}: cannulate {targets} (commands on {topic})')
 
     # -- inputs ----------------------------------------------------------
 
@@ -151,7 +158,7 @@ class NavigatorNode(Node):
 
     def on_contacts(self, message):
         self.contacts_seen = True
-        forces = [c.force for c in message.contacts if c.wall != self.map.access and math.isfinite(c.force)]
+        forces = [c.force for c in message.contacts if c.wall != self.scene.access and math.isfinite(c.force)]
         self.wall_force = max(forces, default=0.0)
 
     def on_supervision(self, message):

@@ -27,6 +27,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from catheter_common.config_files import config_file
+
 SCENE_FILE_PREFIX = 'scene_'
 
 
@@ -185,16 +187,6 @@ def scene_from_dict(data):
                  tuple(branches), tolerance, (float(limits[0]), float(limits[1])), access)
 
 
-def bundled_config(filename, package='catheter_navigation', source=Path(__file__).resolve().parents[2]):
-    """A file of ``package``'s ``config/``: the source tree's (``source``, or an editable install's), else
-    share/'s. The bundled vessel maps are catheter_navigation's."""
-    bundled = Path(source) / 'config' / filename
-    if bundled.is_file():
-        return bundled
-    from ament_index_python.packages import get_package_share_directory
-    return Path(get_package_share_directory(package)) / 'config' / filename
-
-
 def load_yaml_file(path, what, build):
     """``build(data)`` of the YAML file at ``path``; a ValueError names the file (``what``) and the field."""
     try:
@@ -214,7 +206,7 @@ def scene_path(name_or_path):
     path = Path(name_or_path)
     if path.suffix in ('.yaml', '.yml'):
         return path
-    return bundled_config(f'{SCENE_FILE_PREFIX}{name_or_path}.yaml')
+    return config_file('catheter_navigation', f'{SCENE_FILE_PREFIX}{name_or_path}.yaml')
 
 
 def load_scene(name_or_path):

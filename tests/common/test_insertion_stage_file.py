@@ -124,11 +124,11 @@ def test_the_demo_passes_the_file_to_every_node_with_a_stage(tmp_path, hardware,
     args = demo.parse_args(['--hardware', hardware])
     scene = load_scene(args.scene)
     processes = {p.executable: p for p in demo.graph_processes(args, scene, tmp_path)}
-    assert config_file(INSERTION_STAGE_FILE).read_text() == STAGE_FILE.read_text()
+    assert config_file('catheter_common', INSERTION_STAGE_FILE).read_text() == STAGE_FILE.read_text()
     for name in (handle, 'kinematics_node'):
         ros_args = processes[name].ros_args
         assert ros_args[:1] == ['--params-file'] and Path(ros_args[1]).samefile(
-            config_file(INSERTION_STAGE_FILE)), (name, ros_args)
+            config_file('catheter_common', INSERTION_STAGE_FILE)), (name, ros_args)
         # the scene's own travel on top: what its plans keep within
         assert processes[name].params['insertion_limits'] == list(scene.insertion_limits)
         assert not [k for k in processes[name].params if k.startswith('stage_')]

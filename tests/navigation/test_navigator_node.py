@@ -86,7 +86,7 @@ STAGE_PARAMETERS = {'insertion_limits': [-0.09, 0.13]}   # the aorta's travel, o
 
 def _handle(graph, **sim_params):
     """sim_node and kinematics_node with the insertion stage, as the demo starts them."""
-    stage_file_args = ['--params-file', str(config_file(INSERTION_STAGE_FILE))]
+    stage_file_args = ['--params-file', str(config_file('catheter_common', INSERTION_STAGE_FILE))]
     graph.start('sim_node', params={**STAGE_PARAMETERS, **sim_params}, ros_args=stage_file_args)
     graph.start('kinematics_node', params=STAGE_PARAMETERS, ros_args=stage_file_args)
 

@@ -115,7 +115,8 @@ CHOSEN = [
     ('sim_node', 'insertion_limits', [0.3, -0.05]), ('sim_node', 'tip_pose_noise', [0.001]),
     ('sim_node', 'tip_pose_noise', [-0.001, 0.0]),
     ('task_node', 'scene', 'heart'), ('task_node', 'scene', '/nonexistent/scene.yaml'),
-    ('navigator_node', 'map', 'heart'), ('navigator_node', 'map', '/nonexistent/map.yaml'),
+    ('navigator_node', 'scene', 'heart'), ('navigator_node', 'scene', '/nonexistent/map.yaml'),
+    ('navigator_node', 'map', 'heart'),
     ('cannulation_session', 'scene', 'heart'),
     ('joystick_node', 'mapping', 'no_such_pad'), ('joystick_node', 'input', 'serial'),
     ('joystick_node', 'speed_steps', [1.0, 0.5]), ('joystick_node', 'speed_steps', [0.5, 2.0]),
@@ -166,11 +167,18 @@ def test_a_bad_map_stops_the_navigator_with_exit_code_2_naming_the_field(graph, 
         'name': 'bad', 'vessels': [{'name': 'aorta', 'start': [0, 0, 0], 'end': [0, 0, 0.2], 'radius': 0.01}],
         'branches': [{'name': 'renal', 'parent': 'aorta', 'height': 0.1, 'take_off_angle_deg': 200.0,
                       'radius': 0.003, 'length': 0.08}]}))
-    process = graph.start('navigator_node', params={'map': str(map_file)}, expect_exit=True)
+    process = graph.start('navigator_node', params={'scene': str(map_file)}, expect_exit=True)
     assert process.wait(timeout=30.0) == 2, process.output()
     lines = [line for line in process.output().splitlines() if 'configuration error' in line]
-    assert len(lines) == 1 and "'map'" in lines[0] and 'branches[0].take_off_angle_deg' in lines[0], \
+    assert len(lines) == 1 and "'scene'" in lines[0] and 'branches[0].take_off_angle_deg' in lines[0], \
         process.output()
+
+
+def test_the_old_map_parameter_is_used_for_one_release_with_a_warn_naming_scene(graph):
+    process = graph.start('navigator_node', params={'map': 'heart'}, expect_exit=True)
+    assert process.wait(timeout=30.0) == 2, process.output()
+    output = process.output()
+    assert "parameter 'map' is renamed 'scene'" in output and "parameter 'map' (heart)" in output, output
 
 
 @pytest.mark.parametrize('executable, params, named', PROCESS_CASES, ids=[c[0] for c in PROCESS_CASES])

@@ -271,8 +271,8 @@ def test_the_shaft_comes_up_the_access_iliac_and_the_stage_pushes_it_in_and_out(
 def test_a_shaft_too_short_for_the_scene_names_the_field(robot, properties):
     import dataclasses
     import yaml
-    from catheter_navigation.vessel_map import bundled_config
-    data = yaml.safe_load(bundled_config('scene_aorta.yaml').read_text())
+    from catheter_common.config_files import config_file
+    data = yaml.safe_load(config_file('catheter_navigation', 'scene_aorta.yaml').read_text())
     data.update(access='left_iliac', insertion_limits=[-0.05, 0.2])
     with pytest.raises(ValueError, match=r'shaft\.length'):
         PhysicalCatheter(robot, dataclasses.replace(properties, shaft_length=0.1), scene_from_dict(data))

@@ -8,7 +8,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from catheter_navigation.vessel_map import bundled_config, load_yaml_file
+from catheter_common.config_files import config_file
+from catheter_navigation.vessel_map import load_yaml_file
 
 PHYSICS_FILE = 'physics.yaml'
 
@@ -149,7 +150,7 @@ def properties_from_dict(data, n_segments):
 
 def physics_path(name_or_path=''):
     """The bundled physics.yaml, or a path."""
-    return Path(name_or_path) if name_or_path else bundled_config(PHYSICS_FILE, 'catheter_sim', Path(__file__).resolve().parents[2])
+    return Path(name_or_path) if name_or_path else config_file('catheter_sim', PHYSICS_FILE)
 
 
 def load_properties(n_segments, name_or_path=''):

@@ -13,7 +13,10 @@ skipped) these tests fail, naming file and line, when
 - a dotted module path of our packages cited in prose is no module (or the
   module has no such attribute);
 - prose runs a script of ``bench/`` or ``tests/`` by its path although it
-  imports its own package, so that it runs only with ``python -m``.
+  imports its own package, so that it runs only with ``python -m``;
+- prose says ``ros2 run <package> <executable>`` (or names an executable's
+  ``lib/<package>/<executable>`` path) for one of our packages that has no
+  such entry point: a node that moved package must be cited where it is.
 
 Pure and fast: no ROS, no import of the modules checked (attributes are
 read from their source).
@@ -28,6 +31,8 @@ import subprocess
 import tokenize
 from functools import lru_cache
 from pathlib import Path
+
+from tools import bootstrap
 
 ROOT = Path(__file__).resolve().parents[2]
 SELF = Path(__file__).resolve().relative_to(ROOT).as_posix()  # quotes the patterns it forbids
@@ -380,7 +385,56 @@ def test_scripts_run_by_path_can_run():
     _fail_with(problems)
 
 
+ROS2_RUN = re.compile(r'ros2 run (catheter_\w+) (\w+)')
+LIB_PATH = re.compile(r'\blib/(catheter_\w+)/(\w+)\b')
+CONSOLE_SCRIPT = re.compile(r"['\"](\w+) = [\w.]+:\w+['\"]")
+
+
+def ros2_runs(text):
+    """(line, package, executable) of each ``ros2 run`` and ``lib/<package>/<executable>`` of ours."""
+    return [(number, package, executable) for number, line in enumerate(text.splitlines(), 1)
+            for pattern in (ROS2_RUN, LIB_PATH) for package, executable in pattern.findall(line)]
+
+
+def entry_points(package):
+    """The console scripts a package's setup.py declares (None: no such package)."""
+    setup = ROOT / package / 'setup.py'
+    return set(CONSOLE_SCRIPT.findall(setup.read_text())) if setup.is_file() else None
+
+
+def ros2_run_problem(package, executable, entry_points_of=entry_points):
+    executables = entry_points_of(package)
+    if executables is None:
+        return f'ros2 run {package} {executable}: no package {package}'
+    if executable not in executables:
+        owners = [p for p in bootstrap.PYTHON_PACKAGES if executable in (entry_points_of(p) or ())]
+        return (f'ros2 run {package} {executable}: {package} has no executable {executable}'
+                + (f' (it is in {", ".join(owners)})' if owners else ''))
+    return None
+
+
+def test_ros2_run_names_an_executable_of_its_package():
+    problems = []
+    for path, text in text_files():
+        if not path.endswith(('.md', '.py', '.yaml', '.yml')) or path == SELF:
+            continue
+        for number, package, executable in ros2_runs(text):
+            problem = ros2_run_problem(package, executable)
+            if problem:
+                problems.append(f'{path}:{number}: {problem}')
+    _fail_with(problems)
+
+
 # -- the extractors on small strings ---------------------------------------------------
+
+
+def test_ros2_runs_and_their_problems():
+    text = 'run `ros2 run catheter_sim sim_node --ros-args` or\n.venv/lib/catheter_bringup/task_node, ros2 run rviz2 rviz2'
+    assert ros2_runs(text) == [(1, 'catheter_sim', 'sim_node'), (2, 'catheter_bringup', 'task_node')]
+    scripts = {'catheter_sim': {'sim_node'}, 'catheter_bringup': {'task_node'}}.get
+    assert ros2_run_problem('catheter_sim', 'sim_node', scripts) is None
+    assert 'no package catheter_nothing' in ros2_run_problem('catheter_nothing', 'x', scripts)
+    assert ros2_run_problem('catheter_sim', 'task_node', scripts).endswith('(it is in catheter_bringup)')
 
 
 def test_forbidden_mentions():

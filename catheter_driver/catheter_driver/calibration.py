@@ -14,7 +14,8 @@ Every error names the file and the field.
 Both operating modes are multi-turn, and an XL330 forgets its turn count at
 power-off (DynamixelSDK#515): :func:`resolve_zeros` checks the file's zeros
 against the present ticks and recovers a lost turn where only one fits,
-:func:`zeros_after_reboot` keeps them across a REBOOT. No rclpy here.
+:func:`zeros_after_reboot` keeps them across a REBOOT, and
+:class:`CalibrationKeeper` keeps the driver's zeros with both. No rclpy here.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import numpy as np
 import yaml
 
 from catheter_driver.control_table import TICKS_PER_REV
+from catheter_driver.units import RackConverter
 
 FORMAT_VERSION = 1
 
@@ -198,3 +200,89 @@ def zeros_after_reboot(zero_ticks: Sequence[int], before: Sequence[int],
     the whole turns between the ticks ``before`` and ``after`` it are counts lost."""
     turns = np.rint((np.asarray(before) - np.asarray(after)) / TICKS_PER_REV).astype(np.int64)
     return np.asarray(zero_ticks, dtype=np.int64) - turns * TICKS_PER_REV
+
+
+class CalibrationKeeper:
+    """The zeros the driver drives from, kept through power cycles, REBOOTs and ``calibrate``.
+
+    :meth:`check` takes the file's zeros against the present ticks (:func:`resolve_zeros`:
+    the turns found for a servo that lost power stand while the file is the same),
+    :meth:`rebooted` keeps the turns a REBOOT reset (:func:`zeros_after_reboot`), and
+    :meth:`calibrate` writes the present ticks as the zeros and starts afresh, no turn
+    lost from them. ``converter`` counts rack metres from the zeros; while not
+    calibrated (``problem`` says why) it counts from the present pose instead, so
+    joint_states still flow.
+
+    Parameters
+    ----------
+    path : str
+        The calibration file.
+    names, ids, operating_mode
+        The configured actuators, as the file must have them.
+    radius, directions
+        Of :class:`catheter_driver.units.RackConverter`.
+    reach : sequence of float
+        Each actuator's farther travel end from its zero, m.
+    """
+
+    def __init__(self, path: str, names: Sequence[str], ids: Sequence[int], operating_mode: str,
+                 radius, directions: Sequence[int], reach: Sequence[float], log=print):
+        self.path = path
+        self.names, self.ids, self.operating_mode = list(names), list(ids), operating_mode
+        self.radius, self.directions = radius, directions
+        self.reach = np.asarray(reach, dtype=float)
+        self.log = log
+        self.calibrated = False
+        self.problem = ''
+        self.converter: Optional[RackConverter] = None
+        self._zeros: Optional[Zeros] = None   # what converter counts from while calibrated
+
+    def check(self, present: Sequence[int], power_cycled: Collection[int]) -> bool:
+        """The file's zeros against the ``present`` ticks (``power_cycled``: the IDs that
+        lost their turn count); True if calibrated, else ``problem`` says why."""
+        try:
+            calibration = load_calibration(self.path, self.names, self.ids, self.operating_mode)
+            file_zeros = calibration.zeros_for(self.names)
+            travel_ticks = RackConverter(self.radius, self.directions,
+                                         file_zeros).travel_ticks(self.reach)
+            zeros = resolve_zeros(file_zeros, present, self.ids, self.names, power_cycled,
+                                  travel_ticks, kept=self._zeros if self.calibrated else None)
+        except CalibrationError as error:
+            self.lose(str(error), present)
+            return False
+        self._drive_from(zeros)
+        return True
+
+    def lose(self, reason: str, present: Sequence[int]) -> None:
+        """Not calibrated any more, for ``reason``: count from the ``present`` ticks."""
+        self.calibrated, self.problem = False, reason
+        self.converter = RackConverter(self.radius, self.directions, np.array(present))
+        self.log('warn', f'not calibrated: {reason}')
+
+    def rebooted(self, before: Sequence[int], after: Sequence[int]) -> None:
+        """A REBOOT may have reset turn counts (ticks ``before`` and ``after`` it): the turns
+        lost stay in the zeros, also for the next :meth:`check`."""
+        if not self.calibrated:
+            return
+        lost = zeros_after_reboot(self._zeros.ticks, before, after) - self._zeros.ticks
+        self._drive_from(Zeros(self._zeros.file, tuple((np.array(self._zeros.shift) + lost).tolist())))
+
+    def calibrate(self, present: Sequence[int]) -> list[int]:
+        """Write the ``present`` ticks to the file as the zeros and drive from them.
+
+        Raises
+        ------
+        OSError
+            When the file cannot be written (the zeros stay as they were).
+        """
+        zeros = [int(t) for t in present]
+        save_calibration(self.path, Calibration(dict(zip(self.names, zeros)),
+                                                dict(zip(self.names, self.ids)),
+                                                self.operating_mode))
+        self._drive_from(Zeros(tuple(zeros), (0,) * len(zeros)))
+        return zeros
+
+    def _drive_from(self, zeros: Zeros) -> None:
+        self._zeros = zeros
+        self.converter = RackConverter(self.radius, self.directions, zeros.ticks)
+        self.calibrated, self.problem = True, ''

@@ -1,8 +1,9 @@
-"""The driver's logic, without rclpy: state machine, limits, faults, goal writing.
+"""The driver's logic, without rclpy: state machine, limits, goal writing, reconnect.
 
-It drives a :class:`catheter_driver.bus.Bus`, from the zeros that
-:mod:`catheter_driver.calibration` resolves, and reconnects a lost port on a
-:class:`catheter_driver.backoff.Backoff`.
+It drives a :class:`catheter_driver.bus.Bus`, from the zeros that a
+:class:`catheter_driver.calibration.CalibrationKeeper` keeps, enters ``fault``
+when a :class:`catheter_driver.faults.FaultDetector` finds one in the bus's
+answers, and reconnects a lost port on a :class:`catheter_driver.backoff.Backoff`.
 
 States (the ``state`` attribute, a :class:`DriverState`)::
 
@@ -39,10 +40,8 @@ Times are seconds from the caller's clock.
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import functools
-import math
 from dataclasses import dataclass
 from typing import Optional, Sequence, Union
 
@@ -51,10 +50,9 @@ import numpy as np
 from catheter_common.joint_command import check_travel
 from catheter_driver import control_table as ct
 from catheter_driver.backoff import Backoff
-from catheter_driver.bus import Bus, BusConfig, BusError, Feedback, PortError, ServoStatus
-from catheter_driver.calibration import (Calibration, CalibrationError, Zeros, load_calibration,
-                                         resolve_zeros, save_calibration, zeros_after_reboot)
-from catheter_driver.units import RackConverter
+from catheter_driver.bus import Bus, BusConfig, BusError, Feedback, ServoStatus
+from catheter_driver.calibration import CalibrationKeeper
+from catheter_driver.faults import Counters, Fault, FaultDetector
 
 
 class DriverState(str, enum.Enum):
@@ -69,9 +67,6 @@ class DriverState(str, enum.Enum):
     def __str__(self) -> str:
         return self.value
 
-
-#: m beyond its travel at which a measured rack means a wrong zero (overshoot is far less)
-OUT_OF_TRAVEL_MARGIN = 0.002
 
 OPERATING_MODES = {
     'current_based_position': ct.OperatingMode.CURRENT_BASED_POSITION,
@@ -136,17 +131,13 @@ class Measurement:
     effort: np.ndarray
 
 
-@dataclass
-class Counters:
-    cycles: int = 0
-    bus_errors: int = 0
-    consecutive_errors: int = 0
-    reconnects: int = 0
-    faults: int = 0   # entries into the fault state
-
-
 class DriverCore:
-    """Drives the servos of one bus; the node calls :meth:`cycle` at its rate."""
+    """Drives the servos of one bus; the node calls :meth:`cycle` at its rate.
+
+    Its collaborators: ``calibration`` (a :class:`CalibrationKeeper`: the zeros it drives
+    from, and the converter counting from them) and ``faults`` (a :class:`FaultDetector`:
+    what of the bus's answers is a fault, and why).
+    """
 
     def __init__(self, bus: Bus, settings: DriverSettings, log=print):
         self.bus = bus
@@ -158,23 +149,36 @@ class DriverCore:
                              f'{len(settings.directions)} directions must match')
         self.state = DriverState.UNCONFIGURED
         self.fault_reason = ''
-        self.calibrated = False
-        self.calibration_problem = ''
-        self.converter: Optional[RackConverter] = None
-        self._zeros: Optional[Zeros] = None           # resolved from the calibration file
+        self.calibration = CalibrationKeeper(
+            settings.calibration_file, settings.names, settings.ids, settings.operating_mode,
+            settings.radius, settings.directions,
+            reach=np.maximum(np.abs(settings.lower), np.abs(settings.upper)), log=log)
+        self.counters = Counters()
+        self.faults = FaultDetector(bus, self.counters, settings.names, settings.lower,
+                                    settings.upper, settings.bus_config.current_limit,
+                                    settings.error_tolerance, settings.status_period, log=log)
         self.target: Optional[np.ndarray] = None      # commanded rack positions, m
         self._written: Optional[np.ndarray] = None    # the goal ticks last written
         self._written_by_command = False              # ... by command(), since the last cycle
         self.raw: Optional[Feedback] = None           # the last feedback read
         self._present_of: Optional[tuple] = None      # (Feedback, converter) of _present
         self._present: Optional[np.ndarray] = None
-        self.status: dict[int, ServoStatus] = {}
-        self.counters = Counters()
-        self._failing_since = 0.0
-        self._last_status = -math.inf
         self._resume_enabled = False
         self._reconnect = Backoff(settings.backoff_initial, settings.backoff_max)
         self._faults_reported = 0
+
+    @property
+    def calibrated(self) -> bool:
+        return self.calibration.calibrated
+
+    @property
+    def calibration_problem(self) -> str:
+        return self.calibration.problem
+
+    @property
+    def status(self) -> dict[int, ServoStatus]:
+        """The last status read of each servo, by ID."""
+        return self.faults.status
 
     # --- connection ---
     def connect(self, now: float) -> None:
@@ -192,42 +196,16 @@ class DriverCore:
             fresh = self.bus.power_cycled()
             self.bus.configure(s.bus_config)
             self.raw = self.bus.read_feedback()
-            self._check_calibration(fresh)
+            self.calibration.check(self.raw.position, fresh)
             self.bus.mark_configured()
         except BusError:
             self.bus.close()
             raise
         self.state = DriverState.CONFIGURED
-        self._last_status = -math.inf
+        self.faults.read_status_next()
         self.target = None
         self.log('info', f'connected to servos {list(s.ids)} on {self.bus.port_name} '
                          f'(fast sync read: {self.bus.fast_sync_read})')
-
-    def _check_calibration(self, power_cycled: Sequence[int]) -> None:
-        """The calibration file's zeros against the servos' present ticks (``power_cycled``:
-        the IDs that lost their turn count): calibrated, or not with the reason."""
-        s = self.settings
-        try:
-            calibration = load_calibration(s.calibration_file, s.names, s.ids, s.operating_mode)
-            file_zeros = calibration.zeros_for(s.names)
-            # the farther end of each actuator's travel from its zero
-            travel_ticks = RackConverter(s.radius, s.directions, file_zeros).travel_ticks(
-                np.maximum(np.abs(s.lower), np.abs(s.upper)))
-            zeros = resolve_zeros(file_zeros, self.raw.position, s.ids, s.names, power_cycled,
-                                  travel_ticks, kept=self._zeros if self.calibrated else None)
-        except CalibrationError as error:
-            self._set_uncalibrated(str(error))
-            return
-        self._zeros = zeros
-        self.converter = RackConverter(s.radius, s.directions, zeros.ticks)
-        self.calibrated, self.calibration_problem = True, ''
-
-    def _set_uncalibrated(self, reason: str) -> None:
-        self.calibrated, self.calibration_problem = False, reason
-        # joint_states still flow, relative to the present pose, flagged by diagnostics
-        self.converter = RackConverter(self.settings.radius, self.settings.directions,
-                                       self.raw.position.copy())
-        self.log('warn', f'not calibrated: {reason}')
 
     # --- services ---
     def enable(self, on: bool) -> tuple[bool, str]:
@@ -260,7 +238,7 @@ class DriverCore:
         self.raw = self.bus.read_feedback()
         self.bus.write_goals(self.raw.position.tolist())
         self._written = np.array(self.raw.position)
-        self.target = self.converter.ticks_to_rack(self.raw.position)
+        self.target = self.calibration.converter.ticks_to_rack(self.raw.position)
 
     def estop(self) -> tuple[bool, str]:
         if self.state not in (DriverState.ENABLED, DriverState.CONFIGURED, DriverState.ESTOP):
@@ -273,7 +251,7 @@ class DriverCore:
                 self.raw = self.bus.read_feedback()
                 self.bus.write_goals(self.raw.position.tolist())
         except BusError as error:
-            self._fault(f'estop: {error}')
+            self._fault(Fault(f'estop: {error}'))
             return True, f'estop: bus failed ({error}); servos stop through the bus watchdog'
         self.state = DriverState.ESTOP
         self.target = None
@@ -296,16 +274,10 @@ class DriverCore:
             self.raw = self.bus.read_feedback()
         except BusError as error:
             return False, f'clear_fault failed: {error}'
-        if self.converter is not None and self.calibrated:
-            zeros = zeros_after_reboot(self.converter.zero_ticks, before, after)
-            if self._zeros is not None:   # the turns lost stand for the next check of the calibration
-                lost = zeros - np.asarray(self.converter.zero_ticks, dtype=np.int64)
-                self._zeros = Zeros(self._zeros.file, tuple((np.array(self._zeros.shift) + lost).tolist()))
-            self.converter = RackConverter(self.settings.radius, self.settings.directions, zeros)
+        self.calibration.rebooted(before, after)
         self.state, self.fault_reason = DriverState.CONFIGURED, ''
         self.target = None
-        self.status = {}
-        self.counters.consecutive_errors = 0
+        self.faults.cleared()
         return True, 'rebooted and re-configured; torque off, call enable to resume'
 
     def calibrate(self) -> tuple[bool, str]:
@@ -313,22 +285,15 @@ class DriverCore:
         if self.state != DriverState.CONFIGURED:
             return False, (f'calibrate needs torque off (state configured), state is {self.state}; '
                            'disable, straighten the catheter, calibrate')
-        s = self.settings
         try:
             self.raw = self.bus.read_feedback()
         except BusError as error:
             return False, f'calibrate failed: {error}'
-        zeros = [int(t) for t in self.raw.position]
-        calibration = Calibration(dict(zip(s.names, zeros)), dict(zip(s.names, s.ids)),
-                                  s.operating_mode)
         try:
-            save_calibration(s.calibration_file, calibration)
+            zeros = self.calibration.calibrate(self.raw.position)
         except OSError as error:
-            return False, f'cannot write {s.calibration_file}: {error}'
-        self.converter = RackConverter(s.radius, s.directions, zeros)
-        self._zeros = Zeros(tuple(zeros), (0,) * len(zeros))   # no turns lost from the new zeros
-        self.calibrated, self.calibration_problem = True, ''
-        return True, f'zeros {zeros} written to {s.calibration_file}'
+            return False, f'cannot write {self.settings.calibration_file}: {error}'
+        return True, f'zeros {zeros} written to {self.settings.calibration_file}'
 
     # --- commands ---
     def command(self, rack_m: np.ndarray, now: Optional[float] = None) -> None:
@@ -346,7 +311,7 @@ class DriverCore:
             return
         self.target = np.clip(rack_m, lower, upper)   # within the rounding
         if (self.settings.goals_on_command and now is not None
-                and self.counters.consecutive_errors == 0 and not self.beyond_travel()):
+                and not self.faults.failing and not self.faults.beyond_travel(self.present())):
             try:
                 self._written_by_command |= self._write_goals(changed_only=True)
             except BusError as error:
@@ -367,7 +332,7 @@ class DriverCore:
         present = self.present()
         step = np.clip(self.target - present, -self.settings.max_step, self.settings.max_step)
         goal = np.clip(present + step, self.settings.lower, self.settings.upper)
-        return self.converter.rack_to_ticks(goal)
+        return self.calibration.converter.rack_to_ticks(goal)
 
     # --- the cycle ---
     def cycle(self, now: float) -> Optional[Measurement]:
@@ -382,85 +347,32 @@ class DriverCore:
             self.raw = self.bus.read_feedback()
             if self.raw.alert:
                 # a hardware error, in this cycle's own status packets: no goal, torque off
-                self._hardware_alert(self.raw.alert)
+                self._fault(self.faults.alert(self.raw.alert))
             else:
                 self._drive(now)
         except BusError as error:   # a lost port too: _bus_failed tells them apart
             self._bus_failed(now, error)
             return None
         self.counters.cycles += 1
-        self.counters.consecutive_errors = 0
+        self.faults.answered()
         return self.measurement()
 
     def _drive(self, now: float) -> None:
         """The rest of a cycle after a clean feedback read: goals, status, the travel check."""
-        beyond = self.beyond_travel() if self.state == DriverState.ENABLED else []
+        enabled = self.state == DriverState.ENABLED
+        beyond = self.faults.beyond_travel(self.present()) if enabled else []
         if beyond:
-            self._last_status = -math.inf   # a lost turn count? read the status now
-        elif self.state == DriverState.ENABLED and self.target is not None:
+            self.faults.read_status_next()   # a lost turn count? read the status now
+        elif enabled and self.target is not None:
             self._write_goals(changed_only=self._written_by_command)
         self._written_by_command = False
-        if self._poll_status(now):
-            self._status_fault()
+        if self.faults.poll_status(now):
+            fault = self.faults.status_fault()
+            if fault is not None:
+                self._fault(fault)
         if beyond and self.state == DriverState.ENABLED:
-            self._fault(f'{[self.settings.names[i] for i in beyond]} measured beyond the '
-                        'travel, which the goals never leave: a wrong zero or a forced '
-                        'rack; torque off, check and recalibrate')
-            self._set_uncalibrated('a rack was measured beyond its travel')
-
-    def _poll_status(self, now: float) -> bool:
-        """The slow status read, once ``status_period`` has passed; True if it read."""
-        if now - self._last_status < self.settings.status_period:
-            return False
-        self._last_status = now
-        self.status = self.bus.read_status()
-        return True
-
-    def _status_fault(self) -> None:
-        """Fault on what the status read found: a hardware error, a power loss, a tripped
-        bus watchdog (in that order: one reason)."""
-        broken = {i: s for i, s in self.status.items() if s.hardware_error}
-        restarted = [i for i, s in self.status.items() if s.power_cycled]
-        tripped = [i for i, s in self.status.items() if s.watchdog_tripped]
-        if broken:
-            self._fault('hardware error: ' + '; '.join(
-                f'servo ID {i}: {", ".join(s.errors)}' for i, s in broken.items()))
-        elif restarted:
-            # RAM reset: torque off, watchdog off, turn count maybe lost
-            if self.calibrated:
-                self._check_calibration(restarted)
-            self._fault(f'servo IDs {restarted} lost power (RAM reset); '
-                        'clear_fault re-configures')
-        elif tripped:
-            # the servos heard nothing for the watchdog time: stopped, and their
-            # goal registers refuse every write until re-configured
-            self._fault(f'servo IDs {tripped}: bus watchdog tripped (the bus was silent '
-                        'too long): stopped; clear_fault re-configures')
-
-    def _hardware_alert(self, ids: Sequence[int]) -> None:
-        """Servos ``ids`` set the Alert bit: read their Hardware Error Status(70), fault.
-
-        Also a servo whose position looks fine: the alert alone is the fault.
-        """
-        reasons = []
-        for dxl_id in ids:
-            try:
-                bits = self.bus.read_register(dxl_id, 'hardware_error_status')
-            except BusError as error:
-                reasons.append(f'servo ID {dxl_id}: Alert bit set, Hardware Error Status(70) '
-                               f'unreadable ({error})')
-                continue
-            previous = self.status.get(dxl_id)
-            # until the full status read of the next cycle (voltage, temperature, every servo)
-            self.status[dxl_id] = (dataclasses.replace(previous, hardware_error=bits)
-                                   if previous is not None
-                                   else ServoStatus(bits, math.nan, math.nan))
-            names = ct.decode_hardware_error(bits)
-            reasons.append(f'servo ID {dxl_id}: {", ".join(names)}' if names else
-                           f'servo ID {dxl_id}: Alert bit set, Hardware Error Status(70) '
-                           f'reads {bits}')
-        self._last_status = -math.inf
-        self._fault('hardware error: ' + '; '.join(reasons))
+            self._fault(self.faults.travel_fault(beyond))
+            self.calibration.lose('a rack was measured beyond its travel', self.raw.position)
 
     def take_fault(self) -> bool:
         """True once for each entry into ``fault`` since the last call (the node says it at once)."""
@@ -472,44 +384,24 @@ class DriverCore:
         """A cycle in ``fault``: feedback and status for joint_states and diagnostics only."""
         try:
             self.raw = self.bus.read_feedback()
-            self._poll_status(now)
+            self.faults.poll_status(now)
         except BusError as error:
-            self.counters.bus_errors += 1
-            if isinstance(error, PortError):
+            if self.faults.failed_in_fault(error):
                 self._port_lost(now)
             return None
         return self.measurement()
 
     def present(self) -> np.ndarray:
         """The measured positions of the last feedback read, m (converted once per read)."""
-        of = self._present_of
-        if of is None or of[0] is not self.raw or of[1] is not self.converter:
-            self._present = self.converter.ticks_to_rack(self.raw.position)
-            self._present_of = (self.raw, self.converter)
+        of, converter = self._present_of, self.calibration.converter
+        if of is None or of[0] is not self.raw or of[1] is not converter:
+            self._present = converter.ticks_to_rack(self.raw.position)
+            self._present_of = (self.raw, converter)
         return self._present
 
-    def beyond_travel(self) -> list[int]:
-        """Indices measured farther than OUT_OF_TRAVEL_MARGIN outside their travel.
-
-        Goals never leave the travel, so such a measurement means the zero is
-        wrong (whole turns lost at a power cycle, seen before the slower status
-        read says so) or the rack was forced: stepping from it would be a jump.
-        """
-        position = self.present()
-        s = self.settings
-        return [int(i) for i in np.flatnonzero((position < s.lower - OUT_OF_TRAVEL_MARGIN)
-                                               | (position > s.upper + OUT_OF_TRAVEL_MARGIN))]
-
     def at_current_limit(self) -> list[int]:
-        """Indices of servos pulling at their Current Limit(38): the tendon-tension limit.
-
-        In current-based position mode a servo that cannot follow its goal
-        (a stuck or stalled rack) settles at this current.
-        """
-        if self.raw is None:
-            return []
-        limit = self.settings.bus_config.current_limit
-        return [int(i) for i in np.flatnonzero(np.abs(self.raw.current) >= 0.95 * limit)]
+        """Indices of servos pulling at their Current Limit(38): the tendon-tension limit."""
+        return [] if self.raw is None else self.faults.at_current_limit(self.raw.current)
 
     def following_error(self) -> Optional[np.ndarray]:
         """Commanded minus measured rack position, m, while enabled."""
@@ -519,44 +411,32 @@ class DriverCore:
         return self.target - measured.position
 
     def measurement(self) -> Optional[Measurement]:
-        if self.raw is None or self.converter is None:
+        c = self.calibration.converter
+        if self.raw is None or c is None:
             return None
-        c = self.converter
         return Measurement(self.present(), c.velocity_to_rack(self.raw.velocity),
                            c.current_to_amps(self.raw.current))
 
     def _bus_failed(self, now: float, error: BusError) -> None:
-        """A bus operation failed while running: a lost port (PortError) is a fault at once,
-        resumed after the reconnect; any other error once it has lasted ``error_tolerance``."""
-        self.counters.bus_errors += 1
-        self.counters.consecutive_errors += 1
-        if self.counters.consecutive_errors == 1:
-            # the tolerance runs from the first failed cycle: time without cycles
-            # (a slow start, a busy machine) is not time of a failing bus
-            self._failing_since = now
-        self.log('warn', f'bus error ({self.counters.consecutive_errors} in a row): {error}')
-        if isinstance(error, PortError):
-            self._fault(str(error), resume=True)
+        """A bus operation failed while running: a fault when the detector says so; a lost
+        port is closed, to be reopened on the backoff."""
+        fault = self.faults.bus_failed(now, error)
+        if fault is None:
+            return
+        self._fault(fault)
+        if fault.port_lost:
             self._port_lost(now)
-            return
-        failing = now - self._failing_since
-        if failing < self.settings.error_tolerance:
-            return
-        try:
-            silent = self.bus.find_silent()
-        except BusError:
-            silent = []
-        if silent:
-            error = BusError(f'{error}; not answering: servo IDs {silent}')
-        self._fault(f'bus failed for {failing:.2f} s: {error}')
 
-    def _fault(self, reason: str, resume: bool = False) -> None:
-        """Enter ``fault``; ``resume``: re-enable by itself after a reconnect (port lost only)."""
+    def _fault(self, fault: Fault) -> None:
+        """Enter ``fault``, torque off. After a lost port the driver re-enables by itself once
+        reconnected (if it was enabled); a servo that lost power gets its calibration checked."""
+        if fault.power_lost and self.calibrated:
+            self.calibration.check(self.raw.position, fault.power_lost)
         was_enabled = self.state == DriverState.ENABLED
-        self.state, self.fault_reason = DriverState.FAULT, reason
+        self.state, self.fault_reason = DriverState.FAULT, fault.reason
         self.counters.faults += 1
-        self._resume_enabled = resume and was_enabled
-        self.log('error', f'fault: {reason}')
+        self._resume_enabled = fault.port_lost and was_enabled
+        self.log('error', f'fault: {fault.reason}')
         if self.bus.is_open:
             try:
                 self.bus.set_torque(False)

@@ -152,7 +152,7 @@ def test_pure_modules_import_no_rclpy():
         'catheter_kinematics': ['model.py', 'control.py', 'loop.py', 'robot.py', 'insertion.py',
                                 'inverse.py', 'frames.py', 'link_quality.py'],
         'catheter_driver': ['control_table.py', 'units.py', 'protocol.py', 'emulator.py',
-                            'driver_core.py', 'calibration.py', 'backoff.py'],
+                            'driver_core.py', 'calibration.py', 'faults.py', 'backoff.py'],
         'catheter_teleop': ['commands.py', 'gamepad.py', 'mapping.py', 'pad.py', 'shaping.py', 'js_event.py',
                             'handover.py', 'keyboard.py', 'device.py', 'fake_pad.py'],
         'catheter_navigation': ['vessel_map.py', 'lumen.py', 'planning.py', 'steering.py', 'cannulation.py',

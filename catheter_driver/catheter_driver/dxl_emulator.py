@@ -2,7 +2,7 @@
 
 The driver opens the pty's slave side (or the stable symlink ``--link``)
 exactly as it opens a U2D2's /dev/ttyUSB0; this module moves bytes between
-the pty master and :class:`catheter_driver.emulator.EmulatedBus`. The line
+the pty master and :class:`catheter_driver.emulator.EmulatedServos`. The line
 speed the driver set is read back from the pty (master and slave share one
 termios), so a servo at another Baud Rate(8) hears nothing, as on a real bus.
 
@@ -31,7 +31,7 @@ import tty
 from typing import Callable, NamedTuple, Optional
 
 from catheter_driver import control_table as ct
-from catheter_driver.emulator import EmulatedBus
+from catheter_driver.emulator import EmulatedServos
 from catheter_driver.protocol import Framer
 
 _SPEEDS = {getattr(termios, f'B{bps}'): bps for bps in ct.BAUD_RATES.values()
@@ -82,20 +82,20 @@ def _hardware_error(emulator: 'PtyEmulator', args: Arguments) -> None:
         bits = ct.HardwareError[args.words[1].upper()]
     except (IndexError, KeyError):
         raise args.misused() from None
-    emulator.bus.raise_hardware_error(dxl_id, bits)
+    emulator.servos.raise_hardware_error(dxl_id, bits)
 
 
 def _stall(emulator: 'PtyEmulator', args: Arguments) -> None:
     dxl_id, enabled = args.servo_id(), args.switch()
     overload_after = float(args.words[2]) if len(args.words) > 2 else None
-    emulator.bus.set_stalled(dxl_id, enabled, overload_after)
+    emulator.servos.set_stalled(dxl_id, enabled, overload_after)
 
 
 def _slow(emulator: 'PtyEmulator', args: Arguments) -> None:
     dxl_id = args.servo_id()
     if len(args.words) < 2:
         raise args.misused()
-    emulator.bus.set_slow(dxl_id, float(args.words[1]))
+    emulator.servos.set_slow(dxl_id, float(args.words[1]))
 
 
 class Command(NamedTuple):
@@ -108,10 +108,10 @@ class Command(NamedTuple):
 
 COMMANDS: dict[str, Command] = {
     'no_reply': Command('no_reply ID on|off   the servo answers nothing',
-                        lambda emulator, args: emulator.bus.set_no_reply(args.servo_id(),
+                        lambda emulator, args: emulator.servos.set_no_reply(args.servo_id(),
                                                                          args.switch())),
     'crc': Command('crc ID on|off        status packets with a corrupted CRC',
-                   lambda emulator, args: emulator.bus.set_corrupt_crc(args.servo_id(),
+                   lambda emulator, args: emulator.servos.set_corrupt_crc(args.servo_id(),
                                                                        args.switch())),
     'hw_error': Command('hw_error ID overload|overheating|input_voltage|electrical_shock|'
                         'motor_encoder', _hardware_error),
@@ -119,28 +119,28 @@ COMMANDS: dict[str, Command] = {
                      _stall),
     'slow': Command('slow ID SECONDS      extra delay before every reply', _slow),
     'power_cycle': Command('power_cycle ID       RAM reset, multi-turn count lost',
-                           lambda emulator, args: emulator.bus.power_cycle(args.servo_id())),
+                           lambda emulator, args: emulator.servos.power_cycle(args.servo_id())),
     'unplug': Command('unplug               the port vanishes (pty closed, link removed)',
                       lambda emulator, args: emulator.unplug()),
     'replug': Command('replug               the port comes back (new pty, same link)',
                       lambda emulator, args: emulator.replug()),
     'clear': Command('clear                remove every injected servo fault',
-                     lambda emulator, args: emulator.bus.clear_faults()),
+                     lambda emulator, args: emulator.servos.clear_faults()),
     'snapshot': Command('snapshot             state of every servo',
                         lambda emulator, args: {'servos': {str(k): v for k, v in
-                                                           emulator.bus.snapshot().items()}}),
+                                                           emulator.servos.snapshot().items()}}),
     'stats': Command('stats                bytes and packets seen on the wire',
-                     lambda emulator, args: emulator.bus.stats()),
+                     lambda emulator, args: emulator.servos.stats()),
     'record': Command('record on|off        record every applied Goal Position write and the '
                       'times of the feedback reads (for tests and benchmarks)',
-                      lambda emulator, args: emulator.bus.record_goals(args.switch(0))),
+                      lambda emulator, args: emulator.servos.record_goals(args.switch(0))),
     'goals': Command('goals                the goal writes recorded since the last goals (then '
-                     'forgotten)', lambda emulator, args: {'goals': emulator.bus.take_goal_log()}),
+                     'forgotten)', lambda emulator, args: {'goals': emulator.servos.take_goal_log()}),
     'reads': Command('reads                the feedback read times recorded since the last reads '
                      '(then forgotten)',
-                     lambda emulator, args: {'reads': emulator.bus.take_feedback_reads()}),
+                     lambda emulator, args: {'reads': emulator.servos.take_feedback_reads()}),
     'events': Command('events               hardware errors latched and torque writes since the '
-                      'last events', lambda emulator, args: {'events': emulator.bus.take_events()}),
+                      'last events', lambda emulator, args: {'events': emulator.servos.take_events()}),
 }
 
 
@@ -155,17 +155,17 @@ def apply_command(emulator: 'PtyEmulator', line: str) -> dict:
         raise EmulatorError(f'unknown command {name!r}; commands: {", ".join(COMMANDS)}')
     try:
         answer = command.run(emulator, Arguments(name, command.usage, words[1:]))
-    except KeyError as error:   # a servo ID the bus does not have
+    except KeyError as error:   # a servo ID the emulator does not have
         raise EmulatorError(str(error.args[0])) from None
     return {'ok': True, **(answer or {})}
 
 
 class PtyEmulator:
-    """Serves an :class:`EmulatedBus` on a pseudo-terminal from a thread.
+    """Serves :class:`EmulatedServos` on a pseudo-terminal from a thread.
 
     Parameters
     ----------
-    bus : EmulatedBus
+    servos : EmulatedServos
     link : str, optional
         A symlink kept pointing at the current pty slave, so the port keeps
         its name across ``unplug``/``replug``.
@@ -176,9 +176,9 @@ class PtyEmulator:
         speed (10 bits per byte), for benchmarks.
     """
 
-    def __init__(self, bus: EmulatedBus, link: Optional[str] = None,
+    def __init__(self, servos: EmulatedServos, link: Optional[str] = None,
                  control: Optional[str] = None, wire_time: bool = False):
-        self.bus = bus
+        self.servos = servos
         self.link = link
         self.control_path = control
         self.wire_time = wire_time
@@ -301,7 +301,7 @@ class PtyEmulator:
         now = time.monotonic()
         late = now - self._awake - _POLL
         if late > _STALL_SLACK:
-            self.bus.excuse_silence(late)
+            self.servos.excuse_silence(late)
         self._awake = now
 
     def _serve_bus(self, master: int) -> None:
@@ -316,7 +316,7 @@ class PtyEmulator:
             baud = self._line_speed()
             late = False
             for packet in self._framer.feed(data):
-                for reply in self.bus.handle(packet, baud):
+                for reply in self.servos.handle(packet, baud):
                     delay = reply.delay
                     late |= reply.delay >= _BUSY_DELAY
                     if self.wire_time and baud:
@@ -414,13 +414,13 @@ def main(argv=None) -> int:
     if args.positions and len(args.positions) != len(args.ids):
         parser.error(f'--positions has {len(args.positions)} values for {len(args.ids)} --ids')
     try:
-        bus = EmulatedBus(args.ids, firmware=args.firmware, model=args.model, baud=args.baud,
-                          positions=args.positions)
+        servos = EmulatedServos(args.ids, firmware=args.firmware, model=args.model,
+                                baud=args.baud, positions=args.positions)
     except ValueError as error:
         parser.error(str(error))
-    for servo in bus.servos:
+    for servo in servos.servos:
         servo.on_event = _log
-    emulator = PtyEmulator(bus, link=args.link, control=args.control or args.link + '.sock',
+    emulator = PtyEmulator(servos, link=args.link, control=args.control or args.link + '.sock',
                            wire_time=args.wire_time)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())

@@ -1,8 +1,9 @@
 """Virtual XL330-M288-T servos on a Protocol 2.0 bus, with fault injection.
 
-Pure logic, no I/O and no rclpy: :class:`EmulatedBus` takes instruction
+Pure logic, no I/O and no rclpy: :class:`EmulatedServos` takes instruction
 packets (from :class:`catheter_driver.protocol.Framer`) and returns the
-status packets to send, each with the delay before it. The pty transport
+status packets to send, each with the delay before it: the servos' side of
+the wire, where a :class:`catheter_driver.bus.Bus` is the driver's. The pty transport
 (:mod:`catheter_driver.dxl_emulator`) is a thin layer over it. Time comes
 from an injected clock, so tests can step it.
 
@@ -18,7 +19,7 @@ What is modelled, from the XL330-M288 control table (e-manual):
   for the set time it stops at once, the register reads -1 and the Goal
   registers turn read-only (writes answer Data Range Error, 0x04) until 0 is
   written (e-manual, "Bus Watchdog(98)"); time the emulator's own process
-  did not run (:meth:`EmulatedBus.excuse_silence`) is not silence;
+  did not run (:meth:`EmulatedServos.excuse_silence`) is not silence;
 - Hardware Error Status(70): any bit set puts the Alert bit (0x80) in the
   error byte of every status packet (pings, reads, writes, each block of a
   Fast Sync Read); a bit in the Shutdown(63) mask also turns torque off.
@@ -43,7 +44,7 @@ _POSITION_MODES = (ct.OperatingMode.POSITION, ct.OperatingMode.EXTENDED_POSITION
                    ct.OperatingMode.CURRENT_BASED_POSITION)
 #: Current drawn while moving freely, per count of Present Velocity (mA), a rough model.
 _MA_PER_VELOCITY_COUNT = 0.5
-#: Events kept for :meth:`EmulatedBus.take_events` (the oldest go first).
+#: Events kept for :meth:`EmulatedServos.take_events` (the oldest go first).
 EVENT_LOG_LENGTH = 4096
 #: Input voltage (0.1 V) and temperature (degC) the emulated supply shows.
 _NOMINAL_VOLTAGE = 50
@@ -60,7 +61,7 @@ class Reply:
 
 @dataclass
 class Faults:
-    """Injected faults of one servo; see the ``EmulatedBus`` methods."""
+    """Injected faults of one servo; see the ``EmulatedServos`` methods."""
 
     no_reply: bool = False
     corrupt_crc: bool = False
@@ -83,13 +84,13 @@ class VirtualServo:
         self.position = float(position)      # ticks, the true shaft position
         self.faults = Faults()
         self.registered: Optional[tuple[int, bytes]] = None
-        # Optional recording of applied Goal Position(116) writes (EmulatedBus.record_goals):
+        # Optional recording of applied Goal Position(116) writes (EmulatedServos.record_goals):
         # (time s, ID, goal ticks, Present Position the master last read, true position)
         self.goal_log: Optional[list] = None
         self.last_read_position: Optional[int] = None
         self._stall_since: Optional[float] = None
         self.on_event: Optional[Callable[[str], None]] = None   # a line for the emulator's log
-        # Shared with the bus (EmulatedBus.take_events): hardware errors and Torque Enable(64) writes
+        # Shared by all servos (EmulatedServos.take_events): hardware errors, Torque Enable(64) writes
         self.events: Optional[collections.deque] = None
         self.reset_ram(now)
 
@@ -298,7 +299,7 @@ class VirtualServo:
         self.reset_ram(now)
 
 
-class EmulatedBus:
+class EmulatedServos:
     """N virtual servos sharing one half-duplex bus.
 
     Thread-safe: the transport calls :meth:`handle` from its thread while a

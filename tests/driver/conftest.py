@@ -1,10 +1,10 @@
-"""Fixtures of the driver tests: an emulated bus on a pty, and a bus opened on it."""
+"""Fixtures of the driver tests: emulated servos on a pty, and a bus opened on it."""
 
 import pytest
 
 from catheter_driver.bus import DynamixelBus
 from catheter_driver.dxl_emulator import PtyEmulator
-from catheter_driver.emulator import EmulatedBus
+from catheter_driver.emulator import EmulatedServos
 from tests.driver.driver_helpers import BAUD, IDS
 
 
@@ -14,8 +14,8 @@ def make_emulator(tmp_path):
     started = []
 
     def make(ids=IDS, **kwargs):
-        bus = EmulatedBus(ids, baud=kwargs.pop('baud', BAUD), **kwargs)
-        emulator = PtyEmulator(bus, link=str(tmp_path / f'ttyDXL{len(started)}'),
+        servos = EmulatedServos(ids, baud=kwargs.pop('baud', BAUD), **kwargs)
+        emulator = PtyEmulator(servos, link=str(tmp_path / f'ttyDXL{len(started)}'),
                                control=str(tmp_path / f'dxl{len(started)}.sock')).start()
         started.append(emulator)
         return emulator

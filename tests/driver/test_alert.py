@@ -21,7 +21,7 @@ from catheter_driver import control_table as ct, driver_core as core, protocol a
 from catheter_driver.bus import BusConfig, CommunicationError, DynamixelBus, parse_fast_sync_read
 from catheter_driver.driver_core import DriverState
 from catheter_driver.dxl_emulator import send_command
-from catheter_driver.emulator import EmulatedBus
+from catheter_driver.emulator import EmulatedServos
 from catheter_driver.units import pitch_radius
 from tests.driver.driver_helpers import BAUD, IDS
 
@@ -62,11 +62,11 @@ def test_a_fast_sync_read_reply_that_is_not_one_block_per_servo_is_refused(raw, 
 
 
 class MemoryPort:
-    """The SDK's PortHandler, in memory: what the driver writes goes to an EmulatedBus at
+    """The SDK's PortHandler, in memory: what the driver writes goes to an EmulatedServos at
     once, its replies wait to be read. The SDK's own framing and CRC run unchanged."""
 
-    def __init__(self, bus, baud=BAUD):
-        self.bus, self.baud = bus, baud
+    def __init__(self, servos, baud=BAUD):
+        self.servos, self.baud = servos, baud
         self.framer = p.Framer()
         self.pending = bytearray()
         self.is_using = False
@@ -91,7 +91,7 @@ class MemoryPort:
 
     def writePort(self, packet):
         for instruction in self.framer.feed(bytes(packet)):
-            for reply in self.bus.handle(instruction, self.baud):
+            for reply in self.servos.handle(instruction, self.baud):
                 self.pending.extend(reply.data)
         return len(packet)
 
@@ -113,7 +113,7 @@ class MemoryPort:
 @pytest.fixture(params=[52, 45], ids=['fast-sync-read', 'sync-read'])
 def memory_bus(request):
     """(emulated servos, a DynamixelBus on them in memory), on either read path."""
-    servos = EmulatedBus(IDS, firmware=request.param, positions=[1000, 2000, 3000, 4000])
+    servos = EmulatedServos(IDS, firmware=request.param, positions=[1000, 2000, 3000, 4000])
     bus = DynamixelBus('memory', BAUD, IDS, port_factory=lambda name: MemoryPort(servos))
     bus.open()
     bus.identify()
@@ -159,7 +159,7 @@ def test_the_alert_of_a_non_shutdown_error_is_reported_while_the_servo_keeps_wor
 
 def test_every_status_the_emulator_sends_carries_the_alert_bit_while_an_error_is_set():
     now = [0.0]
-    servos = EmulatedBus([1, 2], clock=lambda: now[0])
+    servos = EmulatedServos([1, 2], clock=lambda: now[0])
     servos.raise_hardware_error(2, ct.HardwareError.OVERHEATING)
 
     def replies(dxl_id, instruction, params=()):
@@ -184,7 +184,7 @@ def test_every_status_the_emulator_sends_carries_the_alert_bit_while_an_error_is
 
 
 def test_the_emulator_records_the_latch_and_every_torque_write_with_its_time(emulator):
-    servos = emulator.bus
+    servos = emulator.servos
     servos.servo(1).set('torque_enable', 1)
     servos.raise_hardware_error(1, ct.HardwareError.OVERLOAD)
     servos.raise_hardware_error(1, ct.HardwareError.OVERLOAD)   # already latched: no event
@@ -229,7 +229,7 @@ def make_driver(make_emulator, tmp_path):
         assert driver.calibrate()[0] and driver.enable(True)[0]
         driver.cycle(time.monotonic())           # the first cycle's status read
         assert driver.state == DriverState.ENABLED and driver.take_fault() is False
-        return emulator.bus, driver
+        return emulator.servos, driver
 
     yield make
     for driver in made:

@@ -21,7 +21,7 @@ def test_identify_and_configure(bus, emulator):
     assert bus.fast_sync_read
     bus.configure(BusConfig(current_limit=900, bus_watchdog=5, profile_velocity=300))
     for dxl_id in IDS:
-        servo = emulator.bus.servo(dxl_id)
+        servo = emulator.servos.servo(dxl_id)
         assert servo.get('operating_mode') == ct.OperatingMode.CURRENT_BASED_POSITION
         assert servo.get('current_limit') == 900 and servo.get('bus_watchdog') == 5
         assert servo.get('return_delay_time') == 0 and servo.get('homing_offset') == 0
@@ -33,7 +33,7 @@ def test_identify_and_configure(bus, emulator):
 def test_extended_position_is_an_option(bus, emulator):
     bus.identify()
     bus.configure(BusConfig(operating_mode=ct.OperatingMode.EXTENDED_POSITION))
-    assert {emulator.bus.servo(i).get('operating_mode') for i in IDS} == {4}
+    assert {emulator.servos.servo(i).get('operating_mode') for i in IDS} == {4}
 
 
 def test_missing_id_is_refused_naming_the_id(make_emulator):
@@ -79,12 +79,12 @@ def test_goals_reach_the_servos_as_sync_write(bus, emulator):
     bus.configure(BusConfig(bus_watchdog=0))
     bus.set_torque(True)
     goals = [2048 + 300, 2048 - 300, -5000, 70000]
-    before = emulator.bus.stats()['rx_bytes']
+    before = emulator.servos.stats()['rx_bytes']
     bus.write_goals(goals)
     # Sync Write has no status packet: wait until the emulator has taken it
-    wait_until(lambda: emulator.bus.stats()['rx_bytes'] > before, 2.0, 'the Sync Write')
-    assert emulator.bus.stats()['rx_bytes'] - before == 14 + 4 * (1 + 4)
-    assert [emulator.bus.servo(i).get('goal_position') for i in IDS] == goals
+    wait_until(lambda: emulator.servos.stats()['rx_bytes'] > before, 2.0, 'the Sync Write')
+    assert emulator.servos.stats()['rx_bytes'] - before == 14 + 4 * (1 + 4)
+    assert [emulator.servos.servo(i).get('goal_position') for i in IDS] == goals
 
 
 def test_a_stalled_emulator_does_not_trip_the_bus_watchdog(bus, emulator):
@@ -97,7 +97,7 @@ def test_a_stalled_emulator_does_not_trip_the_bus_watchdog(bus, emulator):
         for k in range(25):
             bus.write_goals([2048 + k] * len(IDS))
             time.sleep(0.02)
-    wait_until(lambda: emulator.bus.servo(IDS[-1]).get('goal_position') == 2048 + 24, 2.0,
+    wait_until(lambda: emulator.servos.servo(IDS[-1]).get('goal_position') == 2048 + 24, 2.0,
                'the queued goals')
     assert not any(s.watchdog_tripped for s in bus.read_status().values())
 
@@ -105,24 +105,24 @@ def test_a_stalled_emulator_does_not_trip_the_bus_watchdog(bus, emulator):
 def test_each_fault_is_a_clear_error(bus, emulator):
     bus.identify()
     bus.configure(BusConfig())
-    emulator.bus.set_no_reply(2)
+    emulator.servos.set_no_reply(2)
     with pytest.raises(CommunicationError, match='Fast Sync Read'):
         bus.read_feedback()
     assert bus.find_silent() == [2]
-    emulator.bus.set_no_reply(2, False)
-    emulator.bus.set_corrupt_crc(3)
+    emulator.servos.set_no_reply(2, False)
+    emulator.servos.set_corrupt_crc(3)
     with pytest.raises(CommunicationError, match='Incorrect status packet'):
         bus.read_feedback()
     with pytest.raises(CommunicationError, match='servo ID 3'):
         bus.read_register(3, 'present_position')
-    emulator.bus.clear_faults()
-    emulator.bus.set_slow(4, 0.2)                  # beyond the SDK's ~34 ms timeout, 3 tries
+    emulator.servos.clear_faults()
+    emulator.servos.set_slow(4, 0.2)                  # beyond the SDK's ~34 ms timeout, 3 tries
     with pytest.raises(CommunicationError):
         bus.read_register(4, 'present_position')
-    emulator.bus.clear_faults()
+    emulator.servos.clear_faults()
     # the late answer arrives after the SDK gave up: the next read may trip on it
-    wait_until(lambda: emulator.bus.stats()['tx_bytes'] > 0 and _settled(bus), 2.0, 'a clean read')
-    emulator.bus.raise_hardware_error(1, ct.HardwareError.OVERHEATING)
+    wait_until(lambda: emulator.servos.stats()['tx_bytes'] > 0 and _settled(bus), 2.0, 'a clean read')
+    emulator.servos.raise_hardware_error(1, ct.HardwareError.OVERHEATING)
     status = bus.read_status()
     assert status[1].errors == ['overheating'] and status[2].hardware_error == 0
     bus.reboot(1)
@@ -168,9 +168,9 @@ def test_an_unplug_from_another_thread_between_two_looks_at_the_pty_leaves_the_e
 def test_control_channel_commands(emulator):
     path = emulator.control_path
     assert send_command(path, 'stall 2 on')['ok']
-    assert emulator.bus.servo(2).faults.stalled
+    assert emulator.servos.servo(2).faults.stalled
     assert send_command(path, 'hw_error 2 overload')['ok']
-    assert emulator.bus.servo(2).get('hardware_error_status') == ct.HardwareError.OVERLOAD
+    assert emulator.servos.servo(2).get('hardware_error_status') == ct.HardwareError.OVERLOAD
     answer = send_command(path, 'hw_error 2 melted')
     assert not answer['ok'] and 'usage' in answer['error']
     assert not send_command(path, 'no_reply 9 on')['ok']

@@ -49,7 +49,7 @@ def run_cycles(driver, seconds, period=0.01):
 
 def calibrated_enabled(driver, emulator, zeros=(1000, 2000, 3000, 4000)):
     for dxl_id, zero in zip(IDS, zeros):
-        emulator.bus.servo(dxl_id).position = float(zero)
+        emulator.servos.servo(dxl_id).position = float(zero)
     driver.connect(time.monotonic())
     assert not driver.calibrated
     assert driver.enable(True)[0] is False            # refuses without calibration
@@ -62,7 +62,7 @@ def test_rack_positions_reach_the_servos_as_ticks_with_directions_and_offsets(ma
     calibrated_enabled(driver, emulator)
     driver.command(np.array([0.001, 0.001, -0.0005, 0.0]))
     run_cycles(driver, 0.6)
-    goals = [emulator.bus.servo(i).get('goal_position') for i in IDS]
+    goals = [emulator.servos.servo(i).get('goal_position') for i in IDS]
     assert goals == [1000 + 130, 2000 - 130, 3000 - 65, 4000]
     measured = driver.measurement()
     assert measured.position == pytest.approx([0.001, 0.001, -0.0005, 0.0], abs=1e-5)
@@ -71,12 +71,12 @@ def test_rack_positions_reach_the_servos_as_ticks_with_directions_and_offsets(ma
 def test_goal_never_leads_the_present_position_by_more_than_max_step(make_core, emulator):
     driver = make_core()
     calibrated_enabled(driver, emulator)
-    emulator.bus.set_stalled(1, True)                 # rack_1 cannot follow
+    emulator.servos.set_stalled(1, True)                 # rack_1 cannot follow
     driver.command(np.array([0.02, 0.0, 0.0, 0.0]))
     run_cycles(driver, 0.3)
-    assert emulator.bus.servo(1).get('goal_position') - 1000 <= round(2 * TICKS_PER_MM) + 1
+    assert emulator.servos.servo(1).get('goal_position') - 1000 <= round(2 * TICKS_PER_MM) + 1
     # a command beyond the travel is refused whole: the last target holds
-    emulator.bus.set_stalled(1, False)
+    emulator.servos.set_stalled(1, False)
     with pytest.raises(BadCommand, match=r'beyond the travel: rack_1 0\.05 m not in \[-0\.03, 0\.03\] m$'):
         driver.command(np.array([0.05, 0.0, 0.0, 0.001]))
     assert driver.target.tolist() == [0.02, 0.0, 0.0, 0.0]
@@ -87,12 +87,12 @@ def test_goal_never_leads_the_present_position_by_more_than_max_step(make_core, 
 def test_a_silent_servo_is_a_fault_after_the_tolerance_window(make_core, emulator):
     driver = make_core()
     calibrated_enabled(driver, emulator)
-    emulator.bus.set_no_reply(3)
+    emulator.servos.set_no_reply(3)
     run_cycles(driver, 0.5)
     assert driver.state == DriverState.FAULT
     assert 'not answering: servo IDs [3]' in driver.fault_reason
-    assert emulator.bus.servo(1).get('torque_enable') == 0
-    emulator.bus.set_no_reply(3, False)
+    assert emulator.servos.servo(1).get('torque_enable') == 0
+    emulator.servos.set_no_reply(3, False)
     ok, message = driver.clear_fault(time.monotonic())
     assert ok, message
     assert driver.state == DriverState.CONFIGURED and driver.calibrated
@@ -104,13 +104,13 @@ def test_one_failed_cycle_after_a_pause_is_not_a_fault(make_core, emulator):
     driver = make_core(error_tolerance=0.2)
     calibrated_enabled(driver, emulator)
     later = time.monotonic() + 5.0
-    emulator.bus.set_no_reply(3)
+    emulator.servos.set_no_reply(3)
     driver.cycle(later)
     assert driver.state == DriverState.ENABLED and driver.counters.consecutive_errors == 1
-    emulator.bus.set_no_reply(3, False)
+    emulator.servos.set_no_reply(3, False)
     driver.cycle(later + 0.01)
     assert driver.state == DriverState.ENABLED and driver.counters.consecutive_errors == 0
-    emulator.bus.set_no_reply(3)
+    emulator.servos.set_no_reply(3)
     driver.cycle(later + 0.02)
     driver.cycle(later + 0.25)
     assert driver.state == DriverState.FAULT and 'bus failed for 0.23 s' in driver.fault_reason
@@ -121,7 +121,7 @@ def test_hardware_error_faults_and_clear_fault_restarts_without_a_jump(make_core
     calibrated_enabled(driver, emulator)
     driver.command(np.array([0.002, 0.0, 0.0, 0.0]))
     run_cycles(driver, 0.4)
-    emulator.bus.raise_hardware_error(2, ct.HardwareError.OVERLOAD)
+    emulator.servos.raise_hardware_error(2, ct.HardwareError.OVERLOAD)
     run_cycles(driver, 0.1)
     assert driver.state == DriverState.FAULT and 'servo ID 2: overload' in driver.fault_reason
     position = driver.measurement().position.copy()
@@ -129,7 +129,7 @@ def test_hardware_error_faults_and_clear_fault_restarts_without_a_jump(make_core
     assert driver.enable(True)[0]
     run_cycles(driver, 0.2)
     assert driver.measurement().position == pytest.approx(position, abs=2e-5)
-    assert [emulator.bus.servo(i).get('hardware_error_status') for i in IDS] == [0] * 4
+    assert [emulator.servos.servo(i).get('hardware_error_status') for i in IDS] == [0] * 4
 
 
 def test_port_loss_reconnects_with_backoff_and_resumes_from_measured(make_core, emulator):
@@ -150,8 +150,8 @@ def test_power_cycle_in_multi_turn_mode_demands_calibration(make_core, emulator)
     driver = make_core()
     calibrated_enabled(driver, emulator, zeros=(9000, 2000, 3000, 4000))
     driver.shutdown(torque_off=True)
-    emulator.bus.servo(1).position = 10000.0          # rack_1 pulled 7.7 mm by hand
-    emulator.bus.power_cycle(1)                       # 10000 -> 10000 mod 4096 = 1808
+    emulator.servos.servo(1).position = 10000.0          # rack_1 pulled 7.7 mm by hand
+    emulator.servos.power_cycle(1)                       # 10000 -> 10000 mod 4096 = 1808
     again = make_core()
     again.connect(time.monotonic())
     assert not again.calibrated
@@ -165,8 +165,8 @@ def test_estop_holds_until_an_explicit_enable(make_core, emulator):
     assert driver.estop()[0] and driver.state == DriverState.ESTOP
     driver.command(np.array([0.002, 0.0, 0.0, 0.0]))  # ignored while stopped
     run_cycles(driver, 0.2)
-    assert emulator.bus.servo(1).get('goal_position') == 1000
-    assert emulator.bus.servo(1).get('torque_enable') == 1   # estop_action hold
+    assert emulator.servos.servo(1).get('goal_position') == 1000
+    assert emulator.servos.servo(1).get('torque_enable') == 1   # estop_action hold
     assert driver.enable(True)[0] and driver.state == DriverState.ENABLED
 
 
@@ -176,22 +176,22 @@ def test_watchdog_stops_the_servos_when_the_driver_goes_silent(make_core, emulat
     calibrated_enabled(driver, emulator)
     driver.command(np.array([0.002, 0.0, 0.0, 0.0]))
     driver.cycle(time.monotonic())                   # one goal 2 mm away, then silence
-    wait_until(lambda: emulator.bus.snapshot()[1]['bus_watchdog'] == -1, 2.0, 'the watchdog')
-    stopped = emulator.bus.snapshot()[1]['position']
+    wait_until(lambda: emulator.servos.snapshot()[1]['bus_watchdog'] == -1, 2.0, 'the watchdog')
+    stopped = emulator.servos.snapshot()[1]['position']
     time.sleep(0.1)
-    assert emulator.bus.snapshot()[1]['position'] == stopped
+    assert emulator.servos.snapshot()[1]['position'] == stopped
     assert 1000 < stopped < 1000 + TICKS_PER_MM       # stopped well short of the goal
 
 
 def test_a_servo_losing_power_while_enabled_is_a_fault(make_core, emulator):
     driver = make_core()
     calibrated_enabled(driver, emulator, zeros=(1000, 2000, 3000, 4000))
-    emulator.bus.servo(4).position = 4000.0 + 3000.0
-    emulator.bus.power_cycle(4)                       # 7000 -> 2904: turn count lost
+    emulator.servos.servo(4).position = 4000.0 + 3000.0
+    emulator.servos.power_cycle(4)                       # 7000 -> 2904: turn count lost
     run_cycles(driver, 0.1)
     assert driver.state == DriverState.FAULT and 'servo IDs [4] lost power' in driver.fault_reason
     assert not driver.calibrated and 'servo ID 4 (rack_4) was powered off' in driver.calibration_problem
-    assert [emulator.bus.servo(i).get('torque_enable') for i in IDS] == [0] * 4
+    assert [emulator.servos.servo(i).get('torque_enable') for i in IDS] == [0] * 4
 
 
 def test_each_actuator_keeps_to_its_own_travel(make_core, emulator):
@@ -213,11 +213,11 @@ def test_a_rack_measured_beyond_its_travel_is_a_fault_before_any_goal(make_core,
     driver = make_core(status_period=10.0)
     calibrated_enabled(driver, emulator)
     driver.cycle(time.monotonic())
-    goal = emulator.bus.servo(2).get('goal_position')
-    emulator.bus.servo(2).position = float(2000 + 2 * ct.TICKS_PER_REV)    # 63 mm off
+    goal = emulator.servos.servo(2).get('goal_position')
+    emulator.servos.servo(2).position = float(2000 + 2 * ct.TICKS_PER_REV)    # 63 mm off
     driver.cycle(time.monotonic())
     assert driver.state == DriverState.FAULT
     assert "['rack_2'] measured beyond the travel" in driver.fault_reason
-    assert emulator.bus.servo(2).get('goal_position') == goal
-    assert emulator.bus.servo(2).get('torque_enable') == 0
+    assert emulator.servos.servo(2).get('goal_position') == goal
+    assert emulator.servos.servo(2).get('torque_enable') == 0
     assert not driver.calibrated and driver.enable(True)[0] is False

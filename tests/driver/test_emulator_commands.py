@@ -4,14 +4,14 @@ import pytest
 
 from catheter_driver import control_table as ct
 from catheter_driver.dxl_emulator import COMMANDS, EmulatorError, apply_command, main
-from catheter_driver.emulator import EmulatedBus
+from catheter_driver.emulator import EmulatedServos
 
 
 class Emulator:
-    """What apply_command needs of a PtyEmulator: the bus, unplug and replug."""
+    """What apply_command needs of a PtyEmulator: the servos, unplug and replug."""
 
     def __init__(self):
-        self.bus = EmulatedBus([1, 2])
+        self.servos = EmulatedServos([1, 2])
         self.plugged = True
 
     def unplug(self):
@@ -29,14 +29,14 @@ def test_every_usage_names_its_command_and_help_lists_them_all(capsys):
     assert all(command.usage in shown for command in COMMANDS.values())
 
 
-def test_commands_reach_the_bus_and_answer():
+def test_commands_reach_the_servos_and_answer():
     emulator = Emulator()
     assert apply_command(emulator, 'no_reply 2 on') == {'ok': True}
-    assert emulator.bus.servo(2).faults.no_reply
+    assert emulator.servos.servo(2).faults.no_reply
     assert apply_command(emulator, 'stall 1 on 2.5') == {'ok': True}
-    assert emulator.bus.servo(1).faults.overload_after == 2.5
+    assert emulator.servos.servo(1).faults.overload_after == 2.5
     assert apply_command(emulator, 'hw_error 1 overload') == {'ok': True}
-    assert emulator.bus.servo(1).get('hardware_error_status') == ct.HardwareError.OVERLOAD
+    assert emulator.servos.servo(1).get('hardware_error_status') == ct.HardwareError.OVERLOAD
     apply_command(emulator, 'unplug')
     assert not emulator.plugged
     answer = apply_command(emulator, 'snapshot')

@@ -35,7 +35,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from catheter_driver import control_table as ct
 from catheter_driver.dxl_emulator import COMMANDS, PtyEmulator, apply_command, send_command
-from catheter_driver.emulator import EmulatedBus
+from catheter_driver.emulator import EmulatedServos
 from catheter_msgs.msg import CatheterState
 from catheter_teleop.fake_pad import AXIS_FULL, FakePad
 from tests.reliability.reliability_helpers import DriverStatus
@@ -68,30 +68,30 @@ SETTLED = 4e-5              # m: a rack at its command (5 ticks)
 
 def test_the_emulator_records_every_applied_goal_write_with_the_position_read_before():
     now = [0.0]
-    bus = EmulatedBus([1, 2], clock=lambda: now[0], positions=[1000, 2000])
-    bus.record_goals(True)
-    servo = bus.servo(1)
+    servos = EmulatedServos([1, 2], clock=lambda: now[0], positions=[1000, 2000])
+    servos.record_goals(True)
+    servo = servos.servo(1)
     assert servo.read(ct.FEEDBACK_START, ct.FEEDBACK_LENGTH)[0] == 0   # the master reads 1000
     servo.set('torque_enable', 1)
     assert servo.write(ct.REGISTERS['goal_position'].address, (1010).to_bytes(4, 'little')) == 0
-    bus.servo(2).set('torque_enable', 1)   # torque on, EEPROM locked: a refused write is not recorded
-    assert bus.servo(2).write(ct.REGISTERS['operating_mode'].address, b'\x03') != 0
-    log = bus.take_goal_log()
+    servos.servo(2).set('torque_enable', 1)   # torque on, EEPROM locked: a refused write is not recorded
+    assert servos.servo(2).write(ct.REGISTERS['operating_mode'].address, b'\x03') != 0
+    log = servos.take_goal_log()
     assert log == [{'time': 0.0, 'id': 1, 'goal': 1010, 'read': 1000, 'position': 1000.0}]
-    assert bus.take_goal_log() == []
-    bus.record_goals(False)
+    assert servos.take_goal_log() == []
+    servos.record_goals(False)
     servo.write(ct.REGISTERS['goal_position'].address, (1020).to_bytes(4, 'little'))
-    assert bus.take_goal_log() == []
+    assert servos.take_goal_log() == []
 
 
 def test_the_control_channel_switches_recording_and_hands_out_the_goals(tmp_path):
-    bus = EmulatedBus([1])
-    emulator = PtyEmulator(bus, link=str(tmp_path / 'tty'), control=str(tmp_path / 'sock'))
+    servos = EmulatedServos([1])
+    emulator = PtyEmulator(servos, link=str(tmp_path / 'tty'), control=str(tmp_path / 'sock'))
     assert 'record' in COMMANDS and 'goals' in COMMANDS and 'reads' in COMMANDS
     with emulator:
         assert send_command(emulator.control_path, 'record on') == {'ok': True}
         assert send_command(emulator.control_path, 'reads') == {'ok': True, 'reads': []}
-        bus.servo(1).write(ct.REGISTERS['goal_position'].address, (2050).to_bytes(4, 'little'))
+        servos.servo(1).write(ct.REGISTERS['goal_position'].address, (2050).to_bytes(4, 'little'))
         answer = send_command(emulator.control_path, 'goals')
         assert answer['ok'] and [g['goal'] for g in answer['goals']] == [2050]
         assert not send_command(emulator.control_path, 'record maybe')['ok']
@@ -141,12 +141,12 @@ def test_the_safety_counts_of_recorded_samples():
 
 @contextlib.contextmanager
 def emulated_driver(tmp_path, positions, bus_watchdog):
-    """A DriverCore on an emulated bus, no ROS; yields (bus, driver, cycles(seconds))."""
+    """A DriverCore on emulated servos, no ROS; yields (servos, driver, cycles(seconds))."""
     from catheter_driver import driver_core as core
     from catheter_driver.bus import BusConfig, DynamixelBus
 
-    bus = EmulatedBus(IDS, positions=positions)
-    with PtyEmulator(bus, link=str(tmp_path / 'tty'), control=str(tmp_path / 'sock')) as emulator:
+    servos = EmulatedServos(IDS, positions=positions)
+    with PtyEmulator(servos, link=str(tmp_path / 'tty'), control=str(tmp_path / 'sock')) as emulator:
         driver = core.DriverCore(DynamixelBus(emulator.port, 1_000_000, list(IDS)), core.DriverSettings(
             names=NAMES, ids=list(IDS), radius=RADIUS, directions=list(DIRECTIONS), travel=0.03,
             max_step=0.002, bus_config=BusConfig(bus_watchdog=bus_watchdog),
@@ -161,7 +161,7 @@ def emulated_driver(tmp_path, positions, bus_watchdog):
                 time.sleep(0.01)
 
         try:
-            yield bus, driver, cycles
+            yield servos, driver, cycles
         finally:
             driver.bus.close()
 
@@ -175,19 +175,19 @@ def test_a_tripped_bus_watchdog_is_a_fault_and_clear_fault_makes_the_servos_obey
 
     from catheter_driver import driver_core as core
 
-    with emulated_driver(tmp_path, START_TICKS, bus_watchdog=5) as (bus, driver, cycles):
+    with emulated_driver(tmp_path, START_TICKS, bus_watchdog=5) as (servos, driver, cycles):
         driver.connect(time.monotonic())
         assert driver.calibrate()[0] and driver.enable(True)[0]
         cycles(0.1)
         time.sleep(0.3)                              # silent for 3 watchdog periods
-        assert bus.snapshot()[1]['bus_watchdog'] == -1
+        assert servos.snapshot()[1]['bus_watchdog'] == -1
         cycles(0.2)
         assert driver.state == core.DriverState.FAULT and 'watchdog' in driver.fault_reason
         assert driver.clear_fault(time.monotonic())[0] and driver.enable(True)[0]
         driver.command(np.array([0.001, 0.0, 0.0, 0.0]))
         cycles(0.5)
         assert driver.state == core.DriverState.ENABLED
-        assert bus.snapshot()[1]['position'] > START_TICKS[0] + 100   # 1 mm: 130 ticks
+        assert servos.snapshot()[1]['position'] > START_TICKS[0] + 100   # 1 mm: 130 ticks
 
 
 def test_a_turn_count_resolved_after_one_power_cycle_survives_the_next_of_another_servo(tmp_path):
@@ -200,7 +200,7 @@ def test_a_turn_count_resolved_after_one_power_cycle_survives_the_next_of_anothe
 
     from catheter_driver import driver_core as core
 
-    with emulated_driver(tmp_path, (1000, 2000, 3000, 4000), bus_watchdog=25) as (bus, driver, cycles):
+    with emulated_driver(tmp_path, (1000, 2000, 3000, 4000), bus_watchdog=25) as (servos, driver, cycles):
         def recover():
             assert driver.clear_fault(time.monotonic())[0]
             assert driver.enable(True) == (True, 'enabled, holding the measured positions')
@@ -209,13 +209,13 @@ def test_a_turn_count_resolved_after_one_power_cycle_survives_the_next_of_anothe
         assert driver.calibrate()[0] and driver.enable(True)[0]
         driver.command(np.array([0.0, 0.0, 0.0, -0.001]))   # servo 4: 4000 -> 4130 ticks
         cycles(0.6)
-        assert bus.snapshot()[4]['position'] > 4096
-        bus.power_cycle(4)                                  # 4130 -> 34
+        assert servos.snapshot()[4]['position'] > 4096
+        servos.power_cycle(4)                                  # 4130 -> 34
         cycles(0.1)
         assert driver.state == core.DriverState.FAULT and driver.calibrated
         recover()
         assert abs(driver.measurement().position[3] + 0.001) < 2e-5
-        bus.power_cycle(2)
+        servos.power_cycle(2)
         cycles(0.1)
         assert driver.state == core.DriverState.FAULT
         assert driver.calibrated, driver.calibration_problem

@@ -1,7 +1,9 @@
-"""The names of the topic contract, one spelling each: frames, modes, joints.
+"""The names of the topic contract, one spelling each: frames, modes, handle states, joints.
 
 No rclpy here: the pure modules of every package use them too.
 """
+
+import enum
 
 #: The catheter's base frame, fixed to the handle (the root of the TF tree): origin at the
 #: base of the first bending segment with the stage at zero, z along the straight catheter
@@ -27,6 +29,21 @@ MODE_TIP = 'tip'
 MODE_BEND = 'bend'
 MODE_HOMING = 'homing'
 MODE_ESTOP = 'estop'
+
+
+class HandleState(str, enum.Enum):
+    """The handle's states, driver_node's and sim_node's alike: the ``state`` of their summary
+    diagnostic (``bus``, ``axes``), which a console compares. Each reads as its value."""
+
+    UNCONFIGURED = 'unconfigured'   # the driver without its servos (sim_node never is)
+    CONFIGURED = 'configured'       # torque off (sim: disabled): rack_command is ignored
+    ENABLED = 'enabled'             # following rack_command
+    ESTOP = 'estop'                 # stopped until enable (true)
+    FAULT = 'fault'                 # stopped until clear_fault
+
+    def __str__(self) -> str:
+        return self.value
+
 
 #: The racks of the default two-segment handle, as named in rack_command and joint_states.
 DEFAULT_ACTUATORS = ('rack_1', 'rack_2', 'rack_3', 'rack_4')

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from catheter_common.names import HandleState
 from catheter_console.views import force_colour
 
 LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
@@ -230,8 +231,9 @@ class ConsoleState:
         if status is None:
             return None
         state = status['values'].get('state', status['message'])
-        return {'node': status['name'].split(':')[0], 'state': state, 'enabled': state == 'enabled',
-                'estop': state == 'estop', 'fault': state == 'fault', 'level': status['level'],
+        return {'node': status['name'].split(':')[0], 'state': state,
+                'enabled': state == HandleState.ENABLED, 'estop': state == HandleState.ESTOP,
+                'fault': state == HandleState.FAULT, 'level': status['level'],
                 'message': status['message']}
 
     def teleop(self, now, max_age=5.0):

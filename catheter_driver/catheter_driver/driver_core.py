@@ -5,7 +5,7 @@ It drives a :class:`catheter_driver.bus.Bus`, from the zeros that a
 when a :class:`catheter_driver.faults.FaultDetector` finds one in the bus's
 answers, and reconnects a lost port on a :class:`catheter_driver.backoff.Backoff`.
 
-States (the ``state`` attribute, a :class:`DriverState`)::
+States (the ``state`` attribute, a :class:`catheter_common.names.HandleState`)::
 
     unconfigured --connect--> configured --enable--> enabled
          ^                        ^   ^                 |  \\
@@ -40,7 +40,6 @@ Times are seconds from the caller's clock.
 
 from __future__ import annotations
 
-import enum
 import functools
 from dataclasses import dataclass
 from typing import Optional, Sequence, Union
@@ -48,24 +47,12 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from catheter_common.joint_command import check_travel
+from catheter_common.names import HandleState
 from catheter_driver import control_table as ct
 from catheter_driver.backoff import Backoff
 from catheter_driver.bus import Bus, BusConfig, BusError, Feedback, ServoStatus
 from catheter_driver.calibration import CalibrationKeeper
 from catheter_driver.faults import Counters, Fault, FaultDetector
-
-
-class DriverState(str, enum.Enum):
-    """The driver's states; each reads as its value (diagnostics, logs, service answers)."""
-
-    UNCONFIGURED = 'unconfigured'
-    CONFIGURED = 'configured'
-    ENABLED = 'enabled'
-    ESTOP = 'estop'
-    FAULT = 'fault'
-
-    def __str__(self) -> str:
-        return self.value
 
 
 OPERATING_MODES = {
@@ -147,7 +134,7 @@ class DriverCore:
         if len(settings.ids) != n or len(settings.directions) != n:
             raise ValueError(f'{n} names, {len(settings.ids)} ids and '
                              f'{len(settings.directions)} directions must match')
-        self.state = DriverState.UNCONFIGURED
+        self.state = HandleState.UNCONFIGURED
         self.fault_reason = ''
         self.calibration = CalibrationKeeper(
             settings.calibration_file, settings.names, settings.ids, settings.operating_mode,
@@ -201,7 +188,7 @@ class DriverCore:
         except BusError:
             self.bus.close()
             raise
-        self.state = DriverState.CONFIGURED
+        self.state = HandleState.CONFIGURED
         self.faults.read_status_next()
         self.target = None
         self.log('info', f'connected to servos {list(s.ids)} on {self.bus.port_name} '
@@ -210,17 +197,17 @@ class DriverCore:
     # --- services ---
     def enable(self, on: bool) -> tuple[bool, str]:
         if not on:
-            if self.state in (DriverState.ENABLED, DriverState.ESTOP):
+            if self.state in (HandleState.ENABLED, HandleState.ESTOP):
                 try:
                     self.bus.set_torque(False)
                 except BusError as error:
                     return False, f'torque off failed: {error}'
-                self.state = DriverState.CONFIGURED
+                self.state = HandleState.CONFIGURED
                 self._resume_enabled = False
             return True, f'state {self.state}'
-        if self.state == DriverState.ENABLED:
+        if self.state == HandleState.ENABLED:
             return True, 'already enabled'
-        if self.state not in (DriverState.CONFIGURED, DriverState.ESTOP):
+        if self.state not in (HandleState.CONFIGURED, HandleState.ESTOP):
             return False, f'cannot enable in state {self.state}: {self.fault_reason}'
         if not self.calibrated:
             return False, f'not calibrated: {self.calibration_problem}'
@@ -229,7 +216,7 @@ class DriverCore:
             self.bus.set_torque(True)
         except BusError as error:
             return False, f'enable failed: {error}'
-        self.state = DriverState.ENABLED
+        self.state = HandleState.ENABLED
         self._resume_enabled = True
         return True, 'enabled, holding the measured positions'
 
@@ -241,11 +228,11 @@ class DriverCore:
         self.target = self.calibration.converter.ticks_to_rack(self.raw.position)
 
     def estop(self) -> tuple[bool, str]:
-        if self.state not in (DriverState.ENABLED, DriverState.CONFIGURED, DriverState.ESTOP):
+        if self.state not in (HandleState.ENABLED, HandleState.CONFIGURED, HandleState.ESTOP):
             return False, f'no motion to stop in state {self.state}'
         self._resume_enabled = False
         try:
-            if self.settings.estop_torque_off or self.state == DriverState.CONFIGURED:
+            if self.settings.estop_torque_off or self.state == HandleState.CONFIGURED:
                 self.bus.set_torque(False)
             else:
                 self.raw = self.bus.read_feedback()
@@ -253,13 +240,13 @@ class DriverCore:
         except BusError as error:
             self._fault(Fault(f'estop: {error}'))
             return True, f'estop: bus failed ({error}); servos stop through the bus watchdog'
-        self.state = DriverState.ESTOP
+        self.state = HandleState.ESTOP
         self.target = None
         return True, 'estop: ' + ('torque off' if self.settings.estop_torque_off
                                   else 'holding position')
 
     def clear_fault(self, now: float) -> tuple[bool, str]:
-        if self.state != DriverState.FAULT:
+        if self.state != HandleState.FAULT:
             return True, f'no fault (state {self.state})'
         try:
             if not self.bus.is_open:
@@ -275,14 +262,14 @@ class DriverCore:
         except BusError as error:
             return False, f'clear_fault failed: {error}'
         self.calibration.rebooted(before, after)
-        self.state, self.fault_reason = DriverState.CONFIGURED, ''
+        self.state, self.fault_reason = HandleState.CONFIGURED, ''
         self.target = None
         self.faults.cleared()
         return True, 'rebooted and re-configured; torque off, call enable to resume'
 
     def calibrate(self) -> tuple[bool, str]:
         """Store the present ticks as the zeros (the catheter is straight now)."""
-        if self.state != DriverState.CONFIGURED:
+        if self.state != HandleState.CONFIGURED:
             return False, (f'calibrate needs torque off (state configured), state is {self.state}; '
                            'disable, straighten the catheter, calibrate')
         try:
@@ -307,7 +294,7 @@ class DriverCore:
         """
         lower, upper = self.settings.lower, self.settings.upper
         check_travel(self.settings.names, rack_m, lower, upper)
-        if self.state != DriverState.ENABLED:
+        if self.state != HandleState.ENABLED:
             return
         self.target = np.clip(rack_m, lower, upper)   # within the rounding
         if (self.settings.goals_on_command and now is not None
@@ -337,11 +324,11 @@ class DriverCore:
     # --- the cycle ---
     def cycle(self, now: float) -> Optional[Measurement]:
         """One control cycle; returns the measurement, or None when there is none."""
-        if self.state == DriverState.UNCONFIGURED or (self.state == DriverState.FAULT
+        if self.state == HandleState.UNCONFIGURED or (self.state == HandleState.FAULT
                                                        and not self.bus.is_open):
             self._try_reconnect(now)
             return None
-        if self.state == DriverState.FAULT:
+        if self.state == HandleState.FAULT:
             return self._read_only(now)
         try:
             self.raw = self.bus.read_feedback()
@@ -359,7 +346,7 @@ class DriverCore:
 
     def _drive(self, now: float) -> None:
         """The rest of a cycle after a clean feedback read: goals, status, the travel check."""
-        enabled = self.state == DriverState.ENABLED
+        enabled = self.state == HandleState.ENABLED
         beyond = self.faults.beyond_travel(self.present()) if enabled else []
         if beyond:
             self.faults.read_status_next()   # a lost turn count? read the status now
@@ -370,7 +357,7 @@ class DriverCore:
             fault = self.faults.status_fault()
             if fault is not None:
                 self._fault(fault)
-        if beyond and self.state == DriverState.ENABLED:
+        if beyond and self.state == HandleState.ENABLED:
             self._fault(self.faults.travel_fault(beyond))
             self.calibration.lose('a rack was measured beyond its travel', self.raw.position)
 
@@ -406,7 +393,7 @@ class DriverCore:
     def following_error(self) -> Optional[np.ndarray]:
         """Commanded minus measured rack position, m, while enabled."""
         measured = self.measurement()
-        if self.state != DriverState.ENABLED or self.target is None or measured is None:
+        if self.state != HandleState.ENABLED or self.target is None or measured is None:
             return None
         return self.target - measured.position
 
@@ -432,8 +419,8 @@ class DriverCore:
         reconnected (if it was enabled); a servo that lost power gets its calibration checked."""
         if fault.power_lost and self.calibrated:
             self.calibration.check(self.raw.position, fault.power_lost)
-        was_enabled = self.state == DriverState.ENABLED
-        self.state, self.fault_reason = DriverState.FAULT, fault.reason
+        was_enabled = self.state == HandleState.ENABLED
+        self.state, self.fault_reason = HandleState.FAULT, fault.reason
         self.counters.faults += 1
         self._resume_enabled = fault.port_lost and was_enabled
         self.log('error', f'fault: {fault.reason}')
@@ -470,7 +457,7 @@ class DriverCore:
         """The safe state on exit (hold the present position, or torque off), then close."""
         if self.bus.is_open:
             try:
-                if torque_off or self.state != DriverState.ENABLED:
+                if torque_off or self.state != HandleState.ENABLED:
                     self.bus.set_torque(False)
                 else:
                     self.raw = self.bus.read_feedback()
@@ -479,4 +466,4 @@ class DriverCore:
                 self.log('warn', f'safe state on exit failed ({error}); '
                                  'the bus watchdog stops the servos')
         self.bus.close()
-        self.state = DriverState.UNCONFIGURED
+        self.state = HandleState.UNCONFIGURED

@@ -34,7 +34,7 @@ from std_srvs.srv import SetBool, Trigger
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.joint_command import BadCommand, parse_joint_positions
-from catheter_common.names import DEFAULT_ACTUATORS, INSERTION_JOINT
+from catheter_common.names import DEFAULT_ACTUATORS, INSERTION_JOINT, HandleState
 from catheter_common.params import (ConfigurationError, Param, choice, declare_parameters, distinct,
                                     distinct_names)
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
@@ -222,9 +222,9 @@ class DriverNode(Node):
 
     def publish_diagnostics(self):
         c = self.core
-        if c.state == core.DriverState.FAULT:
+        if c.state == HandleState.FAULT:
             level, text = DiagnosticStatus.ERROR, f'fault: {c.fault_reason}'
-        elif c.state == core.DriverState.UNCONFIGURED:
+        elif c.state == HandleState.UNCONFIGURED:
             level, text = DiagnosticStatus.ERROR, 'not connected'
         elif not c.calibrated:
             level, text = DiagnosticStatus.WARN, f'{c.state}, not calibrated: {c.calibration_problem}'

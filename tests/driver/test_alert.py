@@ -16,10 +16,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from catheter_common.names import HandleState
 from catheter_common.stamps import stamp_seconds
 from catheter_driver import control_table as ct, driver_core as core, protocol as p
 from catheter_driver.bus import BusConfig, CommunicationError, DynamixelBus, parse_fast_sync_read
-from catheter_driver.driver_core import DriverState
 from catheter_driver.dxl_emulator import send_command
 from catheter_driver.emulator import EmulatedServos
 from catheter_driver.units import pitch_radius
@@ -228,7 +228,7 @@ def make_driver(make_emulator, tmp_path):
         driver.connect(time.monotonic())
         assert driver.calibrate()[0] and driver.enable(True)[0]
         driver.cycle(time.monotonic())           # the first cycle's status read
-        assert driver.state == DriverState.ENABLED and driver.take_fault() is False
+        assert driver.state == HandleState.ENABLED and driver.take_fault() is False
         return emulator.servos, driver
 
     yield make
@@ -250,7 +250,7 @@ def test_a_hardware_error_is_a_fault_with_torque_off_everywhere_within_one_cycle
     servos.raise_hardware_error(2, ct.HardwareError[error.upper()])
     goals = [servos.servo(i).get('goal_position') for i in IDS]
     driver.cycle(time.monotonic())
-    assert driver.state == DriverState.FAULT
+    assert driver.state == HandleState.FAULT
     assert driver.fault_reason == f'hardware error: servo ID 2: {error}'
     assert torque(servos) == [0, 0, 0, 0]
     assert [servos.servo(i).get('goal_position') for i in IDS] == goals   # no goal in that cycle
@@ -263,7 +263,7 @@ def test_a_persisting_alert_is_one_fault_one_report_until_clear_fault(make_drive
     servos, driver = make_driver()
     servos.raise_hardware_error(4, ct.HardwareError.OVERHEATING)
     driver.cycle(time.monotonic())
-    assert driver.state == DriverState.FAULT and driver.take_fault()
+    assert driver.state == HandleState.FAULT and driver.take_fault()
     servos.events.clear()
     end = time.monotonic() + 0.3
     while time.monotonic() < end:                # the alert is in every status meanwhile
@@ -276,13 +276,13 @@ def test_a_persisting_alert_is_one_fault_one_report_until_clear_fault(make_drive
     assert ok, message
     for _ in range(5):
         driver.cycle(time.monotonic())
-    assert driver.state == DriverState.CONFIGURED and driver.take_fault() is False
+    assert driver.state == HandleState.CONFIGURED and driver.take_fault() is False
     assert driver.enable(True)[0]
     driver.cycle(time.monotonic())
-    assert driver.state == DriverState.ENABLED
+    assert driver.state == HandleState.ENABLED
     servos.raise_hardware_error(1, ct.HardwareError.OVERLOAD)     # a new fault: a new report
     driver.cycle(time.monotonic())
-    assert driver.state == DriverState.FAULT and driver.take_fault() and driver.counters.faults == 2
+    assert driver.state == HandleState.FAULT and driver.take_fault() and driver.counters.faults == 2
 
 
 def test_an_overload_latched_by_a_stall_faults_within_one_cycle_of_the_latch(make_driver):
@@ -296,10 +296,10 @@ def test_an_overload_latched_by_a_stall_faults_within_one_cycle_of_the_latch(mak
         driver.cycle(time.monotonic())
         latched = servos.servo(1).get('hardware_error_status') != 0
         time.sleep(0.005)
-    if driver.state != DriverState.FAULT:
+    if driver.state != HandleState.FAULT:
         # the latch came after this cycle's feedback read (at its goal write): the next one
         driver.cycle(time.monotonic())
-    assert driver.state == DriverState.FAULT and 'servo ID 1: overload' in driver.fault_reason
+    assert driver.state == HandleState.FAULT and 'servo ID 1: overload' in driver.fault_reason
     assert torque(servos) == [0, 0, 0, 0]
 
 

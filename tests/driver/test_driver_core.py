@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from catheter_common.joint_command import BadCommand
+from catheter_common.names import HandleState
 from catheter_driver import control_table as ct, driver_core as core
 from catheter_driver.bus import BusConfig, DynamixelBus
-from catheter_driver.driver_core import DriverState
 from catheter_driver.units import pitch_radius
 from tests.driver.driver_helpers import BAUD, IDS, wait_until
 
@@ -89,13 +89,13 @@ def test_a_silent_servo_is_a_fault_after_the_tolerance_window(make_core, emulato
     calibrated_enabled(driver, emulator)
     emulator.servos.set_no_reply(3)
     run_cycles(driver, 0.5)
-    assert driver.state == DriverState.FAULT
+    assert driver.state == HandleState.FAULT
     assert 'not answering: servo IDs [3]' in driver.fault_reason
     assert emulator.servos.servo(1).get('torque_enable') == 0
     emulator.servos.set_no_reply(3, False)
     ok, message = driver.clear_fault(time.monotonic())
     assert ok, message
-    assert driver.state == DriverState.CONFIGURED and driver.calibrated
+    assert driver.state == HandleState.CONFIGURED and driver.calibrated
 
 
 def test_one_failed_cycle_after_a_pause_is_not_a_fault(make_core, emulator):
@@ -106,14 +106,14 @@ def test_one_failed_cycle_after_a_pause_is_not_a_fault(make_core, emulator):
     later = time.monotonic() + 5.0
     emulator.servos.set_no_reply(3)
     driver.cycle(later)
-    assert driver.state == DriverState.ENABLED and driver.counters.consecutive_errors == 1
+    assert driver.state == HandleState.ENABLED and driver.counters.consecutive_errors == 1
     emulator.servos.set_no_reply(3, False)
     driver.cycle(later + 0.01)
-    assert driver.state == DriverState.ENABLED and driver.counters.consecutive_errors == 0
+    assert driver.state == HandleState.ENABLED and driver.counters.consecutive_errors == 0
     emulator.servos.set_no_reply(3)
     driver.cycle(later + 0.02)
     driver.cycle(later + 0.25)
-    assert driver.state == DriverState.FAULT and 'bus failed for 0.23 s' in driver.fault_reason
+    assert driver.state == HandleState.FAULT and 'bus failed for 0.23 s' in driver.fault_reason
 
 
 def test_hardware_error_faults_and_clear_fault_restarts_without_a_jump(make_core, emulator):
@@ -123,7 +123,7 @@ def test_hardware_error_faults_and_clear_fault_restarts_without_a_jump(make_core
     run_cycles(driver, 0.4)
     emulator.servos.raise_hardware_error(2, ct.HardwareError.OVERLOAD)
     run_cycles(driver, 0.1)
-    assert driver.state == DriverState.FAULT and 'servo ID 2: overload' in driver.fault_reason
+    assert driver.state == HandleState.FAULT and 'servo ID 2: overload' in driver.fault_reason
     position = driver.measurement().position.copy()
     assert driver.clear_fault(time.monotonic())[0]
     assert driver.enable(True)[0]
@@ -137,12 +137,12 @@ def test_port_loss_reconnects_with_backoff_and_resumes_from_measured(make_core, 
     calibrated_enabled(driver, emulator)
     emulator.unplug()
     run_cycles(driver, 0.2)
-    assert driver.state == DriverState.FAULT and 'port lost' in driver.fault_reason
+    assert driver.state == HandleState.FAULT and 'port lost' in driver.fault_reason
     emulator.replug()
     deadline = time.monotonic() + 5.0
-    while driver.state != DriverState.ENABLED and time.monotonic() < deadline:
+    while driver.state != HandleState.ENABLED and time.monotonic() < deadline:
         run_cycles(driver, 0.05)
-    assert driver.state == DriverState.ENABLED and driver.counters.reconnects == 1
+    assert driver.state == HandleState.ENABLED and driver.counters.reconnects == 1
     assert driver.target == pytest.approx(driver.measurement().position, abs=1e-5)
 
 
@@ -162,12 +162,12 @@ def test_power_cycle_in_multi_turn_mode_demands_calibration(make_core, emulator)
 def test_estop_holds_until_an_explicit_enable(make_core, emulator):
     driver = make_core()
     calibrated_enabled(driver, emulator)
-    assert driver.estop()[0] and driver.state == DriverState.ESTOP
+    assert driver.estop()[0] and driver.state == HandleState.ESTOP
     driver.command(np.array([0.002, 0.0, 0.0, 0.0]))  # ignored while stopped
     run_cycles(driver, 0.2)
     assert emulator.servos.servo(1).get('goal_position') == 1000
     assert emulator.servos.servo(1).get('torque_enable') == 1   # estop_action hold
-    assert driver.enable(True)[0] and driver.state == DriverState.ENABLED
+    assert driver.enable(True)[0] and driver.state == HandleState.ENABLED
 
 
 def test_watchdog_stops_the_servos_when_the_driver_goes_silent(make_core, emulator):
@@ -189,7 +189,7 @@ def test_a_servo_losing_power_while_enabled_is_a_fault(make_core, emulator):
     emulator.servos.servo(4).position = 4000.0 + 3000.0
     emulator.servos.power_cycle(4)                       # 7000 -> 2904: turn count lost
     run_cycles(driver, 0.1)
-    assert driver.state == DriverState.FAULT and 'servo IDs [4] lost power' in driver.fault_reason
+    assert driver.state == HandleState.FAULT and 'servo IDs [4] lost power' in driver.fault_reason
     assert not driver.calibrated and 'servo ID 4 (rack_4) was powered off' in driver.calibration_problem
     assert [emulator.servos.servo(i).get('torque_enable') for i in IDS] == [0] * 4
 
@@ -216,7 +216,7 @@ def test_a_rack_measured_beyond_its_travel_is_a_fault_before_any_goal(make_core,
     goal = emulator.servos.servo(2).get('goal_position')
     emulator.servos.servo(2).position = float(2000 + 2 * ct.TICKS_PER_REV)    # 63 mm off
     driver.cycle(time.monotonic())
-    assert driver.state == DriverState.FAULT
+    assert driver.state == HandleState.FAULT
     assert "['rack_2'] measured beyond the travel" in driver.fault_reason
     assert emulator.servos.servo(2).get('goal_position') == goal
     assert emulator.servos.servo(2).get('torque_enable') == 0

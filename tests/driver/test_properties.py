@@ -4,6 +4,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 from catheter_common.joint_command import BadCommand
+from catheter_common.names import HandleState
 from catheter_driver import driver_core as core, protocol as p
 from catheter_driver.bus import BusConfig
 from catheter_driver.units import RackConverter, pitch_radius
@@ -102,7 +103,7 @@ def test_goals_written_on_arrival_stay_on_the_travel_and_within_max_step_and_non
                 assert not bus.goals, 'goals after a failed feedback read'
                 continue
             read = bus.position.copy()
-            if not wrote_since_cycle and driver.state == core.DriverState.ENABLED:   # not a fault yet
+            if not wrote_since_cycle and driver.state == HandleState.ENABLED:   # not a fault yet
                 assert len(bus.goals) == 1, 'a cycle after no write on arrival refreshes the goals'
             wrote_since_cycle = False
         for goal in bus.goals:

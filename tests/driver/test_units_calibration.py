@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from catheter_common.names import HandleState
 from catheter_driver.bus import BusConfig, latency_timer_warning, watchdog_counts
 from catheter_driver.calibration import (Calibration, CalibrationError, Zeros, load_calibration,
                                          resolve_turn_offset, resolve_zeros, save_calibration,
@@ -185,7 +186,7 @@ def test_turns_a_reboot_reset_stand_when_another_servo_loses_power_or_after_a_re
         if dxl_id == 2:
             bus.position[1] -= TICKS_PER_REV
     bus.reboot = reboot
-    driver.state = core.DriverState.FAULT   # what clear_fault clears (any fault)
+    driver.state = HandleState.FAULT   # what clear_fault clears (any fault)
     assert driver.clear_fault(1.0)[0]
     assert np.allclose(driver.measurement().position, 0.0)
     bus.power_cycled = lambda: [3]          # servo 3 lost power: the calibration is checked again

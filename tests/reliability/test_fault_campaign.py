@@ -33,6 +33,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from catheter_common.names import HandleState
 from catheter_driver import control_table as ct
 from catheter_driver.dxl_emulator import COMMANDS, PtyEmulator, apply_command, send_command
 from catheter_driver.emulator import EmulatedServos
@@ -173,8 +174,6 @@ def test_a_tripped_bus_watchdog_is_a_fault_and_clear_fault_makes_the_servos_obey
     later command was lost, and neither clear_fault ("no fault") nor enable helped."""
     import numpy as np
 
-    from catheter_driver import driver_core as core
-
     with emulated_driver(tmp_path, START_TICKS, bus_watchdog=5) as (servos, driver, cycles):
         driver.connect(time.monotonic())
         assert driver.calibrate()[0] and driver.enable(True)[0]
@@ -182,11 +181,11 @@ def test_a_tripped_bus_watchdog_is_a_fault_and_clear_fault_makes_the_servos_obey
         time.sleep(0.3)                              # silent for 3 watchdog periods
         assert servos.snapshot()[1]['bus_watchdog'] == -1
         cycles(0.2)
-        assert driver.state == core.DriverState.FAULT and 'watchdog' in driver.fault_reason
+        assert driver.state == HandleState.FAULT and 'watchdog' in driver.fault_reason
         assert driver.clear_fault(time.monotonic())[0] and driver.enable(True)[0]
         driver.command(np.array([0.001, 0.0, 0.0, 0.0]))
         cycles(0.5)
-        assert driver.state == core.DriverState.ENABLED
+        assert driver.state == HandleState.ENABLED
         assert servos.snapshot()[1]['position'] > START_TICKS[0] + 100   # 1 mm: 130 ticks
 
 
@@ -197,8 +196,6 @@ def test_a_turn_count_resolved_after_one_power_cycle_survives_the_next_of_anothe
     forgot the resolved turn and declared the driver uncalibrated: no enable until a
     recalibration, which the straight pose no longer allowed."""
     import numpy as np
-
-    from catheter_driver import driver_core as core
 
     with emulated_driver(tmp_path, (1000, 2000, 3000, 4000), bus_watchdog=25) as (servos, driver, cycles):
         def recover():
@@ -212,12 +209,12 @@ def test_a_turn_count_resolved_after_one_power_cycle_survives_the_next_of_anothe
         assert servos.snapshot()[4]['position'] > 4096
         servos.power_cycle(4)                                  # 4130 -> 34
         cycles(0.1)
-        assert driver.state == core.DriverState.FAULT and driver.calibrated
+        assert driver.state == HandleState.FAULT and driver.calibrated
         recover()
         assert abs(driver.measurement().position[3] + 0.001) < 2e-5
         servos.power_cycle(2)
         cycles(0.1)
-        assert driver.state == core.DriverState.FAULT
+        assert driver.state == HandleState.FAULT
         assert driver.calibrated, driver.calibration_problem
         recover()
         assert abs(driver.measurement().position[3] + 0.001) < 2e-5

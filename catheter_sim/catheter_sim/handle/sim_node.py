@@ -55,7 +55,7 @@ from visualization_msgs.msg import MarkerArray
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.joint_command import BadCommand, check_travel, parse_joint_positions
-from catheter_common.names import DEFAULT_ACTUATORS, INSERTION_JOINT
+from catheter_common.names import DEFAULT_ACTUATORS, INSERTION_JOINT, HandleState
 from catheter_common.params import (ConfigurationError, Param, choice, declare_parameters,
                                     distinct_names, interval)
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
@@ -237,8 +237,10 @@ class SimNode(Node):
     @property
     def state(self):
         if self.physics is not None and self.physics.engine.fault:
-            return 'fault'
-        return 'estop' if self.estopped else ('enabled' if self.enabled else 'configured')
+            return HandleState.FAULT
+        if self.estopped:
+            return HandleState.ESTOP
+        return HandleState.ENABLED if self.enabled else HandleState.CONFIGURED
 
     def on_rack_command(self, message):
         try:
@@ -250,7 +252,7 @@ class SimNode(Node):
         except BadCommand as exc:   # the last target holds
             self.command_input.refuse(str(exc))
             return
-        if not self.enabled or self.state == 'fault':
+        if not self.enabled or self.state == HandleState.FAULT:
             self.get_logger().warning(f'rack_command ignored: {self.state}', throttle_duration_sec=2.0)
             return
         due = self.get_clock().now().nanoseconds + int(self.params.command_latency * 1e9)
@@ -346,7 +348,7 @@ class SimNode(Node):
         return response
 
     def on_clear_fault(self, request, response):
-        if self.state != 'fault':
+        if self.state != HandleState.FAULT:
             response.success = True
             response.message = f'no fault to clear (state {self.state})'
             return response
@@ -364,7 +366,7 @@ class SimNode(Node):
     def publish_diagnostics(self):
         level = DiagnosticStatus.WARN if self.estopped else DiagnosticStatus.OK
         summary = self.diagnostics.status(
-            'axes', level, self.state,
+            'axes', level, self.state.value,
             [('state', self.state)] + [(n, f'{x:.6f}') for n, x in zip(self.names, self.axes.position)])
         statuses = [summary, self.command_input.diagnostic_status()]
         if self.physics is not None:

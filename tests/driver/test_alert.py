@@ -16,12 +16,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from catheter_common.names import HandleState
 from catheter_common.stamps import stamp_seconds
 from catheter_driver import control_table as ct, driver_core as core, protocol as p
 from catheter_driver.bus import BusConfig, CommunicationError, DynamixelBus, parse_fast_sync_read
-from catheter_driver.driver_core import DriverState
 from catheter_driver.dxl_emulator import send_command
-from catheter_driver.emulator import EmulatedBus
+from catheter_driver.emulator import EmulatedServos
 from catheter_driver.units import pitch_radius
 from tests.driver.driver_helpers import BAUD, IDS
 
@@ -62,11 +62,11 @@ def test_a_fast_sync_read_reply_that_is_not_one_block_per_servo_is_refused(raw, 
 
 
 class MemoryPort:
-    """The SDK's PortHandler, in memory: what the driver writes goes to an EmulatedBus at
+    """The SDK's PortHandler, in memory: what the driver writes goes to an EmulatedServos at
     once, its replies wait to be read. The SDK's own framing and CRC run unchanged."""
 
-    def __init__(self, bus, baud=BAUD):
-        self.bus, self.baud = bus, baud
+    def __init__(self, servos, baud=BAUD):
+        self.servos, self.baud = servos, baud
         self.framer = p.Framer()
         self.pending = bytearray()
         self.is_using = False
@@ -91,7 +91,7 @@ class MemoryPort:
 
     def writePort(self, packet):
         for instruction in self.framer.feed(bytes(packet)):
-            for reply in self.bus.handle(instruction, self.baud):
+            for reply in self.servos.handle(instruction, self.baud):
                 self.pending.extend(reply.data)
         return len(packet)
 
@@ -113,7 +113,7 @@ class MemoryPort:
 @pytest.fixture(params=[52, 45], ids=['fast-sync-read', 'sync-read'])
 def memory_bus(request):
     """(emulated servos, a DynamixelBus on them in memory), on either read path."""
-    servos = EmulatedBus(IDS, firmware=request.param, positions=[1000, 2000, 3000, 4000])
+    servos = EmulatedServos(IDS, firmware=request.param, positions=[1000, 2000, 3000, 4000])
     bus = DynamixelBus('memory', BAUD, IDS, port_factory=lambda name: MemoryPort(servos))
     bus.open()
     bus.identify()
@@ -159,7 +159,7 @@ def test_the_alert_of_a_non_shutdown_error_is_reported_while_the_servo_keeps_wor
 
 def test_every_status_the_emulator_sends_carries_the_alert_bit_while_an_error_is_set():
     now = [0.0]
-    servos = EmulatedBus([1, 2], clock=lambda: now[0])
+    servos = EmulatedServos([1, 2], clock=lambda: now[0])
     servos.raise_hardware_error(2, ct.HardwareError.OVERHEATING)
 
     def replies(dxl_id, instruction, params=()):
@@ -184,7 +184,7 @@ def test_every_status_the_emulator_sends_carries_the_alert_bit_while_an_error_is
 
 
 def test_the_emulator_records_the_latch_and_every_torque_write_with_its_time(emulator):
-    servos = emulator.bus
+    servos = emulator.servos
     servos.servo(1).set('torque_enable', 1)
     servos.raise_hardware_error(1, ct.HardwareError.OVERLOAD)
     servos.raise_hardware_error(1, ct.HardwareError.OVERLOAD)   # already latched: no event
@@ -228,8 +228,8 @@ def make_driver(make_emulator, tmp_path):
         driver.connect(time.monotonic())
         assert driver.calibrate()[0] and driver.enable(True)[0]
         driver.cycle(time.monotonic())           # the first cycle's status read
-        assert driver.state == DriverState.ENABLED and driver.take_fault() is False
-        return emulator.bus, driver
+        assert driver.state == HandleState.ENABLED and driver.take_fault() is False
+        return emulator.servos, driver
 
     yield make
     for driver in made:
@@ -250,7 +250,7 @@ def test_a_hardware_error_is_a_fault_with_torque_off_everywhere_within_one_cycle
     servos.raise_hardware_error(2, ct.HardwareError[error.upper()])
     goals = [servos.servo(i).get('goal_position') for i in IDS]
     driver.cycle(time.monotonic())
-    assert driver.state == DriverState.FAULT
+    assert driver.state == HandleState.FAULT
     assert driver.fault_reason == f'hardware error: servo ID 2: {error}'
     assert torque(servos) == [0, 0, 0, 0]
     assert [servos.servo(i).get('goal_position') for i in IDS] == goals   # no goal in that cycle
@@ -263,7 +263,7 @@ def test_a_persisting_alert_is_one_fault_one_report_until_clear_fault(make_drive
     servos, driver = make_driver()
     servos.raise_hardware_error(4, ct.HardwareError.OVERHEATING)
     driver.cycle(time.monotonic())
-    assert driver.state == DriverState.FAULT and driver.take_fault()
+    assert driver.state == HandleState.FAULT and driver.take_fault()
     servos.events.clear()
     end = time.monotonic() + 0.3
     while time.monotonic() < end:                # the alert is in every status meanwhile
@@ -276,13 +276,13 @@ def test_a_persisting_alert_is_one_fault_one_report_until_clear_fault(make_drive
     assert ok, message
     for _ in range(5):
         driver.cycle(time.monotonic())
-    assert driver.state == DriverState.CONFIGURED and driver.take_fault() is False
+    assert driver.state == HandleState.CONFIGURED and driver.take_fault() is False
     assert driver.enable(True)[0]
     driver.cycle(time.monotonic())
-    assert driver.state == DriverState.ENABLED
+    assert driver.state == HandleState.ENABLED
     servos.raise_hardware_error(1, ct.HardwareError.OVERLOAD)     # a new fault: a new report
     driver.cycle(time.monotonic())
-    assert driver.state == DriverState.FAULT and driver.take_fault() and driver.counters.faults == 2
+    assert driver.state == HandleState.FAULT and driver.take_fault() and driver.counters.faults == 2
 
 
 def test_an_overload_latched_by_a_stall_faults_within_one_cycle_of_the_latch(make_driver):
@@ -296,10 +296,10 @@ def test_an_overload_latched_by_a_stall_faults_within_one_cycle_of_the_latch(mak
         driver.cycle(time.monotonic())
         latched = servos.servo(1).get('hardware_error_status') != 0
         time.sleep(0.005)
-    if driver.state != DriverState.FAULT:
+    if driver.state != HandleState.FAULT:
         # the latch came after this cycle's feedback read (at its goal write): the next one
         driver.cycle(time.monotonic())
-    assert driver.state == DriverState.FAULT and 'servo ID 1: overload' in driver.fault_reason
+    assert driver.state == HandleState.FAULT and 'servo ID 1: overload' in driver.fault_reason
     assert torque(servos) == [0, 0, 0, 0]
 
 

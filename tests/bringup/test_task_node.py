@@ -16,6 +16,7 @@ from catheter_kinematics.robot import default
 from catheter_msgs.msg import CatheterState, ContactState, SegmentState, TaskProgress
 from catheter_navigation.planning import plan_branch_entry
 from catheter_navigation.vessel_map import load_scene
+from catheter_bringup.scoring import task_node as task_node_module
 from catheter_bringup.scoring.markers import quaternion_z_to
 from tests.bringup.test_tasks import lumen_backbone
 
@@ -163,6 +164,44 @@ def test_a_bad_backbone_or_contact_state_is_refused_and_scoring_goes_on(graph, t
     backbones.publish(backbone_path(points, tip))
     entered = progress.wait_for(lambda m: m.reached[0], timeout=10.0, what='left_renal from a good backbone')
     assert entered.physical
+
+
+def waiting_state(segments=0):
+    """kinematics_node's catheter_state before the first joint_states (no measured segments)."""
+    message = catheter_state([0.0] * (2 * segments), 0.0)
+    message.mode = CatheterState.MODE_WAITING
+    return message
+
+
+def test_only_a_state_without_measurements_measures_nothing_yet():
+    assert task_node_module.measures_nothing_yet(waiting_state())
+    assert not task_node_module.measures_nothing_yet(waiting_state(segments=3))   # waiting, yet a shape
+    assert not task_node_module.measures_nothing_yet(catheter_state([], 0.0))     # holding, yet no shape
+
+
+def test_a_waiting_catheter_state_is_skipped_quietly_and_a_real_mismatch_is_still_refused(graph, task_node, probe):
+    progress, markers, states = task_node
+    diagnostics = probe.collect('diagnostics', DiagnosticArray)
+
+    def input_status(message):
+        return next((s for s in message.status if s.name.endswith('input catheter_state')), None)
+
+    for _ in range(3):   # as kinematics_node says it, once a diagnostics period, before joint_states
+        states.publish(waiting_state())
+        probe.spin_for(0.2)
+    states.publish(catheter_state([0.0] * 4, 0.05))   # after the waiting ones (one publisher: in order)
+    markers.wait_for(timeout=10.0, what='the first good catheter_state drawn')
+    diagnostics.clear()
+    summary = input_status(diagnostics.wait_for(input_status, timeout=5.0, what="task_node's input summary"))
+    assert summary.level == DiagnosticStatus.OK, summary.message
+    assert 'refused' not in graph.processes[0].output()
+
+    for message, reason in [(catheter_state([0.0] * 2, 0.05), '1 measured segments for 2'),
+                            (waiting_state(segments=3), '3 measured segments for 2')]:
+        states.publish(message)
+        diagnostics.wait_for(lambda m: input_status(m) is not None and input_status(m).level == DiagnosticStatus.WARN
+                             and reason in input_status(m).message, timeout=5.0,
+                             what=f'a WARN diagnostic of catheter_state saying {reason!r}')
 
 
 def test_an_unknown_scene_fails_fast_naming_the_parameter(graph):

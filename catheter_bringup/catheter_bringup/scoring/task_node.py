@@ -18,6 +18,8 @@ and ``contact_state`` (catheter_msgs/ContactState). At ``rate`` it:
   (visualization_msgs/MarkerArray: scene, backbone by segment, or the
   physical backbone, tip frame).
 
+A catheter_state of kinematics_node's ``waiting`` mode (no joint_states yet,
+no measured segments) is skipped: it measures nothing, and is no bad input.
 It works the same on the simulator and on hardware (a virtual scene around a
 real catheter). The robot description parameters are kinematics_node's, so
 one parameter file configures both.
@@ -85,6 +87,12 @@ def contact_refusal(message):
     return None
 
 
+def measures_nothing_yet(message):
+    """A ``catheter_state`` that knows nothing yet: kinematics_node's MODE_WAITING, before the
+    handle's first joint_states, with no measured segments (not bad input)."""
+    return message.mode == CatheterState.MODE_WAITING and not message.measured
+
+
 class TaskNode(Node):
 
     def __init__(self, **kwargs):
@@ -118,6 +126,8 @@ class TaskNode(Node):
         self.get_logger().info(f'scene {self.scene.name}: targets {self.scene.targets}')
 
     def on_state(self, message):
+        if measures_nothing_yet(message):
+            return   # kinematics_node before the handle's first joint_states: nothing to score, nothing wrong
         if len(message.measured) != self.model.n_segments:
             return self.state_input.refuse(f'{len(message.measured)} measured segments for '
                                            f'{self.model.n_segments}')

@@ -19,9 +19,10 @@ the session ends when every target is reached or the operator has given the
 rest up (its ``session`` diagnostic says so): the demo then prints the table,
 each target given up and why, and exits 1.
 
-The graph runs in its own ROS domain (default 42), so a real handle on this
-machine never hears the demo; watch it with ``ROS_DOMAIN_ID=42 rviz2``
-(topic ``visualization``, fixed frame ``catheter_base``).
+The graph runs in its own ROS domain (default 42, or the next free one; the
+first line says which), held for the run (:func:`catheter_bringup.graph.hold_graph_domain`),
+so that a test or a handle on this machine never hears the demo; watch it
+with ``ROS_DOMAIN_ID=42 rviz2`` (topic ``visualization``, fixed frame ``catheter_base``).
 
 The insertion stage of every node that has one (kinematics_node, and
 sim_node or driver_node) comes from catheter_common's shared
@@ -29,20 +30,17 @@ sim_node or driver_node) comes from catheter_common's shared
 
 The steps of ``main``: :func:`parse_args`; :func:`graph_processes` (what
 runs, with which parameters); :func:`run_and_observe` (start, enable a
-driver, watch until done); :func:`summarise` (table, figure, exit code).
+driver, watch until done: :func:`catheter_bringup.graph.run_graph`);
+:func:`summarise` (table, figure, exit code).
 The figure is :mod:`catheter_bringup.figure`.
 """
 
 import argparse
 import math
 import os
-import re
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
-from datetime import datetime
-from pathlib import Path
 
 import numpy as np
 import yaml
@@ -53,18 +51,17 @@ from std_srvs.srv import SetBool, Trigger
 from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_harness.observer import PrivateNode
-from catheter_harness.processes import ProcessGroup
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_navigation.vessel_map import load_scene
 from catheter_bringup.figure import save_figure
+from catheter_bringup.graph import (BAG_DIR, CONSOLE, LOG_DIR, DomainHeld, Outcome, Process, StatusLine,
+                                    add_graph_arguments, hold_graph_domain, output_folder, run_graph)
 
-DEFAULT_DOMAIN = 42
 DRIVER_SERVICE_TIMEOUT = 30.0  # s for the driver's services (calibrate, enable) to answer
 DEMO_WATCHDOG_TIMEOUT = 0.5    # s, the emulated servos' Bus Watchdog
 RACK_IDS = (1, 2, 3, 4)        # driver_node's default ids; the stage's is the stage file's
-BAG_DIR = 'session_bag'        # in the output directory
-LOG_DIR = 'logs'
 FIGURE_FILE = 'session.png'
+OUTPUT_ROOT = 'demo_output'
 BACKENDS = ('mujoco', 'kinematic')  # sim_node's 'backend' parameter
 # s between two recorded backbones or contact_states: the figure draws a snapshot every
 # 2 s and the tip path from them; keeping each 100 Hz message would only cost memory.
@@ -74,10 +71,6 @@ PHYSICS_STATUS = 'physics'   # sim_node's diagnostic status of the physics ends 
 OPERATOR_SESSION_STATUSES = ('scripted_operator: session', 'cannulation_session: session')
 GOAL_RESULT = 'result '      # the cannulate client's value per target: 'result <target>'
 REAL_TIME_FACTOR = 'real_time_factor'
-CONSOLE = 'catheter_console'
-CONSOLE_PORT = 8080
-CONSOLE_URL = re.compile(r'console at (\S+)')   # the line catheter_console logs once it serves
-CONSOLE_START_TIMEOUT = 30.0                    # s for the console to serve (a busy 2-core machine)
 
 
 def keep_sampled(samples, sample, period=SAMPLE_PERIOD):
@@ -153,49 +146,6 @@ class Observer(PrivateNode):
                         self.real_time_factors.append(self.real_time_factor)
 
 
-class StatusLine:
-    """One line refreshed in place on a terminal; a line every few seconds into a log."""
-
-    def __init__(self, out):
-        self.out = out
-        self.interactive = out.isatty()
-        self.period = 0.1 if self.interactive else 5.0
-        self.last = -math.inf
-
-    def show(self, elapsed, state, progress, real_time_factor=None):
-        if elapsed - self.last < self.period:
-            return
-        self.last = elapsed
-        if state is None or state.mode == CatheterState.MODE_WAITING:
-            text = 'waiting for catheter_state'
-        else:
-            bends = ' '.join(f'seg{i + 1} {math.degrees(s.bend_angle):5.1f}deg' for i, s in enumerate(state.measured))
-            text = f'{bends}  ins {1000 * state.insertion_measured:6.1f}mm  {state.mode:<6}'
-        if progress is not None:
-            text += f'  targets {sum(progress.reached)}/{len(progress.targets)}'
-        if real_time_factor is not None and math.isfinite(real_time_factor):
-            text += f'  rtf {real_time_factor:.1f}x'
-        line = f't={elapsed:6.1f}s  {text}'
-        self.out.write(f'\r{line}\033[K' if self.interactive else f'{line}\n')
-        self.out.flush()
-
-    def close(self):
-        if self.interactive:
-            self.out.write('\n')
-
-
-@dataclass
-class Process:
-    """One process of the demo's graph, as :meth:`ProcessGroup.start` takes it."""
-
-    executable: str
-    params: dict = field(default_factory=dict)    # the node's own, on top of ros_args' files
-    args: list = field(default_factory=list)      # before --ros-args
-    ros_args: list = field(default_factory=list)  # after --ros-args
-    stdin: object = subprocess.DEVNULL
-    ready: tuple = ()   # files that exist once the process is ready for the next one
-
-
 def graph_processes(args, scene, output):
     """The processes of the demo's graph, in start order: the recorder first."""
     stage_file = config_file(INSERTION_STAGE_FILE)
@@ -228,13 +178,6 @@ def graph_processes(args, scene, output):
     return processes
 
 
-def console_url(graph, console, timeout=CONSOLE_START_TIMEOUT):
-    """The URL the ``console`` process of ``graph`` serves on, from its log (bounded wait; a
-    console that died fails it)."""
-    return graph.wait_until(lambda: (CONSOLE_URL.search(console.output()) or [None, None])[1], timeout,
-                            f'{CONSOLE} to serve')
-
-
 def uses_navigator(args, scene):
     """The scripted session goes through the cannulate action: branches, and a tip pose to close on
     (the physics backend; the emulated handle and the kinematic backend have no tip_pose)."""
@@ -253,13 +196,6 @@ def emulated_handle(output, ids, scene_stage_parameters, stage_file_args):
             # the demo shares its machine (a CI runner, a laptop): a 100 ms stall of a process
             # would trip the default 0.1 s watchdog, a fault that a real handle must stop on
             'watchdog_timeout': DEMO_WATCHDOG_TIMEOUT, **scene_stage_parameters})]
-
-
-def start_processes(graph, processes):
-    """Start each process, waiting (bounded) for the files of one that says when it is ready."""
-    for process in processes:
-        graph.start(process.executable, name=process.executable, params=process.params,
-                    args=process.args, ros_args=process.ros_args, stdin=process.stdin, ready=process.ready)
 
 
 def enable_emulated_handle(observer):
@@ -314,14 +250,7 @@ def parse_args(argv):
                              'Ignored with --hardware emulator')
     parser.add_argument('--timeout', type=float, default=None,
                         help='give up after this many seconds (default 150 for replay, none interactive)')
-    parser.add_argument('--no-console', dest='console', action='store_false',
-                        help="leave out catheter_console, the operator's console in the browser")
-    parser.add_argument('--console-port', type=int, default=CONSOLE_PORT,
-                        help=f'TCP port of the console on 127.0.0.1 (default {CONSOLE_PORT}; 0: any free port)')
-    parser.add_argument('--domain-id', type=int, default=DEFAULT_DOMAIN,
-                        help=f'ROS domain of the demo graph (default {DEFAULT_DOMAIN})')
-    parser.add_argument('--output-dir', type=Path, default=None,
-                        help='where the figure, the bag and the node logs go (default demo_output/<time>)')
+    add_graph_arguments(parser, OUTPUT_ROOT)
     args = parser.parse_args(argv)
     if args.timeout is None:
         args.timeout = 150.0 if args.input == 'replay' else math.inf
@@ -363,35 +292,27 @@ def run_and_observe(args, processes, output):
     Returns the Session, or None when the graph failed (a process died, a wait
     timed out): that is printed at once, before the processes are stopped.
     """
-    graph = ProcessGroup(args.domain_id, output / LOG_DIR)
-    (output / LOG_DIR).mkdir(exist_ok=True)
-    observer = None
     status = StatusLine(sys.stdout)
-    interrupted = False
-    try:
-        start_processes(graph, processes)
-        console = next((p for p in graph.processes if p.name == CONSOLE), None)
-        if console is not None:
-            print(f'console: {console_url(graph, console)}  (open it in a browser)', flush=True)
+    observer = None
+
+    def watch(graph):
+        nonlocal observer
         if args.input == 'keyboard':
             print('steer with the keyboard in this terminal (the keys are on the console too): '
                   'see catheter_teleop/README.md')
         observer = Observer(args.domain_id, graph)
-        if args.hardware == 'emulator':
-            enable_emulated_handle(observer)
-        observe(observer, graph, status, args.timeout)
-        status.close()
-    except AssertionError as exc:
-        status.close()
-        print(f'demo failed: {exc}', file=sys.stderr)
-        return None
-    except KeyboardInterrupt:
-        status.close()
-        interrupted = True
-    finally:
-        if observer is not None:
+        try:
+            if args.hardware == 'emulator':
+                enable_emulated_handle(observer)
+            observe(observer, graph, status, args.timeout)
+        finally:
+            status.close()
             observer.close()
-        graph.close()
+
+    outcome = run_graph(args.domain_id, processes, output / LOG_DIR, watch, 'demo')
+    if outcome is Outcome.FAILED:
+        return None
+    interrupted = outcome is Outcome.INTERRUPTED
     if observer is None:
         return Session(None, [], interrupted)
     return Session(observer.progress, observer.samples, interrupted, observer.backbones, observer.contacts,
@@ -427,8 +348,12 @@ def main(argv=None):
         print(f'--scene: {exc}', file=sys.stderr)
         return 2
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    output = args.output_dir or Path('demo_output') / datetime.now().strftime('%Y%m%d-%H%M%S')
-    output.mkdir(parents=True, exist_ok=True)
+    try:   # the domain stays held until main returns (its lock, an open file, closes then)
+        args.domain_id, domain_lock = hold_graph_domain(args.domain_id)
+    except DomainHeld as exc:
+        print(f'--domain-id: {exc}', file=sys.stderr)
+        return 2
+    output = output_folder(args.output_dir, OUTPUT_ROOT)
     handle = args.hardware if args.hardware == 'emulator' else f'{args.hardware} ({args.backend})'
     print(f'catheter demo: scene {scene.name}, input {args.input}, handle {handle}, '
           f'ROS domain {args.domain_id}; output in {output}')
@@ -436,7 +361,6 @@ def main(argv=None):
     if session is None:
         return 1   # the failure is printed
     return summarise(session, scene, output)
-
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -19,15 +19,23 @@ def hold_domain(preferred):
     Keep ``lock`` (an open file) as long as the domain is in use; closing it
     frees the domain. Raises RuntimeError when every domain is held.
     """
-    DOMAIN_LOCKS.mkdir(parents=True, exist_ok=True)
     start = DOMAIN_RANGE.index(preferred) if preferred in DOMAIN_RANGE else 0
     for offset in range(len(DOMAIN_RANGE)):
         domain = DOMAIN_RANGE[(start + offset) % len(DOMAIN_RANGE)]
-        handle = open(DOMAIN_LOCKS / f'{domain}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        return domain, handle
+        lock = hold_this_domain(domain)
+        if lock is not None:
+            return domain, lock
     raise RuntimeError(f'every ROS domain {DOMAIN_RANGE.start}-{DOMAIN_RANGE.stop - 1} is in use')
+
+
+def hold_this_domain(domain):
+    """Hold ``domain`` itself: the lock (an open file, as from :func:`hold_domain`), or None
+    when someone else holds it."""
+    DOMAIN_LOCKS.mkdir(parents=True, exist_ok=True)
+    handle = open(DOMAIN_LOCKS / f'{domain}.lock', 'w')
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.close()
+        return None
+    return handle

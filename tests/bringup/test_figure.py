@@ -12,8 +12,9 @@ from catheter_kinematics.robot import default
 from catheter_msgs.msg import TaskProgress
 from catheter_navigation.planning import plan_branch_entry
 from catheter_navigation.vessel_map import load_scene
-from catheter_bringup.demo import StatusLine, keep_sampled, summary_table
+from catheter_bringup.demo import keep_sampled, summary_table
 from catheter_bringup.figure import save_figure, snapshots, tube_outline
+from catheter_bringup.graph import StatusLine
 
 
 @pytest.fixture(scope='module')

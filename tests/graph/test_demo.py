@@ -5,7 +5,9 @@ Each run must reach every target (on the simulator: the physics backend,
 inside the lumen), and leave a readable figure and a bag that an
 independent reader (rosbags) opens with the session's messages. The physics run
 starts the operator's console too, on a free port (two demo tests at a time
-never meet on 8080), and prints its URL; the others leave it out.
+never meet on 8080), and prints its URL; the others leave it out. No run
+names a ROS domain: each demo holds the default one or the next free one
+(catheter_bringup.graph.hold_graph_domain), so two at a time never meet either.
 """
 
 import subprocess
@@ -16,14 +18,15 @@ import matplotlib.image
 import pytest
 from rosbags.highlevel import AnyReader
 
+pytestmark = pytest.mark.processes
+
 
 @pytest.mark.parametrize('scene, hardware', [('aorta', 'sim'), ('rings', 'sim'),
                                              ('aorta', 'emulator')])
-def test_demo_reaches_every_target_headless(ros_domain, tmp_path, scene, hardware):
+def test_demo_reaches_every_target_headless(tmp_path, scene, hardware):
     demo = Path(sys.executable).parent / 'catheter_demo'
     console = ['--console-port', '0'] if (scene, hardware) == ('aorta', 'sim') else ['--no-console']
     result = subprocess.run([str(demo), '--scene', scene, '--hardware', hardware, *console,
-                             '--domain-id', str(ros_domain),
                              '--output-dir', str(tmp_path), '--timeout', '120'],
                             capture_output=True, text=True, timeout=170, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]

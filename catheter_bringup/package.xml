@@ -3,7 +3,7 @@
 <package format="3">
   <name>catheter_bringup</name>
   <version>0.1.0</version>
-  <description>What starts a graph: the one-command demo on the simulator and its figure, the scripted clinician, the task scoring.</description>
+  <description>What starts a graph: the one-command demo on the simulator and its figure, the one command around a real handle, the scripted clinician, the task scoring.</description>
   <maintainer email="maintainers@catheter-teleop.org">Catheter teleoperation maintainers</maintainer>
   <license>Apache-2.0</license>
 

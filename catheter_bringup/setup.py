@@ -15,11 +15,12 @@ setup(
     zip_safe=True,
     maintainer='Catheter teleoperation maintainers',
     maintainer_email='maintainers@catheter-teleop.org',
-    description='What starts a graph: the demo on the simulator, the scripted clinician and the task scoring.',
+    description='What starts a graph: the demo on the simulator, the graph around a real handle, the scripted clinician and the task scoring.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'catheter_demo = catheter_bringup.demo:main',
+            'catheter_handle = catheter_bringup.handle:main',
             'task_node = catheter_bringup.scoring.task_node:main',
             'scripted_operator = catheter_bringup.scripted.scripted_operator_node:main',
             'cannulation_session = catheter_bringup.scripted.cannulation_session:main',

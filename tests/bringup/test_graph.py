@@ -49,7 +49,7 @@ def test_every_graph_has_the_same_console_domain_and_output_options():
     assert (args.console, args.console_port, args.domain_id, str(args.output_dir)) == (False, 0, 9, 'x')
 
 
-@pytest.mark.parametrize('command', ['catheter_demo'])
+@pytest.mark.parametrize('command', ['catheter_demo', 'catheter_handle'])
 def test_a_domain_another_graph_holds_is_refused_with_exit_2(ros_domain, tmp_path, command):
     """The test holds ``ros_domain``: a graph asked to run in it says so and starts nothing."""
     result = subprocess.run([str(Path(sys.executable).parent / command), '--domain-id', str(ros_domain),

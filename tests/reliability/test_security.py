@@ -182,7 +182,7 @@ def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_docs_say_so(g
         'calibrate_transmission': (['--timeout', '300'], {}, 'calibrate_transmission'),
     }
     not_ros = {'dxl_emulator'}
-    heavy = {'catheter_demo'}  # starts a whole graph: its --help must offer --domain-id
+    heavy = {'catheter_demo', 'catheter_handle'}  # start a whole graph: their --help must offer --domain-id
     assert set(scripts) == set(how) | not_ros | heavy, 'a new entry point: say here how to start it'
 
     # The environment names another domain: --domain-id must win.
@@ -200,9 +200,10 @@ def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_docs_say_so(g
         lock.close()
         os.close(secondary)
         os.close(primary)
-    demo = subprocess.run([str(Path(sys.executable).parent / 'catheter_demo'), '--help'],
-                          capture_output=True, text=True, timeout=60)
-    assert '--domain-id' in demo.stdout
+    for name in sorted(heavy):
+        usage = subprocess.run([str(Path(sys.executable).parent / name), '--help'],
+                               capture_output=True, text=True, timeout=60)
+        assert '--domain-id' in usage.stdout, name
 
     operations = (REPOSITORY / 'docs' / 'operations.md').read_text()
     security = operations[operations.index('## Security'):]

@@ -30,7 +30,7 @@ from catheter_common.discovery import apply_discovery_default
 from catheter_harness.domains import hold_domain
 from catheter_harness.processes import ProcessGroup
 from catheter_navigation.vessel_map import load_scene
-from catheter_bringup import demo
+from catheter_bringup import demo, graph
 
 DOMAIN_ID = 96
 WARM_UP = 5.0      # s after the start before the window: start-up (the walls' check, the first goal)
@@ -75,21 +75,21 @@ def one_run(domain_id, directory, seconds, console):
     args = demo.parse_args(['--console-port', '0'] if console else ['--no-console'])
     scene = load_scene(args.scene)
     directory.mkdir(parents=True, exist_ok=True)
-    (directory / demo.LOG_DIR).mkdir(exist_ok=True)
-    group = ProcessGroup(domain_id, directory / demo.LOG_DIR)
+    (directory / graph.LOG_DIR).mkdir(exist_ok=True)
+    group = ProcessGroup(domain_id, directory / graph.LOG_DIR)
     observer = client = None
     try:
-        demo.start_processes(group, demo.graph_processes(args, scene, directory))
+        graph.start_processes(group, demo.graph_processes(args, scene, directory))
         processes = {p.name: p for p in group.processes}
         if console:
-            client = Client(demo.console_url(group, processes[demo.CONSOLE]))
+            client = Client(graph.console_url(group, processes[graph.CONSOLE]))
         observer = demo.Observer(domain_id, group)
         observer.wait_until(lambda: observer.real_time_factors, 60.0, "sim_node's first real-time factor")
         observer.spin_for(WARM_UP)
         first_report = len(observer.real_time_factors)
         watched = {'sim_node': processes['sim_node']}
         if console:
-            watched['catheter_console'] = processes[demo.CONSOLE]
+            watched['catheter_console'] = processes[graph.CONSOLE]
         messages = client.messages if client else 0
         mark = cpu_mark(watched)
         deadline = time.monotonic() + seconds

@@ -24,7 +24,7 @@ from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_console.views import CATHETER, LUMEN, BACKGROUND, hex_rgb, project
 from catheter_harness.browser import Browser, chromium_path
 from catheter_msgs.msg import TaskProgress
-from catheter_bringup.demo import console_url
+from catheter_bringup.graph import console_url
 from tests.harness import DomainAllocator, Graph, Probe
 
 pytestmark = [pytest.mark.processes,

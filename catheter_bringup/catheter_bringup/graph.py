@@ -100,7 +100,7 @@ def add_graph_arguments(parser, output_root):
                         help=f'ROS domain of the graph, held for the run: exit 2 when another graph on this '
                              f'machine holds it (default {DEFAULT_DOMAIN}, or the next free one)')
     parser.add_argument('--output-dir', type=Path, default=None,
-                        help=f'where the logs and the bag go (default {output_root}/<time>)')
+                        help=f'where everything the run writes goes: the node logs, the bag, ... (default {output_root}/<time>)')
 
 
 def output_folder(output_dir, output_root):

@@ -1,4 +1,4 @@
-"""``catheter_handle``: the graph around a real handle, in one command.
+"""catheter_handle: the graph around a real handle, in one command.
 
 It starts, as separate processes through their entry points, driver_node on
 a serial port (``--port``, the U2D2; its calibration file, the shared
@@ -104,7 +104,7 @@ def watch(args, graph):
 
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0].strip('`'))
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--port', default='/dev/ttyUSB0',
                         help="the handle's serial port, the U2D2 (default /dev/ttyUSB0)")
     parser.add_argument('--calibration-file', type=Path, default=None,

@@ -55,7 +55,8 @@ from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_navigation.vessel_map import load_scene
 from catheter_bringup.figure import save_figure
 from catheter_bringup.graph import (BAG_DIR, CONSOLE, LOG_DIR, DomainHeld, Outcome, Process, StatusLine,
-                                    add_graph_arguments, hold_graph_domain, output_folder, run_graph)
+                                    add_graph_arguments, hold_graph_domain, output_folder, recorder_process,
+                                    run_graph)
 
 DRIVER_SERVICE_TIMEOUT = 30.0  # s for the driver's services (calibrate, enable) to answer
 DEMO_WATCHDOG_TIMEOUT = 0.5    # s, the emulated servos' Bus Watchdog
@@ -152,7 +153,7 @@ def graph_processes(args, scene, output):
     stage_file_args = ['--params-file', str(stage_file)]
     # the scene plans within its own insertion limits, so the handle and kinematics keep to them
     scene_stage_parameters = {'insertion_limits': list(scene.insertion_limits)}
-    processes = [Process('bag_record', args=['-o', str(output / BAG_DIR)])]  # every topic of the contract
+    processes = [recorder_process(output)]  # every topic of the contract
     if args.hardware == 'emulator':
         stage_id = yaml.safe_load(stage_file.read_text())['/**']['ros__parameters']['insertion_id']
         processes += emulated_handle(output, [*RACK_IDS, stage_id], scene_stage_parameters, stage_file_args)

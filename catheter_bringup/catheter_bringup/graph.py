@@ -22,7 +22,7 @@ from datetime import datetime
 from pathlib import Path
 
 from catheter_harness.domains import hold_domain, hold_this_domain
-from catheter_harness.processes import ProcessGroup
+from catheter_harness.processes import READY_TIMEOUT, ProcessGroup
 from catheter_msgs.msg import CatheterState
 
 DEFAULT_DOMAIN = 42
@@ -32,6 +32,7 @@ CONSOLE = 'catheter_console'
 CONSOLE_PORT = 8080
 CONSOLE_URL = re.compile(r'console at (\S+)')   # the line catheter_console logs once it serves
 CONSOLE_START_TIMEOUT = 30.0                    # s for the console to serve (a busy 2-core machine)
+RECORDER_READY = 'recording ['   # bag_record's line once it has subscribed every topic
 
 
 @dataclass
@@ -44,6 +45,13 @@ class Process:
     ros_args: list = field(default_factory=list)  # after --ros-args
     stdin: object = subprocess.DEVNULL
     ready: tuple = ()   # files that exist once the process is ready for the next one
+    ready_line: str = ''   # or the words its log has once it is
+
+
+def recorder_process(output):
+    """bag_record, every topic of the contract into ``output/BAG_DIR``; the next process starts
+    once it has subscribed them, so that the bag holds the session from its start."""
+    return Process('bag_record', args=['-o', str(Path(output) / BAG_DIR)], ready_line=RECORDER_READY)
 
 
 def teleop_process(input_name, device):
@@ -60,10 +68,15 @@ def console_process(port, scene=None):
 
 
 def start_processes(graph, processes):
-    """Start each process, waiting (bounded) for the files of one that says when it is ready."""
+    """Start each process, waiting (bounded) for the files or the log line of one that says when
+    it is ready."""
     for process in processes:
-        graph.start(process.executable, name=process.executable, params=process.params,
-                    args=process.args, ros_args=process.ros_args, stdin=process.stdin, ready=process.ready)
+        started = graph.start(process.executable, name=process.executable, params=process.params,
+                              args=process.args, ros_args=process.ros_args, stdin=process.stdin,
+                              ready=process.ready)
+        if process.ready_line:
+            graph.wait_until(lambda: process.ready_line in started.output(), READY_TIMEOUT,
+                             f'{started.name} to log {process.ready_line!r}')
 
 
 def console_url(graph, console, timeout=CONSOLE_START_TIMEOUT):

@@ -35,7 +35,7 @@ from catheter_harness.observer import PrivateNode
 from catheter_msgs.msg import CatheterState
 from catheter_bringup.graph import (BAG_DIR, LOG_DIR, DomainHeld, Outcome, Process, StatusLine,
                                     add_graph_arguments, console_process, hold_graph_domain, output_folder,
-                                    run_graph, teleop_process)
+                                    recorder_process, run_graph, teleop_process)
 
 OUTPUT_ROOT = 'handle_output'
 DRIVER_STATUS = 'driver_node: bus'   # the driver's diagnostic on the handle as a whole
@@ -64,7 +64,7 @@ class HandleObserver(PrivateNode):
 def handle_processes(args, output):
     """The processes of the handle's graph, in start order: the recorder first (when asked)."""
     stage_file_args = ['--params-file', str(config_file(INSERTION_STAGE_FILE))]
-    processes = [Process('bag_record', args=['-o', str(output / BAG_DIR)])] if args.record else []
+    processes = [recorder_process(output)] if args.record else []
     # a lab's file first (ids, directions, pinion), then the graph's stage, then this command's own
     driver_files = ['--params-file', str(args.driver_params)] if args.driver_params else []
     driver = {'port': args.port, 'safe_state_on_exit': EXIT_SAFE_STATE}

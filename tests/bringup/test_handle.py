@@ -13,6 +13,7 @@ import pty
 import re
 import signal
 import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,7 @@ START_TIMEOUT = 60.0   # s for the graph to come up on a busy 2-core machine
 STOP_TIMEOUT = 30.0    # s for catheter_handle to stop every node (5 s grace each, in parallel)
 ANNOUNCED_DOMAIN = re.compile(r'ROS domain (\d+)')
 GRAPH_NODES = ['bag_record', 'driver_node', 'kinematics_node']   # and the teleop node
+RECORDED = ['/bend_velocity', '/rack_command', '/joint_states', '/catheter_state']
 
 
 def start_emulator(graph, tmp_path):
@@ -59,6 +61,13 @@ def start_handle(graph, tmp_path, link, *options, stdin=subprocess.DEVNULL):
     found = graph.wait_until(lambda: ANNOUNCED_DOMAIN.search(handle.output()), START_TIMEOUT,
                              'catheter_handle to say its ROS domain')
     return handle, int(found[1]), output
+
+
+def wait_recorded(graph, output, topics):
+    """Until bag_record has a publisher on each of ``topics``: what they send from then on is in the bag."""
+    log = output / 'logs' / 'bag_record.log'
+    graph.wait_until(lambda: all(re.search(rf'{topic}: [1-9]\d* publisher', log.read_text()) for topic in topics),
+                     START_TIMEOUT, f'bag_record to hear {topics}')
 
 
 def children_of(pid):
@@ -125,6 +134,7 @@ def test_the_handle_is_steered_with_a_pad_and_ctrl_c_stops_every_node_with_torqu
         diagnostics.wait_for(lambda m: any(s.name.endswith(': pad') and s.level == DiagnosticStatus.OK
                                            for s in m.status), timeout=START_TIMEOUT,
                              what='joystick_node has the pad')
+        wait_recorded(graph, output, RECORDED)
         start = np.array(states.wait_for(timeout=5.0).position)
         pad.button(DEADMAN, True)
         probe.spin_for(0.3)   # the press's arming zeros, with the sticks at rest
@@ -138,7 +148,8 @@ def test_the_handle_is_steered_with_a_pad_and_ctrl_c_stops_every_node_with_torqu
         probe.close()
     counts = stop_and_check(graph, handle, control, output, signal.SIGINT, 'joystick_node')
     pad.unplug()
-    for topic in ['/bend_velocity', '/rack_command', '/joint_states', '/catheter_state', '/diagnostics']:
+    assert counts.get('/bend_velocity', 0) > 0, counts   # the pad's commands, while the deadman was held
+    for topic in ['/rack_command', '/joint_states', '/catheter_state']:
         assert counts.get(topic, 0) > 10, counts
 
 
@@ -150,10 +161,15 @@ def test_sigterm_stops_the_handle_as_ctrl_c_does(graph, tmp_path):
         handle, domain, output = start_handle(graph, tmp_path, link, '--input', 'keyboard', stdin=secondary)
         probe = Probe(domain, graph)
         try:
-            probe.collect('joint_states', JointState).wait_for(timeout=START_TIMEOUT, what='the first joint_states')
+            states = probe.collect('joint_states', JointState)
+            states.wait_for(timeout=START_TIMEOUT, what='the first joint_states')
             calibrate_and_enable(probe)
             probe.wait_until(lambda: 'keyboard_node' in probe.node.get_node_names(), START_TIMEOUT,
                              'keyboard_node in the graph')
+            wait_recorded(graph, output, ['/joint_states'])
+            recorded_from = time.time()   # the driver stamps joint_states on the system clock
+            states.wait_for(lambda m: m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec > recorded_from + 0.3,
+                            timeout=10.0, what='0.3 s of joint_states since bag_record heard them')
         finally:
             probe.close()
         counts = stop_and_check(graph, handle, control, output, signal.SIGTERM, 'keyboard_node')

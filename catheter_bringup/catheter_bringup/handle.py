@@ -63,7 +63,7 @@ class HandleObserver(PrivateNode):
 
 def handle_processes(args, output):
     """The processes of the handle's graph, in start order: the recorder first (when asked)."""
-    stage_file_args = ['--params-file', str(config_file(INSERTION_STAGE_FILE))]
+    stage_file_args = ['--params-file', str(config_file('catheter_common', INSERTION_STAGE_FILE))]
     processes = [recorder_process(output)] if args.record else []
     # a lab's file first (ids, directions, pinion), then the graph's stage, then this command's own
     driver_files = ['--params-file', str(args.driver_params)] if args.driver_params else []

@@ -40,3 +40,51 @@ def test_an_unreachable_target_is_named():
                                          'origin': np.array([0.5, 0.0, 0.1])})
     with pytest.raises(ValueError, match='far_branch'):
         plan_session(model, scene.__class__(**{**scene.__dict__, 'branches': (far,)}))
+
+
+# -- branches on the tip: navigator_node's cannulate goals ------------------------
+
+def _on_the_tip(scene_name='aorta'):
+    model = CatheterModel(default())
+    scene = load_scene(scene_name)
+    operator = ScriptedOperator(plan_session(model, scene), model=model, scene=scene)
+    return model, scene, operator
+
+
+def test_on_the_tip_each_branch_is_a_goal_and_the_operator_commands_nothing_while_it_runs():
+    model, scene, operator = _on_the_tip()
+    q, tip = np.zeros(model.n_dof), np.eye(4)
+    bend, insertion_rate = operator.step(0.0, q, 0.0, set(), tip_pose=tip)
+    assert operator.phase is Phase.CANNULATE and operator.goal == scene.targets[0]
+    assert not np.any(bend) and insertion_rate == 0.0
+    operator.goal_ended(5.0, Outcome.NONE, '')
+    assert operator.phase is Phase.DWELL and operator.goal is None
+    operator.step(5.1, q, 0.0, set(), tip_pose=tip)
+    assert operator.phase is Phase.DWELL   # until task_node counts it
+    operator.step(5.2, q, 0.0, {scene.targets[0]}, tip_pose=tip)
+    assert operator.goal == scene.targets[1] and not operator.gave_up
+
+
+def test_a_failed_goal_or_an_uncounted_entry_gives_the_branch_up_and_the_session_goes_on():
+    model, scene, operator = _on_the_tip()
+    q, tip = np.zeros(model.n_dof), np.eye(4)
+    operator.step(0.0, q, 0.0, set(), tip_pose=tip)
+    first, second, *rest = scene.targets
+    operator.goal_ended(1.0, Outcome.GAVE_UP, 'the tip did not drop into the ostium')
+    assert operator.gave_up == {first: 'GAVE_UP: the tip did not drop into the ostium'}
+    assert operator.goal == second
+    operator.goal_ended(2.0, Outcome.NONE, '')
+    operator.step(2.0 + OperatorSettings().count_wait + 0.1, q, 0.0, set(), tip_pose=tip)
+    assert 'did not count it' in operator.gave_up[second] and operator.goal == rest[0]
+    for index, _ in enumerate(rest):
+        operator.goal_ended(3.0 + index, Outcome.TIMEOUT, 'not in after 120 s')
+    assert operator.phase is Phase.DONE and operator.goal is None and list(operator.gave_up) == scene.targets
+
+
+def test_without_a_tip_pose_no_goal_is_ever_due():
+    model, scene, operator = _on_the_tip()
+    q, insertion = np.zeros(model.n_dof), 0.0
+    for step in range(200):
+        bend, insertion_rate = operator.step(step * 0.01, q, insertion, set())
+        assert operator.goal is None and operator.phase is not Phase.CANNULATE
+        q, insertion = q + bend * 0.01, insertion + insertion_rate * 0.01

@@ -1,4 +1,4 @@
-"""The evaluation's generated anatomies (catheter_evaluation.anatomies) and its tables, without physics.
+"""The evaluation's generated anatomies (catheter_evaluation.anatomies) and the shaft each needs, without physics.
 
 Seeds used here (1, 7, 12345) are not the evaluation's default (2026).
 """
@@ -9,10 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from catheter_navigation.cannulation import Outcome
 from catheter_navigation.vessel_map import scene_from_dict
-from catheter_evaluation import anatomies, evaluate
-from catheter_evaluation.offline import GoalResult
+from catheter_evaluation import anatomies
+from catheter_evaluation.runner import shaft_length_for
 
 SEEDS = (1, 7, 12345)
 
@@ -111,94 +110,6 @@ def test_the_evaluations_shaft_reaches_every_map():
     properties = load_properties(default().n_segments)
     for index in range(40):
         scene = anatomies.generate(SEEDS[2], index)
-        length = evaluate.shaft_length_for(scene, properties)
+        length = shaft_length_for(scene, properties)
         assert properties.shaft_length <= length <= properties.shaft_length + 0.03
         access_path(scene, dataclasses.replace(properties, shaft_length=length))
-
-
-def _result(target, outcome, message='', time=10.0, force=0.3):
-    return GoalResult(target, outcome, message, time, 0.1, force, 0.05, 1.0, 0.01, 0.1, 1, 0.0)
-
-
-def _fake_records():
-    records = []
-    for anatomy in range(3):
-        records += [
-            evaluate.goal_record(_result('left_renal', Outcome.NONE), anatomy, evaluate.NAVIGATOR,
-                                 path=[np.zeros(3), np.ones(3) * 0.01]),
-            evaluate.goal_record(_result('right_renal', Outcome.OUT_OF_REACH,
-                                         'right_renal is out of reach: its take-off angle 95 deg is more than the '
-                                         'bends can turn (74 deg with both at their limits)', 0.0, 0.0),
-                                 anatomy, evaluate.NAVIGATOR),
-            evaluate.goal_record(_result('superior_mesenteric', Outcome.GAVE_UP,
-                                         'superior_mesenteric: given up after 3 attempts: the tip did not drop '
-                                         'into the ostium in 60 mm of advance'), anatomy, evaluate.NAVIGATOR,
-                                 log=['superior_mesenteric: attempt 3 failed: the tip did not drop into the '
-                                      'ostium in 60 mm of advance (tip 20 mm along the branch from the ostium)']),
-            evaluate.goal_record(_result('inferior_mesenteric', Outcome.WALL_FORCE_EXCEEDED,
-                                         '1.50 N on a wall (limit 1.0 N)', 0.0, 1.5), anatomy, evaluate.NAVIGATOR),
-        ]
-        records += [evaluate.goal_record(_result(t, Outcome.NONE if anatomy else Outcome.TIMEOUT,
-                                                 '' if anatomy else f'{t}: not counted by the tracker: held 5 s at '
-                                                 'the planned pose, tip not in the branch (-3 mm past the ostium, '
-                                                 '4.0 mm off axis)', 20.0), anatomy, evaluate.BASELINE)
-                    for t in anatomies.TARGETS]
-    return records
-
-
-def test_the_reasons_of_failures():
-    assert evaluate.reason_kind(Outcome.WALL_FORCE_EXCEEDED, '1.31 N on a wall in advance (limit 1.00 N)', 12.0) \
-        == 'wall force limit in advance'
-    assert evaluate.reason_kind(Outcome.WALL_FORCE_EXCEEDED, '1.31 N on a wall (limit 1.0 N)', 0.0) \
-        == 'force > limit at the start (left by the last goal)'
-    assert evaluate.reason_kind(Outcome.TIMEOUT, 'not in superior_mesenteric after 60 s', 60.0) == 'timeout'
-    assert evaluate.reason_kind(Outcome.NONE, '', 10.0) == ''
-
-
-def test_the_wilson_interval():
-    low, high = evaluate.wilson(0, 10)
-    assert low == 0.0 and 0.25 < high < 0.35
-    low, high = evaluate.wilson(10, 10)
-    assert 0.65 < low < 0.75 and high == 1.0
-    low, high = evaluate.wilson(15, 30)
-    assert low < 0.5 < high and math.isclose(0.5 - low, high - 0.5)
-    assert all(math.isnan(x) for x in evaluate.wilson(0, 0))
-
-
-def test_the_table_and_results_from_fake_goals(tmp_path):
-    records = _fake_records()
-    summary = evaluate.summarize(records)
-    nav, base = summary[('all', evaluate.NAVIGATOR)], summary[('all', evaluate.BASELINE)]
-    assert nav['n'] == 12 and nav['successes'] == 3 and nav['out_of_reach'] == 3
-    assert nav['out_of_reach_reasons'] == {'take-off angle beyond the bends': 3}
-    assert nav['failure_reasons'] == {'force > limit at the start (left by the last goal)': 3,
-                                      'tip did not drop into the ostium': 3}
-    assert summary[('renal', evaluate.NAVIGATOR)]['n'] == 6
-    assert summary[('renal', evaluate.NAVIGATOR)]['successes'] == 3
-    # the wall force goal ended at its first sample: it did not move, and counts in no force statistic
-    assert nav['time_median'] == 10.0 and nav['force_max'] == 0.3 and nav['moved'] == 6
-    assert nav['failed_attempts'] == {'tip did not drop into the ostium': 3}
-    assert base['successes'] == 8 and base['failure_reasons'] == {'tip not in the branch': 4}
-    table = evaluate.format_table(summary)
-    assert 'renal' in table and 'Wilson 95%' in table and '3 (25%)' in table
-    assert 'take-off angle beyond the bends 3' in evaluate.format_reasons(summary)
-    params = [anatomies.parameters(SEEDS[0], i) for i in range(3)]
-    document = evaluate.results_document(records, params, {0: 0.15, 1: 0.16, 2: 0.15}, SEEDS[0], 3,
-                                         ['--anatomies', '3'], {'goal_timeout_s': 60.0})
-    evaluate.write_json(tmp_path / 'results.json', document)
-    back = json.loads((tmp_path / 'results.json').read_text())
-    assert back['seed'] == SEEDS[0] and back['n_anatomies'] == 3 and len(back['goals']) == 24
-    assert back['anatomies'][1]['shaft_length'] == 0.16
-    assert back['goals'][0]['path_mm'] == [[0.0, 0.0, 0.0], [10.0, 10.0, 10.0]]
-    assert back['summary']['all/navigator']['n'] == 12
-
-
-def test_the_figures_from_fake_goals(tmp_path):
-    params = [anatomies.parameters(SEEDS[0], i) for i in range(3)]
-    evaluate.draw_figures(tmp_path / 'figures.png', _fake_records(), params)
-    assert (tmp_path / 'figures.png').stat().st_size > 10000
-
-
-def test_the_command_line_defaults():
-    args = evaluate.parse_args([])
-    assert (args.anatomies, args.seed, args.jobs, args.output) == (30, 2026, 2, 'build/eval')

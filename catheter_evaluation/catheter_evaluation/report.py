@@ -1,0 +1,152 @@
+"""What ``make eval`` prints and writes: the table, the reasons, results.json and the figures. No rclpy."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from catheter_evaluation import anatomies
+from catheter_evaluation.records import BASELINE, NAVIGATOR
+from catheter_evaluation.statistics import GROUPS, summarize
+
+
+# -- the table and the document ----------------------------------------------
+
+def _f(value, spec):
+    return '-' if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, spec)
+
+
+def format_table(summary):
+    """The table: a row per statistic, a column per (branch type, method)."""
+    columns = [(g, m) for g in GROUPS for m in (NAVIGATOR, BASELINE)]
+    width = 13
+    rows = [
+        ('N', lambda s: str(s['n'])),
+        ('success', lambda s: f'{s["successes"]} ({_f(100 * s["success_rate"], ".0f")}%)'),
+        ('  Wilson 95%', lambda s: f'{_f(100 * s["wilson95"][0], ".0f")}-{_f(100 * s["wilson95"][1], ".0f")}%'),
+        ('out of reach', lambda s: str(s['out_of_reach'])),
+        ('moved', lambda s: str(s['moved'])),
+        ('time med s', lambda s: _f(s['time_median'], '.1f')),
+        ('time max s', lambda s: _f(s['time_max'], '.1f')),
+        ('Fmax max N', lambda s: _f(s['force_max'], '.2f')),
+        ('Fmax med N', lambda s: _f(s['force_max_median'], '.2f')),
+        ('Fmean N', lambda s: _f(s['force_mean'], '.3f')),
+        ('<=2N share', lambda s: _f(s['safe_share'], '.3f')),
+        ('path med mm', lambda s: _f(1e3 * s['path_median'], '.0f')),
+    ]
+    label = 14
+    lines = [' ' * label + ''.join(f'{g:<{2 * width}}' for g in GROUPS),
+             ' ' * label + ''.join(f'{"nav" if m == NAVIGATOR else "base":<{width}}' for _, m in columns)]
+    for name, cell in rows:
+        lines.append(f'{name:<{label}}' + ''.join(f'{cell(summary[c]):<{width}}' for c in columns))
+    return '\n'.join(line.rstrip() for line in lines)
+
+
+def format_reasons(summary):
+    """Out-of-reach and failure reasons tallied, per method and branch type."""
+    lines = []
+    for method in (NAVIGATOR, BASELINE):
+        for key, title in (('out_of_reach_reasons', 'out of reach'), ('failure_reasons', 'failed'),
+                           ('failed_attempts', 'failed attempts (goals retry: up to 3)')):
+            if method == BASELINE and key == 'failed_attempts':
+                continue
+            parts = []
+            for group in GROUPS[:-1]:
+                reasons = summary[(group, method)][key]
+                if reasons:
+                    parts.append(f'{group}: ' + ', '.join(f'{why} {n}' for why, n in reasons.items()))
+            lines.append(f'{method} {title}: ' + ('; '.join(parts) if parts else 'none'))
+    return '\n'.join(lines)
+
+
+def results_document(records, params, shafts, seed, n, argv, settings, wall_time=None):
+    """What results.json holds."""
+    summary = summarize(records)
+    return {'seed': seed, 'n_anatomies': n, 'command_line': list(argv), 'settings': settings,
+            'wall_time_s': wall_time, 'anatomies': [dict(p, shaft_length=shafts.get(p['index'])) for p in params],
+            'summary': {f'{g}/{m}': s for (g, m), s in summary.items()}, 'goals': records}
+
+
+def write_json(path, document):
+    def clean(x):
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        if isinstance(x, dict):
+            return {str(k): clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        return x
+    Path(path).write_text(json.dumps(clean(document), indent=1))
+
+
+# -- the figures -------------------------------------------------------------
+
+OUTCOME_COLOURS = {'NONE': 'tab:green', 'GAVE_UP': 'tab:red', 'TIMEOUT': 'tab:orange',
+                   'WALL_FORCE_EXCEEDED': 'tab:purple', 'OUT_OF_REACH': '0.6'}
+OUTCOME_LABELS = {'NONE': 'entered', 'GAVE_UP': 'gave up', 'TIMEOUT': 'timeout',
+                  'WALL_FORCE_EXCEEDED': 'wall force > 1 N', 'OUT_OF_REACH': 'out of reach (no path)'}
+
+
+def _outline(ax, start, direction, length, radius, **style):
+    """A tube's outline projected on x-z (mm)."""
+    d = np.array([direction[0], direction[2]])
+    norm = np.linalg.norm(d)
+    p0 = 1e3 * np.array([start[0], start[2]])
+    p1 = p0 + 1e3 * length * d
+    side = np.array([-d[1], d[0]]) / norm if norm > 1e-9 else np.array([1.0, 0.0])
+    for sign in (-1, 1):
+        a, b = p0 + sign * 1e3 * radius * side, p1 + sign * 1e3 * radius * side
+        ax.plot([a[0], b[0]], [a[1], b[1]], **style)
+
+
+def draw_figures(path, records, params, method=NAVIGATOR):
+    """A grid of front views (x-z), one per anatomy: the lumens and the tip path of every goal."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    n = len(params)
+    cols = min(6, max(1, n))
+    rows = max(1, math.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 3.3 * rows + 0.6), squeeze=False)
+    wall = {'color': '0.35', 'lw': 0.6}
+    for ax in axes.flat:
+        ax.axis('off')
+    for k, p in enumerate(params):
+        ax = axes.flat[k]
+        ax.axis('on')
+        scene = anatomies.generate(p['seed'], p['index'])
+        aorta = scene.vessels[0]
+        r = 1e3 * aorta.radius
+        top = 1e3 * aorta.end[2]
+        ax.plot([-r, -r], [0, top], **wall)
+        ax.plot([r, r], [0, top], **wall)
+        goals = {g['target']: g for g in records if g['anatomy'] == p['index'] and g['method'] == method}
+        for b in scene.branches:
+            _outline(ax, b.origin + b.ostium * b.direction, b.direction, b.length, b.radius, **wall)
+            goal = goals.get(b.name)
+            if goal is not None:
+                end = 1e3 * (b.origin + (b.ostium + 0.5 * b.length) * b.direction)
+                ax.text(end[0], end[2], {'renal': 'R', 'SMA': 'S', 'IMA': 'I'}[goal['type']], fontsize=6,
+                        color=OUTCOME_COLOURS.get(goal['outcome'], 'k'), ha='center', va='center',
+                        fontweight='bold')
+        for target in anatomies.TARGETS:
+            goal = goals.get(target)
+            if goal and goal['path_mm']:
+                xyz = np.array(goal['path_mm'])
+                ax.plot(xyz[:, 0], xyz[:, 2], color=OUTCOME_COLOURS.get(goal['outcome'], 'k'), lw=0.8, alpha=0.85)
+        wins = sum(g['success'] for g in goals.values())
+        ax.set_title(f'#{p["index"]}  R{p["aorta_radius"] * 1e3:.0f} mm  {wins}/{len(goals)}', fontsize=7)
+        ax.set_xlim(-95, 95)
+        ax.set_ylim(-70, 230)
+        ax.set_aspect('equal')
+        ax.tick_params(labelsize=5, length=2)
+    handles = [Line2D([], [], color=c, lw=1.5, label=OUTCOME_LABELS[o]) for o, c in OUTCOME_COLOURS.items()]
+    fig.legend(handles=handles, loc='lower center', ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(f'{method}: tip paths per goal (front view x-z, mm; R/S/I: renal/SMA/IMA coloured by outcome)',
+                 fontsize=9)
+    fig.tight_layout(rect=(0, 0.03, 1, 0.98))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

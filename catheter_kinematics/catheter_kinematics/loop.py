@@ -14,7 +14,7 @@ the operator lets go and presses again.
 
 kinematics_node feeds it what it receives (converted to arrays) and its
 clock, and publishes what a tick returns; the offline replay of a recorded
-session (tests/replay/offline.py) feeds it the same from a bag, so both run
+session (tests/replay/bag_replay.py) feeds it the same from a bag, so both run
 exactly this code. Times are int nanoseconds of the node's clock (sim time
 under ``use_sim_time``). No rclpy here.
 """

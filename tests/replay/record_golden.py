@@ -7,7 +7,7 @@ as a bag, play it with bag_play into kinematics_node + sim_node (both with
 use_sim_time) while bag_record records rack_command, catheter_state,
 joint_states and /clock, and store input + output as one bag,
 tests/replay/golden/<session>/. A recording is kept only if the offline
-replay (offline.py) reproduces it to 1e-9; the two processes race (which
+replay (bag_replay.py) reproduces it to 1e-9; the two processes race (which
 joint_states sample a tick sees, whether a /clock step is dropped), and a
 recording the offline rules cannot explain, or one in which kinematics_node
 missed more than MAX_LOST_PERIODS periods' worth of ticks (a starved
@@ -23,7 +23,7 @@ import tempfile
 from pathlib import Path
 
 from tests.harness import DomainAllocator, Graph, Probe
-from tests.replay import offline, replaying, sessions
+from tests.replay import bag_replay, replaying, sessions
 
 
 # A golden run may lose this many control periods to missed ticks (a busy machine);
@@ -51,9 +51,9 @@ def record(name, attempts, out=sys.stdout):
                 lock.close()
             candidate = tmp / name
             replaying.merge_golden(input_bag, output_bag, candidate, name)
-            result = offline.replay(candidate)
+            result = bag_replay.replay(candidate)
             lost = replaying.lost_periods(replaying.Recording(candidate))
-            if result.matches(offline.TOLERANCE) and lost <= MAX_LOST_PERIODS:
+            if result.matches(bag_replay.TOLERANCE) and lost <= MAX_LOST_PERIODS:
                 if golden.exists():
                     shutil.rmtree(golden)
                 golden.parent.mkdir(exist_ok=True)

@@ -27,7 +27,7 @@ CONTROL_RATE = 100.0           # Hz, kinematics_node and sim_node: one tick per 
 CLOCK_RATE = 100.0             # Hz of /clock steps in bag time
 # Bag seconds per wall second when recording and replaying: the graph runs in
 # sim time, so a slower replay is the same session with more CPU time per tick
-# for four Python processes on a shared 2-core machine (fewer races, see offline.py).
+# for four Python processes on a shared 2-core machine (fewer races, see bag_replay.py).
 PLAYBACK_RATE = 0.5
 
 # The graph of every recording and replay (parameters of each node).

@@ -10,7 +10,7 @@ fails these tests until the bags are re-recorded on purpose:
 import numpy as np
 import pytest
 
-from tests.replay import offline, replaying, sessions
+from tests.replay import bag_replay, replaying, sessions
 
 SESSIONS = list(sessions.SESSIONS)
 GOLDEN_BUDGET = 400 * 1024  # bytes, all golden bags together
@@ -67,14 +67,14 @@ def test_golden_sessions_show_what_they_are_named_after():
 
 @pytest.mark.parametrize('name', SESSIONS)
 def test_offline_replay_through_the_pure_tick_matches_the_golden_output(name):
-    result = offline.replay(_golden(name))
-    assert result.matches(offline.TOLERANCE), result.summary()
+    result = bag_replay.replay(_golden(name))
+    assert result.matches(bag_replay.TOLERANCE), result.summary()
 
 
 def test_offline_replay_notices_a_change_of_behaviour():
     golden = _golden('tip_mode')
-    changed = offline.replay(golden, segment_weights=[3.0, 1.0])
-    assert not changed.matches(offline.TOLERANCE)
+    changed = bag_replay.replay(golden, segment_weights=[3.0, 1.0])
+    assert not changed.matches(bag_replay.TOLERANCE)
     assert changed.rack_error > 1e-7, changed.summary()
 
 

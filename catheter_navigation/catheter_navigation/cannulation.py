@@ -381,84 +381,105 @@ class Cannulator:
         return rates_towards(self.settings, q, insertion, q_goal, insertion_goal)
 
     # -- the phases ------------------------------------------------------
+    # One method per phase a goal runs in (_PHASE_STEPS): (time, q, insertion, tip, heading) -> (bend
+    # rates, insertion rate). Each ends on what the tip pose shows, or on its bound.
 
-    def _step(self, time, q, insertion, tip, heading):
-        s, P, branch = self.settings, Phase, self.branch
-        zero = np.zeros_like(q)
-        azimuth = math.atan2(branch.direction[1], branch.direction[0])
-        attempt = self.attempts[self.attempt]
+    def _way_in(self, turned=True):
+        """This attempt's bends with the lean added: the distal segment towards the branch and, ``turned``,
+        the proximal one too (the sum about the take-off angle)."""
+        branch = self.branch
         proximal, distal = self._turns(branch)
+        azimuth = math.atan2(branch.direction[1], branch.direction[0])
+        return self._leaned(self._bend_towards([proximal if turned else 0.0, distal], azimuth))
+
+    def _aim(self, time, q, insertion, tip, heading):
+        """AIM: the distal bend towards the branch, the lean until the tip is on the parent's wall there."""
+        s, branch = self.settings, self.branch
         elapsed = time - self._phase_started
-        if self.phase is P.BACK_OUT:
-            return self._back_out(time, q, insertion, tip, branch, attempt, elapsed)
-        slide_bend = self._leaned(self._bend_towards([0.0, distal], azimuth))
-        if self.phase is P.AIM:
-            off = self._steer_lean(branch, tip)
-            bend, insertion_rate, arrived = self._towards(q, insertion, slide_bend, self._mark)
-            if (arrived and (off < s.lean_tolerance or self._leaning_fully())) or elapsed > s.phase_timeout:
-                self._entry = _EntryPath(branch, slide_bend, insertion)
-                self._set(P.PULL_BACK if attempt.strategy is Strategy.FROM_ABOVE else P.SLIDE, time, insertion)
-            return bend, insertion_rate
-        if self.phase in (P.SLIDE, P.PULL_BACK):
-            upwards = self.phase is P.SLIDE
-            # sliding up, the tip is in once well past the ostium; pulled back, it catches in the opening
-            # and would be dragged out again: it is in once it is at the ostium, on the branch's axis
-            if self._in_branch(branch, tip, None if upwards else s.catch_margin):
-                self._entry.turn_from = insertion
-                self._set(P.TURN, time, insertion)
-                return zero, 0.0
-            travel = abs(insertion - self._mark)
-            limit = self.map.insertion_limits[1 if upwards else 0]
-            if travel > s.slide_travel or elapsed > s.phase_timeout \
-                    or abs(insertion - limit) <= s.insertion_tolerance:
-                depth, _ = branch_coordinates(branch, tip)
-                self._fail(time, f'the tip did not drop into the ostium in {travel * 1e3:.0f} mm of '
-                                 f'{"advance" if upwards else "pull-back"} (tip {(depth - branch.ostium) * 1e3:.0f} mm '
-                                 f'along the branch from the ostium)')
-                return zero, 0.0
-            # sliding up, the lean holds near the ostium (it would pull the tip back out as it drops in);
-            # pulled back, the base sinks into the access vessel's tilt: the lean keeps the tip on the wall
-            if not upwards:
-                self._steer_lean(branch, tip, offset=s.pull_back_wall_offset, gain=s.pull_back_lean_gain)
-            elif self._off_the_wall(branch, tip)[1] > s.lean_hold_within:
-                self._steer_lean(branch, tip)
-            self._entry.slide_bend = slide_bend
-            bend, _, _ = self._towards(q, insertion, slide_bend, insertion)
-            if not upwards:
-                return bend, -s.pull_back_rate
-            # near the ostium slower: at full speed the tip's nose strikes the ostium's rim
-            near = np.linalg.norm(tip - branch.point(branch.ostium)) < s.approach_within
-            return bend, s.approach_rate if near else s.max_insertion_rate
-        if self.phase is P.TURN:
-            if not self._in_branch(branch, tip) and branch_coordinates(branch, tip)[0] < branch.ostium:
-                self._fail(time, 'the tip fell out of the ostium while the proximal segment bent')
-                return zero, 0.0
-            bend, insertion_rate, arrived = self._towards(
-                q, insertion, self._leaned(self._bend_towards([proximal, distal], azimuth)), self._mark)
-            if arrived or elapsed > s.phase_timeout:
-                self._depth_mark = branch_coordinates(branch, tip)[0]
-                self._set(P.ADVANCE, time, insertion)
-            return bend, insertion_rate
-        # ADVANCE, DWELL
-        depth, radial = branch_coordinates(branch, tip)
-        if depth < branch.ostium or radial > 2.0 * branch.radius:
-            self._fail(time, f'the tip left the branch ({(depth - branch.ostium) * 1e3:.0f} mm past the '
-                             f'ostium, {radial * 1e3:.1f} mm off its axis)')
-            return zero, 0.0
-        bend, _, _ = self._towards(q, insertion, self._leaned(self._bend_towards([proximal, distal], azimuth)),
-                                   insertion)
-        met = self._met(branch, tip, heading)
-        if self.phase is P.ADVANCE:
-            # deep enough: pushing deeper only presses the body on the ostium's rim
-            deep = met or depth >= branch.ostium + max(s.depth, self.depth)
-            # the tip no longer follows the stage: the shaft buckles in the aorta
-            stuck = (insertion - self._mark) - (depth - self._depth_mark) > s.buckle_slack
-            if deep or stuck or insertion - self._mark > s.advance_travel or elapsed > s.phase_timeout \
-                    or insertion >= self.map.insertion_limits[1] - s.insertion_tolerance:
-                self._set(P.DWELL, time, insertion)
-                return bend, 0.0
-            return bend, s.max_insertion_rate
-        if met:
+        slide_bend = self._way_in(turned=False)   # with the lean as it was before this step steers it
+        off = self._steer_lean(branch, tip)
+        bend, insertion_rate, arrived = self._towards(q, insertion, slide_bend, self._mark)
+        if (arrived and (off < s.lean_tolerance or self._leaning_fully())) or elapsed > s.phase_timeout:
+            self._entry = _EntryPath(branch, slide_bend, insertion)
+            from_above = self.attempts[self.attempt].strategy is Strategy.FROM_ABOVE
+            self._set(Phase.PULL_BACK if from_above else Phase.SLIDE, time, insertion)
+        return bend, insertion_rate
+
+    def _slide(self, time, q, insertion, tip, heading):
+        """SLIDE (advance up the wall) and PULL_BACK (pull back down it) until the tip drops into the ostium."""
+        s, branch = self.settings, self.branch
+        elapsed = time - self._phase_started
+        slide_bend = self._way_in(turned=False)   # with the lean as it was before this step steers it
+        upwards = self.phase is Phase.SLIDE
+        # sliding up, the tip is in once well past the ostium; pulled back, it catches in the opening
+        # and would be dragged out again: it is in once it is at the ostium, on the branch's axis
+        if self._in_branch(branch, tip, None if upwards else s.catch_margin):
+            self._entry.turn_from = insertion
+            self._set(Phase.TURN, time, insertion)
+            return np.zeros_like(q), 0.0
+        travel = abs(insertion - self._mark)
+        limit = self.map.insertion_limits[1 if upwards else 0]
+        if travel > s.slide_travel or elapsed > s.phase_timeout \
+                or abs(insertion - limit) <= s.insertion_tolerance:
+            depth, _ = branch_coordinates(branch, tip)
+            self._fail(time, f'the tip did not drop into the ostium in {travel * 1e3:.0f} mm of '
+                             f'{"advance" if upwards else "pull-back"} (tip {(depth - branch.ostium) * 1e3:.0f} mm '
+                             f'along the branch from the ostium)')
+            return np.zeros_like(q), 0.0
+        # sliding up, the lean holds near the ostium (it would pull the tip back out as it drops in);
+        # pulled back, the base sinks into the access vessel's tilt: the lean keeps the tip on the wall
+        if not upwards:
+            self._steer_lean(branch, tip, offset=s.pull_back_wall_offset, gain=s.pull_back_lean_gain)
+        elif self._off_the_wall(branch, tip)[1] > s.lean_hold_within:
+            self._steer_lean(branch, tip)
+        self._entry.slide_bend = slide_bend
+        bend, _, _ = self._towards(q, insertion, slide_bend, insertion)
+        if not upwards:
+            return bend, -s.pull_back_rate
+        # near the ostium slower: at full speed the tip's nose strikes the ostium's rim
+        near = np.linalg.norm(tip - branch.point(branch.ostium)) < s.approach_within
+        return bend, s.approach_rate if near else s.max_insertion_rate
+
+    def _turn(self, time, q, insertion, tip, heading):
+        """TURN: the proximal bend on top of the lean (stage held) while the tip stays in the ostium."""
+        s, branch = self.settings, self.branch
+        elapsed = time - self._phase_started
+        if not self._in_branch(branch, tip) and branch_coordinates(branch, tip)[0] < branch.ostium:
+            self._fail(time, 'the tip fell out of the ostium while the proximal segment bent')
+            return np.zeros_like(q), 0.0
+        bend, insertion_rate, arrived = self._towards(q, insertion, self._way_in(), self._mark)
+        if arrived or elapsed > s.phase_timeout:
+            self._depth_mark = branch_coordinates(branch, tip)[0]
+            self._set(Phase.ADVANCE, time, insertion)
+        return bend, insertion_rate
+
+    def _advance(self, time, q, insertion, tip, heading):
+        """ADVANCE: into the branch until the tip is deep enough or no longer follows the stage."""
+        s, branch = self.settings, self.branch
+        elapsed = time - self._phase_started
+        depth = self._depth_in_branch(time, tip)
+        if depth is None:
+            return np.zeros_like(q), 0.0
+        bend, _, _ = self._towards(q, insertion, self._way_in(), insertion)
+        # deep enough: pushing deeper only presses the body on the ostium's rim
+        deep = self._met(branch, tip, heading) or depth >= branch.ostium + max(s.depth, self.depth)
+        # the tip no longer follows the stage: the shaft buckles in the aorta
+        stuck = (insertion - self._mark) - (depth - self._depth_mark) > s.buckle_slack
+        if deep or stuck or insertion - self._mark > s.advance_travel or elapsed > s.phase_timeout \
+                or insertion >= self.map.insertion_limits[1] - s.insertion_tolerance:
+            self._set(Phase.DWELL, time, insertion)
+            return bend, 0.0
+        return bend, s.max_insertion_rate
+
+    def _dwell(self, time, q, insertion, tip, heading):
+        """DWELL: hold the tip in for ``dwell_time`` (the goal succeeds), or fail short of the goal."""
+        s, branch = self.settings, self.branch
+        elapsed = time - self._phase_started
+        depth = self._depth_in_branch(time, tip)
+        if depth is None:
+            return np.zeros_like(q), 0.0
+        bend, _, _ = self._towards(q, insertion, self._way_in(), insertion)
+        if self._met(branch, tip, heading):
             if self._met_since is None:
                 self._met_since = time
             if time - self._met_since >= s.dwell_time:
@@ -469,11 +490,23 @@ class Cannulator:
             self._fail(time, f'in the branch {(depth - branch.ostium) * 1e3:.0f} mm past the ostium, '
                              f'heading {math.degrees(heading_error(heading, branch.direction)):.1f} deg '
                              f'off its axis: short of the goal')
-            return zero, 0.0
+            return np.zeros_like(q), 0.0
         return bend, 0.0
 
-    def _back_out(self, time, q, insertion, tip, branch, attempt, elapsed):
-        s = self.settings
+    def _depth_in_branch(self, time, tip):
+        """m along the branch to the tip (ADVANCE, DWELL), or None: the tip left the branch, the attempt failed."""
+        branch = self.branch
+        depth, radial = branch_coordinates(branch, tip)
+        if depth < branch.ostium or radial > 2.0 * branch.radius:
+            self._fail(time, f'the tip left the branch ({(depth - branch.ostium) * 1e3:.0f} mm past the '
+                             f'ostium, {radial * 1e3:.1f} mm off its axis)')
+            return None
+        return depth
+
+    def _back_out(self, time, q, insertion, tip, heading):
+        """BACK_OUT: out of the last branch by the way in reversed, straight, to the attempt's start."""
+        s, branch, attempt = self.settings, self.branch, self.attempts[self.attempt]
+        elapsed = time - self._phase_started
         zero = np.zeros_like(q)
         if self._entry is not None and not self._backed_out:
             bend, insertion_rate = self._reverse_entry(time, q, insertion)
@@ -554,6 +587,10 @@ class Cannulator:
                 return True
         return False
 
+    # the step of each phase a goal runs in (IDLE and DONE step nothing: ``step`` returns zero before)
+    _PHASE_STEPS = {Phase.BACK_OUT: _back_out, Phase.AIM: _aim, Phase.SLIDE: _slide, Phase.PULL_BACK: _slide,
+                    Phase.TURN: _turn, Phase.ADVANCE: _advance, Phase.DWELL: _dwell}
+
     # -- the loop --------------------------------------------------------
 
     def over_a_limit(self, time, wall_force):
@@ -603,7 +640,7 @@ class Cannulator:
                 and wall_depth(self.map, tip) > self.settings.escape_depth:
             self._fail(time, f'the tip is {wall_depth(self.map, tip) * 1e3:.1f} mm into a wall ({self.phase.value})')
             return zero
-        bend, insertion_rate = self._step(time, q, insertion, tip, heading)
+        bend, insertion_rate = self._PHASE_STEPS[self.phase](self, time, q, insertion, tip, heading)
         if not self.active:
             return zero
         return np.clip(bend, -self.settings.max_bend_rate, self.settings.max_bend_rate), \

@@ -28,6 +28,11 @@ def test_the_outcomes_are_the_actions_error_codes():
         assert getattr(Cannulate.Result, outcome.name) == outcome.value
 
 
+def test_every_phase_a_goal_runs_in_has_its_step():
+    # IDLE (no goal) and DONE (ended) step nothing: step returns zero before
+    assert set(Cannulator._PHASE_STEPS) == set(Phase) - {Phase.IDLE, Phase.DONE}
+
+
 def test_an_unknown_target_ends_the_goal_at_once():
     cannulator = Cannulator(_model(), load_scene('aorta'))
     assert cannulator.begin(0.0, 'no_such_branch') is Outcome.UNKNOWN_TARGET

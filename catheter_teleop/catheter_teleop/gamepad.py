@@ -6,10 +6,13 @@ returns the commands to publish and the services to call. Its rules:
 
 1. Motion needs the deadman *engaged*: pressed (a real press edge, see
    :mod:`catheter_teleop.pad`) and held since. The press yields zero
-   commands (see :class:`Arming`), which re-arm kinematics_node after a
-   timeout (it ignores motion until a zero comes); every later tick while
-   engaged yields the sticks' command, so the receiver's timeout catches a
-   dead teleop.
+   commands, which re-arm kinematics_node after a timeout (it ignores
+   motion until a zero comes), until catheter_state shows one of them in
+   force (:class:`catheter_common.arming.Press`; without catheter_state the
+   zeros go on and nothing moves); every later tick while engaged yields
+   the sticks' command, so the receiver's timeout catches a dead teleop.
+   kinematics_node holding after that (a command timeout) needs a fresh
+   press: the press never repeats by itself.
 2. Disengaging (deadman released, input lost or bad, e-stop, home, mode
    switch) yields exactly one zero command for the current mode at once;
    after that nothing is sent until the deadman is pressed again. So
@@ -21,7 +24,7 @@ returns the commands to publish and the services to call. Its rules:
    input (re)appeared: some drivers report 0 (half pressed) for a trigger
    that was never touched.
 5. Handover to the navigator (:mod:`catheter_teleop.handover`): while
-   engaged and armed (the arming zeros are done), with the ``handover``
+   engaged and armed (a zero of the press in force), with the ``handover``
    button held and every stick and pedal at rest (within its deadzone, the
    sticks of both modes), the tick relays the navigator's command (state
    AUTONOMY) instead of the sticks' command, always as a
@@ -36,19 +39,20 @@ returns the commands to publish and the services to call. Its rules:
    ``bend_velocity`` when relaying.
 
 Supervision state: AUTONOMY while relaying; OPERATOR while engaged with a
-stick or pedal out of its deadzone; IDLE otherwise (arming at rest
-included: nothing moves yet).
+stick or pedal out of its deadzone; IDLE otherwise (the press's zeros at
+rest included: nothing moves yet).
 
-The commands, the arming zeros and the supervision states are those of
+The commands, the press and the supervision states are those of
 :mod:`catheter_teleop.commands`, which the keyboard shares.
 """
 
 from __future__ import annotations
 
+from catheter_common.arming import COMMAND_TIMEOUT
 from catheter_common.names import MODE_BEND, MODE_TIP
 from catheter_teleop.commands import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, AUTONOMY, IDLE,
-                                      OPERATOR, Arming, BendCommand, Command, Limits, StepOutput,
-                                      TipCommand)
+                                      OPERATOR, BendCommand, Command, Limits, StepOutput, TipCommand,
+                                      deadman_press)
 from catheter_teleop.mapping import Mapping, PedalSpec, StickSpec
 from catheter_teleop.pad import PadSnapshot
 from catheter_teleop.shaping import SpeedSteps, shape_pedal, shape_stick
@@ -64,11 +68,10 @@ class GamepadController:
     """The gamepad state machine (see the module docstring for its rules)."""
 
     def __init__(self, mapping: Mapping, limits: Limits, speed: SpeedSteps,
-                 initial_mode: str = MODE_BEND, arming_ticks: int = 1,
-                 arming_patience: int | None = None) -> None:
+                 initial_mode: str = MODE_BEND, command_timeout: float = COMMAND_TIMEOUT) -> None:
         if initial_mode not in MODES:
             raise ValueError(f'initial_mode must be one of {MODES}, got {initial_mode!r}')
-        self.arming = Arming(arming_ticks, arming_patience)
+        self.arming = deadman_press(command_timeout)
         self.mapping = mapping
         self.limits = limits
         self.speed = speed
@@ -95,13 +98,12 @@ class GamepadController:
     def engaged(self) -> bool:
         return self._engaged
 
-    def step(self, pad: PadSnapshot, connected: bool, heard: bool | None = True,
+    def step(self, pad: PadSnapshot, connected: bool, state=None, now: float = 0.0,
              navigator: BendCommand | None = None) -> StepOutput:
-        """Advance one tick. ``connected`` False: the input is lost; ``heard``: a
-        receiver acknowledged every command published before this tick (None: nobody
-        was subscribed to it); ``navigator``: the command to relay if handed over
-        (already checked and fresh, see :class:`~catheter_teleop.handover.NavigatorRelay`;
-        None: a zero)."""
+        """Advance one tick. ``connected`` False: the input is lost; ``state``: kinematics_node's
+        newest catheter_state (None: none came); ``now``: s of the clock that stamps the
+        commands; ``navigator``: the command to relay if handed over (already checked and
+        fresh, see :class:`~catheter_teleop.handover.NavigatorRelay`; None: a zero)."""
         out = StepOutput()
         button = self.mapping.button
         if pad.was_pressed(button('estop')):
@@ -143,12 +145,17 @@ class GamepadController:
         if not self._engaged:
             return out
         motion = self._motion(pad)
-        if self.arming.zero_due(heard):
-            # zeros alone for a while: a newer sample replaces one in the receiver's
-            # keep-last-1 queue if kinematics_node is too busy to take it in time
+        handover = not motion and pad.held(button('handover'))
+        relayed = handover and navigator is not None and not navigator.is_zero
+        zero_due = self.arming.zero_due(state, now, motion or relayed)
+        if self.arming.note:
+            out.notes.append(self.arming.note)
+        if zero_due:
+            # zeros alone until one is in force: a newer sample replaces one in the
+            # receiver's keep-last-1 queue, and motion after a zero not yet taken is ignored
             out.commands.append(zero_command(self._mode, len(self.mapping.segments)))
             self._state = OPERATOR if motion else IDLE
-        elif not motion and pad.held(button('handover')):
+        elif handover:
             self._relay(out, navigator)
         else:
             self._operate(out, self._command(pad), motion)

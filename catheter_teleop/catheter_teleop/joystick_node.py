@@ -7,7 +7,8 @@ Reads the pad from the Linux joystick device (``input: device``, the
 tip mode ``twist.linear.z`` carries the insertion stage rate) or
 ``bend_velocity`` (catheter_msgs/BendVelocity, rad/s). Releasing the
 deadman, losing the pad or a bad Joy message publishes one zero command at
-once; motion resumes only on a fresh deadman press. Buttons call the
+once; motion resumes only on a fresh deadman press, and a press moves once
+kinematics_node's ``catheter_state`` shows one of its zeros in force. Buttons call the
 ``home``, ``estop`` and ``clear_fault`` services (std_srvs/Trigger),
 asynchronously. With the deadman engaged, the ``handover`` button held and
 the sticks at rest, the navigator's ``navigation/bend_velocity`` is relayed
@@ -32,13 +33,12 @@ from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_common.qos import JOY_QOS
-from catheter_teleop.commands import arming_patience, arming_ticks
 from catheter_teleop.device import JoystickDevice
 from catheter_teleop.gamepad import MODE_BEND, MODES, GamepadController
 from catheter_teleop.mapping import Mapping, MappingError, load_mapping
 from catheter_teleop.pad import BadJoy, PadState
-from catheter_teleop.ros_io import (SHARED_PARAMETERS, CommandOutput, HandoverIO, limits_from,
-                                    speed_steps_from)
+from catheter_teleop.ros_io import (SHARED_PARAMETERS, CommandOutput, HandoverIO, KinematicsState,
+                                    limits_from, speed_steps_from)
 
 INPUTS = ('device', 'joy')
 
@@ -84,10 +84,10 @@ class JoystickNode(Node):
         if not self.params.insertion_enabled:  # no stage: the triggers must do nothing
             self.mapping = dataclasses.replace(self.mapping, insertion_forward=None, insertion_back=None)
         self.controller = GamepadController(self.mapping, limits_from(self.params), speed_steps_from(self.params),
-                                            self.params.initial_mode, arming_ticks(self.params.rate),
-                                            arming_patience(self.params.rate))
+                                            self.params.initial_mode, self.params.command_timeout)
         self.pad = PadState()
         self.output = CommandOutput(self, self.params)
+        self.kinematics = KinematicsState(self)
         self.diagnostics = Diagnostics(self)
         self.joy_input = BadInputReporter(self, 'joy', self.diagnostics)
         self.handover = HandoverIO(self, self.params, len(self.mapping.segments), 'joystick', self.diagnostics)
@@ -168,14 +168,18 @@ class JoystickNode(Node):
 
     def on_tick(self) -> None:
         connected = self.poll_input()
-        self.output.perform(self.controller.step(self.pad.take(), connected, self.output.heard(),
-                                             self.handover.command()))
+        self.output.perform(self.controller.step(self.pad.take(), connected, self.kinematics.latest,
+                                                 self.kinematics.now(), self.handover.command()))
+        self.kinematics.report(self.controller.arming)
         self.handover.publish(self.controller.supervision)
         if not connected:
             self.pad.reset()  # after the step, so an e-stop read just before the loss still counts
 
     def publish_diagnostics(self) -> None:
-        if self.connected:
+        waiting = self.kinematics.waiting(self.controller.arming)
+        if self.connected and waiting:
+            level, message = DiagnosticStatus.WARN, f'pad connected; {waiting}'
+        elif self.connected:
             level, message = DiagnosticStatus.OK, 'pad connected'
         elif self.ever_connected:
             level, message = DiagnosticStatus.ERROR, f'pad lost: {self.lost_reason}'
@@ -185,9 +189,9 @@ class JoystickNode(Node):
                        else 'waiting for Joy messages')
         status = self.diagnostics.status('pad', level, message, [
             ('input', self.params.input), ('mapping', self.mapping.name), ('mode', self.controller.mode),
-            ('engaged', self.controller.engaged), ('arming', self.controller.arming.active),
-            ('speed_scale', self.controller.speed.scale),
-            *self.output.diagnostic_values(), *self.handover.diagnostic_values()])
+            ('engaged', self.controller.engaged), ('arming', self.controller.arming.pressing),
+            ('speed_scale', self.controller.speed.scale), *self.output.diagnostic_values(),
+            *self.kinematics.diagnostic_values(), *self.handover.diagnostic_values()])
         statuses = [status, self.handover.bad_input.diagnostic_status()]
         if self.device is None:
             statuses.append(self.joy_input.diagnostic_status())

@@ -6,8 +6,9 @@ the first press, long enough to bridge the terminal's autorepeat delay
 (typically 0.25-0.66 s), and for only ``repeat_timeout`` s after each
 repeat, so motion stops promptly when the key is let go. The stop is one
 zero command, as on the gamepad; so is the start: the first press publishes
-a zero at once and ``arming_ticks`` more ticks of zeros (they re-arm
-kinematics_node; see :class:`~catheter_teleop.commands.Arming`), then the motion.
+a zero at once and zeros at the ticks after it until catheter_state shows one
+in force (they re-arm kinematics_node; see :class:`catheter_common.arming.Press`),
+then the motion.
 
 The handover key hands the motion to the navigator
 (:mod:`catheter_teleop.handover`) while it is held, "held" as for a motion
@@ -36,9 +37,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from catheter_common.arming import COMMAND_TIMEOUT
 from catheter_teleop.commands import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, AUTONOMY, IDLE,
-                                      OPERATOR, Arming, BendCommand, Command, Limits, StepOutput,
-                                      TipCommand)
+                                      OPERATOR, BendCommand, Command, Limits, StepOutput, TipCommand,
+                                      deadman_press)
 from catheter_teleop.shaping import SpeedSteps
 
 
@@ -129,17 +131,19 @@ class KeyboardController:
         Motion after an autorepeat of the same key, s.
     insertion : bool
         Whether an insertion stage is fitted; without one its keys do nothing.
+    command_timeout : float
+        kinematics_node's command timeout, s (see :class:`catheter_common.arming.Press`).
     """
 
     def __init__(self, segments: int, limits: Limits, speed: SpeedSteps,
                  key_timeout: float = 0.6, repeat_timeout: float = 0.15, insertion: bool = True,
-                 arming_ticks: int = 1, arming_patience: int | None = None) -> None:
+                 command_timeout: float = COMMAND_TIMEOUT) -> None:
         if segments < 1:
             raise ValueError(f'segments must be >= 1, got {segments}')
         for name, value in (('key_timeout', key_timeout), ('repeat_timeout', repeat_timeout)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'{name} must be > 0 s, got {value}')
-        self.arming = Arming(arming_ticks, arming_patience)
+        self.arming = deadman_press(command_timeout)
         self.segments = segments
         self.limits = limits
         self.speed = speed
@@ -191,7 +195,7 @@ class KeyboardController:
                 else:
                     out.commands.append(BendCommand.zero(self.segments))  # the relay's
             repeat = key == self._key and self._command is not None
-            if from_rest:  # a zero at once, then arming zeros for the ticks after this one
+            if from_rest:  # a zero at once, then the press's zeros at the ticks after this one
                 out.commands.append(self._zero(command))
                 self.arming.start()
             if self._relaying:
@@ -201,7 +205,7 @@ class KeyboardController:
             self._deadline = now + (self.repeat_timeout if repeat else self.key_timeout)
         elif key == HANDOVER_KEY:
             repeat = self._handover_until is not None and self._last_key == HANDOVER_KEY
-            if not self.moving:  # from rest: arming zeros, on the relay's topic
+            if not self.moving:  # from rest: the press's zeros, on the relay's topic
                 out.commands.append(BendCommand.zero(self.segments))
                 self.arming.start()
             self._handover_until = now + (self.repeat_timeout if repeat else self.key_timeout)
@@ -229,13 +233,14 @@ class KeyboardController:
         self._stop(out)
         return out
 
-    def tick(self, now: float, heard: bool | None = True, navigator: BendCommand | None = None) -> StepOutput:
+    def tick(self, now: float, state=None, clock: float | None = None,
+             navigator: BendCommand | None = None) -> StepOutput:
         """The timer: the current command while a key is live, one zero when it expires.
 
-        ``heard``: a receiver acknowledged every command published before this tick
-        (None: nobody was subscribed to it); ``navigator``: the command to relay while
-        the handover key is held and no motion key is live (already checked and fresh,
-        see :class:`~catheter_teleop.handover.NavigatorRelay`; None: a zero).
+        ``state``: kinematics_node's newest catheter_state (None: none came); ``clock``: s
+        of the clock that stamps the commands (None: ``now``'s); ``navigator``: the command
+        to relay while the handover key is held and no motion key is live (already checked
+        and fresh, see :class:`~catheter_teleop.handover.NavigatorRelay`; None: a zero).
         """
         out = StepOutput()
         handover_over = self._handover_until is None or now >= self._handover_until
@@ -251,7 +256,10 @@ class KeyboardController:
             self._key, self._command = None, None
         handing_over = self._command is None
         command = self._relay_command(navigator) if handing_over else self._command
-        if self.arming.zero_due(heard):
+        zero_due = self.arming.zero_due(state, now if clock is None else clock, not command.is_zero)
+        if self.arming.note:
+            out.notes.append(self.arming.note)
+        if zero_due:
             out.commands.append(self._zero(command))
             self._state = IDLE if handing_over else OPERATOR
             return out

@@ -29,10 +29,9 @@ from rclpy.node import Node
 from catheter_common.diagnostics import Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
-from catheter_teleop.commands import arming_patience, arming_ticks
 from catheter_teleop.keyboard import HELP, KeyboardController, KeyDecoder
-from catheter_teleop.ros_io import (SHARED_PARAMETERS, CommandOutput, HandoverIO, limits_from,
-                                    speed_steps_from)
+from catheter_teleop.ros_io import (SHARED_PARAMETERS, CommandOutput, HandoverIO, KinematicsState,
+                                    limits_from, speed_steps_from)
 
 PARAMETERS = {
     'segments': Param(2, 'Segment count: the length of the bend_velocity arrays.', min=1, max=8),
@@ -90,9 +89,10 @@ class KeyboardNode(Node):
         self.controller = KeyboardController(self.params.segments, limits_from(self.params),
                                              speed_steps_from(self.params), self.params.key_timeout,
                                              self.params.repeat_timeout, self.params.insertion_enabled,
-                                             arming_ticks(self.params.rate), arming_patience(self.params.rate))
+                                             self.params.command_timeout)
         self.decoder = KeyDecoder()
         self.output = CommandOutput(self, self.params)
+        self.kinematics = KinematicsState(self)
         self.diagnostics = Diagnostics(self)
         self.handover = HandoverIO(self, self.params, self.params.segments, 'keyboard', self.diagnostics)
         self.terminal_lost = False
@@ -121,15 +121,23 @@ class KeyboardNode(Node):
             else:
                 for key in self.decoder.feed(data):
                     self.output.perform(self.controller.on_key(key, self.now()))
-        self.output.perform(self.controller.tick(self.now(), self.output.heard(), self.handover.command()))
+        self.output.perform(self.controller.tick(self.now(), self.kinematics.latest, self.kinematics.now(),
+                                                 self.handover.command()))
+        self.kinematics.report(self.controller.arming)
         self.handover.publish(self.controller.supervision)
 
     def publish_diagnostics(self) -> None:
-        level, message = ((DiagnosticStatus.ERROR, 'terminal lost') if self.terminal_lost
-                          else (DiagnosticStatus.OK, 'reading keys'))
+        waiting = self.kinematics.waiting(self.controller.arming)
+        if self.terminal_lost:
+            level, message = DiagnosticStatus.ERROR, 'terminal lost'
+        elif waiting:
+            level, message = DiagnosticStatus.WARN, f'reading keys; {waiting}'
+        else:
+            level, message = DiagnosticStatus.OK, 'reading keys'
         self.diagnostics.publish([self.diagnostics.status('keyboard', level, message, [
-            ('moving', self.controller.moving), ('speed_scale', self.controller.speed.scale),
-            *self.output.diagnostic_values(), *self.handover.diagnostic_values()]),
+            ('moving', self.controller.moving), ('arming', self.controller.arming.pressing),
+            ('speed_scale', self.controller.speed.scale), *self.output.diagnostic_values(),
+            *self.kinematics.diagnostic_values(), *self.handover.diagnostic_values()]),
             self.handover.bad_input.diagnostic_status()])
 
     def on_suspend(self, signum, frame) -> None:

@@ -1,27 +1,29 @@
 """What joystick_node and keyboard_node share on the ROS side.
 
 The parameters both take (speeds, speed steps, rate, service names,
-handover timeout), the command publishers (``tip_velocity``,
-``bend_velocity``), the asynchronous home / estop / clear_fault service
-calls, and the handover's ROS side (:class:`HandoverIO`: the navigator's
-``navigation/bend_velocity`` in, ``supervision`` out). The teleop logic
-itself lives in the rclpy-free modules.
+handover timeout, kinematics_node's command timeout), the command publishers
+(``tip_velocity``, ``bend_velocity``), the asynchronous home / estop /
+clear_fault service calls, kinematics_node's ``catheter_state``, which a
+press waits on (:class:`KinematicsState`), and the handover's ROS side
+(:class:`HandoverIO`: the navigator's ``navigation/bend_velocity`` in,
+``supervision`` out). The teleop logic itself lives in the rclpy-free modules.
 """
 
 from __future__ import annotations
 
 import math
-import time
 
 from geometry_msgs.msg import TwistStamped
 from rclpy.duration import Duration
 from std_srvs.srv import Trigger
 
+from catheter_common.arming import COMMAND_TIMEOUT
 from catheter_common.diagnostics import BadInputReporter
 from catheter_common.names import FRAME_TIP
 from catheter_common.params import ConfigurationError, Param
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
-from catheter_msgs.msg import BendVelocity, Supervision
+from catheter_common.stamps import stamp_seconds
+from catheter_msgs.msg import BendVelocity, CatheterState, Supervision
 from catheter_teleop.commands import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand,
                                       Command, Limits, StepOutput, TipCommand)
 from catheter_teleop.handover import STATE_NAMES, NavigatorRelay
@@ -58,6 +60,9 @@ SHARED_PARAMETERS = {
                               'relayed for this long after its arrival, s (node clock); after that, and '
                               "before the first, a zero. kinematics_node's command_timeout (0.2 s) cannot "
                               'catch a dead navigator: the relay restamps.', min=0.02, max=1.0),
+    'command_timeout': Param(COMMAND_TIMEOUT, "kinematics_node's command_timeout, s (its default): a press "
+                             'moves once catheter_state, stamped this long after its first zero, shows '
+                             "kinematics_node following. Not below kinematics_node's.", min=0.01, max=10.0),
 }
 
 NAVIGATION_TOPIC = 'navigation/bend_velocity'
@@ -75,10 +80,9 @@ def speed_steps_from(params) -> SpeedSteps:
         raise ConfigurationError(f"parameter {exc}") from None
 
 
-_NOW = Duration(seconds=0)  # wait_for_all_acked: tell, do not wait
-# s a zero stays pending (not sent again) while unacknowledged: several ticks at
-# 200 Hz, where an acknowledgement takes longer than a tick (about 6 ms here)
-PENDING_ZERO_AGE = 0.05
+# s a press waits for catheter_state to show one of its zeros in force before the
+# node says why nothing moves (a log line at most this often, and a WARN diagnostic)
+PRESS_WAIT_REPORT = 2.0
 
 
 class CommandOutput:
@@ -94,10 +98,6 @@ class CommandOutput:
             ACTION_CLEAR_FAULT: node.create_client(Trigger, params.clear_fault_service),
         }
         self.published = 0
-        # The last command sent: its publisher, whether it was a zero, whether that
-        # publisher had a subscriber then (a sample sent to nobody is never delivered,
-        # yet the middleware counts it acknowledged once one matches), and when (monotonic s).
-        self._last = None
 
     def perform(self, out: StepOutput) -> None:
         """Publish a step's commands, call its services and log its notes, in order."""
@@ -109,13 +109,6 @@ class CommandOutput:
             self._node.get_logger().info(note)
 
     def publish(self, command: Command) -> None:
-        publisher = self._tip if isinstance(command, TipCommand) else self._bend
-        if command.is_zero and self._pending_zero(publisher):
-            # the receiver will have that zero; a newer one would restart the wait for its
-            # acknowledgement, which takes longer than a tick at high rates
-            return
-        matched = publisher.get_subscription_count() > 0
-        sent = time.monotonic()
         stamp = self._node.get_clock().now().to_msg()
         if isinstance(command, TipCommand):
             message = TwistStamped()
@@ -131,36 +124,14 @@ class CommandOutput:
             message.v_rate = list(command.v_rates)
             message.insertion_rate = command.insertion_rate
             self._bend.publish(message)
-        self._last = (publisher, command.is_zero, matched, sent)
         self.published += 1
 
     def diagnostic_values(self) -> list:
         """What was published, and who listens: each command publisher's matched subscriptions,
-        as this node sees them (a press waits for one; discovery is per pair of nodes)."""
+        as this node sees them (discovery is per pair of nodes)."""
         return [('commands_published', self.published),
                 ('tip_velocity_subscribers', self._tip.get_subscription_count()),
                 ('bend_velocity_subscribers', self._bend.get_subscription_count())]
-
-    def heard(self) -> bool | None:
-        """Whether the subscribers acknowledged the last command (motion after a press waits
-        for it); None when nobody was subscribed to it."""
-        if self._last is None:
-            return None
-        publisher, _, matched, _ = self._last
-        return publisher.wait_for_all_acked(_NOW) if matched else None
-
-    def _pending_zero(self, publisher) -> bool:
-        """Whether the last command was a recent zero on ``publisher`` still unacknowledged.
-
-        Recent: a subscriber that never answers (a killed process, until its
-        lease expires) must not stop the zeros that keep the others armed.
-        """
-        if self._last is None:
-            return False
-        last_publisher, zero, matched, sent = self._last
-        return (last_publisher is publisher and zero and matched
-                and time.monotonic() - sent < PENDING_ZERO_AGE
-                and not publisher.wait_for_all_acked(_NOW))
 
     def flush(self, timeout: float) -> bool:
         """Wait up to ``timeout`` s until every subscriber acknowledged what was sent.
@@ -197,6 +168,51 @@ class CommandOutput:
             logger.info(f'{action}: {name} done: {response.message}')
         else:
             logger.warning(f'{action}: {name} refused: {response.message}')
+
+
+class KinematicsState:
+    """kinematics_node's ``catheter_state`` (``STATE_QOS``: the newest, read when the node acts),
+    which a press waits on (:class:`catheter_common.arming.Press`), and why a press waits.
+
+    No catheter_state (kinematics_node not running, or not discovered yet) means nothing
+    moves: the press's zeros go on. A press that waits longer than PRESS_WAIT_REPORT says
+    why, in a rate-limited WARN log line and in :meth:`waiting` for the node's diagnostic.
+    """
+
+    def __init__(self, node) -> None:
+        self._node = node
+        self.latest = None     # the newest catheter_state (None: none came)
+        self.received = 0
+        node.create_subscription(CatheterState, 'catheter_state', self._on_state, STATE_QOS)
+
+    def _on_state(self, message: CatheterState) -> None:
+        self.latest = message
+        self.received += 1
+
+    def now(self) -> float:
+        """s of the node's clock, which stamps the commands (and a press's first zero)."""
+        return self._node.get_clock().now().nanoseconds * 1e-9
+
+    def waiting(self, press) -> str | None:
+        """Why ``press`` has waited longer than PRESS_WAIT_REPORT, or None."""
+        if not press.pressing or press.pressed_at is None or self.now() - press.pressed_at < PRESS_WAIT_REPORT:
+            return None
+        state = self.latest
+        if state is None:
+            return 'no catheter_state from kinematics_node: nothing moves (is kinematics_node running?)'
+        age = self.now() - stamp_seconds(state.header.stamp)
+        return (f'kinematics_node has not taken the press: catheter_state mode {state.mode!r}, '
+                f'{age:.1f} s old: nothing moves')
+
+    def report(self, press) -> None:
+        """A tick: log why a press waits, at most every PRESS_WAIT_REPORT."""
+        why = self.waiting(press)
+        if why is not None:
+            self._node.get_logger().warning(why, throttle_duration_sec=PRESS_WAIT_REPORT)
+
+    def diagnostic_values(self) -> list:
+        return [('catheter_state', self.latest.mode if self.latest is not None else 'none'),
+                ('catheter_states_received', self.received)]
 
 
 class HandoverIO:

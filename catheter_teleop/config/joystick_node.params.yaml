@@ -21,3 +21,4 @@ joystick_node:
     clear_fault_service: clear_fault
     diagnostics_period: 1.0       # s
     handover_timeout: 0.2         # s a navigator command is relayed after its arrival (then a zero)
+    command_timeout: 0.2          # s, kinematics_node's: a press moves once catheter_state shows a zero in force

@@ -10,9 +10,11 @@ from catheter_teleop.js_event import JsEvent
 from catheter_teleop.mapping import load_mapping
 from catheter_teleop.pad import BadJoy, PadState
 from catheter_teleop.shaping import SpeedSteps
-from catheter_teleop.commands import (ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand, Limits,
-                                      TipCommand, arming_patience, arming_ticks)
+from catheter_common.arming import PRESS_AGAIN_NOTE
+from catheter_common.names import MODE_HOLD
+from catheter_teleop.commands import ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand, Limits, TipCommand
 from catheter_teleop.gamepad import MODE_BEND, MODE_TIP, GamepadController
+from tests.teleop.following import FOLLOW, catheter_state
 
 XBOX = load_mapping(Path(__file__).resolve().parents[2] / 'catheter_teleop' / 'config' / 'xbox.yaml')
 LIMITS = Limits(max_tip_speed=0.005, max_bend_rate=math.radians(10.0), max_insertion_speed=0.002)
@@ -22,13 +24,18 @@ FULL = 32767
 
 
 class Rig:
-    """A controller and a pad, stepped tick by tick with device events."""
+    """A controller and a pad, stepped tick by tick with device events.
 
-    def __init__(self, mode=MODE_TIP, steps=(0.5, 1.0), initial_step=1, arming_ticks=1, arming_patience=None):
+    Its clock counts ticks (one tick: 1 s) and kinematics_node follows at once unless a tick
+    says otherwise: a press moves ``timeout_ticks`` ticks after its first zero.
+    """
+
+    def __init__(self, mode=MODE_TIP, steps=(0.5, 1.0), initial_step=1, timeout_ticks=1):
         self.pad = PadState()
-        self.controller = GamepadController(XBOX, LIMITS, SpeedSteps(steps, initial_step), mode, arming_ticks,
-                                            arming_patience)
+        self.controller = GamepadController(XBOX, LIMITS, SpeedSteps(steps, initial_step), mode,
+                                            float(timeout_ticks))
         self.connected = True
+        self.now = 0
         # The kernel's initial state: triggers at rest, everything else centred.
         self.events([JsEvent(0, -FULL if n in (LT, RT) else 0, True, n, True) for n in range(8)]
                     + [JsEvent(0, 0, False, n, True) for n in range(11)])
@@ -44,11 +51,15 @@ class Rig:
     def axis(self, number, raw):
         self.pad.apply_event(JsEvent(0, raw, True, number))
 
-    def tick(self, heard=True):
-        return self.controller.step(self.pad.take(), self.connected, heard)
+    def tick(self, state=FOLLOW, navigator=None):
+        """One tick; ``state``: kinematics_node's catheter_state (FOLLOW: following, stamped now)."""
+        self.now += 1
+        if state is FOLLOW:
+            state = catheter_state(MODE_BEND, self.now)
+        return self.controller.step(self.pad.take(), self.connected, state, float(self.now), navigator)
 
     def engage_tick(self):
-        """The tick of a deadman press: one zero alone (it re-arms kinematics_node)."""
+        """The tick of a deadman press: one zero alone (it re-arms kinematics_node; in force at the next)."""
         out = self.tick()
         assert out.commands == [TipCommand() if self.controller.mode == MODE_TIP else BendCommand.zero(2)]
         assert self.controller.engaged
@@ -72,8 +83,8 @@ def test_nothing_moves_without_the_deadman():
     assert rig.controller.engaged
 
 
-def test_a_press_sends_zeros_for_the_arming_ticks_then_the_sticks():
-    rig = Rig(arming_ticks=3)
+def test_a_press_sends_zeros_until_catheter_state_shows_one_in_force_then_the_sticks():
+    rig = Rig(timeout_ticks=3)
     rig.axis(LX, -FULL)
     rig.button(DEADMAN, True)
     assert [rig.tick().commands for _ in range(3)] == [[TipCommand()]] * 3
@@ -88,64 +99,66 @@ def test_a_press_sends_zeros_for_the_arming_ticks_then_the_sticks():
     assert [rig.tick().commands for _ in range(3)] == [[TipCommand()]] * 3
 
 
-def test_motion_after_the_arming_zeros_waits_until_a_tick_was_heard():
-    # A press while discovery is still going on: zeros until a receiver has one.
-    rig = Rig(arming_ticks=2)
+MOVING = [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]
+
+
+def test_without_catheter_state_nothing_moves():
+    rig = Rig(timeout_ticks=2)
     rig.axis(LX, -FULL)
     rig.button(DEADMAN, True)
-    moving = [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]
-    sent = [rig.tick(h).commands for h in [False, False, False, False, True]]
-    assert sent == [[TipCommand()]] * 4 + [moving]
-    assert rig.tick(False).commands == moving   # once moving, acknowledgements no longer gate
+    assert [rig.tick(None).commands for _ in range(50)] == [[TipCommand()]] * 50
+    assert rig.controller.arming.pressing
+    assert rig.tick().commands == MOVING         # kinematics_node appears, following one of the zeros
 
 
-def test_heard_at_the_press_tick_speaks_of_what_came_before_it():
-    rig = Rig(arming_ticks=1)
+def test_a_state_from_before_the_press_or_not_following_does_not_arm():
+    # an acknowledged zero is not a zero taken: only catheter_state says so
+    rig = Rig(timeout_ticks=2)
     rig.axis(LX, -FULL)
     rig.button(DEADMAN, True)
-    assert rig.tick(True).commands == [TipCommand()]    # the press (the release zero was acknowledged)
-    assert rig.tick(False).commands == [TipCommand()]   # the press's zero not acknowledged yet
-    assert rig.tick(True).commands == [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]
+    stale = catheter_state(MODE_BEND, 0.5)       # an older command in force
+    assert [rig.tick(stale).commands for _ in range(5)] == [[TipCommand()]] * 5
+    assert [rig.tick(catheter_state(MODE_HOLD, rig.now + 1)).commands for _ in range(5)] == [[TipCommand()]] * 5
+    assert rig.tick().commands == MOVING
 
 
-def test_a_receiver_that_never_acknowledges_delays_motion_by_the_patience_only():
-    # a subscriber killed without a goodbye stays matched until its lease expires
-    rig = Rig(arming_ticks=2, arming_patience=4)
+def test_kinematics_node_holding_after_the_press_needs_a_fresh_press():
+    rig = Rig()
     rig.axis(LX, -FULL)
     rig.button(DEADMAN, True)
-    sent = [rig.tick(False).commands for _ in range(5)]
-    assert sent == [[TipCommand()]] * 4 + [[TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]]
-    assert arming_patience(50.0) == 50
+    rig.engage_tick()
+    assert rig.tick().commands == MOVING
+    notes = []
+    for _ in range(5):    # a command timeout (a cut link): the teleop never presses again by itself
+        out = rig.tick(catheter_state(MODE_HOLD, rig.now + 1))
+        assert out.commands == MOVING
+        notes += out.notes
+    assert notes == [PRESS_AGAIN_NOTE]
+    rig.button(DEADMAN, False)
+    rig.tick()
+    rig.button(DEADMAN, True)
+    rig.engage_tick()
+    assert rig.tick().commands == MOVING
 
 
-def test_with_nobody_subscribed_the_patience_never_runs_out():
-    # a restarted teleop whose first press comes before discovery: zeros until someone hears
-    rig = Rig(arming_ticks=2, arming_patience=4)
+@given(st.lists(st.sampled_from(['follow', 'none', 'hold', 'stale']), max_size=40), st.integers(1, 6))
+def test_motion_only_once_catheter_state_shows_a_zero_of_the_press_in_force(states, ticks):
+    rig = Rig(timeout_ticks=ticks)
     rig.axis(LX, -FULL)
     rig.button(DEADMAN, True)
-    assert [rig.tick(None).commands for _ in range(20)] == [[TipCommand()]] * 20
-    assert rig.tick(False).commands == [TipCommand(x=pytest.approx(-0.005), y=0.0, z=0.0)]
-
-
-@given(st.lists(st.booleans(), max_size=40), st.integers(1, 6), st.one_of(st.none(), st.integers(0, 12)))
-def test_motion_follows_the_arming_zeros_and_a_heard_tick_or_the_patience(heard, ticks, patience):
-    rig = Rig(arming_ticks=ticks, arming_patience=patience)
-    rig.axis(LX, -FULL)
-    rig.button(DEADMAN, True)
-    sequence = heard + [True] * (ticks + 2)
-    for index, h in enumerate(sequence):
-        if rig.tick(h).commands != [TipCommand()]:
-            assert index >= ticks
-            assert any(sequence[1:index + 1]) or (patience is not None and index >= patience)
+    pressed = rig.now + 1
+    for name in states + ['follow'] * (ticks + 1):
+        state = {'follow': FOLLOW, 'none': None, 'hold': catheter_state(MODE_HOLD, rig.now + 1),
+                 'stale': catheter_state(MODE_BEND, pressed - 1)}[name]
+        if rig.tick(state).commands != [TipCommand()]:
+            assert name == 'follow' and rig.now >= pressed + ticks
             return
     pytest.fail('never moved')
 
 
-def test_arming_time_in_ticks():
-    assert arming_ticks(50.0) == 5 and arming_ticks(100.0) == 10
-    assert arming_ticks(1.0) == 1                 # at least one zero
-    with pytest.raises(ValueError, match='arming_ticks'):
-        GamepadController(XBOX, LIMITS, SpeedSteps([1.0], 0), arming_ticks=0)
+def test_a_command_timeout_must_be_positive():
+    with pytest.raises(ValueError, match='command_timeout'):
+        GamepadController(XBOX, LIMITS, SpeedSteps([1.0], 0), command_timeout=0.0)
 
 
 def test_tip_mode_maps_the_left_stick_to_the_tip_frame():

@@ -13,9 +13,10 @@ from catheter_teleop.commands import ACTION_ESTOP, BendCommand, TipCommand
 from catheter_teleop.gamepad import MODE_BEND, MODE_TIP, GamepadController
 from catheter_teleop.handover import AUTONOMY, IDLE, OPERATOR, NavigatorRelay
 from catheter_teleop.keyboard import (CLEAR_FAULT_KEY, ESTOP_KEY, HANDOVER_KEY, HELP, HOME_KEY, MOTION_KEYS,
-                                     SPEED_DOWN_KEYS, SPEED_UP_KEYS, STOP_KEY, KeyboardController)
+                                     SPEED_DOWN_KEYS, SPEED_UP_KEYS, STOP_KEY)
 from catheter_teleop.mapping import load_mapping, parse_mapping
 from catheter_teleop.shaping import SpeedSteps
+from tests.teleop.following import FOLLOW, FollowedKeyboard
 from tests.teleop.test_gamepad import DEADMAN, ESTOP, FULL, LIMITS, LT, LX, MODE, RT, RX, Rig
 
 CONFIG = Path(__file__).resolve().parents[2] / 'catheter_teleop' / 'config'
@@ -109,15 +110,15 @@ def test_whatever_the_navigator_sends_the_relay_is_finite_and_within_the_limits(
 class HandoverRig(Rig):
     """A Rig whose ticks pass the navigator's command (NAV unless told)."""
 
-    def tick(self, heard=True, navigator=NAV):
-        return self.controller.step(self.pad.take(), self.connected, heard, navigator)
+    def tick(self, state=FOLLOW, navigator=NAV):
+        return super().tick(state, navigator)
 
     @property
     def state(self):
         return self.controller.supervision
 
     def handed_over(self, handover=True):
-        """Deadman pressed (its arming tick done), handover held, sticks at rest."""
+        """Deadman pressed (its zero in force), handover held, sticks at rest."""
         self.button(HANDOVER, handover)
         self.button(DEADMAN, True)
         self.engage_tick()
@@ -218,18 +219,18 @@ def test_a_stick_inside_its_deadzone_does_not_take_over():
 
 
 def test_moving_sticks_at_the_press_are_the_operator_even_while_arming():
-    rig = HandoverRig(mode=MODE_BEND, arming_ticks=2)
+    rig = HandoverRig(mode=MODE_BEND, timeout_ticks=2)
     rig.button(HANDOVER, True)
     rig.axis(LX, FULL)
     rig.button(DEADMAN, True)
     assert rig.tick().commands == [ZERO] and rig.state == OPERATOR
 
 
-def test_the_arming_zeros_come_before_the_relay_until_heard():
-    rig = HandoverRig(mode=MODE_BEND, arming_ticks=2)
+def test_the_press_zeros_come_before_the_relay_until_catheter_state_shows_one_in_force():
+    rig = HandoverRig(mode=MODE_BEND, timeout_ticks=2)
     rig.button(HANDOVER, True)
     rig.button(DEADMAN, True)
-    assert [rig.tick(h).commands for h in (True, False, False, False, True)] == [[ZERO]] * 4 + [[NAV]]
+    assert [rig.tick(s).commands for s in (FOLLOW, None, None, None, FOLLOW)] == [[ZERO]] * 4 + [[NAV]]
 
 
 @pytest.mark.parametrize('mode', [MODE_BEND, MODE_TIP])
@@ -282,7 +283,7 @@ def test_the_navigator_moves_only_with_deadman_handover_and_sticks_at_rest(steps
 
 @pytest.fixture
 def keys():
-    return KeyboardController(2, LIMITS, SpeedSteps([0.5, 1.0], 1), key_timeout=0.6, repeat_timeout=0.15)
+    return FollowedKeyboard(2, LIMITS, SpeedSteps([0.5, 1.0], 1), key_timeout=0.6, repeat_timeout=0.15)
 
 
 def hold(keys, until, start=0.0, period=0.03):

@@ -10,6 +10,7 @@ from std_srvs.srv import Trigger
 
 from catheter_msgs.msg import BendVelocity
 from catheter_teleop.fake_pad import AXIS_FULL, FakePad
+from tests.teleop.stand_in import KinematicsStandIn
 
 DEADMAN, MODE, ESTOP, HOME = 4, 6, 1, 7
 LX, LY, RX, RY = 0, 1, 3, 4
@@ -42,6 +43,7 @@ def device_graph(graph, probe, tmp_path):
         'bend': probe.collect('bend_velocity', BendVelocity),
         'diagnostics': probe.collect('diagnostics', DiagnosticArray),
     }
+    KinematicsStandIn(probe, topics['tip'], topics['bend'])
     topics['diagnostics'].wait_for(lambda m: pad_status(m, DiagnosticStatus.WARN, 'cannot open'), timeout=20.0,
                                    what='a WARN: the device is missing at start')
     pad.plug(init_axes=TRIGGERS_AT_REST)
@@ -90,8 +92,9 @@ def test_a_press_before_anyone_listens_moves_only_after_a_zero_reached_the_first
     diagnostics.wait_for(lambda m: any(s.name.endswith(': pad') and any(
         v.key == 'engaged' and v.value == 'True' for v in s.values) for s in m.status),
         timeout=5.0, what='engaged')
-    probe.spin_for(0.3)  # arming, with nobody to hear it
+    probe.spin_for(0.3)  # arming, with nobody to hear it (nor a catheter_state)
     tip = probe.collect('tip_velocity', TwistStamped)
+    KinematicsStandIn(probe, tip)
     tip.wait_for(lambda m: m.twist.linear.x > 0, timeout=10.0, what='tip motion')
     assert is_zero_twist(tip.messages[0])
 
@@ -205,6 +208,7 @@ def test_joy_input_path(graph, probe):
     process = graph.start('joystick_node', params={**PARAMS, 'input': 'joy', 'joy_timeout': 0.3})
     tip = probe.collect('tip_velocity', TwistStamped)
     diagnostics = probe.collect('diagnostics', DiagnosticArray)
+    KinematicsStandIn(probe, tip)
     joy = probe.publisher('joy', Joy)
     probe.wait_for_subscribers('joy', timeout=20.0)
     state = {'axes': [0.0, 0.0, 1.0, 0.0, 0.0, 1.0], 'buttons': [0] * 11, 'on': True}
@@ -270,6 +274,7 @@ def test_a_stopped_joystick_node_always_delivers_its_zero(graph, probe):
     joystick_node is a zero, every time (its reliable sample is acknowledged before exit)."""
     tip = probe.collect('tip_velocity', TwistStamped)
     diagnostics = probe.collect('diagnostics', DiagnosticArray)
+    KinematicsStandIn(probe, tip)
     joy = probe.publisher('joy', Joy)
     at_rest = {'axes': [0.0, 0.0, 1.0, 0.0, 0.0, 1.0], 'buttons': [0] * 11}
     held_up = {'axes': [0.0, 1.0, 1.0, 0.0, 0.0, 1.0], 'buttons': [int(n == DEADMAN) for n in range(11)]}

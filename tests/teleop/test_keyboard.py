@@ -7,6 +7,7 @@ import pytest
 from catheter_teleop.commands import ACTION_CLEAR_FAULT, ACTION_ESTOP, ACTION_HOME, BendCommand, Limits, TipCommand
 from catheter_teleop.keyboard import HELP, KeyboardController, KeyDecoder
 from catheter_teleop.shaping import SpeedSteps
+from tests.teleop.following import FollowedKeyboard, catheter_state
 
 LIMITS = Limits(max_tip_speed=0.005, max_bend_rate=math.radians(10.0), max_insertion_speed=0.002)
 RATE = math.radians(10.0)
@@ -14,7 +15,7 @@ RATE = math.radians(10.0)
 
 @pytest.fixture
 def keys():
-    return KeyboardController(2, LIMITS, SpeedSteps([0.5, 1.0], 1), key_timeout=0.6, repeat_timeout=0.15)
+    return FollowedKeyboard(2, LIMITS, SpeedSteps([0.5, 1.0], 1), key_timeout=0.6, repeat_timeout=0.15)
 
 
 def test_decoder_keeps_plain_keys_and_arrows_and_drops_other_escapes():
@@ -29,15 +30,15 @@ def test_decoder_keeps_plain_keys_and_arrows_and_drops_other_escapes():
 
 def test_a_tap_moves_for_the_key_timeout_then_one_zero(keys):
     assert keys.on_key('w', 0.0).commands == [TipCommand()]  # a zero first: it re-arms kinematics_node
-    assert keys.tick(0.0).commands == [TipCommand()]  # ... and zeros for arming_ticks ticks
+    assert keys.tick(0.0).commands == [TipCommand()]  # ... and zeros until catheter_state shows one in force
     assert keys.tick(0.1).commands == [TipCommand(0.0, 0.005, 0.0)]
     assert keys.tick(0.59).commands == [TipCommand(0.0, 0.005, 0.0)]
     assert keys.tick(0.6).commands == [TipCommand()]
     assert keys.tick(0.7).commands == []
 
 
-def test_the_first_key_sends_zeros_for_the_arming_ticks_then_moves():
-    keys = KeyboardController(2, LIMITS, SpeedSteps([0.5, 1.0], 1), arming_ticks=3)
+def test_the_first_key_sends_zeros_until_catheter_state_shows_one_in_force_then_moves():
+    keys = FollowedKeyboard(2, LIMITS, SpeedSteps([0.5, 1.0], 1), command_timeout=0.06)
     assert keys.on_key('w', 0.0).commands == [TipCommand()]
     assert [keys.tick(t).commands for t in (0.02, 0.04, 0.06)] == [[TipCommand()]] * 3
     assert keys.tick(0.08).commands == [TipCommand(0.0, 0.005, 0.0)]
@@ -46,10 +47,20 @@ def test_the_first_key_sends_zeros_for_the_arming_ticks_then_moves():
     assert keys.tick(0.22).commands == [TipCommand()]
 
 
-def test_the_first_key_keeps_sending_zeros_until_a_receiver_has_them(keys):
+def test_the_first_key_keeps_sending_zeros_until_kinematics_node_follows(keys):
+    # no catheter_state, one in hold, then one following the press: only the last arms
     assert keys.on_key('w', 0.0).commands == [TipCommand()]
-    assert [keys.tick(t, heard=False).commands for t in (0.02, 0.04, 0.06)] == [[TipCommand()]] * 3
-    assert keys.tick(0.08, heard=True).commands == [TipCommand(0.0, 0.005, 0.0)]
+    assert [keys.tick(t, None).commands for t in (0.02, 0.04, 0.06)] == [[TipCommand()]] * 3
+    assert keys.tick(0.08, catheter_state('hold', 0.08)).commands == [TipCommand()]
+    assert keys.tick(0.1).commands == [TipCommand(0.0, 0.005, 0.0)]
+
+
+def test_the_node_clock_stamps_the_press_not_the_key_clock():
+    keys = FollowedKeyboard(2, LIMITS, SpeedSteps([0.5, 1.0], 1), command_timeout=0.2)
+    keys.on_key('w', 0.0)
+    assert keys.tick(0.0, catheter_state('bend', 100.0), clock=100.0).commands == [TipCommand()]
+    assert keys.tick(0.1, catheter_state('bend', 100.1), clock=100.1).commands == [TipCommand()]
+    assert keys.tick(0.2, catheter_state('bend', 100.2), clock=100.2).commands == [TipCommand(0.0, 0.005, 0.0)]
 
 
 def test_autorepeat_keeps_moving_and_stops_soon_after_release(keys):
@@ -63,8 +74,8 @@ def test_autorepeat_keeps_moving_and_stops_soon_after_release(keys):
 
 def test_segment_and_insertion_keys(keys):
     keys.on_key('t', 0.0)
-    assert keys.tick(0.0).commands == [BendCommand.zero(2)]  # the arming tick
-    assert keys.tick(0.0).commands == [BendCommand((0.0, 0.0), (pytest.approx(RATE), 0.0), 0.0)]
+    assert keys.tick(0.0).commands == [BendCommand.zero(2)]  # the press's zero
+    assert keys.tick(0.02).commands == [BendCommand((0.0, 0.0), (pytest.approx(RATE), 0.0), 0.0)]
     keys.on_key('l', 0.1)
     assert keys.tick(0.1).commands == [BendCommand((0.0, pytest.approx(RATE)), (0.0, 0.0), 0.0)]
     keys.on_key('v', 0.2)

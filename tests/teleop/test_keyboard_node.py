@@ -9,6 +9,7 @@ from geometry_msgs.msg import TwistStamped
 from std_srvs.srv import Trigger
 
 from catheter_msgs.msg import BendVelocity
+from tests.teleop.stand_in import KinematicsStandIn
 
 
 @pytest.fixture
@@ -41,6 +42,9 @@ def lflags(fd):
 
 
 def start(graph, probe, slave, **params):
+    """keyboard_node on the pty, and a catheter_state that follows its commands (see stand_in)."""
+    KinematicsStandIn(probe, probe.collect('tip_velocity', TwistStamped),
+                      probe.collect('bend_velocity', BendVelocity))
     process = graph.start('keyboard_node', params={'rate': 50.0, **params}, stdin=slave)
     probe.wait_until(lambda: 'keys:' in process.output(), 20.0, 'the key help')
     return process

@@ -40,7 +40,7 @@ from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from sensor_msgs.msg import JointState
 
-from catheter_common.arming import press_lost, zero_in_force
+from catheter_common.arming import Press
 from catheter_common.entry import run
 from catheter_common.qos import COMMAND_QOS, STATE_QOS
 from catheter_common.stamps import stamp_seconds
@@ -182,9 +182,10 @@ class CalibrateTransmissionNode(Node):
     """Drives the sweep through kinematics_node's bend mode and records rack_command and tip_pose.
 
     A timer steps one phase at a time: parameters, the first tip_pose, a
-    deadman press (zeros until catheter_state shows one in force), then the
-    sweep (``calibration.Sweep``: per target a move and a hold, at the end
-    back to straight), pressing again if kinematics_node stops following.
+    deadman press (zeros until catheter_state shows one in force:
+    ``catheter_common.arming.Press``), then the sweep (``calibration.Sweep``:
+    per target a move and a hold, at the end back to straight), pressing
+    again if kinematics_node stops following.
     ``exit_code`` ends the process (``catheter_common.entry.run``).
     """
 
@@ -196,6 +197,7 @@ class CalibrateTransmissionNode(Node):
         self.model = None
         self.rack_times, self.racks, self.pose_times, self.poses = [], [], [], []
         self.state = None
+        self.press = None          # with kinematics_node's command_timeout, once read
         self.command = self.create_publisher(BendVelocity, 'bend_velocity', COMMAND_QOS)
         self.create_subscription(JointState, 'rack_command', self._on_rack_command, COMMAND_QOS)
         self.create_subscription(PoseStamped, 'tip_pose', self._on_tip_pose, STATE_QOS)
@@ -259,7 +261,7 @@ class CalibrateTransmissionNode(Node):
         if self.pending is not None and self.pending[1].done():
             names, future = self.pending
             values = dict(zip(names, (parameter_value_to_python(v) for v in future.result().values)))
-            self.command_timeout = float(values.pop('command_timeout'))
+            self.press = Press(float(values.pop('command_timeout')))
             self.max_rate = min(self.options.rate, 0.9 * float(values.pop('max_bend_rate')))
             self.robot_values = {k: list(v) for k, v in values.items()}   # every robot field is a list
             self.model = CatheterModel(from_dict(self.robot_values))
@@ -277,29 +279,35 @@ class CalibrateTransmissionNode(Node):
         if self.poses and self._commanded() is not None:
             self.get_logger().info(f'tip_pose arrives; sweeping {self.options.count} configurations '
                                    f'({self.options.extent:g} of the bend limits, {self.options.hold:g} s holds)')
-            self._enter('press')
+            self._press()
         elif waited > self.options.timeout:
             self._fail(f'no tip_pose within {self.options.timeout:g} s: start the tracker (or sim_node '
                        'with backend mujoco)' if not self.poses else 'no catheter_state from kinematics_node')
 
+    def _press(self):
+        self.press.start()
+        self._enter('press')
+
     def _phase_press(self, now, waited):
         """Zeros until one is in force: a catheter_state a command timeout later, in a following mode."""
-        state = self.state
-        if zero_in_force(state, self.phase_started, self.command_timeout):
+        if not self.press.zero_due(self.state, now):
             self._enter('sweep')
         elif waited > self.options.timeout:
-            self._fail(f'kinematics_node does not follow bend_velocity (mode {state.mode if state else None})')
+            mode = self.state.mode if self.state else None
+            self._fail(f'kinematics_node does not follow bend_velocity (mode {mode})')
         else:
             self._send()
 
     def _phase_sweep(self, now, waited):
-        state = self.state
-        if press_lost(state, self.phase_started, self.command_timeout):
-            self._enter('press')   # kinematics_node timed out (a stall) and waits for a fresh press
-            return
         q = self._commanded()
         if q is None:   # kinematics_node restarted or lost its feedback: press again (bounded by --timeout)
+            self._press()
+            return
+        if self.press.zero_due(self.state, now):
+            # kinematics_node timed out (a stall) and waits for a fresh press
+            self.get_logger().info(self.press.note or 'pressing again')
             self._enter('press')
+            self._send()
             return
         rates = self.sweep.rates(q, now)
         if rates is None:

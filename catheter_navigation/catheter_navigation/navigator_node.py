@@ -33,6 +33,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from rclpy.task import Future
 
+from catheter_common.arming import Press
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
@@ -68,8 +69,6 @@ PARAMETERS = {
                                  min=0.01, max=10.0),
 }
 DIAGNOSTICS_PERIOD = 1.0   # s
-ARMING_ZEROS = 5           # unsupervised: zeros before the first motion (they arm kinematics_node)
-REARM_AFTER = 0.3          # s of 'hold' while commanding motion before sending a zero again
 
 
 class _Goal:
@@ -79,8 +78,8 @@ class _Goal:
         self.handle, self.start_ns = handle, start_ns
         self.record = GoalRecord(start_ns * 1e-9)
         self.last_feedback_ns = None
-        self.zeros_left = ARMING_ZEROS
-        self.held_since = None     # ns: kinematics_node holds although motion is commanded
+        self.press = Press()       # unsupervised: the goal arms kinematics_node (kinematics_node's default timeout)
+        self.press.start()
 
 
 class NavigatorNode(Node):
@@ -246,8 +245,6 @@ class NavigatorNode(Node):
                 return self._finish(self.cannulator.outcome, self.cannulator.message)
             self._hold()
         elif not self.params.require_supervision and self._arming(goal, now):
-            if self.commands.get_subscription_count() > 0:   # a zero nobody hears arms nothing
-                goal.zeros_left -= 1
             self._publish_zero()
         else:
             q = np.array([[s.u, s.v] for s in self.state.measured]).ravel()
@@ -262,17 +259,13 @@ class NavigatorNode(Node):
 
     def _arming(self, goal, now):
         """Unsupervised, the navigator arms kinematics_node itself, as a deadman press does: zeros at a
-        goal's start, and again when kinematics_node holds while motion is commanded (a command timeout
-        on a starved machine disarmed it). True while a zero is due instead of motion."""
-        if self.moving and self.state.mode == CatheterState.MODE_HOLD:
-            if goal.held_since is None:
-                goal.held_since = now
-            elif (now - goal.held_since) * 1e-9 > REARM_AFTER:
-                self.get_logger().info('kinematics_node holds: sending a zero to arm it again')
-                goal.zeros_left, goal.held_since = 1, None
-        else:
-            goal.held_since = None
-        return goal.zeros_left > 0
+        goal's start until catheter_state shows one in force, and again when kinematics_node holds while
+        motion is commanded (a command timeout on a starved machine disarmed it). True while a zero is
+        due instead of motion."""
+        due = goal.press.zero_due(self.state, now * 1e-9, self.moving)
+        if goal.press.note:
+            self.get_logger().info(goal.press.note)
+        return due
 
     def _feedback(self, goal, tip_message, pose, elapsed):
         feedback = Cannulate.Feedback(phase=self.cannulator.phase.value, attempt=self.cannulator.attempt + 1,

@@ -2,8 +2,8 @@
 
 The contract without the physics (the test plays catheter_state and
 tip_pose): an unknown target, no tip pose, a bad tip pose, cancel and
-preemption, supervision, and a navigator killed mid-goal (kinematics_node's
-command timeout holds the catheter). On the physics (sim_node, mujoco): a
+preemption, the arming rule unsupervised, supervision, and a navigator
+killed mid-goal (kinematics_node's command timeout holds the catheter). On the physics (sim_node, mujoco): a
 goal into the left renal succeeds with its feedback and result filled in.
 """
 
@@ -166,6 +166,31 @@ def test_feedback_then_cancel_holds_still_and_a_new_goal_preempts(graph, probe):
     commands.clear()
     probe.spin_for(1.0)
     assert not any(_moving(m) for m in commands.messages)   # nothing moves without a goal
+
+
+def test_unsupervised_a_goal_presses_by_the_arming_rule_and_again_when_kinematics_node_holds(graph, probe):
+    """Zeros until catheter_state shows one in force (catheter_common.arming), then motion; when
+    kinematics_node holds while the goal moves (a command timeout), the zeros again, said once."""
+    navigator = _navigator(graph)
+    feedback = FakeFeedback(probe)
+    feedback.mode = CatheterState.MODE_HOLD   # kinematics_node has taken no zero yet
+    commands = probe.collect('bend_velocity', BendVelocity)
+    user = ActionUser(probe)
+    user.send('left_renal')
+    commands.wait_for_count(40, timeout=TIMEOUT)
+    assert not any(_moving(m) for m in commands.messages)   # zeros only, however long
+    feedback.mode = CatheterState.MODE_BEND
+    commands.wait_for(_moving, timeout=TIMEOUT, what='motion once a zero is in force')
+    feedback.mode = CatheterState.MODE_HOLD   # timed out: it waits for a fresh zero
+    commands.wait_for(lambda m: not _moving(m), timeout=TIMEOUT, what='a zero to arm it again')
+    probe.wait_until(lambda: 'kinematics_node holds: sending a zero to arm it again' in navigator.output(),
+                     TIMEOUT, 'the re-arm logged')
+    count = len(commands.messages)
+    probe.spin_for(0.5)
+    assert not any(_moving(m) for m in commands.messages[count:])
+    assert navigator.output().count('kinematics_node holds: sending a zero to arm it again') == 1
+    feedback.mode = CatheterState.MODE_BEND
+    commands.wait_for(_moving, timeout=TIMEOUT, what='motion again')
 
 
 def test_supervised_it_moves_only_while_handed_over_and_the_operator_takes_over(graph, probe):

@@ -20,8 +20,9 @@ tip pose; without one it steers the kinematic plan. A tip pose that is not
 finite (or not a unit quaternion) is refused with a rate-limited warning and
 the last good one holds.
 Like a gamepad's deadman press, it starts with zero commands (they arm
-kinematics_node), and if kinematics_node holds while it commands motion (a
-command timeout on a starved machine disarmed it) it sends a zero again.
+kinematics_node) until catheter_state shows one in force, and if
+kinematics_node holds while it commands motion (a command timeout on a
+starved machine disarmed it) it sends them again (catheter_common.arming).
 """
 
 import numpy as np
@@ -29,6 +30,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 
+from catheter_common.arming import Press
 from catheter_common.diagnostics import Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
@@ -51,8 +53,6 @@ PARAMETERS = {
                                 'backend: steer on the tip) before steering the kinematic plan, s.',
                            min=0.0, max=30.0),
 }
-ARMING_TICKS = 5       # zero commands sent once kinematics_node listens, before the first motion
-REARM_AFTER = 0.3      # s of 'hold' while commanding motion before sending a zero again
 SESSION_STATUS = 'session'  # the diagnostic status, 'scripted_operator: session'
 DIAGNOSTICS_PERIOD = 1.0    # s
 
@@ -78,9 +78,9 @@ class ScriptedOperatorNode(Node):
         self.first_state = None    # ns: when the first catheter_state came
         self.reached = set()
         self.finished = False
-        self.zeros_left = ARMING_TICKS
+        self.press = Press()      # arms kinematics_node (kinematics_node's default command timeout)
+        self.press.start()
         self.moving = False       # the last command published was not zero
-        self.held_since = None    # ns: kinematics_node holds although we command motion
         self.commands = self.create_publisher(BendVelocity, 'bend_velocity', COMMAND_QOS)
         self.create_subscription(CatheterState, 'catheter_state', self.on_state, STATE_QOS)
         self.create_subscription(TaskProgress, 'task_progress', self.on_progress, STATE_QOS)
@@ -171,26 +171,18 @@ class ScriptedOperatorNode(Node):
 
     def _send_zero(self, state, now):
         """Publish a zero instead of motion while arming kinematics_node; True if it did."""
-        if self.moving and state.mode == CatheterState.MODE_HOLD:
-            if self.held_since is None:
-                self.held_since = now.nanoseconds
-            elif (now.nanoseconds - self.held_since) * 1e-9 > REARM_AFTER:
-                self.get_logger().info('kinematics_node holds: sending a zero to arm it again')
-                self.zeros_left = 1
-        else:
-            self.held_since = None
-        if not self.zeros_left:
-            return False
-        if self.commands.get_subscription_count() > 0:  # a zero nobody hears arms nothing
-            self.zeros_left -= 1
-        self._publish_zero(state, now)
-        return True
+        due = self.press.zero_due(state, now.nanoseconds * 1e-9, self.moving)
+        if self.press.note:
+            self.get_logger().info(self.press.note)
+        if due:
+            self._publish_zero(state, now)
+        return due
 
     def _publish_zero(self, state, now):
         zero = BendVelocity(u_rate=[0.0] * len(state.measured), v_rate=[0.0] * len(state.measured))
         zero.header.stamp = now.to_msg()
         self.commands.publish(zero)
-        self.moving, self.held_since = False, None
+        self.moving = False
 
 
 def main(args=None):

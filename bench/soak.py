@@ -78,7 +78,8 @@ CIRCLE_SECONDS = 20.0        # s per circle of the sticks: bend circles of 0.18 
 HOLD_SECONDS = 17.0          # s with the deadman held, then ...
 RELEASE_SECONDS = 1.5        # s released; 17 s is not a multiple of the circle: releases
                              # fall at every phase, so what each press loses evens out
-ARMING_SECONDS = 0.15        # s after a press before the circle moves on (teleop arms 0.1 s)
+ARMING_SECONDS = 0.3         # s after a press before the circle moves on (the teleop's press takes a
+                             # command timeout, 0.2 s, and a catheter_state: catheter_common.arming)
 PAD_PERIOD = 0.05            # s between stick updates (20 Hz, as a slow hand)
 LISTEN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE,

@@ -33,14 +33,19 @@ def joystick_params(device):
 
 
 def wait_teleop_ready(diagnostics, node='joystick_node', timeout=30.0):
-    """Until ``node`` has its pad and sees kinematics_node's bend_velocity subscription itself
-    (``diagnostics``: a probe's collector). The probe seeing both nodes is not enough: discovery
-    is per pair, and a press waits for its zeros to be heard."""
+    """Until ``node`` has its pad, sees kinematics_node's bend_velocity subscription itself and
+    has its catheter_state (``diagnostics``: a probe's collector). The probe seeing both nodes is
+    not enough: discovery is per pair, and a press waits for catheter_state to show it taken."""
     def ready(message):
-        return any(s.name == f'{node}: pad' and s.level == DiagnosticStatus.OK
-                   and {kv.key: kv.value for kv in s.values}.get('bend_velocity_subscribers', '0') != '0'
-                   for s in message.status)
-    diagnostics.wait_for(ready, timeout=timeout, what=f'{node} with its pad, heard on bend_velocity')
+        for s in message.status:
+            values = {kv.key: kv.value for kv in s.values}
+            if (s.name == f'{node}: pad' and s.level == DiagnosticStatus.OK
+                    and values.get('bend_velocity_subscribers', '0') != '0'
+                    and values.get('catheter_state', 'none') != 'none'):
+                return True
+        return False
+    diagnostics.wait_for(ready, timeout=timeout, what=f'{node} with its pad, heard on bend_velocity, '
+                                                      'with catheter_state')
 
 
 def write_calibration(path):

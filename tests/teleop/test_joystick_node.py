@@ -1,6 +1,7 @@
 """joystick_node as a process, fed through a fake joystick device (a FIFO) or /joy."""
 
 import math
+import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -97,6 +98,27 @@ def test_a_press_before_anyone_listens_moves_only_after_a_zero_reached_the_first
     KinematicsStandIn(probe, tip)
     tip.wait_for(lambda m: m.twist.linear.x > 0, timeout=10.0, what='tip motion')
     assert is_zero_twist(tip.messages[0])
+
+
+def test_without_catheter_state_a_press_moves_nothing_and_says_why(graph, probe, tmp_path):
+    pad = FakePad(tmp_path / 'js0')
+    pad.plug(init_axes=TRIGGERS_AT_REST)
+    process = graph.start('joystick_node', params={**PARAMS, 'device': pad.path})
+    tip = probe.collect('tip_velocity', TwistStamped)
+    diagnostics = probe.collect('diagnostics', DiagnosticArray)
+    diagnostics.wait_for(lambda m: pad_status(m, DiagnosticStatus.OK), timeout=20.0, what='the pad connected')
+    pad.axis(LX, AXIS_FULL)
+    pad.button(DEADMAN, True)
+    pressed = time.monotonic()
+    diagnostics.wait_for(lambda m: pad_status(m, DiagnosticStatus.WARN, 'no catheter_state from kinematics_node'),
+                         timeout=10.0, what='a WARN: the press waits for catheter_state')
+    probe.spin_for(2.5)
+    assert tip.messages and all(is_zero_twist(m) for m in tip.messages)   # the press's zeros, nothing else
+    logged = process.output().count('no catheter_state from kinematics_node')
+    assert 1 <= logged <= (time.monotonic() - pressed) / 2.0 + 1   # after 2 s, then at most every 2 s
+    KinematicsStandIn(probe, tip)   # kinematics_node comes up: the same press moves
+    tip.wait_for(lambda m: m.twist.linear.x > 0, timeout=5.0, what='tip motion')
+    diagnostics.wait_for(lambda m: pad_status(m, DiagnosticStatus.OK), timeout=5.0, what='OK again')
 
 
 def test_unplug_zero_diagnostic_and_a_fresh_press_after_replug(device_graph, probe):

@@ -37,6 +37,7 @@ from catheter_common.stamps import stamp_seconds
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState
 from catheter_teleop.ros_io import SHARED_PARAMETERS
 from tests.reliability import fuzz_strategies as fs
+from tests.teleop.stand_in import KinematicsStandIn
 
 TRAVEL = 0.03                     # kinematics rack_travel and sim/driver travel, m
 BEND_LIMITS = (math.radians(38.0), math.radians(36.0))
@@ -418,12 +419,15 @@ def test_a_missing_estop_service_and_another_missing_service_in_one_tick_do_not_
 def test_fuzz_joystick_node_joy(graph, probe, request):
     max_rate = SHARED_PARAMETERS['max_bend_rate'].default
     max_tip = SHARED_PARAMETERS['max_tip_speed'].default
+    # joy_timeout: one Joy message, not a stream, starts each press, which moves a command timeout
+    # and a catheter_state later: the pad must not count as lost before that on a loaded machine
     graph.start('joystick_node', params={'input': 'joy', 'rate': 50.0, 'diagnostics_period': 0.1,
-                                         'initial_speed_step': 2})
+                                         'initial_speed_step': 2, 'joy_timeout': 2.0})
     watch = InputWatch(probe)
     joy = probe.publisher('joy', Joy)
     bends = probe.collect('bend_velocity', BendVelocity)
     tips = probe.collect('tip_velocity', TwistStamped)   # a fuzzed mode button switches to tip mode
+    KinematicsStandIn(probe, bends, tips)   # a press moves once catheter_state shows it taken
     probe.wait_for_subscribers('joy', timeout=20.0)
     name = 'joystick_node: input joy'
     deadman = 4

@@ -1,8 +1,10 @@
 """Benchmark: how soon joystick_node reacts to the pad, through a real FIFO device.
 
 Prints the time from writing a js_event into the device file to the probe
-receiving the resulting command, for a deadman press (first motion) and a
-release (the zero), over several cycles. Not a test: numbers only.
+receiving the resulting command, for a deadman press (first motion: a
+command timeout after the first zero, and a catheter_state, from a stand-in
+that follows at once) and a release (the zero), over several cycles. Not a
+test: numbers only.
 
     .venv/bin/python -m tests.teleop.bench_release_latency [cycles]
 """
@@ -18,6 +20,7 @@ from geometry_msgs.msg import TwistStamped
 
 from catheter_teleop.fake_pad import AXIS_FULL, FakePad
 from tests.harness import DomainAllocator, Graph, Probe
+from tests.teleop.stand_in import KinematicsStandIn
 
 
 RATE = 50.0
@@ -34,6 +37,7 @@ def main(cycles=20):
             pad.plug(init_axes={2: -AXIS_FULL, 5: -AXIS_FULL})
             graph.start('joystick_node', params={'device': pad.path, 'rate': RATE, 'initial_mode': 'tip'})
             tip = probe.collect('tip_velocity', TwistStamped)
+            KinematicsStandIn(probe, tip)   # a press moves once catheter_state shows it taken
             probe.wait_for_publishers('tip_velocity', timeout=30.0)
             pad.axis(0, AXIS_FULL)
             press, release = [], []

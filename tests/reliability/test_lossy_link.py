@@ -405,6 +405,10 @@ def test_random_loss_each_way(session, percent):
 @pytest.mark.parametrize('shared', [False, True], ids=['alone', 'shared'])
 def test_throttled_link(session, shared):
     hosts = session.hosts
+    # the pad's signs, learnt on the clear link: on the throttled one the teleop may never arm (it
+    # arms only on a catheter_state that shows its zero in force, and the state queues there too)
+    session.press()
+    session.operator.release()
     hosts.throttle(THROTTLE_RATE, latency=THROTTLE_LATENCY)
     if shared:
         # another user of the link: twice its rate, from the operator's side to the robot's

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from catheter_navigation.lumen import branch_coordinates, branch_entered, heading_error, wall_depth
-from catheter_navigation.steering import rates_towards
+from catheter_navigation.steering import SteeringSettings, rates_towards
 
 
 class Outcome(enum.IntEnum):
@@ -102,13 +102,8 @@ class Attempt:
 
 
 @dataclass(frozen=True)
-class CannulationSettings:
-    gain: float = 2.0                  # 1/s: rate = gain * error
-    max_bend_rate: float = 0.5         # rad/s per bending-vector component
-    max_insertion_rate: float = 0.01   # m/s
-    bend_tolerance: float = 0.01       # rad
-    insertion_tolerance: float = 0.0005  # m
-    dwell_time: float = 0.5            # s held with the tip in before the goal succeeds
+class CannulationSettings(SteeringSettings):
+    """The steering (dwell_time: held with the tip in before the goal succeeds) and the ways in."""
     # The ways in, in the order tried; those whose start the stage cannot reach are left out.
     attempts: tuple = (Attempt(Strategy.SLIDE_UP, 0.070, math.radians(5.0)),
                        Attempt(Strategy.SLIDE_UP, 0.060, math.radians(12.0)),

@@ -25,7 +25,6 @@ import argparse
 import os
 import queue
 import sys
-import uuid
 from pathlib import Path
 
 from action_msgs.msg import GoalStatusArray
@@ -33,12 +32,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMessage
 import rclpy
-from rclpy.action import ActionClient
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
-from unique_identifier_msgs.msg import UUID
 
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
@@ -52,6 +49,7 @@ from catheter_console.views import colours, scene_shapes, views
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.action import Cannulate
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
+from catheter_navigation.cannulate_client import CannulateClient
 from catheter_navigation.vessel_map import load_scene
 from catheter_teleop.keyboard import HELP as KEYBOARD_HELP
 
@@ -169,8 +167,7 @@ class ConsoleNode(Node):
                                 controls.ENABLE: self.create_client(SetBool, p.enable_service),
                                 controls.CLEAR_FAULT: self.create_client(Trigger, p.clear_fault_service),
                                 controls.HOME: self.create_client(Trigger, p.home_service)}
-        self.cannulate = ActionClient(self, Cannulate, action)
-        self.goal_handle = None
+        self.cannulate = CannulateClient(self, action)
         # the server's thread wakes the executor at once: a click's e-stop waits for no timer
         self.wake = self.create_guard_condition(self.on_inbox)
 
@@ -263,42 +260,26 @@ class ConsoleNode(Node):
         self.on_tick()   # at once, not at the next tick
 
     def send_goal(self, target):
-        if not self.cannulate.server_is_ready():
+        if not self.cannulate.server_ready:
             return self.answer(controls.CANNULATE, False, f'{target}: no {self.params.cannulate_action} '
                                'action server (navigator_node); nothing was sent')
-        goal_uuid = UUID(uuid=list(uuid.uuid4().bytes))
-        self.state.on_goal_sent(bytes(goal_uuid.uuid).hex(), target)
         self.get_logger().info(f'cannulate: sending a goal for {target} (a click on the console)')
-        future = self.cannulate.send_goal_async(Cannulate.Goal(target=target, timeout=self.params.goal_timeout),
-                                                goal_uuid=goal_uuid)
-        future.add_done_callback(lambda f: self._on_goal_response(target, f))
+        goal_id = self.cannulate.send(
+            target, timeout=self.params.goal_timeout,
+            on_accepted=lambda: self.answer(controls.CANNULATE, True, f'{target}: goal accepted'),
+            on_result=self._on_result)
+        self.state.on_goal_sent(goal_id, target)
 
-    def _on_goal_response(self, target, future):
-        try:
-            handle = future.result()
-        except Exception as exc:  # noqa: BLE001
-            return self.answer(controls.CANNULATE, False, f'{target}: failed: {exc}')
-        if not handle.accepted:
-            return self.answer(controls.CANNULATE, False, f'{target}: goal rejected')
-        self.goal_handle = handle
-        self.answer(controls.CANNULATE, True, f'{target}: goal accepted')
-        handle.get_result_async().add_done_callback(lambda f: self._on_result(handle, target, f))
-
-    def _on_result(self, handle, target, future):
-        try:
-            result = future.result().result
-        except Exception as exc:  # noqa: BLE001
-            return self.answer(controls.CANNULATE, False, f'{target}: no result: {exc}')
-        self.state.on_goal_result(bytes(handle.goal_id.uuid).hex(), result.error_code, result.error_msg)
-        ok = result.error_code == Cannulate.Result.NONE
-        self.answer(controls.CANNULATE, ok, f'{target}: ' + ('reached' if ok else result.error_msg))
+    def _on_result(self, ended):
+        if ended.accepted:
+            self.state.on_goal_result(ended.goal_id, int(ended.outcome), ended.message)
+        self.answer(controls.CANNULATE, ended.succeeded,
+                    f'{ended.target}: ' + ('reached' if ended.succeeded else ended.message))
 
     def cancel_goal(self):
-        handle = self.goal_handle
-        if handle is None:
-            return self.answer(controls.CANCEL_GOAL, False, 'no goal of this console to cancel')
-        handle.cancel_goal_async().add_done_callback(
-            lambda f: self.answer(controls.CANCEL_GOAL, True, 'cancel requested'))
+        if not self.cannulate.cancel(on_done=lambda accepted: self.answer(
+                controls.CANCEL_GOAL, True, 'cancel requested')):
+            self.answer(controls.CANCEL_GOAL, False, 'no goal of this console to cancel')
 
     # -- timers ----------------------------------------------------------------------
 

@@ -15,12 +15,12 @@ import pytest
 from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
-from rclpy.action import ActionClient
 
 from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_msgs.action import Cannulate
 from catheter_msgs.msg import BendVelocity, CatheterState, SegmentState, Supervision
+from catheter_navigation.cannulate_client import CannulateClient
 from catheter_teleop.fake_pad import AXIS_FULL
 from tests.teleop.test_handover_nodes import HANDOVER
 from tests.teleop.test_joystick_node import DEADMAN, LX, device_graph  # noqa: F401 (a fixture)
@@ -29,31 +29,35 @@ TIMEOUT = 20.0   # s: the longest wait of a step
 
 
 class ActionUser:
-    """The test's action client on the probe's node, with bounded waits."""
+    """The test's CannulateClient (the stack's one client of the action) on the probe's node, with
+    bounded waits."""
 
-    def __init__(self, probe):
+    def __init__(self, probe, action='cannulate'):
         self.probe = probe
-        self.client = ActionClient(probe.node, Cannulate, 'cannulate')
-        probe.wait_until(self.client.server_is_ready, TIMEOUT, 'the cannulate action server')
+        self.client = CannulateClient(probe.node, action)
+        probe.wait_until(lambda: self.client.server_ready, TIMEOUT, f'the {action} action server')
         self.feedback = []
+        self.results = {}   # goal id -> CannulateResult
 
-    def send(self, target, **fields):
-        future = self.client.send_goal_async(Cannulate.Goal(target=target, **fields),
-                                             feedback_callback=lambda m: self.feedback.append(m.feedback))
-        self.probe.wait_until(future.done, TIMEOUT, f'the goal {target} to be answered')
-        handle = future.result()
-        assert handle.accepted
-        return handle
+    def send(self, target, accept=True, **fields):
+        """The goal's id, once the server answered it (``accept``: assert it took it)."""
+        accepted = []
+        goal = self.client.send(target, on_feedback=self.feedback.append, on_accepted=lambda: accepted.append(1),
+                                on_result=lambda ended: self.results.__setitem__(ended.goal_id, ended), **fields)
+        self.probe.wait_until(lambda: accepted or goal in self.results, TIMEOUT, f'the goal {target} to be answered')
+        assert bool(accepted) == accept, self.results.get(goal)
+        return goal
 
-    def result(self, handle, timeout=TIMEOUT):
-        future = handle.get_result_async()
-        self.probe.wait_until(future.done, timeout, 'the goal\'s result')
-        return future.result()
+    def result(self, goal, timeout=TIMEOUT):
+        self.probe.wait_until(lambda: goal in self.results, timeout, 'the goal\'s result')
+        return self.results[goal]
 
-    def cancel(self, handle):
-        future = handle.cancel_goal_async()
-        self.probe.wait_until(future.done, TIMEOUT, 'the cancel to be answered')
-        return future.result()
+    def cancel(self):
+        """Cancel the newest goal; whether the server accepted the cancel."""
+        answers = []
+        assert self.client.cancel(on_done=answers.append)
+        self.probe.wait_until(lambda: answers, TIMEOUT, 'the cancel to be answered')
+        return answers[0]
 
 
 class FakeFeedback:
@@ -135,7 +139,7 @@ def test_a_bad_tip_pose_is_refused_with_a_diagnostic_and_the_last_good_one_holds
     feedback.tip = [0.3, 0.0, 0.12]   # 0.3 m away in one sample: no catheter moves so fast
     probe.spin_for(0.5)
     assert all(math.isfinite(f.tip.pose.position.x) and abs(f.tip.pose.position.x) < 0.01 for f in user.feedback)
-    assert user.cancel(handle).return_code == 0
+    assert user.cancel()
     assert user.result(handle).result.error_code == Cannulate.Result.CANCELED
 
 
@@ -157,7 +161,7 @@ def test_feedback_then_cancel_holds_still_and_a_new_goal_preempts(graph, probe):
     assert preempted.status == GoalStatus.STATUS_ABORTED
     assert preempted.result.error_code == Cannulate.Result.CANCELED and 'preempted' in preempted.result.error_msg
     # a cancel is accepted while the goal runs; the catheter then holds still
-    assert user.cancel(second).return_code == 0
+    assert user.cancel()
     canceled = user.result(second)
     assert canceled.status == GoalStatus.STATUS_CANCELED
     assert canceled.result.error_code == Cannulate.Result.CANCELED

@@ -23,7 +23,6 @@ setup(
             'catheter_handle = catheter_bringup.handle:main',
             'task_node = catheter_bringup.scoring.task_node:main',
             'scripted_operator = catheter_bringup.scripted.scripted_operator_node:main',
-            'cannulation_session = catheter_bringup.scripted.cannulation_session:main',
         ],
     },
 )

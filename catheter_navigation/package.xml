@@ -12,6 +12,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>action_msgs</exec_depend>
+  <exec_depend>unique_identifier_msgs</exec_depend>
   <exec_depend>catheter_common</exec_depend>
   <exec_depend>catheter_msgs</exec_depend>
   <exec_depend>catheter_kinematics</exec_depend>

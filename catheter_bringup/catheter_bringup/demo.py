@@ -6,18 +6,20 @@ insertion stage and, by default, the MuJoCo physics backend: a physical
 catheter against the scene's walls, ``--backend kinematic`` for the rack
 simulator alone; or, with ``--hardware emulator``, driver_node against
 emulated servos), kinematics_node, task_node and an input: by default
-scripted_operator, which steers into each target branch of the aortic
-scene; or you, on a gamepad or the keyboard; and catheter_console, the
+(``--input scripted``) the scripted clinician, scripted_operator, which
+steers into each target of the scene in order (on the physics it threads
+rings on the tip and asks navigator_node, started unsupervised for it, for
+each branch); or you, on a gamepad or the keyboard; and catheter_console, the
 operator's console in a browser (its URL printed at start; ``--no-console``
 leaves it out, ``--console-port`` moves it). While it runs, one status line
 is refreshed in place; at the end it prints a summary table (with the physics: the largest wall force and deepest
 penetration on the way to each target) and writes a figure (backbone
 snapshots, tip path, targets; with the physics: the lumen's outline, the
 physical backbone and the wall contacts) and the session as a rosbag2 bag,
-and exits 0 only when every target was reached. With the scripted operator
-the session ends when every target is reached or the operator has given the
-rest up (its ``session`` diagnostic says so): the demo then prints the table,
-each target given up and why, and exits 1.
+and exits 0 only when every target was reached. With the scripted clinician
+the session ends when every target is reached or it has given the rest up
+(its ``session`` diagnostic says so): the demo then prints the table, each
+target given up and why, and exits 1.
 
 The graph runs in its own ROS domain (default 42, or the next free one; the
 first line says which), held for the run (:func:`catheter_bringup.graph.hold_graph_domain`),
@@ -64,13 +66,13 @@ RACK_IDS = (1, 2, 3, 4)        # driver_node's default ids; the stage's is the s
 FIGURE_FILE = 'session.png'
 OUTPUT_ROOT = 'demo_output'
 BACKENDS = ('mujoco', 'kinematic')  # sim_node's 'backend' parameter
+INPUTS = ('scripted', 'gamepad', 'keyboard')   # --input ('replay': scripted's old name, for one release)
 # s between two recorded backbones or contact_states: the figure draws a snapshot every
 # 2 s and the tip path from them; keeping each 100 Hz message would only cost memory.
 SAMPLE_PERIOD = 0.1
 PHYSICS_STATUS = 'physics'   # sim_node's diagnostic status of the physics ends in it
-# how the scripted session stands: the scripted operator's, or (physics) the cannulate client's
-OPERATOR_SESSION_STATUSES = ('scripted_operator: session', 'cannulation_session: session')
-GOAL_RESULT = 'result '      # the cannulate client's value per target: 'result <target>'
+OPERATOR_SESSION_STATUS = 'scripted_operator: session'   # how the scripted session stands
+GOAL_RESULT = 'result '      # its value per cannulate goal: 'result <target>'
 REAL_TIME_FACTOR = 'real_time_factor'
 
 
@@ -130,7 +132,7 @@ class Observer(PrivateNode):
 
     def _on_diagnostics(self, message):
         for status in message.status:
-            if status.name in OPERATOR_SESSION_STATUSES:
+            if status.name == OPERATOR_SESSION_STATUS:
                 self.session_seen = True
                 values = {entry.key: entry.value for entry in status.values}
                 self.operator_done = values.get('done') == 'true'
@@ -162,11 +164,11 @@ def graph_processes(args, scene, output):
                                                      'scene': args.scene}, ros_args=stage_file_args))
     processes.append(Process('kinematics_node', params=scene_stage_parameters, ros_args=stage_file_args))
     processes.append(Process('task_node', params={'scene': args.scene}))
-    if args.input == 'replay' and uses_navigator(args, scene):
-        # the clinician asks the navigator for each branch; unsupervised: nobody holds a deadman here
-        processes.append(Process('navigator_node', params={'scene': args.scene, 'require_supervision': False}))
-        processes.append(Process('cannulation_session', params={'scene': args.scene}))
-    elif args.input == 'replay':
+    if args.input == 'scripted':
+        if uses_navigator(args, scene):
+            # the clinician asks the navigator for each branch; unsupervised: nobody holds a deadman here
+            processes.append(Process('navigator_node',
+                                     params={'scene': args.scene, 'require_supervision': False}))
         processes.append(Process('scripted_operator', params={'scene': args.scene}))
     elif args.input == 'gamepad':
         processes.append(Process('joystick_node',
@@ -180,10 +182,10 @@ def graph_processes(args, scene, output):
 
 
 def uses_navigator(args, scene):
-    """The scripted session goes through the cannulate action: branches, and a tip pose to close on
-    (the physics backend; the emulated handle and the kinematic backend have no tip_pose)."""
-    return (args.hardware == 'sim' and args.backend == 'mujoco' and not scene.rings
-            and any(b.target for b in scene.branches))
+    """The scripted clinician enters branches through the cannulate action: the scene has target branches,
+    and a tip pose to close on (the physics backend; the emulated handle and the kinematic backend have no
+    tip_pose: it steers the kinematic plan there)."""
+    return args.hardware == 'sim' and args.backend == 'mujoco' and any(b.target for b in scene.branches)
 
 
 def emulated_handle(output, ids, scene_stage_parameters, stage_file_args):
@@ -239,8 +241,9 @@ def summary_table(progress, scene, goal_results=None):
 def parse_args(argv):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--scene', default='aorta', help='aorta (default), rings, or a scene YAML file')
-    parser.add_argument('--input', choices=['replay', 'gamepad', 'keyboard'], default='replay',
-                        help='replay: the bundled scripted operator (default); gamepad or keyboard: you')
+    parser.add_argument('--input', choices=[*INPUTS, 'replay'], default='scripted',
+                        metavar='{' + ','.join(INPUTS) + '}',
+                        help='scripted: the bundled scripted clinician (default); gamepad or keyboard: you')
     parser.add_argument('--device', default='/dev/input/js0', help='joystick device for --input gamepad')
     parser.add_argument('--hardware', choices=['sim', 'emulator'], default='sim',
                         help='sim: sim_node stands in for the handle (default); emulator: driver_node '
@@ -250,11 +253,15 @@ def parse_args(argv):
                              "(default); kinematic, the racks alone (the model's shape, no walls). "
                              'Ignored with --hardware emulator')
     parser.add_argument('--timeout', type=float, default=None,
-                        help='give up after this many seconds (default 150 for replay, none interactive)')
+                        help='give up after this many seconds (default 150 scripted, none interactive)')
     add_graph_arguments(parser, OUTPUT_ROOT)
     args = parser.parse_args(argv)
+    if args.input == 'replay':   # the old name, for one release: "replay" means bag replay everywhere else
+        print("catheter_demo: --input replay is deprecated and will be removed: use --input scripted",
+              file=sys.stderr)
+        args.input = 'scripted'
     if args.timeout is None:
-        args.timeout = 150.0 if args.input == 'replay' else math.inf
+        args.timeout = 150.0 if args.input == 'scripted' else math.inf
     return args
 
 

@@ -1,10 +1,12 @@
-"""The scripted operator reaches every target of both scenes on the pure model."""
+"""The scripted operator reaches every target of both scenes on the pure model; on the tip, its branches are
+cannulate goals."""
 
 import numpy as np
 import pytest
 
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
+from catheter_navigation.cannulation import Outcome
 from catheter_navigation.vessel_map import load_scene
 from catheter_bringup.scoring.tasks import TaskTracker
 from catheter_bringup.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,

@@ -4,9 +4,11 @@ The offline loop of the physics backend, without ROS: every 10 ms the
 operator's rates are integrated into the configuration (bend clipped to the
 limits) and the insertion (clipped to the scene's), the physics steps, and
 the evaluator (TaskTracker, with the lumen rule) is fed the physical tip and
-backbone. The operator closes its loop on the physical tip pose; the
-contacts, which it does not get, are only watched here (every leg of the
-aorta session must stay gentle). The aorta is entered up its left iliac:
+backbone. The operator closes its loop on the physical tip pose; its
+branches are cannulate goals, which a Cannulator runs here as navigator_node
+does in the graph (with the wall force and the node's default limits; its
+rates instead of the operator's while a goal runs). The contacts are
+watched here (every leg of the aorta session must stay gentle). The aorta is entered up its left iliac:
 the catheter rests on the inner corner of that bend whatever the operator
 does, so contacts on the access vessel's wall are bounded on their own.
 """
@@ -17,6 +19,7 @@ import numpy as np
 import pytest
 
 from catheter_kinematics.robot import default
+from catheter_navigation.cannulation import CannulationSettings, Cannulator
 from catheter_navigation.lumen import branch_coordinates, heading_error
 from catheter_navigation.vessel_map import load_scene
 from catheter_sim.physics.properties import load_properties
@@ -37,14 +40,20 @@ GENTLE_FORCE = 0.5
 # around the iliac's bend into the aorta, backed out to 40 mm down the iliac). Measured 1.15 N;
 # backing out with the lean held wedged the shaft there at 15-20 N.
 ACCESS_BEND_FORCE = 1.5
+GOAL_TIMEOUT, MAX_WALL_FORCE = 120.0, 1.0   # s, N: navigator_node's defaults
 
 
 def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings()):
-    """Run the scripted operator on ``physical`` until done; (tracker, operator, record)."""
+    """Run the scripted operator on ``physical`` until done, its cannulate goals run by a Cannulator in
+    navigator_node's place; (tracker, operator, record)."""
     model = physical.kinematics
     lines = []
     operator = ScriptedOperator(plan_session(model, scene), settings, back_out_between=not scene.rings,
                                 model=model, scene=scene, log=lines.append)
+    navigator = Cannulator(model, scene, CannulationSettings(max_bend_rate=settings.max_bend_rate,
+                                                             max_insertion_rate=settings.max_insertion_rate),
+                           log=lines.append)
+    cannulating = False
     tracker = TaskTracker(scene)
     q, insertion = np.zeros(model.n_dof), 0.0
     sample = physical.step(model.racks_from_configuration(q), insertion, DT)
@@ -63,7 +72,16 @@ def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings(
         tracker.record_contact(force, penetration)
         for name in tracker.update(time, pose[:3, 3], pose[:3, 2], backbone, penetration):
             record['at_reach'][name] = (pose.copy(), insertion)
-        bend, insertion_rate = operator.step(time, q, insertion, set(tracker.reached), tip_pose=pose)
+        if operator.goal is not None and not cannulating:
+            navigator.begin(time, operator.goal, timeout=GOAL_TIMEOUT, max_wall_force=MAX_WALL_FORCE)
+            cannulating = True
+        if cannulating:
+            bend, insertion_rate = navigator.step(time, q, insertion, pose, force)
+            if navigator.outcome is not None:
+                cannulating = False
+                operator.goal_ended(time, navigator.outcome, navigator.message)
+        else:
+            bend, insertion_rate = operator.step(time, q, insertion, set(tracker.reached), tip_pose=pose)
         record['rates_ok'] &= bool(np.all(np.abs(bend) <= settings.max_bend_rate + 1e-12)
                                    and abs(insertion_rate) <= settings.max_insertion_rate + 1e-12)
         q = model.within_bend_limits(q + bend * DT)
@@ -102,7 +120,7 @@ def rings_session():
 @pytest.mark.parametrize('target', ['left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric'])
 def test_every_aorta_branch_is_entered_on_the_physics(aorta_session, target):
     scene, tracker, operator, record = aorta_session
-    assert target in tracker.reached, (record['log'], operator.guided.gave_up)
+    assert target in tracker.reached, (record['log'], operator.gave_up)
     depth, error = branch_numbers(scene, target, record['at_reach'][target][0])
     assert depth > 0.0 and error <= math.degrees(scene.heading_tolerance)
 
@@ -130,13 +148,13 @@ def test_the_aorta_session_ends_in_bounded_time_within_the_limits(aorta_session)
     assert operator.phase is Phase.DONE and tracker.done
     assert record['time'] < SESSION_LIMIT
     assert record['rates_ok']
-    assert not operator.guided.gave_up
+    assert not operator.gave_up
 
 
 @pytest.mark.parametrize('target', ['ring_1', 'ring_2', 'ring_3'])
 def test_every_ring_is_threaded_on_the_physics(rings_session, target):
     scene, tracker, operator, record = rings_session
-    assert target in tracker.reached, (record['log'], operator.guided.gave_up)
+    assert target in tracker.reached, (record['log'], operator.gave_up)
 
 
 def test_the_ring_course_is_threaded_in_order_in_bounded_time(rings_session):

@@ -1,5 +1,5 @@
-"""The session's end: the ``session`` diagnostic of scripted_operator and cannulation_session, and the
-demo ending on it (every target reached, or the rest given up) instead of holding until its timeout."""
+"""The session's end: scripted_operator's ``session`` diagnostic (with each cannulate goal's result), and
+the demo ending on it (every target reached, or the rest given up) instead of holding until its timeout."""
 
 from types import SimpleNamespace
 
@@ -7,13 +7,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from catheter_msgs.action import Cannulate
 from catheter_navigation.vessel_map import load_scene
-from catheter_bringup.demo import OPERATOR_SESSION_STATUSES, Observer, Session, summarise
-from catheter_bringup.scripted.cannulation_session import CannulationSession
+from catheter_bringup.demo import OPERATOR_SESSION_STATUS, Observer, Session, summarise
 from catheter_bringup.scripted.scripted_operator_node import ScriptedOperatorNode
 
-
-class FakeGuided:
-    gave_up = {'left_renal': 'the tip did not drop into the ostium in 60 mm of advance'}
+GAVE_UP = {'left_renal': 'the tip did not drop into the ostium in 60 mm of advance'}
 
 
 def operator_status(context, finished, guided):
@@ -23,7 +20,7 @@ def operator_status(context, finished, guided):
         node.diagnostics.publish = published.extend
         node.finished, node.guided = finished, guided
         if guided:
-            node.operator.guided = FakeGuided()
+            node.operator.gave_up = dict(GAVE_UP)
         node.publish_diagnostics()
     finally:
         node.destroy_node()
@@ -33,7 +30,7 @@ def operator_status(context, finished, guided):
 
 def test_the_operator_says_while_it_steers_and_when_it_is_done(context):
     status, values = operator_status(context, finished=False, guided=True)
-    assert status.name in OPERATOR_SESSION_STATUSES and values['done'] == 'false'
+    assert status.name == OPERATOR_SESSION_STATUS and values['done'] == 'false'
     status, values = operator_status(context, finished=True, guided=False)
     assert status.level == DiagnosticStatus.OK and values == {'done': 'true', 'given_up': ''}
 
@@ -47,7 +44,7 @@ def test_a_target_given_up_is_a_warn_naming_it_and_why(context):
 def test_the_demo_ends_on_the_operator_giving_up_and_exits_non_zero(tmp_path, capsys):
     observer = SimpleNamespace(operator_done=False, given_up='')
     message = DiagnosticArray(status=[DiagnosticStatus(
-        name=OPERATOR_SESSION_STATUSES[0], level=DiagnosticStatus.WARN, message='done; given up: left_renal: why',
+        name=OPERATOR_SESSION_STATUS, level=DiagnosticStatus.WARN, message='done; given up: left_renal: why',
         values=[KeyValue(key='done', value='true'), KeyValue(key='given_up', value='left_renal')])])
     Observer._on_diagnostics(observer, message)
     assert observer.operator_done and 'left_renal' in observer.given_up
@@ -56,21 +53,21 @@ def test_the_demo_ends_on_the_operator_giving_up_and_exits_non_zero(tmp_path, ca
     assert 'given up: left_renal' in capsys.readouterr().out
 
 
-def test_the_cannulation_session_reports_each_goals_result_and_the_demo_tables_it(context, tmp_path, capsys):
-    node = CannulationSession(context=context)
+def test_the_operator_reports_each_goals_result_and_the_demo_tables_it(context, tmp_path, capsys):
+    node = ScriptedOperatorNode(context=context)
     published = []
     try:
         node.diagnostics.publish = published.extend
         node.results = {'left_renal': Cannulate.Result(error_code=Cannulate.Result.NONE, time=12.3,
                                                        path_length=0.074, max_wall_force=0.14, attempts=1),
                         'right_renal': Cannulate.Result(error_code=Cannulate.Result.GAVE_UP, attempts=3)}
-        node.gave_up = {'right_renal': 'GAVE_UP: the tip did not drop into the ostium'}
+        node.operator.gave_up = {'right_renal': 'GAVE_UP: the tip did not drop into the ostium'}
         node.finished = True
         node.publish_diagnostics()
     finally:
         node.destroy_node()
     (status,) = published
-    assert status.name in OPERATOR_SESSION_STATUSES and status.level == DiagnosticStatus.WARN
+    assert status.name == OPERATOR_SESSION_STATUS and status.level == DiagnosticStatus.WARN
     observer = SimpleNamespace()
     Observer._on_diagnostics(observer, DiagnosticArray(status=[status]))
     assert observer.operator_done and observer.session_seen

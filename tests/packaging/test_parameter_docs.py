@@ -314,7 +314,7 @@ def test_every_declared_parameter_is_documented_once():
 def test_the_declarations_are_found():
     nodes = declared_parameters()
     assert {'kinematics_node', 'driver_node', 'sim_node', 'joystick_node', 'keyboard_node',
-            'navigator_node', 'task_node', 'scripted_operator', 'cannulation_session'} <= set(nodes)
+            'navigator_node', 'task_node', 'scripted_operator'} <= set(nodes)
     assert {'segment_lengths', 'rate', 'insertion_joint', 'tip_feedback'} <= set(nodes['kinematics_node'])
     # sim_node's robot description is declared in a method, from a filtered dict
     assert 'segment_lengths' in nodes['sim_node'] and 'rack_travel' in nodes['sim_node']

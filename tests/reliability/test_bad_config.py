@@ -27,7 +27,7 @@ from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
 from catheter_navigation import navigator_node
 from catheter_sim.handle import sim_node
 from catheter_bringup.scoring import task_node
-from catheter_bringup.scripted import cannulation_session, scripted_operator_node
+from catheter_bringup.scripted import scripted_operator_node
 from catheter_teleop import joystick_node, keyboard_node
 from tests.driver.driver_helpers import FakeBus
 
@@ -73,7 +73,6 @@ NODES = {
     'scripted_operator': (_plain(scripted_operator_node.ScriptedOperatorNode),
                           {**ROBOT_PARAMETERS, **scripted_operator_node.PARAMETERS}),
     'navigator_node': (_plain(navigator_node.NavigatorNode), {**ROBOT_PARAMETERS, **navigator_node.PARAMETERS}),
-    'cannulation_session': (_plain(cannulation_session.CannulationSession), cannulation_session.PARAMETERS),
     'joystick_node': (_plain(joystick_node.JoystickNode, {'input': 'joy'}), joystick_node.PARAMETERS),
     'keyboard_node': (_keyboard, keyboard_node.PARAMETERS),
     # any free port: a console that is not refused must not need 8080
@@ -117,7 +116,7 @@ CHOSEN = [
     ('task_node', 'scene', 'heart'), ('task_node', 'scene', '/nonexistent/scene.yaml'),
     ('navigator_node', 'scene', 'heart'), ('navigator_node', 'scene', '/nonexistent/map.yaml'),
     ('navigator_node', 'map', 'heart'),
-    ('cannulation_session', 'scene', 'heart'),
+    ('scripted_operator', 'scene', 'heart'),
     ('joystick_node', 'mapping', 'no_such_pad'), ('joystick_node', 'input', 'serial'),
     ('joystick_node', 'speed_steps', [1.0, 0.5]), ('joystick_node', 'speed_steps', [0.5, 2.0]),
     ('joystick_node', 'initial_speed_step', 5), ('joystick_node', 'initial_mode', 'fast'),

@@ -174,7 +174,6 @@ def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_docs_say_so(g
         'task_node': ([], {}, 'task_node'),
         'scripted_operator': ([], {}, 'scripted_operator'),
         'navigator_node': ([], {}, 'navigator'),
-        'cannulation_session': ([], {}, 'cannulation_session'),
         'bag_record': (['-o', str(tmp_path / 'bag')], {}, 'bag_record'),
         'catheter_console': (['--port', '0'], {}, 'catheter_console'),   # any free port: on loopback
         'bag_play': ([str(golden), '--start-paused'], {}, 'bag_play'),

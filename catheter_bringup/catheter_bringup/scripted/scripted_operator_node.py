@@ -1,20 +1,25 @@
-"""scripted_operator: the demo's operator, steering into every target of a scene.
+"""scripted_operator: the demo's scripted clinician, steering into every target of a scene.
 
 Plans one pose per target at start (see ``catheter_bringup.scripted.scripted_operator``), then at
 ``rate`` turns the measured configuration (``catheter_state``) and the
 evaluator's ``task_progress`` into ``bend_velocity`` commands (bend mode,
 with the stage's insertion rate), as a surgeon with one stick per segment
 would. When every target is reached or given up it sends one zero command
-and idles. Its ``scripted_operator: session`` diagnostic (once a second)
-says how the session stands: OK while it steers, OK ``done: every target
-reached``, or WARN ``done; given up: ...`` naming each target given up and
-why (the demo ends on it).
+and idles. Its ``scripted_operator: session`` diagnostic (once a second,
+and at once when it ends) says how the session stands: OK while it steers,
+OK ``done: every target reached``, or WARN ``done; given up: ...`` naming
+each target given up and why (the demo ends on it); its values hold each
+cannulate goal's result (``result <target>``: error code, time, path
+length, largest wall force, attempts), which the demo's table shows.
 
 With the physics backend (sim_node publishing ``tip_pose``), the walls decide
 where the tip goes: the operator then closes its loop on the measured tip
-pose (``catheter_bringup.scripted.guided_entry``: rings threaded on the tip,
-branches entered with the navigator's logic; the demo's aorta on the
-physics goes through navigator_node's action instead, cannulation_session). It decides once, at start:
+pose: it threads rings on the tip itself, and asks navigator_node for each
+branch, one ``cannulate`` goal at a time through
+:class:`~catheter_navigation.cannulate_client.CannulateClient` (``goal_timeout``;
+it commands nothing while a goal runs, and waits for the action server),
+then waits (at most ``count_wait`` s) for task_node to count the branch. It
+decides once, at start:
 after the first ``catheter_state`` it waits up to ``tip_pose_wait`` s for a
 tip pose; without one it steers the kinematic plan. A tip pose that is not
 finite (or not a unit quaternion) is refused with a rate-limited warning and
@@ -38,6 +43,8 @@ from catheter_common.qos import COMMAND_QOS, STATE_QOS
 from catheter_kinematics.model import pose_from_quaternion
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import BendVelocity, CatheterState, TaskProgress
+from catheter_navigation.cannulate_client import CannulateClient
+from catheter_navigation.cannulation import Outcome
 from catheter_navigation.vessel_map import load_scene
 from catheter_bringup.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
@@ -52,9 +59,19 @@ PARAMETERS = {
     'tip_pose_wait': Param(2.0, 'Time after the first catheter_state to wait for a tip_pose (physics '
                                 'backend: steer on the tip) before steering the kinematic plan, s.',
                            min=0.0, max=30.0),
+    'goal_timeout': Param(0.0, 'Timeout of each cannulate goal, s (0: the navigator\'s default).',
+                          min=0.0, max=3600.0),
+    'count_wait': Param(3.0, 'Time after a cannulate goal succeeded to wait for task_node to count it, s.',
+                        min=0.0, max=60.0),
 }
 SESSION_STATUS = 'session'  # the diagnostic status, 'scripted_operator: session'
 DIAGNOSTICS_PERIOD = 1.0    # s
+
+
+def result_text(result):
+    """One goal's result in a table cell's words: code, time, path, largest wall force, attempts."""
+    return (f'{Outcome(result.error_code).name} {result.time:.1f} s {result.path_length * 1e3:.0f} mm '
+            f'{result.max_wall_force:.2f} N {result.attempts} attempt' + ('s' if result.attempts != 1 else ''))
 
 
 class ScriptedOperatorNode(Node):
@@ -69,7 +86,7 @@ class ScriptedOperatorNode(Node):
         except ValueError as exc:
             raise ConfigurationError(f"parameter 'scene' ({p.scene}): {exc}") from None
         settings = OperatorSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate,
-                                    dwell_time=p.dwell_time)
+                                    dwell_time=p.dwell_time, count_wait=p.count_wait)
         self.operator = ScriptedOperator(waypoints, settings, back_out_between=not scene.rings,
                                          model=model, scene=scene, log=self.get_logger().warning)
         self.state = None
@@ -80,6 +97,9 @@ class ScriptedOperatorNode(Node):
         self.finished = False
         self.press = Press()      # arms kinematics_node (kinematics_node's default command timeout)
         self.press.start()
+        self.results = {}          # target -> its cannulate goal's Cannulate.Result
+        self.navigator = CannulateClient(self)
+        self.waiting_for_navigator = False
         self.moving = False       # the last command published was not zero
         self.commands = self.create_publisher(BendVelocity, 'bend_velocity', COMMAND_QOS)
         self.create_subscription(CatheterState, 'catheter_state', self.on_state, STATE_QOS)
@@ -121,36 +141,71 @@ class ScriptedOperatorNode(Node):
                 self.get_logger().info('no tip_pose: steering the kinematic plan')
             else:
                 return
+        if self.operator.goal is not None:   # navigator_node steers into the branch: no command of ours
+            self._cannulate()
+            return
         if self._send_zero(state, now):
             return
         q = np.array([[s.u, s.v] for s in state.measured]).ravel()
-        guided = self.operator.guided if self.guided else None
-        before = guided.phase if guided else self.operator.phase
+        before = self.operator.phase
         bend, insertion_rate = self.operator.step(now.nanoseconds * 1e-9, q, state.insertion_measured,
                                                   self.reached, tip_pose=self.tip_pose if self.guided else None)
-        if guided and guided.phase is not before:
-            target = guided.current.target if guided.current else '-'
-            self.get_logger().info(f'{guided.phase.value} ({target})')
-        elif not guided and self.operator.phase is not before:
+        if self.operator.phase is not before:
             target = self.operator.current.target if self.operator.current else '-'
             self.get_logger().info(f'{self.operator.phase.value} ({target})')
+        if self.operator.goal is not None:
+            return   # a goal is due: from this tick on navigator_node commands the catheter
         message = BendVelocity(u_rate=bend[0::2].tolist(), v_rate=bend[1::2].tolist(),
                                insertion_rate=insertion_rate)
         message.header.stamp = now.to_msg()
         self.commands.publish(message)  # the last one, when done, is all zeros
         self.moving = bool(np.any(bend) or insertion_rate)
         if self.operator.phase is Phase.DONE:
-            self.finished = True
-            if self.gave_up:
-                self.get_logger().warning(f'done; given up: {self.gave_up}')
-            else:
-                self.get_logger().info('every target reached')
-            self.publish_diagnostics()
+            self._finish()
+
+    def _finish(self):
+        self.finished = True
+        if self.gave_up:
+            self.get_logger().warning(f'done; given up: {self.gave_up}')
+        else:
+            self.get_logger().info('every target reached')
+        self.publish_diagnostics()
+
+    # -- branches: navigator_node's cannulate goals ----------------------
+
+    def _cannulate(self):
+        """Send the goal the operator asks for, once the action server is there."""
+        if self.navigator.busy:
+            return
+        if not self.navigator.server_ready:
+            if not self.waiting_for_navigator:
+                self.get_logger().info(f'waiting for the {self.navigator.action} action server (navigator_node)')
+            self.waiting_for_navigator = True
+            return
+        self.waiting_for_navigator = False
+        target = self.operator.goal
+        self.get_logger().info(f'cannulate {target}')
+        self.navigator.send(target, timeout=self.params.goal_timeout, on_feedback=self.on_goal_feedback,
+                            on_result=self.on_goal_result)
+
+    def on_goal_feedback(self, feedback):
+        self.get_logger().debug(f'{feedback.phase} (attempt {feedback.attempt}), '
+                                f'{feedback.distance_to_ostium * 1e3:.0f} mm from the ostium')
+
+    def on_goal_result(self, ended):
+        self.results[ended.target] = ended.result
+        if ended.succeeded:
+            self.get_logger().info(f'{ended.target}: in ({result_text(ended.result)})')
+        else:
+            self.get_logger().warning(f'{ended.target}: {ended.outcome.name}: {ended.message}')
+        self.operator.goal_ended(self.get_clock().now().nanoseconds * 1e-9, ended.outcome, ended.message)
+        if self.operator.phase is Phase.DONE:   # the last target given up
+            self._finish()
 
     @property
     def gave_up(self):
-        """target -> why it was given up (only the guided operator gives up)."""
-        return dict(self.operator.guided.gave_up) if self.guided else {}
+        """target -> why it was given up (only on the tip: the kinematic plan gives nothing up)."""
+        return dict(self.operator.gave_up)
 
     def publish_diagnostics(self):
         gave_up = self.gave_up
@@ -162,6 +217,7 @@ class ScriptedOperatorNode(Node):
         else:
             level, text = DiagnosticStatus.OK, 'done: every target reached'
         values = [('done', str(self.finished).lower()), ('given_up', ' '.join(gave_up))]
+        values += [(f'result {target}', result_text(result)) for target, result in self.results.items()]
         self.diagnostics.publish([self.diagnostics.status(SESSION_STATUS, level, text, values)])
 
     def on_exit(self):

@@ -13,7 +13,9 @@ It subscribes (state topics with STATE_QOS, so a late console has the
 current state at once) ``catheter_state``, ``backbone``, ``tip_pose``,
 ``contact_state``, ``task_progress``, ``diagnostics`` (DIAGNOSTICS_QOS)
 and the ``cannulate`` action's feedback and status topics; it calls the
-services and the action asynchronously, never blocking its executor. The
+services and the action (through
+:class:`~catheter_navigation.cannulate_client.CannulateClient`)
+asynchronously, never blocking its executor. The
 logic is in modules without rclpy: :mod:`catheter_console.state` (messages
 to the snapshot), :mod:`catheter_console.views` (the scene, projections,
 colours), :mod:`catheter_console.controls` (what a click may ask) and

@@ -184,7 +184,7 @@ class ScriptedOperatorNode(Node):
             return
         self.waiting_for_navigator = False
         target = self.operator.goal
-        self.get_logger().info(f'cannulate {target}')
+        self.get_logger().info(f'{target}: a cannulate goal to navigator_node')
         self.navigator.send(target, timeout=self.params.goal_timeout, on_feedback=self.on_goal_feedback,
                             on_result=self.on_goal_result)
 

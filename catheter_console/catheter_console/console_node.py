@@ -42,7 +42,7 @@ from std_srvs.srv import SetBool, Trigger
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
-from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
+from catheter_common.qos import ACTION_FEEDBACK_QOS, ACTION_STATUS_QOS, DIAGNOSTICS_QOS, STATE_QOS
 from catheter_console import controls
 from catheter_console.access import AccessError, check_configuration
 from catheter_console.server import ConsoleServer

@@ -8,7 +8,7 @@ once a zero reached the test, a command timeout after the press.
 """
 
 from catheter_common.qos import STATE_QOS
-from catheter_msgs.msg import CatheterState
+from catheter_msgs.msg import CatheterState, SegmentState
 
 
 class KinematicsStandIn:
@@ -22,7 +22,8 @@ class KinematicsStandIn:
 
     def _publish(self):
         self._following = self._following or any(c.messages for c in self._collectors)
-        message = CatheterState()
+        # two measured segments, as kinematics_node's: a node of the test's graph (navigator_node) steps on them
+        message = CatheterState(measured=[SegmentState(), SegmentState()])
         message.header.stamp = self._probe.node.get_clock().now().to_msg()
         message.mode = CatheterState.MODE_BEND if self._following else CatheterState.MODE_HOLD
         self._publisher.publish(message)

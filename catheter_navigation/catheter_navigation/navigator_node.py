@@ -19,8 +19,9 @@ ends OPERATOR_TOOK_OVER. Without supervision (the demo) the commands go to
 
 Bad input never moves the catheter: a tip pose that is not finite, not a
 unit quaternion or a jump faster than ``max_tip_speed`` is refused (a
-rate-limited WARN and diagnostic) and the last good one holds; a tip pose
-older than ``tip_pose_timeout`` pauses the goal; none within
+rate-limited WARN and diagnostic) and the last good one holds, and so is a
+catheter_state with another number of measured segments than the model's or
+a measurement that is not finite; a tip pose older than ``tip_pose_timeout`` pauses the goal; none within
 ``tip_pose_wait`` of the goal ends it NO_TIP_POSE.
 """
 
@@ -114,6 +115,7 @@ class NavigatorNode(Node):
         self.moving = False
         self.diagnostics = Diagnostics(self)
         self.tip_input = BadInputReporter(self, 'tip_pose', self.diagnostics)
+        self.state_input = BadInputReporter(self, 'catheter_state', self.diagnostics)
         topic = 'navigation/bend_velocity' if p.require_supervision else 'bend_velocity'
         self.commands = self.create_publisher(BendVelocity, topic, COMMAND_QOS)
         self.create_subscription(CatheterState, 'catheter_state', self.on_state, STATE_QOS)
@@ -137,6 +139,15 @@ class NavigatorNode(Node):
         return self.get_clock().now().nanoseconds
 
     def on_state(self, message):
+        # a state the loop cannot steer on is refused and the last good one holds; kinematics_node's
+        # waiting state (no measurements yet) is no bad input: the loop holds on it
+        if message.mode != CatheterState.MODE_WAITING or message.measured:
+            if len(message.measured) != self.n_segments:
+                return self.state_input.refuse(f'{len(message.measured)} measured segments for '
+                                               f'{self.n_segments}')
+            values = [x for s in message.measured for x in (s.u, s.v)] + [message.insertion_measured]
+            if not all(math.isfinite(x) for x in values):
+                return self.state_input.refuse(f'measured u, v, insertion {values} not finite')
         self.state = message
 
     def on_tip_pose(self, message):
@@ -311,7 +322,7 @@ class NavigatorNode(Node):
                 f'{target}: {self.cannulator.phase.value}' + (' (paused: no handover)' if paused else ''),
                 [('target', target), ('phase', self.cannulator.phase.value),
                  ('attempt', self.cannulator.attempt + 1)])
-        self.diagnostics.publish([status, self.tip_input.diagnostic_status()])
+        self.diagnostics.publish([status, self.tip_input.diagnostic_status(), self.state_input.diagnostic_status()])
 
     def on_exit(self):
         """A navigator that stops lets go: one zero (run() waits for its acknowledgement)."""

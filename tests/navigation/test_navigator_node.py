@@ -70,10 +70,11 @@ class FakeFeedback:
         self.tip = list(tip)
         self.publish_tip = True
         self.mode = CatheterState.MODE_BEND
+        self.segments = 2
         probe.node.create_timer(0.02, self.publish)
 
     def publish(self):
-        state = CatheterState(mode=self.mode, measured=[SegmentState(), SegmentState()])
+        state = CatheterState(mode=self.mode, measured=[SegmentState()] * self.segments)
         state.header.stamp = self.probe.node.get_clock().now().to_msg()
         self.state_pub.publish(state)
         if self.publish_tip:
@@ -139,6 +140,25 @@ def test_a_bad_tip_pose_is_refused_with_a_diagnostic_and_the_last_good_one_holds
     feedback.tip = [0.3, 0.0, 0.12]   # 0.3 m away in one sample: no catheter moves so fast
     probe.spin_for(0.5)
     assert all(math.isfinite(f.tip.pose.position.x) and abs(f.tip.pose.position.x) < 0.01 for f in user.feedback)
+    assert user.cancel()
+    assert user.result(handle).result.error_code == Cannulate.Result.CANCELED
+
+
+def test_a_catheter_state_it_cannot_steer_on_is_refused_and_the_goal_goes_on(graph, probe):
+    navigator = _navigator(graph)
+    feedback = FakeFeedback(probe)
+    diagnostics = probe.collect('diagnostics', DiagnosticArray, DIAGNOSTICS_QOS)
+    user = ActionUser(probe)
+    handle = user.send('left_renal')
+    probe.wait_until(lambda: user.feedback, TIMEOUT, 'feedback')
+    feedback.segments = 1   # a handle of another robot on the same topic
+    diagnostics.wait_for(lambda m: any(s.name == 'navigator: input catheter_state'
+                                       and s.level == DiagnosticStatus.WARN for s in m.status),
+                         timeout=TIMEOUT, what='a WARN on catheter_state')
+    feedback.segments = 2
+    probe.spin_for(0.5)
+    assert navigator.alive(), navigator.output()
+    assert '1 measured segments for 2' in navigator.output()
     assert user.cancel()
     assert user.result(handle).result.error_code == Cannulate.Result.CANCELED
 

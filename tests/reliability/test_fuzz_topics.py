@@ -370,8 +370,10 @@ def test_fuzz_task_node_catheter_state(graph, probe, request):
         message.commanded = [segment(f) for f in commanded]
         before = watch.refused(name)
         states.publish(message)
-        bad = (len(measured) != 2 or not fs.finite([x for f in measured for x in f[:2]])
-               or not math.isfinite(insertion) or max(math.hypot(*f[:2]) for f in measured) > math.pi)
+        waiting = mode == CatheterState.MODE_WAITING and not measured   # knows nothing yet: skipped
+        bad = not waiting and (len(measured) != 2 or not fs.finite([x for f in measured for x in f[:2]])
+                               or not math.isfinite(insertion)
+                               or max(math.hypot(*f[:2]) for f in measured) > math.pi)
         if bad:
             watch.wait_refused(name, before + 1)
         probe.spin_for(0.1)

@@ -35,13 +35,30 @@ def test_operator_reaches_every_target_within_the_limits(scene_name):
     assert list(tracker.reached) == scene.targets  # in the scene's order
 
 
-def test_an_unreachable_target_is_named():
-    model = CatheterModel(default())
+def _with_a_far_branch():
+    """The aorta with a target branch no kinematic pose enters, first."""
     scene = load_scene('aorta')
     far = scene.branches[0].__class__(**{**scene.branches[0].__dict__, 'name': 'far_branch',
                                          'origin': np.array([0.5, 0.0, 0.1])})
+    return scene.__class__(**{**scene.__dict__, 'branches': (far,) + scene.branches})
+
+
+def test_an_unreachable_target_is_named():
     with pytest.raises(ValueError, match='far_branch'):
-        plan_session(model, scene.__class__(**{**scene.__dict__, 'branches': (far,)}))
+        plan_session(CatheterModel(default()), _with_a_far_branch())
+
+
+def test_a_branch_the_plan_cannot_reach_is_the_navigators_on_the_tip_and_given_up_by_the_plan():
+    model, scene = CatheterModel(default()), _with_a_far_branch()
+    waypoints = plan_session(model, scene, keep_unplanned_branches=True)
+    assert waypoints[0].target == 'far_branch' and waypoints[0].configuration is None
+    on_the_tip = ScriptedOperator(waypoints, model=model, scene=scene)
+    on_the_tip.step(0.0, np.zeros(model.n_dof), 0.0, set(), tip_pose=np.eye(4))
+    assert on_the_tip.goal == 'far_branch'   # navigator_node says whether it can
+    planned = ScriptedOperator(waypoints, model=model, scene=scene)
+    planned.step(0.0, np.zeros(model.n_dof), 0.0, set())
+    assert 'no pose within the bend and insertion limits' in planned.gave_up['far_branch']
+    assert planned.current.target == scene.targets[1] and planned.phase is not Phase.DONE
 
 
 # -- branches on the tip: navigator_node's cannulate goals ------------------------

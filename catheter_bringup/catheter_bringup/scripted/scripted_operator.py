@@ -49,10 +49,13 @@ class Phase(enum.Enum):
     DONE = 'done'
 
 
+UNPLANNED = 'no pose within the bend and insertion limits enters it'
+
+
 @dataclass(frozen=True)
 class Waypoint:
     target: str              # the scene target this waypoint reaches
-    configuration: np.ndarray  # bending vectors (u1, v1, ...), rad
+    configuration: np.ndarray  # bending vectors (u1, v1, ...), rad (None: no kinematic pose reaches it)
     insertion: float         # m
 
 
@@ -70,13 +73,16 @@ class OperatorSettings(SteeringSettings):
     count_wait: float = 3.0            # s after a goal entered a branch to wait for the evaluator to count it
 
 
-def plan_session(model, scene, ring_lead=0.01):
+def plan_session(model, scene, ring_lead=0.01, keep_unplanned_branches=False):
     """One waypoint per target, in the scene's order.
 
     A branch: the planned entry pose. A ring: the tip ``ring_lead`` m past
     the ring's plane, at its centre, heading along its normal (the operator
     approaches with the stage, so the tip crosses the plane inside).
-    Raises ValueError naming a target no pose reaches.
+    Raises ValueError naming a target no pose reaches, but for a branch with
+    ``keep_unplanned_branches``: its waypoint then has no configuration
+    (None), navigator_node may still enter it on the tip, and the plan
+    gives it up.
     """
     waypoints = []
     start = np.concatenate([np.zeros(model.n_dof), [np.mean(scene.insertion_limits)]])
@@ -91,9 +97,9 @@ def plan_session(model, scene, ring_lead=0.01):
         if not branch.target:
             continue
         plan = plan_branch_entry(model, scene, branch)
-        if plan is None:
-            raise ValueError(f'{branch.name}: no pose within the bend and insertion limits enters it')
-        waypoints.append(Waypoint(branch.name, *plan))
+        if plan is None and not keep_unplanned_branches:
+            raise ValueError(f'{branch.name}: {UNPLANNED}')
+        waypoints.append(Waypoint(branch.name, *(plan or (None, None))))
     return waypoints
 
 
@@ -222,6 +228,12 @@ class ScriptedOperator:
             return zero
         s = self.settings
         waypoint = self.current
+        if waypoint.configuration is None:   # a branch only the navigator on the tip could try
+            self.gave_up[waypoint.target] = f'the kinematic plan: {UNPLANNED}'
+            self.log(f'{waypoint.target}: given up: {self.gave_up[waypoint.target]}')
+            self.index += 1
+            self.phase = Phase.DONE if self.current is None else Phase.BACK_OUT
+            return zero
         if self.phase is Phase.APPROACH:
             bend, insertion_rate, arrived = rates_towards(s, q, insertion, waypoint.configuration,
                                                           waypoint.insertion)

@@ -82,7 +82,7 @@ class ScriptedOperatorNode(Node):
         p = self.params = declare_parameters(self, PARAMETERS)
         try:
             scene = load_scene(p.scene)
-            waypoints = plan_session(model, scene)
+            waypoints = plan_session(model, scene, keep_unplanned_branches=True)
         except ValueError as exc:
             raise ConfigurationError(f"parameter 'scene' ({p.scene}): {exc}") from None
         settings = OperatorSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate,

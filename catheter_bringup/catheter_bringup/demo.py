@@ -39,7 +39,6 @@ The figure is :mod:`catheter_bringup.figure`.
 
 import argparse
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -56,9 +55,8 @@ from catheter_harness.observer import PrivateNode
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_navigation.vessel_map import load_scene
 from catheter_bringup.figure import save_figure
-from catheter_bringup.graph import (BAG_DIR, CONSOLE, LOG_DIR, DomainHeld, Outcome, Process, StatusLine,
-                                    add_graph_arguments, hold_graph_domain, output_folder, recorder_process,
-                                    run_graph)
+from catheter_bringup.graph import (BAG_DIR, CONSOLE, LOG_DIR, Outcome, Process, StatusLine, add_graph_arguments,
+                                    recorder_process, run_graph, take_graph)
 
 DRIVER_SERVICE_TIMEOUT = 30.0  # s for the driver's services (calibrate, enable) to answer
 DEMO_WATCHDOG_TIMEOUT = 0.5    # s, the emulated servos' Bus Watchdog
@@ -355,13 +353,10 @@ def main(argv=None):
     except ValueError as exc:
         print(f'--scene: {exc}', file=sys.stderr)
         return 2
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    try:   # the domain stays held until main returns (its lock, an open file, closes then)
-        args.domain_id, domain_lock = hold_graph_domain(args.domain_id)
-    except DomainHeld as exc:
-        print(f'--domain-id: {exc}', file=sys.stderr)
+    taken = take_graph(args, OUTPUT_ROOT)
+    if taken is None:
         return 2
-    output = output_folder(args.output_dir, OUTPUT_ROOT)
+    domain_lock, output = taken   # the domain stays held until main returns (the lock closes then)
     handle = args.hardware if args.hardware == 'emulator' else f'{args.hardware} ({args.backend})'
     print(f'catheter demo: scene {scene.name}, input {args.input}, handle {handle}, '
           f'ROS domain {args.domain_id}; output in {output}')

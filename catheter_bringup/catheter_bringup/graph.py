@@ -13,6 +13,7 @@ machine never meet.
 
 import enum
 import math
+import os
 import re
 import signal
 import subprocess
@@ -121,6 +122,19 @@ def output_folder(output_dir, output_root):
     output = output_dir or Path(output_root) / datetime.now().strftime('%Y%m%d-%H%M%S')
     output.mkdir(parents=True, exist_ok=True)
     return output
+
+
+def take_graph(args, output_root):
+    """What a graph's ``main`` takes first: the discovery default (this machine only, unless the user
+    opted in), its ROS domain (``args.domain_id`` set to it) and its output folder. (domain lock, output
+    folder): keep the lock until the graph is done; None when the domain is held (said on stderr)."""
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    try:
+        args.domain_id, domain_lock = hold_graph_domain(args.domain_id)
+    except DomainHeld as exc:
+        print(f'--domain-id: {exc}', file=sys.stderr)
+        return None
+    return domain_lock, output_folder(args.output_dir, output_root)
 
 
 class Outcome(enum.Enum):

@@ -22,7 +22,6 @@ run and the stop) are :mod:`catheter_bringup.graph`'s.
 """
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
@@ -33,9 +32,8 @@ from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_harness.observer import PrivateNode
 from catheter_msgs.msg import CatheterState
-from catheter_bringup.graph import (BAG_DIR, LOG_DIR, DomainHeld, Outcome, Process, StatusLine,
-                                    add_graph_arguments, console_process, hold_graph_domain, output_folder,
-                                    recorder_process, run_graph, teleop_process)
+from catheter_bringup.graph import (BAG_DIR, LOG_DIR, Outcome, Process, StatusLine, add_graph_arguments,
+                                    console_process, recorder_process, run_graph, take_graph, teleop_process)
 
 OUTPUT_ROOT = 'handle_output'
 DRIVER_STATUS = 'driver_node: bus'   # the driver's diagnostic on the handle as a whole
@@ -125,13 +123,10 @@ def parse_args(argv):
 
 def main(argv=None):
     args = parse_args(argv)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    try:   # the domain stays held until main returns (its lock, an open file, closes then)
-        args.domain_id, domain_lock = hold_graph_domain(args.domain_id)
-    except DomainHeld as exc:
-        print(f'--domain-id: {exc}', file=sys.stderr)
+    taken = take_graph(args, OUTPUT_ROOT)
+    if taken is None:
         return 2
-    output = output_folder(args.output_dir, OUTPUT_ROOT)
+    domain_lock, output = taken   # the domain stays held until main returns (the lock closes then)
     print(f'catheter handle: port {args.port}, input {args.input}, ROS domain {args.domain_id}; '
           f'output in {output}')
     print(enable_instructions(args.domain_id), flush=True)

@@ -148,6 +148,11 @@ class ScriptedOperator:
         return self.waypoints[self.index] if self.index < len(self.waypoints) else None
 
     @property
+    def at_a_branch(self):
+        """The current target is a branch (on the tip, navigator_node's: the goal, and the dwell after it)."""
+        return self.current is not None and self.current.target not in self.rings
+
+    @property
     def goal(self):
         """The branch whose cannulate goal is due or running (navigator_node steers), or None."""
         return self.current.target if self.phase is Phase.CANNULATE else None

@@ -144,7 +144,10 @@ class ScriptedOperatorNode(Node):
         if self.operator.goal is not None:   # navigator_node steers into the branch: no command of ours
             self._cannulate()
             return
-        if self._send_zero(state, now):
+        # on the tip a branch is navigator_node's from its goal to the count: it ended the goal with a
+        # zero, and a command of ours would only move the catheter it holds in the branch
+        navigators = self.guided and self.operator.at_a_branch
+        if not navigators and self._send_zero(state, now):
             return
         q = np.array([[s.u, s.v] for s in state.measured]).ravel()
         before = self.operator.phase
@@ -153,8 +156,8 @@ class ScriptedOperatorNode(Node):
         if self.operator.phase is not before:
             target = self.operator.current.target if self.operator.current else '-'
             self.get_logger().info(f'{self.operator.phase.value} ({target})')
-        if self.operator.goal is not None:
-            return   # a goal is due: from this tick on navigator_node commands the catheter
+        if self.guided and self.operator.at_a_branch:
+            return   # a goal is due, or the branch its goal entered waits to be counted
         message = BendVelocity(u_rate=bend[0::2].tolist(), v_rate=bend[1::2].tolist(),
                                insertion_rate=insertion_rate)
         message.header.stamp = now.to_msg()

@@ -144,7 +144,7 @@ class Outcome(enum.Enum):
 
 
 def _interrupt(signum, frame):
-    raise KeyboardInterrupt   # SIGTERM stops the graph as Ctrl-C does
+    raise KeyboardInterrupt   # SIGTERM stops the graph as Ctrl-C does, and so does SIGINT when it came ignored
 
 
 def run_graph(domain_id, processes, log_dir, watch, name):
@@ -155,6 +155,9 @@ def run_graph(domain_id, processes, log_dir, watch, name):
     graph = ProcessGroup(domain_id, log_dir)
     Path(log_dir).mkdir(parents=True, exist_ok=True)
     previous = signal.signal(signal.SIGTERM, _interrupt)
+    # started in the background of a non-interactive shell, SIGINT comes ignored: Ctrl-C and
+    # `kill -INT` must stop the graph however it was started
+    previous_interrupt = signal.signal(signal.SIGINT, _interrupt)
     try:
         start_processes(graph, processes)
         console = next((p for p in graph.processes if p.name == CONSOLE), None)
@@ -170,6 +173,7 @@ def run_graph(domain_id, processes, log_dir, watch, name):
     finally:
         graph.close()
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_interrupt)
 
 
 class StatusLine:

@@ -39,6 +39,10 @@ def _die_with_parent():
     """
     if _prctl is not None:
         _prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    # A launcher run in the background of a non-interactive shell (CI, a script's `&`) ignores
+    # SIGINT, and an ignored signal stays ignored across exec: a Python program started from it
+    # would never see the SIGINT it is stopped with (rclpy's nodes install their own handler)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def find_executable(name):

@@ -35,6 +35,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from catheter_common.arming import Press
+from catheter_common.catheter_state import measured_state_problem, measures_nothing_yet
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
@@ -141,13 +142,9 @@ class NavigatorNode(Node):
     def on_state(self, message):
         # a state the loop cannot steer on is refused and the last good one holds; kinematics_node's
         # waiting state (no measurements yet) is no bad input: the loop holds on it
-        if message.mode != CatheterState.MODE_WAITING or message.measured:
-            if len(message.measured) != self.n_segments:
-                return self.state_input.refuse(f'{len(message.measured)} measured segments for '
-                                               f'{self.n_segments}')
-            values = [x for s in message.measured for x in (s.u, s.v)] + [message.insertion_measured]
-            if not all(math.isfinite(x) for x in values):
-                return self.state_input.refuse(f'measured u, v, insertion {values} not finite')
+        problem = None if measures_nothing_yet(message) else measured_state_problem(message, self.n_segments)
+        if problem:
+            return self.state_input.refuse(problem)
         self.state = message
 
     def on_tip_pose(self, message):

@@ -32,6 +32,7 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from visualization_msgs.msg import Marker, MarkerArray
 
+from catheter_common.catheter_state import measured_state_problem, measures_nothing_yet
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.names import FRAME_BASE
@@ -87,12 +88,6 @@ def contact_refusal(message):
     return None
 
 
-def measures_nothing_yet(message):
-    """A ``catheter_state`` that knows nothing yet: kinematics_node's MODE_WAITING, before the
-    handle's first joint_states, with no measured segments (not bad input)."""
-    return message.mode == CatheterState.MODE_WAITING and not message.measured
-
-
 class TaskNode(Node):
 
     def __init__(self, **kwargs):
@@ -128,12 +123,9 @@ class TaskNode(Node):
     def on_state(self, message):
         if measures_nothing_yet(message):
             return   # kinematics_node before the handle's first joint_states: nothing to score, nothing wrong
-        if len(message.measured) != self.model.n_segments:
-            return self.state_input.refuse(f'{len(message.measured)} measured segments for '
-                                           f'{self.model.n_segments}')
-        values = [x for s in message.measured for x in (s.u, s.v)] + [message.insertion_measured]
-        if not all(math.isfinite(x) for x in values):
-            return self.state_input.refuse(f'measured u, v, insertion {values} not finite')
+        problem = measured_state_problem(message, self.model.n_segments)
+        if problem:
+            return self.state_input.refuse(problem)
         bend = max(math.hypot(s.u, s.v) for s in message.measured)
         if bend > math.pi:   # no constant-curvature segment bends further; the model overflows
             return self.state_input.refuse(f'measured bend angle {bend:.4g} rad is beyond pi')

@@ -51,9 +51,9 @@ INSERTION_LIMITS = (-0.09, 0.13)   # m: the bundled map's stage travel
 ACCESS = 'left_iliac'
 HEADING_TOLERANCE_DEG = 20.0
 ILIACS = ({'name': 'left_iliac', 'parent': 'aorta', 'height': 0.0, 'azimuth_deg': 0.0,
-           'take_off_angle_deg': 139.5, 'radius': 0.005, 'length': 0.10, 'target': False},
+           'distal_angle_deg': 40.5, 'radius': 0.005, 'length': 0.10, 'target': False},
           {'name': 'right_iliac', 'parent': 'aorta', 'height': 0.0, 'azimuth_deg': 180.0,
-           'take_off_angle_deg': 139.5, 'radius': 0.005, 'length': 0.10, 'target': False})
+           'distal_angle_deg': 40.5, 'radius': 0.005, 'length': 0.10, 'target': False})
 
 # The target branches in the order the evaluation cannulates them, and their nominal azimuths (deg).
 TARGETS = ('left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric')
@@ -110,7 +110,11 @@ def parameters(seed, index):
 def scene_dict(params):
     """The vessel map (scene_aorta.yaml's format, as a dict) of ``parameters(...)``."""
     name = f'aorta_s{params["seed"]}_{params["index"]:03d}'
-    branches = [{'name': name_, 'parent': 'aorta', **{k: v for k, v in b.items()}, 'target': True}
+    # the drawn take-off angle is from cranial, the file's distal angle from caudal; the drawn azimuth
+    # has +90 deg anterior, the file's frame (LPS) -y
+    branches = [{'name': name_, 'parent': 'aorta', 'height': b['height'], 'azimuth_deg': -b['azimuth_deg'],
+                 'distal_angle_deg': round(180.0 - b['take_off_angle_deg'], 1), 'radius': b['radius'],
+                 'length': b['length'], 'target': True}
                 for name_, b in params['branches'].items()]
     return {'name': name,
             'description': f'Generated abdominal aorta (seed {params["seed"]}, index {params["index"]})',

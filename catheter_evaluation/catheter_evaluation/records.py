@@ -29,7 +29,7 @@ def goal_record(result, anatomy, method, path=(), log=()):
 
 # Why a goal did not succeed, from its message: (substring, short reason), the first that matches.
 _REASONS = (
-    ('more than the bends can turn', 'take-off angle beyond the bends'),
+    ('more than the bends can turn', 'turn beyond the bends'),
     ("stage's travel ends", 'ostium beyond the stage'),
     ('no way in starts within', 'no start within the stage'),
     ('no pose within the bend and insertion limits', 'no kinematic pose enters it'),

@@ -229,8 +229,8 @@ class Cannulator:
         limits = self.map.insertion_limits
         low, high = limits[0] - self.settings.insertion_tolerance, limits[1] + self.settings.insertion_tolerance
         turn = float(np.sum(self.model.max_bend))
-        if branch.take_off_angle > turn + self.settings.turn_margin:
-            return (), (f'its take-off angle {math.degrees(branch.take_off_angle):.0f} deg is more than the '
+        if branch.turn > turn + self.settings.turn_margin:
+            return (), (f'its turn from the access {math.degrees(branch.turn):.0f} deg is more than the '
                         f'bends can turn ({math.degrees(turn):.0f} deg with both at their limits, and the '
                         f'walls {math.degrees(self.settings.turn_margin):.0f} deg more)')
         # the straight tip at the stage's far end must get past the ostium
@@ -315,8 +315,8 @@ class Cannulator:
         """(proximal bend, distal bend) rad of this attempt: the sum about the take-off angle."""
         extra = self.attempts[self.attempt].extra_turn
         limits = self.model.max_bend
-        distal = min(float(limits[-1]), branch.take_off_angle)
-        proximal = float(np.clip(branch.take_off_angle + extra - distal, 0.0, limits[0]))
+        distal = min(float(limits[-1]), branch.turn)
+        proximal = float(np.clip(branch.turn + extra - distal, 0.0, limits[0]))
         return proximal, distal
 
     def _in_branch(self, branch, tip, margin=None):

@@ -1,8 +1,9 @@
-"""The lumens of a scene as straight tubes, and how far a point lies outside them; no rclpy.
+"""The lumens of a scene along their centrelines, and how far a point lies outside them; no rclpy.
 
 The scene's geometry as the walls are built around it (``physics.walls``)
 and as the task rule measures a physical catheter against it
-(``tasks``: no backbone point more than 1 mm into a wall).
+(``tasks``: no backbone point more than 1 mm into a wall). Every query is
+vectorised over points ((M, 3) m, catheter_base).
 """
 
 from dataclasses import dataclass
@@ -11,58 +12,107 @@ import math
 
 import numpy as np
 
+from catheter_navigation.centreline import Centreline
 
-@dataclass(frozen=True)
-class Tube:
-    """A vessel or a branch as one straight lumen: ``start + s * axis``, s in [0, length]."""
+# past a branch's far end its lumen goes on and spreads (the organ it feeds): no wall stands within
+# this half-angle of its end tangent
+FAR_END_CONE = math.radians(45.0)
+
+
+@dataclass(frozen=True, eq=False)
+class Lumen:
+    """A vessel's, a branch's or a graft's lumen."""
     name: str
-    start: np.ndarray
-    axis: np.ndarray
-    radius: float
-    length: float
-    open_beyond_ends: bool     # a vessel: its lumen continues beyond its open ends
-    parent: str = ''
+    centreline: Centreline
+    kind: str                 # 'vessel', 'branch' or 'graft'
+    parent: str = ''          # a branch's parent vessel
 
 
-def scene_tubes(scene):
-    """Every vessel and branch of ``scene`` as a Tube: vessels first."""
-    found = [Tube(v.name, np.asarray(v.start, float), v.axis, v.radius,
-                  float(np.linalg.norm(v.end - v.start)), True) for v in scene.vessels]
-    found += [Tube(b.name, np.asarray(b.origin, float), np.asarray(b.direction, float), b.radius,
-                   b.ostium + b.length, False, b.parent) for b in scene.branches]
-    return found
+def scene_lumens(scene):
+    """Every vessel, branch and graft of ``scene`` as a Lumen: vessels first, grafts last. Cached on the scene."""
+    cached = scene.__dict__.get('_lumens')
+    if cached is None:
+        cached = tuple([Lumen(v.name, v.centreline, 'vessel') for v in scene.vessels]
+                       + [Lumen(b.name, b.centreline, 'branch', b.parent) for b in scene.branches]
+                       + [Lumen(g.name, g.centreline, 'graft') for g in scene.grafts])
+        object.__setattr__(scene, '_lumens', cached)
+    return cached
+
+
+def graft_hosts(scene, graft):
+    """The lumens ``graft`` lies in: every vessel, and each branch it runs into past the ostium (an iliac)."""
+    branches = {b.name: b for b in scene.branches}
+    hosts = []
+    for lumen in scene_lumens(scene):
+        if lumen.kind == 'vessel':
+            hosts.append(lumen)
+        elif lumen.kind == 'branch':
+            branch = branches[lumen.name]
+            s, radial = branch.centreline.project(graft.centreline.points)
+            inside = (s > branch.ostium + branch.radius) & (radial < branch.centreline.radius_at(s))
+            if np.any(inside):
+                hosts.append(lumen)
+    return tuple(hosts)
+
+
+def _open_lumen_depths(scene, points, clearance):
+    """Depths against the vessels and branches alone (no graft)."""
+    depth = np.full(len(points), np.inf)
+    for lumen in scene_lumens(scene):
+        if lumen.kind == 'graft':
+            continue
+        line = lumen.centreline
+        s, radial = line.project(points)
+        within = (s >= 0.0) & (s <= line.length)
+        outside = line.depth_outside(points, clearance)
+        # no wall stands beyond an open end: the space past a vessel's end planes, and past a
+        # branch's far end its lumen going on and spreading (a cone; a branch's near end is inside its
+        # parent). The whole half-space past the far end would take in what lies that way, such as the
+        # upper aorta past an inferior mesenteric that leaves upwards.
+        if lumen.kind == 'vessel':
+            beyond = ~within
+        else:
+            past = s - line.length
+            beyond = (past > 0.0) & (radial <= line.radii[-1] + past * math.tan(FAR_END_CONE))
+        depth = np.minimum(depth, np.where(within, outside, np.where(beyond, 0.0, np.inf)))
+    return np.where(np.isinf(depth), 0.0, depth)
 
 
 def wall_depths(scene, points, clearance=0.0):
     """How far (m) each point ((N, 3) m, catheter_base) is outside every lumen.
 
     0 inside some vessel's or branch's lumen, beyond a vessel's end planes
-    or in the 45 deg cone past a branch's far end (no wall stands there), or
-    outside every tube's axial extent (open space); else the distance beyond
-    the nearest tube's lumen surface. ``clearance`` (m) narrows every lumen
-    by that much: with the catheter's radius, the depths of its surface
-    around centreline points.
+    or in the cone past a branch's far end (no wall stands there), or
+    outside every lumen's extent along its centreline (open space); else
+    the distance beyond the nearest lumen's surface. A graft takes the place
+    of the lumens it lies in over its length: a point there outside the
+    graft's lumen is as deep as it is beyond the graft's wall, but for the
+    channel through a fenestration (the target's lumen within the
+    fenestration's radius). ``clearance`` (m) narrows every lumen by that
+    much: with the catheter's radius, the depths of its surface around
+    centreline points.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
-    depth = np.full(len(points), np.inf)
-    for tube in scene_tubes(scene):
-        rel = points - tube.start
-        s = rel @ tube.axis
-        radial = np.linalg.norm(rel - s[:, None] * tube.axis, axis=1)
-        within = (s >= 0.0) & (s <= tube.length)
-        outside = np.maximum(radial - (tube.radius - clearance), 0.0)
-        # no wall stands beyond an open end: the space past a vessel's end planes, and past a
-        # branch's far end its lumen going on and spreading (the organ it feeds: a 45 deg cone;
-        # a branch's near end is inside its parent). The whole half-space past the far end would
-        # take in what lies that way, such as the upper aorta past an inferior mesenteric that
-        # leaves upwards.
-        if tube.open_beyond_ends:
-            beyond = (s < 0.0) | (s > tube.length)
-        else:
-            beyond = (s > tube.length) & (radial <= tube.radius + (s - tube.length))
-        tube_depth = np.where(within, outside, np.where(beyond, 0.0, np.inf))
-        depth = np.minimum(depth, tube_depth)
-    return np.where(np.isinf(depth), 0.0, depth)
+    depth = _open_lumen_depths(scene, points, clearance)
+    branches = {b.name: b for b in scene.branches}
+    for graft in scene.grafts:
+        line = graft.centreline
+        s, _ = line.project(points)
+        beyond_graft = np.maximum(line.signed_distances(points) + clearance, 0.0)
+        covered = (s >= 0.0) & (s <= line.length) & (beyond_graft > 0.0)
+        if not np.any(covered):
+            continue
+        in_host = np.zeros(len(points), dtype=bool)
+        for host in graft_hosts(scene, graft):
+            in_host |= host.centreline.signed_distances(points) <= 0.0
+        channel = np.zeros(len(points), dtype=bool)
+        for hole in graft.fenestrations:
+            target = branches[hole.target].centreline
+            _, off_axis = target.project(points)
+            channel |= (target.signed_distances(points) + clearance <= 0.0) & (off_axis <= hole.radius - clearance)
+        blocked = covered & (in_host | (depth > 0.0)) & ~channel
+        depth = np.where(blocked, np.maximum(depth, beyond_graft), depth)
+    return depth
 
 
 def wall_depth(scene, point):
@@ -77,17 +127,40 @@ def heading_error(heading, direction):
 
 
 def branch_coordinates(branch, point):
-    """(s, radial) m of a point (catheter_base): along the branch's axis from its origin, and off it."""
-    offset = np.asarray(point, dtype=float) - branch.origin
-    s = float(np.dot(offset, branch.direction))
-    return s, float(np.linalg.norm(offset - s * branch.direction))
+    """(s, radial) m of a point (catheter_base): arc length along the branch's centreline from its origin
+    (on along the end tangents beyond its ends), and distance off it."""
+    s, radial = branch.centreline.project(np.asarray(point, dtype=float).reshape(1, 3))
+    return float(s[0]), float(radial[0])
 
 
 def branch_entered(branch, tip, heading, tolerance):
-    """True when the tip is in the branch's lumen, past its ostium, heading along it.
+    """True when the tip is in the branch's lumen, past its ostium, heading along it (its local tangent).
 
     ``tip`` (m) and ``heading`` (the tip frame's z axis) are in catheter_base.
     """
     s, radial = branch_coordinates(branch, tip)
-    return (branch.ostium <= s <= branch.ostium + branch.length and radial <= branch.radius
-            and heading_error(heading, branch.direction) <= tolerance)
+    return (branch.ostium <= s <= branch.ostium + branch.length
+            and radial <= float(branch.centreline.radius_at(s))
+            and heading_error(heading, branch.centreline.tangent_at(s)) <= tolerance)
+
+
+@dataclass(frozen=True)
+class Tube:
+    """A straight vessel or branch as one lumen: ``start + s * axis``, s in [0, length] (the walls' form
+    until they follow centrelines)."""
+    name: str
+    start: np.ndarray
+    axis: np.ndarray
+    radius: float
+    length: float
+    open_beyond_ends: bool     # a vessel: its lumen continues beyond its open ends
+    parent: str = ''
+
+
+def scene_tubes(scene):
+    """Every vessel and branch of a scene of straight lumens as a Tube: vessels first."""
+    found = [Tube(v.name, np.asarray(v.start, float), v.axis, v.radius,
+                  float(np.linalg.norm(v.end - v.start)), True) for v in scene.vessels]
+    found += [Tube(b.name, np.asarray(b.origin, float), np.asarray(b.direction, float), b.radius,
+                   b.ostium + b.length, False, b.parent) for b in scene.branches]
+    return found

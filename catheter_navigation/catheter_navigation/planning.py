@@ -27,7 +27,7 @@ def plan_branch_entry(model, scene, branch):
         for proximal_share in (0.5, 0.3, 0.7):
             shares = np.full(model.n_segments, (1.0 - proximal_share) / max(1, model.n_segments - 1))
             shares[0] = proximal_share
-            start = np.append(model.bend_towards(shares * branch.take_off_angle, azimuth),
+            start = np.append(model.bend_towards(shares * branch.turn, azimuth),
                               np.mean(scene.insertion_limits))
             q, insertion, error = solve_tip_pose(model, point, branch.direction, scene.insertion_limits, start)
             tip = model.forward_kinematics(q, insertion)[-1]

@@ -37,10 +37,11 @@ def test_bundled_scenes_carry_the_papers_geometry(aorta):
     assert centers[1, 0] - centers[0, 0] == pytest.approx(-0.03)            # 3 cm lower
     assert math.hypot(*centers[1, :2]) == pytest.approx(math.hypot(0.03, 0.025))
     assert centers[1, 1] == pytest.approx(0.025)                            # 2.5 cm aside
-    angles = {b.name: math.degrees(b.take_off_angle) for b in aorta.branches}
-    assert angles['left_renal'] == angles['right_renal'] == pytest.approx(64.1)
-    assert angles['superior_mesenteric'] == pytest.approx(51.5)
-    assert 180.0 - angles['left_iliac'] == pytest.approx(40.5)
+    # a bench phantom: the paper's angles, measured from the cranial aorta (the turn from the groin)
+    turns = {b.name: math.degrees(b.turn) for b in aorta.branches}
+    assert turns['left_renal'] == pytest.approx(64.1) and turns['right_renal'] == pytest.approx(64.1)
+    assert turns['superior_mesenteric'] == pytest.approx(51.5)
+    assert math.degrees(next(b for b in aorta.branches if b.name == 'left_iliac').distal_angle) == pytest.approx(40.5)
     assert aorta.targets == ['left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric']
 
 
@@ -87,8 +88,8 @@ def test_rings_count_only_when_passed_in_order_through_the_opening():
     ({'name': ''}, 'name'),
     ({'rings': [{'center': [0, 0], 'inner_radius': 0.01}]}, r'rings\[0\].center'),
     ({'rings': [{'center': [0, 0, 0.1], 'inner_radius': -1}]}, r'rings\[0\].inner_radius'),
-    ({'branches': [{'parent': 'heart', 'height': 0, 'take_off_angle_deg': 60, 'radius': 0.003,
-                    'length': 0.05}]}, r'branches\[0\].parent'),
+    ({'branches': [{'parent': 'heart', 'height': 0, 'distal_angle_deg': 120, 'radius': 0.003,
+                    'length': 0.05}]}, r'branches\[0\] \(branch_1\).parent'),
     ({'vessels': [{'start': [0, 0, 0], 'end': [0, 0, 0.1], 'radius': 0.01, 'colour': 'red'}]}, 'unknown key'),
     ({'insertion_limits': [0.2, 0.1]}, 'insertion_limits'),
 ])

@@ -24,7 +24,7 @@ def records():
             goal_record(result('left_renal', Outcome.NONE), anatomy, NAVIGATOR,
                         path=[np.zeros(3), np.ones(3) * 0.01]),
             goal_record(result('right_renal', Outcome.OUT_OF_REACH,
-                               'right_renal is out of reach: its take-off angle 95 deg is more than the '
+                               'right_renal is out of reach: its turn from the access 95 deg is more than the '
                                'bends can turn (74 deg with both at their limits)', 0.0, 0.0),
                         anatomy, NAVIGATOR),
             goal_record(result('superior_mesenteric', Outcome.GAVE_UP,

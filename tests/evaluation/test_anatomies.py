@@ -94,11 +94,11 @@ def test_every_map_loads_as_the_bundled_aorta_does():
         assert {b.name for b in scene.branches if not b.target} == {'left_iliac', 'right_iliac'}
         for b in scene.branches:
             if b.target:
-                # the azimuth from +x about +z: left renal towards +x, right towards -x, SMA anterior (+y)
-                assert math.isclose(b.direction[2], math.cos(b.take_off_angle), abs_tol=1e-12)
+                # the azimuth from +x about +z: left renal towards +x, right towards -x, SMA anterior (-y, LPS)
+                assert math.isclose(b.direction[2], math.cos(b.turn), abs_tol=1e-12)
         by = {b.name: b for b in scene.branches}
         assert by['left_renal'].direction[0] > 0 and by['right_renal'].direction[0] < 0
-        assert by['superior_mesenteric'].direction[1] > 0
+        assert by['superior_mesenteric'].direction[1] < 0
 
 
 def test_the_evaluations_shaft_reaches_every_map():

@@ -43,7 +43,7 @@ def test_the_table_has_a_column_per_branch_type_and_method_and_a_row_per_statist
 def test_the_reasons_per_method_and_branch_type():
     lines = format_reasons(summarize(made_up.records())).split('\n')
     assert lines == [
-        'navigator out of reach: renal: take-off angle beyond the bends 3',
+        'navigator out of reach: renal: turn beyond the bends 3',
         'navigator failed: SMA: tip did not drop into the ostium 3; '
         'IMA: force > limit at the start (left by the last goal) 3',
         'navigator failed attempts (goals retry: up to 3): SMA: tip did not drop into the ostium 3',

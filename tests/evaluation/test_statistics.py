@@ -36,7 +36,7 @@ def test_the_statistics_of_made_up_goals():
     nav, base = summary[('all', NAVIGATOR)], summary[('all', BASELINE)]
     assert nav['n'] == 12 and nav['successes'] == 3 and nav['out_of_reach'] == 3
     assert nav['success_rate'] == 0.25 and nav['wilson95'] == wilson(3, 12)
-    assert nav['out_of_reach_reasons'] == {'take-off angle beyond the bends': 3}
+    assert nav['out_of_reach_reasons'] == {'turn beyond the bends': 3}
     assert nav['failure_reasons'] == {'force > limit at the start (left by the last goal)': 3,
                                       'tip did not drop into the ostium': 3}
     assert summary[('renal', NAVIGATOR)]['n'] == 6

@@ -51,9 +51,9 @@ def _map_with(branch, limits=(-0.09, 0.13)):
 
 
 @pytest.mark.parametrize('branch, limits, reason', [
-    ({'height': 0.27, 'take_off_angle_deg': 60.0}, (-0.09, 0.13), 'the stage\'s travel ends'),
-    ({'height': 0.10, 'take_off_angle_deg': 110.0}, (-0.09, 0.13), 'more than the bends can turn'),
-    ({'height': 0.10, 'take_off_angle_deg': 60.0}, (0.10, 0.13), 'no way in starts within'),
+    ({'height': 0.27, 'distal_angle_deg': 120.0}, (-0.09, 0.13), 'the stage\'s travel ends'),
+    ({'height': 0.10, 'distal_angle_deg': 70.0}, (-0.09, 0.13), 'more than the bends can turn'),
+    ({'height': 0.10, 'distal_angle_deg': 120.0}, (0.10, 0.13), 'no way in starts within'),
 ])
 def test_a_branch_out_of_reach_is_named_with_why(branch, limits, reason):
     cannulator = Cannulator(_model(), _map_with(branch, limits))
@@ -64,10 +64,10 @@ def test_a_branch_out_of_reach_is_named_with_why(branch, limits, reason):
 def test_the_way_in_is_chosen_from_the_stages_reach():
     """A low ostium (as the inferior mesenteric's) the slide cannot start under is entered from above."""
     model = _model()
-    low = Cannulator(model, _map_with({'height': 0.06, 'take_off_angle_deg': 45.0}, (-0.05, 0.13)))
+    low = Cannulator(model, _map_with({'height': 0.06, 'distal_angle_deg': 135.0}, (-0.05, 0.13)))
     attempts, _ = low.plan(low.branches['target'])
     assert attempts and {a.strategy for a in attempts} == {Strategy.FROM_ABOVE}
-    high = Cannulator(model, _map_with({'height': 0.10, 'take_off_angle_deg': 60.0}))
+    high = Cannulator(model, _map_with({'height': 0.10, 'distal_angle_deg': 120.0}))
     attempts, _ = high.plan(high.branches['target'])
     assert attempts[0].strategy is Strategy.SLIDE_UP
     assert len(attempts) == CannulationSettings().max_attempts

@@ -164,12 +164,12 @@ def test_a_bad_map_stops_the_navigator_with_exit_code_2_naming_the_field(graph, 
     map_file = tmp_path / 'map.yaml'
     map_file.write_text(yaml.safe_dump({
         'name': 'bad', 'vessels': [{'name': 'aorta', 'start': [0, 0, 0], 'end': [0, 0, 0.2], 'radius': 0.01}],
-        'branches': [{'name': 'renal', 'parent': 'aorta', 'height': 0.1, 'take_off_angle_deg': 200.0,
+        'branches': [{'name': 'renal', 'parent': 'aorta', 'height': 0.1, 'distal_angle_deg': 200.0,
                       'radius': 0.003, 'length': 0.08}]}))
     process = graph.start('navigator_node', params={'scene': str(map_file)}, expect_exit=True)
     assert process.wait(timeout=30.0) == 2, process.output()
     lines = [line for line in process.output().splitlines() if 'configuration error' in line]
-    assert len(lines) == 1 and "'scene'" in lines[0] and 'branches[0].take_off_angle_deg' in lines[0], \
+    assert len(lines) == 1 and "'scene'" in lines[0] and 'branches[0] (renal).distal_angle_deg' in lines[0], \
         process.output()
 
 

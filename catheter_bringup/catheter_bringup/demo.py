@@ -53,7 +53,8 @@ from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_harness.observer import PrivateNode
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
-from catheter_navigation.vessel_map import load_scene
+from catheter_navigation.planning import access_words
+from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
 from catheter_bringup.figure import save_figure
 from catheter_bringup.graph import (BAG_DIR, CONSOLE, LOG_DIR, Outcome, Process, StatusLine, add_graph_arguments,
                                     recorder_process, run_graph, take_graph)
@@ -71,6 +72,7 @@ SAMPLE_PERIOD = 0.1
 PHYSICS_STATUS = 'physics'   # sim_node's diagnostic status of the physics ends in it
 OPERATOR_SESSION_STATUS = 'scripted_operator: session'   # how the scripted session stands
 GOAL_RESULT = 'result '      # its value per cannulate goal: 'result <target>'
+GIVEN_UP = 'given up '       # its value per target given up: 'given up <target>', why
 REAL_TIME_FACTOR = 'real_time_factor'
 
 
@@ -99,6 +101,7 @@ class Observer(PrivateNode):
         self.operator_done = False   # the scripted operator has reached or given up every target
         self.given_up = ''           # its words on the targets given up ('' when none)
         self.goal_results = {}       # target -> the cannulate goal's result, in words
+        self.given_up_why = {}       # target -> why the scripted operator gave it up
         self.session_seen = False    # a scripted session reports: the demo ends when it is done
         self._last_contacts = -math.inf
         self.node.create_subscription(CatheterState, 'catheter_state', self._on_state, STATE_QOS)
@@ -137,6 +140,8 @@ class Observer(PrivateNode):
                 self.given_up = status.message if values.get('given_up') else ''
                 self.goal_results = {key[len(GOAL_RESULT):]: value for key, value in values.items()
                                      if key.startswith(GOAL_RESULT)}
+                self.given_up_why = {key[len(GIVEN_UP):]: value for key, value in values.items()
+                                     if key.startswith(GIVEN_UP)}
             if status.name.endswith(PHYSICS_STATUS):
                 for entry in status.values:
                     if entry.key == REAL_TIME_FACTOR:
@@ -157,17 +162,19 @@ def graph_processes(args, scene, output):
     if args.hardware == 'emulator':
         stage_id = yaml.safe_load(stage_file.read_text())['/**']['ros__parameters']['insertion_id']
         processes += emulated_handle(output, [*RACK_IDS, stage_id], scene_stage_parameters, stage_file_args)
-    else:  # the physics builds the scene's walls: sim_node's 'scene' is task_node's
+    # every node that loads the scene loads it for the same access: all work in its catheter_base
+    scene_parameters = {'scene': args.scene, 'access': args.access}
+    if args.hardware != 'emulator':  # the physics builds the scene's walls: sim_node's scene is task_node's
         processes.append(Process('sim_node', params={**scene_stage_parameters, 'backend': args.backend,
-                                                     'scene': args.scene}, ros_args=stage_file_args))
+                                                     **scene_parameters}, ros_args=stage_file_args))
     processes.append(Process('kinematics_node', params=scene_stage_parameters, ros_args=stage_file_args))
-    processes.append(Process('task_node', params={'scene': args.scene}))
+    processes.append(Process('task_node', params=scene_parameters))
     if args.input == 'scripted':
         if uses_navigator(args, scene):
             # the clinician asks the navigator for each branch; unsupervised: nobody holds a deadman here
             processes.append(Process('navigator_node',
-                                     params={'scene': args.scene, 'require_supervision': False}))
-        processes.append(Process('scripted_operator', params={'scene': args.scene}))
+                                     params={**scene_parameters, 'require_supervision': False}))
+        processes.append(Process('scripted_operator', params=scene_parameters))
     elif args.input == 'gamepad':
         processes.append(Process('joystick_node',
                                  params={'device': args.device, 'insertion_enabled': True}))
@@ -175,7 +182,7 @@ def graph_processes(args, scene, output):
         processes.append(Process('keyboard_node', params={'insertion_enabled': True},
                                  stdin=sys.stdin))
     if args.console:   # the operator's page: it acts on a click only, never by itself
-        processes.append(Process(CONSOLE, args=['--port', str(args.console_port)], params={'scene': args.scene}))
+        processes.append(Process(CONSOLE, args=['--port', str(args.console_port)], params=scene_parameters))
     return processes
 
 
@@ -236,9 +243,46 @@ def summary_table(progress, scene, goal_results=None):
     return '\n'.join(rows)
 
 
+OUT_OF_REACH_WORDS = ' is out of reach: '   # navigator_node's OUT_OF_REACH message: '<target> is out of reach: why'
+KINEMATIC_PLAN_WORDS = 'the kinematic plan: '
+
+
+def target_verdict(reached, why='', goal_result=''):
+    """One target's line in the demo's summary: entered, or why not (out of reach and the reason,
+    behind a graft with no fenestration, or failed and how)."""
+    if reached:
+        return 'entered'
+    if not why:
+        if goal_result.startswith('NONE'):
+            return 'not counted: the cannulate goal ended in it, the evaluator did not count it'
+        return 'not entered (not attempted before the session ended)'
+    outcome, _, message = why.partition(': ')
+    if outcome == 'OUT_OF_REACH':
+        reason = message.split(OUT_OF_REACH_WORDS, 1)[-1]
+    elif why.startswith(KINEMATIC_PLAN_WORDS):
+        reason = why
+    else:
+        return f'failed: {why}'
+    return reason if 'behind the graft' in reason else f'out of reach: {reason}'
+
+
+def verdict_lines(progress, scene, given_up_why=None, goal_results=None):
+    """Per target, entered or why not (target_verdict), one line each."""
+    reached = dict(zip(progress.targets, progress.reached)) if progress else {}
+    given_up_why, goal_results = given_up_why or {}, goal_results or {}
+    lines = []
+    for name in scene.targets:
+        words = target_verdict(reached.get(name, False), given_up_why.get(name, ''), goal_results.get(name, ''))
+        lines.append(f'{name}: {words}')
+    return '\n'.join(lines)
+
+
 def parse_args(argv):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--scene', default='aorta', help='aorta (default), rings, or a scene YAML file')
+    parser.add_argument('--access', default='',
+                        help="the way the catheter comes in: one of the scene's accesses (default: its first), "
+                             'e.g. aorta for an access from above; every node loads the scene for it')
     parser.add_argument('--input', choices=[*INPUTS, 'replay'], default='scripted',
                         metavar='{' + ','.join(INPUTS) + '}',
                         help='scripted: the bundled scripted clinician (default); gamepad or keyboard: you')
@@ -275,6 +319,7 @@ class Session:
     real_time_factors: list = field(default_factory=list)  # the physics' reports, about one a second
     given_up: str = ''    # the scripted operator's words on the targets it gave up
     goal_results: dict = field(default_factory=dict)   # target -> its cannulate goal's result, in words
+    given_up_why: dict = field(default_factory=dict)   # target -> why the scripted operator gave it up
 
 
 def observe(observer, graph, status, timeout):
@@ -322,7 +367,7 @@ def run_and_observe(args, processes, output):
     if observer is None:
         return Session(None, [], interrupted)
     return Session(observer.progress, observer.samples, interrupted, observer.backbones, observer.contacts,
-                   observer.real_time_factors, observer.given_up, observer.goal_results)
+                   observer.real_time_factors, observer.given_up, observer.goal_results, observer.given_up_why)
 
 
 def summarise(session, scene, output):
@@ -331,6 +376,7 @@ def summarise(session, scene, output):
     figure = output / FIGURE_FILE
     save_figure(figure, scene, session.samples, reached_targets(progress), session.backbones, session.contacts)
     print(summary_table(progress, scene, session.goal_results))
+    print(verdict_lines(progress, scene, session.given_up_why, session.goal_results))
     factors = [f for f in session.real_time_factors if math.isfinite(f)]
     if factors:
         print(f'physics real-time factor: median {np.median(factors):.1f}x, lowest {min(factors):.1f}x '
@@ -349,16 +395,17 @@ def summarise(session, scene, output):
 def main(argv=None):
     args = parse_args(argv)
     try:
-        scene = load_scene(args.scene)
-    except ValueError as exc:
-        print(f'--scene: {exc}', file=sys.stderr)
+        scene = load_scene_for(args.scene, args.access)
+    except SceneChoiceError as exc:
+        print(f'--{exc.field}: {exc}', file=sys.stderr)
         return 2
     taken = take_graph(args, OUTPUT_ROOT)
     if taken is None:
         return 2
     domain_lock, output = taken   # the domain stays held until main returns (the lock closes then)
     handle = args.hardware if args.hardware == 'emulator' else f'{args.hardware} ({args.backend})'
-    print(f'catheter demo: scene {scene.name}, input {args.input}, handle {handle}, '
+    access = f' ({access_words(scene)})' if scene.access else ''
+    print(f'catheter demo: scene {scene.name}{access}, input {args.input}, handle {handle}, '
           f'ROS domain {args.domain_id}; output in {output}')
     session = run_and_observe(args, graph_processes(args, scene, output), output)
     if session is None:

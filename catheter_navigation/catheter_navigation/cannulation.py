@@ -57,6 +57,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from catheter_navigation.lumen import branch_coordinates, branch_entered, heading_error, wall_depth
+from catheter_navigation.planning import (access_words, covering_graft, local_tangent, ostium_foot,
+                                          other_access_turns)
 from catheter_navigation.steering import SteeringSettings, rates_towards
 
 
@@ -172,7 +174,30 @@ def progress(branch, tip_pose):
     tip, heading = pose[:3, 3], pose[:3, 2]
     s, _ = branch_coordinates(branch, tip)
     return Progress(float(np.linalg.norm(tip - branch.point(branch.ostium))), s - branch.ostium,
-                    heading_error(heading, branch.direction))
+                    heading_error(heading, local_tangent(branch, s)))
+
+
+@dataclass(frozen=True)
+class OstiumGeometry:
+    """A branch's ostium seen from its parent's centreline (the navigator's geometry, along the curve)."""
+    foot: float               # m: arc length along the parent's centreline of the ostium centre
+    height: float             # m the stage advances from insertion 0 to bring a point level with the ostium
+    outward: np.ndarray       # unit: from the parent's centreline towards the branch, across its lumen there
+
+
+def ostium_geometry(vessel_map, branch):
+    """The OstiumGeometry of ``branch`` in ``vessel_map`` (a Scene in its access's catheter_base)."""
+    parent = {v.name: v for v in vessel_map.vessels}[branch.parent].centreline
+    foot, outward = ostium_foot(vessel_map, branch)
+    return OstiumGeometry(foot, stage_height(vessel_map, parent, foot), outward)
+
+
+def stage_height(vessel_map, parent, s):
+    """m the stage advances from insertion 0 to bring the catheter level with arc length ``s`` of the
+    centreline ``parent``: arc length from where the stage's origin lies along it, the way the catheter
+    advances (up the centreline from the groin, down it from above)."""
+    (origin,), _ = parent.project(np.zeros(3))
+    return float(origin - s) if vessel_map.access_from_above else float(s - origin)
 
 
 class Cannulator:
@@ -191,6 +216,7 @@ class Cannulator:
         self.log = log or (lambda line: None)
         self.branches = {b.name: b for b in vessel_map.branches}
         self.vessels = {v.name: v for v in vessel_map.vessels}
+        self._ostia = {}              # branch name -> OstiumGeometry (computed on first use)
         self.phase = Phase.IDLE
         self.branch = None
         self.timeout = self.max_wall_force = math.inf   # s, N: the goal's limits
@@ -228,21 +254,27 @@ class Cannulator:
         """(attempts, why not): the ways into ``branch`` the stage and the bend limits allow, in order."""
         limits = self.map.insertion_limits
         low, high = limits[0] - self.settings.insertion_tolerance, limits[1] + self.settings.insertion_tolerance
+        graft, hole = covering_graft(self.map, branch)
+        if graft is not None and hole is None:
+            return (), f'it is behind the graft {graft.name}, which has no fenestration for it'
         turn = float(np.sum(self.model.max_bend))
         if branch.turn > turn + self.settings.turn_margin:
-            return (), (f'its turn from the access {math.degrees(branch.turn):.0f} deg is more than the '
-                        f'bends can turn ({math.degrees(turn):.0f} deg with both at their limits, and the '
-                        f'walls {math.degrees(self.settings.turn_margin):.0f} deg more)')
+            others = ''.join(f'; {access_words(self.map, access)} it is {math.degrees(other):.0f} deg'
+                             for access, other in other_access_turns(self.map, branch))
+            return (), (f'its turn {access_words(self.map)} is {math.degrees(branch.turn):.0f} deg, more than '
+                        f'the bends\' {math.degrees(turn):.0f} deg (both at their limits) + '
+                        f'{math.degrees(self.settings.turn_margin):.0f} deg (the walls turn the tip the rest)'
+                        f'{others}')
         # the straight tip at the stage's far end must get past the ostium
         ostium_height = self._ostium_height(branch)
         highest_tip = limits[1] + float(np.sum(self.model.lengths))
         if highest_tip < ostium_height + self.settings.entry_margin:
             return (), (f'the stage\'s travel ends with the straight tip {(ostium_height - highest_tip) * 1e3:.0f} mm '
-                        f'under the ostium (insertion_limits {list(limits)})')
+                        f'short of the ostium {access_words(self.map)} (insertion_limits {list(limits)})')
         feasible = [a for a in self.settings.attempts if low <= self._start_insertion(branch, a) <= high]
         if not feasible:
-            return (), ('no way in starts within the stage\'s travel (insertion_limits '
-                        f'{list(limits)}; the ostium is {ostium_height * 1e3:.0f} mm up its parent)')
+            return (), (f'no way in starts within the stage\'s travel {access_words(self.map)} (insertion_limits '
+                        f'{list(limits)}; the ostium is {ostium_height * 1e3:.0f} mm along its parent from the stage)')
         return tuple(feasible[:self.settings.max_attempts]), ''
 
     def begin(self, time, target, depth=0.0, timeout=math.inf, max_wall_force=math.inf):
@@ -299,10 +331,17 @@ class Cannulator:
 
     # -- geometry --------------------------------------------------------
 
+    def _ostium(self, branch):
+        """The branch's OstiumGeometry (cached)."""
+        found = self._ostia.get(branch.name)
+        if found is None:
+            found = self._ostia[branch.name] = ostium_geometry(self.map, branch)
+        return found
+
     def _ostium_height(self, branch):
-        """m: the ostium centre along the parent's axis from the parent's start."""
-        parent = self.vessels[branch.parent]
-        return float(np.dot(branch.point(branch.ostium) - parent.start, parent.axis))
+        """m the stage advances from insertion 0 to bring a point level with the ostium centre (arc length
+        along the parent's centreline)."""
+        return self._ostium(branch).height
 
     def _start_insertion(self, branch, attempt):
         """Stage position where ``attempt`` starts: the distal segment's base ``start_offset`` under the
@@ -323,7 +362,8 @@ class Cannulator:
         """The tip is in the branch's lumen, ``margin`` (default ``entry_margin``) m past the ostium."""
         margin = self.settings.entry_margin if margin is None else margin
         s, radial = branch_coordinates(branch, tip)
-        return branch.ostium + margin <= s <= branch.ostium + branch.length and radial <= branch.radius
+        return (branch.ostium + margin <= s <= branch.ostium + branch.length
+                and radial <= float(branch.centreline.radius_at(s)))
 
     def _met(self, branch, tip, heading):
         """The goal's rule: in the branch heading along it, and (a goal depth given) that deep."""
@@ -334,17 +374,21 @@ class Cannulator:
 
     def _off_the_wall(self, branch, tip, on_the_wall=True, offset=None):
         """(m) Where the tip should be across the parent's lumen, less where it is, and how far (m) the tip
-        is below the ostium centre along the parent. Where: on its wall at the branch's azimuth, or
-        (``on_the_wall`` False) on its axis."""
-        parent = self.vessels[branch.parent]
-        outward = branch.direction - np.dot(branch.direction, parent.axis) * parent.axis
+        is short of the ostium centre (along the parent's centreline, the way the catheter advances).
+        Where: on its wall at the branch's azimuth, or (``on_the_wall`` False) on its centreline; across
+        the lumen at the tip's foot on the centreline (its local tangent and radius)."""
+        line = self.vessels[branch.parent].centreline
+        ostium = self._ostium(branch)
+        (s,), _ = line.project(tip)
+        tangent = line.tangent_at(s)
+        outward = ostium.outward - np.dot(ostium.outward, tangent) * tangent
         outward = outward / np.linalg.norm(outward)
-        relative = tip - parent.start
-        along = float(np.dot(relative, parent.axis))
+        relative = tip - line.at(s)
         offset = self.settings.wall_offset if offset is None else offset
-        goal = (parent.radius - offset) * outward if on_the_wall else np.zeros(3)
-        below = self._ostium_height(branch) - along
-        return goal - (relative - along * parent.axis), below
+        radius = float(line.radius_at(np.clip(s, 0.0, line.length)))
+        goal = (radius - offset) * outward if on_the_wall else np.zeros(3)
+        below = ostium.height - stage_height(self.map, line, s)
+        return goal - (relative - np.dot(relative, tangent) * tangent), below
 
     def _leaning_fully(self):
         """The lean is at the proximal segment's bend limit: it can do no more."""
@@ -384,7 +428,8 @@ class Cannulator:
         the proximal one too (the sum about the take-off angle)."""
         branch = self.branch
         proximal, distal = self._turns(branch)
-        azimuth = math.atan2(branch.direction[1], branch.direction[0])
+        outward = self._ostium(branch).outward
+        azimuth = math.atan2(outward[1], outward[0])
         return self._leaned(self._bend_towards([proximal if turned else 0.0, distal], azimuth))
 
     def _aim(self, time, q, insertion, tip, heading):
@@ -483,8 +528,8 @@ class Cannulator:
         self._met_since = None
         if elapsed > s.dwell_timeout:
             self._fail(time, f'in the branch {(depth - branch.ostium) * 1e3:.0f} mm past the ostium, '
-                             f'heading {math.degrees(heading_error(heading, branch.direction)):.1f} deg '
-                             f'off its axis: short of the goal')
+                             f'heading {math.degrees(heading_error(heading, local_tangent(branch, depth))):.1f} '
+                             f'deg off its centreline: short of the goal')
             return np.zeros_like(q), 0.0
         return bend, 0.0
 
@@ -492,7 +537,7 @@ class Cannulator:
         """m along the branch to the tip (ADVANCE, DWELL), or None: the tip left the branch, the attempt failed."""
         branch = self.branch
         depth, radial = branch_coordinates(branch, tip)
-        if depth < branch.ostium or radial > 2.0 * branch.radius:
+        if depth < branch.ostium or radial > 2.0 * float(branch.centreline.radius_at(depth)):
             self._fail(time, f'the tip left the branch ({(depth - branch.ostium) * 1e3:.0f} mm past the '
                              f'ostium, {radial * 1e3:.1f} mm off its axis)')
             return None
@@ -572,13 +617,12 @@ class Cannulator:
         """True when the tip is well inside a vessel's lumen and in no branch (safe to straighten)."""
         for branch in self.branches.values():
             s, radial = branch_coordinates(branch, tip)
-            if s >= branch.ostium and radial <= branch.radius + self.settings.branch_clearance:
+            if s >= branch.ostium and radial <= float(branch.centreline.radius_at(s)) + self.settings.branch_clearance:
                 return False
         for vessel in self.vessels.values():
-            rel = tip - vessel.start
-            along = float(np.dot(rel, vessel.axis))
-            radial = np.linalg.norm(rel - along * vessel.axis)
-            if radial <= vessel.radius - self.settings.exit_margin:
+            line = vessel.centreline
+            (s,), (radial,) = line.project(tip)
+            if radial <= float(line.radius_at(np.clip(s, 0.0, line.length))) - self.settings.exit_margin:
                 return True
         return False
 

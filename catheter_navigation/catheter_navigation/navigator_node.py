@@ -46,12 +46,14 @@ from catheter_msgs.action import Cannulate
 from catheter_msgs.msg import BendVelocity, CatheterState, ContactState, Supervision
 from catheter_navigation.cannulation import CannulationSettings, Cannulator, Outcome, progress
 from catheter_navigation.goal_record import GoalRecord
-from catheter_navigation.vessel_map import load_scene
+from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
 
 PARAMETERS = {
     'scene': Param('aorta', 'Vessel map: a bundled scene name (aorta) or a path to a scene YAML file, '
                             'registered to catheter_base.'),
     'map': Param('', 'The old name of scene, accepted for one release with a WARN; when set, it is used.'),
+    'access': Param('', "The way the catheter comes in: one of the scene's accesses ('' = its first); the "
+                        "map is then in that access's catheter_base."),
     'rate': Param(50.0, 'Command rate, Hz.', min=1.0, max=500.0),
     'max_bend_rate': Param(0.5, 'Largest commanded bending rate per component, rad/s.', min=0.01, max=5.0),
     'max_insertion_rate': Param(0.01, 'Largest commanded insertion rate, m/s.', min=1e-4, max=0.1),
@@ -97,9 +99,10 @@ class NavigatorNode(Node):
                                       f"using map:={p.map}; set scene:={p.map} instead")
             scene_parameter, p.scene = 'map', p.map
         try:
-            self.scene = load_scene(p.scene)
-        except ValueError as exc:
-            raise ConfigurationError(f"parameter '{scene_parameter}' ({p.scene}): {exc}") from None
+            self.scene = load_scene_for(p.scene, p.access)
+        except SceneChoiceError as exc:
+            name, value = (scene_parameter, p.scene) if exc.field == 'scene' else ('access', p.access)
+            raise ConfigurationError(f"parameter '{name}' ({value}): {exc}") from None
         if not [b for b in self.scene.branches if b.target]:
             raise ConfigurationError(f"parameter '{scene_parameter}' ({p.scene}): it has no target branch to "
                                      'cannulate')

@@ -52,7 +52,7 @@ def _map_with(branch, limits=(-0.09, 0.13)):
 
 @pytest.mark.parametrize('branch, limits, reason', [
     ({'height': 0.27, 'distal_angle_deg': 120.0}, (-0.09, 0.13), 'the stage\'s travel ends'),
-    ({'height': 0.10, 'distal_angle_deg': 70.0}, (-0.09, 0.13), 'more than the bends can turn'),
+    ({'height': 0.10, 'distal_angle_deg': 70.0}, (-0.09, 0.13), "more than the bends' "),
     ({'height': 0.10, 'distal_angle_deg': 120.0}, (0.10, 0.13), 'no way in starts within'),
 ])
 def test_a_branch_out_of_reach_is_named_with_why(branch, limits, reason):

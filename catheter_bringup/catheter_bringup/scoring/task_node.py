@@ -41,12 +41,14 @@ from catheter_common.qos import STATE_QOS
 from catheter_kinematics.model import pose_from_quaternion
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
-from catheter_navigation.vessel_map import load_scene
+from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
 from catheter_bringup.scoring.markers import catheter_markers, scene_markers
 from catheter_bringup.scoring.tasks import TaskTracker
 
 PARAMETERS = {
     'scene': Param('aorta', 'Task scene: a bundled name (aorta, rings) or a path to a scene YAML file.'),
+    'access': Param('', "The way the catheter comes in: one of the scene's accesses ('' = its first); the "
+                        "scene is then scored in that access's catheter_base."),
     'rate': Param(20.0, 'Evaluation and marker rate, Hz.', min=1.0, max=200.0),
     'points_per_segment': Param(12, 'Backbone points drawn per segment.', min=1, max=200),
     'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
@@ -95,9 +97,9 @@ class TaskNode(Node):
         self.model = declare_robot_model(self)
         self.params = declare_parameters(self, PARAMETERS)
         try:
-            self.scene = load_scene(self.params.scene)
-        except ValueError as exc:
-            raise ConfigurationError(f"parameter 'scene': {exc}") from None
+            self.scene = load_scene_for(self.params.scene, self.params.access)
+        except SceneChoiceError as exc:
+            raise ConfigurationError(f"parameter '{exc.field}': {exc}") from None
         self.tracker = TaskTracker(self.scene)
         self.state = None
         self.backbone = None       # (points m, tip pose) of the last good backbone; None: not physical
@@ -163,8 +165,8 @@ class TaskNode(Node):
                 return
             insertion = self.state.insertion_measured
             tip = self.model.forward_kinematics(q, insertion)[-1]
-            new = self.tracker.update(elapsed, tip[:3, 3], tip[:3, 2])
             points = self.model.backbone_points(q, self.params.points_per_segment, insertion)
+            new = self.tracker.update(elapsed, tip[:3, 3], tip[:3, 2], model_backbone=points)
             catheter = catheter_markers(points, self.params.points_per_segment, tip, stamp)
         for name in new:
             self.get_logger().info(f'reached {name} after {elapsed:.1f} s')

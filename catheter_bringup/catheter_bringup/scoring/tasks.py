@@ -6,12 +6,15 @@ the physical catheter's centreline ends. A physical shape is scored with the
 lumen rule too: a target counts only while the catheter is in the lumen, not
 pushed through a wall to get there (see :meth:`TaskTracker.update`). Each
 target also keeps the largest wall force and deepest penetration seen on the
-way to it. No rclpy here.
+way to it. A target behind a stent graft counts only entered through its
+fenestration: the backbone (the physical one, or the model's) must cross the
+graft's wall within it, and one the graft covers never counts. No rclpy here.
 """
 
 import numpy as np
 
 from catheter_navigation.lumen import branch_entered, wall_depths
+from catheter_navigation.planning import covering_graft, through_its_fenestration
 
 # m: how far the physical catheter may be in a wall while a target still counts
 # (a backbone point outside the lumen, or a contact's penetration). A pushing
@@ -58,6 +61,7 @@ class TaskTracker:
 
     def __init__(self, scene):
         self.scene = scene
+        self._branches = {b.name: b for b in scene.branches}
         self.reached = {}          # target name -> time (s) first reached
         self.inside = []           # branches (target or not) the tip is in after the last update
         self.wall_force = {}       # target name -> largest contact force on the way to it, N
@@ -84,7 +88,7 @@ class TaskTracker:
         self._leg_force = max(self._leg_force, float(force))
         self._leg_penetration = max(self._leg_penetration, float(penetration))
 
-    def update(self, time, tip, heading, backbone=None, penetration=None):
+    def update(self, time, tip, heading, backbone=None, penetration=None, model_backbone=None):
         """Take one tip sample at ``time`` (s); return the targets reached by it.
 
         Without ``backbone`` (the kinematic model, hardware) the tip alone
@@ -94,6 +98,11 @@ class TaskTracker:
         the aortic wall can put its tip in a branch) and the latest contact
         ``penetration`` (m; None: no contact known) is within WALL_TOLERANCE;
         a ring (no lumen) only needs the penetration rule.
+
+        A branch behind a graft counts only while the backbone (``backbone``,
+        or else ``model_backbone``: the model's, (N, 3) m, base to tip) crosses
+        the graft's wall within the branch's fenestration; one the graft
+        covers, never (without either backbone its fenestration is enough).
         """
         tip = np.asarray(tip, dtype=float)
         physical = backbone is not None
@@ -109,6 +118,8 @@ class TaskTracker:
         self.inside = entered_branches(self.scene, tip, heading)
         if physical and self.inside and not (clear and backbone_wall_depth(self.scene, backbone) <= WALL_TOLERANCE):
             self.inside = []
+        path = backbone if physical else model_backbone
+        self.inside = [name for name in self.inside if self._through_grafts(name, path)]
         for name in self.inside:
             if name in self.targets and name not in self.reached and name not in new:
                 new.append(name)
@@ -119,6 +130,16 @@ class TaskTracker:
         if new:
             self._leg_force = self._leg_penetration = 0.0
         return new
+
+    def _through_grafts(self, name, path):
+        """The graft rule for branch ``name`` (update): True when no graft is in the way."""
+        branch = self._branches[name]
+        if not self.scene.grafts:
+            return True
+        if path is None:
+            graft, hole = covering_graft(self.scene, branch)
+            return graft is None or hole is not None
+        return through_its_fenestration(self.scene, branch, path)
 
     def wall_maxima(self, name):
         """(largest contact force N, deepest penetration m) on the way to target ``name``.

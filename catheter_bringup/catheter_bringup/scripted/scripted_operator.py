@@ -33,7 +33,7 @@ import numpy as np
 
 from catheter_kinematics.inverse import solve_tip_pose
 from catheter_navigation.cannulation import Outcome, usable_sample
-from catheter_navigation.planning import plan_branch_entry
+from catheter_navigation.planning import NO_POSE, plan_branch_entry, why_unplanned
 from catheter_navigation.steering import SteeringSettings, rates_towards
 
 
@@ -49,7 +49,7 @@ class Phase(enum.Enum):
     DONE = 'done'
 
 
-UNPLANNED = 'no pose within the bend and insertion limits enters it'
+UNPLANNED = NO_POSE
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,7 @@ class Waypoint:
     target: str              # the scene target this waypoint reaches
     configuration: np.ndarray  # bending vectors (u1, v1, ...), rad (None: no kinematic pose reaches it)
     insertion: float         # m
+    why: str = ''            # no configuration: why not
 
 
 @dataclass(frozen=True)
@@ -97,9 +98,10 @@ def plan_session(model, scene, ring_lead=0.01, keep_unplanned_branches=False):
         if not branch.target:
             continue
         plan = plan_branch_entry(model, scene, branch)
+        why = '' if plan is not None else why_unplanned(scene, branch)
         if plan is None and not keep_unplanned_branches:
-            raise ValueError(f'{branch.name}: {UNPLANNED}')
-        waypoints.append(Waypoint(branch.name, *(plan or (None, None))))
+            raise ValueError(f'{branch.name}: {why}')
+        waypoints.append(Waypoint(branch.name, *(plan or (None, None)), why))
     return waypoints
 
 
@@ -234,7 +236,7 @@ class ScriptedOperator:
         s = self.settings
         waypoint = self.current
         if waypoint.configuration is None:   # a branch only the navigator on the tip could try
-            self.gave_up[waypoint.target] = f'the kinematic plan: {UNPLANNED}'
+            self.gave_up[waypoint.target] = f'the kinematic plan: {waypoint.why or UNPLANNED}'
             self.log(f'{waypoint.target}: given up: {self.gave_up[waypoint.target]}')
             self.index += 1
             self.phase = Phase.DONE if self.current is None else Phase.BACK_OUT

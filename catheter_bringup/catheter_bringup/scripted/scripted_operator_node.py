@@ -45,12 +45,14 @@ from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import BendVelocity, CatheterState, TaskProgress
 from catheter_navigation.cannulate_client import CannulateClient
 from catheter_navigation.cannulation import Outcome
-from catheter_navigation.vessel_map import load_scene
+from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
 from catheter_bringup.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
 
 PARAMETERS = {
     'scene': Param('aorta', 'Task scene: a bundled name (aorta, rings) or a path to a scene YAML file.'),
+    'access': Param('', "The way the catheter comes in: one of the scene's accesses ('' = its first); the "
+                        "session is planned in that access's catheter_base."),
     'rate': Param(50.0, 'Command rate, Hz (as a gamepad teleop while the deadman is held).',
                   min=1.0, max=500.0),
     'max_bend_rate': Param(0.5, 'Largest commanded bending rate per component, rad/s.', min=0.01, max=5.0),
@@ -81,7 +83,10 @@ class ScriptedOperatorNode(Node):
         model = declare_robot_model(self)
         p = self.params = declare_parameters(self, PARAMETERS)
         try:
-            scene = load_scene(p.scene)
+            scene = load_scene_for(p.scene, p.access)
+        except SceneChoiceError as exc:
+            raise ConfigurationError(f"parameter '{exc.field}' ({getattr(p, exc.field)}): {exc}") from None
+        try:
             waypoints = plan_session(model, scene, keep_unplanned_branches=True)
         except ValueError as exc:
             raise ConfigurationError(f"parameter 'scene' ({p.scene}): {exc}") from None
@@ -221,6 +226,7 @@ class ScriptedOperatorNode(Node):
             level, text = DiagnosticStatus.OK, 'done: every target reached'
         values = [('done', str(self.finished).lower()), ('given_up', ' '.join(gave_up))]
         values += [(f'result {target}', result_text(result)) for target, result in self.results.items()]
+        values += [(f'given up {target}', why) for target, why in gave_up.items()]
         self.diagnostics.publish([self.diagnostics.status(SESSION_STATUS, level, text, values)])
 
     def on_exit(self):

@@ -53,7 +53,6 @@ from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_harness.observer import PrivateNode
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
-from catheter_navigation.planning import access_words
 from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
 from catheter_bringup.figure import save_figure
 from catheter_bringup.graph import (BAG_DIR, CONSOLE, LOG_DIR, Outcome, Process, StatusLine, add_graph_arguments,
@@ -404,7 +403,8 @@ def main(argv=None):
         return 2
     domain_lock, output = taken   # the domain stays held until main returns (the lock closes then)
     handle = args.hardware if args.hardware == 'emulator' else f'{args.hardware} ({args.backend})'
-    access = f' ({access_words(scene)})' if scene.access else ''
+    access = f', access {scene.access} ({"from above" if scene.access_from_above else "from the groin"})' \
+        if scene.access else ''
     print(f'catheter demo: scene {scene.name}{access}, input {args.input}, handle {handle}, '
           f'ROS domain {args.domain_id}; output in {output}')
     session = run_and_observe(args, graph_processes(args, scene, output), output)

@@ -4,7 +4,7 @@ beside it only when it has branches to enter on the physics, and ``--input repla
 import pytest
 
 from catheter_navigation.vessel_map import load_scene
-from catheter_bringup.demo import graph_processes, parse_args
+from catheter_bringup.demo import graph_processes, main, parse_args
 
 
 def executables(argv, tmp_path):
@@ -35,3 +35,13 @@ def test_input_replay_is_scripted_for_one_release_with_a_warning(capsys):
     assert '--input scripted' in capsys.readouterr().err
     assert parse_args([]).input == 'scripted'
     assert parse_args(['--input', 'keyboard']).timeout == float('inf')
+
+
+def test_the_access_goes_to_every_node_that_loads_the_scene_and_a_bad_one_exits_2(tmp_path, capsys):
+    args = parse_args(['--access', 'left_iliac'])
+    loading = [p for p in graph_processes(args, load_scene(args.scene), tmp_path) if 'scene' in p.params]
+    assert {p.executable for p in loading} >= {'sim_node', 'task_node', 'navigator_node', 'scripted_operator'}
+    assert all(p.params['access'] == 'left_iliac' for p in loading)
+    assert main(['--access', 'aorta', '--no-console']) == 2     # the bundled aorta: from the groin only
+    error = capsys.readouterr().err
+    assert error.startswith('--access:') and "['left_iliac']" in error

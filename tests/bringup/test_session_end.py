@@ -1,13 +1,15 @@
 """The session's end: scripted_operator's ``session`` diagnostic (with each cannulate goal's result), and
 the demo ending on it (every target reached, or the rest given up) instead of holding until its timeout."""
 
+import math
 from types import SimpleNamespace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from catheter_msgs.action import Cannulate
+from catheter_msgs.msg import TaskProgress
 from catheter_navigation.vessel_map import load_scene
-from catheter_bringup.demo import OPERATOR_SESSION_STATUS, Observer, Session, summarise
+from catheter_bringup.demo import OPERATOR_SESSION_STATUS, Observer, Session, summarise, target_verdict
 from catheter_bringup.scripted.scripted_operator_node import ScriptedOperatorNode
 
 GAVE_UP = {'left_renal': 'the tip did not drop into the ostium in 60 mm of advance'}
@@ -73,7 +75,29 @@ def test_the_operator_reports_each_goals_result_and_the_demo_tables_it(context, 
     assert observer.operator_done and observer.session_seen
     assert observer.goal_results == {'left_renal': 'NONE 12.3 s 74 mm 0.14 N 1 attempt',
                                      'right_renal': 'GAVE_UP 0.0 s 0 mm 0.00 N 3 attempts'}
+    assert observer.given_up_why == {'right_renal': 'GAVE_UP: the tip did not drop into the ostium'}
     summarise(Session(None, [], False, given_up=observer.given_up, goal_results=observer.goal_results),
               load_scene('aorta'), tmp_path)
     table = capsys.readouterr().out
     assert 'NONE 12.3 s 74 mm 0.14 N 1 attempt' in table and 'superior_mesenteric' in table
+
+
+def test_the_summary_says_per_target_entered_or_why_not(tmp_path, capsys):
+    progress = TaskProgress(targets=['left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric'],
+                            reached=[True, False, False, False], reached_after=[12.0, math.nan, math.nan, math.nan])
+    why = {'right_renal': 'OUT_OF_REACH: right_renal is out of reach: its turn from the left_iliac access is 116 '
+                          'deg, more than the bends\' 74 deg; from above (the aorta access) it is 64 deg',
+           'superior_mesenteric': 'OUT_OF_REACH: superior_mesenteric is out of reach: it is behind the graft '
+                                  'main_body, which has no fenestration for it',
+           'inferior_mesenteric': 'GAVE_UP: inferior_mesenteric: given up after 3 attempts: the tip did not drop '
+                                  'into the ostium'}
+    summarise(Session(progress, [], False, given_up_why=why), load_scene('aorta'), tmp_path)
+    out = capsys.readouterr().out
+    assert 'left_renal: entered' in out
+    assert ('right_renal: out of reach: its turn from the left_iliac access is 116 deg, more than the bends\' '
+            '74 deg; from above (the aorta access) it is 64 deg') in out
+    assert 'superior_mesenteric: it is behind the graft main_body, which has no fenestration for it' in out
+    assert 'inferior_mesenteric: failed: GAVE_UP: inferior_mesenteric: given up after 3 attempts' in out
+    assert target_verdict(False, 'the kinematic plan: behind the graft main_body, which has no fenestration '
+                                 'for it') == 'the kinematic plan: behind the graft main_body, which has no fenestration for it'
+    assert target_verdict(False, 'the kinematic plan: no pose').startswith('out of reach: the kinematic plan')

@@ -208,3 +208,9 @@ def test_an_unknown_scene_fails_fast_naming_the_parameter(graph):
     process = graph.start('task_node', params={'scene': 'heart'}, expect_exit=True)
     assert process.wait(timeout=20.0) == 2
     assert "parameter 'scene'" in process.output()
+
+
+def test_an_access_the_scene_does_not_allow_fails_fast_naming_the_parameter(graph):
+    process = graph.start('task_node', params={'scene': 'aorta', 'access': 'aorta'}, expect_exit=True)
+    assert process.wait(timeout=20.0) == 2
+    assert "parameter 'access'" in process.output() and "['left_iliac']" in process.output()

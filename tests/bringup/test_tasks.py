@@ -9,10 +9,11 @@ import pytest
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
 from catheter_navigation.lumen import branch_entered
-from catheter_navigation.planning import plan_branch_entry
+from catheter_navigation.planning import covering_graft, graft_crossings, local_tangent, plan_branch_entry
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
 from catheter_bringup.scoring.tasks import (WALL_TOLERANCE, TaskTracker, backbone_wall_depth, entered_branches,
                                        ring_crossed)
+from tests.navigation.curved_scenes import curved_scene, renal_graft
 
 
 @pytest.fixture(scope='module')
@@ -182,3 +183,44 @@ def test_each_target_keeps_the_largest_force_and_deepest_penetration_on_the_way_
     tracker.update(2.0, right[-1], heading, right, penetration=0.0)
     assert tracker.wall_maxima('right_renal') == (0.1, 0.0008)
     assert tracker.wall_maxima('superior_mesenteric') == (0.0, 0.0)
+
+
+# -- behind a stent graft: only through the fenestration --------------------------------------------
+
+def _down_the_aorta_then(scene, branch_points, above=0.0, points=30):
+    """A backbone down the curved aorta's centreline from the stage (from above) to ``above`` m of arc
+    over the branch's origin, then through ``branch_points`` ((K, 3) m)."""
+    aorta = scene.vessels[0].centreline
+    branch = next(b for b in scene.branches if b.name == 'left_renal')
+    (origin,), _ = aorta.project(branch.origin)
+    down = aorta.at(np.linspace(aorta.length, origin + above, points))
+    return np.vstack([down, branch_points])
+
+
+@pytest.mark.parametrize('physical', [False, True])
+def test_behind_a_graft_a_branch_counts_only_entered_through_its_fenestration(physical):
+    scene = curved_scene('aorta', grafts=[renal_graft()])
+    branch = next(b for b in scene.branches if b.name == 'left_renal')
+    graft, hole = covering_graft(scene, branch)
+    tip_s = branch.ostium + 0.02
+    tip, heading = branch.point(tip_s), local_tangent(branch, tip_s)
+    along_it = branch.point(np.linspace(0.0, tip_s, 20))
+    through = _down_the_aorta_then(scene, along_it)
+    # a shortcut: off the aorta 15 mm over the branch, straight to 5 mm past its ostium
+    beside = _down_the_aorta_then(scene, branch.point(np.linspace(branch.ostium + 0.005, tip_s, 10)), above=0.015)
+    (crossing,) = graft_crossings(graft, beside)
+    assert np.linalg.norm(crossing - hole.centre) > 2 * hole.radius
+
+    def counts(backbone, tracker_scene=scene):
+        tracker = TaskTracker(tracker_scene)
+        if physical:
+            return tracker.update(1.0, tip, heading, backbone, penetration=0.0)
+        return tracker.update(1.0, tip, heading, model_backbone=backbone)
+
+    assert counts(through) == ['left_renal']
+    assert counts(beside) == []
+    covered = curved_scene('aorta', grafts=[renal_graft(fenestrated=False)])
+    assert counts(through, covered) == []
+    # the tip alone (no backbone at all): the fenestration is enough, a covered branch never counts
+    assert TaskTracker(scene).update(1.0, tip, heading) == ['left_renal']
+    assert TaskTracker(covered).update(1.0, tip, heading) == []

@@ -10,10 +10,13 @@ from catheter_kinematics.robot import default
 from catheter_msgs.action import Cannulate
 from catheter_navigation.cannulation import (Attempt, CannulationSettings, Cannulator, Outcome, Phase,
                                              Strategy, _EntryPath)
+from catheter_navigation.lumen import branch_coordinates, branch_entered, heading_error
+from catheter_navigation.planning import local_tangent, ostium_foot, plan_branch_entry
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
 from catheter_evaluation.offline import OfflineLoop, run_goal
 from catheter_sim.physics.properties import load_properties
 from catheter_sim.physics.simulation import PhysicalCatheter
+from tests.navigation.curved_scenes import RENAL_HEIGHT, curved_scene, renal_graft
 
 DT = 0.01
 GENTLE_FORCE = 0.5   # N: as the scripted session's legs (tests/bringup/test_operator_physics.py)
@@ -190,3 +193,89 @@ def test_backing_out_of_a_branch_a_tip_pressed_on_its_wall_backs_the_stage_out_b
     assert not np.any(bend) and insertion_rate == pytest.approx(-settings.back_out_rate)
     bend, insertion_rate = cannulator.step(0.02, turned, -0.0001, pose, wall_force=settings.back_out_force - 0.1)
     assert bend[0] < 0.0 and insertion_rate == 0.0
+
+
+# -- on a curved aorta -------------------------------------------------------
+
+def test_on_a_curved_aorta_an_ostium_is_as_far_as_the_arc_along_it_the_way_the_catheter_advances():
+    model = _model()
+    for access in (None, 'aorta'):
+        scene = curved_scene(access)
+        cannulator = Cannulator(model, scene)
+        branch = cannulator.branches['left_renal']
+        aorta = scene.vessels[0].centreline
+        (foot,), _ = aorta.project(branch.point(branch.ostium))
+        height = aorta.length - foot if access else foot      # from above: down from the aorta's top
+        assert cannulator._ostium_height(branch) == pytest.approx(height, abs=1e-9)
+    # the renal starts at 120 mm of arc and leaves caudally: its ostium's foot a little lower
+    groin = Cannulator(model, curved_scene())
+    renal = groin.branches['left_renal']
+    assert RENAL_HEIGHT - 0.01 < groin._ostium_height(renal) < RENAL_HEIGHT
+
+
+@pytest.mark.parametrize('access', [None, 'aorta'])
+def test_on_a_curved_aorta_the_aim_measures_the_tip_across_the_lumen_at_its_foot(access):
+    """A tip on the wall towards the branch, at any height of the bowed aorta, is where the aim wants it;
+    one on the centreline is where the back-out's lean wants it; both are as far short of the ostium as
+    the arc between them."""
+    scene = curved_scene(access)
+    cannulator = Cannulator(_model(), scene)
+    branch = cannulator.branches['cranial' if access is None else 'left_renal']
+    aorta = scene.vessels[0].centreline
+    _, outward = ostium_foot(scene, branch)
+    offset = CannulationSettings().wall_offset
+    ostium_height = cannulator._ostium_height(branch)
+    for s in (0.05, 0.08, 0.15):
+        tangent = aorta.tangent_at(s)
+        across = outward - np.dot(outward, tangent) * tangent
+        across /= np.linalg.norm(across)
+        on_the_wall = aorta.at(s) + (aorta.radius_at(s) - offset) * across
+        error, short = cannulator._off_the_wall(branch, on_the_wall)
+        assert np.linalg.norm(error) < 1e-6
+        error, _ = cannulator._off_the_wall(branch, aorta.at(s), on_the_wall=False)
+        assert np.linalg.norm(error) < 1e-6
+        advanced = aorta.length - s if access else s
+        assert short == pytest.approx(ostium_height - advanced, abs=1e-6)
+
+
+def test_the_reach_verdict_names_the_turn_from_this_access_and_from_the_others():
+    model = _model()
+    groin = Cannulator(model, curved_scene())
+    assert groin.begin(0.0, 'left_renal') is Outcome.OUT_OF_REACH
+    assert ("its turn from the left_iliac access is 115 deg, more than the bends' 74 deg" in groin.message
+            and 'from above (the aorta access) it is 65 deg' in groin.message), groin.message
+    assert groin.plan(groin.branches['cranial'])[0]          # 60 deg from the groin
+    above = Cannulator(model, curved_scene('aorta'))
+    attempts, why = above.plan(above.branches['left_renal'])   # 65 deg from above
+    assert attempts, why
+    assert above.begin(0.0, 'cranial') is Outcome.OUT_OF_REACH
+    assert ('its turn from above (the aorta access) is 120 deg' in above.message
+            and 'from the left_iliac access it is 60 deg' in above.message), above.message
+
+
+def test_a_branch_a_graft_covers_is_out_of_reach_and_a_fenestrated_one_is_not():
+    model = _model()
+    covered = Cannulator(model, curved_scene('aorta', grafts=[renal_graft(fenestrated=False)]))
+    assert covered.begin(0.0, 'left_renal') is Outcome.OUT_OF_REACH
+    assert 'behind the graft main_body, which has no fenestration for it' in covered.message
+    fenestrated = Cannulator(model, curved_scene('aorta', grafts=[renal_graft()]))
+    assert fenestrated.plan(fenestrated.branches['left_renal'])[0]
+    # the cranial branch's ostium is behind the graft too, with no fenestration of its own
+    assert not fenestrated.plan(fenestrated.branches['cranial'])[0]
+
+
+@pytest.mark.parametrize('access, target', [(None, 'cranial'), ('aorta', 'left_renal')])
+def test_on_a_curved_aorta_the_plan_enters_along_the_branchs_local_tangent(access, target):
+    """The caudally curving renal from above, the cranial branch from the groin: the kinematic plan's tip
+    is in the branch heading along its tangent where it is (branch_entered)."""
+    model = _model()
+    scene = curved_scene(access)
+    branch = next(b for b in scene.branches if b.name == target)
+    q, insertion = plan_branch_entry(model, scene, branch)
+    tip = model.forward_kinematics(q, insertion)[-1]
+    assert branch_entered(branch, tip[:3, 3], tip[:3, 2], scene.heading_tolerance)
+    s, _ = branch_coordinates(branch, tip[:3, 3])
+    assert heading_error(tip[:3, 2], local_tangent(branch, s)) <= scene.heading_tolerance
+    assert scene.insertion_limits[0] <= insertion <= scene.insertion_limits[1]
+    assert plan_branch_entry(model, curved_scene(None if access else 'aorta'),
+                             next(b for b in scene.branches if b.name != target and b.target)) is None

@@ -1,12 +1,15 @@
 """The scripted operator reaches every target of both scenes on the pure model; on the tip, its branches are
 cannulate goals."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
 from catheter_navigation.cannulation import Outcome
+from catheter_navigation.centreline import Centreline
 from catheter_navigation.vessel_map import load_scene
 from catheter_bringup.scoring.tasks import TaskTracker
 from catheter_bringup.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
@@ -38,9 +41,10 @@ def test_operator_reaches_every_target_within_the_limits(scene_name):
 def _with_a_far_branch():
     """The aorta with a target branch no kinematic pose enters, first."""
     scene = load_scene('aorta')
-    far = scene.branches[0].__class__(**{**scene.branches[0].__dict__, 'name': 'far_branch',
-                                         'origin': np.array([0.5, 0.0, 0.1])})
-    return scene.__class__(**{**scene.__dict__, 'branches': (far,) + scene.branches})
+    first = scene.branches[0]
+    moved = Centreline(first.centreline.points + np.array([0.5, 0.0, 0.1]) - first.origin, first.centreline.radii)
+    far = dataclasses.replace(first, name='far_branch', centreline=moved)
+    return dataclasses.replace(scene, branches=(far,) + scene.branches)
 
 
 def test_an_unreachable_target_is_named():

@@ -42,9 +42,8 @@ def _with_a_far_branch():
     """The aorta with a target branch no kinematic pose enters, first."""
     scene = load_scene('aorta')
     first = scene.branches[0]
-    line = first.centreline
-    far = dataclasses.replace(first, name='far_branch',
-                              centreline=Centreline(line.points + np.array([0.5, 0.0, 0.0]), line.radii))
+    moved = Centreline(first.centreline.points + np.array([0.5, 0.0, 0.1]) - first.origin, first.centreline.radii)
+    far = dataclasses.replace(first, name='far_branch', centreline=moved)
     return dataclasses.replace(scene, branches=(far,) + scene.branches)
 
 

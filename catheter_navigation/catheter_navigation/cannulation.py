@@ -7,6 +7,13 @@ with a reason (:class:`Outcome`). It uses the wall as clinicians do: the
 walls, not the model, decide where a real catheter's tip goes, so every
 phase ends on what the tip pose shows.
 
+The geometry follows the parent's centreline, in the access's
+``catheter_base`` (the stage at its origin): heights are arc lengths along
+it from where the stage's origin lies, the way the catheter advances (up
+from the groin, down from above; "under" the ostium below is short of it
+that way), and the tip's place across the lumen is measured at its foot on
+the centreline (:class:`OstiumGeometry`, :meth:`Cannulator._off_the_wall`).
+
 Two ways in, chosen per target from the geometry and the stage's reach
 (:meth:`Cannulator.plan`):
 

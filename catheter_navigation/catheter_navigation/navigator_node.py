@@ -46,7 +46,7 @@ from catheter_msgs.action import Cannulate
 from catheter_msgs.msg import BendVelocity, CatheterState, ContactState, Supervision
 from catheter_navigation.cannulation import CannulationSettings, Cannulator, Outcome, progress
 from catheter_navigation.goal_record import GoalRecord
-from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
+from catheter_navigation.scene_choice import SceneChoiceError, access_wall_name, load_scene_for
 
 PARAMETERS = {
     'scene': Param('aorta', 'Vessel map: a bundled scene name (aorta) or a path to a scene YAML file, '
@@ -112,6 +112,7 @@ class NavigatorNode(Node):
         self.state = None
         self.tip = None            # (4x4 pose, receipt ns, message) of the last good tip pose
         self.wall_force = 0.0      # N: the largest contact now, off the access vessel
+        self.access_wall = access_wall_name(self.scene)   # the wall the shaft rests on: its contacts do not count
         self.contacts_seen = False
         self.supervision = None    # (state, receipt ns)
         self.goal = None
@@ -168,7 +169,7 @@ class NavigatorNode(Node):
 
     def on_contacts(self, message):
         self.contacts_seen = True
-        forces = [c.force for c in message.contacts if c.wall != self.scene.access and math.isfinite(c.force)]
+        forces = [c.force for c in message.contacts if c.wall != self.access_wall and math.isfinite(c.force)]
         self.wall_force = max(forces, default=0.0)
 
     def on_supervision(self, message):

@@ -37,3 +37,16 @@ def load_scene_for(scene, access=''):
         return load_scene(scene, access)
     except ValueError as exc:
         raise SceneChoiceError('scene', str(exc)) from None
+
+
+# the physics names the access vessel's wall above its targets so when the catheter comes down it from above
+ACCESS_WALL_SUFFIX = '_access'
+
+
+def access_wall_name(scene):
+    """The wall whose contacts the shaft makes whatever the tip does (a force limit leaves them out): from
+    the groin the access branch's (``scene.access``), from above ``<vessel>_access`` (the physics' name for
+    the access vessel's wall above its targets); '' without an access."""
+    if not scene.access:
+        return ''
+    return scene.access + ACCESS_WALL_SUFFIX if scene.access_from_above else scene.access

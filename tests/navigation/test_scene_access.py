@@ -7,7 +7,7 @@ from rclpy.parameter import Parameter
 
 from catheter_common.params import ConfigurationError
 from catheter_navigation.navigator_node import NavigatorNode
-from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
+from catheter_navigation.scene_choice import SceneChoiceError, access_wall_name, load_scene_for
 from catheter_bringup.scoring.task_node import TaskNode
 from catheter_bringup.scripted.scripted_operator_node import ScriptedOperatorNode
 from tests.navigation.curved_scenes import curved_scene_data, with_tapering_radii
@@ -50,3 +50,10 @@ def test_every_node_that_loads_the_scene_takes_the_access_and_refuses_a_bad_one_
     with pytest.raises(ConfigurationError, match=r"parameter 'access'.*'femoral' is not an access"):
         node_class(context=context, parameter_overrides=[Parameter('scene', value=curved_file),
                                                          Parameter('access', value='femoral')])
+
+
+def test_the_wall_the_shaft_rests_on_is_the_access_branch_from_the_groin_and_the_vessels_access_part_from_above(
+        curved_file):
+    assert access_wall_name(load_scene_for(curved_file)) == 'left_iliac'
+    assert access_wall_name(load_scene_for(curved_file, 'aorta')) == 'aorta_access'
+    assert access_wall_name(load_scene_for('rings')) == ''

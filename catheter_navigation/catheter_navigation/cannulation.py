@@ -64,8 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from catheter_navigation.lumen import branch_coordinates, branch_entered, heading_error, wall_depth
-from catheter_navigation.planning import (access_words, covering_graft, local_tangent, ostium_foot,
-                                          other_access_turns)
+from catheter_navigation.planning import access_words, covering_graft, local_tangent, ostium_foot, turn_verdict
 from catheter_navigation.steering import SteeringSettings, rates_towards
 
 
@@ -264,14 +263,10 @@ class Cannulator:
         graft, hole = covering_graft(self.map, branch)
         if graft is not None and hole is None:
             return (), f'it is behind the graft {graft.name}, which has no fenestration for it'
-        turn = float(np.sum(self.model.max_bend))
-        if branch.turn > turn + self.settings.turn_margin:
-            others = ''.join(f'; {access_words(self.map, access)} it is {math.degrees(other):.0f} deg'
-                             for access, other in other_access_turns(self.map, branch))
-            return (), (f'its turn {access_words(self.map)} is {math.degrees(branch.turn):.0f} deg, more than '
-                        f'the bends\' {math.degrees(turn):.0f} deg (both at their limits) + '
-                        f'{math.degrees(self.settings.turn_margin):.0f} deg (the walls turn the tip the rest)'
-                        f'{others}')
+        too_far = turn_verdict(self.map, branch, float(np.sum(self.model.max_bend)), self.settings.turn_margin,
+                               ' (the walls turn the tip the rest)')
+        if too_far:
+            return (), too_far
         # the straight tip at the stage's far end must get past the ostium
         ostium_height = self._ostium_height(branch)
         highest_tip = limits[1] + float(np.sum(self.model.lengths))

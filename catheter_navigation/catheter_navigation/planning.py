@@ -86,14 +86,29 @@ def through_its_fenestration(scene, branch, backbone):
     return bool(crossings) and all(np.linalg.norm(c - hole.centre) <= hole.radius for c in crossings)
 
 
-def why_unplanned(scene, branch):
-    """Why no kinematic pose enters ``branch`` (plan_branch_entry gave None), in words."""
+def why_unplanned(scene, branch, model=None):
+    """Why no kinematic pose enters ``branch`` (plan_branch_entry gave None), in words; with ``model``, a
+    turn beyond its bends' sum says so (and the turn from the scene's other accesses)."""
     graft, hole = covering_graft(scene, branch)
     if graft is not None and hole is None:
         return f'behind the graft {graft.name}, which has no fenestration for it'
-    if graft is not None:
-        return f'no pose within the bend and insertion limits enters it through its fenestration in {graft.name}'
-    return NO_POSE
+    why = NO_POSE if graft is None else f'{NO_POSE} through its fenestration in {graft.name}'
+    too_far = '' if model is None else turn_verdict(scene, branch, float(np.sum(model.max_bend)))
+    return f'{why}: {too_far}' if too_far else why
+
+
+def turn_verdict(scene, branch, bends, margin=0.0, margin_words=''):
+    """The reach verdict on ``branch``'s turn from the scene's access when it is more than ``bends`` (rad,
+    the bend limits' sum) + ``margin`` (rad; ``margin_words`` say why), naming the turn from the other
+    accesses the scene allows too; '' when it is not."""
+    if branch.turn <= bends + margin:
+        return ''
+    limit = f"the bends' {math.degrees(bends):.0f} deg (both at their limits)"
+    if margin:
+        limit += f' + {math.degrees(margin):.0f} deg{margin_words}'
+    others = ''.join(f'; {access_words(scene, access)} it is {math.degrees(turn):.0f} deg'
+                     for access, turn in other_access_turns(scene, branch))
+    return f'its turn {access_words(scene)} is {math.degrees(branch.turn):.0f} deg, more than {limit}{others}'
 
 
 def access_words(scene, access=None):

@@ -11,7 +11,7 @@ from catheter_msgs.action import Cannulate
 from catheter_navigation.cannulation import (Attempt, CannulationSettings, Cannulator, Outcome, Phase,
                                              Strategy, _EntryPath)
 from catheter_navigation.lumen import branch_coordinates, branch_entered, heading_error
-from catheter_navigation.planning import local_tangent, ostium_foot, plan_branch_entry
+from catheter_navigation.planning import local_tangent, ostium_foot, plan_branch_entry, why_unplanned
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
 from catheter_evaluation.offline import OfflineLoop, run_goal
 from catheter_sim.physics.properties import load_properties
@@ -279,3 +279,16 @@ def test_on_a_curved_aorta_the_plan_enters_along_the_branchs_local_tangent(acces
     assert scene.insertion_limits[0] <= insertion <= scene.insertion_limits[1]
     assert plan_branch_entry(model, curved_scene(None if access else 'aorta'),
                              next(b for b in scene.branches if b.name != target and b.target)) is None
+
+
+def test_the_kinematic_plans_verdict_names_the_turn_per_access_and_a_covering_graft():
+    model = _model()
+    scene = curved_scene()
+    renal = next(b for b in scene.branches if b.name == 'left_renal')
+    assert plan_branch_entry(model, scene, renal) is None
+    assert why_unplanned(scene, renal, model) == (
+        "no pose within the bend and insertion limits enters it: its turn from the left_iliac access is 115 deg, "
+        "more than the bends' 74 deg (both at their limits); from above (the aorta access) it is 65 deg")
+    covered = curved_scene('aorta', grafts=[renal_graft(fenestrated=False)])
+    renal = next(b for b in covered.branches if b.name == 'left_renal')
+    assert why_unplanned(covered, renal, model) == 'behind the graft main_body, which has no fenestration for it'

@@ -98,7 +98,7 @@ def plan_session(model, scene, ring_lead=0.01, keep_unplanned_branches=False):
         if not branch.target:
             continue
         plan = plan_branch_entry(model, scene, branch)
-        why = '' if plan is not None else why_unplanned(scene, branch)
+        why = '' if plan is not None else why_unplanned(scene, branch, model)
         if plan is None and not keep_unplanned_branches:
             raise ValueError(f'{branch.name}: {why}')
         waypoints.append(Waypoint(branch.name, *(plan or (None, None)), why))

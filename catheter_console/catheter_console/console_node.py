@@ -173,8 +173,9 @@ class ConsoleNode(Node):
         # the server's thread wakes the executor at once: a click's e-stop waits for no timer
         self.wake = self.create_guard_condition(self.on_inbox)
 
-        scene = {'type': 'scene', 'scene': scene_shapes(self.scene), 'targets': self.targets,
-                 'views': views(scene_shapes(self.scene)['bounds'], VIEW_ASPECT), 'aspect': VIEW_ASPECT,
+        shapes = scene_shapes(self.scene)
+        scene = {'type': 'scene', 'scene': shapes, 'targets': self.targets,
+                 'views': views(shapes['bounds'], VIEW_ASPECT), 'aspect': VIEW_ASPECT,
                  'keymap': KEYBOARD_HELP.strip('\n'), 'threshold': p.force_threshold, 'colours': colours(),
                  'controls': [controls.button_id(c) for c in controls.CONTROLS if c != controls.CANNULATE]
                  + [controls.button_id(controls.CANNULATE, t) for t in self.targets]}

@@ -1,5 +1,9 @@
 """The scene as the page draws it, the two C-arm projections and the force colour scale (no rclpy).
 
+The page draws each vessel, branch and graft as a tube along its centreline
+at the local radius (:func:`scene_shapes` sends the centrelines as
+catheter_navigation.drawing draws them), a graft's fenestrations as rings.
+
 A biplane C-arm shows the patient from the front (anterior-posterior: the
 catheter's x to the right, z up) and from the side (lateral: y to the
 right, z up). The page draws both with orthographic cameras whose centre
@@ -13,6 +17,8 @@ import math
 
 import numpy as np
 
+from catheter_navigation.drawing import drawn_centreline, ring_extents
+
 # The page's colours (also what the browser tests look for), as '#rrggbb'.
 BACKGROUND = '#0d1117'
 LUMEN = '#3b78c4'           # the vessel walls, drawn translucent
@@ -21,6 +27,10 @@ CATHETER = '#3ee06a'        # the backbone (physical or model)
 TIP = '#ff4fd8'
 TARGET = '#ffb000'          # a target not reached yet
 TARGET_REACHED = '#2fbf4f'
+GRAFT = '#e8e8e8'           # a main-body stent graft: a thin translucent tube with its stent rings
+GRAFT_OPACITY = 0.22
+GRAFT_RING_SPACING = 0.015  # m between the drawn stent rings
+FENESTRATION = '#19e6e6'    # a graft's fenestration: a ring drawn over the walls
 FORCE_LOW = (255, 230, 0)   # a contact at no force: yellow
 FORCE_HIGH = (230, 0, 0)    # at or above the threshold: red
 
@@ -33,36 +43,39 @@ def _point(p):
 
 
 def scene_shapes(scene):
-    """The scene's lumens and targets as plain data: cylinders (start, end, radius m) and rings.
+    """The scene's lumens, grafts and targets as plain data, m.
 
-    A branch's cylinder runs from where its axis leaves the parent's axis to
-    its far end (ostium + length); its target marker sits at the ostium.
+    A vessel, branch or graft is its centreline ``[[x, y, z, r], ...]``
+    (:func:`drawn_centreline`); a branch's runs from its origin inside the
+    parent's lumen to its far end, and its target marker sits at the ostium;
+    a graft carries its fenestrations (centre, normal, radius).
     """
-    vessels = [{'name': v.name, 'start': _point(v.start), 'end': _point(v.end), 'radius': float(v.radius)}
-               for v in scene.vessels]
-    branches = [{'name': b.name, 'parent': b.parent, 'start': _point(b.origin),
-                 'end': _point(b.point(b.ostium + b.length)), 'radius': float(b.radius),
+    vessels = [{'name': v.name, 'centreline': drawn_centreline(v.centreline)} for v in scene.vessels]
+    branches = [{'name': b.name, 'parent': b.parent, 'centreline': drawn_centreline(b.centreline),
                  'ostium': _point(b.point(b.ostium)), 'target': bool(b.target)} for b in scene.branches]
+    grafts = [{'name': g.name, 'centreline': drawn_centreline(g.centreline),
+               'fenestrations': [{'target': f.target, 'centre': _point(f.centre), 'normal': _point(f.normal),
+                                  'radius': round(float(f.radius), 5)} for f in g.fenestrations]}
+              for g in scene.grafts]
     rings = [{'name': r.name, 'center': _point(r.center), 'normal': _point(r.normal),
               'inner_radius': float(r.inner_radius), 'outer_radius': float(r.outer_radius)}
              for r in scene.rings]
     targets = [{'name': r['name'], 'position': r['center']} for r in rings]
     targets += [{'name': b['name'], 'position': b['ostium']} for b in branches if b['target']]
-    return {'name': scene.name, 'description': scene.description, 'vessels': vessels,
-            'branches': branches, 'rings': rings, 'targets': targets, 'bounds': bounds(scene)}
+    shapes = {'name': scene.name, 'description': scene.description, 'vessels': vessels,
+              'branches': branches, 'grafts': grafts, 'rings': rings, 'targets': targets}
+    shapes['bounds'] = bounds(shapes)
+    return shapes
 
 
-def bounds(scene):
-    """(min, max) corners, m, of everything the scene draws, the catheter's base included."""
-    points = [np.zeros(3)]
-    for v in scene.vessels:
-        points += [v.start - v.radius, v.start + v.radius, v.end - v.radius, v.end + v.radius]
-    for b in scene.branches:
-        end = b.point(b.ostium + b.length)
-        points += [end - b.radius, end + b.radius]
-    for r in scene.rings:
-        points += [r.center - r.outer_radius, r.center + r.outer_radius]
-    stacked = np.array(points, dtype=float)
+def bounds(shapes):
+    """(min, max) corners, m, of everything :func:`scene_shapes` draws, the catheter's base included."""
+    corners = [np.zeros((1, 3))]
+    for drawn in shapes['vessels'] + shapes['branches'] + shapes['grafts']:
+        corners.append(np.array(ring_extents(drawn['centreline'])))
+    for r in shapes['rings']:
+        corners.append(np.array([np.subtract(r['center'], r['outer_radius']), np.add(r['center'], r['outer_radius'])]))
+    stacked = np.vstack(corners)
     return [_point(stacked.min(axis=0)), _point(stacked.max(axis=0))]
 
 
@@ -122,4 +135,5 @@ def hex_rgb(colour):
 def colours():
     """The page's colours, as the scene message gives them to its script."""
     return {'background': BACKGROUND, 'lumen': LUMEN, 'lumen_opacity': LUMEN_OPACITY, 'catheter': CATHETER,
-            'tip': TIP, 'target': TARGET, 'target_reached': TARGET_REACHED}
+            'tip': TIP, 'target': TARGET, 'target_reached': TARGET_REACHED, 'graft': GRAFT,
+            'graft_opacity': GRAFT_OPACITY, 'graft_ring_spacing': GRAFT_RING_SPACING, 'fenestration': FENESTRATION}

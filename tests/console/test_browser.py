@@ -6,7 +6,8 @@ in for task_node), one browser: the page draws the catheter and the lumen
 (pixels of their colours where they project), a state change shows within
 1 s, the ``estop`` button e-stops sim_node, the page acts on a click only,
 a wrong token is refused. One more graph, on the physics backend, for the
-physical backbone. No display: Chromium renders WebGL on SwiftShader.
+physical backbone; and a console alone on a curved scene with a sac and a
+fenestrated graft, for the curved lumens, the graft and its fenestrations. No display: Chromium renders WebGL on SwiftShader.
 Needs Debian's chromium (tools/install_test_packages.sh installs it).
 """
 
@@ -16,15 +17,17 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from PIL import Image
 from std_srvs.srv import SetBool, Trigger
 
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
-from catheter_console.views import CATHETER, LUMEN, BACKGROUND, hex_rgb, project
+from catheter_console.views import BACKGROUND, CATHETER, FENESTRATION, LUMEN, hex_rgb, project
 from catheter_harness.browser import Browser, chromium_path
 from catheter_msgs.msg import TaskProgress
 from catheter_bringup.graph import console_url
+from tests.console.curved_scene import BOW_X, SAC, aorta_point, curved_scene_dict
 from tests.harness import DomainAllocator, Graph, Probe
 
 pytestmark = [pytest.mark.processes,
@@ -104,6 +107,13 @@ def lumen_like(image, x, y, radius=2):
     return bool(np.any((patch[:, 2] - patch[:, 0] >= 35) & (patch[:, 2] >= background[2] + 35)))
 
 
+def along(rows, share):
+    """The point ``share`` of the way along a drawn centreline [[x, y, z, r], ...], m."""
+    points = np.array(rows)[:, :3]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    return np.array([np.interp(share * arc[-1], arc, points[:, k]) for k in range(3)])
+
+
 def check_drawn(browser, view_name):
     """The catheter's points and a branch's axis, projected into a view, are of their colours there."""
     scene = browser.evaluate('window.consoleScene')
@@ -118,8 +128,7 @@ def check_drawn(browser, view_name):
     hits = [near(image, x, y, hex_rgb(CATHETER)) for x, y in inside]
     assert sum(hits) >= 0.8 * len(inside), (view_name, hits)
     branch = scene['scene']['branches'][0]
-    start, end = np.array(branch['start']), np.array(branch['end'])
-    assert lumen_like(image, *project(start + 0.8 * (end - start), view, width, height)), (view_name, branch)
+    assert lumen_like(image, *project(along(branch['centreline'], 0.8), view, width, height)), (view_name, branch)
     assert hex_rgb(LUMEN) != hex_rgb(CATHETER)
     return image
 
@@ -226,3 +235,72 @@ def test_the_physical_backbone_on_the_physics_backend(tmp_path):
         assert force['threshold'] == 1.0 and force['now'] >= 0.0
     finally:
         setup.close()
+
+
+def drawn_mask(image):
+    """The pixels something is drawn on: off the background."""
+    pixels = np.asarray(image.convert('RGB'), dtype=int)
+    return np.abs(pixels - np.array(hex_rgb(BACKGROUND))).max(axis=2) > 12
+
+
+def test_a_curved_scene_its_sac_its_graft_and_the_fenestrations_are_drawn_where_they_are(tmp_path):
+    path = tmp_path / 'scene_curved_test.yaml'
+    path.write_text(yaml.safe_dump(curved_scene_dict()))
+    domain, lock = DomainAllocator().acquire()
+    graph = Graph(domain, tmp_path)
+    browser = None
+    try:
+        console = graph.start('catheter_console', args=['--port', '0', '--token', TOKEN], params={'scene': str(path)})
+        url = console_url(graph, console, timeout=60.0)
+        browser = Browser()
+        assert browser.open(url) == 200
+        browser.wait_for('window.consoleScene && Number(document.body.dataset.rendered) > 1', 30, 'the page to draw')
+        message = browser.evaluate('window.consoleScene')
+        shapes = message['scene']
+        low, high = np.array(shapes['bounds'][0]), np.array(shapes['bounds'][1])
+        corners = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
+        for view_name in ('front', 'side'):
+            image = Image.open(io.BytesIO(browser.screenshot(f'view_{view_name}')))
+            width, height = browser.rect(f'view_{view_name}')[2:]
+            view = message['views'][view_name]
+            pixel = lambda p: project(p, view, width, height)   # noqa: E731
+            # the drawing's bounds: what is drawn fills the scene's projected bounds, and no more
+            ys, xs = np.nonzero(drawn_mask(image))
+            box = np.array([pixel(c) for c in corners])
+            drawn = np.array([[xs.min(), ys.min()], [xs.max() + 1, ys.max() + 1]])
+            assert np.all(np.abs(drawn - [box.min(axis=0), box.max(axis=0)]) <= 4), (view_name, drawn, box)
+            # the aorta along its curve
+            aorta, = shapes['vessels']
+            for share in np.linspace(0.05, 0.95, 10):
+                assert lumen_like(image, *pixel(along(aorta['centreline'], share))), (view_name, share)
+            for f in shapes['grafts'][0]['fenestrations']:   # a ring over the walls at each fenestration
+                assert near(image, *pixel(f['centre']), hex_rgb(FENESTRATION), radius=4, tolerance=10), (view_name, f)
+        # front view: the bow is drawn, not the chord; the sac as wide as it is; the graft distinct inside it
+        image = Image.open(io.BytesIO(browser.screenshot('view_front')))
+        width, height = browser.rect('view_front')[2:]
+        view = message['views']['front']
+        pixel = lambda p: project(p, view, width, height)   # noqa: E731
+        chord_middle = np.array([0.0, 0.0, 0.15])
+        point, radius = aorta_point(0.15)
+        assert point[0] - chord_middle[0] > radius + 0.005 > 0.0 and BOW_X > radius
+        assert not drawn_mask(image)[round(pixel(chord_middle)[1]), round(pixel(chord_middle)[0])]
+        widest = (SAC[0] + SAC[1]) / 2
+        centre, radius = aorta_point(widest)
+        row = drawn_mask(image)[round(pixel(centre)[1])]
+        m_per_px = 2 * view['half_height'] / height
+        left, right = pixel(np.array(centre) - [radius, 0, 0])[0], pixel(np.array(centre) + [radius, 0, 0])[0]
+        assert abs((np.flatnonzero(row).max() + 1 - np.flatnonzero(row).min()) * m_per_px - 2 * radius) <= 3 * m_per_px
+        assert row[round((left + right) / 2)] and not row[round(left) - 3] and not row[round(right) + 3]
+        pixels = np.asarray(image.convert('RGB'), dtype=int)
+        in_graft = pixel(aorta_point(widest)[0])
+        in_sac_only = pixel(np.array(centre) + [(0.0095 + radius) / 2, 0, 0])
+        sac_red = pixels[round(in_sac_only[1]), round(in_sac_only[0])][0]
+        graft_red = pixels[round(in_graft[1]) - 2:round(in_graft[1]) + 3, round(in_graft[0])][:, 0].min()
+        assert lumen_like(image, *in_sac_only) and graft_red >= sac_red + 25, (graft_red, sac_red)
+        three_d = Image.open(io.BytesIO(browser.screenshot('view_3d')))
+        assert near(three_d, *np.array(three_d.size) / 2, hex_rgb(FENESTRATION), radius=max(three_d.size), tolerance=10)
+    finally:
+        if browser is not None:
+            browser.close()
+        graph.close()
+        lock.close()

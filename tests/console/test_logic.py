@@ -18,7 +18,10 @@ from catheter_console.state import ConsoleState, ForceGauge
 from catheter_kinematics import robot
 from catheter_kinematics.model import CatheterModel
 from catheter_msgs.msg import CatheterState, ContactPoint, ContactState, SegmentState, TaskProgress
+from catheter_navigation import drawing
+from catheter_navigation.centreline import Centreline
 from catheter_navigation.vessel_map import load_scene
+from tests.console.curved_scene import curved_scene
 from tools import bootstrap
 
 NO_NETWORK = urllib.request.build_opener(urllib.request.ProxyHandler({}))
@@ -75,6 +78,9 @@ def test_the_scene_shapes_and_the_projections_of_the_biplane_views():
     shapes = views.scene_shapes(scene)
     assert {v['name'] for v in shapes['vessels']} == {v.name for v in scene.vessels}
     assert [t['name'] for t in shapes['targets']] == scene.targets
+    # a straight vessel or branch stays a cylinder: its two end points
+    assert shapes['vessels'][0]['centreline'] == [[0.0, 0.0, 0.0, 0.01], [0.0, 0.0, 0.22, 0.01]]
+    assert all(len(b['centreline']) == 2 for b in shapes['branches']) and shapes['grafts'] == []
     camera = views.views(shapes['bounds'], aspect=4 / 3)
     low, high = np.array(shapes['bounds'][0]), np.array(shapes['bounds'][1])
     width, height = 400, 300
@@ -93,6 +99,38 @@ def test_the_scene_shapes_and_the_projections_of_the_biplane_views():
     assert up[1] < height / 2 and up[0] == pytest.approx(width / 2)
     side = views.project(centre + [0.05, 0.01, 0.0], camera['side'], width, height)
     assert side[0] > width / 2 and side[1] == pytest.approx(height / 2)
+
+
+def test_a_curved_scene_is_drawn_along_its_centrelines_within_the_tolerance_in_a_small_message():
+    scene = curved_scene()
+    shapes = views.scene_shapes(scene)
+    lines = {v.name: v.centreline for v in scene.vessels + scene.branches + scene.grafts}
+    for drawn in shapes['vessels'] + shapes['branches'] + shapes['grafts']:
+        rows = np.array(drawn['centreline'])
+        line = lines[drawn['name']]
+        assert np.allclose(rows[[0, -1], :3], line.points[[0, -1]], atol=1e-5)   # the ends kept
+        s, radial = Centreline(rows[:, :3], rows[:, 3]).project(line.points)
+        assert radial.max() <= drawing.DRAW_TOLERANCE + 2e-5, drawn['name']
+        assert np.abs(np.interp(s, np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(rows[:, :3], axis=0), axis=1))]),
+                                rows[:, 3]) - line.radii).max() <= drawing.DRAW_TOLERANCE + 2e-5, drawn['name']
+    aorta, = shapes['vessels']
+    assert 10 < len(aorta['centreline']) < 0.2 * len(lines['aorta'].points)   # 301 points in the file
+    graft, = shapes['grafts']
+    assert [f['target'] for f in graft['fenestrations']] == ['left_renal', 'right_renal']
+    assert graft['fenestrations'][1]['radius'] == 0.0035
+    hole = scene.grafts[0].fenestrations[0]
+    assert graft['fenestrations'][0]['centre'] == pytest.approx(hole.centre, abs=1e-5)
+    assert graft['fenestrations'][0]['normal'] == pytest.approx(hole.normal, abs=1e-5)
+    low, high = np.array(shapes['bounds'][0]), np.array(shapes['bounds'][1])
+    for line in lines.values():   # every lumen's wall is inside the bounds (the drawing is within its tolerance)
+        line_low, line_high = drawing.ring_extents(line.rows())
+        assert np.all(line_low >= low - 2 * drawing.DRAW_TOLERANCE) and np.all(line_high <= high + 2 * drawing.DRAW_TOLERANCE)
+    # and they are tight: the top of the aorta is its open end's ring (a little tilted), not a radius above it
+    assert lines['aorta'].points[-1, 2] < high[2] < lines['aorta'].points[-1, 2] + 0.3 * lines['aorta'].radii[-1]
+    assert high[0] > np.max(lines['aorta'].points[:, 0])   # the bow, not the chord
+    # what the console sends for a 300 mm curved aorta sampled every millimetre stays a few kB
+    message = json.dumps({'scene': shapes, 'views': views.views(shapes['bounds'], 4 / 3), 'colours': views.colours()})
+    assert len(message) < 6000, len(message)
 
 
 def test_the_force_colour_scale_runs_from_yellow_to_red_at_the_threshold():

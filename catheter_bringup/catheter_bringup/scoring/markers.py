@@ -1,6 +1,8 @@
 """RViz markers of the catheter and its task scene (visualization_msgs, no rclpy).
 
-Namespaces: ``scene`` (rings, vessels, branches; a reached target turns
+Namespaces: ``scene`` (rings; vessels, branches and grafts as triangle-list
+tubes along their centrelines at the local radius, a branch from its ostium,
+a graft translucent white, its fenestrations as rings; a reached target turns
 green), ``backbone`` (one line strip per segment, each its own colour) and
 ``tip`` (the tip frame's x, y, z axes as red, green, blue arrows). Every
 marker is in ``catheter_base``.
@@ -12,6 +14,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker
 
 from catheter_common.names import FRAME_BASE
+from catheter_navigation.drawing import circle, drawn_centreline, tube_rings
 from catheter_navigation.vessel_map import perpendicular_basis
 
 SEGMENT_COLOURS = [(0.2, 0.4, 1.0), (1.0, 0.3, 0.2), (0.2, 0.8, 0.3), (0.9, 0.7, 0.1)]
@@ -20,7 +23,11 @@ TIP_AXIS_LENGTH = 0.01      # m
 TARGET = (1.0, 0.6, 0.0, 0.6)
 REACHED = (0.1, 0.9, 0.2, 0.7)
 CONTEXT = (0.8, 0.3, 0.3, 0.15)
+GRAFT = (0.92, 0.92, 0.92, 0.25)
+FENESTRATION = (0.1, 0.9, 0.9, 1.0)
+FENESTRATION_WIDTH = 0.0008   # m: a fenestration's ring
 RING_POINTS = 48
+TUBE_SIDES = 16               # vertices per ring of a lumen's tube: smooth enough, cheap for RViz
 
 
 def _colour(rgba):
@@ -52,12 +59,19 @@ def _marker(namespace, identity, kind, stamp, colour):
     return marker
 
 
-def _cylinder(namespace, identity, stamp, start, end, radius, colour):
-    start, end = np.asarray(start, float), np.asarray(end, float)
-    marker = _marker(namespace, identity, Marker.CYLINDER, stamp, colour)
-    marker.pose.position = _point((start + end) / 2)
-    marker.pose.orientation = quaternion_z_to(end - start)
-    marker.scale = Vector3(x=2 * radius, y=2 * radius, z=float(np.linalg.norm(end - start)))
+def tube_triangles(rows, sides=TUBE_SIDES):
+    """The triangles (each three points, m) of an open tube along [[x, y, z, r], ...]: a quad between
+    neighbouring rings (catheter_navigation.drawing.tube_rings) per side."""
+    rings = tube_rings(rows, sides)
+    a, b = rings[:-1], rings[1:]
+    c, d = np.roll(a, -1, axis=1), np.roll(b, -1, axis=1)
+    return np.stack([a, c, b, c, d, b], axis=2).reshape(-1, 3)
+
+
+def _tube(namespace, identity, stamp, rows, colour):
+    marker = _marker(namespace, identity, Marker.TRIANGLE_LIST, stamp, colour)
+    marker.scale = Vector3(x=1.0, y=1.0, z=1.0)
+    marker.points = [_point(p) for p in tube_triangles(rows)]
     return marker
 
 
@@ -76,15 +90,25 @@ def scene_markers(scene, stamp, reached=()):
         markers.append(marker)
         identity += 1
     for vessel in scene.vessels:
-        markers.append(_cylinder('scene', identity, stamp, vessel.start, vessel.end, vessel.radius, CONTEXT))
+        markers.append(_tube('scene', identity, stamp, drawn_centreline(vessel.centreline), CONTEXT))
         markers[-1].text = vessel.name
         identity += 1
     for branch in scene.branches:
         colour = (REACHED if branch.name in reached else TARGET) if branch.target else CONTEXT
-        markers.append(_cylinder('scene', identity, stamp, branch.point(branch.ostium),
-                                 branch.point(branch.ostium + branch.length), branch.radius, colour))
+        markers.append(_tube('scene', identity, stamp, drawn_centreline(branch.centreline, start=branch.ostium), colour))
         markers[-1].text = branch.name
         identity += 1
+    for graft in scene.grafts:
+        markers.append(_tube('scene', identity, stamp, drawn_centreline(graft.centreline), GRAFT))
+        markers[-1].text = graft.name
+        identity += 1
+        for hole in graft.fenestrations:
+            marker = _marker('scene', identity, Marker.LINE_STRIP, stamp, FENESTRATION)
+            marker.text = f'{graft.name}: {hole.target}'
+            marker.points = [_point(p) for p in circle(hole.centre, hole.normal, hole.radius, RING_POINTS)]
+            marker.scale.x = FENESTRATION_WIDTH
+            markers.append(marker)
+            identity += 1
     return markers
 
 

@@ -21,13 +21,62 @@ function basic(colour, opacity = 1) {
                                        depthWrite: opacity >= 1 });
 }
 
-function cylinder(start, end, radius, material) {
-  const a = vec(start), b = vec(end);
-  const length = a.distanceTo(b);
-  const mesh = new THREE.Mesh(new THREE.CylinderGeometry(radius, radius, length, 32, 1, true), material);
-  mesh.position.copy(a.clone().add(b).multiplyScalar(0.5));
-  mesh.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), b.clone().sub(a).normalize());
-  return mesh;
+// A lumen along a centreline [[x, y, z, r], ...]: a ring of `sides` vertices at each point, at that
+// point's radius, square to the mean of the two segments' directions and turned along the curve without
+// twist (the last ring's normal projected onto the next), so that the quads between rings do not twist.
+function frames(rows) {
+  const points = rows.map(vec);
+  const n = points.length;
+  const tangents = points.map((p, i) => points[Math.min(i + 1, n - 1)].clone().sub(points[Math.max(i - 1, 0)]).normalize());
+  const first = tangents[0];
+  let normal = Math.abs(first.z) < 0.9 ? new THREE.Vector3(0, 0, 1) : new THREE.Vector3(1, 0, 0);
+  normal.sub(first.clone().multiplyScalar(normal.dot(first))).normalize();
+  return points.map((p, i) => {
+    const t = tangents[i];
+    const projected = normal.clone().sub(t.clone().multiplyScalar(normal.dot(t)));
+    if (projected.lengthSq() > 1e-12) normal = projected.normalize();
+    return { point: p, radius: rows[i][3], tangent: t, normal, binormal: t.clone().cross(normal) };
+  });
+}
+
+function tube(rows, material, sides = 32) {
+  const rings = frames(rows);
+  const positions = [];
+  const index = [];
+  rings.forEach((f, i) => {
+    for (let j = 0; j < sides; j += 1) {
+      const a = (2 * Math.PI * j) / sides;
+      const p = f.point.clone().addScaledVector(f.normal, f.radius * Math.cos(a)).addScaledVector(f.binormal, f.radius * Math.sin(a));
+      positions.push(p.x, p.y, p.z);
+      if (i > 0) {
+        const k = i * sides + j, next = i * sides + ((j + 1) % sides);
+        index.push(k - sides, next - sides, k, next - sides, next, k);
+      }
+    }
+  });
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute('position', new THREE.Float32BufferAttribute(positions, 3));
+  geometry.setIndex(index);
+  return new THREE.Mesh(geometry, material);
+}
+
+// A graft's stent rings: a line loop square to its centreline every `spacing` m, and at both ends.
+function stentRings(rows, material, spacing, sides = 48) {
+  const rings = frames(rows);
+  const group = new THREE.Group();
+  let since = Infinity;
+  rings.forEach((f, i) => {
+    if (i > 0) since += f.point.distanceTo(rings[i - 1].point);
+    if (since < spacing && i < rings.length - 1) return;
+    since = 0;
+    const loop = [];
+    for (let j = 0; j < sides; j += 1) {
+      const a = (2 * Math.PI * j) / sides;
+      loop.push(f.point.clone().addScaledVector(f.normal, f.radius * Math.cos(a)).addScaledVector(f.binormal, f.radius * Math.sin(a)));
+    }
+    group.add(new THREE.LineLoop(new THREE.BufferGeometry().setFromPoints(loop), material));
+  });
+  return group;
 }
 
 function sphere(position, radius, colour) {
@@ -72,7 +121,24 @@ function buildScene(message) {
   $('keymap').textContent = message.keymap;
   const lumen = basic(COLOURS.lumen, COLOURS.lumen_opacity);
   lumen.side = THREE.DoubleSide;
-  for (const v of [...s.vessels, ...s.branches]) world.add(cylinder(v.start, v.end, v.radius, lumen));
+  for (const v of [...s.vessels, ...s.branches]) world.add(tube(v.centreline, lumen));
+  const graft = basic(COLOURS.graft, COLOURS.graft_opacity);
+  graft.side = THREE.DoubleSide;
+  const stent = new THREE.LineBasicMaterial({ color: new THREE.Color(COLOURS.graft), transparent: true, opacity: 0.6 });
+  // over every wall (drawn last, no depth test): a fenestration is where the catheter must go through
+  const fenestration = new THREE.MeshBasicMaterial({ color: new THREE.Color(COLOURS.fenestration), transparent: true,
+                                                     opacity: 1, depthTest: false, depthWrite: false });
+  for (const g of s.grafts) {
+    world.add(tube(g.centreline, graft));
+    world.add(stentRings(g.centreline, stent, COLOURS.graft_ring_spacing));
+    for (const f of g.fenestrations) {
+      const ring = new THREE.Mesh(new THREE.TorusGeometry(f.radius, Math.max(0.0006, 0.15 * f.radius), 8, 32), fenestration);
+      ring.position.copy(vec(f.centre));
+      ring.quaternion.setFromUnitVectors(new THREE.Vector3(0, 0, 1), vec(f.normal).normalize());
+      ring.renderOrder = 2;
+      world.add(ring);
+    }
+  }
   for (const r of s.rings) {
     const torus = new THREE.Mesh(new THREE.TorusGeometry((r.inner_radius + r.outer_radius) / 2,
                                                          (r.outer_radius - r.inner_radius) / 2, 12, 48), lumen);

@@ -1,7 +1,9 @@
 """The demo's figure, from the recorded states: front and side views of the session.
 
-Pure matplotlib and the model (no rclpy): the scene's vessels, branches and
-rings (green when reached, red when not), backbone snapshots (segment 1
+Pure matplotlib and the model (no rclpy): the scene's vessels (each lumen's
+two walls at +-r(s) off its projected centreline), branches and rings (green
+when reached, red when not), a stent graft (its walls and a light fill) and
+its fenestrations (rings, seen as ellipses), backbone snapshots (segment 1
 blue, segment 2 orange, later ones darker) and the tip path, all in
 ``catheter_base`` (m). A physical session (sim_node's physics backend) is
 drawn from what the physics published instead of the model: the lumen as
@@ -16,10 +18,16 @@ import numpy as np
 
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default as default_robot
+from catheter_navigation.drawing import circle, drawn_centreline, outline
 
 SNAPSHOT_PERIOD = 2.0  # s between backbone snapshots in the figure
 BACKBONE_POINTS = 10   # points per segment of a drawn backbone
 CONTACT_DOT = 9        # points², a contact's dot
+VESSEL = '0.7'
+GRAFT = 'tab:purple'
+FENESTRATION = 'tab:cyan'
+AXES = {0: (np.array([1.0, 0.0, 0.0]), 'x'), 1: (np.array([0.0, 1.0, 0.0]), 'y')}   # the views' right axes
+UP = np.array([0.0, 0.0, 1.0])
 
 
 def snapshots(samples, period=SNAPSHOT_PERIOD):
@@ -35,32 +43,52 @@ def snapshots(samples, period=SNAPSHOT_PERIOD):
     return chosen
 
 
-def tube_outline(start, end, radius, h):
-    """The two walls of a tube from ``start`` to ``end`` (m) seen in the (``h``, z) plane: its
-    silhouette, two lines ``radius`` either side of the projected axis ((2, 2, 2): wall, end, coordinate).
-    A tube seen end-on (its axis across the view) is None: its outline is a circle."""
-    start, end = np.asarray(start, float)[[h, 2]], np.asarray(end, float)[[h, 2]]
-    axis = end - start
-    length = float(np.linalg.norm(axis))
-    if length < 1e-9:
-        return None
-    normal = np.array([-axis[1], axis[0]]) / length
-    return np.array([[start + side * radius * normal, end + side * radius * normal] for side in (-1, 1)])
+def lumen_outline(rows, h):
+    """The two walls of a lumen along [[x, y, z, r], ...] (m) seen in the (``h``, z) plane: its
+    silhouette, ``r`` either side of the projected centreline ((2, N, 2): wall, point, coordinate). A
+    lumen seen end-on (its centreline across the view) is None: its outline is a circle."""
+    walls = outline(rows, AXES[h][0], UP)
+    return None if walls is None else np.array(walls)
 
 
-def _draw_branch(ax, branch, h, colour, outline):
-    a, b = branch.point(branch.ostium), branch.point(branch.ostium + branch.length)
-    walls = tube_outline(a, b, branch.radius, h) if outline else None
-    if walls is not None:
-        for wall in walls:
-            ax.plot(wall[:, 0], wall[:, 1], color=colour, lw=1)
-        ax.plot(walls[:, 1, 0], walls[:, 1, 1], color=colour, lw=1)   # the far end
-    elif outline:   # end-on
+def _draw_walls(ax, rows, h, colour, far_end=False, lw=1.0):
+    walls = lumen_outline(rows, h)
+    if walls is None:   # end-on
+        end = np.asarray(rows[-1], float)
         angles = np.linspace(0.0, 2 * np.pi, 49)
-        ax.plot(b[h] + branch.radius * np.cos(angles), b[2] + branch.radius * np.sin(angles), color=colour, lw=1)
+        ax.plot(end[h] + end[3] * np.cos(angles), end[2] + end[3] * np.sin(angles), color=colour, lw=lw)
+        return None
+    for wall in walls:
+        ax.plot(wall[:, 0], wall[:, 1], color=colour, lw=lw)
+    if far_end:
+        ax.plot(walls[:, -1, 0], walls[:, -1, 1], color=colour, lw=lw)
+    return walls
+
+
+def ratio_hint(ax):
+    """Width over height of what ``ax`` holds so far."""
+    return ax.dataLim.width / max(ax.dataLim.height, 1e-9)
+
+
+def _draw_branch(ax, branch, h, colour, outline_it):
+    rows = drawn_centreline(branch.centreline, start=branch.ostium)
+    end = np.asarray(rows[-1][:3])
+    if outline_it:
+        _draw_walls(ax, rows, h, colour, far_end=True)
     else:
-        ax.plot([a[h], b[h]], [a[2], b[2]], color=colour, lw=6, alpha=0.35, solid_capstyle='round')
-    return b
+        line = np.asarray(rows)
+        ax.plot(line[:, h], line[:, 2], color=colour, lw=6, alpha=0.35, solid_capstyle='round')
+    return end
+
+
+def _draw_graft(ax, graft, h):
+    walls = _draw_walls(ax, drawn_centreline(graft.centreline), h, GRAFT, far_end=False, lw=0.8)
+    if walls is not None:
+        ax.fill(np.concatenate([walls[0, :, 0], walls[1, ::-1, 0]]),
+                np.concatenate([walls[0, :, 1], walls[1, ::-1, 1]]), color=GRAFT, alpha=0.12, lw=0)
+    for hole in graft.fenestrations:
+        ring = circle(hole.centre, hole.normal, hole.radius)
+        ax.plot(ring[:, h], ring[:, 2], color=FENESTRATION, lw=1.2, zorder=3)
 
 
 def save_figure(path, scene, samples, reached=(), backbones=(), contacts=()):
@@ -95,9 +123,9 @@ def save_figure(path, scene, samples, reached=(), backbones=(), contacts=()):
     n = BACKBONE_POINTS
     for ax, (h, label) in zip(axes, [(0, 'x'), (1, 'y')]):
         for vessel in scene.vessels:
-            for side in (-1, 1):
-                ax.plot([vessel.start[h] + side * vessel.radius, vessel.end[h] + side * vessel.radius],
-                        [vessel.start[2], vessel.end[2]], color='0.7', lw=1)
+            _draw_walls(ax, drawn_centreline(vessel.centreline), h, VESSEL)
+        for graft in scene.grafts:
+            _draw_graft(ax, graft, h)
         for branch in scene.branches:
             colour = ('tab:green' if branch.name in reached else 'tab:red') if branch.target else '0.8'
             end = _draw_branch(ax, branch, h, colour, physical)
@@ -127,13 +155,16 @@ def save_figure(path, scene, samples, reached=(), backbones=(), contacts=()):
         ax.set_xlabel(f'{label} (m)')
         ax.set_ylabel('z (m), along the stage')
         ax.set_aspect('equal')
-        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
+        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4 if ratio_hint(ax) > 0.4 else 3))
         ax.grid(alpha=0.3)
+    # a tall scene (an aorta with its thoracic part and the iliacs) gets a narrower figure, not white space
+    ratio = max(ratio_hint(ax) for ax in axes)
+    fig.set_size_inches(min(11.0, max(7.0, 2 * 5.0 * ratio + 3.0)), 6.5)
     axes[0].set_title('front view (x-z)')
     axes[1].set_title('side view (y-z)')
     legend = ('physical backbone, later snapshots darker' + ('; dots: wall contacts' if len(contacts) else '')
               if physical else 'blue: segment 1, orange: segment 2, later snapshots darker')
-    fig.suptitle(f'{scene.name}: {len(reached)}/{len(scene.targets)} targets reached ({legend})')
+    fig.suptitle(f'{scene.name}: {len(reached)}/{len(scene.targets)} targets reached\n({legend})', fontsize=10)
     fig.tight_layout()
     if dots is not None:   # after the layout, which a colorbar shared by both views confuses
         fig.colorbar(dots, ax=list(axes), shrink=0.6, label='wall contact force (N)')

@@ -13,8 +13,9 @@ from catheter_msgs.msg import TaskProgress
 from catheter_navigation.planning import plan_branch_entry
 from catheter_navigation.vessel_map import load_scene
 from catheter_bringup.demo import keep_sampled, summary_table
-from catheter_bringup.figure import save_figure, snapshots, tube_outline
+from catheter_bringup.figure import lumen_outline, save_figure, snapshots
 from catheter_bringup.graph import StatusLine
+from tests.console.curved_scene import curved_scene
 
 
 @pytest.fixture(scope='module')
@@ -53,12 +54,34 @@ def test_snapshots_take_one_every_period_and_the_last(session):
 
 
 def test_a_tube_outline_is_its_two_walls_a_radius_either_side_of_its_axis():
-    walls = tube_outline([0.0, 5.0, 0.0], [0.03, 5.0, 0.04], 0.002, h=0)   # seen in x-z; y ignored
+    walls = lumen_outline([[0.0, 5.0, 0.0, 0.002], [0.03, 5.0, 0.04, 0.002]], h=0)   # seen in x-z; y ignored
     axis = np.array([0.6, 0.8])
-    for wall, side in zip(walls, (-1, 1)):
+    for wall, side in zip(walls, (1, -1)):
         np.testing.assert_allclose(wall[1] - wall[0], [0.03, 0.04])
         assert axis[0] * wall[0][1] - axis[1] * wall[0][0] == pytest.approx(side * 0.002)   # signed distance
-    assert tube_outline([0, 0, 0.1], [0, 0.05, 0.1], 0.002, h=0) is None   # end-on in x-z
+    assert lumen_outline([[0, 0, 0.1, 0.002], [0, 0.05, 0.1, 0.002]], h=0) is None   # end-on in x-z
+
+
+def test_a_curved_lumen_s_walls_follow_its_projected_centreline_at_the_local_radius():
+    z = np.linspace(0.0, 0.2, 41)
+    rows = np.column_stack([0.03 * np.sin(np.pi * z / 0.2), 0.01 * z, z, 0.008 + 0.01 * np.sin(np.pi * z / 0.2)])
+    for h in (0, 1):
+        walls = lumen_outline(rows, h)
+        flat = rows[:, [h, 2]]
+        for wall in walls:
+            distance = np.linalg.norm(wall - flat, axis=1)
+            np.testing.assert_allclose(distance, rows[:, 3])
+        # square to the projected centreline: each wall point's offset is across the local chord
+        chords = flat[2:] - flat[:-2]
+        offsets = walls[0][1:-1] - flat[1:-1]
+        assert np.abs(np.sum(chords * offsets, axis=1)).max() < 1e-12
+
+
+def test_the_figure_of_a_curved_scene_with_a_graft_is_written(tmp_path, session):
+    _, samples, backbones, contacts = session
+    save_figure(tmp_path / 'curved.png', curved_scene(), samples, {'left_renal'}, backbones, contacts)
+    save_figure(tmp_path / 'curved_kinematic.png', curved_scene(), samples, {'left_renal'})
+    assert png_rows(tmp_path / 'curved.png') > 100 and png_rows(tmp_path / 'curved_kinematic.png') > 100
 
 
 def test_samples_stay_a_period_apart_and_the_newest_is_kept():

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from catheter_evaluation import anatomies
+from catheter_navigation.drawing import circle, drawn_centreline, outline
 from catheter_evaluation.records import BASELINE, NAVIGATOR
 from catheter_evaluation.statistics import GROUPS, summarize
 
@@ -88,16 +89,30 @@ OUTCOME_LABELS = {'NONE': 'entered', 'GAVE_UP': 'gave up', 'TIMEOUT': 'timeout',
                   'WALL_FORCE_EXCEEDED': 'wall force > 1 N', 'OUT_OF_REACH': 'out of reach (no path)'}
 
 
-def _outline(ax, start, direction, length, radius, **style):
-    """A tube's outline projected on x-z (mm)."""
-    d = np.array([direction[0], direction[2]])
-    norm = np.linalg.norm(d)
-    p0 = 1e3 * np.array([start[0], start[2]])
-    p1 = p0 + 1e3 * length * d
-    side = np.array([-d[1], d[0]]) / norm if norm > 1e-9 else np.array([1.0, 0.0])
-    for sign in (-1, 1):
-        a, b = p0 + sign * 1e3 * radius * side, p1 + sign * 1e3 * radius * side
-        ax.plot([a[0], b[0]], [a[1], b[1]], **style)
+FRONT = (np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]))   # the front view's right and up axes
+GRAFT = {'color': 'tab:purple', 'lw': 0.5}
+FENESTRATION = {'color': 'tab:cyan', 'lw': 0.7}
+
+
+def _walls(ax, rows, **style):
+    """A lumen's two walls in the front view (mm): +-r(s) off its projected centreline."""
+    walls = outline(rows, *FRONT)
+    for wall in walls or ():
+        ax.plot(1e3 * wall[:, 0], 1e3 * wall[:, 1], **style)
+
+
+def draw_anatomy(ax, scene, **style):
+    """A scene's outline in the front view (x-z, mm): every vessel's walls along its centreline, each
+    branch's from its ostium, a graft's walls and its fenestrations (rings, seen as ellipses)."""
+    for vessel in scene.vessels:
+        _walls(ax, drawn_centreline(vessel.centreline), **style)
+    for branch in scene.branches:
+        _walls(ax, drawn_centreline(branch.centreline, start=branch.ostium), **style)
+    for graft in scene.grafts:
+        _walls(ax, drawn_centreline(graft.centreline), **GRAFT)
+        for hole in graft.fenestrations:
+            ring = 1e3 * circle(hole.centre, hole.normal, hole.radius)
+            ax.plot(ring[:, 0], ring[:, 2], **FENESTRATION)
 
 
 def draw_figures(path, records, params, method=NAVIGATOR):
@@ -118,17 +133,12 @@ def draw_figures(path, records, params, method=NAVIGATOR):
         ax = axes.flat[k]
         ax.axis('on')
         scene = anatomies.generate(p['seed'], p['index'])
-        aorta = scene.vessels[0]
-        r = 1e3 * aorta.radius
-        top = 1e3 * aorta.end[2]
-        ax.plot([-r, -r], [0, top], **wall)
-        ax.plot([r, r], [0, top], **wall)
+        draw_anatomy(ax, scene, **wall)
         goals = {g['target']: g for g in records if g['anatomy'] == p['index'] and g['method'] == method}
         for b in scene.branches:
-            _outline(ax, b.origin + b.ostium * b.direction, b.direction, b.length, b.radius, **wall)
             goal = goals.get(b.name)
             if goal is not None:
-                end = 1e3 * (b.origin + (b.ostium + 0.5 * b.length) * b.direction)
+                end = 1e3 * b.point(b.ostium + 0.5 * b.length)
                 ax.text(end[0], end[2], {'renal': 'R', 'SMA': 'S', 'IMA': 'I'}[goal['type']], fontsize=6,
                         color=OUTCOME_COLOURS.get(goal['outcome'], 'k'), ha='center', va='center',
                         fontweight='bold')

@@ -3,9 +3,12 @@
 import json
 import math
 
+import numpy as np
+import pytest
+
 from catheter_evaluation import anatomies
 from catheter_evaluation.records import BASELINE, NAVIGATOR
-from catheter_evaluation.report import (draw_figures, format_reasons, format_table, results_document,
+from catheter_evaluation.report import (draw_anatomy, draw_figures, format_reasons, format_table, results_document,
                                         write_json)
 from catheter_evaluation.statistics import GROUPS, summarize
 from tests.evaluation import made_up
@@ -81,3 +84,26 @@ def test_the_figures_from_made_up_goals(tmp_path):
     draw_figures(tmp_path / 'figures_baseline.png', made_up.records(), params, BASELINE)
     assert (tmp_path / 'figures.png').stat().st_size > 10000
     assert (tmp_path / 'figures_baseline.png').stat().st_size > 10000
+
+
+def test_the_anatomy_outline_follows_the_curves_and_draws_the_graft_and_its_fenestrations():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from tests.console.curved_scene import BOW_X, aorta_point, curved_scene
+
+    scene = curved_scene()
+    fig, ax = plt.subplots()
+    try:
+        draw_anatomy(ax, scene, color='0.35', lw=0.6)
+        lines = [np.column_stack(line.get_data()) for line in ax.lines]
+        holes = scene.grafts[0].fenestrations
+        assert len(lines) == 2 * (len(scene.vessels) + len(scene.branches) + len(scene.grafts)) + len(holes)
+        left_wall = lines[0] if lines[0][:, 0].max() > lines[1][:, 0].max() else lines[1]
+        middle = np.argmin(np.abs(left_wall[:, 1] - 150.0))   # mm: half-way up the bowed aorta
+        point, radius = aorta_point(0.15)
+        assert left_wall[middle, 0] == pytest.approx(1e3 * (point[0] + radius), abs=0.5) and 1e3 * BOW_X > 15
+        for line, hole in zip(lines[-len(holes):], holes):   # each ring about its fenestration's centre
+            assert np.linalg.norm(line.mean(axis=0) - 1e3 * hole.centre[[0, 2]]) < 0.1
+    finally:
+        plt.close(fig)

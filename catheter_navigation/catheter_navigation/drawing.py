@@ -1,8 +1,8 @@
 """A lumen's centreline as the drawings draw it (the console's page, the demo's figure, the evaluation's
 outlines, RViz's markers); no rclpy.
 
-A drawn centreline is the fewest of the scene's points that keep the drawing
-within :data:`DRAW_TOLERANCE` of it (:func:`drawn_centreline`); a tube is a
+A drawn centreline is as few of the scene's points as keep the drawing
+within :data:`DRAW_TOLERANCE` of it (:func:`drawn_centreline`, Douglas-Peucker); a tube is a
 ring at each of its points, square to the local tangent and turned along the
 curve without twist (:func:`tube_rings`, as the page's script builds it);
 a view's outline is the two walls ``r`` either side of the projected
@@ -42,7 +42,7 @@ def _kept(rows, tolerance):
 
 
 def drawn_centreline(centreline, tolerance=DRAW_TOLERANCE, start=0.0):
-    """A centreline as the page draws it: [[x, y, z, r], ...] m, the fewest of its points that keep
+    """A centreline as the page draws it: [[x, y, z, r], ...] m, as few of its points as keep
     the drawing within ``tolerance`` of it (a straight vessel stays two points; a curve sampled every
     millimetre keeps what its bends and tapers need); from arc length ``start`` (m) on (a branch's
     outline from its ostium)."""

@@ -1,6 +1,8 @@
 """The demo's figure, from the recorded states: front and side views of the session.
 
-Pure matplotlib and the model (no rclpy): the scene's vessels (each lumen's
+Pure matplotlib and the model (no rclpy), the patient upright whatever the
+access (catheter_base turned onto the scene file's axes: from above its z
+runs caudally): the scene's vessels (each lumen's
 two walls at +-r(s) off its projected centreline), branches and rings (green
 when reached, red when not), a stent graft (its walls and a light fill) and
 its fenestrations (rings, seen as ellipses), backbone snapshots (segment 1
@@ -18,7 +20,7 @@ import numpy as np
 
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default as default_robot
-from catheter_navigation.drawing import circle, drawn_centreline, outline
+from catheter_navigation.drawing import circle, drawn_centreline, outline, patient_axes
 
 SNAPSHOT_PERIOD = 2.0  # s between backbone snapshots in the figure
 BACKBONE_POINTS = 10   # points per segment of a drawn backbone
@@ -52,6 +54,7 @@ def lumen_outline(rows, h):
 
 
 def _draw_walls(ax, rows, h, colour, far_end=False, lw=1.0):
+    """``rows`` already on the patient's axes."""
     walls = lumen_outline(rows, h)
     if walls is None:   # end-on
         end = np.asarray(rows[-1], float)
@@ -70,8 +73,15 @@ def ratio_hint(ax):
     return ax.dataLim.width / max(ax.dataLim.height, 1e-9)
 
 
-def _draw_branch(ax, branch, h, colour, outline_it):
-    rows = drawn_centreline(branch.centreline, start=branch.ostium)
+def _turned(rows, turn):
+    """[[x, y, z, r], ...] with the points turned onto the patient's axes (rows of ``turn``)."""
+    rows = np.array(rows, dtype=float)
+    rows[:, :3] = rows[:, :3] @ turn.T
+    return rows
+
+
+def _draw_branch(ax, branch, h, colour, outline_it, turn):
+    rows = _turned(drawn_centreline(branch.centreline, start=branch.ostium), turn)
     end = np.asarray(rows[-1][:3])
     if outline_it:
         _draw_walls(ax, rows, h, colour, far_end=True)
@@ -81,13 +91,13 @@ def _draw_branch(ax, branch, h, colour, outline_it):
     return end
 
 
-def _draw_graft(ax, graft, h):
-    walls = _draw_walls(ax, drawn_centreline(graft.centreline), h, GRAFT, far_end=False, lw=0.8)
+def _draw_graft(ax, graft, h, turn):
+    walls = _draw_walls(ax, _turned(drawn_centreline(graft.centreline), turn), h, GRAFT, far_end=False, lw=0.8)
     if walls is not None:
         ax.fill(np.concatenate([walls[0, :, 0], walls[1, ::-1, 0]]),
                 np.concatenate([walls[0, :, 1], walls[1, ::-1, 1]]), color=GRAFT, alpha=0.12, lw=0)
     for hole in graft.fenestrations:
-        ring = circle(hole.centre, hole.normal, hole.radius)
+        ring = circle(hole.centre, hole.normal, hole.radius) @ turn.T
         ax.plot(ring[:, h], ring[:, 2], color=FENESTRATION, lw=1.2, zorder=3)
 
 
@@ -109,42 +119,47 @@ def save_figure(path, scene, samples, reached=(), backbones=(), contacts=()):
     model = CatheterModel(default_robot())
     reached = set(reached)
     physical = len(backbones) > 0
+    turn = patient_axes(scene)   # catheter_base onto the patient's axes: every point drawn goes through it
+    upright = not np.allclose(turn, np.eye(3))
     fig, axes = plt.subplots(1, 2, figsize=(11, 6.5))
     if physical:
-        tips = np.array([points[-1] for _, points in backbones])
+        tips = np.array([points[-1] for _, points in backbones]).reshape(-1, 3) @ turn.T
     elif samples:
-        tips = np.array([model.forward_kinematics(q, ins)[-1][:3, 3] for _, q, ins in samples])
+        tips = np.array([model.forward_kinematics(q, ins)[-1][:3, 3] for _, q, ins in samples]) @ turn.T
     else:
         tips = np.zeros((0, 3))
     poses = snapshots(backbones if physical else samples)
-    contacts = np.asarray(contacts, dtype=float).reshape(-1, 5)
+    contacts = np.asarray(contacts, dtype=float).reshape(-1, 5).copy()
+    contacts[:, 1:4] = contacts[:, 1:4] @ turn.T
     force_scale = max(float(contacts[:, 4].max()), 1e-3) if len(contacts) else 1.0  # N
     dots = None
     n = BACKBONE_POINTS
     for ax, (h, label) in zip(axes, [(0, 'x'), (1, 'y')]):
         for vessel in scene.vessels:
-            _draw_walls(ax, drawn_centreline(vessel.centreline), h, VESSEL)
+            _draw_walls(ax, _turned(drawn_centreline(vessel.centreline), turn), h, VESSEL)
         for graft in scene.grafts:
-            _draw_graft(ax, graft, h)
+            _draw_graft(ax, graft, h, turn)
         for branch in scene.branches:
             colour = ('tab:green' if branch.name in reached else 'tab:red') if branch.target else '0.8'
-            end = _draw_branch(ax, branch, h, colour, physical)
+            end = _draw_branch(ax, branch, h, colour, physical, turn)
             if branch.target:
                 ax.annotate(branch.name, (end[h], end[2]), fontsize=8)
         for ring in scene.rings:
             colour = 'tab:green' if ring.name in reached else 'tab:red'
-            ax.plot([ring.center[h] - ring.inner_radius, ring.center[h] + ring.inner_radius],
-                    [ring.center[2]] * 2, color=colour, lw=3)
-            ax.annotate(ring.name, (ring.center[h] + ring.outer_radius, ring.center[2]), fontsize=8)
+            centre = turn @ ring.center
+            ax.plot([centre[h] - ring.inner_radius, centre[h] + ring.inner_radius],
+                    [centre[2]] * 2, color=colour, lw=3)
+            ax.annotate(ring.name, (centre[h] + ring.outer_radius, centre[2]), fontsize=8)
         for i, pose in enumerate(poses):
             shade = 0.25 + 0.75 * (i + 1) / len(poses)
             if physical:
-                points, = pose
+                points = np.asarray(pose[0], dtype=float) @ turn.T
                 ax.plot(points[:, h], points[:, 2], color='tab:blue', alpha=shade, lw=1.5)
                 continue
             q, ins = pose
-            points = model.backbone_points(q, n, ins)
-            ax.plot([0.0, 0.0], [min(scene.insertion_limits[0], 0.0) - 0.02, ins], color='0.5', lw=1)  # the shaft
+            points = model.backbone_points(q, n, ins) @ turn.T
+            shaft = np.array([[0.0, 0.0, min(scene.insertion_limits[0], 0.0) - 0.02], [0.0, 0.0, ins]]) @ turn.T
+            ax.plot(shaft[:, h], shaft[:, 2], color='0.5', lw=1)  # the shaft
             ax.plot(points[:n + 1, h], points[:n + 1, 2], color='tab:blue', alpha=shade, lw=1.5)
             ax.plot(points[n:, h], points[n:, 2], color='tab:orange', alpha=shade, lw=1.5)
         if len(tips):
@@ -152,8 +167,9 @@ def save_figure(path, scene, samples, reached=(), backbones=(), contacts=()):
         if len(contacts):
             dots = ax.scatter(contacts[:, 1 + h], contacts[:, 3], c=contacts[:, 4], s=CONTACT_DOT, cmap='plasma',
                               vmin=0.0, vmax=force_scale, zorder=3)
-        ax.set_xlabel(f'{label} (m)')
-        ax.set_ylabel('z (m), along the stage')
+        ax.set_xlabel(f'{label} (m)' + (" (the patient's left)" if upright and h == 0 else
+                                          ' (posterior)' if upright else ''))
+        ax.set_ylabel('cranial (m), from the stage' if upright else 'z (m), along the stage')
         ax.set_aspect('equal')
         ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4 if ratio_hint(ax) > 0.4 else 3))
         ax.grid(alpha=0.3)

@@ -78,6 +78,8 @@ PARAMETERS = {
     'rate': Param(20.0, 'Snapshots sent to the page per second, Hz.', min=1.0, max=60.0),
     'scene': Param('aorta', "The vessel map drawn: a bundled scene's name (aorta, rings) or a scene YAML file; "
                    "task_node's and navigator_node's.", check=_name),
+    'access': Param('', "The way the catheter comes in: one of the scene's accesses ('' = its first), as the "
+                    "other nodes'; the scene is in that access's catheter_base, drawn with the patient upright."),
     'force_threshold': Param(1.0, "Wall force of the gauge's line and of the colour scale's red, N "
                              "(the navigator's default max_wall_force).", min=0.01, max=100.0),
     'points_per_segment': Param(10, "Points per segment of the model's shape (without a physical backbone).",
@@ -121,9 +123,10 @@ class ConsoleNode(Node):
         except AccessError as exc:
             raise ConfigurationError(str(exc)) from None
         try:
-            self.scene = load_scene(p.scene)
+            self.scene = load_scene(p.scene, p.access or None)
         except (ValueError, OSError) as exc:
-            raise ConfigurationError(f"parameter 'scene': {exc}") from None
+            field = 'access' if p.access and str(exc).startswith('access:') else 'scene'
+            raise ConfigurationError(f"parameter '{field}': {exc}") from None
         model = declare_robot_model(self)
         self.three = three_dir()
         if self.three is None:
@@ -175,7 +178,7 @@ class ConsoleNode(Node):
 
         shapes = scene_shapes(self.scene)
         scene = {'type': 'scene', 'scene': shapes, 'targets': self.targets,
-                 'views': views(shapes['bounds'], VIEW_ASPECT), 'aspect': VIEW_ASPECT,
+                 'views': views(shapes['bounds'], VIEW_ASPECT, shapes['axes']), 'aspect': VIEW_ASPECT,
                  'keymap': KEYBOARD_HELP.strip('\n'), 'threshold': p.force_threshold, 'colours': colours(),
                  'controls': [controls.button_id(c) for c in controls.CONTROLS if c != controls.CANNULATE]
                  + [controls.button_id(controls.CANNULATE, t) for t in self.targets]}

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from catheter_navigation.drawing import drawn_centreline, ring_extents
+from catheter_navigation.drawing import drawn_centreline, patient_axes, ring_extents
 
 # The page's colours (also what the browser tests look for), as '#rrggbb'.
 BACKGROUND = '#0d1117'
@@ -62,48 +62,57 @@ def scene_shapes(scene):
              for r in scene.rings]
     targets = [{'name': r['name'], 'position': r['center']} for r in rings]
     targets += [{'name': b['name'], 'position': b['ostium']} for b in branches if b['target']]
+    axes = patient_axes(scene)
     shapes = {'name': scene.name, 'description': scene.description, 'vessels': vessels,
-              'branches': branches, 'grafts': grafts, 'rings': rings, 'targets': targets}
-    shapes['bounds'] = bounds(shapes)
+              'branches': branches, 'grafts': grafts, 'rings': rings, 'targets': targets,
+              'axes': [_point(a) for a in axes]}
+    shapes['bounds'] = bounds(shapes, axes)
     return shapes
 
 
-def bounds(shapes):
-    """(min, max) corners, m, of everything :func:`scene_shapes` draws, the catheter's base included."""
+def bounds(shapes, axes=None):
+    """(min, max), m, of everything :func:`scene_shapes` draws, the catheter's base included, along each
+    of ``axes`` (rows, catheter_base; None: x, y, z): the box the projections must hold."""
+    axes = np.eye(3) if axes is None else np.asarray(axes, dtype=float)
     corners = [np.zeros((1, 3))]
     for drawn in shapes['vessels'] + shapes['branches'] + shapes['grafts']:
-        corners.append(np.array(ring_extents(drawn['centreline'])))
+        corners.append(np.array(ring_extents(drawn['centreline'], axes)))
     for r in shapes['rings']:
-        corners.append(np.array([np.subtract(r['center'], r['outer_radius']), np.add(r['center'], r['outer_radius'])]))
+        centre = axes @ np.asarray(r['center'], dtype=float)
+        corners.append(np.array([centre - r['outer_radius'], centre + r['outer_radius']]))
     stacked = np.vstack(corners)
     return [_point(stacked.min(axis=0)), _point(stacked.max(axis=0))]
 
 
-# right and up unit vectors of each projection, and where its camera looks from
+# right and up unit vectors of each projection, and where its camera looks from, in the patient's axes
+# (catheter_navigation.drawing.patient_axes: the file's x left, y posterior, z cranial)
 VIEW_AXES = {
     'front': {'right': (1.0, 0.0, 0.0), 'up': (0.0, 0.0, 1.0), 'towards': (0.0, 1.0, 0.0)},
     'side': {'right': (0.0, 1.0, 0.0), 'up': (0.0, 0.0, 1.0), 'towards': (-1.0, 0.0, 0.0)},
 }
 
 
-def views(scene_bounds, aspect=1.0):
-    """The two projections' orthographic cameras: axes, centre (m) and half height (m).
+def views(scene_bounds, aspect=1.0, axes=None):
+    """The two projections' orthographic cameras: axes (unit, catheter_base), centre (m, catheter_base)
+    and half height (m).
 
+    ``scene_bounds`` is :func:`bounds` along ``axes`` (the scene's ``patient_axes``; None: x, y, z);
     ``aspect`` is the width / height of the page's views; both views share
     one half height, so a length looks the same in each.
     """
+    axes = np.eye(3) if axes is None else np.asarray(axes, dtype=float)
     low, high = np.array(scene_bounds[0]), np.array(scene_bounds[1])
-    centre = (low + high) / 2
+    centre = axes.T @ ((low + high) / 2)
     half = (high - low) / 2
     out = {}
     needed = MIN_EXTENT
-    for axes in VIEW_AXES.values():
-        right, up = np.array(axes['right']), np.array(axes['up'])
+    for view in VIEW_AXES.values():
+        right, up = np.array(view['right']), np.array(view['up'])
         needed = max(needed, abs(half @ up), abs(half @ right) / aspect)
     needed *= 1 + MARGIN
-    for name, axes in VIEW_AXES.items():
-        out[name] = {'right': list(axes['right']), 'up': list(axes['up']), 'towards': list(axes['towards']),
-                     'centre': _point(centre), 'half_height': round(float(needed), 5)}
+    for name, view in VIEW_AXES.items():
+        out[name] = {key: _point(axes.T @ np.array(view[key])) for key in ('right', 'up', 'towards')}
+        out[name].update({'centre': _point(centre), 'half_height': round(float(needed), 5)})
     return out
 
 

@@ -107,12 +107,19 @@ def outline(rows, right, up):
     return flat + radii[:, None] * normals, flat - radii[:, None] * normals
 
 
-def ring_extents(rows):
-    """(min, max) corners, m, of the rings the page draws along a centreline [[x, y, z, r], ...]: a ring
-    of radius r square to the mean direction of the segments either side reaches r * sqrt(1 - t_k^2)
-    along axis k, so a tube's open end adds nothing along it."""
+def ring_extents(rows, axes=None):
+    """(min, max), m, along each of ``axes`` (rows: unit directions; None: x, y, z) of the rings the
+    page draws along a centreline [[x, y, z, r], ...]: a ring of radius r square to the tangent t
+    reaches r * sqrt(1 - (t . u)^2) along u, so a tube's open end adds nothing along its axis."""
+    axes = np.eye(3) if axes is None else np.asarray(axes, dtype=float)
     rows = np.asarray(rows, dtype=float)
-    points, radii = rows[:, :3], rows[:, 3]
-    tangents = _tangents(points)
+    points, radii = rows[:, :3] @ axes.T, rows[:, 3]
+    tangents = _tangents(rows[:, :3]) @ axes.T
     reach = radii[:, None] * np.sqrt(np.clip(1.0 - tangents ** 2, 0.0, 1.0))
     return (points - reach).min(axis=0), (points + reach).max(axis=0)
+
+def patient_axes(scene):
+    """(3, 3): the scene file's x, y, z (the patient's left, posterior, cranial) as unit rows in
+    ``catheter_base``: the identity for an access from the groin; from above, catheter_base's z runs
+    caudally, and a drawing that turns with these keeps the patient upright."""
+    return np.asarray(scene.to_file_frame, dtype=float)[:3, :3]

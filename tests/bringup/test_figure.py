@@ -81,7 +81,9 @@ def test_the_figure_of_a_curved_scene_with_a_graft_is_written(tmp_path, session)
     _, samples, backbones, contacts = session
     save_figure(tmp_path / 'curved.png', curved_scene(), samples, {'left_renal'}, backbones, contacts)
     save_figure(tmp_path / 'curved_kinematic.png', curved_scene(), samples, {'left_renal'})
-    assert png_rows(tmp_path / 'curved.png') > 100 and png_rows(tmp_path / 'curved_kinematic.png') > 100
+    save_figure(tmp_path / 'from_above.png', curved_scene(access='aorta'), samples, {'left_renal'}, backbones, contacts)
+    for name in ('curved', 'curved_kinematic', 'from_above'):
+        assert png_rows(tmp_path / f'{name}.png') > 100
 
 
 def test_samples_stay_a_period_apart_and_the_newest_is_kept():

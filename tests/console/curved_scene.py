@@ -1,5 +1,6 @@
 """A curved scene for the drawings' tests: a 300 mm aorta bowing to the left and backwards, a sac, a
-fenestrated main-body graft into the left iliac, both renals as targets through its fenestrations."""
+fenestrated main-body graft into the left iliac, both renals as targets through its fenestrations; the
+catheter comes up the left iliac from the groin, or down the aorta from above."""
 
 import numpy as np
 
@@ -33,7 +34,7 @@ def curved_scene_dict(spacing=SPACING):
         'name': 'curved_test',
         'description': 'a 300 mm curved aorta with a sac and a fenestrated graft',
         'insertion_limits': [-0.05, 0.12],
-        'access': 'left_iliac',
+        'access': ['left_iliac', {'vessel': 'aorta', 'insertion_limits': [0.0, 0.2]}],
         'vessels': [{'name': 'aorta', 'centreline': rows}],
         'branches': [
             {'name': 'left_renal', 'parent': 'aorta', 'height': 0.117, 'azimuth_deg': 0.0, 'distal_angle_deg': 90.0,
@@ -49,5 +50,6 @@ def curved_scene_dict(spacing=SPACING):
     }
 
 
-def curved_scene(spacing=SPACING):
-    return scene_from_dict(curved_scene_dict(spacing))
+def curved_scene(spacing=SPACING, access=None):
+    """The scene for ``access``: None, up the left iliac from the groin; 'aorta', down it from above."""
+    return scene_from_dict(curved_scene_dict(spacing), access)

@@ -27,7 +27,7 @@ from catheter_console.views import BACKGROUND, CATHETER, FENESTRATION, LUMEN, he
 from catheter_harness.browser import Browser, chromium_path
 from catheter_msgs.msg import TaskProgress
 from catheter_bringup.graph import console_url
-from tests.console.curved_scene import BOW_X, SAC, aorta_point, curved_scene_dict
+from tests.console.curved_scene import BOW_X, SAC, aorta_point, curved_scene, curved_scene_dict
 from tests.harness import DomainAllocator, Graph, Probe
 
 pytestmark = [pytest.mark.processes,
@@ -243,22 +243,30 @@ def drawn_mask(image):
     return np.abs(pixels - np.array(hex_rgb(BACKGROUND))).max(axis=2) > 12
 
 
-def test_a_curved_scene_its_sac_its_graft_and_the_fenestrations_are_drawn_where_they_are(tmp_path):
+@pytest.mark.parametrize('access', ['', 'aorta'])
+def test_a_curved_scene_its_sac_its_graft_and_the_fenestrations_are_drawn_where_they_are(tmp_path, access):
+    # from above (access aorta) catheter_base's z runs caudally: the views still show the patient upright
+    frame = curved_scene(access=access or None).to_file_frame
+
+    def base(p):   # a point of the scene file's frame in catheter_base
+        return frame[:3, :3].T @ (np.asarray(p, dtype=float) - frame[:3, 3])
+
     path = tmp_path / 'scene_curved_test.yaml'
     path.write_text(yaml.safe_dump(curved_scene_dict()))
     domain, lock = DomainAllocator().acquire()
     graph = Graph(domain, tmp_path)
     browser = None
     try:
-        console = graph.start('catheter_console', args=['--port', '0', '--token', TOKEN], params={'scene': str(path)})
+        console = graph.start('catheter_console', args=['--port', '0', '--token', TOKEN], params={'scene': str(path), 'access': access})
         url = console_url(graph, console, timeout=60.0)
         browser = Browser()
         assert browser.open(url) == 200
         browser.wait_for('window.consoleScene && Number(document.body.dataset.rendered) > 1', 30, 'the page to draw')
         message = browser.evaluate('window.consoleScene')
         shapes = message['scene']
-        low, high = np.array(shapes['bounds'][0]), np.array(shapes['bounds'][1])
+        low, high = np.array(shapes['bounds'][0]), np.array(shapes['bounds'][1])   # along the patient's axes
         corners = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
+        corners = corners @ np.array(shapes['axes'])   # in catheter_base
         for view_name in ('front', 'side'):
             image = Image.open(io.BytesIO(browser.screenshot(f'view_{view_name}')))
             width, height = browser.rect(f'view_{view_name}')[2:]
@@ -283,17 +291,20 @@ def test_a_curved_scene_its_sac_its_graft_and_the_fenestrations_are_drawn_where_
         chord_middle = np.array([0.0, 0.0, 0.15])
         point, radius = aorta_point(0.15)
         assert point[0] - chord_middle[0] > radius + 0.005 > 0.0 and BOW_X > radius
-        assert not drawn_mask(image)[round(pixel(chord_middle)[1]), round(pixel(chord_middle)[0])]
+        x, y = pixel(base(chord_middle))
+        assert not drawn_mask(image)[round(y), round(x)]
+        # upright: the aorta's proximal end above its distal end
+        assert pixel(base(aorta_point(0.3)[0]))[1] < pixel(base(aorta_point(0.0)[0]))[1]
         widest = (SAC[0] + SAC[1]) / 2
         centre, radius = aorta_point(widest)
-        row = drawn_mask(image)[round(pixel(centre)[1])]
+        row = drawn_mask(image)[round(pixel(base(centre))[1])]
         m_per_px = 2 * view['half_height'] / height
-        left, right = pixel(np.array(centre) - [radius, 0, 0])[0], pixel(np.array(centre) + [radius, 0, 0])[0]
+        left, right = pixel(base(np.array(centre) - [radius, 0, 0]))[0], pixel(base(np.array(centre) + [radius, 0, 0]))[0]
         assert abs((np.flatnonzero(row).max() + 1 - np.flatnonzero(row).min()) * m_per_px - 2 * radius) <= 3 * m_per_px
         assert row[round((left + right) / 2)] and not row[round(left) - 3] and not row[round(right) + 3]
         pixels = np.asarray(image.convert('RGB'), dtype=int)
-        in_graft = pixel(aorta_point(widest)[0])
-        in_sac_only = pixel(np.array(centre) + [(0.0095 + radius) / 2, 0, 0])
+        in_graft = pixel(base(aorta_point(widest)[0]))
+        in_sac_only = pixel(base(np.array(centre) + [(0.0095 + radius) / 2, 0, 0]))
         sac_red = pixels[round(in_sac_only[1]), round(in_sac_only[0])][0]
         graft_red = pixels[round(in_graft[1]) - 2:round(in_graft[1]) + 3, round(in_graft[0])][:, 0].min()
         assert lumen_like(image, *in_sac_only) and graft_red >= sac_red + 25, (graft_red, sac_red)

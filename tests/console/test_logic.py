@@ -133,6 +133,31 @@ def test_a_curved_scene_is_drawn_along_its_centrelines_within_the_tolerance_in_a
     assert len(message) < 6000, len(message)
 
 
+def test_from_above_the_projections_keep_the_patient_upright_and_hold_the_scene():
+    width, height = 400, 300
+    for access in (None, 'aorta'):
+        scene = curved_scene(access=access)
+        shapes = views.scene_shapes(scene)
+        axes = np.array(shapes['axes'])
+        camera = views.views(shapes['bounds'], 4 / 3, axes)
+        aorta = scene.vessels[0].centreline
+        top, bottom = aorta.points[-1], aorta.points[0]   # the proximal end is cranial, in the file's frame
+        renal = next(b for b in scene.branches if b.name == 'left_renal').point(0.04)   # on the patient's left
+        for name in ('front', 'side'):
+            view = camera[name]
+            assert views.project(top, view, width, height)[1] < views.project(bottom, view, width, height)[1]
+            for line in [v.centreline for v in scene.vessels + scene.branches + scene.grafts]:
+                for p in line.points:   # every point of every lumen inside both views
+                    x, y = views.project(p, view, width, height)
+                    assert 0 <= x <= width and 0 <= y <= height, (access, name, p)
+        # the front view as the AP C-arm: the patient's left on the image's right (radiological convention)
+        assert views.project(renal, camera['front'], width, height)[0] > width / 2
+        if access == 'aorta':
+            assert scene.access_from_above and axes[2] @ [0.0, 0.0, 1.0] < -0.9   # catheter_base z runs caudally
+        else:
+            assert np.allclose(axes, np.eye(3))
+
+
 def test_the_force_colour_scale_runs_from_yellow_to_red_at_the_threshold():
     assert views.force_colour(0.0, 1.0) == '#ffe600'
     assert views.force_colour(1.0, 1.0) == '#e60000'

@@ -95,8 +95,9 @@ function makeView(name, canvas, aspect, info) {
   if (name === '3d') {
     camera = new THREE.PerspectiveCamera(40, canvas.clientWidth / canvas.clientHeight, 0.001, 20);
     const h = info.half_height;
-    camera.up.set(0, 0, 1);
-    camera.position.copy(centre.clone().add(new THREE.Vector3(1.6 * h, -2.4 * h, 1.0 * h)));
+    camera.up.copy(vec(info.up));   // the patient upright, whatever the access (the front view's axes)
+    camera.position.copy(centre.clone().addScaledVector(vec(info.right), 1.6 * h)
+      .addScaledVector(vec(info.towards), -2.4 * h).addScaledVector(vec(info.up), 1.0 * h));
     camera.lookAt(centre);
     const controls = new OrbitControls(camera, canvas);
     controls.target.copy(centre);

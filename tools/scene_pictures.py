@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Pictures of a scene as the console and the demo's figure draw it: the docs' curved-scene images.
 
-    .venv/bin/python tools/scene_pictures.py SCENE [--target left_renal] [--console OUT.png] [--figure OUT.png]
+    .venv/bin/python tools/scene_pictures.py SCENE [--access A] [--target left_renal] [--console OUT.png]
+        [--figure OUT.png]
 
 Runs catheter_console alone on ``SCENE`` (a bundled name or a YAML file) in a
 ROS domain of its own, publishes a catheter_state whose model shape heads for
@@ -51,7 +52,7 @@ def pose_towards(model, scene, target):
     return best[1], best[2]
 
 
-def console_picture(scene_arg, q, insertion, out):
+def console_picture(scene_arg, access, q, insertion, out):
     import rclpy
     from catheter_common.qos import STATE_QOS
     from catheter_msgs.msg import CatheterState, SegmentState
@@ -61,7 +62,8 @@ def console_picture(scene_arg, q, insertion, out):
     log = Path(out).with_suffix('.log')
     with open(log, 'w') as stream:
         console = subprocess.Popen([str(Path(sys.executable).parent / 'catheter_console'), '--port', '0',
-                                    '--ros-args', '-p', f'scene:={scene_arg}'], stdout=stream,
+                                    '--ros-args', '-p', f'scene:={scene_arg}', '-p', f'access:={access}'],
+                                   stdout=stream,
                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
@@ -92,17 +94,18 @@ def console_picture(scene_arg, q, insertion, out):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('scene')
+    parser.add_argument('--access', default='', help="one of the scene's accesses ('': its first)")
     parser.add_argument('--target', default='left_renal')
     parser.add_argument('--console', type=Path, default=ROOT / 'docs' / 'images' / 'console_curved.png')
     parser.add_argument('--figure', type=Path, default=ROOT / 'docs' / 'images' / 'figure_curved.png')
     args = parser.parse_args(argv)
-    scene = load_scene(args.scene)
+    scene = load_scene(args.scene, args.access or None)
     model = CatheterModel(default_robot())
     q, insertion = pose_towards(model, scene, args.target)
     samples = [(0.5 * k, q * k / 10, insertion * k / 10) for k in range(11)]
     args.figure.parent.mkdir(parents=True, exist_ok=True)
     save_figure(args.figure, scene, samples)
-    console_picture(args.scene, q, insertion, args.console)
+    console_picture(args.scene, args.access, q, insertion, args.console)
     print(f'{args.console}, {args.figure} (q {np.round(q, 3).tolist()} rad, insertion {insertion:.3f} m)')
     return 0
 

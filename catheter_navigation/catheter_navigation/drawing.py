@@ -2,10 +2,10 @@
 outlines, RViz's markers); no rclpy.
 
 A drawn centreline is as few of the scene's points as keep the drawing
-within :data:`DRAW_TOLERANCE` of it (:func:`drawn_centreline`, Douglas-Peucker); a tube is a
-ring at each of its points, square to the local tangent and turned along the
-curve without twist (:func:`tube_rings`, as the page's script builds it);
-a view's outline is the two walls ``r`` either side of the projected
+within :data:`DRAW_TOLERANCE` of it (:func:`drawn_centreline`,
+Douglas-Peucker); the page's tube along it is a ring at each of its points,
+square to the local tangent (:func:`ring_extents`: how far it reaches); a
+view's outline is the two walls ``r`` either side of the projected
 centreline (:func:`outline`). Points are m in ``catheter_base``.
 """
 
@@ -59,25 +59,6 @@ def _tangents(points):
     n = len(points)
     tangents = points[np.minimum(np.arange(n) + 1, n - 1)] - points[np.maximum(np.arange(n) - 1, 0)]
     return tangents / np.linalg.norm(tangents, axis=1)[:, None]
-
-
-def tube_rings(rows, sides=16):
-    """(N, sides, 3) m: the rings of a tube along [[x, y, z, r], ...], each square to its tangent and
-    turned along the curve without twist (each normal the last one projected off the new tangent), as
-    the page's script builds its tubes."""
-    rows = np.asarray(rows, dtype=float)
-    points, radii = rows[:, :3], rows[:, 3]
-    tangents = _tangents(points)
-    normal = np.array([0.0, 0.0, 1.0]) if abs(tangents[0, 2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    angles = 2 * np.pi * np.arange(sides) / sides
-    rings = []
-    for point, radius, tangent in zip(points, radii, tangents):
-        projected = normal - (normal @ tangent) * tangent
-        if projected @ projected > 1e-12:
-            normal = projected / np.linalg.norm(projected)
-        binormal = np.cross(tangent, normal)
-        rings.append(point + radius * (np.cos(angles)[:, None] * normal + np.sin(angles)[:, None] * binormal))
-    return np.array(rings)
 
 
 def circle(centre, normal, radius, n=48):

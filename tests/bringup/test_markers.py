@@ -9,8 +9,8 @@ from visualization_msgs.msg import Marker
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
 from catheter_navigation.vessel_map import load_scene
-from catheter_bringup.scoring.markers import (TUBE_SIDES, catheter_markers, quaternion_z_to, scene_markers,
-                                               tube_triangles)
+from catheter_bringup.scoring.markers import (MARKER_TOLERANCE, catheter_markers, chain, quaternion_z_to,
+                                               scene_markers)
 from tests.console.curved_scene import curved_scene
 
 
@@ -26,9 +26,6 @@ def assert_well_formed(marker):
         assert marker.scale.x > 0 and len(marker.points) >= 2
     if marker.type == Marker.CYLINDER:
         assert min(marker.scale.x, marker.scale.y, marker.scale.z) > 0
-    if marker.type == Marker.TRIANGLE_LIST:
-        assert marker.scale.x == marker.scale.y == marker.scale.z == 1.0
-        assert len(marker.points) > 0 and len(marker.points) % 3 == 0
 
 
 @pytest.mark.parametrize('name', ['aorta', 'rings'])
@@ -36,52 +33,62 @@ def test_scene_markers_are_well_formed_with_unique_ids(name):
     scene = load_scene(name)
     markers = scene_markers(scene, stamp=Marker().header.stamp, reached={scene.targets[0]})
     assert len(markers) == len(scene.rings) + len(scene.vessels) + len(scene.branches)
-    tubes = [m for m in markers if m.type == Marker.TRIANGLE_LIST]
-    assert len(tubes) == len(scene.vessels) + len(scene.branches)
-    assert all(len(m.points) == 6 * TUBE_SIDES for m in tubes)   # a straight lumen: one ring at each end
+    # a straight lumen stays one cylinder, as it was drawn before the centrelines
+    assert [m.type for m in markers[len(scene.rings):]] == [Marker.CYLINDER] * (len(scene.vessels) + len(scene.branches))
     assert len({(m.ns, m.id) for m in markers}) == len(markers)
     for marker in markers:
         assert_well_formed(marker)
 
 
-def _xyz(points):
-    return np.array([[p.x, p.y, p.z] for p in points])
+def _axis(marker):
+    """A cylinder marker's axis: its two end points (m)."""
+    q = marker.pose.orientation
+    u, z = np.array([q.x, q.y, q.z]), np.array([0.0, 0.0, 1.0])
+    direction = z + 2.0 * np.cross(u, np.cross(u, z) + q.w * z)
+    centre = np.array([marker.pose.position.x, marker.pose.position.y, marker.pose.position.z])
+    return centre - direction * marker.scale.z / 2, centre + direction * marker.scale.z / 2
 
 
-def test_a_curved_scene_s_lumens_are_tubes_at_the_local_radius_the_graft_translucent_its_holes_rings():
+def test_a_curved_scene_s_lumens_are_chains_of_cylinders_at_the_local_radius_the_graft_translucent():
     scene = curved_scene()
-    markers = scene_markers(scene, stamp=Marker().header.stamp)
+    markers = scene_markers(scene, stamp=Marker().header.stamp, reached={'left_renal'})
     holes = scene.grafts[0].fenestrations
-    assert len(markers) == len(scene.vessels) + len(scene.branches) + len(scene.grafts) + len(holes)
     assert len({(m.ns, m.id) for m in markers}) == len(markers)
-    by_name = {m.text: m for m in markers}
     lines = {v.name: v.centreline for v in scene.vessels + scene.branches + scene.grafts}
-    for name, line in lines.items():
-        marker = by_name[name]
+    for marker in markers:
         assert_well_formed(marker)
-        assert marker.type == Marker.TRIANGLE_LIST
-        s, radial = line.project(_xyz(marker.points))
-        assert np.abs(radial - line.radius_at(s)).max() < 0.0005, name   # the wall, at the local radius
-        assert len(marker.points) < 6 * TUBE_SIDES * 40, name   # a few dozen rings, not the file's 301 points
-    branch = next(b for b in scene.branches if b.name == 'left_renal')
-    s, _ = branch.centreline.project(_xyz(by_name['left_renal'].points))
-    assert s.min() > branch.ostium - 0.0005   # from the ostium out, not inside the aorta
-    assert by_name['main_body'].color.a < 0.5 and by_name['main_body'].color.r > 0.8
+    for name, line in lines.items():
+        pieces = [m for m in markers if m.text == name]
+        assert pieces and all(m.type == Marker.CYLINDER for m in pieces), name
+        for marker in pieces:   # each piece's axis on the centreline, its radius the local one
+            ends = np.array(_axis(marker))
+            s, radial = line.project(ends)
+            assert radial.max() < MARKER_TOLERANCE + 1e-5, name
+            assert marker.scale.x / 2 == pytest.approx(line.radius_at(s).mean(), abs=MARKER_TOLERANCE + 1e-5)
+        if name == 'aorta':   # the bowed aorta: a chain, a few dozen pieces, not the file's 301 points
+            assert 5 < len(pieces) < 40 and pieces[0].color.a < 0.5
+    renal = next(b for b in scene.branches if b.name == 'left_renal')
+    s, _ = renal.centreline.project(np.vstack([_axis(m) for m in markers if m.text == 'left_renal']))
+    assert s.min() > renal.ostium - 2e-5   # from the ostium out (to the drawing's rounding), not inside the aorta
+    assert next(m for m in markers if m.text == 'left_renal').color.g > 0.8   # reached: green
+    graft = [m for m in markers if m.text == 'main_body']
+    assert all(m.color.a < 0.5 and m.color.r > 0.8 for m in graft)
     for hole in holes:
-        ring = by_name[f'main_body: {hole.target}']
-        assert_well_formed(ring)
-        offsets = _xyz(ring.points) - hole.centre
+        ring = next(m for m in markers if m.text == f'main_body: {hole.target}')
+        assert ring.type == Marker.LINE_STRIP
+        offsets = np.array([[p.x, p.y, p.z] for p in ring.points]) - hole.centre
         assert np.linalg.norm(offsets, axis=1) == pytest.approx(hole.radius)
         assert np.abs(offsets @ hole.normal).max() < 1e-9
+    # the same markers again: the geometry is the scene's, computed once
+    again = scene_markers(scene, stamp=Marker().header.stamp)
+    assert [(m.id, m.pose.position) for m in again] == [(m.id, m.pose.position) for m in markers]
 
 
-def test_a_tube_s_triangles_close_around_its_axis():
-    triangles = tube_triangles([[0, 0, 0, 0.01], [0, 0, 0.05, 0.005]], sides=8).reshape(-1, 3, 3)
-    assert len(triangles) == 2 * 8
-    normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
-    assert np.all(np.linalg.norm(normals, axis=1) > 0)   # none degenerate
-    radii = np.linalg.norm(triangles[..., :2], axis=2)
-    assert np.allclose(radii[triangles[..., 2] == 0], 0.01) and np.allclose(radii[triangles[..., 2] > 0], 0.005)
+def test_a_chain_runs_point_to_point_at_the_mean_radius():
+    pieces = chain([[0, 0, 0, 0.01], [0, 0, 0.05, 0.006], [0.01, 0, 0.09, 0.006]])
+    assert len(pieces) == 2
+    np.testing.assert_allclose(pieces[0][1], pieces[1][0])
+    assert [r for *_, r in pieces] == pytest.approx([0.008, 0.006])
 
 
 @pytest.mark.parametrize('q', [np.zeros(4), np.array([0.3, -0.2, 0.0, 0.5]), np.array([1e-12, 0, 0, -1e-12])])

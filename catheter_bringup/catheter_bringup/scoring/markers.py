@@ -1,9 +1,9 @@
 """RViz markers of the catheter and its task scene (visualization_msgs, no rclpy).
 
-Namespaces: ``scene`` (rings; vessels, branches and grafts as triangle-list
-tubes along their centrelines at the local radius, a branch from its ostium,
-a graft translucent white, its fenestrations as rings; a reached target turns
-green), ``backbone`` (one line strip per segment, each its own colour) and
+Namespaces: ``scene`` (rings; vessels, branches and grafts as chains of
+cylinders along their centrelines, each piece at the mean radius of its ends,
+a branch from its ostium, a graft translucent white, its fenestrations as
+rings; a reached target turns green), ``backbone`` (one line strip per segment, each its own colour) and
 ``tip`` (the tip frame's x, y, z axes as red, green, blue arrows). Every
 marker is in ``catheter_base``.
 """
@@ -14,7 +14,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker
 
 from catheter_common.names import FRAME_BASE
-from catheter_navigation.drawing import circle, drawn_centreline, tube_rings
+from catheter_navigation.drawing import circle, drawn_centreline
 from catheter_navigation.vessel_map import perpendicular_basis
 
 SEGMENT_COLOURS = [(0.2, 0.4, 1.0), (1.0, 0.3, 0.2), (0.2, 0.8, 0.3), (0.9, 0.7, 0.1)]
@@ -27,7 +27,10 @@ GRAFT = (0.92, 0.92, 0.92, 0.25)
 FENESTRATION = (0.1, 0.9, 0.9, 1.0)
 FENESTRATION_WIDTH = 0.0008   # m: a fenestration's ring
 RING_POINTS = 48
-TUBE_SIDES = 16               # vertices per ring of a lumen's tube: smooth enough, cheap for RViz
+# m: a lumen's chain of cylinders keeps within this of its centreline and radius. task_node sends the
+# scene at its rate: a cylinder is a pose and a scale (a triangle-list tube of the bundled aaa_fevar at
+# 0.1 mm was 8307 points, 200 kB and 67 ms of rclpy per message; these chains are 60-odd cylinders)
+MARKER_TOLERANCE = 0.0005
 
 
 def _colour(rgba):
@@ -59,20 +62,35 @@ def _marker(namespace, identity, kind, stamp, colour):
     return marker
 
 
-def tube_triangles(rows, sides=TUBE_SIDES):
-    """The triangles (each three points, m) of an open tube along [[x, y, z, r], ...]: a quad between
-    neighbouring rings (catheter_navigation.drawing.tube_rings) per side."""
-    rings = tube_rings(rows, sides)
-    a, b = rings[:-1], rings[1:]
-    c, d = np.roll(a, -1, axis=1), np.roll(b, -1, axis=1)
-    return np.stack([a, c, b, c, d, b], axis=2).reshape(-1, 3)
+def chain(rows):
+    """A lumen along [[x, y, z, r], ...] as cylinders: (start, end, radius) between neighbouring points,
+    the radius the mean of the two ends' (exact for a straight, even vessel: one cylinder)."""
+    rows = np.asarray(rows, dtype=float)
+    return [(rows[i, :3], rows[i + 1, :3], float(rows[i:i + 2, 3].mean())) for i in range(len(rows) - 1)]
 
 
-def _tube(namespace, identity, stamp, rows, colour):
-    marker = _marker(namespace, identity, Marker.TRIANGLE_LIST, stamp, colour)
-    marker.scale = Vector3(x=1.0, y=1.0, z=1.0)
-    marker.points = [_point(p) for p in tube_triangles(rows)]
-    return marker
+def _scene_geometry(scene):
+    """What the scene's markers draw, computed once per scene (its geometry never changes, only which
+    targets are reached): (name, kind, [(position, orientation, scale)]) of every vessel, branch (from
+    its ostium) and graft, and (graft name, target, points) of every fenestration; cached on the scene."""
+    cached = scene.__dict__.get('_marker_geometry')
+    if cached is None:
+        lines = ([(v.name, 'vessel', drawn_centreline(v.centreline, MARKER_TOLERANCE)) for v in scene.vessels]
+                 + [(b.name, 'branch', drawn_centreline(b.centreline, MARKER_TOLERANCE, start=b.ostium))
+                    for b in scene.branches]
+                 + [(g.name, 'graft', drawn_centreline(g.centreline, MARKER_TOLERANCE)) for g in scene.grafts])
+        lumens = []
+        for name, kind, rows in lines:
+            pieces = []
+            for start, end, radius in chain(rows):
+                pieces.append((_point((start + end) / 2), quaternion_z_to(end - start),
+                               Vector3(x=2 * radius, y=2 * radius, z=float(np.linalg.norm(end - start)))))
+            lumens.append((name, kind, pieces))
+        holes = [(g.name, f.target, [_point(p) for p in circle(f.centre, f.normal, f.radius, RING_POINTS)])
+                 for g in scene.grafts for f in g.fenestrations]
+        cached = (lumens, holes)
+        object.__setattr__(scene, '_marker_geometry', cached)
+    return cached
 
 
 def scene_markers(scene, stamp, reached=()):
@@ -89,26 +107,26 @@ def scene_markers(scene, stamp, reached=()):
         marker.scale.x = ring.outer_radius - ring.inner_radius
         markers.append(marker)
         identity += 1
-    for vessel in scene.vessels:
-        markers.append(_tube('scene', identity, stamp, drawn_centreline(vessel.centreline), CONTEXT))
-        markers[-1].text = vessel.name
-        identity += 1
-    for branch in scene.branches:
-        colour = (REACHED if branch.name in reached else TARGET) if branch.target else CONTEXT
-        markers.append(_tube('scene', identity, stamp, drawn_centreline(branch.centreline, start=branch.ostium), colour))
-        markers[-1].text = branch.name
-        identity += 1
-    for graft in scene.grafts:
-        markers.append(_tube('scene', identity, stamp, drawn_centreline(graft.centreline), GRAFT))
-        markers[-1].text = graft.name
-        identity += 1
-        for hole in graft.fenestrations:
-            marker = _marker('scene', identity, Marker.LINE_STRIP, stamp, FENESTRATION)
-            marker.text = f'{graft.name}: {hole.target}'
-            marker.points = [_point(p) for p in circle(hole.centre, hole.normal, hole.radius, RING_POINTS)]
-            marker.scale.x = FENESTRATION_WIDTH
+    targets = {b.name for b in scene.branches if b.target}
+    lumens, holes = _scene_geometry(scene)
+    for name, kind, pieces in lumens:
+        if kind == 'graft':
+            colour = GRAFT
+        else:
+            colour = (REACHED if name in reached else TARGET) if name in targets else CONTEXT
+        for position, orientation, scale in pieces:
+            marker = _marker('scene', identity, Marker.CYLINDER, stamp, colour)
+            marker.pose.position, marker.pose.orientation, marker.scale = position, orientation, scale
+            marker.text = name
             markers.append(marker)
             identity += 1
+    for graft, target, points in holes:
+        marker = _marker('scene', identity, Marker.LINE_STRIP, stamp, FENESTRATION)
+        marker.text = f'{graft}: {target}'
+        marker.points = points
+        marker.scale.x = FENESTRATION_WIDTH
+        markers.append(marker)
+        identity += 1
     return markers
 
 

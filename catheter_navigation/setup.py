@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'navigator_node = catheter_navigation.navigator_node:main',
+            'import_scene = catheter_navigation.import_scene:main',
         ],
     },
 )

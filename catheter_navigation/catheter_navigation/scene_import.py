@@ -28,6 +28,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from catheter_navigation.centreline import Centreline
+from catheter_navigation.vessel_map import scene_from_dict
+
 UNITS = {'um': 1e-6, 'mm': 1e-3, 'cm': 1e-2, 'm': 1.0}
 SYSTEMS = ('LPS', 'RAS')
 VMTK_RADIUS_ARRAY = 'MaximumInscribedSphereRadius'
@@ -522,47 +525,38 @@ def resample(points, radii, spacing):
     return (np.column_stack([np.interp(s, arc, points[:, k]) for k in range(3)]), np.interp(s, arc, radii))
 
 
-def nearest_on_polyline(queries, points, radii):
-    """For each query point: the distance to the polyline and its radius interpolated at the nearest point."""
-    queries = np.asarray(queries, dtype=float).reshape(-1, 3)
-    a, b = points[:-1], points[1:]
-    ab = b - a
-    length2 = np.maximum(np.einsum('ij,ij->i', ab, ab), 1e-18)
-    t = np.clip(np.einsum('mij,ij->mi', queries[:, None, :] - a[None], ab) / length2, 0.0, 1.0)
-    closest = a[None] + t[..., None] * ab[None]
-    distance = np.linalg.norm(queries[:, None, :] - closest, axis=2)
-    segment = np.argmin(distance, axis=1)
-    rows = np.arange(len(queries))
-    radius = radii[segment] + t[rows, segment] * (radii[segment + 1] - radii[segment])
-    return distance[rows, segment], radius
-
-
 def trim_branch(points, radii, parent_points, parent_radii, label, parent_name):
     """A branch's centreline from inside its parent's lumen outwards, a shared trunk cut off.
 
-    Reversed when its far end is the one in the parent's lumen. It then starts in the last run of points
-    inside the parent's lumen, TRUNK_OVERLAP points before it diverges from the parent's centreline (VMTK's
-    paths repeat the trunk until there), so it leaves the lumen once. Returns (points, radii, first index
-    kept of the oriented source curve, reversed).
+    The parent's lumen is the map's: its centreline's frusta, open beyond its ends. The curve is reversed
+    when its far end is the one in the parent's lumen. It then starts in the last run of points inside the
+    parent's lumen, TRUNK_OVERLAP points before it diverges from the parent's centreline (VMTK's paths
+    repeat the trunk until there), so that it leaves the lumen once. Inside the parent's lumen its radius is
+    the one where it leaves it (VMTK's radius there is the parent's, and that lumen would fold at the turn
+    into the branch). Returns (points, radii, first index kept of the oriented curve, reversed).
     """
-    distance, radius = nearest_on_polyline(points, parent_points, parent_radii)
-    depth = distance - radius
+    lumen = Centreline(parent_points, parent_radii).extended()
+    depth = lumen.signed_distances(points)
     reversed_ = bool(depth[-1] < depth[0])
     if reversed_:
-        points, radii, distance, radius, depth = (a[::-1] for a in (points, radii, distance, radius, depth))
+        points, radii, depth = points[::-1], radii[::-1], depth[::-1]
     inside = np.flatnonzero(depth < 0.0)
     if len(inside) == 0:
-        return points, radii, 0, reversed_   # starts outside: the map says it never meets the parent's lumen
+        return points, radii, 0, reversed_   # starts outside: the map's check says so, naming the point
     last = inside[-1]
     if last == len(points) - 1:
-        raise SceneImportError(f'{label}: the branch never leaves the lumen of its parent {parent_name} '
-                               f'(every point within its radius)')
+        raise SceneImportError(f'{label}: never leaves the lumen of its parent {parent_name} '
+                               f'(every point of its {len(points)} inside it)')
     first = last
     while first > 0 and depth[first - 1] < 0.0:
         first -= 1
-    on_trunk = np.flatnonzero(distance[first:last + 1] <= TRUNK_TOLERANCE * radius[first:last + 1])
+    _, radial = lumen.project(points[first:last + 1])
+    local = lumen.radius_at(lumen.project(points[first:last + 1])[0])
+    on_trunk = np.flatnonzero(radial <= TRUNK_TOLERANCE * local)
     diverges = first + (on_trunk[-1] if len(on_trunk) else 0)
     start = max(first, diverges - TRUNK_OVERLAP)
+    radii = radii.copy()
+    radii[start:last + 1] = radii[last + 1]
     return points[start:], radii[start:], start, reversed_
 
 
@@ -586,6 +580,7 @@ class ImportResult:
     messages: list       # lines for stdout: units, registration, defaults
     warnings: list       # lines for stderr: implausible sizes
     unnamed: list        # lines describing the curves left out
+    curves: list         # the ImportedCurve of each vessel, then each branch (unrounded)
 
 
 def _unit_line(curves, mirror_x):
@@ -686,7 +681,7 @@ def build_scene(curves, registration, naming, spacing=DEFAULT_SPACING, mirror_x=
     named_keys = {id(c) for c in chosen.values()}
     unnamed = [describe(c, registration, mirror_x) for c in curves if id(c) not in named_keys]
     text = scene_text(scene, _comments(order, messages, spacing))
-    return ImportResult(scene, text, messages, warnings, unnamed)
+    return ImportResult(scene, text, messages, warnings, unnamed, order)
 
 
 def _parents_first(imported):
@@ -714,13 +709,13 @@ def _default_insertion_limits(imported, access):
     90 mm, as the bundled aorta; from above: the map's own default (None)."""
     vessels = [c for c in imported.values() if not c.named.parent]
     aorta = imported.get('aorta', vessels[0])
-    top = round(max(0.0, arc_lengths(aorta.points)[-1] - 0.09), 3)
+    top = round(max(0.0, float(arc_lengths(aorta.points)[-1]) - 0.09), 3)
     if not access:
         return (0.0, top)
     first = imported[access[0]]
     if not first.named.parent:
         return None
-    return (-round(min(0.09, 0.9 * arc_lengths(first.points)[-1]), 3), top)
+    return (-round(min(0.09, 0.9 * float(arc_lengths(first.points)[-1])), 3), top)
 
 
 _MAP_FIELD = re.compile(r'^(vessels|branches)\[(\d+)\]')
@@ -728,7 +723,6 @@ _MAP_FIELD = re.compile(r'^(vessels|branches)\[(\d+)\]')
 
 def _validate(scene, order):
     """The map's own checks; a ValueError about a vessel or branch is re-raised naming its source curve."""
-    from catheter_navigation.vessel_map import scene_from_dict
     try:
         scene_from_dict(scene)
     except ValueError as exc:

@@ -156,7 +156,7 @@ def test_pure_modules_import_no_rclpy():
         'catheter_teleop': ['commands.py', 'gamepad.py', 'mapping.py', 'pad.py', 'shaping.py', 'js_event.py',
                             'handover.py', 'keyboard.py', 'device.py', 'fake_pad.py'],
         'catheter_navigation': ['vessel_map.py', 'lumen.py', 'planning.py', 'steering.py', 'cannulation.py',
-                                'goal_record.py'],
+                                'goal_record.py', 'scene_import.py', 'import_scene.py'],
         'catheter_sim': ['handle/rack_dynamics.py', 'physics/simulation.py', 'physics/walls.py',
                          'physics/engine.py', 'physics/access.py', 'physics/tracker.py'],
         'catheter_bringup': ['scoring/tasks.py', 'scripted/scripted_operator.py', 'figure.py'],

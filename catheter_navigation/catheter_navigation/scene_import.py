@@ -677,7 +677,11 @@ def build_scene(curves, registration, naming, spacing=DEFAULT_SPACING, mirror_x=
                               'centreline': _rows(b)} for b in branches]
     order = vessels + branches
     if validate:
-        _validate(scene, order)
+        for branch in _validate(scene, order).branches:
+            ostium = branch.centreline.at(branch.ostium)
+            messages.append(f'{branch.name}: ostium at [{", ".join(f"{v * 1e3:.1f}" for v in ostium)}] mm, '
+                            f'{branch.radius * 1e3:.1f} mm radius, distal angle '
+                            f'{math.degrees(branch.distal_angle):.1f} deg, {branch.length * 1e3:.0f} mm past it')
     named_keys = {id(c) for c in chosen.values()}
     unnamed = [describe(c, registration, mirror_x) for c in curves if id(c) not in named_keys]
     text = scene_text(scene, _comments(order, messages, spacing))
@@ -724,7 +728,7 @@ _MAP_FIELD = re.compile(r'^(vessels|branches)\[(\d+)\]')
 def _validate(scene, order):
     """The map's own checks; a ValueError about a vessel or branch is re-raised naming its source curve."""
     try:
-        scene_from_dict(scene)
+        return scene_from_dict(scene)
     except ValueError as exc:
         message = str(exc)
         match = _MAP_FIELD.match(message)

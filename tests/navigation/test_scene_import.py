@@ -128,7 +128,7 @@ def write_markups(path, curves, system='LPS', units='mm'):
                                'orientation': [-1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0],
                                'selected': True, 'locked': False, 'visibility': True, 'positionStatus': 'defined'}
                               for k, p in enumerate(points)],
-            'measurements': [{'name': 'length', 'enabled': True, 'units': 'mm', 'printFormat': '%-#4.4g%s'},
+            'measurements': [{'name': 'length', 'enabled': True, 'units': 'mm', 'printFormat': '%5.1f %s'},
                              {'name': 'Radius', 'enabled': False, 'units': 'mm',
                               'controlPointValues': list(radii * scale)}],
             'display': {'visibility': True, 'opacity': 1.0}})

@@ -44,7 +44,8 @@ def parse_options(argv):
                         help="negate the source's x before anything else (a left-handed or mirrored export)")
     parser.add_argument('--names', type=Path, help='a mapping file: curves: {CURVE: {name, parent, target, access}}')
     parser.add_argument('--vessel', action='append', default=[], metavar='NAME=CURVE',
-                        help='a vessel (no parent) from a curve (name, cell index, or FILE:CURVE)')
+                        help='a vessel (no parent) from a curve (name, cell index, or FILE:CURVE; A+B joins curves '
+                             'that meet end to end)')
     parser.add_argument('--branch', action='append', default=[], metavar='NAME=CURVE:PARENT',
                         help='a branch of PARENT from a curve; a target unless it is an access or --not-target')
     parser.add_argument('--access', action='append', default=[], metavar='NAME',

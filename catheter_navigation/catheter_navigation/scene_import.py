@@ -59,7 +59,7 @@ class SceneImportError(ValueError):
 class SourceCurve:
     """One centreline as its file gives it."""
     file: str            # the file's name (no folder: it goes into the scene's comments)
-    kind: str            # 'cell' (VMTK), 'curve' (Slicer), 'file' (CSV)
+    kind: str            # 'cell' (VMTK), 'curve' (Slicer), 'file' (CSV), 'joined' (several end to end)
     key: str             # the cell index, the curve's name (or its index without one), the file's name
     index: int           # the cell's or curve's position in its file (0 for a CSV)
     points: np.ndarray   # (N, 3) in the file's coordinates and units
@@ -73,6 +73,8 @@ class SourceCurve:
             return self.file
         if self.kind == 'curve':
             return f'{self.file} curve {self.key!r}'
+        if self.kind == 'joined':
+            return f'{self.file} curves {self.key!r}'
         return f'{self.file} cell {self.key}'
 
     def names(self):
@@ -484,20 +486,56 @@ def read_naming(path):
     return Naming(tuple(entries), tuple(access))
 
 
+def _match(key, curves, name, source):
+    matches = [c for c in curves if key in c.names()]
+    if not matches:
+        raise SceneImportError(f'{source}: {name}: no curve {key!r} among the curves read: '
+                               f'{[c.label for c in curves]}')
+    if len(matches) > 1:
+        raise SceneImportError(f'{source}: {name}: curve {key!r} is ambiguous '
+                               f'({[c.label for c in matches]}); qualify it as FILE:{key}')
+    return matches[0]
+
+
+def join(pieces, key):
+    """One curve of several that meet end to end (Slicer's Extract Centerline cuts the aorta at every branch):
+    each piece turned to start where the one before ends, a shared junction point kept once."""
+    label = f'{key!r} ({" + ".join(p.label for p in pieces)})'
+    if len({(p.units, p.system) for p in pieces}) > 1:
+        raise SceneImportError(f'{label}: the pieces differ in units or coordinate system')
+    first, second = pieces[0], pieces[1]
+    ends = [(a, b) for a in (first.points, first.points[::-1]) for b in (second.points, second.points[::-1])]
+    flip_first = min(range(4), key=lambda k: np.linalg.norm(ends[k][0][-1] - ends[k][1][0])) >= 2
+    points = first.points[::-1] if flip_first else first.points
+    radii = first.radii[::-1] if flip_first else first.radii
+    for piece in pieces[1:]:
+        forward = np.linalg.norm(piece.points[0] - points[-1]) <= np.linalg.norm(piece.points[-1] - points[-1])
+        more, more_radii = (piece.points, piece.radii) if forward else (piece.points[::-1], piece.radii[::-1])
+        gap = float(np.linalg.norm(more[0] - points[-1]))
+        if gap > max(radii[-1], more_radii[0]):
+            raise SceneImportError(f'{label}: {piece.label} does not meet the piece before it: {gap:.3g} '
+                                   f'{piece.units} apart, more than the lumen\'s radius there')
+        if gap <= 1e-9 * max(1.0, float(np.max(np.abs(points)))):
+            more, more_radii = more[1:], more_radii[1:]
+        points, radii = np.vstack([points, more]), np.concatenate([radii, more_radii])
+    files = ' + '.join(dict.fromkeys(p.file for p in pieces))
+    return SourceCurve(files, 'joined', key, first.index, points, radii, first.units, first.system)
+
+
 def resolve(naming, curves, source='the mapping'):
-    """{scene name: SourceCurve}; unknown or ambiguous curve keys and repeated names refused."""
-    chosen = {}
+    """({scene name: SourceCurve}, the ids of the curves read that are used); a key ``A+B+C`` joins curves
+    end to end; unknown or ambiguous curve keys and repeated names refused."""
+    chosen, used = {}, set()
     for entry in naming.entries:
-        matches = [c for c in curves if entry.key in c.names()]
-        if not matches:
-            raise SceneImportError(f'{source}: {entry.name}: no curve {entry.key!r} among the curves read: '
-                                   f'{[c.label for c in curves]}')
-        if len(matches) > 1:
-            raise SceneImportError(f'{source}: {entry.name}: curve {entry.key!r} is ambiguous '
-                                   f'({[c.label for c in matches]}); qualify it as FILE:{entry.key}')
         if entry.name in chosen:
             raise SceneImportError(f'{source}: the name {entry.name!r} is given twice')
-        chosen[entry.name] = matches[0]
+        if '+' in entry.key and not any(entry.key in c.names() for c in curves):
+            pieces = [_match(key.strip(), curves, entry.name, source) for key in entry.key.split('+')]
+            chosen[entry.name] = join(pieces, entry.key)
+        else:
+            pieces = [_match(entry.key, curves, entry.name, source)]
+            chosen[entry.name] = pieces[0]
+        used |= {id(p) for p in pieces}
     names = {e.name for e in naming.entries}
     for entry in naming.entries:
         if entry.parent and entry.parent not in names:
@@ -505,7 +543,7 @@ def resolve(naming, curves, source='the mapping'):
     for name in naming.access:
         if name not in names:
             raise SceneImportError(f'{source}: access {name!r} is not a named curve {sorted(names)}')
-    return chosen
+    return chosen, used
 
 
 # -- geometry -----------------------------------------------------------------
@@ -612,7 +650,7 @@ def build_scene(curves, registration, naming, spacing=DEFAULT_SPACING, mirror_x=
     """The scene of the named curves; ``validate`` loads it with the map's own checks (errors name the source)."""
     if not spacing > 0.0:
         raise SceneImportError(f'--spacing: {spacing} m is not positive')
-    chosen = resolve(naming, curves)
+    chosen, used = resolve(naming, curves)
     messages = [_unit_line(curves, mirror_x)]
     if mirror_x:
         messages.append("mirror: the source's x flipped (--mirror-x) before anything else")
@@ -682,8 +720,7 @@ def build_scene(curves, registration, naming, spacing=DEFAULT_SPACING, mirror_x=
             messages.append(f'{branch.name}: ostium at [{", ".join(f"{v * 1e3:.1f}" for v in ostium)}] mm, '
                             f'{branch.radius * 1e3:.1f} mm radius, distal angle '
                             f'{math.degrees(branch.distal_angle):.1f} deg, {branch.length * 1e3:.0f} mm past it')
-    named_keys = {id(c) for c in chosen.values()}
-    unnamed = [describe(c, registration, mirror_x) for c in curves if id(c) not in named_keys]
+    unnamed = [describe(c, registration, mirror_x) for c in curves if id(c) not in used]
     text = scene_text(scene, _comments(order, messages, spacing))
     return ImportResult(scene, text, messages, warnings, unnamed, order)
 

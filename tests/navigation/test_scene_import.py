@@ -233,6 +233,37 @@ def test_slicer_curves_in_lps_or_ras_give_the_same_scene(tmp_path, capsys, syste
     check_scene(tmp_path / 'scene.yaml')
 
 
+def test_slicer_branch_curves_with_the_aorta_cut_at_the_renal_are_joined(tmp_path, capsys):
+    """Extract Centerline's curve tree: the aorta cut at each branch point, each branch from its junction."""
+    aorta, renal, iliac = anatomy()
+    junction = int(round((TOP - RENAL_HEIGHT) / STEP))
+    on_trunk = int(round(TOP / STEP)) + 1
+    curves = {'Centerline curve (0)': (to_source_mm(aorta[0][:junction + 1]), aorta[1][:junction + 1] * 1e3),
+              'Centerline curve (1)': (to_source_mm(renal[0][junction:]), renal[1][junction:] * 1e3),
+              'Centerline curve (2)': (to_source_mm(aorta[0][junction:]), aorta[1][junction:] * 1e3),
+              'Centerline curve (3)': (to_source_mm(iliac[0][on_trunk - 1:]), iliac[1][on_trunk - 1:] * 1e3)}
+    mrk = write_markups(tmp_path / 'tree.mrk.json', curves)
+    names = tmp_path / 'names.yaml'
+    names.write_text('curves:\n  "Centerline curve (2)+Centerline curve (0)": {name: aorta}\n'
+                     '  "Centerline curve (1)": {name: left_renal, parent: aorta}\n'
+                     '  "Centerline curve (3)": {name: left_iliac, parent: aorta, access: true}\n')
+    code, out, err = run_main([mrk, '--landmarks=' + landmark_text(), '--names', names,
+                               '--output', tmp_path / 'scene.yaml'], capsys)
+    assert code == 0, err
+    assert "curves 'Centerline curve (2)+Centerline curve (0)'" in (tmp_path / 'scene.yaml').read_text()
+    check_scene(tmp_path / 'scene.yaml')
+
+
+def test_pieces_that_do_not_meet_are_refused(tmp_path, capsys):
+    aorta = anatomy()[0]
+    curves = {'low': (to_source_mm(aorta[0][:100]), aorta[1][:100] * 1e3),
+              'high': (to_source_mm(aorta[0][150:]), aorta[1][150:] * 1e3)}
+    mrk = write_markups(tmp_path / 'tree.mrk.json', curves)
+    code, out, err = run_main([mrk, '--landmarks=' + landmark_text(), '--vessel', 'aorta=low+high',
+                               '--output', tmp_path / 'scene.yaml'], capsys)
+    assert code == 2 and "tree.mrk.json curve 'high' does not meet the piece before it" in err
+
+
 def test_slicer_micrometres_are_converted(tmp_path):
     aorta = anatomy()[0]
     mrk = write_markups(tmp_path / 'a.mrk.json', {'aorta': (to_source_mm(aorta[0]), aorta[1] * 1e3)}, units='um')

@@ -303,16 +303,18 @@ def registration_from_matrix(matrix, name='--matrix'):
     if determinant < 0.0:
         raise SceneImportError(f'{name}: the determinant is negative ({determinant:.6g}): it would mirror the '
                                f'anatomy; for {MIRROR_HELP}')
-    scale = math.copysign(abs(determinant) ** (1.0 / 3.0), determinant)
-    units = next((unit for s, unit in MATRIX_SCALES.items() if abs(scale - s) <= RIGID_TOLERANCE * s * 10), None)
-    if units is None:
-        raise SceneImportError(f'{name}: not rigid: it scales by {scale:.6g}; the importer takes a scale of 1 '
-                               '(source in m) or 0.001 (source in mm)')
-    rotation = linear / (1.0 if units == 'm' else 1e-3)
+    scale = abs(determinant) ** (1.0 / 3.0)
+    unit_scale = min(MATRIX_SCALES, key=lambda s: abs(math.log(max(scale, 1e-300) / s)))
+    units = MATRIX_SCALES[unit_scale]
+    rotation = linear / unit_scale
     deviation = float(np.max(np.abs(rotation.T @ rotation - np.eye(3))))
     if deviation > RIGID_TOLERANCE:
-        raise SceneImportError(f'{name}: not rigid: its 3x3 part over the scale {1 if units == "m" else 0.001} '
-                               f'is orthonormal only within {deviation:.3g} (the importer needs {RIGID_TOLERANCE:g})')
+        scaled = abs(scale / unit_scale - 1.0) > RIGID_TOLERANCE
+        raise SceneImportError(
+            f'{name}: not rigid: ' + (f'it scales by {scale:.6g}, neither 1 (a source in m) nor 0.001 (in mm)'
+                                      if scaled else
+                                      f'its 3x3 part over the scale {unit_scale:g} is orthonormal only within '
+                                      f'{deviation:.3g} (a shear or a stretch; within {RIGID_TOLERANCE:g} needed)'))
     return Registration(rotation, matrix[:3, 3].copy(), f'{name}: the source in {units}, rigid')
 
 

@@ -201,6 +201,16 @@ def test_a_vmtk_file_by_landmarks_and_a_names_file(tmp_path, capsys):
     check_scene(tmp_path / 'scene.yaml')
 
 
+def test_paths_from_the_groin_up_are_turned_round(tmp_path, capsys):
+    """VMTK's source seed at a branch's far end: every cell runs the other way; the scene is the same."""
+    vtp = write_vtp(tmp_path / 'centerlines.vtp', [(p[::-1], r[::-1]) for p, r in anatomy()])
+    code, out, err = run_main([vtp, '--landmarks=' + landmark_text(), *FLAGS, '--output', tmp_path / 'scene.yaml'],
+                              capsys)
+    assert code == 0, err
+    assert 'reversed (the end in the parent first)' in (tmp_path / 'scene.yaml').read_text()
+    check_scene(tmp_path / 'scene.yaml')
+
+
 def test_a_curve_left_unnamed_is_listed_and_left_out(tmp_path, capsys):
     vtp = write_vtp(tmp_path / 'centerlines.vtp', anatomy())
     code, out, err = run_main([vtp, '--landmarks=' + landmark_text(), '--vessel', 'aorta=0',

@@ -24,11 +24,11 @@ def parse_options(argv):
     parser.add_argument('--description', default='', help="the scene's description")
     registration = parser.add_mutually_exclusive_group(required=True)
     registration.add_argument('--matrix', type=Path,
-                              help='a rigid 4x4 matrix, source LPS (mm: scale 0.001, or m: scale 1) -> catheter_base m; '
-                                   'text or .npy')
+                              help='a rigid 4x4 matrix, source LPS (mm: scale 0.001, or m: scale 1) -> '
+                                   'catheter_base m; text or .npy')
     registration.add_argument('--landmarks',
-                              help='the iliac bifurcation, a point up the aorta, a point to the patient\'s left, in the '
-                                   'source\'s coordinates: "x,y,z;x,y,z;x,y,z", a text file of three rows, or a '
+                              help='the iliac bifurcation, a point up the aorta, a point to the patient\'s left, in '
+                                   'the source\'s coordinates: "x,y,z;x,y,z;x,y,z", a text file of three rows, or a '
                                    'Slicer markups file with three control points')
     parser.add_argument('--landmark-system', choices=si.SYSTEMS,
                         help="the landmarks' coordinate system (default: the sources', or the markups file's)")

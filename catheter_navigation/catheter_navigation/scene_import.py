@@ -541,7 +541,8 @@ def resolve(naming, curves, source='the mapping'):
     names = {e.name for e in naming.entries}
     for entry in naming.entries:
         if entry.parent and entry.parent not in names:
-            raise SceneImportError(f'{source}: {entry.name}: parent {entry.parent!r} is not a named curve {sorted(names)}')
+            raise SceneImportError(f'{source}: {entry.name}: parent {entry.parent!r} is not a named curve '
+                                   f'{sorted(names)}')
     for name in naming.access:
         if name not in names:
             raise SceneImportError(f'{source}: access {name!r} is not a named curve {sorted(names)}')

@@ -290,7 +290,8 @@ def test_csv_files_one_per_vessel_in_cm(tmp_path, capsys):
         path = tmp_path / f'{name}.csv'
         path.write_text('x,y,z,r\n' + '\n'.join(','.join(f'{v:.9f}' for v in row) for row in rows) + '\n')
         files.append(path)
-    code, out, err = run_main([*files, '--units', 'cm', '--landmarks=' + landmark_text(transform=lambda p: to_source_mm(p) / 10),
+    landmarks = landmark_text(transform=lambda p: to_source_mm(p) / 10)
+    code, out, err = run_main([*files, '--units', 'cm', '--landmarks=' + landmarks,
                                '--vessel', 'aorta=aorta', '--branch', 'left_renal=renal:aorta',
                                '--branch', 'left_iliac=iliac.csv:aorta', '--access', 'left_iliac',
                                '--output', tmp_path / 'scene.yaml'], capsys)

@@ -171,7 +171,8 @@ def save_figure(path, scene, samples, reached=(), backbones=(), contacts=()):
                                           ' (posterior)' if upright else ''))
         ax.set_ylabel('cranial (m), from the stage' if upright else 'z (m), along the stage')
         ax.set_aspect('equal')
-        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4 if ratio_hint(ax) > 0.4 else 3))
+        ratio = ratio_hint(ax)   # a narrow view gets fewer ticks, so that their labels do not overlap
+        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4 if ratio > 0.4 else 3 if ratio > 0.2 else 2))
         ax.grid(alpha=0.3)
     # a tall scene (an aorta with its thoracic part and the iliacs) gets a narrower figure, not white space
     ratio = max(ratio_hint(ax) for ax in axes)

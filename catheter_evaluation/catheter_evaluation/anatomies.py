@@ -132,6 +132,7 @@ RIGHT_RENAL_HIGHER = 0.57               # share of anatomies whose right renal i
 RENAL_FENESTRATIONS = (0.006, 0.008)    # m, one drawn per renal
 SMA_FENESTRATION = 0.008                # m
 SAC_STEEPEST_SLOPE = 0.9                # the sac's wall never steeper than this (dr/ds): its length's floor
+ILIAC_STRAIGHT = 0.020                  # m of a common iliac straight before it curves (past its ostium and chord)
 EXTERNAL_ILIAC = {'length': 0.045, 'radius': 0.0040, 'turn_deg': 20.0}   # towards anterior, to the groin
 AORTA_SPACING = 0.005                   # m between the aorta's centreline points
 AORTA_TIP_CLEARANCE = 0.06              # m of aorta left below the from-above stage's deepest base
@@ -300,8 +301,8 @@ def iliac_rows(params, side, aorta_rows):
     common = params['iliac_length']
     ext = EXTERNAL_ILIAC
     points = shapes.path([0.0, 0.0, 0.0], direction, [
-        (0.010, 0.0, lateral),
-        (common - 0.010, math.radians(params['iliac_turn_deg']), np.array([0.0, 1.0, 0.0])),
+        (ILIAC_STRAIGHT, 0.0, lateral),
+        (common - ILIAC_STRAIGHT, math.radians(params['iliac_turn_deg']), np.array([0.0, 1.0, 0.0])),
         (ext['length'], math.radians(ext['turn_deg']), np.array([0.0, -1.0, 0.0]))])
 
     def radius(s):

@@ -24,7 +24,6 @@ import math
 
 from catheter_navigation.cannulation import Outcome
 from catheter_navigation.goal_record import GoalRecord
-from catheter_evaluation import anatomies
 from catheter_evaluation.records import BASELINE, PATH_EVERY, goal_record
 
 # s per baseline leg: reduced from the navigator's 60 s to fit make eval's 15 minutes on 2 cores (with
@@ -55,7 +54,7 @@ def baseline_plan(model, scene):
 def run_baseline(scene, anatomy, physical, leg_limit=BASELINE_LEG_LIMIT, settle=BASELINE_SETTLE):
     """The kinematic plan without tip feedback on ``physical`` (a physical catheter of ``scene``) reset to
     its start (straight at insertion 0, at rest, time 0: as built, without building its walls again);
-    the four targets' records."""
+    the records of the scene's targets."""
     from catheter_navigation.lumen import branch_coordinates, heading_error
     from catheter_evaluation.offline import GoalResult, OfflineLoop
     from catheter_bringup.scoring.tasks import TaskTracker
@@ -109,7 +108,7 @@ def run_baseline(scene, anatomy, physical, leg_limit=BASELINE_LEG_LIMIT, settle=
     if current is not None:
         legs[current]['end'] = loop.time
     records = []
-    for target in anatomies.TARGETS:
+    for target in [b.name for b in scene.branches if b.target]:
         if target in unreachable:
             result = GoalResult(target, Outcome.OUT_OF_REACH, unreachable[target], 0.0, 0.0, 0.0, 0.0, 1.0,
                                 float('nan'), float('nan'), 0, 0.0)

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 
-from catheter_evaluation import anatomies
 from catheter_evaluation.records import BASELINE, NAVIGATOR
 from catheter_evaluation.statistics import GROUPS, summarize
 
@@ -60,12 +59,32 @@ def format_reasons(summary):
     return '\n'.join(lines)
 
 
+def accesses_of(records):
+    """The accesses of ``records`` in the order they first appear ('' for records without one)."""
+    return list(dict.fromkeys(r.get('access', '') for r in records))
+
+
+def format_by_access(records):
+    """One table and its reasons per access (a row group each): which access, from where, then the table."""
+    blocks = []
+    for access in accesses_of(records) or ['']:
+        rs = [r for r in records if r.get('access', '') == access]
+        above = any(r.get('from_above') for r in rs)
+        where = 'from above' if above else ('from the groin' if access else 'straight along +z')
+        summary = summarize(rs)
+        blocks.append(f'access: {access or "none"} ({where})\n{format_table(summary)}\n{format_reasons(summary)}')
+    return '\n\n'.join(blocks)
+
+
 def results_document(records, params, shafts, seed, n, argv, settings, wall_time=None):
-    """What results.json holds."""
+    """What results.json holds: the summary over every goal, and one per access."""
     summary = summarize(records)
+    by_access = {access: {f'{g}/{m}': s for (g, m), s in summarize(
+        [r for r in records if r.get('access', '') == access]).items()} for access in accesses_of(records)}
     return {'seed': seed, 'n_anatomies': n, 'command_line': list(argv), 'settings': settings,
             'wall_time_s': wall_time, 'anatomies': [dict(p, shaft_length=shafts.get(p['index'])) for p in params],
-            'summary': {f'{g}/{m}': s for (g, m), s in summary.items()}, 'goals': records}
+            'summary': {f'{g}/{m}': s for (g, m), s in summary.items()}, 'summary_by_access': by_access,
+            'goals': records}
 
 
 def write_json(path, document):
@@ -83,21 +102,31 @@ def write_json(path, document):
 # -- the figures -------------------------------------------------------------
 
 OUTCOME_COLOURS = {'NONE': 'tab:green', 'GAVE_UP': 'tab:red', 'TIMEOUT': 'tab:orange',
-                   'WALL_FORCE_EXCEEDED': 'tab:purple', 'OUT_OF_REACH': '0.6'}
+                   'WALL_FORCE_EXCEEDED': 'tab:purple', 'OUT_OF_REACH': '0.6', 'NOT_RUN': 'k'}
 OUTCOME_LABELS = {'NONE': 'entered', 'GAVE_UP': 'gave up', 'TIMEOUT': 'timeout',
-                  'WALL_FORCE_EXCEEDED': 'wall force > 1 N', 'OUT_OF_REACH': 'out of reach (no path)'}
+                  'WALL_FORCE_EXCEEDED': 'wall force > 1 N', 'OUT_OF_REACH': 'out of reach (no path)',
+                  'NOT_RUN': 'not run on this access'}
+ACCESS_STYLES = ('-', '--', ':', '-.')
 
 
-def _outline(ax, start, direction, length, radius, **style):
-    """A tube's outline projected on x-z (mm)."""
-    d = np.array([direction[0], direction[2]])
-    norm = np.linalg.norm(d)
-    p0 = 1e3 * np.array([start[0], start[2]])
-    p1 = p0 + 1e3 * length * d
-    side = np.array([-d[1], d[0]]) / norm if norm > 1e-9 else np.array([1.0, 0.0])
+def _outline(ax, points, radii, **style):
+    """A lumen's outline projected on x-z (mm): the centreline offset by its radius either side."""
+    xz = 1e3 * np.asarray(points)[:, [0, 2]]
+    if len(xz) < 2:
+        return
+    d = np.gradient(xz, axis=0)
+    norm = np.linalg.norm(d, axis=1, keepdims=True)
+    side = np.column_stack([-d[:, 1], d[:, 0]]) / np.where(norm > 1e-9, norm, 1.0)
     for sign in (-1, 1):
-        a, b = p0 + sign * 1e3 * radius * side, p1 + sign * 1e3 * radius * side
-        ax.plot([a[0], b[0]], [a[1], b[1]], **style)
+        edge = xz + sign * 1e3 * np.asarray(radii)[:, None] * side
+        ax.plot(edge[:, 0], edge[:, 1], **style)
+
+
+def anatomy_scene(p):
+    """The scene of an anatomy's description in results.json, in its file's frame (its first access)."""
+    from catheter_navigation.vessel_map import scene_from_dict
+    from catheter_evaluation.runner import scene_data
+    return scene_from_dict(scene_data(p))
 
 
 def draw_figures(path, records, params, method=NAVIGATOR):
@@ -110,43 +139,52 @@ def draw_figures(path, records, params, method=NAVIGATOR):
     n = len(params)
     cols = min(6, max(1, n))
     rows = max(1, math.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 3.3 * rows + 0.6), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 4.0 * rows + 0.6), squeeze=False)
     wall = {'color': '0.35', 'lw': 0.6}
     for ax in axes.flat:
         ax.axis('off')
     for k, p in enumerate(params):
         ax = axes.flat[k]
         ax.axis('on')
-        scene = anatomies.generate(p['seed'], p['index'])
-        aorta = scene.vessels[0]
-        r = 1e3 * aorta.radius
-        top = 1e3 * aorta.end[2]
-        ax.plot([-r, -r], [0, top], **wall)
-        ax.plot([r, r], [0, top], **wall)
-        goals = {g['target']: g for g in records if g['anatomy'] == p['index'] and g['method'] == method}
-        for b in scene.branches:
-            _outline(ax, b.origin + b.ostium * b.direction, b.direction, b.length, b.radius, **wall)
-            goal = goals.get(b.name)
-            if goal is not None:
-                end = 1e3 * (b.origin + (b.ostium + 0.5 * b.length) * b.direction)
-                ax.text(end[0], end[2], {'renal': 'R', 'SMA': 'S', 'IMA': 'I'}[goal['type']], fontsize=6,
+        try:
+            scene = anatomy_scene(p)
+        except ValueError:
+            scene = None
+        if scene is not None:
+            for vessel in scene.vessels:
+                _outline(ax, vessel.centreline.points, vessel.centreline.radii, **wall)
+            for b in scene.branches:   # from the ostium out
+                past = b.centreline.arc >= b.ostium
+                _outline(ax, b.centreline.points[past], b.centreline.radii[past], **wall)
+            for graft in scene.grafts:
+                _outline(ax, graft.centreline.points, graft.centreline.radii, color='tab:blue', lw=0.5)
+        goals = [g for g in records if g['anatomy'] == p['index'] and g['method'] == method]
+        branches = {b.name: b for b in scene.branches} if scene is not None else {}
+        for goal in goals:
+            b = branches.get(goal['target'])
+            if b is not None:
+                end = 1e3 * b.point(b.ostium + 0.5 * b.length)
+                ax.text(end[0], end[2], {'renal': 'R', 'SMA': 'S', 'IMA': 'I'}.get(goal['type'], 'C'), fontsize=6,
                         color=OUTCOME_COLOURS.get(goal['outcome'], 'k'), ha='center', va='center',
                         fontweight='bold')
-        for target in anatomies.TARGETS:
-            goal = goals.get(target)
-            if goal and goal['path_mm']:
+        accesses = list(dict.fromkeys(g.get('access', '') for g in goals))
+        for goal in goals:
+            if goal['path_mm']:
                 xyz = np.array(goal['path_mm'])
-                ax.plot(xyz[:, 0], xyz[:, 2], color=OUTCOME_COLOURS.get(goal['outcome'], 'k'), lw=0.8, alpha=0.85)
-        wins = sum(g['success'] for g in goals.values())
-        ax.set_title(f'#{p["index"]}  R{p["aorta_radius"] * 1e3:.0f} mm  {wins}/{len(goals)}', fontsize=7)
+                style = ACCESS_STYLES[accesses.index(goal.get('access', '')) % len(ACCESS_STYLES)]
+                ax.plot(xyz[:, 0], xyz[:, 2], color=OUTCOME_COLOURS.get(goal['outcome'], 'k'), lw=0.8, alpha=0.85,
+                        ls=style)
+        wins = sum(g['success'] for g in goals)
+        label = p.get('scene_file') or p.get('family', '')
+        ax.set_title(f'#{p["index"]} {label}  {wins}/{len(goals)}', fontsize=7)
         ax.set_xlim(-95, 95)
-        ax.set_ylim(-70, 230)
+        ax.set_ylim(-90, 300)
         ax.set_aspect('equal')
         ax.tick_params(labelsize=5, length=2)
     handles = [Line2D([], [], color=c, lw=1.5, label=OUTCOME_LABELS[o]) for o, c in OUTCOME_COLOURS.items()]
     fig.legend(handles=handles, loc='lower center', ncol=len(handles), fontsize=8, frameon=False)
-    fig.suptitle(f'{method}: tip paths per goal (front view x-z, mm; R/S/I: renal/SMA/IMA coloured by outcome)',
-                 fontsize=9)
+    fig.suptitle(f'{method}: tip paths per goal (front view x-z of the file frame, mm; R/S/I/C: renal/SMA/IMA/other '
+                 f'coloured by outcome; one line style per access)', fontsize=9)
     fig.tight_layout(rect=(0, 0.03, 1, 0.98))
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -178,7 +178,8 @@ def branch_rows(parent_rows, height, azimuth, distal, radius, length, straight_p
     It leaves at ``distal`` (rad) from the parent's tangent pointing distally and at ``azimuth``
     (rad) about the parent's tangent from +x (the patient's left; +y, posterior, at +90 deg), runs
     straight ``straight_past_ostium`` m past the ostium, turns ``caudal_turn`` (rad) towards the
-    parent's distal direction over ``turn_length`` m, and ends ``length`` m past the ostium. The
+    parent's distal direction over ``turn_length`` m (at most 70 % of what is left), and ends
+    ``length`` m past the ostium. The
     parent's tangent is taken where the ostium projects onto it (found by iterating), so that the
     measured distal angle is the one asked for.
     """
@@ -205,7 +206,8 @@ def branch_rows(parent_rows, height, azimuth, distal, radius, length, straight_p
     turn = min(caudal_turn, max(0.0, distal - math.radians(10.0)))   # never past 10 deg from the parent
     segments = [(s0 + straight_past_ostium, 0.0, -t)]
     rest = length - straight_past_ostium
-    if turn > 0.0 and rest > turn_length:
+    turn_length = min(turn_length, 0.7 * rest)   # a short branch turns over most of what is left
+    if turn > 0.0 and turn_length > 2.0 * radius * turn:   # and no tighter than its lumen allows
         segments += [(turn_length, turn, -t), (rest - turn_length, 0.0, -t)]
     else:
         segments += [(rest, 0.0, -t)]

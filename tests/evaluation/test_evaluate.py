@@ -14,10 +14,53 @@ def test_the_command_line_defaults():
 def test_no_anatomies_print_an_empty_table_and_write_the_files(tmp_path, capsys):
     assert evaluate.main(['--anatomies', '0', '--jobs', '1', '--output', str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert out.startswith('make eval: 0 anatomies of seed 2026, 1 jobs;')
+    assert out.startswith('make eval: 0 normal anatomies of seed 2026, 1 jobs;')
+    assert 'access: none (straight along +z)' in out
     assert 'N             0            0' in out and 'baseline failed: none' in out
     back = json.loads((tmp_path / 'results.json').read_text())
     assert back['command_line'] == ['python', '-m', 'catheter_evaluation.evaluate', '--anatomies', '0', '--jobs',
                                     '1', '--output', str(tmp_path)]
     assert back['goals'] == [] and back['anatomies'] == [] and back['n_anatomies'] == 0
     assert (tmp_path / 'figures.png').is_file() and (tmp_path / 'figures_baseline.png').is_file()
+
+
+def test_the_family_scene_and_targets_flags_parse():
+    args = evaluate.parse_args([])
+    assert (args.family, args.scene, args.targets) == ('normal', None, None)
+    args = evaluate.parse_args(['--family', 'fevar', '--anatomies', '2', '--seed', '5'])
+    assert [t['family'] for t in evaluate.anatomy_tasks(args)] == ['fevar', 'fevar']
+    assert [(t['seed'], t['index']) for t in evaluate.anatomy_tasks(args)] == [(5, 0), (5, 1)]
+    args = evaluate.parse_args(['--scene', 'aaa', 'lab/phantom.yaml', '--targets', 'left_renal'])
+    assert evaluate.anatomy_tasks(args) == [{'scene_file': 'aaa', 'index': 0},
+                                            {'scene_file': 'lab/phantom.yaml', 'index': 1}]
+    assert args.targets == ['left_renal']
+
+
+def test_an_unknown_family_exits_2(capsys):
+    import pytest
+    with pytest.raises(SystemExit) as exc:
+        evaluate.parse_args(['--family', 'tortuous'])
+    assert exc.value.code == 2 and "invalid choice: 'tortuous'" in capsys.readouterr().err
+
+
+def test_a_tiny_run_of_a_lab_scene_from_each_access(tmp_path, capsys):
+    """One target of the bundled aaa scene as a lab's file, from both accesses: a row group per access, and
+    whatever the physics cannot do yet an outcome of its own, not a crash."""
+    from catheter_evaluation import scenes
+    scene_file = tmp_path / 'phantom.yaml'
+    scene_file.write_text(scenes.scene_text('aaa'))
+    assert evaluate.main(['--scene', str(scene_file), '--targets', 'left_renal', '--jobs', '1', '--timeout', '5',
+                          '--baseline-leg-limit', '2', '--output', str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith('make eval: 1 scene files, 1 jobs;')
+    assert 'access: left_iliac (from the groin)' in out and 'access: aorta (from above)' in out
+    back = json.loads((tmp_path / 'results.json').read_text())
+    goals = back['goals']
+    assert {(g['access'], g['method']) for g in goals} == {(a, m) for a in ('left_iliac', 'aorta')
+                                                           for m in ('navigator', 'baseline')}
+    assert all(g['target'] == 'left_renal' for g in goals)
+    assert set(back['summary_by_access']) == {'left_iliac', 'aorta'}
+    assert back['anatomies'][0]['accesses'] == ['left_iliac', 'aorta']
+    for g in goals:   # a real outcome, or NOT_RUN with its reason
+        assert g['outcome'] in ('NONE', 'GAVE_UP', 'TIMEOUT', 'WALL_FORCE_EXCEEDED', 'OUT_OF_REACH', 'NOT_RUN')
+        assert g['outcome'] != 'NOT_RUN' or g['message'] and g['reason'].startswith('not run: ')

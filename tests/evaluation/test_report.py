@@ -60,7 +60,7 @@ def test_results_json_holds_the_records_the_anatomies_and_the_summary(tmp_path):
     write_json(tmp_path / 'results.json', document)
     back = json.loads((tmp_path / 'results.json').read_text())
     assert list(back) == ['seed', 'n_anatomies', 'command_line', 'settings', 'wall_time_s', 'anatomies',
-                          'summary', 'goals']
+                          'summary', 'summary_by_access', 'goals']
     assert back['seed'] == SEED and back['n_anatomies'] == 3 and len(back['goals']) == 24
     assert back['command_line'] == ['--anatomies', '3'] and back['wall_time_s'] == 12.0
     assert back['anatomies'][1]['shaft_length'] == 0.16 and back['anatomies'][1]['index'] == 1

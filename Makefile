@@ -34,8 +34,11 @@ soak: setup
 golden: setup
 	$(VPY) -m tests.replay.record_golden $(GOLDEN_ARGS)
 
-# The navigator against the kinematic baseline on 30 generated aortas (about 10-15 minutes on 2 cores):
-# EVAL_ARGS="--anatomies 4 --jobs 1" for a short run. Writes build/eval/results.json and figures.png.
+# The navigator against the kinematic baseline on 30 generated aortas (about 10-15 minutes on 2 cores),
+# every target from each access the scene allows (a table per access): EVAL_ARGS="--anatomies 4 --jobs 1"
+# for a short run; --family normal|aaa|fevar (default normal) picks the generated family, --scene FILE...
+# evaluates a lab's own scene files instead, --targets NAME... only those targets.
+# Writes build/eval/results.json and figures.png.
 eval: setup
 	$(VPY) -m catheter_evaluation.evaluate $(EVAL_ARGS)
 

@@ -4,7 +4,7 @@ from catheter_evaluation import scenes
 
 
 def test_the_bundled_files_are_the_generators_output():
-    """After a change in catheter_evaluation/scenes.py or anatomies.py: python -m catheter_evaluation.scenes."""
+    """After a change in catheter_evaluation.scenes or .anatomies: python -m catheter_evaluation.scenes."""
     for name in ('aaa', 'aaa_fevar'):
         path = scenes.SCENE_DIR / f'scene_{name}.yaml'
         assert path.read_text() == scenes.scene_text(name), \

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from catheter_evaluation.records import BASELINE, NAVIGATOR
-from catheter_evaluation.statistics import GROUPS, summarize
+from catheter_evaluation.statistics import summarize
 
 
 # -- the table and the document ----------------------------------------------
@@ -16,9 +16,15 @@ def _f(value, spec):
     return '-' if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, spec)
 
 
+def _groups(summary):
+    """The summary's groups in order (GROUPS, with any other branch type before 'all')."""
+    return list(dict.fromkeys(g for g, _ in summary))
+
+
 def format_table(summary):
     """The table: a row per statistic, a column per (branch type, method)."""
-    columns = [(g, m) for g in GROUPS for m in (NAVIGATOR, BASELINE)]
+    groups = _groups(summary)
+    columns = [(g, m) for g in groups for m in (NAVIGATOR, BASELINE)]
     width = 13
     rows = [
         ('N', lambda s: str(s['n'])),
@@ -35,7 +41,7 @@ def format_table(summary):
         ('path med mm', lambda s: _f(1e3 * s['path_median'], '.0f')),
     ]
     label = 14
-    lines = [' ' * label + ''.join(f'{g:<{2 * width}}' for g in GROUPS),
+    lines = [' ' * label + ''.join(f'{g:<{2 * width}}' for g in groups),
              ' ' * label + ''.join(f'{"nav" if m == NAVIGATOR else "base":<{width}}' for _, m in columns)]
     for name, cell in rows:
         lines.append(f'{name:<{label}}' + ''.join(f'{cell(summary[c]):<{width}}' for c in columns))
@@ -51,7 +57,7 @@ def format_reasons(summary):
             if method == BASELINE and key == 'failed_attempts':
                 continue
             parts = []
-            for group in GROUPS[:-1]:
+            for group in _groups(summary)[:-1]:
                 reasons = summary[(group, method)][key]
                 if reasons:
                     parts.append(f'{group}: ' + ', '.join(f'{why} {n}' for why, n in reasons.items()))
@@ -139,7 +145,7 @@ def draw_figures(path, records, params, method=NAVIGATOR):
     n = len(params)
     cols = min(6, max(1, n))
     rows = max(1, math.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 4.0 * rows + 0.6), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(max(2.6 * cols, 8.0), 4.0 * rows + 0.6), squeeze=False)
     wall = {'color': '0.35', 'lw': 0.6}
     for ax in axes.flat:
         ax.axis('off')

@@ -41,7 +41,8 @@ def tally(records):
 
 
 def summarize(records):
-    """{(group, method): statistics} over the goal records; groups GROUPS, methods navigator and baseline.
+    """{(group, method): statistics} over the goal records; groups GROUPS (any other branch type of the records
+    before 'all'), methods navigator and baseline.
 
     Success is over every goal (out of reach counts as a failure). Times are over the successful
     goals; forces, safe share and path length over the goals that moved (``moved``: not out of
@@ -50,7 +51,9 @@ def summarize(records):
     the mean of per-goal means, the mean of per-goal safe shares.
     """
     summary = {}
-    for group in GROUPS:
+    # a branch type beyond GROUPS (the bundled aaa's celiac trunk, a lab's own branch) gets a group of its own
+    others = [t for t in dict.fromkeys(r['type'] for r in records) if t not in GROUPS]
+    for group in GROUPS[:-1] + tuple(others) + GROUPS[-1:]:
         for method in (NAVIGATOR, BASELINE):
             rs = [r for r in records if r['method'] == method and (group == 'all' or r['type'] == group)]
             ran = [r for r in rs if r['outcome'] != 'OUT_OF_REACH' and (r['time'] or 0.0) > 0.0]

@@ -4,7 +4,7 @@ import json
 import math
 
 from catheter_evaluation import anatomies
-from catheter_evaluation.records import BASELINE, NAVIGATOR
+from catheter_evaluation.records import BASELINE, NAVIGATOR, goal_record
 from catheter_evaluation.report import (draw_figures, format_reasons, format_table, results_document,
                                         write_json)
 from catheter_evaluation.statistics import GROUPS, summarize
@@ -81,3 +81,16 @@ def test_the_figures_from_made_up_goals(tmp_path):
     draw_figures(tmp_path / 'figures_baseline.png', made_up.records(), params, BASELINE)
     assert (tmp_path / 'figures.png').stat().st_size > 10000
     assert (tmp_path / 'figures_baseline.png').stat().st_size > 10000
+
+
+def test_a_branch_type_beyond_the_groups_gets_columns_of_its_own_before_all():
+    """The bundled aaa's celiac trunk (or a lab's own branch): its own columns and reasons, counted in 'all'."""
+    from catheter_navigation.cannulation import Outcome
+    records = made_up.records() + [goal_record(made_up.result('celiac_trunk', Outcome.GAVE_UP,
+                                                              'celiac_trunk: given up after 3 attempts: the tip did '
+                                                              'not drop into the ostium'), 0, NAVIGATOR)]
+    summary = summarize(records)
+    lines = format_table(summary).split('\n')
+    assert lines[0].split() == ['renal', 'SMA', 'IMA', 'celiac', 'all']
+    assert summary[('all', NAVIGATOR)]['n'] == 13 and summary[('celiac', NAVIGATOR)]['n'] == 1
+    assert 'celiac: tip did not drop into the ostium 1' in format_reasons(summary)

@@ -68,9 +68,27 @@ def anatomy_tasks(args):
     return [{'family': args.family, 'seed': args.seed, 'index': i} for i in range(args.anatomies)]
 
 
+def check_tasks(args):
+    """A ValueError naming the scene file or target that cannot be run, before any anatomy runs."""
+    from catheter_evaluation.runner import access_names, only_targets, scene_data
+    if args.scene:
+        for anatomy in anatomy_tasks(args):
+            access_names(only_targets(scene_data(anatomy), args.targets))
+    elif args.targets:
+        known = anatomies.FAMILY_TARGETS[args.family]
+        missing = [t for t in args.targets if t not in known]
+        if missing:
+            raise ValueError(f'--targets: {missing} are not targets of the {args.family} family {list(known)}')
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     args = parse_args(argv)
+    try:
+        check_tasks(args)
+    except ValueError as exc:
+        print(f'make eval: {exc}', file=sys.stderr)
+        return 2
     started = wallclock.perf_counter()
     reduced = '' if args.baseline_leg_limit >= GOAL_TIMEOUT else \
         f' (REDUCED from {GOAL_TIMEOUT:.0f} s to fit the time budget)'

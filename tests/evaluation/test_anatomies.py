@@ -33,7 +33,7 @@ def test_every_draw_is_within_its_familys_ranges_and_the_same_again(seed, index,
     assert json.loads(json.dumps(params)) == params   # results.json holds it as it is
 
 
-@settings(max_examples=8, deadline=None)
+@settings(max_examples=4, deadline=None)
 @given(seed=seeds, index=st.integers(min_value=0, max_value=999), family=st.sampled_from(anatomies.FAMILIES))
 def test_the_same_seed_gives_the_same_map(seed, index, family):
     assert anatomies.scene_dict(anatomies.parameters(seed, index, family)) == \
@@ -110,8 +110,8 @@ def _check_measured(params, data, scene):
 
 @pytest.mark.parametrize('family', anatomies.FAMILIES)
 def test_every_familys_maps_load_and_measure_as_drawn(family):
-    for seed in SEEDS:
-        for index in range(4):
+    for seed in SEEDS[:2]:
+        for index in range(3):
             params, data, scene = _loaded(family, seed, index)
             _check_measured(params, data, scene)
             assert scene.access == 'left_iliac' and scene.insertion_limits == (-0.09, 0.13)

@@ -1,6 +1,8 @@
-"""make eval's command line (catheter_evaluation.evaluate), without physics: no anatomy to run."""
+"""make eval's command line (catheter_evaluation.evaluate): its flags, bad input, and one tiny run (slow)."""
 
 import json
+
+import pytest
 
 from catheter_evaluation import evaluate
 
@@ -37,12 +39,12 @@ def test_the_family_scene_and_targets_flags_parse():
 
 
 def test_an_unknown_family_exits_2(capsys):
-    import pytest
     with pytest.raises(SystemExit) as exc:
         evaluate.parse_args(['--family', 'tortuous'])
     assert exc.value.code == 2 and "invalid choice: 'tortuous'" in capsys.readouterr().err
 
 
+@pytest.mark.slow   # the physics of a curved scene is built and stepped: about 20-40 s
 def test_a_tiny_run_of_a_lab_scene_from_each_access(tmp_path, capsys):
     """One target of the bundled aaa scene as a lab's file, from both accesses: a row group per access, and
     whatever the physics cannot do yet an outcome of its own, not a crash."""
@@ -64,3 +66,17 @@ def test_a_tiny_run_of_a_lab_scene_from_each_access(tmp_path, capsys):
     for g in goals:   # a real outcome, or NOT_RUN with its reason
         assert g['outcome'] in ('NONE', 'GAVE_UP', 'TIMEOUT', 'WALL_FORCE_EXCEEDED', 'OUT_OF_REACH', 'NOT_RUN')
         assert g['outcome'] != 'NOT_RUN' or g['message'] and g['reason'].startswith('not run: ')
+
+
+def test_a_bad_scene_file_or_target_exits_2_naming_it(tmp_path, capsys):
+    assert evaluate.main(['--scene', str(tmp_path / 'missing.yaml'), '--output', str(tmp_path)]) == 2
+    assert 'missing.yaml' in capsys.readouterr().err
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('name: bad\nvessels:\n  - {name: aorta, centreline: [[0, 0, 0, -0.01], [0, 0, 0.2, 0.01]]}\n')
+    assert evaluate.main(['--scene', str(bad), '--output', str(tmp_path)]) == 2
+    assert 'vessels[0] (aorta).centreline[0]' in capsys.readouterr().err
+    assert evaluate.main(['--scene', 'aaa', '--targets', 'left_kidney', '--output', str(tmp_path)]) == 2
+    assert "targets: ['left_kidney'] are not targets of 'aaa'" in capsys.readouterr().err
+    assert evaluate.main(['--family', 'fevar', '--targets', 'inferior_mesenteric', '--output', str(tmp_path)]) == 2
+    assert 'not targets of the fevar family' in capsys.readouterr().err
+    assert not (tmp_path / 'results.json').exists()

@@ -42,6 +42,7 @@ import math
 
 import numpy as np
 
+from catheter_navigation.vessel_map import scene_from_dict
 from catheter_evaluation import shapes
 
 DEFAULT_SEED = 2026           # make eval's; the tests use other seeds
@@ -334,7 +335,8 @@ def graft_rows(params, aorta_rows, left_iliac_rows):
     u = np.linspace(0.0, 1.0, 21)[:, None]
     blend = ((2 * u ** 3 - 3 * u ** 2 + 1) * p0 + (u ** 3 - 2 * u ** 2 + u) * m0
              + (-2 * u ** 3 + 3 * u ** 2) * p1 + (u ** 3 - u ** 2) * m1)
-    up_aorta = np.array([shapes.at(aorta, s) for s in np.arange(aorta_join, top, AORTA_SPACING)] + [shapes.at(aorta, top)])
+    up_aorta = np.array([shapes.at(aorta, s) for s in np.arange(aorta_join, top, AORTA_SPACING)]
+                        + [shapes.at(aorta, top)])
     points = np.vstack([down_iliac, blend, up_aorta[1:]])
     arc = shapes.arc_lengths(points)
     iliac_part = float(arc[len(down_iliac) - 1])
@@ -377,14 +379,12 @@ def aaa_scene_dict(params, name, description, fenestrated=False, celiac_target=F
 # -- the anatomies as scenes -----------------------------------------------------
 
 def generate(seed=DEFAULT_SEED, index=0, family='normal', access=None):
-    """The anatomy ``index`` of ``seed`` in ``family`` as a validated Scene (deterministic)."""
-    from catheter_navigation.vessel_map import scene_from_dict
+    """The anatomy ``index`` of ``seed`` in ``family`` as a validated Scene for ``access`` (None: the first)."""
     return scene_from_dict(scene_dict(parameters(seed, index, family)), access=access)
 
 
 def anatomies(n, seed=DEFAULT_SEED, family='normal'):
     """(parameters, Scene) of anatomies 0..n-1 of ``seed`` in ``family`` (each in its first access)."""
-    from catheter_navigation.vessel_map import scene_from_dict
     out = []
     for index in range(n):
         params = parameters(seed, index, family)

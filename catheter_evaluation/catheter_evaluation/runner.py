@@ -129,7 +129,8 @@ def access_names(data):
 def not_run(targets, anatomy, method, why):
     """Records of ``targets`` that could not be run on an access: outcome NOT_RUN, ``why`` the message."""
     return [{'anatomy': int(anatomy), 'method': method, 'target': t, 'type': anatomies.BRANCH_TYPES.get(t, t),
-             'outcome': 'NOT_RUN', 'success': False, 'message': why, 'reason': 'not run: ' + ':'.join(why.split(':')[:2]),
+             'outcome': 'NOT_RUN', 'success': False, 'message': why,
+             'reason': 'not run: ' + ':'.join(why.split(':')[:2]),
              'time': None, 'path_length': None, 'max_wall_force': None, 'mean_wall_force': None,
              'safe_share': None, 'depth_past_ostium': None, 'heading_error_deg': None, 'attempts': 0,
              'max_penetration': None, 'path_mm': [], 'log': []} for t in targets]

@@ -6,10 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from catheter_evaluation import anatomies
-from catheter_navigation.drawing import circle, drawn_centreline, outline
 from catheter_evaluation.records import BASELINE, NAVIGATOR
-from catheter_evaluation.statistics import GROUPS, summarize
+from catheter_evaluation.statistics import summarize
+from catheter_navigation.drawing import circle, drawn_centreline, outline
 
 
 # -- the table and the document ----------------------------------------------
@@ -18,9 +17,15 @@ def _f(value, spec):
     return '-' if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, spec)
 
 
+def _groups(summary):
+    """The summary's groups in order (GROUPS, with any other branch type before 'all')."""
+    return list(dict.fromkeys(g for g, _ in summary))
+
+
 def format_table(summary):
     """The table: a row per statistic, a column per (branch type, method)."""
-    columns = [(g, m) for g in GROUPS for m in (NAVIGATOR, BASELINE)]
+    groups = _groups(summary)
+    columns = [(g, m) for g in groups for m in (NAVIGATOR, BASELINE)]
     width = 13
     rows = [
         ('N', lambda s: str(s['n'])),
@@ -37,7 +42,7 @@ def format_table(summary):
         ('path med mm', lambda s: _f(1e3 * s['path_median'], '.0f')),
     ]
     label = 14
-    lines = [' ' * label + ''.join(f'{g:<{2 * width}}' for g in GROUPS),
+    lines = [' ' * label + ''.join(f'{g:<{2 * width}}' for g in groups),
              ' ' * label + ''.join(f'{"nav" if m == NAVIGATOR else "base":<{width}}' for _, m in columns)]
     for name, cell in rows:
         lines.append(f'{name:<{label}}' + ''.join(f'{cell(summary[c]):<{width}}' for c in columns))
@@ -53,7 +58,7 @@ def format_reasons(summary):
             if method == BASELINE and key == 'failed_attempts':
                 continue
             parts = []
-            for group in GROUPS[:-1]:
+            for group in _groups(summary)[:-1]:
                 reasons = summary[(group, method)][key]
                 if reasons:
                     parts.append(f'{group}: ' + ', '.join(f'{why} {n}' for why, n in reasons.items()))
@@ -61,12 +66,32 @@ def format_reasons(summary):
     return '\n'.join(lines)
 
 
+def accesses_of(records):
+    """The accesses of ``records`` in the order they first appear ('' for records without one)."""
+    return list(dict.fromkeys(r.get('access', '') for r in records))
+
+
+def format_by_access(records):
+    """One table and its reasons per access (a row group each): which access, from where, then the table."""
+    blocks = []
+    for access in accesses_of(records) or ['']:
+        rs = [r for r in records if r.get('access', '') == access]
+        above = any(r.get('from_above') for r in rs)
+        where = 'from above' if above else ('from the groin' if access else 'straight along +z')
+        summary = summarize(rs)
+        blocks.append(f'access: {access or "none"} ({where})\n{format_table(summary)}\n{format_reasons(summary)}')
+    return '\n\n'.join(blocks)
+
+
 def results_document(records, params, shafts, seed, n, argv, settings, wall_time=None):
-    """What results.json holds."""
+    """What results.json holds: the summary over every goal, and one per access."""
     summary = summarize(records)
+    by_access = {access: {f'{g}/{m}': s for (g, m), s in summarize(
+        [r for r in records if r.get('access', '') == access]).items()} for access in accesses_of(records)}
     return {'seed': seed, 'n_anatomies': n, 'command_line': list(argv), 'settings': settings,
             'wall_time_s': wall_time, 'anatomies': [dict(p, shaft_length=shafts.get(p['index'])) for p in params],
-            'summary': {f'{g}/{m}': s for (g, m), s in summary.items()}, 'goals': records}
+            'summary': {f'{g}/{m}': s for (g, m), s in summary.items()}, 'summary_by_access': by_access,
+            'goals': records}
 
 
 def write_json(path, document):
@@ -84,9 +109,11 @@ def write_json(path, document):
 # -- the figures -------------------------------------------------------------
 
 OUTCOME_COLOURS = {'NONE': 'tab:green', 'GAVE_UP': 'tab:red', 'TIMEOUT': 'tab:orange',
-                   'WALL_FORCE_EXCEEDED': 'tab:purple', 'OUT_OF_REACH': '0.6'}
+                   'WALL_FORCE_EXCEEDED': 'tab:purple', 'OUT_OF_REACH': '0.6', 'NOT_RUN': 'k'}
 OUTCOME_LABELS = {'NONE': 'entered', 'GAVE_UP': 'gave up', 'TIMEOUT': 'timeout',
-                  'WALL_FORCE_EXCEEDED': 'wall force > 1 N', 'OUT_OF_REACH': 'out of reach (no path)'}
+                  'WALL_FORCE_EXCEEDED': 'wall force > 1 N', 'OUT_OF_REACH': 'out of reach (no path)',
+                  'NOT_RUN': 'not run on this access'}
+ACCESS_STYLES = ('-', '--', ':', '-.')
 
 
 FRONT = (np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]))   # the front view's right and up axes
@@ -115,6 +142,13 @@ def draw_anatomy(ax, scene, **style):
             ax.plot(ring[:, 0], ring[:, 2], **FENESTRATION)
 
 
+def anatomy_scene(p):
+    """The scene of an anatomy's description in results.json, in its file's frame (its first access)."""
+    from catheter_navigation.vessel_map import scene_from_dict
+    from catheter_evaluation.runner import scene_data
+    return scene_from_dict(scene_data(p))
+
+
 def draw_figures(path, records, params, method=NAVIGATOR):
     """A grid of front views (x-z), one per anatomy: the lumens and the tip path of every goal."""
     import matplotlib
@@ -125,38 +159,46 @@ def draw_figures(path, records, params, method=NAVIGATOR):
     n = len(params)
     cols = min(6, max(1, n))
     rows = max(1, math.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 3.3 * rows + 0.6), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(max(2.6 * cols, 8.0), 4.0 * rows + 0.6), squeeze=False)
     wall = {'color': '0.35', 'lw': 0.6}
     for ax in axes.flat:
         ax.axis('off')
     for k, p in enumerate(params):
         ax = axes.flat[k]
         ax.axis('on')
-        scene = anatomies.generate(p['seed'], p['index'])
-        draw_anatomy(ax, scene, **wall)
-        goals = {g['target']: g for g in records if g['anatomy'] == p['index'] and g['method'] == method}
-        for b in scene.branches:
-            goal = goals.get(b.name)
-            if goal is not None:
+        try:
+            scene = anatomy_scene(p)
+        except ValueError:
+            scene = None
+        if scene is not None:
+            draw_anatomy(ax, scene, **wall)
+        goals = [g for g in records if g['anatomy'] == p['index'] and g['method'] == method]
+        branches = {b.name: b for b in scene.branches} if scene is not None else {}
+        for goal in goals:
+            b = branches.get(goal['target'])
+            if b is not None:
                 end = 1e3 * b.point(b.ostium + 0.5 * b.length)
-                ax.text(end[0], end[2], {'renal': 'R', 'SMA': 'S', 'IMA': 'I'}[goal['type']], fontsize=6,
+                ax.text(end[0], end[2], {'renal': 'R', 'SMA': 'S', 'IMA': 'I'}.get(goal['type'], 'C'), fontsize=6,
                         color=OUTCOME_COLOURS.get(goal['outcome'], 'k'), ha='center', va='center',
                         fontweight='bold')
-        for target in anatomies.TARGETS:
-            goal = goals.get(target)
-            if goal and goal['path_mm']:
+        accesses = list(dict.fromkeys(g.get('access', '') for g in goals))
+        for goal in goals:
+            if goal['path_mm']:
                 xyz = np.array(goal['path_mm'])
-                ax.plot(xyz[:, 0], xyz[:, 2], color=OUTCOME_COLOURS.get(goal['outcome'], 'k'), lw=0.8, alpha=0.85)
-        wins = sum(g['success'] for g in goals.values())
-        ax.set_title(f'#{p["index"]}  R{p["aorta_radius"] * 1e3:.0f} mm  {wins}/{len(goals)}', fontsize=7)
+                style = ACCESS_STYLES[accesses.index(goal.get('access', '')) % len(ACCESS_STYLES)]
+                ax.plot(xyz[:, 0], xyz[:, 2], color=OUTCOME_COLOURS.get(goal['outcome'], 'k'), lw=0.8, alpha=0.85,
+                        ls=style)
+        wins = sum(g['success'] for g in goals)
+        label = p.get('scene_file') or p.get('family', '')
+        ax.set_title(f'#{p["index"]} {label}  {wins}/{len(goals)}', fontsize=7)
         ax.set_xlim(-95, 95)
-        ax.set_ylim(-70, 230)
+        ax.set_ylim(-90, 300)
         ax.set_aspect('equal')
         ax.tick_params(labelsize=5, length=2)
     handles = [Line2D([], [], color=c, lw=1.5, label=OUTCOME_LABELS[o]) for o, c in OUTCOME_COLOURS.items()]
     fig.legend(handles=handles, loc='lower center', ncol=len(handles), fontsize=8, frameon=False)
-    fig.suptitle(f'{method}: tip paths per goal (front view x-z, mm; R/S/I: renal/SMA/IMA coloured by outcome)',
-                 fontsize=9)
+    fig.suptitle(f'{method}: tip paths per goal (front view x-z of the file frame, mm; R/S/I/C: renal/SMA/IMA/other '
+                 f'coloured by outcome; one line style per access)', fontsize=9)
     fig.tight_layout(rect=(0, 0.03, 1, 0.98))
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from catheter_evaluation import anatomies
-from catheter_evaluation.records import BASELINE, NAVIGATOR
+from catheter_evaluation.records import BASELINE, NAVIGATOR, goal_record
 from catheter_evaluation.report import (draw_anatomy, draw_figures, format_reasons, format_table, results_document,
                                         write_json)
 from catheter_evaluation.statistics import GROUPS, summarize
@@ -63,7 +63,7 @@ def test_results_json_holds_the_records_the_anatomies_and_the_summary(tmp_path):
     write_json(tmp_path / 'results.json', document)
     back = json.loads((tmp_path / 'results.json').read_text())
     assert list(back) == ['seed', 'n_anatomies', 'command_line', 'settings', 'wall_time_s', 'anatomies',
-                          'summary', 'goals']
+                          'summary', 'summary_by_access', 'goals']
     assert back['seed'] == SEED and back['n_anatomies'] == 3 and len(back['goals']) == 24
     assert back['command_line'] == ['--anatomies', '3'] and back['wall_time_s'] == 12.0
     assert back['anatomies'][1]['shaft_length'] == 0.16 and back['anatomies'][1]['index'] == 1
@@ -107,3 +107,16 @@ def test_the_anatomy_outline_follows_the_curves_and_draws_the_graft_and_its_fene
             assert np.linalg.norm(line.mean(axis=0) - 1e3 * hole.centre[[0, 2]]) < 0.1
     finally:
         plt.close(fig)
+
+
+def test_a_branch_type_beyond_the_groups_gets_columns_of_its_own_before_all():
+    """The bundled aaa's celiac trunk (or a lab's own branch): its own columns and reasons, counted in 'all'."""
+    from catheter_navigation.cannulation import Outcome
+    records = made_up.records() + [goal_record(made_up.result('celiac_trunk', Outcome.GAVE_UP,
+                                                              'celiac_trunk: given up after 3 attempts: the tip did '
+                                                              'not drop into the ostium'), 0, NAVIGATOR)]
+    summary = summarize(records)
+    lines = format_table(summary).split('\n')
+    assert lines[0].split() == ['renal', 'SMA', 'IMA', 'celiac', 'all']
+    assert summary[('all', NAVIGATOR)]['n'] == 13 and summary[('celiac', NAVIGATOR)]['n'] == 1
+    assert 'celiac: tip did not drop into the ostium 1' in format_reasons(summary)

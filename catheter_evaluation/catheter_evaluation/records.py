@@ -29,10 +29,11 @@ def goal_record(result, anatomy, method, path=(), log=()):
 
 # Why a goal did not succeed, from its message: (substring, short reason), the first that matches.
 _REASONS = (
-    ('more than the bends can turn', 'turn beyond the bends'),
+    ('no pose within the bend and insertion limits', 'no kinematic pose enters it'),   # may say its turn too
+    ('more than the bends', 'turn beyond the bends'),   # the navigator's words: "more than the bends' 74 deg"
+    ('behind the graft', 'covered by a graft'),
     ("stage's travel ends", 'ostium beyond the stage'),
     ('no way in starts within', 'no start within the stage'),
-    ('no pose within the bend and insertion limits', 'no kinematic pose enters it'),
     ('did not drop into the ostium', 'tip did not drop into the ostium'),
     ('fell out of the ostium', 'tip fell out while turning'),
     ('the tip left the branch', 'tip left the branch advancing'),

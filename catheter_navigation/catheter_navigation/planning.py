@@ -1,10 +1,13 @@
 """Where the catheter must be to enter a branch: a small inverse-kinematics solve.
 
 The scripted operator of the demo (and the task tests) ask: which bending
-vectors and insertion put the tip inside a branch, heading along its axis?
-The solve itself is the model's inverse kinematics
+vectors and insertion put the tip inside a branch, heading along its local
+tangent? The solve itself is the model's inverse kinematics
 (``catheter_kinematics.inverse``); this module picks the tip points and
-starts to try. No rclpy here.
+starts to try. It also holds the geometry the navigator and the scoring
+share: an ostium's foot on its parent's centreline, a graft in a branch's
+way and the rule through its fenestration, and the reach verdict's words
+per access. No rclpy here.
 """
 
 import math

@@ -292,3 +292,30 @@ def test_the_kinematic_plans_verdict_names_the_turn_per_access_and_a_covering_gr
     covered = curved_scene('aorta', grafts=[renal_graft(fenestrated=False)])
     renal = next(b for b in covered.branches if b.name == 'left_renal')
     assert why_unplanned(covered, renal, model) == 'behind the graft main_body, which has no fenestration for it'
+
+
+def test_from_above_on_a_curved_aorta_the_aim_leans_towards_the_renal():
+    """Down the bowed aorta (catheter_base from above: x still the patient's left), a tip held on the
+    centreline 30 mm short of the renal's ostium: the distal bend and the lean go towards +x, the renal's
+    side; the stage holds."""
+    model = _model()
+    scene = curved_scene('aorta')
+    cannulator = Cannulator(model, scene)
+    cannulator.begin(0.0, 'left_renal')
+    cannulator.phase = Phase.AIM
+    cannulator._mark = 0.10                    # the stage where the aim began
+    aorta = scene.vessels[0].centreline
+    renal = cannulator.branches['left_renal']
+    (foot,), _ = aorta.project(renal.point(renal.ostium))
+    pose = np.eye(4)
+    pose[:3, 3] = aorta.at(foot + 0.03)        # from above: higher arc is short of the ostium
+    q = np.zeros(model.n_dof)
+    for step in range(1, 100):
+        bend, insertion_rate = cannulator.step(step * DT, q, 0.10, pose)
+        assert insertion_rate == 0.0 and cannulator.phase is Phase.AIM
+        q = model.within_bend_limits(q + bend * DT)
+    assert cannulator._lean[0] > 0.0 and abs(cannulator._lean[1]) < 0.2 * cannulator._lean[0]
+    towards_x = model.bend_towards(np.array([0.0, 1.0]), 0.0)[2:]   # segment 2 bent towards base +x
+    assert np.linalg.norm(q[2:]) > 0.3 and np.dot(q[2:], towards_x) > 0.95 * np.linalg.norm(q[2:])
+    _, short = cannulator._off_the_wall(renal, pose[:3, 3])
+    assert short == pytest.approx(0.03, abs=1e-3)

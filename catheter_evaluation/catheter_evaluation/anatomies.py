@@ -291,8 +291,7 @@ def aorta_points(params, spacing=AORTA_SPACING):
 
 def iliac_rows(params, side, aorta_rows):
     """A common iliac then its external iliac, from the aorta's first point outwards."""
-    aorta, _ = shapes.split(aorta_rows)
-    caudal = -shapes.tangent_at(aorta, 0.0)
+    caudal = -shapes.line(aorta_rows).tangent_at(0.0)
     half = 0.5 * params['bifurcation_angle_deg']
     asym = min(params['iliac_asymmetry_deg'], params['bifurcation_angle_deg'] - 10.0)
     # the aorta leans left: the left iliac leaves at the smaller angle
@@ -323,20 +322,18 @@ def graft_rows(params, aorta_rows, left_iliac_rows):
     celiac, its radius (1 + oversize) x the neck's in the aorta and x the iliac's in the iliac."""
     h = heights(params)
     oversize = 1.0 + params['graft_oversize']
-    aorta, _ = shapes.split(aorta_rows)
-    iliac, _ = shapes.split(left_iliac_rows)
+    aorta, iliac = shapes.line(aorta_rows), shapes.line(left_iliac_rows)
     iliac_low, iliac_join = params['iliac_length'] - 0.010, 0.020
     aorta_join = h['sac_bottom'] + 0.3 * params['sac_length']
     top = 0.5 * (h['superior_mesenteric'] + h['celiac_trunk'])
-    down_iliac = np.array([shapes.at(iliac, s) for s in np.arange(iliac_low, iliac_join, -shapes.SPACING)])
-    p0, p1 = shapes.at(iliac, iliac_join), shapes.at(aorta, aorta_join)
+    down_iliac = iliac.at(np.arange(iliac_low, iliac_join, -shapes.SPACING))
+    p0, p1 = iliac.at(iliac_join), aorta.at(aorta_join)
     span = float(np.linalg.norm(p1 - p0))
-    m0, m1 = -shapes.tangent_at(iliac, iliac_join) * span, shapes.tangent_at(aorta, aorta_join) * span
+    m0, m1 = -iliac.tangent_at(iliac_join) * span, aorta.tangent_at(aorta_join) * span
     u = np.linspace(0.0, 1.0, 21)[:, None]
     blend = ((2 * u ** 3 - 3 * u ** 2 + 1) * p0 + (u ** 3 - 2 * u ** 2 + u) * m0
              + (-2 * u ** 3 + 3 * u ** 2) * p1 + (u ** 3 - u ** 2) * m1)
-    up_aorta = np.array([shapes.at(aorta, s) for s in np.arange(aorta_join, top, AORTA_SPACING)]
-                        + [shapes.at(aorta, top)])
+    up_aorta = aorta.at(np.append(np.arange(aorta_join, top, AORTA_SPACING), top))
     points = np.vstack([down_iliac, blend, up_aorta[1:]])
     arc = shapes.arc_lengths(points)
     iliac_part = float(arc[len(down_iliac) - 1])
@@ -361,7 +358,7 @@ def aaa_scene_dict(params, name, description, fenestrated=False, celiac_target=F
     left, right = iliac_rows(params, 'left', aorta_rows), iliac_rows(params, 'right', aorta_rows)
     branches += [{'name': 'left_iliac', 'parent': 'aorta', 'centreline': left, 'target': False},
                  {'name': 'right_iliac', 'parent': 'aorta', 'centreline': right, 'target': False}]
-    aorta_length = float(shapes.arc_lengths(shapes.split(aorta_rows)[0])[-1])
+    aorta_length = shapes.line(aorta_rows).length
     above = {'vessel': 'aorta',
              'insertion_limits': [0.0, round(aorta_length - h['inferior_mesenteric'] - AORTA_TIP_CLEARANCE, 3)]}
     data = {'name': name, 'description': description, 'heading_tolerance_deg': HEADING_TOLERANCE_DEG,

@@ -8,18 +8,19 @@ builds a branch from a point on its parent's centreline: straight at the
 anatomists' distal angle (from the parent's tangent *below* the ostium)
 through the ostium, then an arc that turns it further caudally.
 
-``distal_angle`` and ``folds`` measure what a scene file says the way the
-map model reads it (the ostium where the centreline leaves the parent's
-lumen, the direction the chord of the first 10 mm past it), so that the
-generator checks its own output without the map model.
+The ostium and the angles are the map model's own (``Centreline``,
+``vessel_map.leaving_arc``), so that what is built is what a scene file
+then says.
 """
 
 import math
 
 import numpy as np
 
+from catheter_navigation.centreline import Centreline
+from catheter_navigation.vessel_map import leaving_arc
+
 SPACING = 0.002              # m between the points of a built centreline
-DIRECTION_CHORD = 0.010      # m past the ostium: the chord that gives a branch's direction
 
 
 def unit(v):
@@ -65,35 +66,6 @@ def path(start, direction, segments, spacing=SPACING):
     return np.array(points)
 
 
-def arc_lengths(points):
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-
-
-def at(points, s):
-    """The point at arc length ``s`` of the polyline (clamped to its ends)."""
-    arc = arc_lengths(points)
-    return np.array([np.interp(s, arc, points[:, k]) for k in range(3)])
-
-
-def tangent_at(points, s):
-    """The unit tangent of the polyline at arc length ``s`` (of the segment holding it)."""
-    arc = arc_lengths(points)
-    k = int(np.clip(np.searchsorted(arc, s, side='right') - 1, 0, len(points) - 2))
-    return unit(points[k + 1] - points[k])
-
-
-def project(points, q):
-    """(arc length, distance) of the point of the polyline nearest ``q``."""
-    arc = arc_lengths(points)
-    a, b = points[:-1], points[1:]
-    d = b - a
-    u = np.clip(np.einsum('ij,ij->i', q - a, d) / np.einsum('ij,ij->i', d, d), 0.0, 1.0)
-    nearest = a + u[:, None] * d
-    dist = np.linalg.norm(q - nearest, axis=1)
-    k = int(np.argmin(dist))
-    return float(arc[k] + u[k] * (arc[k + 1] - arc[k])), float(dist[k])
-
-
 def rows(points, radius, decimals=5):
     """[[x, y, z, r], ...] rounded (0.01 mm): ``radius`` a function of arc length (m) or a number."""
     arc = arc_lengths(points)
@@ -106,69 +78,15 @@ def rows(points, radius, decimals=5):
     return deduplicated
 
 
-def split(centreline_rows):
+def arc_lengths(points):
+    """m along the polyline ``points`` (N, 3) to each point (the map's own arc length)."""
+    return Centreline(points, np.ones(len(points))).arc
+
+
+def line(centreline_rows):
+    """The Centreline of ``[[x, y, z, r], ...]`` (the map's own: its queries, its lumen)."""
     a = np.asarray(centreline_rows, dtype=float)
-    return a[:, :3], a[:, 3]
-
-
-def inside(parent_rows, q):
-    """Whether ``q`` is inside the lumen of ``parent_rows`` (the union of frusta and end spheres)."""
-    points, radii = split(parent_rows)
-    a, b = points[:-1], points[1:]
-    d = b - a
-    length = np.linalg.norm(d, axis=1)
-    u = np.clip(np.einsum('ij,ij->i', q - a, d) / (length ** 2), 0.0, 1.0)
-    nearest = a + u[:, None] * d
-    r = radii[:-1] + u * (radii[1:] - radii[:-1])
-    return bool(np.any(np.linalg.norm(q - nearest, axis=1) <= r))
-
-
-def ostium_arc(branch_rows_, parent_rows, step=0.0002):
-    """m along the branch's centreline where it leaves the parent's lumen (None: never inside or never out)."""
-    points, _ = split(branch_rows_)
-    total = arc_lengths(points)[-1]
-    if not inside(parent_rows, points[0]):
-        return None
-    s = 0.0
-    while s <= total:
-        if not inside(parent_rows, at(points, s)):
-            return s
-        s += step
-    return None
-
-
-def distal_angle(branch_rows_, parent_rows):
-    """rad between the branch's direction (the chord of its first 10 mm past the ostium) and its
-    parent's tangent pointing distally (towards the parent's first point) at the ostium."""
-    points, _ = split(branch_rows_)
-    parent, _ = split(parent_rows)
-    s0 = ostium_arc(branch_rows_, parent_rows)
-    if s0 is None:
-        raise ValueError('the branch never leaves its parent\'s lumen')
-    ostium = at(points, s0)
-    direction = unit(at(points, s0 + DIRECTION_CHORD) - ostium)
-    s_parent, _ = project(parent, ostium)
-    distal = -tangent_at(parent, s_parent)
-    return math.acos(float(np.clip(np.dot(direction, distal), -1.0, 1.0)))
-
-
-def curvature_radii(points):
-    """m: the radius of the circle through each interior point and its neighbours (inf where straight)."""
-    a, b, c = points[:-2], points[1:-1], points[2:]
-    ab, bc, ca = (np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1), np.linalg.norm(a - c, axis=1))
-    area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    with np.errstate(divide='ignore'):
-        return np.where(area2 > 1e-15, ab * bc * ca / (2.0 * np.maximum(area2, 1e-300)), np.inf)
-
-
-def folds(centreline_rows):
-    """The indices of the interior points where the lumen folds on itself: the radius is not below the
-    centreline's local radius of curvature, or changes faster than the centreline advances."""
-    points, radii = split(centreline_rows)
-    bad = [k + 1 for k, rc in enumerate(curvature_radii(points)) if radii[k + 1] >= rc]
-    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    bad += [k + 1 for k, (dr, ds) in enumerate(zip(np.diff(radii), steps)) if abs(dr) >= ds]
-    return sorted(set(bad))
+    return Centreline(a[:, :3], a[:, 3])
 
 
 def branch_rows(parent_rows, height, azimuth, distal, radius, length, straight_past_ostium=0.0,
@@ -183,26 +101,25 @@ def branch_rows(parent_rows, height, azimuth, distal, radius, length, straight_p
     parent's tangent is taken where the ostium projects onto it (found by iterating), so that the
     measured distal angle is the one asked for.
     """
-    parent, parent_radii = split(parent_rows)
-    origin = at(parent, height)
+    parent = line(parent_rows)
+    lumen = parent.extended()
+    origin = parent.at(height)
     s_tangent = height
     for _ in range(4):
-        t = tangent_at(parent, s_tangent)
+        t = parent.tangent_at(s_tangent)
         e1 = unit(np.array([1.0, 0.0, 0.0]) - t[0] * t) if abs(t[0]) < 0.9 else unit(
             np.array([0.0, 1.0, 0.0]) - t[1] * t)
         e2 = np.cross(t, e1)
         radial = math.cos(azimuth) * e1 + math.sin(azimuth) * e2
         direction = math.cos(distal) * (-t) + math.sin(distal) * radial
         # the ostium: along the straight start until outside the parent's lumen
-        reach = 2.0 * float(np.max(parent_radii)) / max(math.sin(distal), 0.05) + 0.01
-        trial = [[*(origin + reach * direction), radius]]
-        s0 = ostium_arc([[*origin, radius]] + trial, parent_rows)
-        if s0 is None:
-            raise ValueError(f'a branch at {height} m never leaves its parent')
-        s_new, _ = project(parent, origin + s0 * direction)
-        if abs(s_new - s_tangent) < 1e-5:
+        reach = 2.0 * float(np.max(parent.radii)) / max(math.sin(distal), 0.05) + 0.01
+        probe = Centreline(np.array([origin, origin + reach * direction]), np.array([radius, radius]))
+        s0 = leaving_arc(probe, lumen, f'a branch at {height} m', 'its parent')
+        s_new, _ = parent.project(probe.at(s0)[None])
+        if abs(float(s_new[0]) - s_tangent) < 1e-5:
             break
-        s_tangent = s_new
+        s_tangent = float(s_new[0])
     turn = min(caudal_turn, max(0.0, distal - math.radians(10.0)))   # never past 10 deg from the parent
     segments = [(s0 + straight_past_ostium, 0.0, -t)]
     rest = length - straight_past_ostium

@@ -105,7 +105,7 @@ def _check_measured(params, data, scene):
         assert math.radians(low) - TOLERANCE <= angle <= math.radians(high) + TOLERANCE, name
     for entry in list(data['vessels']) + list(data['branches']) + list(data.get('grafts', [])):
         if 'centreline' in entry:
-            assert shapes.folds(entry['centreline']) == [], entry['name']
+            assert shapes.line(entry['centreline']).first_fold() is None, entry['name']
 
 
 @pytest.mark.parametrize('family', anatomies.FAMILIES)
@@ -163,7 +163,7 @@ def test_the_iliacs_bifurcation_angle_is_the_drawn_one():
         params = anatomies.parameters(SEEDS[0], index, 'aaa')
         data = anatomies.scene_dict(params)
         rows = {b['name']: b['centreline'] for b in data['branches']}
-        chords = [shapes.unit(shapes.at(shapes.split(rows[n])[0], 0.010)) for n in ('left_iliac', 'right_iliac')]
+        chords = [shapes.unit(shapes.line(rows[n]).at(0.010)) for n in ('left_iliac', 'right_iliac')]
         angle = math.degrees(math.acos(float(np.dot(*chords))))
         assert abs(angle - params['bifurcation_angle_deg']) < 0.2
         assert 24.0 - 0.2 <= angle <= 46.0 + 0.2

@@ -43,7 +43,7 @@ def test_the_scene_loads_from_each_access(name, access):
 def test_no_lumen_folds(name):
     data = _data(name)
     for entry in data['vessels'] + data['branches'] + data.get('grafts', []):
-        assert shapes.folds(entry['centreline']) == [], entry['name']
+        assert shapes.line(entry['centreline']).first_fold() is None, entry['name']
 
 
 def test_the_phantom_as_the_literature_has_it():

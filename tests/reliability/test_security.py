@@ -180,7 +180,8 @@ def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_docs_say_so(g
         # no tip_pose comes (sim_node's kinematic backend): it waits, and drives nothing
         'calibrate_transmission': (['--timeout', '300'], {}, 'calibrate_transmission'),
     }
-    not_ros = {'dxl_emulator', 'catheter_eval'}   # the servos' side of the wire; make eval runs no ROS
+    # the servos' side of the wire; make eval and the scene importer run no ROS
+    not_ros = {'dxl_emulator', 'catheter_eval', 'import_scene'}
     heavy = {'catheter_demo', 'catheter_handle'}  # start a whole graph: their --help must offer --domain-id
     assert set(scripts) == set(how) | not_ros | heavy, 'a new entry point: say here how to start it'
 

@@ -143,24 +143,3 @@ def branch_entered(branch, tip, heading, tolerance):
             and radial <= float(branch.centreline.radius_at(s))
             and heading_error(heading, branch.centreline.tangent_at(s)) <= tolerance)
 
-
-@dataclass(frozen=True)
-class Tube:
-    """A straight vessel or branch as one lumen: ``start + s * axis``, s in [0, length] (the walls' form
-    until they follow centrelines)."""
-    name: str
-    start: np.ndarray
-    axis: np.ndarray
-    radius: float
-    length: float
-    open_beyond_ends: bool     # a vessel: its lumen continues beyond its open ends
-    parent: str = ''
-
-
-def scene_tubes(scene):
-    """Every vessel and branch of a scene of straight lumens as a Tube: vessels first."""
-    found = [Tube(v.name, np.asarray(v.start, float), v.axis, v.radius,
-                  float(np.linalg.norm(v.end - v.start)), True) for v in scene.vessels]
-    found += [Tube(b.name, np.asarray(b.origin, float), np.asarray(b.direction, float), b.radius,
-                   b.ostium + b.length, False, b.parent) for b in scene.branches]
-    return found

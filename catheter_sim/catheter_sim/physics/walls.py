@@ -1,24 +1,47 @@
 """The scene's static walls as convex MuJoCo geoms, and a check that they hold a catheter in; no rclpy.
 
 MuJoCo collides convex shapes only, so a hollow vessel is a union of boxes
-("staves") in one static body (geoms of one body never collide with each
-other): ``staves`` tangent-plane boxes around the lumen, in rings
-``ring_length`` long, overlapping their neighbours both around and along.
-Each stave's inner face lies on the lumen radius at its middle, so the lumen
-is the polygon whose inscribed circle is the vessel's radius: no box pokes
-into the lumen. The boxes are wide enough to overlap at the outer face too,
-so the wall is ``thickness`` thick at every seam.
+("staves") of the world body (geoms of one body never collide with each
+other): ``staves`` boxes around each lumen's centreline (vessels, branches,
+grafts: ``catheter_navigation.lumen.scene_lumens``), in rings along it, one
+per segment of the centreline resampled to ``ring_length``, each ring's
+frame carried along the curve without twist (parallel transport), so the
+staves of neighbouring rings line up. A stave's inner face lies on the
+lumen's surface along its middle (the line from the ring's start radius to
+its end radius: on a tapering lumen the stave is tilted with the wall's
+slope), so the lumen is inscribed in the staves' polygon and no box pokes
+into it. Around, the boxes are wide enough to overlap at the outer face
+too; along, each stave reaches the plane that bisects it and its
+neighbour in the next ring at every corner (on a bend the outer side opens
+up by ``(radius + thickness) tan(turn / 2)``, the inner side closes up as
+much; the outer face overlaps the neighbour by ``overlap`` of a ring
+besides): no gap and no ledge between rings.
 
-Ostia are cut, not drawn: a stave that crosses a connected tube's lumen (a
-branch's lumen, from its origin on the parent's axis out through the
-parent's wall; a parent's lumen, continued beyond its open ends; a sibling
-branch's lumen) is split, around, along and through its thickness, down to
-``junction_piece``, and every piece still crossing is left out. The wall
-around an ostium is then within ``junction_piece`` of the ideal junction,
-and the other tube's wall, ``thickness`` thick, covers what the cut left
-open: no gap a catheter could pass, no ledge into the lumen. Nothing is
-built in front of a vessel's open ends (where the catheter comes in), not
-even a branch leaving there.
+Ostia are cut, not drawn: a stave that crosses a connected lumen (a
+branch's lumen, from its origin inside the parent out through the parent's
+wall; a parent's lumen, continued beyond its open ends; a sibling branch's
+lumen; for a graft, the channel of each fenestration: its target's lumen
+within the fenestration's radius) is split, around, along and through its
+thickness, down to ``junction_piece``, and every piece still crossing is
+left out. "Crossing" is measured with the lumen's signed distance
+(``Centreline.signed_distances``): a piece whose centre lies further from
+the lumen than its half-diagonal (or each of its 4 x 4 x 4 cells further than
+a cell's) is clear; one with a point of its 3 x 3 x 3 grid inside crosses;
+any other is split until it is ``junction_piece``
+small, then kept. The wall around an ostium is then within
+``junction_piece`` of the ideal junction, and the other lumen's wall,
+``thickness`` thick, covers what the cut left open. Nothing is built in
+front of a lumen's open ends (where the catheter comes in), not even a
+branch leaving there.
+
+A graft is a thin-walled tube (``graft_thickness``) along its own
+centreline inside the vessel it lines; its fenestrations are cut in its
+wall as ostia are.
+
+Walls are named for their lumen; for an access from above, the part of the
+access vessel the shaft runs in (above the highest ostium of its branches,
+by a branch's radius) is ``<vessel>_access`` (:func:`access_wall_name`), so
+that a check that leaves out the access's contacts leaves out only those.
 
 Frames are built right-handed (radial, tangential, axial): a frame with
 determinant -1 turned into a quaternion gives a wrong rotation without a
@@ -31,16 +54,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from catheter_kinematics.model import rotation_from_quaternion
-from catheter_navigation.lumen import scene_tubes
+from catheter_navigation.lumen import scene_lumens
 from catheter_navigation.vessel_map import perpendicular_basis
 
 EPSILON = 1e-9  # m: how far into a lumen a piece may touch without crossing it
 RING_RAY_LEAD = 0.01  # m: rays through a ring start this far in front of it (beyond its thickness)
+ACCESS_SUFFIX = '_access'
+SIGNED_CHUNK = 20000  # points per signed-distance call (its memory grows with points x segments)
 
 
 @dataclass(frozen=True)
 class WallPiece:
-    wall: str            # vessel, branch or ring name from the scene
+    wall: str            # lumen or ring name from the scene (``<vessel>_access``: see access_wall_name)
     kind: str            # 'box' or 'capsule' (MuJoCo geom type)
     size: tuple          # MuJoCo geom size: box half-extents (3), capsule (radius, half-length)
     pos: tuple           # m, catheter_base
@@ -51,26 +76,164 @@ class WallPiece:
 class WallSettings:
     thickness: float = 0.004      # m, radial thickness of a vessel wall (1 mm walls leak in MuJoCo; 4 mm hold)
     staves: int = 20              # boxes around a vessel's circumference (16-24 work)
-    ring_length: float = 0.006    # m, axial length of one ring of staves (4-8 mm work)
+    ring_length: float = 0.006    # m, length of one ring of staves along the centreline (4-8 mm work)
     overlap: float = 0.08         # fraction each box overlaps its neighbours
     ring_thickness: float = 0.002  # m along a ring's normal (the scene's rings)
     ring_boxes: int = 24          # boxes around one of the scene's rings
     junction_piece: float = 0.001  # m: the smallest piece an ostium is cut with (the largest gap it leaves)
+    graft_thickness: float = 0.002  # m, a graft's wall (a pushed catheter stays inside: test_curved_walls)
 
 
-def _connected(tube, other):
-    """Whether ``other``'s lumen opens into ``tube``'s wall: parent, child or sibling branch."""
-    if other.name == tube.name:
+def access_wall_name(scene):
+    """The wall name of the access the shaft runs in ('' without one), the contacts a force check leaves out:
+    from the groin the access branch's (its name, the scene's ``access``); from above
+    ``<vessel>_access``, the access vessel above its highest target's ostium (the rest of it is named
+    for it and counts)."""
+    if not scene.access:
+        return ''
+    return scene.access + ACCESS_SUFFIX if scene.access_from_above else scene.access
+
+
+def _access_start(scene, line):
+    """The arc length along the access vessel (from above) past which its wall is the access's: above the
+    highest ostium of its target branches (of all its branches if none is a target) by two of that
+    branch's radii; 0 (all of it) if it has none."""
+    own = [b for b in scene.branches if b.parent == scene.access]
+    start = 0.0
+    for branch in [b for b in own if b.target] or own:
+        foot, _ = line.project(branch.point(branch.ostium)[None, :])
+        start = max(start, float(foot[0]) + 2.0 * branch.radius)
+    return start
+
+
+def _connected(lumen, other):
+    """Whether ``other``'s lumen opens into ``lumen``'s wall: parent, child or sibling branch (grafts: their
+    fenestrations only)."""
+    if other.name == lumen.name or 'graft' in (lumen.kind, other.kind):
         return False
-    return other.parent == tube.name or tube.parent == other.name or (tube.parent and other.parent == tube.parent)
+    return other.parent == lumen.name or lumen.parent == other.name or bool(lumen.parent and
+                                                                            other.parent == lumen.parent)
 
 
-def _frames(axis, azimuths):
-    """Right-handed frames (radial, tangential, axial) around ``axis``, shape (n, 3, 3), columns the axes."""
-    e1, e2 = perpendicular_basis(axis)
-    radial = np.cos(azimuths)[:, None] * e1 + np.sin(azimuths)[:, None] * e2
-    tangential = np.cross(axis, radial)
-    return np.stack([radial, tangential, np.broadcast_to(axis, radial.shape)], axis=2)
+@dataclass(frozen=True)
+class _Cutter:
+    """A lumen as it cuts a wall: ``signed(points (M, 3)) -> (M,)`` m, negative inside, the distance outside."""
+    name: str
+    signed: object
+
+
+def _lumen_cutter(lumen):
+    line = lumen.centreline.extended() if lumen.kind == 'vessel' else lumen.centreline   # a vessel goes on
+    return _Cutter(lumen.name, line.signed_distances)
+
+
+def _fenestration_cutter(target, hole):
+    """The channel through a fenestration: the target branch's lumen within the hole's radius of its centreline."""
+    def signed(points):
+        _, off_axis = target.project(points)
+        return np.maximum(target.signed_distances(points), off_axis - hole.radius)
+    return _Cutter(hole.target, signed)
+
+
+def _signed(cutter, points):
+    points = np.asarray(points, float).reshape(-1, 3)
+    out = np.empty(len(points))
+    for i in range(0, len(points), SIGNED_CHUNK):
+        out[i:i + SIGNED_CHUNK] = cutter.signed(points[i:i + SIGNED_CHUNK])
+    return out
+
+
+def _wall_of(scene, lumen, settings):
+    """(thickness, cutters) of a lumen's wall: a graft's cut by its fenestrations, any other by its connected lumens."""
+    if lumen.kind == 'graft':
+        graft = next(g for g in scene.grafts if g.name == lumen.name)
+        branches = {b.name: b for b in scene.branches}
+        return settings.graft_thickness, [_fenestration_cutter(branches[h.target].centreline, h)
+                                          for h in graft.fenestrations]
+    return settings.thickness, [_lumen_cutter(other) for other in scene_lumens(scene) if _connected(lumen, other)]
+
+
+def _turned(vector, old, new):
+    """``vector`` turned by the least rotation that takes the unit ``old`` to the unit ``new``."""
+    axis = np.cross(old, new)
+    sine, cosine = float(np.linalg.norm(axis)), float(np.dot(old, new))
+    if sine < 1e-12:
+        return vector
+    axis /= sine
+    turned = vector * cosine + np.cross(axis, vector) * sine + axis * np.dot(axis, vector) * (1.0 - cosine)
+    turned -= np.dot(turned, new) * new
+    return turned / np.linalg.norm(turned)
+
+
+def _segment_frames(line):
+    """Right-handed frames (normal, binormal, tangent) of each segment of ``line``, (K, 3, 3), carried along
+    the curve without twist from ``Centreline.frame_at(0)``."""
+    normal = line.frame_at(0.0)[:, 0]
+    frames = []
+    for k, axis in enumerate(line.axes):
+        if k:
+            normal = _turned(normal, line.axes[k - 1], axis)
+        frames.append(np.column_stack([normal, np.cross(axis, normal), axis]))
+    return np.array(frames)
+
+
+def _ring_line(line, settings):
+    """The centreline the rings are built on (and the survey's rays are cast from), with its segments' frames."""
+    rings = line.resampled(settings.ring_length)
+    return rings, _segment_frames(rings)
+
+
+def _plane_reach(p0, d, offsets, point, normal):
+    """x (..., corners) along each stave's direction ``d`` from ``p0`` at which its line through each corner
+    offset meets the plane through ``point`` with ``normal``."""
+    return (np.einsum('...j,...j->...', point - p0, normal)[..., None]
+            - np.einsum('...cj,...j->...c', offsets, normal)) / np.einsum('...j,...j->...', d, normal)[..., None]
+
+
+def _lumen_staves(line, thickness, settings):
+    """Every stave along a centreline before the ostia are cut: centres (n, 3), frames (n, 3, 3),
+    half-extents (n, 3), and the arc length of each one's ring middle (n,)."""
+    rings, frames = _ring_line(line, settings)
+    n = settings.staves
+    azimuths = 2.0 * math.pi * np.arange(n) / n
+    around = (np.cos(azimuths)[None, :, None] * frames[:, None, :, 0]
+              + np.sin(azimuths)[None, :, None] * frames[:, None, :, 1])            # (K, n, 3)
+    axes, lengths = frames[:, :, 2], rings.segment_lengths
+    r0, r1 = rings.radii[:-1], rings.radii[1:]
+    # along the wall: the inner face's middle line from the start radius to the end radius (tilted on a taper)
+    d = lengths[:, None, None] * axes[:, None, :] + (r1 - r0)[:, None, None] * around
+    d /= np.linalg.norm(d, axis=2)[..., None]
+    radial = around - np.einsum('knj,knj->kn', around, d)[..., None] * d
+    radial /= np.linalg.norm(radial, axis=2)[..., None]
+    tangential = np.cross(d, radial)
+    p0 = rings.points[:-1, None, :] + r0[:, None, None] * around
+    p1 = rings.points[1:, None, :] + r1[:, None, None] * around
+    half_width = (np.maximum(r0, r1) + thickness) * math.tan(math.pi / n) * (1.0 + settings.overlap)
+    side = half_width[:, None, None] * tangential
+    offsets = np.stack([-side, side, thickness * radial - side, thickness * radial + side], axis=2)   # (K, n, 4, 3)
+    inner, outer = slice(0, 2), slice(2, 4)
+    extra = settings.overlap / 2.0 * lengths[:, None]
+    K = len(lengths)
+    start, end = np.zeros((K, n)), np.zeros((K, n))
+    # the open ends: every corner on or within the end plane
+    start[0] = _plane_reach(p0[0], d[0], offsets[0], rings.points[0], axes[0]).max(axis=1)
+    end[-1] = _plane_reach(p0[-1], d[-1], offsets[-1], rings.points[-1], axes[-1]).min(axis=1)
+    if K > 1:
+        # between rings: both staves reach the plane bisecting them at every corner, the outer face beyond it
+        point = (p1[:-1] + p0[1:]) / 2.0
+        normal = d[:-1] + d[1:]
+        normal /= np.linalg.norm(normal, axis=2)[..., None]
+        before = _plane_reach(p0[:-1], d[:-1], offsets[:-1], point, normal)
+        end[:-1] = np.maximum(before[..., inner].max(axis=2), before[..., outer].max(axis=2) + extra[:-1])
+        after = _plane_reach(p0[1:], d[1:], offsets[1:], point, normal)
+        start[1:] = np.minimum(after[..., inner].min(axis=2), after[..., outer].min(axis=2) - extra[1:])
+    end = np.maximum(end, start + 1e-5)
+    centres = p0 + ((start + end) / 2.0)[..., None] * d + thickness / 2.0 * radial
+    rotations = np.stack([radial, tangential, d], axis=3)
+    halves = np.stack([np.full((K, n), thickness / 2.0), np.broadcast_to(half_width[:, None], (K, n)),
+                       (end - start) / 2.0], axis=2)
+    arcs = np.repeat(rings.arc[:-1] + lengths / 2.0, n)
+    return centres.reshape(-1, 3), rotations.reshape(-1, 3, 3), halves.reshape(-1, 3), arcs
 
 
 def _quaternions(rotations):
@@ -103,101 +266,58 @@ def quaternion_matrix(quat):
     return rotation_from_quaternion(x, y, z, w)
 
 
-def _tube_staves(tube, settings):
-    """Every stave of a tube before the ostia are cut: centres (n, 3), frames (n, 3, 3), half-extents (n, 3)."""
-    n_around = settings.staves
-    half_width = (tube.radius + settings.thickness) * math.tan(math.pi / n_around) * (1.0 + settings.overlap)
-    rings = max(1, math.ceil(tube.length / settings.ring_length - 1e-9))
-    spacing = tube.length / rings
-    azimuths = 2.0 * math.pi * np.arange(n_around) / n_around
-    frames = _frames(tube.axis, azimuths)
-    centres, rotations, halves = [], [], []
-    for i in range(rings):
-        low = max(0.0, (i - settings.overlap / 2.0) * spacing)        # open ends: nothing beyond them
-        high = min(tube.length, (i + 1 + settings.overlap / 2.0) * spacing)
-        middle = tube.start + (low + high) / 2.0 * tube.axis
-        centres.append(middle + (tube.radius + settings.thickness / 2.0) * frames[:, :, 0])
-        rotations.append(frames)
-        halves.append(np.tile([settings.thickness / 2.0, half_width, (high - low) / 2.0], (n_around, 1)))
-    return np.concatenate(centres), np.concatenate(rotations), np.concatenate(halves)
-
-
 def _box_corners(centres, rotations, halves):
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
     return centres[:, None, :] + np.einsum('nij,nkj->nki', rotations, signs[None, :, :] * halves[:, None, :])
 
 
-def _box_segment_distance(centres, rotations, halves, start, axis, s_low, s_high):
-    """Least distance (m) from each box to the segment ``start + s * axis``, s in [s_low, s_high] (may be inf).
 
-    The distance from a convex box along a line is convex in s, so a golden
-    section search over the part of the line the box projects onto finds it.
-    """
-    along = (centres - start) @ axis
-    reach = np.linalg.norm(halves, axis=1)
-    low = np.clip(along - reach, s_low, s_high)
-    high = np.clip(along + reach, s_low, s_high)
-    local_start = np.einsum('nji,nj->ni', rotations, start - centres)
-    local_axis = np.einsum('nji,j->ni', rotations, axis)
-
-    def distance(s):
-        p = local_start + s[:, None] * local_axis
-        return np.linalg.norm(p - np.clip(p, -halves, halves), axis=1)
-
-    ratio = (math.sqrt(5.0) - 1.0) / 2.0
-    a, b = low.copy(), high.copy()
-    c, d = b - ratio * (b - a), a + ratio * (b - a)
-    fc, fd = distance(c), distance(d)
-    for _ in range(32):
-        left = fc < fd
-        b = np.where(left, d, b)
-        a = np.where(left, a, c)
-        c_new = b - ratio * (b - a)
-        d_new = a + ratio * (b - a)
-        c, d = np.where(left, c_new, d), np.where(left, c, d_new)
-        fc, fd = np.where(left, distance(c_new), fd), np.where(left, fc, distance(d_new))
-    return np.minimum.reduce([distance(low), distance(high), fc, fd])
-
-
-def _lumen_span(tube):
-    """The axial range (s) of a tube's lumen as it cuts other walls."""
-    return (-np.inf, np.inf) if tube.open_beyond_ends else (0.0, tube.length)
-
-
-def _inside_lumen(points, tube):
-    """Whether points (..., 3) lie strictly inside a tube's lumen (a branch's as a capsule from its origin)."""
-    rel = points - tube.start
-    s = rel @ tube.axis
-    low, high = _lumen_span(tube)
-    nearest = np.clip(s, low, high)
-    return np.linalg.norm(rel - nearest[..., None] * tube.axis, axis=-1) < tube.radius - EPSILON
+# a piece's 3 x 3 x 3 grid of points (in half-extents), which decides whether it crosses a lumen
+_GRID = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)], dtype=float)
+_CORNERS = np.all(np.abs(_GRID) == 1.0, axis=1)
+# the centres of its 4 x 4 x 4 cells: clear of a lumen if each is further from it than a cell's half-diagonal
+_CELLS = np.array([[a, b, c] for a in (-0.75, -0.25, 0.25, 0.75) for b in (-0.75, -0.25, 0.25, 0.75)
+                   for c in (-0.75, -0.25, 0.25, 0.75)])
 
 
 def _cut_ostia(boxes, cutters, settings):
-    """Split the staves crossing a cutting lumen down to ``junction_piece``; leave out whatever still crosses."""
+    """Split the staves crossing a cutting lumen down to ``junction_piece``; leave out whatever still crosses.
+
+    A piece whose centre is further from a lumen than its half-diagonal is clear of it; one with a grid
+    point inside it crosses; one with each of its 4 x 4 x 4 cells' centres further from it than a cell's
+    half-diagonal is clear; one in between is split until it is ``junction_piece`` small, then kept.
+    """
     centres, rotations, halves = boxes
     kept = []
     for _ in range(64):
         if not len(centres):
             break
         crossing = np.zeros(len(centres), bool)
+        unsure = np.zeros(len(centres), bool)
         inside = np.zeros(len(centres), bool)
-        corners = _box_corners(centres, rotations, halves)
         reach = np.linalg.norm(halves, axis=1)
         for cutter in cutters:
-            low, high = _lumen_span(cutter)
-            along = np.clip((centres - cutter.start) @ cutter.axis, low, high)
-            apart = np.linalg.norm(centres - cutter.start - along[:, None] * cutter.axis, axis=1)
-            close = np.nonzero(apart < reach + cutter.radius)[0]  # the only boxes that can cross it
-            near = _box_segment_distance(centres[close], rotations[close], halves[close],
-                                         cutter.start, cutter.axis, low, high)
-            crossing[close] |= near < cutter.radius - EPSILON
-            inside |= np.all(_inside_lumen(corners, cutter), axis=1)
-        clear = ~crossing
-        kept.append((centres[clear], rotations[clear], halves[clear]))
-        # Split the crossing pieces still larger than junction_piece across their longest side (the radial
+            near = np.nonzero(_signed(cutter, centres) < reach)[0]   # the only pieces that can cross it
+            if not len(near):
+                continue
+            grid = centres[near, None, :] + np.einsum('nij,gnj->ngi', rotations[near],
+                                                      _GRID[:, None, :] * halves[None, near, :])
+            signed = _signed(cutter, grid).reshape(len(near), len(_GRID))
+            hit = np.any(signed < -EPSILON, axis=1)
+            crossing[near] |= hit
+            doubt = near[~hit]
+            if len(doubt):
+                cells = centres[doubt, None, :] + np.einsum('nij,gnj->ngi', rotations[doubt],
+                                                            _CELLS[:, None, :] * halves[None, doubt, :])
+                apart = _signed(cutter, cells).reshape(len(doubt), len(_CELLS))
+                unsure[doubt] |= np.any(apart < reach[doubt, None] / 4.0, axis=1)
+            inside[near] |= np.all(signed[:, _CORNERS] < -EPSILON, axis=1)
+        small = np.max(halves, axis=1) <= settings.junction_piece / 2.0
+        keep = ~crossing & (~unsure | small)
+        kept.append((centres[keep], rotations[keep], halves[keep]))
+        # Split the others still larger than junction_piece across their longest side (the radial
         # one too: a lumen crosses a wall obliquely, and a whole-thickness column would leave a pocket).
-        splittable = crossing & ~inside & (np.max(halves, axis=1) > settings.junction_piece / 2.0)
+        splittable = ~keep & ~inside & ~small
         centres, rotations, halves = centres[splittable], rotations[splittable], halves[splittable]
         side = np.argmax(halves, axis=1)
         rows = np.arange(len(halves))
@@ -211,6 +331,14 @@ def _cut_ostia(boxes, cutters, settings):
         halves = np.concatenate([child, child])
     return tuple(np.concatenate([k[i] for k in kept]) if kept else np.zeros((0,) + shape)
                  for i, shape in enumerate([(3,), (3, 3), (3,)]))
+
+
+def _frames(axis, azimuths):
+    """Right-handed frames (radial, tangential, axial) around ``axis``, shape (n, 3, 3), columns the axes."""
+    e1, e2 = perpendicular_basis(axis)
+    radial = np.cos(azimuths)[:, None] * e1 + np.sin(azimuths)[:, None] * e2
+    tangential = np.cross(axis, radial)
+    return np.stack([radial, tangential, np.broadcast_to(axis, radial.shape)], axis=2)
 
 
 def _ring_boxes(ring, settings):
@@ -233,17 +361,20 @@ def _pieces(name, boxes):
 
 
 def wall_pieces(scene, settings=WallSettings()):
-    """The scene's static walls as convex pieces (vessels, then branches, then rings), the ostia open."""
-    tubes = scene_tubes(scene)
+    """The scene's static walls as convex pieces (vessels, then branches, grafts, rings), the ostia open."""
     pieces = []
-    for tube in tubes:
-        cutters = [other for other in tubes if _connected(tube, other)]
-        pieces += _pieces(tube.name, _cut_ostia(_tube_staves(tube, settings), cutters, settings))
+    for lumen in scene_lumens(scene):
+        thickness, cutters = _wall_of(scene, lumen, settings)
+        *boxes, arcs = _lumen_staves(lumen.centreline, thickness, settings)
+        parts = [(lumen.name, np.ones(len(arcs), bool))]
+        if scene.access_from_above and lumen.name == scene.access:
+            access = arcs > _access_start(scene, lumen.centreline)
+            parts = [(lumen.name, ~access), (access_wall_name(scene), access)]
+        for name, mine in parts:
+            pieces += _pieces(name, _cut_ostia(tuple(b[mine] for b in boxes), cutters, settings))
     for ring in scene.rings:
         pieces += _pieces(ring.name, _ring_boxes(ring, settings))
     return pieces
-
-
 def add_wall_geoms(body, pieces, **attributes):
     """The pieces as geoms of ``body`` (a ``mujoco.MjsBody``), named ``wall:<wall>:<i>`` (i counting within
     each wall), with ``attributes`` (MjsGeom fields: contact settings); the geoms, in the pieces' order."""
@@ -293,50 +424,57 @@ def _components(mask):
     return groups
 
 
-def wall_survey(scene, pieces, settings=WallSettings(), spacing=0.0005):
-    """Cast rays outwards from every tube's centreline onto a grid over its wall (``spacing`` m apart).
+def _ray_directions(rings, frames, s_values, azimuths):
+    """(rows, around, 3): outwards from the centreline at each s, in the frame of the ring there."""
+    segment = np.clip(np.searchsorted(rings.arc, s_values, side='right') - 1, 0, len(frames) - 1)
+    f = frames[segment]
+    return (np.cos(azimuths)[None, :, None] * f[:, None, :, 0] + np.sin(azimuths)[None, :, None] * f[:, None, :, 1])
 
-    Returns, per tube, the grid's axial positions (m), its azimuths (rad),
-    and per ray how far (m) beyond the lumen surface it meets the first piece
-    and how far it goes before it passes into a connected lumen (an ostium);
-    inf when that does not happen within ``thickness``. A ray that meets
-    neither leaves through a hole.
+
+def wall_survey(scene, pieces, settings=WallSettings(), spacing=0.0005):
+    """Cast rays outwards from every lumen's centreline onto a grid over its wall (``spacing`` m apart).
+
+    Returns, per lumen, the grid's arc lengths (m), its azimuths (rad) in
+    the rings' frames, and per ray how far (m) beyond the lumen surface it
+    meets the first piece and how far it goes before it passes into a
+    connected lumen (an ostium, a fenestration); inf when that does not
+    happen within the wall's thickness. A ray that meets neither leaves
+    through a hole.
     """
     import mujoco
     model, data = walls_model(pieces)
-    tubes = scene_tubes(scene)
     survey = {}
-    steps = np.linspace(0.0, settings.thickness, max(2, math.ceil(settings.thickness / 0.0002) + 1))
-    for tube in tubes:
-        connected = [other for other in tubes if _connected(tube, other)]
-        n_around = max(16, math.ceil(2.0 * math.pi * tube.radius / spacing))
+    for lumen in scene_lumens(scene):
+        thickness, cutters = _wall_of(scene, lumen, settings)
+        line = lumen.centreline
+        steps = np.linspace(0.0, thickness, max(2, math.ceil(thickness / 0.0002) + 1))
+        n_around = max(16, math.ceil(2.0 * math.pi * float(np.max(line.radii)) / spacing))
         azimuths = 2.0 * math.pi * np.arange(n_around) / n_around
-        s_values = np.arange(spacing / 2.0, tube.length, spacing)
-        directions = np.ascontiguousarray(_frames(tube.axis, azimuths)[:, :, 0])
-        centres = tube.start + s_values[:, None] * tube.axis
+        s_values = np.arange(spacing / 2.0, line.length, spacing)
+        directions = _ray_directions(*_ring_line(line, settings), s_values, azimuths)
+        centres = line.at(s_values)
+        radii = line.radius_at(s_values)
         reaches = np.full((len(s_values), n_around), np.inf)
-        for other in connected:
-            low, high = _lumen_span(other)
-            along = np.clip((centres - other.start) @ other.axis, low, high)
-            apart = np.linalg.norm(centres - other.start - along[:, None] * other.axis, axis=1)
-            near = apart < tube.radius + settings.thickness + other.radius  # the rows this lumen can reach
-            samples = (centres[near, None, None, :]
-                       + (tube.radius * (1.0 + 1e-6) + steps[None, None, :, None]) * directions[None, :, None, :])
-            inside = _inside_lumen(samples, other)
-            first = np.where(inside.any(axis=2), steps[np.argmax(inside, axis=2)], np.inf)
-            reaches[near] = np.minimum(reaches[near], first)
+        for cutter in cutters:
+            near = np.nonzero(_signed(cutter, centres) < radii + thickness)[0]   # the rows this lumen can reach
+            for chunk in np.array_split(near, max(1, len(near) // 16)):
+                samples = (centres[chunk, None, None, :] + (radii[chunk, None, None, None] * (1.0 + 1e-6)
+                           + steps[None, None, :, None]) * directions[chunk, :, None, :])
+                inside = (_signed(cutter, samples) < 0.0).reshape(samples.shape[:3])
+                first = np.where(inside.any(axis=2), steps[np.argmax(inside, axis=2)], np.inf)
+                reaches[chunk] = np.minimum(reaches[chunk], first)
         beyond = np.full(reaches.shape, np.inf)
         geom = np.zeros(n_around, np.int32)
         distance = np.zeros(n_around)
-        cutoff = tube.radius + settings.thickness
-        for i, s in enumerate(s_values):
+        for i in range(len(s_values)):
             if np.all(reaches[i] == 0.0):
                 continue
-            mujoco.mj_multiRay(model, data, tube.start + s * tube.axis, directions.reshape(-1), None, True, -1,
-                               geom, distance, None, n_around, cutoff + 1e-6)
+            cutoff = radii[i] + thickness
+            mujoco.mj_multiRay(model, data, centres[i], np.ascontiguousarray(directions[i]).reshape(-1), None,
+                               True, -1, geom, distance, None, n_around, cutoff + 1e-6)
             hit = (geom >= 0) & (distance <= cutoff)
-            beyond[i, hit] = np.maximum(distance[hit] - tube.radius, 0.0)
-        survey[tube.name] = (s_values, azimuths, beyond, reaches)
+            beyond[i, hit] = np.maximum(distance[hit] - radii[i], 0.0)
+        survey[lumen.name] = (s_values, azimuths, beyond, reaches)
     return survey
 
 
@@ -360,24 +498,25 @@ def _check_rings(scene, pieces, model, data):
 
 
 def check_walls(scene, pieces, catheter_diameter, settings=WallSettings()):
-    """Raise ValueError naming the tube (or ring) and the place if its wall has a gap the catheter could pass."""
+    """Raise ValueError naming the lumen (or ring) and the place if its wall has a gap the catheter could pass."""
     survey = wall_survey(scene, pieces, settings, spacing=min(0.0005, catheter_diameter / 4.0))
-    tubes = {t.name: t for t in scene_tubes(scene)}
+    lumens = {lumen.name: lumen for lumen in scene_lumens(scene)}
     for name, (s_values, azimuths, beyond, reaches) in survey.items():
-        spacing = s_values[1] - s_values[0] if len(s_values) > 1 else tubes[name].length
-        arc = 2.0 * math.pi * tubes[name].radius / len(azimuths)
+        line = lumens[name].centreline
+        spacing = s_values[1] - s_values[0] if len(s_values) > 1 else line.length
         for cells in _components(np.isinf(beyond) & np.isinf(reaches)):
             rows, columns = cells[:, 0], cells[:, 1]
             height = (rows.max() - rows.min() + 1) * spacing
             used = np.unique(columns)
             gaps = np.diff(np.concatenate([used, [used[0] + len(azimuths)]]))
+            arc = 2.0 * math.pi * float(np.max(line.radius_at(s_values[rows]))) / len(azimuths)
             width = (len(azimuths) - gaps.max() + 1) * arc   # the columns spanned, wrapping around
             if min(height, width) > catheter_diameter:
-                tube = tubes[name]
                 i, j = cells[len(cells) // 2]
-                frame = _frames(tube.axis, azimuths[[j]])[0]
-                point = tube.start + s_values[i] * tube.axis + tube.radius * frame[:, 0]
-                raise ValueError(f'{name}: gap of {min(height, width) * 1e3:.1f} mm at {s_values[i] * 1e3:.0f} mm '
+                s = s_values[[i]]
+                direction = _ray_directions(*_ring_line(line, settings), s, azimuths[[j]])[0, 0]
+                point = line.at(s)[0] + float(line.radius_at(s[0])) * direction
+                raise ValueError(f'{name}: gap of {min(height, width) * 1e3:.1f} mm at {s[0] * 1e3:.0f} mm '
                                  f'along it, azimuth {math.degrees(azimuths[j]):.0f} deg '
                                  f'({", ".join(f"{x * 1e3:.0f}" for x in point)}) mm')
     if scene.rings:

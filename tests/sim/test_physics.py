@@ -239,17 +239,18 @@ def test_a_wall_that_stops_a_bend_stalls_the_racks_at_the_current_limit(robot, p
 @pytest.mark.slow
 def test_the_shaft_comes_up_the_access_iliac_and_the_stage_pushes_it_in_and_out(aorta, properties):
     catheter = aorta   # the bundled aorta is entered as in the phantom: up its left iliac artery
-    scene, access = catheter.scene, catheter.access
+    scene = catheter.scene
+    iliac = next(b for b in scene.branches if b.name == scene.access)   # straight: its axis from the bifurcation
     low, high = scene.insertion_limits
     shaft_links = len(catheter.model.chain.shaft_arc)
     catheter.engine.reset(low)
     start = catheter.step(np.zeros(4), low, STEP_TIME)
     base = start.backbone_points[shaft_links]
     # the bending section's base 90 mm down the iliac, settled on its wall; the stage further down it
-    along = float(np.dot(base - access.origin, access.down))
+    along = float(np.dot(base - iliac.origin, iliac.direction))
     assert along == pytest.approx(-low, abs=0.002)
-    assert np.linalg.norm(base - access.origin - along * access.down) < access.branch.radius - properties.radius
-    assert np.dot(start.backbone_points[0] - access.origin, access.down) > -low + 0.1
+    assert np.linalg.norm(base - iliac.origin - along * iliac.direction) < iliac.radius - properties.radius
+    assert np.dot(start.backbone_points[0] - iliac.origin, iliac.direction) > -low + 0.1
     drive = validation.DirectDrive(catheter, DEFAULT_RACK_SPEED, STAGE_SPEED, (low, high), start=low)
     record = drive.run(np.zeros(4), high, (high - low) / STAGE_SPEED + 1.0)
     print(f'\nup the iliac: surface {1000 * record.surface_depth:.2f} mm, contact {record.contact_force:.2f} N, '
@@ -258,14 +259,14 @@ def test_the_shaft_comes_up_the_access_iliac_and_the_stage_pushes_it_in_and_out(
     points = drive.sample.backbone_points
     assert len(points) == shaft_links + catheter.n_links + 2      # the shaft, the base, every joint, the tip
     # the shaft bends from the iliac into the aorta: its links lie along both, inside the lumen
-    assert np.dot(points[0] - access.origin, access.down) > 0.01   # the stage still in the iliac
+    assert np.dot(points[0] - iliac.origin, iliac.direction) > 0.01   # the stage still in the iliac
     assert points[shaft_links][2] > 0.05                             # the bending section in the aorta
     record = drive.run(np.zeros(4), low, (high - low) / STAGE_SPEED + 1.0)
     assert not record.fault and record.surface_depth <= SURFACE_DEPTH_LIMIT
     back = drive.sample.backbone_points[shaft_links]
-    along = float(np.dot(back - access.origin, access.down))        # pulled back down the iliac, in it
+    along = float(np.dot(back - iliac.origin, iliac.direction))        # pulled back down the iliac, in it
     assert along == pytest.approx(-low, abs=0.005)
-    assert np.linalg.norm(back - access.origin - along * access.down) < access.branch.radius
+    assert np.linalg.norm(back - iliac.origin - along * iliac.direction) < iliac.radius
 
 
 def test_a_shaft_too_short_for_the_scene_names_the_field(robot, properties):

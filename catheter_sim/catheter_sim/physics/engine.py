@@ -87,13 +87,9 @@ class CatheterPhysics:
         """
         mujoco.mj_resetData(self.model, self.data)
         if self.access is not None:
-            x, y, z, w = quaternion_from_rotation(self.access.stage_rotation)
-            self.data.mocap_quat[self.pm.stage_mocap] = (w, x, y, z)   # MuJoCo's order
             arcs = np.concatenate([self.pm.chain.shaft_arc, self.access.shaft_length + self.pm.chain.joint_arc,
                                    [self.access.shaft_length + self.pm.chain.length]])
-            turns = self.access.hinge_angles(insertion, arcs)
-            normal = self.access.normal   # the same in every link frame: all turn about it only
-            self.data.qpos[:] = np.column_stack([turns * normal[0], turns * normal[1]]).ravel()
+            self.data.qpos[:] = self.access.hinge_angles(insertion, arcs).ravel()   # (x, y) per joint
         self.time, self._remainder = 0.0, 0.0  # s of physics stepped; the part of a step still to come
         self.recovery = ''      # why the last step had to be recovered ('' when it did not)
         self.recoveries = 0     # steps recovered so far
@@ -134,7 +130,7 @@ class CatheterPhysics:
     # -- inputs ------------------------------------------------------------
 
     def set_inputs(self, racks, insertion):
-        """Rack displacements (m, one per actuator) and the stage's insertion (m along base z).
+        """Rack displacements (m, one per actuator) and the stage's insertion (m along base z, or the access path).
 
         A rack pulls one tendon of its pair by its displacement and lets the
         other out as much: the tendon lengths of a continuous catheter whose
@@ -170,8 +166,13 @@ class CatheterPhysics:
             if not np.array_equal(pose, implied):   # each rack's displacement beyond the pose at the limits
                 lengths -= self._sign * (racks - t.racks_from_configuration(pose))[self._actuator]
             self._targets = lengths - self.pretension / self.pm.tendon_stiffness
-        self.data.mocap_pos[self.pm.stage_mocap] = (
-            (0.0, 0.0, float(insertion)) if self.access is None else self.access.stage_position(float(insertion)))
+        if self.access is None:
+            self.data.mocap_pos[self.pm.stage_mocap] = (0.0, 0.0, float(insertion))
+        else:   # on the access path, turned with it
+            position, rotation = self.access.stage_pose(float(insertion))
+            x, y, z, w = quaternion_from_rotation(rotation)
+            self.data.mocap_pos[self.pm.stage_mocap] = position
+            self.data.mocap_quat[self.pm.stage_mocap] = (w, x, y, z)   # MuJoCo's order
 
     def chain_pose(self, q):
         """Hinge angles (x, y per joint) that bend the chain as configuration ``q`` (rad) bends a catheter."""

@@ -27,7 +27,7 @@ def access_path(scene, properties):
         raise ValueError(f'shaft.length: {properties.shaft_length} m reaches insertion '
                          f'{access.highest_insertion():.3f} m, short of the scene\'s {scene.insertion_limits[1]} m '
                          f'(the stage must stay at least {1000 * access.stage_inside:.0f} mm inside the '
-                         f'{access.branch.name})')
+                         f'{access.vessel_name})')
     return access
 
 

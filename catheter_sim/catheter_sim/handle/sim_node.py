@@ -105,6 +105,8 @@ PARAMETERS = {
                      check=choice('kinematic', 'mujoco')),
     'scene': Param('', "mujoco: the scene's walls: a bundled name (aorta, rings), a scene YAML file, "
                    "or '' for free space."),
+    'access': Param('', "mujoco: the scene's access the catheter comes in by (a branch from the groin, a vessel "
+                    "from above), one the scene allows; '' for the scene's first."),
     'physics_file': Param('', "mujoco: the physical properties (YAML); '' for catheter_sim's "
                           'config/physics.yaml.'),
     'tendons': Param('inextensible', 'mujoco: inextensible (what transmission gains of 1 assume) or '
@@ -221,9 +223,10 @@ class SimNode(Node):
         except ValueError as exc:
             raise ConfigurationError(f"parameter 'physics_file': {exc}") from None
         try:
-            scene = load_scene(p.scene) if p.scene else None
+            scene = load_scene(p.scene, p.access or None) if p.scene else None
         except ValueError as exc:
-            raise ConfigurationError(f"parameter 'scene': {exc}") from None
+            field = 'access' if f': {exc}'.find(': access: ') >= 0 else 'scene'   # the access the file refuses
+            raise ConfigurationError(f"parameter '{field}': {exc}") from None
         try:
             physics = PhysicalCatheter(robot, properties, scene, p.tendons, p.link_length or None)
         except ValueError as exc:  # a wall with a gap, a model MuJoCo refuses

@@ -82,7 +82,12 @@ class AccessPath:
             tangent = BEND_RADIUS * math.tan(self.turn / 2.0)    # m from the meeting point to the bend
             a, b = branch.centreline.at(tangent), parent.at(foot + tangent)
             ta, tb = -branch.centreline.tangent_at(tangent), parent.tangent_at(foot + tangent)
-            lever = 4.0 / 3.0 * math.tan(self.turn / 4.0) * BEND_RADIUS   # a cubic's circle
+            # the cubic's levers of a circle through a and b turning from ta to tb (BEND_RADIUS between
+            # straight axes; on curved ones the turn left between a and b)
+            arc_turn = math.acos(float(np.clip(np.dot(ta, tb), -1.0, 1.0)))
+            chord = float(np.linalg.norm(b - a))
+            lever = (chord / 3.0 if arc_turn < 1e-6
+                     else 4.0 / 3.0 * math.tan(arc_turn / 4.0) * chord / (2.0 * math.sin(arc_turn / 2.0)))
             t = np.linspace(0.0, 1.0, max(2, int(math.ceil(BEND_RADIUS * self.turn / PATH_STEP)) + 1))[:, None]
             controls = (a, a + lever * ta, b - lever * tb, b)
             bend = sum(c * w for c, w in zip(controls, ((1 - t) ** 3, 3 * t * (1 - t) ** 2, 3 * t ** 2 * (1 - t),

@@ -1,23 +1,28 @@
-"""Cost of the physical catheter (sim_node's mujoco backend): prints numbers; not a test.
+"""Cost of the physical catheter (sim_node's mujoco backend), per scene: prints numbers; not a test.
 
-    .venv/bin/python -m bench.bench_physics [--quick] [--json FILE]
+    .venv/bin/python -m bench.bench_physics [--quick] [--scene NAME_OR_FILE ...] [--json FILE]
 
-For 12 and 24 links (10 and 5 mm), in free space and in the aorta's walls (up
-its left iliac):
+For 12 and 24 links (10 and 5 mm), in free space and in each scene's walls
+(the bundled scenes with vessels: aorta, and aaa / aaa_fevar where
+catheter_navigation's config has them, or the ``--scene`` files), each
+entered by its default access (up its left iliac):
 
 1. in-process: the physics alone, driven by a fixed wall-riding session (pull
    back, the distal bend towards base +x, up the wall, the proximal bend, on:
-   the entry into a left renal artery at 100 mm from a straight base; from
-   the iliac it rides the wall in contact the whole way): the CPU per MuJoCo
-   step, the real-time factor (physics s per s of the thread's CPU and of
-   the wall clock), the contacts per step;
+   in the aorta the entry into a left renal artery at 100 mm from a straight
+   base; from the iliac it rides the wall in contact the whole way): the CPU
+   per MuJoCo step, the real-time factor (physics s per s of the thread's CPU
+   and of the wall clock), the contacts per step;
 2. sim_node as a process at 100 Hz following the same session's rack
    commands from the bench's node: its CPU (share of one core) and the
-   real-time factor it reports in its diagnostics.
-3. sim_node's start-up check of the bundled scenes' walls for gaps (``check_walls``): s of CPU each.
+   real-time factor it reports in its diagnostics (median and lowest);
+3. sim_node's start-up work on every bundled scene (rings too) and every
+   access it allows: building the walls (``wall_pieces``) and checking them
+   for gaps (``check_walls``), s of CPU each, and the pieces.
 """
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -35,13 +40,15 @@ from catheter_common.qos import COMMAND_QOS, DIAGNOSTICS_QOS
 from catheter_harness.observer import PrivateNode
 from catheter_harness.processes import ProcessGroup
 from catheter_kinematics.robot import default as default_robot
-from catheter_navigation.vessel_map import load_scene
+from catheter_navigation.vessel_map import load_scene, scene_path
 from catheter_sim.physics.properties import load_properties
+from catheter_sim.physics.access import AccessPath
 from catheter_sim.physics.simulation import PhysicalCatheter
 from catheter_sim.physics.walls import WallSettings, check_walls, wall_pieces
 
 DOMAIN_ID = 97
 LINK_LENGTHS = {12: 0.01, 24: 0.005}     # links -> m
+BUNDLED_SCENES = ('aorta', 'rings', 'aaa', 'aaa_fevar')   # those catheter_navigation's config has
 STEP = 0.01                               # s per call, sim_node's 100 Hz
 
 
@@ -61,10 +68,29 @@ def renal_session(kinematics):
     return samples
 
 
-def in_process(links, walls, quick):
-    robot, scene = default_robot(), load_scene('aorta') if walls else None
-    catheter = PhysicalCatheter(robot, load_properties(robot.n_segments), scene,
-                                link_length=LINK_LENGTHS[links])
+def bundled_scenes():
+    """The bundled scenes catheter_navigation's config has (aaa and aaa_fevar come with the anatomy families)."""
+    found = []
+    for name in BUNDLED_SCENES:
+        if scene_path(name).is_file():
+            found.append(name)
+    return found
+
+
+def shaft_for(scene, properties):
+    """``properties`` with a shaft long enough for the scene's highest insertion (in 10 mm steps, as
+    make eval lengthens it; sim_node refuses a scene its shaft is too short for)."""
+    if scene is None or not scene.access:
+        return properties
+    while AccessPath(scene, properties.shaft_length).highest_insertion() < scene.insertion_limits[1]:
+        properties = dataclasses.replace(properties, shaft_length=round(properties.shaft_length + 0.01, 6))
+    return properties
+
+
+def in_process(links, scene_name, quick):
+    robot, scene = default_robot(), load_scene(scene_name) if scene_name else None
+    properties = shaft_for(scene, load_properties(robot.n_segments))
+    catheter = PhysicalCatheter(robot, properties, scene, link_length=LINK_LENGTHS[links])
     session = renal_session(catheter.kinematics)
     if quick:
         session = session[:len(session) // 2]
@@ -75,16 +101,17 @@ def in_process(links, walls, quick):
     cpu, wall = time.thread_time() - cpu, time.perf_counter() - wall
     physics = len(session) * STEP
     steps = physics / catheter.properties.timestep
-    return {'links': catheter.n_links, 'walls': len(catheter.pieces), 'physics_s': physics,
+    return {'links': catheter.n_links, 'walls': len(catheter.pieces), 'shaft_m': properties.shaft_length,
+            'physics_s': physics,
             'step_cpu_us': cpu / steps * 1e6, 'rtf_cpu': physics / cpu, 'rtf_wall': physics / wall,
             'contacts_per_step': contacts / len(session), 'recovered': catheter.engine.recoveries}
 
 
-def as_process(group, links, walls, quick):
-    """sim_node at 100 Hz following the renal session's racks; its CPU and reported real-time factor."""
-    params = {'backend': 'mujoco', 'scene': 'aorta' if walls else '', 'link_length': LINK_LENGTHS[links],
+def as_process(group, links, scene_name, quick):
+    """sim_node at 100 Hz following the renal session's racks; its CPU and reported real-time factors."""
+    params = {'backend': 'mujoco', 'scene': scene_name, 'link_length': LINK_LENGTHS[links],
               'insertion_joint': 'insertion', 'insertion_limits': [-0.05, 0.20], 'max_speed': 0.002}
-    process = group.start('sim_node', params=params, name=f'sim_node-{links}-{walls}')
+    process = group.start('sim_node', params=params, name=f'sim_node-{links}-{Path(scene_name or "free").stem}')
     node = PrivateNode('bench_physics', group.domain_id, group)
     try:
         states, factors = [], []
@@ -93,7 +120,7 @@ def as_process(group, links, walls, quick):
             float(v.value) for s in m.status if s.name.endswith('physics') for v in s.values
             if v.key == 'real_time_factor'), DIAGNOSTICS_QOS)
         commands = node.node.create_publisher(JointState, 'rack_command', COMMAND_QOS)
-        node.wait_until(lambda: states and commands.get_subscription_count() > 0, 60.0, 'sim_node')
+        node.wait_until(lambda: states and commands.get_subscription_count() > 0, 120.0, 'sim_node')
         robot = default_robot()
         session = renal_session(PhysicalCatheter(robot, load_properties(2)).kinematics)
         session = session[:len(session) // 2] if quick else session
@@ -107,44 +134,56 @@ def as_process(group, links, walls, quick):
         node.spin_for(1.5)   # one more diagnostics period
         finite = [f for f in factors if math.isfinite(f)]
         return {'cpu': cpu['sim_node'], 'seconds': seconds,
-                'reported_rtf': float(np.median(finite)) if finite else math.nan}
+                'reported_rtf': float(np.median(finite)) if finite else math.nan,
+                'lowest_rtf': float(np.min(finite)) if finite else math.nan}
     finally:
         node.close()
         group.stop(process)
 
 
-def wall_checks():
-    """CPU s of each bundled scene's gap check, the one sim_node runs at start."""
+def wall_checks(names=None):
+    """Per bundled scene and access: CPU s building its walls and checking them for gaps (sim_node's start)."""
     properties = load_properties(default_robot().n_segments)
     settings = WallSettings(thickness=properties.wall_thickness)
     out = {}
-    for name in ('aorta', 'rings'):
-        scene = load_scene(name)
-        pieces = wall_pieces(scene, settings)
-        started = time.process_time()
-        check_walls(scene, pieces, properties.outer_diameter, settings)
-        out[name] = time.process_time() - started
+    for name in names or bundled_scenes():
+        for access in [a.name for a in load_scene(name).accesses] or [None]:
+            scene = load_scene(name, access)
+            started = time.process_time()
+            pieces = wall_pieces(scene, settings)
+            built = time.process_time()
+            check_walls(scene, pieces, properties.outer_diameter, settings)
+            key = f'{Path(name).stem}' + (f' ({access})' if access else '')
+            out[key] = {'pieces': len(pieces), 'build_cpu_s': built - started,
+                        'check_cpu_s': time.process_time() - built}
     return out
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='the first half of each session')
+    parser.add_argument('--scene', action='append', help='a scene (bundled name or YAML file) to run instead of '
+                        'the bundled ones; may be given more than once')
+    parser.add_argument('--links', type=int, choices=sorted(LINK_LENGTHS), action='append',
+                        help='only these link counts (default: all)')
+    parser.add_argument('--no-process', action='store_true', help='the in-process runs only (no sim_node)')
     parser.add_argument('--json', help='write the results to this file')
     parser.add_argument('--domain-id', type=int, default=DOMAIN_ID)
     args = parser.parse_args(argv)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     apply_discovery_default()
-    results = {'load_before': os.getloadavg(), 'runs': [], 'wall_check_cpu_s': wall_checks()}
-    print(f"wall gap check, CPU s: {results['wall_check_cpu_s']}", flush=True)
+    scenes = args.scene or [n for n in bundled_scenes() if load_scene(n).vessels]
+    results = {'load_before': os.getloadavg(), 'runs': [], 'wall_check_cpu_s': wall_checks(args.scene)}
+    print(f"walls at start, CPU s: {json.dumps(results['wall_check_cpu_s'])}", flush=True)
     with tempfile.TemporaryDirectory(prefix='bench_physics-') as tmp:
         group = ProcessGroup(args.domain_id, Path(tmp))
         try:
-            for links in LINK_LENGTHS:
-                for walls in (False, True):
-                    print(f'physics, {links} links, {"aorta" if walls else "free space"}', flush=True)
-                    run = {'walls_scene': 'aorta' if walls else '', **in_process(links, walls, args.quick)}
-                    run['sim_node'] = as_process(group, links, walls, args.quick)
+            for links in args.links or LINK_LENGTHS:
+                for scene_name in ['', *scenes]:
+                    print(f'physics, {links} links, {scene_name or "free space"}', flush=True)
+                    run = {'walls_scene': scene_name, **in_process(links, scene_name, args.quick)}
+                    if not args.no_process:
+                        run['sim_node'] = as_process(group, links, scene_name, args.quick)
                     print('  ' + json.dumps(run), flush=True)
                     results['runs'].append(run)
         finally:

@@ -228,7 +228,7 @@ def physics_rows(physics):
     """sim_node's physics backend: a MuJoCo step, the real-time factor and sim_node's CPU."""
     rows = []
     for index, run in enumerate(physics['runs'] if physics else []):
-        where = f"{run['walls']} wall pieces" if run['walls'] else 'free space'
+        where = f"{run.get('walls_scene') or 'walls'}, {run['walls']} pieces" if run['walls'] else 'free space'
         node = run['sim_node']
         rows.append(('7 physics' if index == 0 else '',
                      f"{run['links']} links, {where}: step CPU us / real-time factor "

@@ -89,18 +89,36 @@ def test_every_frame_is_right_handed_and_mujoco_reads_it_as_built(aorta_pieces):
     np.testing.assert_allclose(data.geom_xpos, [p.pos for p in aorta_pieces], atol=1e-9)
 
 
-def test_no_piece_intrudes_into_a_lumen_nor_the_space_below_the_aorta(aorta, aorta_pieces):
+def aorta_without_access():
+    """The bundled aorta as a scene the catheter enters straight along catheter_base +z (no access)."""
+    import yaml
+    from catheter_common.config_files import config_file
+    data = yaml.safe_load(config_file('catheter_navigation', 'scene_aorta.yaml').read_text())
+    del data['access']
+    return scene_from_dict(data)
+
+
+@pytest.mark.parametrize('access', [True, False])
+def test_no_piece_intrudes_into_a_lumen_nor_without_an_access_the_space_below_the_aorta(aorta, aorta_pieces,
+                                                                                          access):
+    # without an access the catheter comes in through the aorta's lower end: nothing stands before it;
+    # with one (up the left iliac) the crotch between the iliacs is wall
+    scene = aorta if access else aorta_without_access()
+    pieces = aorta_pieces if access else wall_pieces(scene)
     rng = np.random.default_rng(7)
-    aorta_vessel = aorta.vessels[0]
-    points = [lumen_points(aorta_vessel.start, aorta_vessel.axis, aorta_vessel.radius, (-0.03, 0.22), 6000, rng)]
-    for branch in aorta.branches:   # the whole branch, from the aorta's axis out through its ostium
+    aorta_vessel = scene.vessels[0]
+    points = [lumen_points(aorta_vessel.start, aorta_vessel.axis, aorta_vessel.radius,
+                           (0.0 if access else -0.03, 0.22), 6000, rng)]
+    for branch in scene.branches:   # the whole branch, from the aorta's axis out through its ostium
         points.append(lumen_points(branch.origin, branch.direction, branch.radius,
                                    (0.0, branch.ostium + branch.length), 1500, rng))
         points.append(lumen_points(branch.origin, branch.direction, branch.radius,
                                    (branch.ostium - 0.006, branch.ostium + 0.006), 1500, rng))
     points = np.concatenate(points)
-    assert not np.any(contained(aorta_pieces, points))
-    assert np.all(wall_depths(aorta, points) == 0.0)
+    assert not np.any(contained(pieces, points))
+    assert np.all(wall_depths(scene, points) == 0.0)
+    if not access:
+        check_walls(scene, pieces, CATHETER_DIAMETER)
 
 
 def test_the_bundled_scenes_pass_the_gap_check(aorta, aorta_pieces):

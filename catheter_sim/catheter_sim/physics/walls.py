@@ -3,8 +3,10 @@
 MuJoCo collides convex shapes only, so a hollow vessel is a union of boxes
 ("staves") of the world body (geoms of one body never collide with each
 other): ``staves`` boxes around each lumen's centreline (vessels, branches,
-grafts: ``catheter_navigation.lumen.scene_lumens``), in rings along it, one
-per segment of the centreline resampled to ``ring_length``, each ring's
+grafts: ``catheter_navigation.lumen.scene_lumens``), in rings along it up to
+``ring_length`` long (the centreline's points merged where the lumen
+between them stays within 20 um of the ring's, as on a finely sampled
+centreline, longer segments split evenly), each ring's
 frame carried along the curve without twist (parallel transport), so the
 staves of neighbouring rings line up. A stave's inner face lies on the
 lumen's surface along its middle (the line from the ring's start radius to
@@ -19,7 +21,9 @@ besides): no gap and no ledge between rings.
 
 Ostia are cut, not drawn: a stave that crosses a connected lumen (a
 branch's lumen, from its origin inside the parent out through the parent's
-wall; a parent's lumen, continued beyond its open ends; a sibling branch's
+wall; a parent's lumen, continued beyond its open ends (the proximal one; the
+distal one only without an access: the catheter then comes in through it,
+and with one the crotch between the iliacs is wall); a sibling branch's
 lumen; for a graft, the channel of each fenestration: its target's lumen
 within the fenestration's radius) is split, around, along and through its
 thickness, down to ``junction_piece``, and every piece still crossing is
@@ -31,7 +35,7 @@ any other is split until it is ``junction_piece``
 small, then kept. The wall around an ostium is then within
 ``junction_piece`` of the ideal junction, and the other lumen's wall,
 ``thickness`` thick, covers what the cut left open. Nothing is built in
-front of a lumen's open ends (where the catheter comes in), not even a
+front of a vessel's open ends (where the catheter may come in), not even a
 branch leaving there.
 
 A graft is a thin-walled tube (``graft_thickness``) along its own
@@ -54,13 +58,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from catheter_kinematics.model import rotation_from_quaternion
+from catheter_navigation.centreline import Centreline
 from catheter_navigation.lumen import scene_lumens
 from catheter_navigation.vessel_map import perpendicular_basis
 
 EPSILON = 1e-9  # m: how far into a lumen a piece may touch without crossing it
 RING_RAY_LEAD = 0.01  # m: rays through a ring start this far in front of it (beyond its thickness)
 ACCESS_SUFFIX = '_access'
-SIGNED_CHUNK = 20000  # points per signed-distance call (its memory grows with points x segments)
+RING_TOLERANCE = 2e-5  # m a ring's frustum may stand off the lumen between the centreline's points it spans
+SIGNED_CHUNK = 2048   # points per signed-distance call: close together, so few segments are near them
 
 
 @dataclass(frozen=True)
@@ -115,32 +121,59 @@ def _connected(lumen, other):
                                                                             other.parent == lumen.parent)
 
 
-@dataclass(frozen=True)
 class _Cutter:
-    """A lumen as it cuts a wall: ``signed(points (M, 3)) -> (M,)`` m, negative inside, the distance outside."""
-    name: str
-    signed: object
+    """A lumen as it cuts a wall (with ``hole``: only within that radius of its centreline, a fenestration's
+    channel). :meth:`signed` is its signed distance, near the points only: the centreline's segments
+    further than ``horizon`` from a chunk of points are left out, so a value is exact below ``horizon`` and
+    ``horizon`` at least above it (a whole centreline per point costs seconds for a scene's walls)."""
+
+    def __init__(self, name, line, hole=None):
+        self.name, self.line, self.hole = name, line, hole
+        self._middles = (line.points[:-1] + line.points[1:]) / 2.0
+        self._reach = line.segment_lengths / 2.0 + np.maximum(line.radii[:-1], line.radii[1:])
+
+    def signed(self, points, horizon):
+        """(M,) m: negative inside, the distance outside (``min(value, horizon)``)."""
+        points = np.asarray(points, float).reshape(-1, 3)
+        out = np.full(len(points), float(horizon))
+        line = self.line
+        for i in range(0, len(points), SIGNED_CHUNK):
+            chunk = points[i:i + SIGNED_CHUNK]
+            low, high = chunk.min(axis=0), chunk.max(axis=0)
+            apart = np.linalg.norm(np.maximum(0.0, np.maximum(low - self._middles, self._middles - high)), axis=1)
+            near = np.nonzero(apart - self._reach < horizon)[0]
+            if not len(near):
+                continue
+            best = np.full(len(chunk), np.inf)
+            for run in np.split(near, np.nonzero(np.diff(near) > 1)[0] + 1):   # contiguous runs of segments
+                part = Centreline(line.points[run[0]:run[-1] + 2], line.radii[run[0]:run[-1] + 2])
+                signed = part.signed_distances(chunk)
+                if self.hole is not None:
+                    signed = np.maximum(signed, part.project(chunk)[1] - self.hole)
+                best = np.minimum(best, signed)
+            out[i:i + SIGNED_CHUNK] = np.minimum(best, horizon)
+        return out
 
 
-def _lumen_cutter(lumen):
-    line = lumen.centreline.extended() if lumen.kind == 'vessel' else lumen.centreline   # a vessel goes on
-    return _Cutter(lumen.name, line.signed_distances)
+def _lumen_cutter(scene, lumen, reach=1.0):
+    """A vessel's lumen goes on ``reach`` m beyond its proximal end (the aorta up the thorax, where the
+    stage of an access from above comes in), and beyond its distal end only without an access (the
+    catheter then comes in along catheter_base +z through it; with one, the iliacs leave there and the
+    crotch between them is wall)."""
+    line = lumen.centreline
+    if lumen.kind != 'vessel':
+        return _Cutter(lumen.name, line)
+    points = [line.points, line.points[-1:] + reach * line.axes[-1]]
+    radii = [line.radii, line.radii[-1:]]
+    if not scene.access:
+        points.insert(0, line.points[:1] - reach * line.axes[0])
+        radii.insert(0, line.radii[:1])
+    return _Cutter(lumen.name, Centreline(np.concatenate(points), np.concatenate(radii)))
 
 
 def _fenestration_cutter(target, hole):
     """The channel through a fenestration: the target branch's lumen within the hole's radius of its centreline."""
-    def signed(points):
-        _, off_axis = target.project(points)
-        return np.maximum(target.signed_distances(points), off_axis - hole.radius)
-    return _Cutter(hole.target, signed)
-
-
-def _signed(cutter, points):
-    points = np.asarray(points, float).reshape(-1, 3)
-    out = np.empty(len(points))
-    for i in range(0, len(points), SIGNED_CHUNK):
-        out[i:i + SIGNED_CHUNK] = cutter.signed(points[i:i + SIGNED_CHUNK])
-    return out
+    return _Cutter(hole.target, target, hole.radius)
 
 
 def _wall_of(scene, lumen, settings):
@@ -150,7 +183,8 @@ def _wall_of(scene, lumen, settings):
         branches = {b.name: b for b in scene.branches}
         return settings.graft_thickness, [_fenestration_cutter(branches[h.target].centreline, h)
                                           for h in graft.fenestrations]
-    return settings.thickness, [_lumen_cutter(other) for other in scene_lumens(scene) if _connected(lumen, other)]
+    return settings.thickness, [_lumen_cutter(scene, other) for other in scene_lumens(scene)
+                                if _connected(lumen, other)]
 
 
 def _turned(vector, old, new):
@@ -177,9 +211,37 @@ def _segment_frames(line):
     return np.array(frames)
 
 
+def merged_centreline(line, longest=math.inf, tolerance=None):
+    """``line`` with runs of its points merged into one segment, up to ``longest`` m, where the lumen
+    between them stays within ``tolerance`` (m, default RING_TOLERANCE) of the merged segment's: the same
+    lumen to that tolerance, with fewer segments (a finely sampled centreline costs every query per point).
+    The end segments stay as they are (their tangents set the planes of the lumen's ends)."""
+    tolerance = RING_TOLERANCE if tolerance is None else tolerance
+    points, radii, arc = line.points, line.radii, line.arc
+    last = len(points) - 2   # the end segments stay: their tangents set the ends' planes
+    kept, i = [0], 0
+    while i < len(points) - 1:
+        j = i + 1
+        while 0 < i and j < last and arc[j + 1] - arc[i] <= longest * (1.0 + 1e-9):
+            inner = slice(i + 1, j + 1)
+            chord = points[j + 1] - points[i]
+            f = (arc[inner] - arc[i]) / (arc[j + 1] - arc[i])
+            off = np.linalg.norm(points[inner] - points[i] - f[:, None] * chord, axis=1)
+            taper = np.abs(radii[inner] - radii[i] - f * (radii[j + 1] - radii[i]))
+            if np.max(off + taper) > tolerance:
+                break
+            j += 1
+        kept.append(j)
+        i = j
+    return Centreline(points[kept], radii[kept]) if len(kept) < len(points) else line
+
+
 def _ring_line(line, settings):
-    """The centreline the rings are built on (and the survey's rays are cast from), with its segments' frames."""
-    rings = line.resampled(settings.ring_length)
+    """The centreline the rings are built on (and the survey's rays are cast from), with its segments' frames:
+    the centreline's points merged into rings up to ``ring_length`` long where the lumen between them stays
+    within ``RING_TOLERANCE`` of the ring (a finely sampled centreline would give as many short rings), and
+    runs longer than that split evenly."""
+    rings = merged_centreline(line, settings.ring_length).resampled(settings.ring_length)
     return rings, _segment_frames(rings)
 
 
@@ -297,19 +359,20 @@ def _cut_ostia(boxes, cutters, settings):
         inside = np.zeros(len(centres), bool)
         reach = np.linalg.norm(halves, axis=1)
         for cutter in cutters:
-            near = np.nonzero(_signed(cutter, centres) < reach)[0]   # the only pieces that can cross it
+            horizon = float(np.max(reach)) + EPSILON
+            near = np.nonzero(cutter.signed(centres, horizon) < reach)[0]   # the only pieces that can cross it
             if not len(near):
                 continue
             grid = centres[near, None, :] + np.einsum('nij,gnj->ngi', rotations[near],
                                                       _GRID[:, None, :] * halves[None, near, :])
-            signed = _signed(cutter, grid).reshape(len(near), len(_GRID))
+            signed = cutter.signed(grid, horizon).reshape(len(near), len(_GRID))
             hit = np.any(signed < -EPSILON, axis=1)
             crossing[near] |= hit
             doubt = near[~hit]
             if len(doubt):
                 cells = centres[doubt, None, :] + np.einsum('nij,gnj->ngi', rotations[doubt],
                                                             _CELLS[:, None, :] * halves[None, doubt, :])
-                apart = _signed(cutter, cells).reshape(len(doubt), len(_CELLS))
+                apart = cutter.signed(cells, horizon).reshape(len(doubt), len(_CELLS))
                 unsure[doubt] |= np.any(apart < reach[doubt, None] / 4.0, axis=1)
             inside[near] |= np.all(signed[:, _CORNERS] < -EPSILON, axis=1)
         small = np.max(halves, axis=1) <= settings.junction_piece / 2.0
@@ -456,11 +519,12 @@ def wall_survey(scene, pieces, settings=WallSettings(), spacing=0.0005):
         radii = line.radius_at(s_values)
         reaches = np.full((len(s_values), n_around), np.inf)
         for cutter in cutters:
-            near = np.nonzero(_signed(cutter, centres) < radii + thickness)[0]   # the rows this lumen can reach
+            near = np.nonzero(cutter.signed(centres, float(np.max(radii)) + thickness + EPSILON)
+                            < radii + thickness)[0]   # the rows this lumen can reach
             for chunk in np.array_split(near, max(1, len(near) // 16)):
                 samples = (centres[chunk, None, None, :] + (radii[chunk, None, None, None] * (1.0 + 1e-6)
                            + steps[None, None, :, None]) * directions[chunk, :, None, :])
-                inside = (_signed(cutter, samples) < 0.0).reshape(samples.shape[:3])
+                inside = (cutter.signed(samples, 1e-3) < 0.0).reshape(samples.shape[:3])
                 first = np.where(inside.any(axis=2), steps[np.argmax(inside, axis=2)], np.inf)
                 reaches[chunk] = np.minimum(reaches[chunk], first)
         beyond = np.full(reaches.shape, np.inf)

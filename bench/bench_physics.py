@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
@@ -41,7 +42,7 @@ from catheter_harness.observer import PrivateNode
 from catheter_harness.processes import ProcessGroup
 from catheter_kinematics.robot import default as default_robot
 from catheter_navigation.vessel_map import load_scene, scene_path
-from catheter_sim.physics.properties import load_properties
+from catheter_sim.physics.properties import load_properties, physics_path
 from catheter_sim.physics.access import AccessPath
 from catheter_sim.physics.simulation import PhysicalCatheter
 from catheter_sim.physics.walls import WallSettings, check_walls, wall_pieces
@@ -107,10 +108,20 @@ def in_process(links, scene_name, quick):
             'contacts_per_step': contacts / len(session), 'recovered': catheter.engine.recoveries}
 
 
-def as_process(group, links, scene_name, quick):
-    """sim_node at 100 Hz following the renal session's racks; its CPU and reported real-time factors."""
+def as_process(group, links, scene_name, quick, folder):
+    """sim_node at 100 Hz following the renal session's racks; its CPU and reported real-time factors.
+
+    A scene whose highest insertion the bundled shaft falls short of gets a physics file (in ``folder``)
+    with the shaft ``shaft_for`` gives it."""
     params = {'backend': 'mujoco', 'scene': scene_name, 'link_length': LINK_LENGTHS[links],
               'insertion_joint': 'insertion', 'insertion_limits': [-0.05, 0.20], 'max_speed': 0.002}
+    bundled = load_properties(2)
+    shaft = shaft_for(load_scene(scene_name) if scene_name else None, bundled).shaft_length
+    if shaft != bundled.shaft_length:
+        data = yaml.safe_load(physics_path().read_text())
+        data['shaft']['length'] = shaft
+        params['physics_file'] = str(Path(folder) / f'physics-shaft-{shaft:.2f}.yaml')
+        Path(params['physics_file']).write_text(yaml.safe_dump(data))
     process = group.start('sim_node', params=params, name=f'sim_node-{links}-{Path(scene_name or "free").stem}')
     node = PrivateNode('bench_physics', group.domain_id, group)
     try:
@@ -183,7 +194,7 @@ def main(argv=None):
                     print(f'physics, {links} links, {scene_name or "free space"}', flush=True)
                     run = {'walls_scene': scene_name, **in_process(links, scene_name, args.quick)}
                     if not args.no_process:
-                        run['sim_node'] = as_process(group, links, scene_name, args.quick)
+                        run['sim_node'] = as_process(group, links, scene_name, args.quick, tmp)
                     print('  ' + json.dumps(run), flush=True)
                     results['runs'].append(run)
         finally:

@@ -189,6 +189,9 @@ def _new_spec(p):
     # sparse: MuJoCo's automatic choice is dense below 60 degrees of freedom, but a chain's contact
     # rows each touch only the joints behind one link: the constraint step costs 40 % less
     spec.option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
+    # sleep enabled, the catheter never asleep (_add_chain): MuJoCo then poses the static wall geoms
+    # once instead of at every step (11 ns a piece: 0.1 ms a step with 9000 pieces)
+    spec.option.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
     return spec
 
 
@@ -197,6 +200,8 @@ def _add_chain(stage, links, p, contact):
     bodies, parent, offset = [], stage, 0.0
     for link in links:
         body = parent.add_body(name=link.name, pos=(0.0, 0.0, offset))
+        if link.hinge and not any(b.sleep == mujoco.mjtSleepPolicy.mjSLEEP_NEVER for b in bodies):
+            body.sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER   # the chain's movable root: never asleep
         if link.hinge:
             for axis_name, axis in HINGE_AXES:
                 body.add_joint(name=f'{link.hinge}_{axis_name}', type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,

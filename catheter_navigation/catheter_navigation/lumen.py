@@ -40,7 +40,18 @@ def scene_lumens(scene):
 
 
 def graft_hosts(scene, graft):
-    """The lumens ``graft`` lies in: every vessel, and each branch it runs into past the ostium (an iliac)."""
+    """The lumens ``graft`` lies in: every vessel, and each branch it runs into past the ostium (an iliac).
+    Cached on the scene (every wall_depths call asks)."""
+    cache = scene.__dict__.get('_graft_hosts')
+    if cache is None:
+        cache = {}
+        object.__setattr__(scene, '_graft_hosts', cache)
+    if graft.name not in cache:
+        cache[graft.name] = _graft_hosts(scene, graft)
+    return cache[graft.name]
+
+
+def _graft_hosts(scene, graft):
     branches = {b.name: b for b in scene.branches}
     hosts = []
     for lumen in scene_lumens(scene):

@@ -35,7 +35,7 @@ shaft:
   # The passive shaft behind the bending section. In a scene with an access vessel (the aorta's
   # left iliac) this much of it is physical: rigid links with wall contact, the unprofiled body's
   # bending stiffness (the catheter section above, no laser profile), pushed at its end by the
-  # stage along the access vessel's axis. It must reach from inside the access vessel to the
+  # stage along the access path. It must reach from inside the access vessel to the
   # bending section at the scene's highest insertion. Without an access vessel it is straight on
   # the stage's axis (the introducer sheath holds it) and has no wall contact.
   length: 0.15

@@ -306,3 +306,22 @@ def test_a_catheter_pushed_into_a_curved_wall_is_held(robot, properties, built, 
           f'{record.recovered} recovered')
     assert record.finite and not record.fault and record.surface_depth <= SURFACE_DEPTH_LIMIT
     assert record.contact_force > 0.0
+
+
+@pytest.mark.parametrize('name', ['graft', 'above'])
+def test_the_physics_wall_check_decides_as_wall_depths_does(built, name):
+    from catheter_sim.physics.engine import WallCheck
+    scene = built(name)[0]
+    check = WallCheck(scene, 0.001, SURFACE_DEPTH_LIMIT)
+    rng = np.random.default_rng(5)
+    escapes = 0
+    for _ in range(400):   # random wiggly chains of 25 points over the scene
+        start = rng.uniform([-0.01, -0.01, -0.05], [0.01, 0.01, 0.25])   # most in a lumen, some out of it
+        points = start + np.cumsum(rng.normal(scale=0.003, size=(25, 3)), axis=0)
+        full = float(np.max(wall_depths(scene, points, clearance=0.001)))
+        fast = check.depth(points)
+        assert (fast > SURFACE_DEPTH_LIMIT) == (full > SURFACE_DEPTH_LIMIT) and fast >= full - 1e-12
+        if full <= SURFACE_DEPTH_LIMIT:
+            assert fast == pytest.approx(full, abs=1e-12)
+        escapes += full > SURFACE_DEPTH_LIMIT
+    assert 20 < escapes < 390   # both decisions met

@@ -12,7 +12,9 @@ row has to be recovered is the physics stuck (``fault`` says why): it then
 holds the last good state until :meth:`CatheterPhysics.reset`.
 """
 
+import dataclasses
 import logging
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -37,6 +39,56 @@ SPEED_RECOVERY_PER_STEP = 1.03
 # straight bending section against the far wall fast enough to go through it (7 mm at insertion 0);
 # settled, the deepest point stays within 0.4 mm, and 100 steps (0.2 s) bring it to rest
 SETTLE_STEPS = 100
+
+
+class WallCheck:
+    """Whether the catheter's surface is more than ``escape_depth`` into a wall: ``lumen.wall_depths`` of the
+    backbone, the same decision for less.
+
+    The depths cost about the same per lumen whatever the points, and most branches are far from the
+    catheter: a branch every point is further from than ``escape_depth`` beyond its lumen (by its
+    segments' bounding spheres), none of them in the cone past its far end, can only give a point a
+    depth beyond ``escape_depth`` (never 0 nor the least of a point another lumen holds), and every vessel
+    gives every point a finite one: so it is left out of the query. A branch a graft needs (a
+    fenestration's target, a lumen the graft runs into) stays. The depth reported is then at least the
+    deepest one.
+    """
+
+    def __init__(self, scene, clearance, escape_depth):
+        from catheter_navigation.lumen import FAR_END_CONE, graft_hosts
+        self.scene, self.clearance, self.escape_depth = scene, clearance, escape_depth
+        needed = {h.target for g in scene.grafts for h in g.fenestrations}
+        needed |= {lumen.name for g in scene.grafts for lumen in graft_hosts(scene, g) if lumen.kind == 'branch'}
+        self._slope = math.tan(FAR_END_CONE)
+        self._far = []
+        for branch in scene.branches if scene.vessels else ():
+            if branch.name in needed:
+                continue
+            line = branch.centreline
+            self._far.append((branch.name, (line.points[:-1] + line.points[1:]) / 2.0,
+                              line.segment_lengths / 2.0 + np.maximum(line.radii[:-1], line.radii[1:]),
+                              line.points[-1], line.axes[-1], float(line.radii[-1])))
+        self._scenes = {}
+
+    def depth(self, points):
+        """The deepest point's depth (m) beyond a lumen's wall, exact whenever it is within ``escape_depth``."""
+        skipped = []
+        for name, middles, reach, end, tangent, end_radius in self._far:
+            apart = np.linalg.norm(points[:, None, :] - middles[None], axis=2) - reach[None]
+            if float(np.min(apart)) + self.clearance <= self.escape_depth:
+                continue
+            past = (points - end) @ tangent
+            off = np.linalg.norm(points - end - past[:, None] * tangent, axis=1)
+            if np.any((past > 0.0) & (off <= end_radius + past * self._slope)):
+                continue
+            skipped.append(name)
+        key = tuple(skipped)
+        scene = self._scenes.get(key)
+        if scene is None:
+            scene = dataclasses.replace(self.scene, branches=tuple(b for b in self.scene.branches
+                                                                    if b.name not in skipped))
+            self._scenes[key] = scene
+        return float(np.max(wall_depths(scene, points, clearance=self.clearance)))
 
 
 @dataclass(frozen=True)
@@ -70,6 +122,7 @@ class CatheterPhysics:
         self.scene = scene            # None: free space, no wall check
         self.escape_depth = properties.escape_depth  # m of the catheter's surface beyond a lumen wall
         self.radius = properties.radius
+        self._wall_check = WallCheck(scene, self.radius, self.escape_depth) if scene is not None else None
         self._state_kind = mujoco.mjtState.mjSTATE_INTEGRATION   # all that the next step depends on
         self._good = np.zeros(mujoco.mj_stateSize(self.model, self._state_kind))
         self._actuator = np.array([r.actuator for r in physics_model.routes])
@@ -275,7 +328,7 @@ class CatheterPhysics:
         if speed > MAX_JOINT_SPEED:
             return f'a joint turns at {speed:.3g} rad/s'
         if self.scene is not None:
-            depth = float(np.max(wall_depths(self.scene, self.backbone_points(), clearance=self.radius)))
+            depth = self._wall_check.depth(self.backbone_points())
             if depth > self.escape_depth:
                 return f"the catheter's surface is {1000 * depth:.1f} mm into a wall"
         return ''

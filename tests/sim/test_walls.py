@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from catheter_navigation.lumen import wall_depth, wall_depths
+from catheter_navigation.lumen import scene_lumens, wall_depth, wall_depths
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
 from catheter_sim.physics.walls import (WallSettings, add_wall_geoms, check_walls, quaternion_matrix,
                                         wall_pieces, walls_model)
@@ -119,6 +119,17 @@ def test_no_piece_intrudes_into_a_lumen_nor_without_an_access_the_space_below_th
     assert np.all(wall_depths(scene, points) == 0.0)
     if not access:
         check_walls(scene, pieces, CATHETER_DIAMETER)
+
+
+@pytest.mark.parametrize('name, access', [('aaa', None), ('aaa', 'aorta'), ('aaa_fevar', None),
+                                          ('aaa_fevar', 'aorta')])
+def test_the_bundled_curved_scenes_pass_the_gap_check_from_every_access(name, access):
+    scene = load_scene(name, access)
+    pieces = wall_pieces(scene)
+    check_walls(scene, pieces, CATHETER_DIAMETER)
+    walls = {p.wall for p in pieces}
+    assert walls >= {lumen.name for lumen in scene_lumens(scene)} - {scene.access}
+    assert ('aorta_access' in walls) == (access == 'aorta')
 
 
 def test_the_bundled_scenes_pass_the_gap_check(aorta, aorta_pieces):

@@ -208,7 +208,7 @@ class SimNode(Node):
         """The physical catheter: the kinematics' robot description, the physics file, the scene."""
         from catheter_sim.physics.properties import load_properties
         from catheter_sim.physics.simulation import PhysicalCatheter
-        from catheter_navigation.vessel_map import load_scene
+        from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
         p = self.params
         # the robot description parameters are kinematics_node's (one file configures both);
         # actuator_names is already ours
@@ -223,10 +223,9 @@ class SimNode(Node):
         except ValueError as exc:
             raise ConfigurationError(f"parameter 'physics_file': {exc}") from None
         try:
-            scene = load_scene(p.scene, p.access or None) if p.scene else None
-        except ValueError as exc:
-            field = 'access' if f': {exc}'.find(': access: ') >= 0 else 'scene'   # the access the file refuses
-            raise ConfigurationError(f"parameter '{field}': {exc}") from None
+            scene = load_scene_for(p.scene, p.access) if p.scene else None
+        except SceneChoiceError as exc:
+            raise ConfigurationError(f"parameter '{exc.field}': {exc}") from None
         try:
             physics = PhysicalCatheter(robot, properties, scene, p.tendons, p.link_length or None)
         except ValueError as exc:  # a wall with a gap, a model MuJoCo refuses

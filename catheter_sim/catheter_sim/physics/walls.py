@@ -44,7 +44,8 @@ wall as ostia are.
 
 Walls are named for their lumen; for an access from above, the part of the
 access vessel the shaft runs in (above the highest ostium of its branches,
-by a branch's radius) is ``<vessel>_access`` (:func:`access_wall_name`), so
+by two of a branch's radii) is ``<vessel>_access``
+(``catheter_navigation.scene_choice.access_wall_name``), so
 that a check that leaves out the access's contacts leaves out only those.
 
 Frames are built right-handed (radial, tangential, axial): a frame with
@@ -60,11 +61,11 @@ import numpy as np
 from catheter_kinematics.model import rotation_from_quaternion
 from catheter_navigation.centreline import Centreline
 from catheter_navigation.lumen import scene_lumens
+from catheter_navigation.scene_choice import access_wall_name
 from catheter_navigation.vessel_map import perpendicular_basis
 
 EPSILON = 1e-9  # m: how far into a lumen a piece may touch without crossing it
 RING_RAY_LEAD = 0.01  # m: rays through a ring start this far in front of it (beyond its thickness)
-ACCESS_SUFFIX = '_access'
 RING_TOLERANCE = 2e-5  # m a ring's frustum may stand off the lumen between the centreline's points it spans
 SIGNED_CHUNK = 2048   # points per signed-distance call: close together, so few segments are near them
 
@@ -88,16 +89,6 @@ class WallSettings:
     ring_boxes: int = 24          # boxes around one of the scene's rings
     junction_piece: float = 0.001  # m: the smallest piece an ostium is cut with (the largest gap it leaves)
     graft_thickness: float = 0.002  # m, a graft's wall (a pushed catheter stays inside: test_curved_walls)
-
-
-def access_wall_name(scene):
-    """The wall name of the access the shaft runs in ('' without one), the contacts a force check leaves out:
-    from the groin the access branch's (its name, the scene's ``access``); from above
-    ``<vessel>_access``, the access vessel above its highest target's ostium (the rest of it is named
-    for it and counts)."""
-    if not scene.access:
-        return ''
-    return scene.access + ACCESS_SUFFIX if scene.access_from_above else scene.access
 
 
 def _access_start(scene, line):

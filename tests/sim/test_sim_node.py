@@ -245,6 +245,7 @@ def test_physics_backend_bends_the_catheter_against_the_aorta_wall(graph, probe)
 @pytest.mark.parametrize('params, named', [
     ({'backend': 'bullet'}, 'backend'),
     ({'backend': 'mujoco', 'scene': 'no_such_scene'}, 'scene'),
+    ({'backend': 'mujoco', 'scene': 'aorta', 'access': 'right_renal'}, "parameter 'access'"),
     ({'backend': 'mujoco', 'tendons': 'rubber'}, 'tendons'),
 ])
 def test_bad_physics_parameter_fails_fast_naming_it(graph, params, named):

@@ -17,9 +17,9 @@ radii, the actuator map) and the physical properties (``physics.yaml``) give:
   the pinion between the two racks does;
 - the insertion stage as a mocap body carrying the chain: along
   ``catheter_base`` +z with the passive shaft straight behind it; or, in a
-  scene with an access vessel (``access.AccessPath``), on that vessel's axis
-  pushing the passive shaft, a chain of links of the unprofiled body's
-  stiffness with wall contact, through which the bending section enters;
+  scene with an access (``access.AccessPath``), along the access path, turned
+  with it, pushing the passive shaft, a chain of links of the unprofiled
+  body's stiffness with wall contact, through which the bending section enters;
 - the scene's walls (``walls.py``) as static geoms of the world.
 
 The model is built with MuJoCo's model-editing API (``mujoco.MjSpec``), its

@@ -30,9 +30,9 @@ thickness, down to ``junction_piece``, and every piece still crossing is
 left out. "Crossing" is measured with the lumen's signed distance
 (``Centreline.signed_distances``): a piece whose centre lies further from
 the lumen than its half-diagonal (or each of its 4 x 4 x 4 cells further than
-a cell's) is clear; one with a point of its 3 x 3 x 3 grid inside crosses;
-any other is split until it is ``junction_piece``
-small, then kept. The wall around an ostium is then within
+a cell's) is clear; one with a point of its 3 x 3 x 3 grid or a cell's
+centre inside crosses; any other is split until it is twice
+``junction_piece`` small, then kept. The wall around an ostium is then within
 ``junction_piece`` of the ideal junction, and the other lumen's wall,
 ``thickness`` thick, covers what the cut left open. Nothing is built in
 front of a vessel's open ends (where the catheter may come in), not even a
@@ -337,8 +337,9 @@ def _cut_ostia(boxes, cutters, settings):
     """Split the staves crossing a cutting lumen down to ``junction_piece``; leave out whatever still crosses.
 
     A piece whose centre is further from a lumen than its half-diagonal is clear of it; one with a grid
-    point inside it crosses; one with each of its 4 x 4 x 4 cells' centres further from it than a cell's
-    half-diagonal is clear; one in between is split until it is ``junction_piece`` small, then kept.
+    point or a cell's centre inside it crosses; one with each of its 4 x 4 x 4 cells' centres further from
+    it than a cell's half-diagonal is clear; one in between is split until it is twice ``junction_piece``
+    small, then kept.
     """
     centres, rotations, halves = boxes
     kept = []
@@ -364,10 +365,14 @@ def _cut_ostia(boxes, cutters, settings):
                 cells = centres[doubt, None, :] + np.einsum('nij,gnj->ngi', rotations[doubt],
                                                             _CELLS[:, None, :] * halves[None, doubt, :])
                 apart = cutter.signed(cells, horizon).reshape(len(doubt), len(_CELLS))
+                crossing[doubt] |= np.any(apart < -EPSILON, axis=1)
                 unsure[doubt] |= np.any(apart < reach[doubt, None] / 4.0, axis=1)
             inside[near] |= np.all(signed[:, _CORNERS] < -EPSILON, axis=1)
         small = np.max(halves, axis=1) <= settings.junction_piece / 2.0
-        keep = ~crossing & (~unsure | small)
+        # a piece no point of whose two grids is in a lumen stops at twice junction_piece: kept, it leaves
+        # no gap, and its 0.5 mm grid keeps it out of a lumen as a 1 mm piece's 3 x 3 x 3 grid does
+        kept_whole = np.max(halves, axis=1) <= settings.junction_piece
+        keep = ~crossing & (~unsure | kept_whole)
         kept.append((centres[keep], rotations[keep], halves[keep]))
         # Split the others still larger than junction_piece across their longest side (the radial
         # one too: a lumen crosses a wall obliquely, and a whole-thickness column would leave a pocket).

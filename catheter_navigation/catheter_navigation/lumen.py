@@ -40,7 +40,18 @@ def scene_lumens(scene):
 
 
 def graft_hosts(scene, graft):
-    """The lumens ``graft`` lies in: every vessel, and each branch it runs into past the ostium (an iliac)."""
+    """The lumens ``graft`` lies in: every vessel, and each branch it runs into past the ostium (an iliac).
+    Cached on the scene (every wall_depths call asks)."""
+    cache = scene.__dict__.get('_graft_hosts')
+    if cache is None:
+        cache = {}
+        object.__setattr__(scene, '_graft_hosts', cache)
+    if graft.name not in cache:
+        cache[graft.name] = _graft_hosts(scene, graft)
+    return cache[graft.name]
+
+
+def _graft_hosts(scene, graft):
     branches = {b.name: b for b in scene.branches}
     hosts = []
     for lumen in scene_lumens(scene):
@@ -143,24 +154,3 @@ def branch_entered(branch, tip, heading, tolerance):
             and radial <= float(branch.centreline.radius_at(s))
             and heading_error(heading, branch.centreline.tangent_at(s)) <= tolerance)
 
-
-@dataclass(frozen=True)
-class Tube:
-    """A straight vessel or branch as one lumen: ``start + s * axis``, s in [0, length] (the walls' form
-    until they follow centrelines)."""
-    name: str
-    start: np.ndarray
-    axis: np.ndarray
-    radius: float
-    length: float
-    open_beyond_ends: bool     # a vessel: its lumen continues beyond its open ends
-    parent: str = ''
-
-
-def scene_tubes(scene):
-    """Every vessel and branch of a scene of straight lumens as a Tube: vessels first."""
-    found = [Tube(v.name, np.asarray(v.start, float), v.axis, v.radius,
-                  float(np.linalg.norm(v.end - v.start)), True) for v in scene.vessels]
-    found += [Tube(b.name, np.asarray(b.origin, float), np.asarray(b.direction, float), b.radius,
-                   b.ostium + b.length, False, b.parent) for b in scene.branches]
-    return found

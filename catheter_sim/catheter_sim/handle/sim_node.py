@@ -105,6 +105,8 @@ PARAMETERS = {
                      check=choice('kinematic', 'mujoco')),
     'scene': Param('', "mujoco: the scene's walls: a bundled name (aorta, rings), a scene YAML file, "
                    "or '' for free space."),
+    'access': Param('', "mujoco: the scene's access the catheter comes in by (a branch from the groin, a vessel "
+                    "from above), one the scene allows; '' for the scene's first."),
     'physics_file': Param('', "mujoco: the physical properties (YAML); '' for catheter_sim's "
                           'config/physics.yaml.'),
     'tendons': Param('inextensible', 'mujoco: inextensible (what transmission gains of 1 assume) or '
@@ -206,7 +208,7 @@ class SimNode(Node):
         """The physical catheter: the kinematics' robot description, the physics file, the scene."""
         from catheter_sim.physics.properties import load_properties
         from catheter_sim.physics.simulation import PhysicalCatheter
-        from catheter_navigation.vessel_map import load_scene
+        from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
         p = self.params
         # the robot description parameters are kinematics_node's (one file configures both);
         # actuator_names is already ours
@@ -221,9 +223,9 @@ class SimNode(Node):
         except ValueError as exc:
             raise ConfigurationError(f"parameter 'physics_file': {exc}") from None
         try:
-            scene = load_scene(p.scene) if p.scene else None
-        except ValueError as exc:
-            raise ConfigurationError(f"parameter 'scene': {exc}") from None
+            scene = load_scene_for(p.scene, p.access) if p.scene else None
+        except SceneChoiceError as exc:
+            raise ConfigurationError(f"parameter '{exc.field}': {exc}") from None
         try:
             physics = PhysicalCatheter(robot, properties, scene, p.tendons, p.link_length or None)
         except ValueError as exc:  # a wall with a gap, a model MuJoCo refuses

@@ -17,9 +17,9 @@ radii, the actuator map) and the physical properties (``physics.yaml``) give:
   the pinion between the two racks does;
 - the insertion stage as a mocap body carrying the chain: along
   ``catheter_base`` +z with the passive shaft straight behind it; or, in a
-  scene with an access vessel (``access.AccessPath``), on that vessel's axis
-  pushing the passive shaft, a chain of links of the unprofiled body's
-  stiffness with wall contact, through which the bending section enters;
+  scene with an access (``access.AccessPath``), along the access path, turned
+  with it, pushing the passive shaft, a chain of links of the unprofiled
+  body's stiffness with wall contact, through which the bending section enters;
 - the scene's walls (``walls.py``) as static geoms of the world.
 
 The model is built with MuJoCo's model-editing API (``mujoco.MjSpec``), its
@@ -189,6 +189,9 @@ def _new_spec(p):
     # sparse: MuJoCo's automatic choice is dense below 60 degrees of freedom, but a chain's contact
     # rows each touch only the joints behind one link: the constraint step costs 40 % less
     spec.option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
+    # sleep enabled, the catheter never asleep (_add_chain): MuJoCo then poses the static wall geoms
+    # once instead of at every step (11 ns a piece: 0.1 ms a step with 9000 pieces)
+    spec.option.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
     return spec
 
 
@@ -197,6 +200,8 @@ def _add_chain(stage, links, p, contact):
     bodies, parent, offset = [], stage, 0.0
     for link in links:
         body = parent.add_body(name=link.name, pos=(0.0, 0.0, offset))
+        if link.hinge and not any(b.sleep == mujoco.mjtSleepPolicy.mjSLEEP_NEVER for b in bodies):
+            body.sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER   # the chain's movable root: never asleep
         if link.hinge:
             for axis_name, axis in HINGE_AXES:
                 body.add_joint(name=f'{link.hinge}_{axis_name}', type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,

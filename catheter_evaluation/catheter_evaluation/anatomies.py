@@ -51,6 +51,10 @@ FAMILY_STREAM = {'normal': (), 'aaa': (1,), 'fevar': (2,)}   # appended to [seed
 
 AORTA_LENGTH = 0.22           # m, from the bifurcation (normal)
 INSERTION_LIMITS = (-0.09, 0.13)   # m: the groin access's stage travel (as the bundled aorta map's)
+# m: the same up the curved iliac of an aaa/fevar anatomy: its path is longer, and the physics' 0.15 m of
+# shaft pushes from inside the iliac only to 0.119 m (the celiac, the highest ostium, is 140 mm up: the
+# straight tip reaches 0.235 m)
+AAA_INSERTION_LIMITS = (-0.09, 0.115)
 ACCESS = 'left_iliac'
 HEADING_TOLERANCE_DEG = 20.0
 ILIACS = ({'name': 'left_iliac', 'parent': 'aorta', 'height': 0.0, 'azimuth_deg': 0.0,
@@ -362,7 +366,7 @@ def aaa_scene_dict(params, name, description, fenestrated=False, celiac_target=F
     above = {'vessel': 'aorta',
              'insertion_limits': [0.0, round(aorta_length - h['inferior_mesenteric'] - AORTA_TIP_CLEARANCE, 3)]}
     data = {'name': name, 'description': description, 'heading_tolerance_deg': HEADING_TOLERANCE_DEG,
-            'insertion_limits': list(INSERTION_LIMITS), 'access': [ACCESS, above],
+            'insertion_limits': list(AAA_INSERTION_LIMITS), 'access': [ACCESS, above],
             'vessels': [{'name': 'aorta', 'centreline': aorta_rows}], 'branches': branches}
     if fenestrated:
         fenestrations = [{'target': n, 'diameter': params['renal_fenestrations'][n]}

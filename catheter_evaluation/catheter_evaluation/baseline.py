@@ -24,6 +24,7 @@ import math
 
 from catheter_navigation.cannulation import Outcome
 from catheter_navigation.goal_record import GoalRecord
+from catheter_navigation.scene_choice import access_wall_name
 from catheter_evaluation.records import BASELINE, PATH_EVERY, goal_record
 
 # s per baseline leg: reduced from the navigator's 60 s to fit make eval's 15 minutes on 2 cores (with
@@ -86,7 +87,7 @@ def run_baseline(scene, anatomy, physical, leg_limit=BASELINE_LEG_LIMIT, settle=
         leg['record'].add_tip(pose[:3, 3])
         leg['record'].add_force(force)
         leg['penetration'] = max(leg['penetration'], max((c.penetration for c in sample.contacts
-                                                          if c.wall != scene.access), default=0.0))
+                                                          if c.wall != access_wall_name(scene)), default=0.0))
         if steps % PATH_EVERY == 0:
             leg['path'].append(pose[:3, 3].copy())
         tracker.record_contact(force, penetration)

@@ -13,6 +13,7 @@ import numpy as np
 
 from catheter_navigation.cannulation import Outcome, progress
 from catheter_navigation.goal_record import GoalRecord
+from catheter_navigation.scene_choice import access_wall_name
 
 DT = 0.01   # s, the command period
 
@@ -44,7 +45,7 @@ class OfflineLoop:
 
     def wall_force(self):
         """The largest contact force on the map's walls but the access vessel's (the shaft rests there)."""
-        return max((c.force for c in self.sample.contacts if c.wall != self.map.access), default=0.0)
+        return max((c.force for c in self.sample.contacts if c.wall != access_wall_name(self.map)), default=0.0)
 
     def advance(self, bend, insertion_rate):
         self.q = self.model.within_bend_limits(self.q + np.asarray(bend) * DT)
@@ -63,7 +64,8 @@ def run_goal(loop, cannulator, target, depth=0.0, timeout=60.0, max_wall_force=1
         force = loop.wall_force()
         record.add_tip(pose[:3, 3])
         record.add_force(force)
-        penetration = max([penetration] + [c.penetration for c in loop.sample.contacts if c.wall != loop.map.access])
+        shaft_wall = access_wall_name(loop.map)
+        penetration = max([penetration] + [c.penetration for c in loop.sample.contacts if c.wall != shaft_wall])
         bend, insertion_rate = cannulator.step(loop.time, loop.q, loop.insertion, pose, force)
         loop.advance(bend, insertion_rate)
     branch = cannulator.branch

@@ -84,7 +84,7 @@ name: aaa
 description: 'Infrarenal abdominal aortic aneurysm from the common iliacs to above the celiac trunk: both renals,
   the SMA, the IMA and the celiac trunk as targets'
 heading_tolerance_deg: 20.0
-insertion_limits: [-0.09, 0.13]
+insertion_limits: [-0.09, 0.115]
 access:
 - left_iliac
 - vessel: aorta

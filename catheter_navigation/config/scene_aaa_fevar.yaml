@@ -91,7 +91,7 @@ name: aaa_fevar
 description: 'The aaa scene with a fenestrated main-body graft from above the SMA into the left common iliac: both
   renals and the SMA through their fenestrations'
 heading_tolerance_deg: 20.0
-insertion_limits: [-0.09, 0.13]
+insertion_limits: [-0.09, 0.115]
 access:
 - left_iliac
 - vessel: aorta

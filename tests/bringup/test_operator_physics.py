@@ -21,6 +21,7 @@ import pytest
 from catheter_kinematics.robot import default
 from catheter_navigation.cannulation import CannulationSettings, Cannulator
 from catheter_navigation.lumen import branch_coordinates, heading_error
+from catheter_navigation.scene_choice import access_wall_name
 from catheter_navigation.vessel_map import load_scene
 from catheter_sim.physics.properties import load_properties
 from catheter_sim.physics.simulation import PhysicalCatheter
@@ -62,7 +63,7 @@ def run_session(physical, scene, limit=SESSION_LIMIT, settings=OperatorSettings(
     time = 0.0
     while time < limit and operator.phase is not Phase.DONE:
         pose, backbone = sample.tip_pose, sample.backbone_points
-        force = max((c.force for c in sample.contacts if c.wall != scene.access), default=0.0)
+        force = max((c.force for c in sample.contacts if c.wall != access_wall_name(scene)), default=0.0)
         record['max_access_force'] = max([record['max_access_force']]
                                          + [c.force for c in sample.contacts if c.wall == scene.access])
         penetration = max((c.penetration for c in sample.contacts), default=0.0)

@@ -114,7 +114,8 @@ def test_every_familys_maps_load_and_measure_as_drawn(family):
         for index in range(3):
             params, data, scene = _loaded(family, seed, index)
             _check_measured(params, data, scene)
-            assert scene.access == 'left_iliac' and scene.insertion_limits == (-0.09, 0.13)
+            groin = anatomies.INSERTION_LIMITS if family == 'normal' else anatomies.AAA_INSERTION_LIMITS
+            assert scene.access == 'left_iliac' and scene.insertion_limits == groin
             assert scene.targets == list(anatomies.FAMILY_TARGETS[family])
             by = {b.name: b for b in scene.branches}
             # LPS: the left renal towards +x, the right towards -x, the SMA anterior (-y)

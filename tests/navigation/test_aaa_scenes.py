@@ -29,7 +29,7 @@ def test_the_scene_loads_from_each_access(name, access):
     scene = load_scene(name, access=access)
     assert [a.name for a in scene.accesses] == ['left_iliac', 'aorta']
     assert scene.access_from_above is (access == 'aorta')
-    assert scene.insertion_limits == ((0.0, 0.185) if access == 'aorta' else (-0.09, 0.13))
+    assert scene.insertion_limits == ((0.0, 0.185) if access == 'aorta' else (-0.09, 0.115))
     targets = ['left_renal', 'right_renal', 'superior_mesenteric']
     assert scene.targets == (targets + ['inferior_mesenteric', 'celiac_trunk'] if name == 'aaa' else targets)
     for b in scene.branches:

@@ -66,27 +66,13 @@ def _graft_hosts(scene, graft):
     return tuple(hosts)
 
 
-def _open_lumen_depths(scene, points, clearance):
-    """Depths against the vessels and branches alone (no graft)."""
-    depth = np.full(len(points), np.inf)
-    for lumen in scene_lumens(scene):
-        if lumen.kind == 'graft':
-            continue
-        line = lumen.centreline
-        s, radial = line.project(points)
-        within = (s >= 0.0) & (s <= line.length)
-        outside = line.depth_outside(points, clearance)
-        # no wall stands beyond an open end: the space past a vessel's end planes, and past a
-        # branch's far end its lumen going on and spreading (a cone; a branch's near end is inside its
-        # parent). The whole half-space past the far end would take in what lies that way, such as the
-        # upper aorta past an inferior mesenteric that leaves upwards.
-        if lumen.kind == 'vessel':
-            beyond = ~within
-        else:
-            past = s - line.length
-            beyond = (past > 0.0) & (radial <= line.radii[-1] + past * math.tan(FAR_END_CONE))
-        depth = np.minimum(depth, np.where(within, outside, np.where(beyond, 0.0, np.inf)))
-    return np.where(np.isinf(depth), 0.0, depth)
+def _open_lumens(scene):
+    """The vessels' and branches' Lumens, cached on the scene."""
+    cached = scene.__dict__.get('_open_lumens')
+    if cached is None:
+        cached = tuple(lumen for lumen in scene_lumens(scene) if lumen.kind != 'graft')
+        object.__setattr__(scene, '_open_lumens', cached)
+    return cached
 
 
 def wall_depths(scene, points, clearance=0.0):
@@ -104,23 +90,43 @@ def wall_depths(scene, points, clearance=0.0):
     centreline points.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
-    depth = _open_lumen_depths(scene, points, clearance)
-    branches = {b.name: b for b in scene.branches}
+    lumens = _open_lumens(scene)
+    # one lumen at a time: a query's arrays grow with the lumen's segments, and padding every lumen to
+    # the longest one in a single pass cost more than it saved
+    signed = np.empty((len(points), len(lumens)))
+    radial = np.empty((len(points), len(lumens)))
+    depth = np.full(len(points), np.inf)
+    for i, lumen in enumerate(lumens):
+        line = lumen.centreline
+        signed[:, i] = line.signed_distances(points)
+        s, radial[:, i] = line.project(points)
+        within = (s >= 0.0) & (s <= line.length)
+        # no wall stands beyond an open end: the space past a vessel's end planes, and past a
+        # branch's far end its lumen going on and spreading (a cone; a branch's near end is inside its
+        # parent). The whole half-space past the far end would take in what lies that way, such as the
+        # upper aorta past an inferior mesenteric that leaves upwards.
+        if lumen.kind == 'vessel':
+            beyond = ~within
+        else:
+            past = s - line.length
+            beyond = (past > 0.0) & (radial[:, i] <= line.radii[-1] + past * math.tan(FAR_END_CONE))
+        outside = np.maximum(signed[:, i] + clearance, 0.0)
+        depth = np.minimum(depth, np.where(within, outside, np.where(beyond, 0.0, np.inf)))
+    depth = np.where(np.isinf(depth), 0.0, depth)
+    index = {lumen.name: i for i, lumen in enumerate(lumens)}
     for graft in scene.grafts:
         line = graft.centreline
-        s, _ = line.project(points)
+        along, _ = line.project(points)
         beyond_graft = np.maximum(line.signed_distances(points) + clearance, 0.0)
-        covered = (s >= 0.0) & (s <= line.length) & (beyond_graft > 0.0)
+        covered = (along >= 0.0) & (along <= line.length) & (beyond_graft > 0.0)
         if not np.any(covered):
             continue
-        in_host = np.zeros(len(points), dtype=bool)
-        for host in graft_hosts(scene, graft):
-            in_host |= host.centreline.signed_distances(points) <= 0.0
+        hosts = [index[host.name] for host in graft_hosts(scene, graft)]
+        in_host = np.any(signed[:, hosts] <= 0.0, axis=1)
         channel = np.zeros(len(points), dtype=bool)
         for hole in graft.fenestrations:
-            target = branches[hole.target].centreline
-            _, off_axis = target.project(points)
-            channel |= (target.signed_distances(points) + clearance <= 0.0) & (off_axis <= hole.radius - clearance)
+            target = index[hole.target]
+            channel |= (signed[:, target] + clearance <= 0.0) & (radial[:, target] <= hole.radius - clearance)
         blocked = covered & (in_host | (depth > 0.0)) & ~channel
         depth = np.where(blocked, np.maximum(depth, beyond_graft), depth)
     return depth

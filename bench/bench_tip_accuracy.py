@@ -243,7 +243,7 @@ def main(argv=None):
     closed = FeedbackSettings()
     variants = (('uncalibrated open loop', uncalibrated, None), ('calibrated open loop', calibrated, None),
                 ('calibrated closed loop', calibrated, closed))
-    aorta = load_scene('aorta')
+    aorta = load_scene('cranial_phantom')
     results['square'] = []
     for where, scene, insertion in (('free space', None, 0.0), ('aorta', aorta, 0.06)):
         for centred in (False, True) if scene is None else (False,):

@@ -278,7 +278,8 @@ def verdict_lines(progress, scene, given_up_why=None, goal_results=None):
 
 def parse_args(argv):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--scene', default='aorta', help='aorta (default), rings, or a scene YAML file')
+    parser.add_argument('--scene', default='cranial_phantom',
+                        help='cranial_phantom (default), aaa, aaa_fevar, rings, or a scene YAML file')
     parser.add_argument('--access', default='',
                         help="the way the catheter comes in: one of the scene's accesses (default: its first), "
                              'e.g. aorta for an access from above; every node loads the scene for it')

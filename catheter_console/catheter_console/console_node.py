@@ -76,7 +76,7 @@ PARAMETERS = {
     'token': Param('', 'Secret every request must carry (?token=, then a cookie; also --token); '
                    "'' on loopback only.", ),
     'rate': Param(20.0, 'Snapshots sent to the page per second, Hz.', min=1.0, max=60.0),
-    'scene': Param('aorta', "The vessel map drawn: a bundled scene's name (aorta, rings) or a scene YAML file; "
+    'scene': Param('cranial_phantom', "The vessel map drawn: a bundled scene's name (cranial_phantom, aaa, aaa_fevar, rings) or a scene YAML file; "
                    "task_node's and navigator_node's.", check=_name),
     'access': Param('', "The way the catheter comes in: one of the scene's accesses ('' = its first), as the "
                     "other nodes'; the scene is in that access's catheter_base, drawn with the patient upright."),

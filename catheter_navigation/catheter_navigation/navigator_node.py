@@ -49,7 +49,7 @@ from catheter_navigation.goal_record import GoalRecord
 from catheter_navigation.scene_choice import SceneChoiceError, access_wall_name, load_scene_for
 
 PARAMETERS = {
-    'scene': Param('aorta', 'Vessel map: a bundled scene name (aorta) or a path to a scene YAML file, '
+    'scene': Param('cranial_phantom', 'Vessel map: a bundled scene name (cranial_phantom, aaa, aaa_fevar) or a path to a scene YAML file, '
                             'registered to catheter_base.'),
     'map': Param('', 'The old name of scene, accepted for one release with a WARN; when set, it is used.'),
     'access': Param('', "The way the catheter comes in: one of the scene's accesses ('' = its first); the "

@@ -456,12 +456,18 @@ def load_yaml_file(path, what, build):
         raise ValueError(f'{what} file {path}: {exc}') from None
 
 
+# bundled scenes' old names: the bench phantom was called aorta before it said what it is
+SCENE_ALIASES = {'aorta': 'cranial_phantom'}
+
+
 def scene_path(name_or_path):
-    """A scene file: a path, or the name of a bundled scene (``aorta``, ``rings``)."""
+    """A scene file: a path, or the name of a bundled scene (``cranial_phantom``, ``aaa``, ``aaa_fevar``,
+    ``rings``; ``aorta`` is the phantom's old name)."""
     path = Path(name_or_path)
     if path.suffix in ('.yaml', '.yml'):
         return path
-    return config_file('catheter_navigation', f'{SCENE_FILE_PREFIX}{name_or_path}.yaml')
+    name = SCENE_ALIASES.get(str(name_or_path), name_or_path)
+    return config_file('catheter_navigation', f'{SCENE_FILE_PREFIX}{name}.yaml')
 
 
 def load_scene(name_or_path, access=None):

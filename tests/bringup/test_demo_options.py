@@ -26,7 +26,7 @@ def test_the_navigator_goes_unsupervised_on_the_scenes_map(tmp_path):
     args = parse_args(['--no-console'])
     (navigator,) = [p for p in graph_processes(args, load_scene(args.scene), tmp_path)
                     if p.executable == 'navigator_node']
-    assert navigator.params == {'scene': 'aorta', 'access': '', 'require_supervision': False}
+    assert navigator.params == {'scene': 'cranial_phantom', 'access': '', 'require_supervision': False}
 
 
 def test_input_replay_is_scripted_for_one_release_with_a_warning(capsys):

@@ -22,7 +22,7 @@ from tests.console.curved_scene import curved_scene
 def session():
     """A scripted bend into the left renal: catheter_state samples and the backbones and contacts
     the physics would have published for it."""
-    scene = load_scene('aorta')
+    scene = load_scene('cranial_phantom')
     model = CatheterModel(default())
     q, insertion = plan_branch_entry(model, scene, scene.branches[0])
     samples = [(0.5 * k, q * k / 10, insertion * k / 10) for k in range(11)]   # (s, rad, m)
@@ -95,14 +95,14 @@ def test_samples_stay_a_period_apart_and_the_newest_is_kept():
 
 
 def progress(physical):
-    return TaskProgress(scene='aorta', targets=['left_renal', 'right_renal', 'superior_mesenteric'],
+    return TaskProgress(scene='cranial_phantom', targets=['left_renal', 'right_renal', 'superior_mesenteric'],
                         reached=[True, False, False], reached_after=[3.2, math.nan, math.nan],
                         max_wall_force=[0.45, 0.1, 0.1] if physical else [0.0] * 3,
                         max_penetration=[0.0003, 0.0, 0.0] if physical else [0.0] * 3, physical=physical)
 
 
 def test_the_summary_adds_wall_force_and_depth_for_a_physical_session():
-    scene = load_scene('aorta')
+    scene = load_scene('cranial_phantom')
     kinematic = summary_table(progress(False), scene).splitlines()
     assert kinematic[0].split() == ['target', 'reached', 'after', '(s)']
     physical = summary_table(progress(True), scene).splitlines()

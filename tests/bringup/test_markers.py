@@ -28,7 +28,7 @@ def assert_well_formed(marker):
         assert min(marker.scale.x, marker.scale.y, marker.scale.z) > 0
 
 
-@pytest.mark.parametrize('name', ['aorta', 'rings'])
+@pytest.mark.parametrize('name', ['cranial_phantom', 'rings'])
 def test_scene_markers_are_well_formed_with_unique_ids(name):
     scene = load_scene(name)
     markers = scene_markers(scene, stamp=Marker().header.stamp, reached={scene.targets[0]})

@@ -16,7 +16,7 @@ from catheter_bringup.scripted.scripted_operator import (OperatorSettings, Phase
                                                      plan_session)
 
 
-@pytest.mark.parametrize('scene_name', ['aorta', 'rings'])
+@pytest.mark.parametrize('scene_name', ['cranial_phantom', 'rings'])
 def test_operator_reaches_every_target_within_the_limits(scene_name):
     model = CatheterModel(default())
     scene = load_scene(scene_name)
@@ -40,7 +40,7 @@ def test_operator_reaches_every_target_within_the_limits(scene_name):
 
 def _with_a_far_branch():
     """The aorta with a target branch no kinematic pose enters, first."""
-    scene = load_scene('aorta')
+    scene = load_scene('cranial_phantom')
     first = scene.branches[0]
     moved = Centreline(first.centreline.points + np.array([0.5, 0.0, 0.1]) - first.origin, first.centreline.radii)
     far = dataclasses.replace(first, name='far_branch', centreline=moved)

@@ -108,7 +108,7 @@ def _physical(scene_name):
 
 @pytest.fixture(scope='module')
 def aorta_session():
-    physical, scene = _physical('aorta')
+    physical, scene = _physical('cranial_phantom')
     return (scene, *run_session(physical, scene))
 
 
@@ -170,7 +170,7 @@ def test_the_ring_course_is_threaded_in_order_in_bounded_time(rings_session):
 def test_without_a_tip_pose_the_kinematic_plan_steers_unchanged():
     from catheter_kinematics.model import CatheterModel
     model = CatheterModel(default())
-    scene = load_scene('aorta')
+    scene = load_scene('cranial_phantom')
     plain = ScriptedOperator(plan_session(model, scene))
     carrying = ScriptedOperator(plan_session(model, scene), model=model, scene=scene)
     q, insertion = np.zeros(model.n_dof), 0.0

@@ -50,7 +50,7 @@ def test_the_demo_ends_on_the_operator_giving_up_and_exits_non_zero(tmp_path, ca
         values=[KeyValue(key='done', value='true'), KeyValue(key='given_up', value='left_renal')])])
     Observer._on_diagnostics(observer, message)
     assert observer.operator_done and 'left_renal' in observer.given_up
-    code = summarise(Session(None, [], False, given_up=observer.given_up), load_scene('aorta'), tmp_path)
+    code = summarise(Session(None, [], False, given_up=observer.given_up), load_scene('cranial_phantom'), tmp_path)
     assert code == 1
     assert 'given up: left_renal' in capsys.readouterr().out
 
@@ -77,7 +77,7 @@ def test_the_operator_reports_each_goals_result_and_the_demo_tables_it(context, 
                                      'right_renal': 'GAVE_UP 0.0 s 0 mm 0.00 N 3 attempts'}
     assert observer.given_up_why == {'right_renal': 'GAVE_UP: the tip did not drop into the ostium'}
     summarise(Session(None, [], False, given_up=observer.given_up, goal_results=observer.goal_results),
-              load_scene('aorta'), tmp_path)
+              load_scene('cranial_phantom'), tmp_path)
     table = capsys.readouterr().out
     assert 'NONE 12.3 s 74 mm 0.14 N 1 attempt' in table and 'superior_mesenteric' in table
 
@@ -91,7 +91,7 @@ def test_the_summary_says_per_target_entered_or_why_not(tmp_path, capsys):
                                   'main_body, which has no fenestration for it',
            'inferior_mesenteric': 'GAVE_UP: inferior_mesenteric: given up after 3 attempts: the tip did not drop '
                                   'into the ostium'}
-    summarise(Session(progress, [], False, given_up_why=why), load_scene('aorta'), tmp_path)
+    summarise(Session(progress, [], False, given_up_why=why), load_scene('cranial_phantom'), tmp_path)
     out = capsys.readouterr().out
     assert 'left_renal: entered' in out
     assert ('right_renal: out of reach: its turn from the left_iliac access is 116 deg, more than the bends\' '

@@ -52,7 +52,7 @@ def contact_state(max_force=0.0, max_penetration=0.0, frame='catheter_base'):
 
 @pytest.fixture
 def task_node(graph, probe):
-    graph.start('task_node', params={'scene': 'aorta', 'rate': 20.0})
+    graph.start('task_node', params={'scene': 'cranial_phantom', 'rate': 20.0})
     progress = probe.collect('task_progress', TaskProgress, qos=STATE_QOS)
     markers = probe.collect('visualization', MarkerArray, qos=STATE_QOS)
     states = probe.publisher('catheter_state', CatheterState, qos=STATE_QOS)
@@ -66,7 +66,7 @@ def test_straight_catheter_reaches_nothing_then_the_planned_pose_enters_the_left
     first = progress.wait_for(timeout=10.0, what='task_progress')
     assert list(first.targets) == ['left_renal', 'right_renal', 'superior_mesenteric', 'inferior_mesenteric']
     assert not any(first.reached) and not first.done and list(first.inside) == []
-    scene = load_scene('aorta')
+    scene = load_scene('cranial_phantom')
     model = CatheterModel(default())
     q, insertion = plan_branch_entry(model, scene, scene.branches[0])
     states.publish(catheter_state(q, insertion))
@@ -91,7 +91,7 @@ def physical_inputs(task_node, probe):
 def test_a_physical_backbone_is_scored_with_the_lumen_rule_and_the_wall_contacts(task_node, physical_inputs, probe):
     progress, markers, states = task_node
     backbones, contacts = physical_inputs
-    scene = load_scene('aorta')
+    scene = load_scene('cranial_phantom')
     model = CatheterModel(default())
     # The model's free-space pose for the left renal: its tip is in the branch, but the backbone
     # crosses the aortic wall on the way. Once physical, a catheter_state saying the same is ignored.
@@ -123,7 +123,7 @@ def test_a_physical_backbone_is_scored_with_the_lumen_rule_and_the_wall_contacts
 def test_a_deep_contact_holds_the_target_back(task_node, physical_inputs, probe):
     progress, _, states = task_node
     backbones, contacts = physical_inputs
-    points, heading = lumen_backbone(load_scene('aorta'), 'left_renal')
+    points, heading = lumen_backbone(load_scene('cranial_phantom'), 'left_renal')
     quaternion = quaternion_z_to(heading)
     contacts.publish(contact_state(max_force=2.0, max_penetration=0.003))   # 3 mm into a wall
     probe.spin_for(0.5)   # taken before the backbone comes (a backbone alone, no contact known, would count)
@@ -142,7 +142,7 @@ def test_a_bad_backbone_or_contact_state_is_refused_and_scoring_goes_on(graph, t
     diagnostics = probe.collect('diagnostics', DiagnosticArray)
     states.publish(catheter_state([0.0] * 4, 0.05))
     progress.wait_for(timeout=10.0, what='task_progress')
-    points, heading = lumen_backbone(load_scene('aorta'), 'left_renal')
+    points, heading = lumen_backbone(load_scene('cranial_phantom'), 'left_renal')
     q = quaternion_z_to(heading)
     tip = (q.x, q.y, q.z, q.w)
     nan = points.copy()
@@ -211,6 +211,6 @@ def test_an_unknown_scene_fails_fast_naming_the_parameter(graph):
 
 
 def test_an_access_the_scene_does_not_allow_fails_fast_naming_the_parameter(graph):
-    process = graph.start('task_node', params={'scene': 'aorta', 'access': 'aorta'}, expect_exit=True)
+    process = graph.start('task_node', params={'scene': 'cranial_phantom', 'access': 'aorta'}, expect_exit=True)
     assert process.wait(timeout=20.0) == 2
     assert "parameter 'access'" in process.output() and "['left_iliac']" in process.output()

@@ -23,7 +23,7 @@ def model():
 
 @pytest.fixture(scope='module')
 def aorta():
-    return load_scene('aorta')
+    return load_scene('cranial_phantom')
 
 
 def tip_of(model, q, insertion):

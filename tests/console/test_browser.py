@@ -49,7 +49,7 @@ class Setup:
             self.graph.start('sim_node', params=handle_params)
             self.graph.start('kinematics_node')
             self.console = self.graph.start('catheter_console', args=['--port', '0', '--token', TOKEN],
-                                            params={'scene': 'aorta'})
+                                            params={'scene': 'cranial_phantom'})
             self.url = console_url(self.graph, self.console, timeout=60.0)
             self.probe = Probe(self.domain, self.graph)
             self.diagnostics = self.probe.collect('diagnostics', DiagnosticArray, DIAGNOSTICS_QOS)
@@ -185,7 +185,7 @@ def test_a_state_change_shows_within_a_second(setup):
 
     publisher = setup.probe.node.create_publisher(TaskProgress, 'task_progress', STATE_QOS)
     targets = browser.evaluate('window.consoleScene.scene.targets.map(t => t.name)')
-    progress = TaskProgress(scene='aorta', targets=targets, reached=[False] * len(targets),
+    progress = TaskProgress(scene='cranial_phantom', targets=targets, reached=[False] * len(targets),
                             reached_after=[0.0] * len(targets), max_wall_force=[0.0] * len(targets),
                             max_penetration=[0.0] * len(targets))
     publisher.publish(progress)
@@ -224,7 +224,7 @@ def test_bad_messages_from_a_page_move_nothing_and_are_reported(setup):
 
 
 def test_the_physical_backbone_on_the_physics_backend(tmp_path):
-    setup = Setup(tmp_path, {'backend': 'mujoco', 'scene': 'aorta'})
+    setup = Setup(tmp_path, {'backend': 'mujoco', 'scene': 'cranial_phantom'})
     try:
         setup.open_console()
         setup.browser.wait_for("document.body.dataset.catheter === 'backbone'", 60, 'the physical backbone')

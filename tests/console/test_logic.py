@@ -74,7 +74,7 @@ def test_another_host_name_or_page_is_refused():
 # -- views ----------------------------------------------------------------------------
 
 def test_the_scene_shapes_and_the_projections_of_the_biplane_views():
-    scene = load_scene('aorta')
+    scene = load_scene('cranial_phantom')
     shapes = views.scene_shapes(scene)
     assert {v['name'] for v in shapes['vessels']} == {v.name for v in scene.vessels}
     assert [t['name'] for t in shapes['targets']] == scene.targets

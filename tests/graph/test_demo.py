@@ -21,11 +21,11 @@ from rosbags.highlevel import AnyReader
 pytestmark = pytest.mark.processes
 
 
-@pytest.mark.parametrize('scene, hardware', [('aorta', 'sim'), ('rings', 'sim'),
-                                             ('aorta', 'emulator')])
+@pytest.mark.parametrize('scene, hardware', [('cranial_phantom', 'sim'), ('rings', 'sim'),
+                                             ('cranial_phantom', 'emulator')])
 def test_demo_reaches_every_target_headless(tmp_path, scene, hardware):
     demo = Path(sys.executable).parent / 'catheter_demo'
-    console = ['--console-port', '0'] if (scene, hardware) == ('aorta', 'sim') else ['--no-console']
+    console = ['--console-port', '0'] if (scene, hardware) == ('cranial_phantom', 'sim') else ['--no-console']
     result = subprocess.run([str(demo), '--scene', scene, '--hardware', hardware, *console,
                              '--output-dir', str(tmp_path), '--timeout', '120'],
                             capture_output=True, text=True, timeout=170, stdin=subprocess.DEVNULL)

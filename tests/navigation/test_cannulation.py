@@ -37,7 +37,7 @@ def test_every_phase_a_goal_runs_in_has_its_step():
 
 
 def test_an_unknown_target_ends_the_goal_at_once():
-    cannulator = Cannulator(_model(), load_scene('aorta'))
+    cannulator = Cannulator(_model(), load_scene('cranial_phantom'))
     assert cannulator.begin(0.0, 'no_such_branch') is Outcome.UNKNOWN_TARGET
     assert not cannulator.active and 'left_renal' in cannulator.message
     bend, insertion_rate = cannulator.step(0.01, np.zeros(4), 0.0, np.eye(4))
@@ -79,7 +79,7 @@ def test_the_way_in_is_chosen_from_the_stages_reach():
 
 def test_a_bad_tip_pose_holds_still():
     model = _model()
-    cannulator = Cannulator(model, load_scene('aorta'))
+    cannulator = Cannulator(model, load_scene('cranial_phantom'))
     cannulator.begin(0.0, 'left_renal')
     pose = np.eye(4)
     pose[0, 3] = math.nan
@@ -93,7 +93,7 @@ def test_the_aim_leans_the_proximal_segment_until_the_tip_is_on_the_wall_at_the_
     """A tip held in the middle of the aorta (as from the iliac, the base tilted): the aim leans the
     proximal segment towards the branch's side, and stops leaning at the proximal bend limit."""
     model = _model()
-    cannulator = Cannulator(model, load_scene('aorta'))
+    cannulator = Cannulator(model, load_scene('cranial_phantom'))
     cannulator.begin(0.0, 'left_renal')   # towards base +x
     cannulator.phase = Phase.AIM
     cannulator._mark = -0.04
@@ -117,7 +117,7 @@ def test_the_aim_leans_the_proximal_segment_until_the_tip_is_on_the_wall_at_the_
 @pytest.fixture(scope='module')
 def aorta():
     robot = default()
-    scene = load_scene('aorta')
+    scene = load_scene('cranial_phantom')
     return OfflineLoop(PhysicalCatheter(robot, load_properties(robot.n_segments), scene), scene)
 
 
@@ -141,7 +141,7 @@ def test_a_depth_goal_goes_that_far_past_the_ostium(aorta):
 
 def test_a_goal_ends_on_its_timeout_and_on_its_wall_force_limit():
     model = _model()
-    cannulator = Cannulator(model, load_scene('aorta'))
+    cannulator = Cannulator(model, load_scene('cranial_phantom'))
     cannulator.begin(0.0, 'left_renal', timeout=5.0, max_wall_force=1.0)
     q = np.zeros(model.n_dof)
     cannulator.step(0.01, q, 0.0, np.eye(4), wall_force=0.5)
@@ -159,7 +159,7 @@ def test_a_goal_that_inherits_a_pressing_catheter_may_back_out_but_not_press_har
     """The last goal ended on the wall-force limit and left the catheter pressing: the next goal's
     back-out may take it off the wall, but may not raise the force; once off, the limit is the goal's."""
     model = _model()
-    cannulator = Cannulator(model, load_scene('aorta'))
+    cannulator = Cannulator(model, load_scene('cranial_phantom'))
     q = np.zeros(model.n_dof)
     cannulator.begin(0.0, 'left_renal', max_wall_force=1.0)
     cannulator.step(0.01, q, 0.0, np.eye(4), wall_force=1.5)
@@ -180,7 +180,7 @@ def test_backing_out_of_a_branch_a_tip_pressed_on_its_wall_backs_the_stage_out_b
     above back_out_force the stage backs out first (bends held), under it the turn is undone (stage held)."""
     settings = CannulationSettings()
     model = _model()
-    cannulator = Cannulator(model, load_scene('aorta'), settings)
+    cannulator = Cannulator(model, load_scene('cranial_phantom'), settings)
     branch = cannulator.branches['left_renal']
     cannulator._entry = _EntryPath(branch, np.zeros(model.n_dof), -0.04)
     cannulator._entry.turn_from = 0.0

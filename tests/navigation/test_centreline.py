@@ -200,7 +200,7 @@ def test_a_graft_replaces_the_aortas_lumen_and_a_fenestration_opens_onto_its_tar
 
 
 def test_the_straight_bundled_scene_keeps_its_geometry():
-    aorta = load_scene('aorta')
+    aorta = load_scene('cranial_phantom')
     renal = next(b for b in aorta.branches if b.name == 'left_renal')
     assert renal.ostium == pytest.approx(0.010 / math.sin(math.radians(64.1)), rel=1e-6)
     assert renal.length == pytest.approx(0.080)

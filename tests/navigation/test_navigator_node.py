@@ -271,7 +271,7 @@ def test_a_navigator_killed_mid_goal_leaves_the_catheter_held_by_the_command_tim
 
 @pytest.mark.timeout(240)
 def test_on_the_physics_a_goal_enters_the_left_renal_with_its_feedback_and_result(graph, probe):
-    _handle(graph, backend='mujoco', scene='aorta')
+    _handle(graph, backend='mujoco', scene='cranial_phantom')
     _navigator(graph)
     probe.collect('tip_pose', PoseStamped, STATE_QOS).wait_for(timeout=60.0, what='the physics\' tip_pose')
     user = ActionUser(probe)

@@ -33,7 +33,7 @@ def test_a_scene_is_built_for_the_access_named_or_the_files_first(curved_file):
         load_scene_for('heart', 'aorta')
     assert refused.value.field == 'scene'
     with pytest.raises(SceneChoiceError, match='allows') as refused:
-        load_scene_for('aorta', 'aorta')     # the bundled aorta: from the groin only
+        load_scene_for('cranial_phantom', 'aorta')     # the bench phantom: from the groin only
     assert refused.value.field == 'access'
 
 

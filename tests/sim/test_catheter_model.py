@@ -82,7 +82,7 @@ def test_a_tendon_pair_per_rack_through_sites_either_side_of_each_joint_to_its_s
 
 
 def test_with_an_access_path_the_stage_pushes_a_shaft_of_hinged_links(robot, properties, free_space):
-    access = AccessPath(load_scene('aorta'), properties.shaft_length)
+    access = AccessPath(load_scene('cranial_phantom'), properties.shaft_length)
     pm = build_physics_model(robot, properties, access=access)
     model = pm.model
     count = math.ceil(properties.shaft_length / properties.shaft_link_length - 1e-9)   # 5

@@ -28,7 +28,7 @@ def free_space(robot, properties):
 
 @pytest.fixture(scope='module')
 def aorta(robot, properties):
-    scene = load_scene('aorta')
+    scene = load_scene('cranial_phantom')
     return PhysicalCatheter(robot, properties, scene)
 
 
@@ -273,7 +273,7 @@ def test_a_shaft_too_short_for_the_scene_names_the_field(robot, properties):
     import dataclasses
     import yaml
     from catheter_common.config_files import config_file
-    data = yaml.safe_load(config_file('catheter_navigation', 'scene_aorta.yaml').read_text())
+    data = yaml.safe_load(config_file('catheter_navigation', 'scene_cranial_phantom.yaml').read_text())
     data.update(access='left_iliac', insertion_limits=[-0.05, 0.2])
     with pytest.raises(ValueError, match=r'shaft\.length'):
         PhysicalCatheter(robot, dataclasses.replace(properties, shaft_length=0.1), scene_from_dict(data))

@@ -25,10 +25,10 @@ def bend_velocity(u=(0.0, 0.0), v=(0.0, 0.0), insertion=0.0):
 def test_a_wall_guided_entry_into_the_right_renal_counts_inside_the_lumen(graph, probe):
     # the stage starts 35 mm down the iliac: a straight catheter pulled back there along the right
     # wall drags its tip over the right renal's ostium (1 mm deep into its rim at 10 mm/s)
-    graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'aorta', 'insertion_initial_position': -0.035,
+    graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'cranial_phantom', 'insertion_initial_position': -0.035,
                                     **STAGE_PARAMETERS})
     graph.start('kinematics_node', params=STAGE_PARAMETERS)
-    graph.start('task_node', params={'scene': 'aorta'})
+    graph.start('task_node', params={'scene': 'cranial_phantom'})
     progress = probe.collect('task_progress', TaskProgress)
     contacts = probe.collect('contact_state', ContactState)
     commands = probe.publisher('bend_velocity', BendVelocity)

@@ -170,7 +170,7 @@ def test_insertion_stage_is_commanded_and_reported_beside_the_racks(graph, probe
 # -- the physics backend (backend: mujoco) -----------------------------------
 
 def test_physics_backend_publishes_the_physical_shape_and_its_diagnostics(graph, probe):
-    graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'aorta', 'insertion_joint': 'insertion'})
+    graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'cranial_phantom', 'insertion_joint': 'insertion'})
     tips = probe.collect('tip_pose', PoseStamped)
     backbones = probe.collect('backbone', Path)
     contacts = probe.collect('contact_state', ContactState)
@@ -183,7 +183,7 @@ def test_physics_backend_publishes_the_physical_shape_and_its_diagnostics(graph,
     assert math.hypot(position.x, position.y) < 0.010 and position.z == pytest.approx(0.12, abs=0.003)
     backbone = backbones.wait_for(timeout=5.0)
     stage_position = backbone.poses[0].pose.position
-    iliac = next(b for b in load_scene('aorta').branches if b.name == 'left_iliac')
+    iliac = next(b for b in load_scene('cranial_phantom').branches if b.name == 'left_iliac')
     along = np.array([stage_position.x, stage_position.y, stage_position.z]) - iliac.origin
     # the stage on the iliac's axis; 5 shaft links, then the bending section's 12, then the tip
     assert np.linalg.norm(along - np.dot(along, iliac.direction) * iliac.direction) < 1e-6
@@ -223,7 +223,7 @@ def test_physics_backend_reports_the_tip_as_a_noisy_tracker_at_its_own_rate(grap
 
 def test_physics_backend_bends_the_catheter_against_the_aorta_wall(graph, probe):
     # racks at about kinematics_node's rack_speed_limit (1 mm/s), not the servo's 50 mm/s
-    graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'aorta', 'rate': RATE, 'max_speed': 0.002})
+    graph.start('sim_node', params={'backend': 'mujoco', 'scene': 'cranial_phantom', 'rate': RATE, 'max_speed': 0.002})
     tips = probe.collect('tip_pose', PoseStamped)
     contacts = probe.collect('contact_state', ContactState)
     commands = probe.publisher('rack_command', JointState)
@@ -245,7 +245,7 @@ def test_physics_backend_bends_the_catheter_against_the_aorta_wall(graph, probe)
 @pytest.mark.parametrize('params, named', [
     ({'backend': 'bullet'}, 'backend'),
     ({'backend': 'mujoco', 'scene': 'no_such_scene'}, 'scene'),
-    ({'backend': 'mujoco', 'scene': 'aorta', 'access': 'right_renal'}, "parameter 'access'"),
+    ({'backend': 'mujoco', 'scene': 'cranial_phantom', 'access': 'right_renal'}, "parameter 'access'"),
     ({'backend': 'mujoco', 'tendons': 'rubber'}, 'tendons'),
 ])
 def test_bad_physics_parameter_fails_fast_naming_it(graph, params, named):

@@ -16,7 +16,7 @@ CATHETER_DIAMETER = 0.002  # m, 6 Fr
 
 @pytest.fixture(scope='module')
 def aorta():
-    return load_scene('aorta')
+    return load_scene('cranial_phantom')
 
 
 @pytest.fixture(scope='module')
@@ -93,7 +93,7 @@ def aorta_without_access():
     """The bundled aorta as a scene the catheter enters straight along catheter_base +z (no access)."""
     import yaml
     from catheter_common.config_files import config_file
-    data = yaml.safe_load(config_file('catheter_navigation', 'scene_aorta.yaml').read_text())
+    data = yaml.safe_load(config_file('catheter_navigation', 'scene_cranial_phantom.yaml').read_text())
     del data['access']
     return scene_from_dict(data)
 

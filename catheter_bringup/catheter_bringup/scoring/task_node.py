@@ -46,7 +46,7 @@ from catheter_bringup.scoring.markers import catheter_markers, scene_markers
 from catheter_bringup.scoring.tasks import TaskTracker
 
 PARAMETERS = {
-    'scene': Param('aorta', 'Task scene: a bundled name (aorta, rings) or a path to a scene YAML file.'),
+    'scene': Param('cranial_phantom', 'Task scene: a bundled name (cranial_phantom, aaa, aaa_fevar, rings) or a path to a scene YAML file.'),
     'access': Param('', "The way the catheter comes in: one of the scene's accesses ('' = its first); the "
                         "scene is then scored in that access's catheter_base."),
     'rate': Param(20.0, 'Evaluation and marker rate, Hz.', min=1.0, max=200.0),

@@ -50,7 +50,7 @@ from catheter_bringup.scripted.scripted_operator import (OperatorSettings, Phase
                                                      plan_session)
 
 PARAMETERS = {
-    'scene': Param('aorta', 'Task scene: a bundled name (aorta, rings) or a path to a scene YAML file.'),
+    'scene': Param('cranial_phantom', 'Task scene: a bundled name (cranial_phantom, aaa, aaa_fevar, rings) or a path to a scene YAML file.'),
     'access': Param('', "The way the catheter comes in: one of the scene's accesses ('' = its first); the "
                         "session is planned in that access's catheter_base."),
     'rate': Param(50.0, 'Command rate, Hz (as a gamepad teleop while the deadman is held).',

@@ -1,4 +1,4 @@
-# A bench phantom of the paper's in-vitro task (Sect. IV-C), with its
+# cranial_phantom (its old name: aorta): a bench phantom of the paper's in-vitro task (Sect. IV-C), with its
 # branches angled cranially as no patient's are: the catheter, advanced up
 # the aorta on the linear stage, must enter the left and right renal
 # arteries, the superior mesenteric artery (SMA) and the inferior mesenteric
@@ -31,8 +31,8 @@
 # through the wall. On the physics backend (sim_node backend: mujoco) this
 # file also gives the walls (4 mm thick, the ostia open) and a target counts
 # only while no backbone point is more than 1 mm into a wall.
-name: aorta
-description: Abdominal aorta with both renal arteries, the SMA, the IMA and the iliac bifurcation
+name: cranial_phantom
+description: Bench phantom of the abdominal aorta, its renals, SMA and IMA angled cranially (no patient's are)
 heading_tolerance_deg: 20.0
 # The stage's travel: from 90 mm down the iliac (so that the distal
 # segment's base can start 70 mm under the IMA's ostium and slide up to it)

@@ -17,7 +17,7 @@ TEST_JOBS ?= 2
 test: setup
 	$(VPY) -m pytest -n $(TEST_JOBS) --dist worksteal --durations=15 $(PYTEST_ARGS)
 
-# The pure logic only: no process, no ROS node (about a minute).
+# The pure logic only: no process, no ROS node (about a minute and a half).
 test-fast: setup
 	$(VPY) -m pytest -m "not processes and not slow" $(PYTEST_ARGS)
 

@@ -234,6 +234,7 @@ def test_a_catheter_bent_against_the_graft_is_held_and_through_the_fenestration_
     assert along > 0.012 + 0.001 and off_axis < renal.radius   # past the graft's wall, in the renal's lumen
 
 
+@pytest.mark.slow   # a physical chain on curved walls: 4-6 s
 def test_from_above_the_chain_lies_down_the_aorta_and_only_its_upper_part_is_the_access(robot, properties, built):
     scene, pieces = built('above')
     assert scene.access_from_above and access_wall_name(scene) == 'aorta_access'
@@ -268,6 +269,7 @@ def test_from_above_the_chain_lies_down_the_aorta_and_only_its_upper_part_is_the
     assert float(s[0] - access.zero) == pytest.approx(0.10, abs=0.005)
 
 
+@pytest.mark.slow   # a physical chain on curved walls: 4-6 s
 def test_from_the_groin_the_path_follows_a_curved_iliac_into_the_aorta(robot, properties):
     scene = scene_from_dict(from_above_data(curved_iliac=True))
     assert scene.access == 'left_iliac' and not scene.access_from_above

@@ -121,6 +121,7 @@ def test_no_piece_intrudes_into_a_lumen_nor_without_an_access_the_space_below_th
         check_walls(scene, pieces, CATHETER_DIAMETER)
 
 
+@pytest.mark.slow   # each builds a bundled scene's walls and rays them: 7-8 s
 @pytest.mark.parametrize('name, access', [('aaa', None), ('aaa', 'aorta'), ('aaa_fevar', None),
                                           ('aaa_fevar', 'aorta')])
 def test_the_bundled_curved_scenes_pass_the_gap_check_from_every_access(name, access):

@@ -45,7 +45,7 @@ An attempt, in phases (:class:`Phase`):
    lumen ``entry_margin`` past the ostium. Near the ostium the lean holds, so
    that it does not pull the tip back out as it drops in.
 4. ``TURN``: add the proximal bend (stage held) on top of the lean, so that
-   the sum of the bends is about the branch's take-off angle.
+   the sum of the bends is about the branch's turn from the access.
 5. ``ADVANCE``: advance until the tip is ``depth`` past the ostium (the
    goal's, or the map's entry rule: in the branch, heading along it within
    its ``heading_tolerance``), or until the tip stops following the stage
@@ -103,7 +103,7 @@ class Phase(enum.Enum):
 class Attempt:
     """One way in: the strategy, where it starts (m along the parent from the ostium centre: the distal
     segment's base under it for a slide, the straight tip over it for a pull-back) and the sum of the bends
-    less the take-off angle (rad)."""
+    less the branch's turn (rad)."""
     strategy: Strategy
     start_offset: float
     extra_turn: float
@@ -120,7 +120,7 @@ class CannulationSettings(SteeringSettings):
                        Attempt(Strategy.FROM_ABOVE, 0.025, math.radians(12.0)),
                        Attempt(Strategy.FROM_ABOVE, 0.010, math.radians(-5.0)))
     max_attempts: int = 3              # attempts per goal, at most
-    # rad a take-off angle may exceed the sum of the bend limits: the branch's walls turn the tip the rest
+    # rad a branch's turn may exceed the sum of the bend limits: the branch's walls turn the tip the rest
     # (on the physics, renals to 89 deg entered half the time, none of 90 deg or more)
     turn_margin: float = math.radians(16.0)
     entry_margin: float = 0.003        # m past the ostium: the tip is in the branch (the turn starts; deeper,
@@ -353,7 +353,7 @@ class Cannulator:
         return self._ostium_height(branch) - attempt.start_offset - float(np.sum(self.model.lengths[:-1]))
 
     def _turns(self, branch):
-        """(proximal bend, distal bend) rad of this attempt: the sum about the take-off angle."""
+        """(proximal bend, distal bend) rad of this attempt: the sum about the branch's turn."""
         extra = self.attempts[self.attempt].extra_turn
         limits = self.model.max_bend
         distal = min(float(limits[-1]), branch.turn)
@@ -427,7 +427,7 @@ class Cannulator:
 
     def _way_in(self, turned=True):
         """This attempt's bends with the lean added: the distal segment towards the branch and, ``turned``,
-        the proximal one too (the sum about the take-off angle)."""
+        the proximal one too (the sum about the branch's turn)."""
         branch = self.branch
         proximal, distal = self._turns(branch)
         outward = self._ostium(branch).outward

@@ -43,7 +43,7 @@ from catheter_harness.processes import ProcessGroup
 from catheter_kinematics.robot import default as default_robot
 from catheter_navigation.vessel_map import load_scene, scene_path
 from catheter_sim.physics.properties import load_properties, physics_path
-from catheter_sim.physics.access import AccessPath
+from catheter_navigation.access_path import AccessPath
 from catheter_sim.physics.simulation import PhysicalCatheter
 from catheter_sim.physics.walls import WallSettings, check_walls, wall_pieces
 

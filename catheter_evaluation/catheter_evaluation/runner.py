@@ -38,7 +38,7 @@ MAX_WALL_FORCE = 1.0         # N: the navigator's goal limit (run_goal's default
 
 def shaft_length_for(scene, properties, step=0.01):
     """m: the bundled shaft's length, or longer (in ``step``) as ``scene``'s highest insertion needs."""
-    from catheter_sim.physics.access import AccessPath
+    from catheter_navigation.access_path import AccessPath
     length = properties.shaft_length
     if not scene.access:
         return length

@@ -63,8 +63,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catheter_navigation.approach import (Attempt, Strategy, attempt_turns, ostium_geometry, plan_approach,
+                                          stage_height, start_insertion)
 from catheter_navigation.lumen import branch_coordinates, branch_entered, heading_error, wall_depth
-from catheter_navigation.planning import access_words, covering_graft, local_tangent, ostium_foot, turn_verdict
+from catheter_navigation.planning import local_tangent
 from catheter_navigation.steering import SteeringSettings, rates_towards
 
 
@@ -81,11 +83,6 @@ class Outcome(enum.IntEnum):
     CANCELED = 8
 
 
-class Strategy(enum.Enum):
-    SLIDE_UP = 'slide_up'       # start under the ostium, advance up the wall
-    FROM_ABOVE = 'from_above'   # start past the ostium, pull back down the wall
-
-
 class Phase(enum.Enum):
     IDLE = 'idle'            # no goal
     # the way in reversed, then straight and to the attempt's start (the feedback calls it 'retreat')
@@ -100,26 +97,21 @@ class Phase(enum.Enum):
 
 
 @dataclass(frozen=True)
-class Attempt:
-    """One way in: the strategy, where it starts (m along the parent from the ostium centre: the distal
-    segment's base under it for a slide, the straight tip over it for a pull-back) and the sum of the bends
-    less the branch's turn (rad)."""
-    strategy: Strategy
-    start_offset: float
-    extra_turn: float
-
-
-@dataclass(frozen=True)
 class CannulationSettings(SteeringSettings):
     """The steering (dwell_time: held with the tip in before the goal succeeds) and the ways in."""
-    # The ways in, in the order tried; those whose start the stage cannot reach are left out.
+    # true: the planner weighs its grid of ways in with the model and tries the best first
+    # (approach.plan_approach); false: the reactive entry alone, ``attempts`` in their order (the ablation)
+    planner: bool = True
+    # false: no reach verdict but a covering graft's, every way in tried (make eval's control attempts)
+    reach_check: bool = True
+    # The reactive entry's ways in, in the order tried; those whose start the stage cannot reach are left out.
     attempts: tuple = (Attempt(Strategy.SLIDE_UP, 0.070, math.radians(5.0)),
                        Attempt(Strategy.SLIDE_UP, 0.060, math.radians(12.0)),
                        Attempt(Strategy.SLIDE_UP, 0.085, math.radians(-5.0)),
                        Attempt(Strategy.FROM_ABOVE, 0.015, math.radians(5.0)),
                        Attempt(Strategy.FROM_ABOVE, 0.025, math.radians(12.0)),
                        Attempt(Strategy.FROM_ABOVE, 0.010, math.radians(-5.0)))
-    max_attempts: int = 3              # attempts per goal, at most
+    max_attempts: int = 3              # attempts per goal, at most (without the reach check: all)
     # rad a branch's turn may exceed the sum of the bend limits: the branch's walls turn the tip the rest
     # (on the physics, renals to 89 deg entered half the time, none of 90 deg or more)
     turn_margin: float = math.radians(16.0)
@@ -183,29 +175,6 @@ def progress(branch, tip_pose):
                     heading_error(heading, local_tangent(branch, s)))
 
 
-@dataclass(frozen=True)
-class OstiumGeometry:
-    """A branch's ostium seen from its parent's centreline (the navigator's geometry, along the curve)."""
-    foot: float               # m: arc length along the parent's centreline of the ostium centre
-    height: float             # m the stage advances from insertion 0 to bring a point level with the ostium
-    outward: np.ndarray       # unit: from the parent's centreline towards the branch, across its lumen there
-
-
-def ostium_geometry(vessel_map, branch):
-    """The OstiumGeometry of ``branch`` in ``vessel_map`` (a Scene in its access's catheter_base)."""
-    parent = {v.name: v for v in vessel_map.vessels}[branch.parent].centreline
-    foot, outward = ostium_foot(vessel_map, branch)
-    return OstiumGeometry(foot, stage_height(vessel_map, parent, foot), outward)
-
-
-def stage_height(vessel_map, parent, s):
-    """m the stage advances from insertion 0 to bring the catheter level with arc length ``s`` of the
-    centreline ``parent``: arc length from where the stage's origin lies along it, the way the catheter
-    advances (up the centreline from the groin, down it from above)."""
-    (origin,), _ = parent.project(np.zeros(3))
-    return float(origin - s) if vessel_map.access_from_above else float(s - origin)
-
-
 class Cannulator:
     """One goal at a time into a branch of ``vessel_map``; it remembers the way into the last one.
 
@@ -223,6 +192,7 @@ class Cannulator:
         self.branches = {b.name: b for b in vessel_map.branches}
         self.vessels = {v.name: v for v in vessel_map.vessels}
         self._ostia = {}              # branch name -> OstiumGeometry (computed on first use)
+        self.plans = {}               # branch name -> approach.Plan (planned on its first goal)
         self.phase = Phase.IDLE
         self.branch = None
         self.timeout = self.max_wall_force = math.inf   # s, N: the goal's limits
@@ -257,27 +227,12 @@ class Cannulator:
         return self.attempts[self.attempt].strategy if self.attempt < len(self.attempts) else None
 
     def plan(self, branch):
-        """(attempts, why not): the ways into ``branch`` the stage and the bend limits allow, in order."""
-        limits = self.map.insertion_limits
-        low, high = limits[0] - self.settings.insertion_tolerance, limits[1] + self.settings.insertion_tolerance
-        graft, hole = covering_graft(self.map, branch)
-        if graft is not None and hole is None:
-            return (), f'it is behind the graft {graft.name}, which has no fenestration for it'
-        too_far = turn_verdict(self.map, branch, float(np.sum(self.model.max_bend)), self.settings.turn_margin,
-                               ' (the walls turn the tip the rest)')
-        if too_far:
-            return (), too_far
-        # the straight tip at the stage's far end must get past the ostium
-        ostium_height = self._ostium_height(branch)
-        highest_tip = limits[1] + float(np.sum(self.model.lengths))
-        if highest_tip < ostium_height + self.settings.entry_margin:
-            return (), (f'the stage\'s travel ends with the straight tip {(ostium_height - highest_tip) * 1e3:.0f} mm '
-                        f'short of the ostium {access_words(self.map)} (insertion_limits {list(limits)})')
-        feasible = [a for a in self.settings.attempts if low <= self._start_insertion(branch, a) <= high]
-        if not feasible:
-            return (), (f'no way in starts within the stage\'s travel {access_words(self.map)} (insertion_limits '
-                        f'{list(limits)}; the ostium is {ostium_height * 1e3:.0f} mm along its parent from the stage)')
-        return tuple(feasible[:self.settings.max_attempts]), ''
+        """(attempts, why not): the ways into ``branch`` the planner gives (approach.plan_approach), in order."""
+        found = self.plans.get(branch.name)
+        if found is None:
+            found = self.plans[branch.name] = plan_approach(self.model, self.map, branch, self.settings,
+                                                            self._ostium(branch))
+        return found.attempts, found.reason.split(': ', 1)[-1]
 
     def begin(self, time, target, depth=0.0, timeout=math.inf, max_wall_force=math.inf):
         """Start a goal into branch ``target``; ``depth`` m past the ostium (0: the map's entry rule).
@@ -346,19 +301,11 @@ class Cannulator:
         return self._ostium(branch).height
 
     def _start_insertion(self, branch, attempt):
-        """Stage position where ``attempt`` starts: the distal segment's base ``start_offset`` under the
-        ostium centre (slide up), or the straight tip that far over it (from above)."""
-        if attempt.strategy is Strategy.FROM_ABOVE:
-            return self._ostium_height(branch) + attempt.start_offset - float(np.sum(self.model.lengths))
-        return self._ostium_height(branch) - attempt.start_offset - float(np.sum(self.model.lengths[:-1]))
+        return start_insertion(self.model, self._ostium(branch), attempt)
 
     def _turns(self, branch):
         """(proximal bend, distal bend) rad of this attempt: the sum about the branch's turn."""
-        extra = self.attempts[self.attempt].extra_turn
-        limits = self.model.max_bend
-        distal = min(float(limits[-1]), branch.turn)
-        proximal = float(np.clip(branch.turn + extra - distal, 0.0, limits[0]))
-        return proximal, distal
+        return attempt_turns(self.model, branch, self.attempts[self.attempt])
 
     def _in_branch(self, branch, tip, margin=None):
         """The tip is in the branch's lumen, ``margin`` (default ``entry_margin``) m past the ostium."""

@@ -70,7 +70,8 @@ def test_the_way_in_is_chosen_from_the_stages_reach():
     low = Cannulator(model, _map_with({'height': 0.06, 'distal_angle_deg': 135.0}, (-0.05, 0.13)))
     attempts, _ = low.plan(low.branches['target'])
     assert attempts and {a.strategy for a in attempts} == {Strategy.FROM_ABOVE}
-    high = Cannulator(model, _map_with({'height': 0.10, 'distal_angle_deg': 120.0}))
+    high = Cannulator(model, _map_with({'height': 0.10, 'distal_angle_deg': 120.0}),
+                      CannulationSettings(planner=False))   # the reactive entry's own order
     attempts, _ = high.plan(high.branches['target'])
     assert attempts[0].strategy is Strategy.SLIDE_UP
     assert len(attempts) == CannulationSettings().max_attempts

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
-from catheter_sim.physics.access import AccessPath
+from catheter_navigation.access_path import AccessPath
 from catheter_sim.physics.catheter_model import build_physics_model
 from catheter_sim.physics.walls import wall_pieces
 

@@ -11,7 +11,7 @@ import pytest
 from catheter_navigation.lumen import branch_coordinates, scene_lumens, wall_depths
 from catheter_navigation.vessel_map import scene_from_dict
 from catheter_sim.physics import validation
-from catheter_sim.physics.access import AccessPath
+from catheter_navigation.access_path import AccessPath
 from catheter_sim.physics.simulation import PhysicalCatheter
 from catheter_sim.physics.walls import (WallSettings, access_wall_name, check_walls, quaternion_matrix,
                                         wall_pieces, walls_model)

@@ -17,7 +17,7 @@ radii, the actuator map) and the physical properties (``physics.yaml``) give:
   the pinion between the two racks does;
 - the insertion stage as a mocap body carrying the chain: along
   ``catheter_base`` +z with the passive shaft straight behind it; or, in a
-  scene with an access (``access.AccessPath``), along the access path, turned
+  scene with an access (``catheter_navigation.access_path.AccessPath``), along the access path, turned
   with it, pushing the passive shaft, a chain of links of the unprofiled
   body's stiffness with wall contact, through which the bending section enters;
 - the scene's walls (``walls.py``) as static geoms of the world.
@@ -250,7 +250,7 @@ def _add_tendons(spec, robot, p, chain, routes, bending_bodies, kp):
 def build_physics_model(robot, properties, pieces=(), tendons='inextensible', link_length=None, access=None):
     """Compile the model; ``pieces`` are the scene's WallPieces (none: free space).
 
-    ``access``: the scene's access.AccessPath (None: the stage on +z, the shaft straight and rigid).
+    ``access``: the scene's access_path.AccessPath (None: the stage on +z, the shaft straight and rigid).
 
     ``tendons``: 'inextensible' (the kinematics' transmission gains of 1) or
     'physical' (properties' tendon stiffness: the bend falls short).

@@ -106,7 +106,7 @@ class CatheterPhysics:
 
     def __init__(self, physics_model, kinematics, properties, scene=None, access=None):
         self.pm = physics_model
-        self.access = access          # access.AccessPath, or None: the stage on catheter_base +z
+        self.access = access          # catheter_navigation.access_path.AccessPath, or None: the stage on catheter_base +z
         self.kinematics = kinematics  # catheter_kinematics.model.CatheterModel of the same robot
         # racks -> tendon lengths: the robot's geometry, its transmission ideal (see set_inputs)
         self.transmission = CatheterModel(ideal_transmission(kinematics.robot))

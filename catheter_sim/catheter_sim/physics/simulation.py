@@ -14,7 +14,7 @@ import numpy as np
 
 from catheter_kinematics.model import CatheterModel
 from catheter_sim.physics.catheter_model import build_physics_model
-from catheter_sim.physics.access import AccessPath
+from catheter_navigation.access_path import AccessPath
 from catheter_sim.physics.engine import CatheterPhysics
 from catheter_sim.physics.walls import WallSettings, check_walls, wall_pieces
 

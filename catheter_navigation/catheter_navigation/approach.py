@@ -128,6 +128,7 @@ class Plan:
 SEARCH_STARTS = {Strategy.SLIDE_UP: (0.060, 0.070, 0.085), Strategy.FROM_ABOVE: (0.010, 0.015, 0.025)}
 SEARCH_EXTRA_TURNS = (math.radians(5.0), math.radians(12.0), math.radians(-5.0))
 PREDICTION_STEP = 0.002       # m of stage between the predicted poses of a sweep
+TURN_SLACK = math.radians(30.0)   # rad the turn's predicted heading may miss by: the branch's walls turn the rest
 WALL_STIFFNESS = 60.0         # N/m: predicted force per m of the backbone pressed past a wall (see design.md)
 
 
@@ -165,42 +166,27 @@ class _PredictiveModel:
         return math.atan2(local[1], local[0])
 
 
-def predict(predictive, branch, ostium, attempt, settings):
-    """The Prediction of ``attempt`` into ``branch`` (OstiumGeometry ``ostium``) on ``predictive``."""
+def predict(predictive, branch, ostium, attempt, settings, sweeps=None):
+    """The Prediction of ``attempt`` into ``branch`` (OstiumGeometry ``ostium``) on ``predictive``;
+    ``sweeps``: a dict that keeps each (strategy, start)'s sweep for the attempts that share it."""
     model, scene = predictive.model, predictive.scene
     start = start_insertion(model, ostium, attempt)
     upwards = attempt.strategy is Strategy.SLIDE_UP
     proximal, distal = attempt_turns(model, branch, attempt)
-    mouth = branch.point(branch.ostium)
-    mouth_radius = float(branch.radius_at_ostium) if hasattr(branch, 'radius_at_ostium') else float(
-        branch.centreline.radius_at(branch.ostium))
-    sweep = np.arange(0.0, settings.slide_travel + 1e-9, PREDICTION_STEP)
-    stages = start + (sweep if upwards else -sweep)
-    stages = stages[(stages >= scene.insertion_limits[0] - 1e-9) & (stages <= scene.insertion_limits[1] + 1e-9)]
-    contact, miss, met_at = 0.0, math.inf, None
-    for stage in stages:
-        azimuth = predictive.azimuth(stage, ostium.outward)
-        lean = _lean_onto_wall(predictive, branch, ostium, stage, distal, azimuth, settings)
-        q = model.bend_towards(np.array([lean, distal]), azimuth)
-        points = predictive.backbone(q, stage)
-        contact = max(contact, float(np.max(wall_depths(scene, points[:-1]))))
-        tip, _ = predictive.tip(q, stage)
-        gap = max(0.0, float(np.linalg.norm(tip - mouth)) - mouth_radius)
-        miss = min(miss, gap)
-        if gap <= settings.wall_offset + settings.lean_tolerance:
-            met_at = (stage, lean, azimuth)
-            break
+    key = (attempt.strategy, start, distal)
+    sweeps = {} if sweeps is None else sweeps
+    if key not in sweeps:
+        sweeps[key] = _sweep(predictive, branch, ostium, start, upwards, distal, settings)
+    contact, miss, met_at, travel = sweeps[key]
     enters = False
-    travel = abs(stages[-1] - start) if len(stages) else 0.0
     if met_at is not None:
         stage, lean, azimuth = met_at
-        travel = abs(stage - start)
         q = model.bend_towards(np.array([min(lean + proximal, float(model.max_bend[0])), distal]), azimuth)
         tip, heading = predictive.tip(q, stage)
         s, _ = branch_coordinates(branch, tip)
-        enters = heading_error(heading, local_tangent(branch, s)) <= scene.heading_tolerance + math.radians(30.0)
+        enters = heading_error(heading, local_tangent(branch, s)) <= scene.heading_tolerance + TURN_SLACK
         contact = max(contact, float(np.max(wall_depths(scene, predictive.backbone(q, stage)[:-1]))))
-    # the phases' durations at the settings' rates: to the start, the aim, the sweep, the turn, the advance
+    # the phases' durations at the settings' rates: to the start, the sweep, the turn, the advance, the dwell
     turn_time = (proximal + distal) / settings.max_bend_rate
     time = (abs(start) / settings.max_insertion_rate + turn_time
             + travel / (settings.max_insertion_rate if upwards else settings.pull_back_rate)
@@ -208,30 +194,70 @@ def predict(predictive, branch, ostium, attempt, settings):
     return Prediction(enters, float(miss if math.isfinite(miss) else 1.0), contact, time)
 
 
-def _lean_onto_wall(predictive, branch, ostium, stage, distal, azimuth, settings):
-    """rad of proximal bend (towards ``azimuth``) that puts the tip on the parent's wall at the branch's
-    azimuth at ``stage``: a bisection on the tip's distance across the lumen (the AIM phase's goal)."""
+def _sweep(predictive, branch, ostium, start, upwards, distal, settings):
+    """The slide's (or pull-back's) predicted sweep from ``start``: (the deepest contact m, the closest miss
+    of the ostium's mouth m, (stage, lean, azimuth) where the tip meets the mouth or None, stage travel m)."""
+    model, scene = predictive.model, predictive.scene
+    mouth, mouth_radius = branch.point(branch.ostium), branch.radius
+    sweep = np.arange(0.0, settings.slide_travel + 1e-9, PREDICTION_STEP)
+    stages = start + (sweep if upwards else -sweep)
+    stages = stages[(stages >= scene.insertion_limits[0] - 1e-9) & (stages <= scene.insertion_limits[1] + 1e-9)]
+    parent = {v.name: v for v in scene.vessels}[branch.parent].centreline
+    contact, miss = 0.0, math.inf
+    for stage in stages:
+        azimuth = predictive.azimuth(stage, ostium.outward)
+        lean, pressed = _lean_onto_wall(predictive, parent, ostium, stage, distal, azimuth, settings)
+        q = model.bend_towards(np.array([lean, distal]), azimuth)
+        points = predictive.backbone(q, stage)
+        # the tip rides on the wall: the free tip beyond it is pressed back onto it by ``pressed``
+        contact = max(contact, pressed, float(np.max(wall_depths(scene, points[:-2]))))
+        tip = _onto_the_wall(parent, points[-1], ostium.outward, settings.wall_offset)
+        gap = max(0.0, float(np.linalg.norm(tip - mouth)) - mouth_radius)
+        miss = min(miss, gap)
+        if gap <= settings.wall_offset + settings.lean_tolerance:
+            return contact, miss, (stage, lean, azimuth), abs(stage - start)
+    return contact, miss, None, abs(stages[-1] - start) if len(stages) else 0.0
+
+
+def _across(parent, point, outward):
+    """(m across the lumen towards ``outward`` from ``parent``'s centreline at ``point``'s foot, the lumen's
+    radius there, the foot's point)."""
+    (s,), _ = parent.project(point)
+    foot = parent.at(s)
+    return float(np.dot(point - foot, outward)), float(parent.radius_at(np.clip(s, 0.0, parent.length))), foot
+
+
+def _onto_the_wall(parent, tip, outward, offset):
+    """``tip`` moved back across the lumen (along ``outward``) onto the wall ``offset`` inside it, if beyond."""
+    across, radius, _ = _across(parent, tip, outward)
+    beyond = across - (radius - offset)
+    return tip - beyond * outward if beyond > 0.0 else tip
+
+
+def _lean_onto_wall(predictive, parent, ostium, stage, distal, azimuth, settings):
+    """(rad of proximal bend towards ``azimuth`` that puts the tip on ``parent``'s wall at the branch's
+    azimuth at ``stage``, m the free tip lies beyond that wall with it: the wall presses it back): a
+    bisection on the tip's place across the lumen (the AIM phase's goal)."""
     model = predictive.model
-    parent = {v.name: v for v in predictive.scene.vessels}[branch.parent].centreline
     low, high = 0.0, float(model.max_bend[0])
 
-    def across(lean):
+    def beyond(lean):
         tip, _ = predictive.tip(model.bend_towards(np.array([lean, distal]), azimuth), stage)
-        (s,), _ = parent.project(tip)
-        radius = float(parent.radius_at(np.clip(s, 0.0, parent.length)))
-        return float(np.dot(tip - parent.at(s), ostium.outward)) - (radius - settings.wall_offset)
+        across, radius, _ = _across(parent, tip, ostium.outward)
+        return across - (radius - settings.wall_offset)
 
-    if across(low) >= 0.0:
-        return low
-    if across(high) <= 0.0:
-        return high
+    first = beyond(low)
+    if first >= 0.0:
+        return low, first
+    if beyond(high) <= 0.0:
+        return high, 0.0
     for _ in range(12):
         middle = 0.5 * (low + high)
-        if across(middle) < 0.0:
+        if beyond(middle) < 0.0:
             low = middle
         else:
             high = middle
-    return 0.5 * (low + high)
+    return 0.5 * (low + high), 0.0
 
 
 def reach_verdict(model, scene, branch, ostium, settings):
@@ -272,16 +298,30 @@ def plan_approach(model, scene, branch, settings, ostium=None, predictive=None):
                               f'{list(limits)}; the ostium is {ostium.height * 1e3:.0f} mm along its parent from '
                               'the stage)')
     predictive = predictive or _PredictiveModel(model, scene)
-    predictions = [predict(predictive, branch, ostium, a, settings) for a in feasible]
+    sweeps = {}
+    predictions = [predict(predictive, branch, ostium, a, settings, sweeps) for a in feasible]
     ranked = list(zip(feasible, predictions))
     if settings.planner:
         ranked.sort(key=lambda pair: (not pair[1].enters, pair[1].contact, pair[1].miss, pair[1].time))
+        ranked = _varied(ranked)
     if settings.reach_check:
         ranked = ranked[:settings.max_attempts]
     attempts, predictions = zip(*ranked)
     first = predictions[0]
     return Plan(plan.target, plan.access, plan.from_above, tuple(attempts), tuple(predictions), '',
                 WALL_STIFFNESS * first.contact, first.time)
+
+
+def _varied(ranked):
+    """``ranked`` (attempt, prediction) pairs reordered so that each retry starts somewhere else: the best of
+    every (strategy, start) first, in rank order, then the rest; a retry from the same start with another
+    turn meets the wall the same way."""
+    seen, first, rest = set(), [], []
+    for pair in ranked:
+        where = (pair[0].strategy, pair[0].start_offset)
+        (rest if where in seen else first).append(pair)
+        seen.add(where)
+    return first + rest
 
 
 def _no_plan(plan, why):

@@ -142,6 +142,13 @@ class CannulationSettings(SteeringSettings):
     dwell_timeout: float = 3.0         # s in the branch without meeting the goal's depth
     inherited_force_margin: float = 0.2  # N backing out may add to a force the last goal left
     back_out_force: float = 0.5        # N: above it, the stage backs out while the turn is undone
+    # Backing off: a wall force over ``back_off_force`` (the planner's) undoes the motion that raised it
+    # (the last rates reversed, at ``back_off_share`` of them) until it falls under ``back_off_release``,
+    # then the phase goes on: the force is kept low all the way, rather than pushed through to the limit
+    back_off_force: float = 0.5        # N
+    back_off_release: float = 0.25     # N
+    back_off_share: float = 0.5
+    back_offs_per_phase: int = 2       # more in one phase fail the attempt: this way in presses on a wall
 
 
 class _EntryPath:
@@ -215,6 +222,10 @@ class Cannulator:
         self._dt = 0.0
         self._time = 0.0
         self._force = 0.0             # N: the wall force at the last step (0: not measured)
+        self._last_rates = None       # (bend rates, stage rate) of the last step that moved on
+        self._backing_off = False     # undoing the last rates while the wall force falls
+        self._back_offs = 0           # times this phase backed off
+        self._q = np.zeros(model.n_dof)   # rad: the bends at the last step
 
     # -- goals -----------------------------------------------------------
 
@@ -233,6 +244,12 @@ class Cannulator:
             found = self.plans[branch.name] = plan_approach(self.model, self.map, branch, self.settings,
                                                             self._ostium(branch))
         return found.attempts, found.reason.split(': ', 1)[-1]
+
+    def plan_all(self):
+        """Plan every target of the map now (a node does it at start, so that a goal starts at once)."""
+        for branch in self.map.branches:
+            if branch.target and branch.name != self.map.access:
+                self.plan(branch)
 
     def begin(self, time, target, depth=0.0, timeout=math.inf, max_wall_force=math.inf):
         """Start a goal into branch ``target``; ``depth`` m past the ostium (0: the map's entry rule).
@@ -271,6 +288,7 @@ class Cannulator:
         """Enter ``phase``; its stage travel counts from ``insertion`` (default: the stage now)."""
         self.phase, self._phase_started = phase, time
         self._backed_out, self._met_since = False, None
+        self._back_offs, self._backing_off = 0, False
         if phase in (Phase.BACK_OUT, Phase.AIM):
             # each leans afresh: the last slide's lean is in its _EntryPath, the aim starts from none
             self._lean = np.zeros_like(self._lean)
@@ -595,7 +613,10 @@ class Cannulator:
         if wall_force is None or not math.isfinite(wall_force):
             return False
         if self._inherited_force is None:
-            self._inherited_force = wall_force if wall_force > self.max_wall_force else 0.0
+            # the planner's back-off relieves a force the last goal left over back_off_force: it may back out
+            pressed = min(self.max_wall_force, self.settings.back_off_force) if self.settings.planner \
+                else self.max_wall_force
+            self._inherited_force = wall_force if wall_force > pressed else 0.0
         limit = self.max_wall_force
         if self.phase is Phase.BACK_OUT and self._inherited_force:
             limit = max(limit, self._inherited_force + self.settings.inherited_force_margin)
@@ -606,6 +627,48 @@ class Cannulator:
                       f'{wall_force:.2f} N on a wall in {self.phase.value} (limit {limit:.2f} N)')
             return True
         return False
+
+    def _back_off(self):
+        """(bend rates, stage rate) that undo the last step's motion while the wall force is high, or None.
+
+        The planner's rule (``settings.planner``): over ``back_off_force`` the
+        last rates are reversed (at ``back_off_share``) until the force falls
+        under ``back_off_release``; the phase's own clock runs on meanwhile, so
+        a phase that keeps pressing ends on its bound. The reactive entry
+        alone pushes on to the goal's limit, as it always did.
+        """
+        s = self.settings
+        if not s.planner or self._last_rates is None or self.phase is Phase.DWELL:
+            return None   # dwelling, nothing moves
+        if self.phase is Phase.BACK_OUT:
+            # backing out, the undone motion would go back in: the stage holds and the bends relax (a
+            # hooked tip pulled back drags on the rim), or, straight, the stage pulls back, until the force
+            # falls (a few times, and while the stage has travel: a force that stays is the shaft's rest)
+            pressing = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
+            if pressing and not self._backing_off:
+                self._back_offs += 1
+            self._backing_off = pressing and self._back_offs <= s.back_offs_per_phase \
+                and self._insertion > self.map.insertion_limits[0] + s.insertion_tolerance \
+                and self._mark - self._insertion < s.back_out_travel
+            if not self._backing_off:
+                return None
+            if np.max(np.abs(self._q)) > s.bend_tolerance:
+                return np.clip(-s.gain * self._q, -s.max_bend_rate, s.max_bend_rate), 0.0
+            return np.zeros(self.model.n_dof), -s.back_out_rate
+        pressing = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
+        if pressing and not self._backing_off:
+            self._back_offs += 1
+            if self._back_offs > s.back_offs_per_phase:
+                self._fail(self._time, f'the wall force rose over {s.back_off_force:.2f} N '
+                                       f'{self._back_offs} times in {self.phase.value}')
+                return np.zeros(self.model.n_dof), 0.0
+        self._backing_off = pressing
+        if not pressing:
+            return None
+        bend, stage = self._last_rates
+        if not np.any(bend) and not stage:
+            return None   # it held still: nothing to undo (the phase's own rule acts)
+        return -s.back_off_share * bend, -s.back_off_share * stage
 
     def step(self, time, q, insertion, tip_pose, wall_force=None):
         """Rates (bend rates rad/s, insertion rate m/s) for this sample.
@@ -618,7 +681,7 @@ class Cannulator:
         zero = (np.zeros_like(q), 0.0)
         self._dt = float(np.clip(time - self._time, 0.0, 0.1)) if self._time else 0.0
         self._time = time
-        self._insertion = float(insertion)
+        self._insertion, self._q = float(insertion), q
         self._force = float(wall_force) if wall_force is not None and math.isfinite(wall_force) else 0.0
         if not self.active or self.over_a_limit(time, wall_force) or not usable_sample(q, insertion, tip_pose):
             return zero
@@ -628,8 +691,12 @@ class Cannulator:
                 and wall_depth(self.map, tip) > self.settings.escape_depth:
             self._fail(time, f'the tip is {wall_depth(self.map, tip) * 1e3:.1f} mm into a wall ({self.phase.value})')
             return zero
+        backed_off = self._back_off()
+        if backed_off is not None:
+            return backed_off
         bend, insertion_rate = self._PHASE_STEPS[self.phase](self, time, q, insertion, tip, heading)
         if not self.active:
             return zero
+        self._last_rates = (np.asarray(bend, dtype=float), float(insertion_rate))
         return np.clip(bend, -self.settings.max_bend_rate, self.settings.max_bend_rate), \
             float(np.clip(insertion_rate, -self.settings.max_insertion_rate, self.settings.max_insertion_rate))

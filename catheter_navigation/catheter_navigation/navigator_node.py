@@ -108,6 +108,7 @@ class NavigatorNode(Node):
                                      'cannulate')
         settings = CannulationSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate)
         self.cannulator = Cannulator(model, self.scene, settings, log=self.get_logger().warning)
+        self.cannulator.plan_all()   # before any goal: a goal's callback must not wait for its plan
         self.n_segments = model.n_segments
         self.state = None
         self.tip = None            # (4x4 pose, receipt ns, message) of the last good tip pose

@@ -97,6 +97,20 @@ class Prediction:
     miss: float               # m: the sweep's closest approach to the ostium's mouth (0: it meets it)
     contact: float            # m: the deepest the predicted backbone lies past a wall on the way
     time: float               # s the way in takes at the settings' rates (from its start)
+    # (N, 3) m: the tip's predicted places along the sweep, on the wall (what the navigator tracks)
+    path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), compare=False, repr=False)
+    stages: np.ndarray = field(default_factory=lambda: np.zeros(0), compare=False, repr=False)  # m, per point
+
+    def off_the_path(self, insertion, tip):
+        """m the measured ``tip`` lies from the predicted one at the stage ``insertion`` (0 off the sweep)."""
+        if len(self.stages) < 2:
+            return 0.0
+        low, high = sorted((self.stages[0], self.stages[-1]))
+        if not low <= insertion <= high:
+            return 0.0
+        order = np.argsort(self.stages)
+        expected = np.array([np.interp(insertion, self.stages[order], self.path[order, k]) for k in range(3)])
+        return float(np.linalg.norm(np.asarray(tip, dtype=float) - expected))
 
 
 @dataclass(frozen=True)
@@ -177,7 +191,7 @@ def predict(predictive, branch, ostium, attempt, settings, sweeps=None):
     sweeps = {} if sweeps is None else sweeps
     if key not in sweeps:
         sweeps[key] = _sweep(predictive, branch, ostium, start, upwards, distal, settings)
-    contact, miss, met_at, travel = sweeps[key]
+    contact, miss, met_at, travel, path, stages = sweeps[key]
     enters = False
     if met_at is not None:
         stage, lean, azimuth = met_at
@@ -191,19 +205,20 @@ def predict(predictive, branch, ostium, attempt, settings, sweeps=None):
     time = (abs(start) / settings.max_insertion_rate + turn_time
             + travel / (settings.max_insertion_rate if upwards else settings.pull_back_rate)
             + settings.depth / settings.max_insertion_rate + settings.dwell_time)
-    return Prediction(enters, float(miss if math.isfinite(miss) else 1.0), contact, time)
+    return Prediction(enters, float(miss if math.isfinite(miss) else 1.0), contact, time, path, stages)
 
 
 def _sweep(predictive, branch, ostium, start, upwards, distal, settings):
     """The slide's (or pull-back's) predicted sweep from ``start``: (the deepest contact m, the closest miss
-    of the ostium's mouth m, (stage, lean, azimuth) where the tip meets the mouth or None, stage travel m)."""
+    of the ostium's mouth m, (stage, lean, azimuth) where the tip meets the mouth or None, stage travel m,
+    the predicted tip places (N, 3) m and their stages (N,) m)."""
     model, scene = predictive.model, predictive.scene
     mouth, mouth_radius = branch.point(branch.ostium), branch.radius
     sweep = np.arange(0.0, settings.slide_travel + 1e-9, PREDICTION_STEP)
     stages = start + (sweep if upwards else -sweep)
     stages = stages[(stages >= scene.insertion_limits[0] - 1e-9) & (stages <= scene.insertion_limits[1] + 1e-9)]
     parent = {v.name: v for v in scene.vessels}[branch.parent].centreline
-    contact, miss = 0.0, math.inf
+    contact, miss, tips = 0.0, math.inf, []
     for stage in stages:
         azimuth = predictive.azimuth(stage, ostium.outward)
         lean, pressed = _lean_onto_wall(predictive, parent, ostium, stage, distal, azimuth, settings)
@@ -212,11 +227,13 @@ def _sweep(predictive, branch, ostium, start, upwards, distal, settings):
         # the tip rides on the wall: the free tip beyond it is pressed back onto it by ``pressed``
         contact = max(contact, pressed, float(np.max(wall_depths(scene, points[:-2]))))
         tip = _onto_the_wall(parent, points[-1], ostium.outward, settings.wall_offset)
+        tips.append(tip)
         gap = max(0.0, float(np.linalg.norm(tip - mouth)) - mouth_radius)
         miss = min(miss, gap)
         if gap <= settings.wall_offset + settings.lean_tolerance:
-            return contact, miss, (stage, lean, azimuth), abs(stage - start)
-    return contact, miss, None, abs(stages[-1] - start) if len(stages) else 0.0
+            return contact, miss, (stage, lean, azimuth), abs(stage - start), np.array(tips), stages[:len(tips)]
+    return (contact, miss, None, abs(stages[-1] - start) if len(stages) else 0.0, np.array(tips).reshape(-1, 3),
+            stages[:len(tips)])
 
 
 def _across(parent, point, outward):

@@ -532,9 +532,14 @@ class Cannulator:
         self._backed_out = True
         # straight but for the lean that keeps the tip on the parent's axis: a catheter that comes
         # up an iliac leans on the far wall, and its tip, moved along that wall, drops into a branch
-        self._steer_lean(branch, tip, on_the_wall=False)
+        # (from above the shaft comes down the vessel's centreline: nothing to lean off, and in a sac the
+        # lean towards a far axis presses the body on the opposite wall)
+        if not (s.planner and self.map.access_from_above):
+            self._steer_lean(branch, tip, on_the_wall=False)
         bend, insertion_rate, arrived = self._towards(q, insertion, self._lean,
                                                       self._start_insertion(branch, attempt))
+        if s.planner:   # to the start at the back-out rate: at full speed the body drags along the wall
+            insertion_rate = float(np.clip(insertion_rate, -s.back_out_rate, s.back_out_rate))
         if arrived or (elapsed > s.phase_timeout and abs(insertion_rate) < 1e-9):
             self._set(Phase.AIM, time, insertion)
         return bend, insertion_rate
@@ -641,20 +646,20 @@ class Cannulator:
         if not s.planner or self._last_rates is None or self.phase is Phase.DWELL:
             return None   # dwelling, nothing moves
         if self.phase is Phase.BACK_OUT:
-            # backing out, the undone motion would go back in: the stage holds and the bends relax (a
-            # hooked tip pulled back drags on the rim), or, straight, the stage pulls back, until the force
-            # falls (a few times, and while the stage has travel: a force that stays is the shaft's rest)
-            pressing = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
-            if pressing and not self._backing_off:
-                self._back_offs += 1
-            self._backing_off = pressing and self._back_offs <= s.back_offs_per_phase \
-                and self._insertion > self.map.insertion_limits[0] + s.insertion_tolerance \
-                and self._mark - self._insertion < s.back_out_travel
+            # backing out, the undone motion would go back in: the stage holds and the bends (the lean
+            # too) relax (a hooked tip pulled back drags on the rim); straight, the stage pulls back, at
+            # most back_out_travel: a force that stays is the shaft's rest
+            self._backing_off = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
             if not self._backing_off:
                 return None
+            self._lean = np.zeros_like(self._lean)
             if np.max(np.abs(self._q)) > s.bend_tolerance:
                 return np.clip(-s.gain * self._q, -s.max_bend_rate, s.max_bend_rate), 0.0
-            return np.zeros(self.model.n_dof), -s.back_out_rate
+            if self._insertion > self.map.insertion_limits[0] + s.insertion_tolerance \
+                    and self._mark - self._insertion < s.back_out_travel:
+                return np.zeros(self.model.n_dof), -s.back_out_rate
+            self._backing_off = False
+            return None
         pressing = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
         if pressing and not self._backing_off:
             self._back_offs += 1

@@ -149,6 +149,9 @@ class CannulationSettings(SteeringSettings):
     back_off_release: float = 0.25     # N
     back_off_share: float = 0.5
     back_offs_per_phase: int = 2       # more in one phase fail the attempt: this way in presses on a wall
+    # m the tip may lie from the planner's predicted path along the wall before the attempt is aimed again
+    replan_distance: float = 0.015
+    max_replans: int = 2               # per goal; one more fails the attempt
 
 
 class _EntryPath:
@@ -208,6 +211,7 @@ class Cannulator:
         self.depth = 0.0              # m past the ostium the goal asks for (0: the map's entry rule)
         self.attempts = ()            # the goal's ways in (plan)
         self.attempt = 0              # index into attempts
+        self.replans = 0              # times this goal's tip left the plan and was aimed again
         self.outcome = None           # Outcome once the goal ended
         self.message = ''
         self._phase_started = 0.0
@@ -264,7 +268,7 @@ class Cannulator:
         self.depth = max(0.0, float(depth))
         self.timeout, self.max_wall_force = float(timeout), float(max_wall_force)
         self._began, self._inherited_force = time, None
-        self.attempt = 0
+        self.attempt = self.replans = 0
         if self.branch is None or self.branch.name == self.map.access:
             names = sorted(b.name for b in self.map.branches if b.name != self.map.access)
             return self._end(time, Outcome.UNKNOWN_TARGET, f'{target!r} is not a branch of the map {names}')
@@ -424,6 +428,8 @@ class Cannulator:
             self._entry.turn_from = insertion
             self._set(Phase.TURN, time, insertion)
             return np.zeros_like(q), 0.0
+        if self._left_the_plan(time, insertion, tip):
+            return np.zeros_like(q), 0.0
         travel = abs(insertion - self._mark)
         limit = self.map.insertion_limits[1 if upwards else 0]
         if travel > s.slide_travel or elapsed > s.phase_timeout \
@@ -446,6 +452,26 @@ class Cannulator:
         # near the ostium slower: at full speed the tip's nose strikes the ostium's rim
         near = np.linalg.norm(tip - branch.point(branch.ostium)) < s.approach_within
         return bend, s.approach_rate if near else s.max_insertion_rate
+
+    def _left_the_plan(self, time, insertion, tip):
+        """True when the planner's tip has left its predicted path along the wall by more than
+        ``replan_distance`` (a push, a wall the map does not have): the attempt is aimed again from where
+        the stage is (a replan; after ``max_replans`` in a goal the attempt fails)."""
+        s = self.settings
+        plan = self.plans.get(self.branch.name)
+        if not s.planner or plan is None or self.attempt >= len(plan.predictions):
+            return False
+        off = plan.predictions[self.attempt].off_the_path(insertion, tip)
+        if off <= s.replan_distance:
+            return False
+        self.replans += 1
+        if self.replans > s.max_replans:
+            self._fail(time, f'the tip left the planned path by {off * 1e3:.0f} mm {self.replans} times')
+        else:
+            self.log(f'{self.branch.name}: the tip is {off * 1e3:.0f} mm off the planned path in '
+                     f'{self.phase.value}: aiming again ({self.replans} of {s.max_replans})')
+            self._set(Phase.AIM, time, insertion)
+        return True
 
     def _turn(self, time, q, insertion, tip, heading):
         """TURN: the proximal bend on top of the lean (stage held) while the tip stays in the ostium."""

@@ -9,7 +9,7 @@ from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default
 from catheter_navigation.approach import (Strategy, plan_approach, planning_query, recommended, search_grid,
                                           start_insertion, ostium_geometry)
-from catheter_navigation.cannulation import CannulationSettings, Cannulator, Phase
+from catheter_navigation.cannulation import CannulationSettings, Cannulator, Phase, _EntryPath
 from catheter_navigation.vessel_map import load_scene, scene_from_dict
 
 
@@ -111,3 +111,41 @@ def test_a_wall_force_over_the_back_off_force_undoes_the_last_motion_then_lets_t
     before = alone.phase
     alone.step(0.51, q, insertion, pose, 0.7)
     assert not alone._backing_off and alone.phase is before
+
+
+def test_a_tip_pushed_off_the_planned_path_is_aimed_again_and_too_many_pushes_fail_the_attempt(model):
+    scene = _straight({'height': 0.10, 'distal_angle_deg': 120.0})
+    cannulator = Cannulator(model, scene, CannulationSettings(), log=lambda line: None)
+    cannulator.begin(0.0, 'target', timeout=60.0, max_wall_force=1.0)
+    plan = cannulator.plans['target']
+    # the way in with the longest predicted sweep along the wall
+    cannulator.attempt = int(np.argmax([len(p.path) for p in plan.predictions]))
+    first, prediction = cannulator.attempt, plan.predictions[cannulator.attempt]
+    assert len(prediction.path) >= 3
+    # in the slide, on the planned path: it slides on
+    cannulator._set(Phase.SLIDE if cannulator.strategy is Strategy.SLIDE_UP else Phase.PULL_BACK, 1.0)
+    cannulator._entry = _EntryPath(cannulator.branch, np.zeros(4), prediction.stages[0])
+    sliding = cannulator.phase
+    k = len(prediction.path) // 2
+    stage, on_path = float(prediction.stages[k]), prediction.path[k]
+    pose = np.eye(4)
+    pose[:3, 3] = on_path
+    cannulator.step(1.01, np.zeros(4), stage, pose, 0.0)
+    assert cannulator.phase is sliding and cannulator.replans == 0
+    # pushed 20 mm off it: aimed again (a replan), the same attempt
+    pose[:3, 3] = on_path + np.array([-0.004, 0.0, -0.02])   # along the wall, still in the lumen
+    for n in range(1, CannulationSettings().max_replans + 1):
+        cannulator._set(sliding, 1.0 + n)
+        cannulator.step(1.02 + n, np.zeros(4), stage, pose, 0.0)
+        assert cannulator.phase is Phase.AIM and cannulator.replans == n and cannulator.attempt == first
+    # once more: the attempt fails and the next begins by backing out
+    cannulator._set(sliding, 9.0)
+    cannulator.step(9.02, np.zeros(4), stage, pose, 0.0)
+    assert cannulator.attempt == first + 1 and cannulator.phase in (Phase.BACK_OUT, Phase.DONE)
+    # the reactive entry alone has no plan to leave
+    alone = Cannulator(model, scene, CannulationSettings(planner=False))
+    alone.begin(0.0, 'target')
+    alone._set(Phase.SLIDE, 1.0)
+    alone._entry = _EntryPath(alone.branch, np.zeros(4), stage)
+    alone.step(1.01, np.zeros(4), stage, pose, 0.0)
+    assert alone.replans == 0

@@ -101,16 +101,15 @@ class Prediction:
     path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), compare=False, repr=False)
     stages: np.ndarray = field(default_factory=lambda: np.zeros(0), compare=False, repr=False)  # m, per point
 
-    def off_the_path(self, insertion, tip):
-        """m the measured ``tip`` lies from the predicted one at the stage ``insertion`` (0 off the sweep)."""
+    def expected_tip(self, insertion):
+        """(3,) m: the predicted tip at the stage ``insertion``, or None off the sweep."""
         if len(self.stages) < 2:
-            return 0.0
+            return None
         low, high = sorted((self.stages[0], self.stages[-1]))
         if not low <= insertion <= high:
-            return 0.0
+            return None
         order = np.argsort(self.stages)
-        expected = np.array([np.interp(insertion, self.stages[order], self.path[order, k]) for k in range(3)])
-        return float(np.linalg.norm(np.asarray(tip, dtype=float) - expected))
+        return np.array([np.interp(insertion, self.stages[order], self.path[order, k]) for k in range(3)])
 
 
 @dataclass(frozen=True)
@@ -319,7 +318,10 @@ def plan_approach(model, scene, branch, settings, ostium=None, predictive=None):
     predictions = [predict(predictive, branch, ostium, a, settings, sweeps) for a in feasible]
     ranked = list(zip(feasible, predictions))
     if settings.planner:
-        ranked.sort(key=lambda pair: (not pair[1].enters, pair[1].contact, pair[1].miss, pair[1].time))
+        # predicted to enter first; then the reactive entry's own order (proven on the physics), then the
+        # grid's: the model's contact depths are too coarse to rank by (the walls shape the real catheter)
+        prior = {a: k for k, a in enumerate(tuple(settings.attempts) + search_grid())}
+        ranked.sort(key=lambda pair: (not pair[1].enters, prior[pair[0]]))
         ranked = _varied(ranked)
     if settings.reach_check:
         ranked = ranked[:settings.max_attempts]

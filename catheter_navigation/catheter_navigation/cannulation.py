@@ -150,7 +150,7 @@ class CannulationSettings(SteeringSettings):
     back_off_share: float = 0.5
     back_offs_per_phase: int = 2       # more in one phase fail the attempt: this way in presses on a wall
     # m the tip may lie from the planner's predicted path along the wall before the attempt is aimed again
-    replan_distance: float = 0.015
+    replan_distance: float = 0.02
     max_replans: int = 2               # per goal; one more fails the attempt
 
 
@@ -230,6 +230,7 @@ class Cannulator:
         self._backing_off = False     # undoing the last rates while the wall force falls
         self._back_offs = 0           # times this phase backed off
         self._q = np.zeros(model.n_dof)   # rad: the bends at the last step
+        self._plan_offset = None
 
     # -- goals -----------------------------------------------------------
 
@@ -293,6 +294,7 @@ class Cannulator:
         self.phase, self._phase_started = phase, time
         self._backed_out, self._met_since = False, None
         self._back_offs, self._backing_off = 0, False
+        self._plan_offset = None      # m: the tip less the predicted one when this phase's sweep began
         if phase in (Phase.BACK_OUT, Phase.AIM):
             # each leans afresh: the last slide's lean is in its _EntryPath, the aim starts from none
             self._lean = np.zeros_like(self._lean)
@@ -454,21 +456,28 @@ class Cannulator:
         return bend, s.approach_rate if near else s.max_insertion_rate
 
     def _left_the_plan(self, time, insertion, tip):
-        """True when the planner's tip has left its predicted path along the wall by more than
-        ``replan_distance`` (a push, a wall the map does not have): the attempt is aimed again from where
-        the stage is (a replan; after ``max_replans`` in a goal the attempt fails)."""
+        """True when the planner's tip has moved off its predicted path along the wall by more than
+        ``replan_distance`` since the sweep began (a push, a wall the map does not have): the attempt is
+        aimed again from where the stage is (a replan; after ``max_replans`` in a goal the attempt fails).
+        The offset the sweep began with is the model's error (the shaft's slack, the walls), not a push."""
         s = self.settings
         plan = self.plans.get(self.branch.name)
         if not s.planner or plan is None or self.attempt >= len(plan.predictions):
             return False
-        off = plan.predictions[self.attempt].off_the_path(insertion, tip)
+        expected = plan.predictions[self.attempt].expected_tip(insertion)
+        if expected is None:
+            return False
+        if self._plan_offset is None:
+            self._plan_offset = tip - expected
+            return False
+        off = float(np.linalg.norm(tip - expected - self._plan_offset))
         if off <= s.replan_distance:
             return False
         self.replans += 1
         if self.replans > s.max_replans:
             self._fail(time, f'the tip left the planned path by {off * 1e3:.0f} mm {self.replans} times')
         else:
-            self.log(f'{self.branch.name}: the tip is {off * 1e3:.0f} mm off the planned path in '
+            self.log(f'{self.branch.name}: the tip moved {off * 1e3:.0f} mm off the planned path in '
                      f'{self.phase.value}: aiming again ({self.replans} of {s.max_replans})')
             self._set(Phase.AIM, time, insertion)
         return True

@@ -129,17 +129,25 @@ def test_a_tip_pushed_off_the_planned_path_is_aimed_again_and_too_many_pushes_fa
     k = len(prediction.path) // 2
     stage, on_path = float(prediction.stages[k]), prediction.path[k]
     pose = np.eye(4)
-    pose[:3, 3] = on_path
+    # the offset the sweep begins with is the model's error: kept, not a push
+    pose[:3, 3] = on_path + np.array([0.0, 0.0, -0.005])
     cannulator.step(1.01, np.zeros(4), stage, pose, 0.0)
+    cannulator.step(1.02, np.zeros(4), stage, pose, 0.0)
     assert cannulator.phase is sliding and cannulator.replans == 0
-    # pushed 20 mm off it: aimed again (a replan), the same attempt
-    pose[:3, 3] = on_path + np.array([-0.004, 0.0, -0.02])   # along the wall, still in the lumen
+    # pushed 30 mm off it: aimed again (a replan), the same attempt
+    pushed = on_path + np.array([-0.004, 0.0, -0.035])   # along the wall, still in the lumen
     for n in range(1, CannulationSettings().max_replans + 1):
         cannulator._set(sliding, 1.0 + n)
+        pose[:3, 3] = on_path + np.array([0.0, 0.0, -0.005])
+        cannulator.step(1.01 + n, np.zeros(4), stage, pose, 0.0)
+        pose[:3, 3] = pushed
         cannulator.step(1.02 + n, np.zeros(4), stage, pose, 0.0)
         assert cannulator.phase is Phase.AIM and cannulator.replans == n and cannulator.attempt == first
     # once more: the attempt fails and the next begins by backing out
     cannulator._set(sliding, 9.0)
+    pose[:3, 3] = on_path + np.array([0.0, 0.0, -0.005])
+    cannulator.step(9.01, np.zeros(4), stage, pose, 0.0)
+    pose[:3, 3] = pushed
     cannulator.step(9.02, np.zeros(4), stage, pose, 0.0)
     assert cannulator.attempt == first + 1 and cannulator.phase in (Phase.BACK_OUT, Phase.DONE)
     # the reactive entry alone has no plan to leave

@@ -15,6 +15,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ContactPoint.msg"
   "msg/ContactState.msg"
   "msg/Supervision.msg"
+  "msg/ReachVerdict.msg"
+  "srv/PlanCannulation.srv"
   "action/Cannulate.action"
   DEPENDENCIES std_msgs geometry_msgs action_msgs
 )

@@ -3,7 +3,7 @@
 <package format="3">
   <name>catheter_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of the catheter teleoperation stack: direct bending-rate commands, the catheter state, contacts, task progress and the cannulate action.</description>
+  <description>Messages of the catheter teleoperation stack: direct bending-rate commands, the catheter state, contacts, task progress, the cannulate action and the planning query (PlanCannulation, ReachVerdict).</description>
   <maintainer email="maintainers@catheter-teleop.org">Catheter teleoperation maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -23,14 +23,27 @@ rate-limited WARN and diagnostic) and the last good one holds, and so is a
 catheter_state with another number of measured segments than the model's or
 a measurement that is not finite; a tip pose older than ``tip_pose_timeout`` pauses the goal; none within
 ``tip_pose_wait`` of the goal ends it NO_TIP_POSE.
+
+The ``plan_cannulation`` service (catheter_msgs/srv/PlanCannulation) answers
+the planning query: every target of the map from every access the file
+allows, reachable or not, by which way in, at what predicted force and time,
+the recommended access marked (:mod:`catheter_navigation.reach_verdicts`).
+It moves nothing. The plans are computed once, on the first call, in a
+thread of their own (seconds on an aneurysm map), so that the control timer
+never waits for them; later calls answer from them at once.
 """
 
+import copy
 import math
+import threading
+import time
+from dataclasses import asdict
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -43,9 +56,11 @@ from catheter_common.qos import COMMAND_QOS, STATE_QOS
 from catheter_kinematics.model import pose_from_quaternion
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.action import Cannulate
-from catheter_msgs.msg import BendVelocity, CatheterState, ContactState, Supervision
+from catheter_msgs.msg import BendVelocity, CatheterState, ContactState, ReachVerdict, Supervision
+from catheter_msgs.srv import PlanCannulation
 from catheter_navigation.cannulation import CannulationSettings, Cannulator, Outcome, progress
 from catheter_navigation.goal_record import GoalRecord
+from catheter_navigation.reach_verdicts import ReachQuery
 from catheter_navigation.scene_choice import SceneChoiceError, access_wall_name, load_scene_for
 
 PARAMETERS = {
@@ -74,6 +89,7 @@ PARAMETERS = {
                                  min=0.01, max=10.0),
 }
 DIAGNOSTICS_PERIOD = 1.0   # s
+PLANNING_WATCH_PERIOD = 0.05   # s between looks at the planning thread while it plans
 
 
 class _Goal:
@@ -108,6 +124,12 @@ class NavigatorNode(Node):
                                      'cannulate')
         settings = CannulationSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate)
         self.cannulator = Cannulator(model, self.scene, settings, log=self.get_logger().warning)
+        targets = [b.name for b in self.scene.branches if b.target]
+        # the planning thread gets a model of its own: nothing it touches is the control loop's
+        self.reach_query = ReachQuery(copy.deepcopy(model), p.scene, settings, targets)
+        self.reach_thread = None
+        self.reach_computed = Future()   # done once the thread has planned: the calls waiting go on
+        self.reach_watch = None          # the timer that looks for it (the events executor has no guard conditions)
         self.n_segments = model.n_segments
         self.state = None
         self.tip = None            # (4x4 pose, receipt ns, message) of the last good tip pose
@@ -130,12 +152,14 @@ class NavigatorNode(Node):
         self.server = ActionServer(self, Cannulate, 'cannulate', execute_callback=self.execute,
                                    goal_callback=lambda request: GoalResponse.ACCEPT,
                                    handle_accepted_callback=self.on_accepted, cancel_callback=self.on_cancel)
+        # a group of its own: a call awaiting the plans holds only it, never the timer's (the default) group
+        self.create_service(PlanCannulation, 'plan_cannulation', self.on_plan_cannulation,
+                            callback_group=ReentrantCallbackGroup())
         self.create_timer(1.0 / p.rate, self.on_tick)
         self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)
         if not p.require_supervision:
             self.get_logger().warning('require_supervision is false: goals move the catheter without the '
                                       'operator\'s handover (commands on bend_velocity)')
-        targets = [b.name for b in self.scene.branches if b.target]
         self.get_logger().info(f'scene {self.scene.name}: cannulate {targets} (commands on {topic})')
 
     # -- inputs ----------------------------------------------------------
@@ -232,6 +256,43 @@ class NavigatorNode(Node):
         else:
             self.get_logger().warning(f'goal {handle.request.target!r}: {outcome.name} ({message})')
         self.results[id(handle)].set_result(result)
+
+    # -- the planning query ----------------------------------------------
+
+    async def on_plan_cannulation(self, request, response):
+        """The verdicts asked for; the first call waits for the plans (a coroutine: the executor goes on)."""
+        requested = list(request.targets)
+        answer = self.reach_query.check(requested)   # an unknown target is answered at once
+        if answer is None:
+            if not self.reach_query.done:
+                self._start_planning()
+                await self.reach_computed
+            answer = self.reach_query.answer(requested)
+        response.success, response.message = answer.success, answer.message
+        response.verdicts = [ReachVerdict(**asdict(row)) for row in answer.rows]
+        return response
+
+    def _start_planning(self):
+        if self.reach_thread is not None:
+            return
+        self.get_logger().info('plan_cannulation: planning every target from every access of the map')
+        self.reach_thread = threading.Thread(target=self.reach_query.compute, args=(time.monotonic,),
+                                             name='navigator_planning', daemon=True)
+        self.reach_thread.start()
+        self.reach_watch = self.create_timer(PLANNING_WATCH_PERIOD, self._watch_planning)
+
+    def _watch_planning(self):
+        query = self.reach_query
+        if not query.done:
+            return
+        self.reach_watch.cancel()
+        if query.error is not None:
+            self.get_logger().error(f'plan_cannulation: {query.error}')
+        else:
+            reachable = sum(row.reachable for row in query.rows)
+            self.get_logger().info(f'plan_cannulation: {len(query.rows)} verdicts ({reachable} in reach) '
+                                   f'planned in {query.seconds:.1f} s')
+        self.reach_computed.set_result(True)
 
     # -- the loop --------------------------------------------------------
 

@@ -5,9 +5,13 @@ non-loopback host needs ``--token``) that shows, live at ``rate`` Hz over
 a websocket, the vessel map with the catheter in it (front and side
 projections as a biplane C-arm shows them, and a 3D view), the wall-force
 gauge, task progress, the teleop's and the handle's state, every node's
-diagnostics, the keyboard's key map and the navigation goal; and offers
-controls that act on a click only: ``estop``, ``enable``, ``clear_fault``,
-``home``, a ``cannulate`` goal per target and ``cancel_goal``.
+diagnostics, the keyboard's key map, the navigation goal and the planning
+query (navigator_node's ``plan_cannulation``: per target and access, in
+reach or not, the way in, the predicted force and time, the recommended
+access); and offers controls that act on a click only: ``estop``,
+``enable``, ``clear_fault``, ``home``, a ``cannulate`` goal per target,
+``cancel_goal`` and ``replan``. The one call it makes by itself is the
+planning query's, which moves nothing: once each time the service appears.
 
 It subscribes (state topics with STATE_QOS, so a late console has the
 current state at once) ``catheter_state``, ``backbone``, ``tip_pose``,
@@ -46,11 +50,12 @@ from catheter_common.qos import ACTION_FEEDBACK_QOS, ACTION_STATUS_QOS, DIAGNOST
 from catheter_console import controls
 from catheter_console.access import AccessError, check_configuration
 from catheter_console.server import ConsoleServer
-from catheter_console.state import ConsoleState
+from catheter_console.state import ConsoleState, PlanningView
 from catheter_console.views import colours, scene_shapes, views
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.action import Cannulate
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
+from catheter_msgs.srv import PlanCannulation
 from catheter_navigation.cannulate_client import CannulateClient
 from catheter_navigation.vessel_map import load_scene
 from catheter_teleop.keyboard import HELP as KEYBOARD_HELP
@@ -58,6 +63,7 @@ from catheter_teleop.keyboard import HELP as KEYBOARD_HELP
 THREE_ENV = 'CATHETER_CONSOLE_THREE'   # a three.js package folder, instead of share/catheter_console/three
 VIEW_ASPECT = 4 / 3                    # width / height of the page's projections
 SAMPLED_DEPTH = 20                     # contact_state samples kept between two ticks (100 Hz / 20 Hz = 5)
+PLANNER_WATCH_PERIOD = 0.5             # s between looks for navigator_node's plan_cannulation service
 
 
 def _ignore(message):
@@ -93,6 +99,8 @@ PARAMETERS = {
     'home_service': Param('home', "std_srvs/Trigger of kinematics_node: the home button.", check=_name),
     'cannulate_action': Param('cannulate', "navigator_node's action: a target's button sends a goal.",
                               check=_name),
+    'plan_service': Param('plan_cannulation', "navigator_node's planning query (catheter_msgs/srv/PlanCannulation): "
+                          'asked once it appears, and on the replan button.', check=_name),
     'goal_timeout': Param(0.0, "Timeout of a cannulate goal the console sends, s (0: the navigator's default).",
                           min=0.0, max=3600.0),
     'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
@@ -173,6 +181,11 @@ class ConsoleNode(Node):
                                 controls.CLEAR_FAULT: self.create_client(Trigger, p.clear_fault_service),
                                 controls.HOME: self.create_client(Trigger, p.home_service)}
         self.cannulate = CannulateClient(self, action)
+        self.planning = PlanningView(p.plan_service)
+        self.plan_client = self.create_client(PlanCannulation, p.plan_service)
+        self.planner_up = False       # the service was there at the last look
+        self.plan_call = None         # the Future of the call in flight: only its answer counts
+        self.planning_sent = None     # the PlanningView.version the page has
         # the server's thread wakes the executor at once: a click's e-stop waits for no timer
         self.wake = self.create_guard_condition(self.on_inbox)
 
@@ -192,6 +205,8 @@ class ConsoleNode(Node):
             raise ConfigurationError(f"parameter 'port' = {p.port} on host {p.host!r}: {exc}") from None
         self.create_timer(1.0 / p.rate, self.on_tick)
         self.create_timer(p.diagnostics_period, self.publish_diagnostics)
+        self.create_timer(PLANNER_WATCH_PERIOD, self.watch_planner)
+        self._send_planning()
         # the URL as one line of its own: the demo and the tests read it from the log
         self.get_logger().info(f'console at {self.server.url()}')
 
@@ -244,6 +259,8 @@ class ConsoleNode(Node):
             return self.send_goal(control.target)
         if name == controls.CANCEL_GOAL:
             return self.cancel_goal()
+        if name == controls.REPLAN:
+            return self.replan()
         client = self.control_clients[name]
         if not client.service_is_ready():
             self.answer(name, False, f'service {client.srv_name} is not available; nothing was called')
@@ -286,6 +303,48 @@ class ConsoleNode(Node):
         if not self.cannulate.cancel(on_done=lambda accepted: self.answer(
                 controls.CANCEL_GOAL, True, 'cancel requested')):
             self.answer(controls.CANCEL_GOAL, False, 'no goal of this console to cancel')
+
+    # -- the planning query --------------------------------------------------------------
+
+    def watch_planner(self):
+        """Ask the planning query each time its service appears; say so when it is gone."""
+        up = self.plan_client.service_is_ready()
+        if up and not self.planner_up:
+            self.ask_planner('the service appeared')
+        elif not up:
+            self.plan_call = None   # a call to a server that went away is never answered
+            self.planning.absent()
+        self.planner_up = up
+        self._send_planning()
+
+    def ask_planner(self, why):
+        self.get_logger().info(f'planning: calling {self.plan_client.srv_name} ({why})')
+        self.planning.asked()
+        call = self.plan_call = self.plan_client.call_async(PlanCannulation.Request())
+        call.add_done_callback(lambda future: self._on_planning_answer(future))
+        self._send_planning()
+
+    def _on_planning_answer(self, future):
+        if future is not self.plan_call:
+            return   # an older call's, after a re-plan or a server gone
+        self.plan_call = None
+        try:
+            self.planning.answered(future.result())
+        except Exception as exc:  # noqa: BLE001 (the transport failed: report, never crash)
+            self.planning.failed(f'{self.plan_client.srv_name} failed: {exc}')
+        self._send_planning()
+
+    def replan(self):
+        if not self.plan_client.service_is_ready():
+            return self.answer(controls.REPLAN, False, f'service {self.plan_client.srv_name} is not available; '
+                                                       'nothing was called')
+        self.ask_planner('a click on the console')
+        self.answer(controls.REPLAN, True, f'asked {self.plan_client.srv_name} again')
+
+    def _send_planning(self):
+        if self.planning_sent != self.planning.version:
+            self.planning_sent = self.planning.version
+            self.server.latch(self.planning.json())
 
     # -- timers ----------------------------------------------------------------------
 

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 # control -> what it calls: each id is also the page's button id
 ESTOP, ENABLE, CLEAR_FAULT, HOME, CANNULATE, CANCEL_GOAL = 'estop', 'enable', 'clear_fault', 'home', 'cannulate', \
     'cancel_goal'
-CONTROLS = (ESTOP, ENABLE, CLEAR_FAULT, HOME, CANNULATE, CANCEL_GOAL)
+REPLAN = 'replan'   # ask navigator_node's planning query again (it moves nothing)
+CONTROLS = (ESTOP, ENABLE, CLEAR_FAULT, HOME, CANNULATE, CANCEL_GOAL, REPLAN)
 MAX_MESSAGE = 512   # characters: a control is a short object
 
 

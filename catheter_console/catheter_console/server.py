@@ -7,7 +7,9 @@ hold for the page, its scripts and the websocket alike, and a request for
 anything but ``/ws`` is answered with a file from a fixed table (no path
 is ever joined from a request). The node calls :meth:`ConsoleServer.publish`
 from its thread with each snapshot; each client gets the newest one (a
-slow client skips snapshots rather than queueing them). What a client sends
+slow client skips snapshots rather than queueing them). What changes
+seldom (the planning panel) goes out by :meth:`ConsoleServer.latch`: to
+every client when it changes, and to each new client after the scene. What a client sends
 is handed to ``on_message(text)`` in the server's thread: the node queues it
 and wakes its executor.
 """
@@ -62,6 +64,7 @@ class ConsoleServer:
     def __init__(self, host, port, token, scene, three_dir, on_message, on_refused=None):
         self.host, self.requested_port, self.token = host, port, token
         self.scene_text = json.dumps(scene)
+        self.latched = {}   # message type -> its newest text (the server's thread reads it)
         self.files = static_files(three_dir)
         self.on_message = on_message
         self.on_refused = on_refused or (lambda reason: None)
@@ -97,6 +100,15 @@ class ConsoleServer:
             return
         text = json.dumps(snapshot, separators=(',', ':'))
         self.loop.call_soon_threadsafe(self._broadcast, text)
+
+    def latch(self, message):
+        """Send ``message`` (JSON-ready, with a ``type``) to every client, and to each that connects later
+        (after the scene) until a message of its type replaces it; returns at once."""
+        text = json.dumps(message, separators=(',', ':'))
+        if self.loop is None:
+            self.latched[message['type']] = text
+        else:
+            self.loop.call_soon_threadsafe(self._latch, message['type'], text)
 
     def stop(self, timeout=2.0):
         if self.loop is not None and self._server is not None:
@@ -160,12 +172,18 @@ class ConsoleServer:
         self.clients.add(connection)
         try:
             await connection.send(self.scene_text)
+            for text in list(self.latched.values()):
+                await connection.send(text)
             async for message in connection:
                 self.on_message(message)
         except ConnectionClosed:
             pass
         finally:
             self.clients.discard(connection)
+
+    def _latch(self, kind, text):
+        self.latched[kind] = text
+        broadcast(self.clients, text)
 
     def _broadcast(self, text):
         broadcast(self.clients, text)

@@ -9,7 +9,9 @@ from ``catheter_state``; the tip is ``tip_pose`` where published, else the
 model's. The handle's state (sim_node's ``axes``, driver_node's ``bus``
 diagnostic), the teleop's (keyboard_node's ``keyboard``, joystick_node's
 ``pad``) and the navigator's goal come from ``diagnostics`` and the
-``cannulate`` action's feedback and status topics.
+``cannulate`` action's feedback and status topics. The planning query's
+answer (navigator_node's ``plan_cannulation``) is :class:`PlanningView`'s,
+sent to the page when it changes rather than in every snapshot.
 """
 
 import math
@@ -54,6 +56,61 @@ def _finite(value, default=None):
 
 def _uuid(goal_id):
     return bytes(getattr(goal_id, 'uuid', goal_id)).hex()
+
+
+# What the planning panel says of navigator_node's plan_cannulation service
+NO_PLANNER, PLANNING, PLANNED, PLANNING_FAILED = 'no planner', 'planning', 'planned', 'failed'
+
+
+def verdict_json(verdict):
+    """A catheter_msgs/msg/ReachVerdict as plain data (read by its fields; NaN as None: JSON has no NaN)."""
+    return {'target': verdict.target, 'access': verdict.access, 'from_above': bool(verdict.from_above),
+            'reachable': bool(verdict.reachable), 'way_in': verdict.way_in, 'reason': verdict.reason,
+            'predicted_max_force': _finite(verdict.predicted_max_force),
+            'predicted_time': _finite(verdict.predicted_time), 'recommended': bool(verdict.recommended)}
+
+
+class PlanningView:
+    """The planning panel: the status of the planning query and the verdicts of its last answer.
+
+    ``version`` counts the changes, so that the node sends the panel to the page only when it changed.
+    """
+
+    def __init__(self, service='plan_cannulation'):
+        self.service = service
+        self.status, self.message, self.rows = NO_PLANNER, f'no {service} service (navigator_node)', []
+        self.answers = 0     # answers received
+        self.version = 0
+
+    def _set(self, status, message, rows=None):
+        self.status, self.message = status, message
+        if rows is not None:
+            self.rows = rows
+        self.version += 1
+
+    def absent(self):
+        """The service is not (or no longer) there: nothing to show."""
+        if self.status != NO_PLANNER:
+            self._set(NO_PLANNER, f'no {self.service} service (navigator_node)', [])
+
+    def asked(self):
+        self._set(PLANNING, f'asked {self.service} (its first answer plans every target from every access)')
+
+    def answered(self, response):
+        """A PlanCannulation response (read by its fields)."""
+        self.answers += 1
+        if response.success:
+            self._set(PLANNED, response.message, [verdict_json(v) for v in response.verdicts])
+        else:
+            self._set(PLANNING_FAILED, response.message, [])
+
+    def failed(self, message):
+        """The call itself failed (the transport)."""
+        self._set(PLANNING_FAILED, message, [])
+
+    def json(self):
+        return {'type': 'planning', 'status': self.status, 'message': self.message, 'rows': list(self.rows),
+                'answers': self.answers}
 
 
 class ForceGauge:

@@ -7,7 +7,8 @@ in for task_node), one browser: the page draws the catheter and the lumen
 1 s, the ``estop`` button e-stops sim_node, the page acts on a click only,
 a wrong token is refused. One more graph, on the physics backend, for the
 physical backbone; and a console alone on a curved scene with a sac and a
-fenestrated graft, for the curved lumens, the graft and its fenestrations. No display: Chromium renders WebGL on SwiftShader.
+fenestrated graft, for the curved lumens, the graft and its fenestrations; and a console beside
+navigator_node on the aneurysm map, for the planning panel. No display: Chromium renders WebGL on SwiftShader.
 Needs Debian's chromium (tools/install_test_packages.sh installs it).
 """
 
@@ -27,6 +28,7 @@ from catheter_console.views import BACKGROUND, CATHETER, FENESTRATION, LUMEN, he
 from catheter_harness.browser import Browser, chromium_path
 from catheter_msgs.msg import TaskProgress
 from catheter_bringup.graph import console_url
+from catheter_navigation.vessel_map import load_scene
 from tests.console.curved_scene import BOW_X, SAC, aorta_point, curved_scene, curved_scene_dict
 from tests.harness import DomainAllocator, Graph, Probe
 
@@ -152,6 +154,8 @@ def test_the_page_draws_the_catheter_and_the_lumen_in_both_projections(setup):
     three_d = np.asarray(Image.open(io.BytesIO(setup.browser.screenshot('view_3d'))).convert('RGB'))
     assert len(np.unique(three_d.reshape(-1, 3), axis=0)) > 3   # the 3D view draws too
     assert setup.browser.evaluate("document.getElementById('keymap').textContent").count('e-stop') == 1
+    # no navigator_node in this graph: the planning panel says so
+    assert setup.browser.evaluate("document.getElementById('planning_status').dataset.status") == 'no planner'
 
 
 def test_the_page_acts_on_a_click_only_and_its_estop_stops_sim_node(setup):
@@ -310,6 +314,55 @@ def test_a_curved_scene_its_sac_its_graft_and_the_fenestrations_are_drawn_where_
         assert lumen_like(image, *in_sac_only) and graft_red >= sac_red + 25, (graft_red, sac_red)
         three_d = Image.open(io.BytesIO(browser.screenshot('view_3d')))
         assert near(three_d, *np.array(three_d.size) / 2, hex_rgb(FENESTRATION), radius=max(three_d.size), tolerance=10)
+    finally:
+        if browser is not None:
+            browser.close()
+        graph.close()
+        lock.close()
+
+
+PLANNED_WITHIN = 120.0   # s: the navigator plans aaa's 10 verdicts on its first call (5 s alone, 2 tests at a time)
+
+
+def test_the_planning_panel_shows_the_navigators_verdicts_and_replans_on_a_click(tmp_path):
+    domain, lock = DomainAllocator().acquire()
+    graph = Graph(domain, tmp_path)
+    browser = None
+    try:
+        console = graph.start('catheter_console', args=['--port', '0', '--token', TOKEN], params={'scene': 'aaa'})
+        url = console_url(graph, console, timeout=60.0)
+        browser = Browser()
+        assert browser.open(url) == 200
+        browser.wait_for('window.consoleScene && window.consolePlanning', 30, 'the page and its planning panel')
+        status = "document.getElementById('planning_status').dataset.status"
+        assert browser.evaluate(status) == 'no planner'
+        assert browser.evaluate("document.querySelectorAll('#planning tbody tr').length") == 0
+
+        graph.start('navigator_node', params={'scene': 'aaa'})   # the console asks it once it is up
+        browser.wait_for(f"{status} === 'planned'", PLANNED_WITHIN, "the navigator's verdicts")
+        scene = load_scene('aaa')
+        targets = [b.name for b in scene.branches if b.target]
+        rows = browser.evaluate("[...document.querySelectorAll('#planning tbody tr')].map(r => ({id: r.id, "
+                                "reachable: r.dataset.reachable, recommended: r.dataset.recommended, title: r.title, "
+                                "cells: [...r.cells].map(c => c.textContent)}))")
+        assert sorted(r['id'] for r in rows) == sorted(f'plan_{t}_{a}' for t in targets for a in ('left_iliac', 'aorta'))
+        for row in rows:
+            from_groin = row['id'].endswith('_left_iliac')
+            assert row['reachable'] == ('false' if from_groin else 'true'), row
+            assert row['recommended'] == ('false' if from_groin else 'true'), row   # one per target: from above
+            if from_groin:   # the reason on hover and in the row
+                assert 'is out of reach' in row['title'] and 'turn' in row['cells'][-1], row
+            else:
+                assert 'recommended' in row['cells'][6] and 'from above' in row['cells'][3], row
+        assert browser.evaluate("document.getElementById('planning').dataset.answers") == '1'
+        assert 'a click on the console' not in console.output()   # asked by itself, once
+
+        browser.click('replan')
+        browser.wait_for("document.getElementById('planning').dataset.answers === '2'", 20, 'the answer to re-plan')
+        assert browser.evaluate(status) == 'planned'
+        assert 'replan: asked plan_cannulation again' in browser.evaluate(
+            "document.getElementById('control_result').textContent")
+        graph.check_alive()
     finally:
         if browser is not None:
             browser.close()

@@ -14,7 +14,8 @@ from nav_msgs.msg import Path as PathMessage
 
 from catheter_console import access, controls, views
 from catheter_console.server import ConsoleServer, static_files
-from catheter_console.state import ConsoleState, ForceGauge
+from catheter_console.state import NO_PLANNER, PLANNED, PLANNING, PLANNING_FAILED, ConsoleState, ForceGauge, \
+    PlanningView
 from catheter_kinematics import robot
 from catheter_kinematics.model import CatheterModel
 from catheter_msgs.msg import CatheterState, ContactPoint, ContactState, SegmentState, TaskProgress
@@ -287,6 +288,40 @@ def test_a_navigation_goal_with_its_status_feedback_and_result():
     assert state.snapshot(0.0)['navigation']['result'] == {'error_code': 0, 'error_msg': ''}
 
 
+def test_the_planning_panel_shows_the_verdicts_and_says_when_there_is_no_planner():
+    from catheter_msgs.msg import ReachVerdict
+    from catheter_msgs.srv import PlanCannulation
+    view = PlanningView('plan_cannulation')
+    assert view.json() == {'type': 'planning', 'status': NO_PLANNER, 'rows': [], 'answers': 0,
+                           'message': 'no plan_cannulation service (navigator_node)'}
+    version = view.version
+    view.absent()
+    assert view.version == version   # no change, nothing to send
+    view.asked()
+    assert view.status == PLANNING and view.version == version + 1
+    groin = ReachVerdict(target='left_renal', access='left_iliac', reachable=False, reason='left_renal is out of '
+                         'reach: its turn from the left_iliac access is 113 deg', predicted_max_force=math.nan,
+                         predicted_time=math.nan)
+    above = ReachVerdict(target='left_renal', access='aorta', from_above=True, reachable=True,
+                         way_in='from above (aorta access), slide up', predicted_max_force=0.07, predicted_time=15.6,
+                         recommended=True)
+    view.answered(PlanCannulation.Response(verdicts=[groin, above], success=True, message='1 target'))
+    panel = view.json()
+    json.dumps(panel, allow_nan=False)   # the page's JSON has no NaN
+    assert panel['status'] == PLANNED and panel['answers'] == 1 and panel['message'] == '1 target'
+    assert panel['rows'][0] == {'target': 'left_renal', 'access': 'left_iliac', 'from_above': False,
+                                'reachable': False, 'way_in': '', 'reason': groin.reason,
+                                'predicted_max_force': None, 'predicted_time': None, 'recommended': False}
+    assert panel['rows'][1]['recommended'] and panel['rows'][1]['predicted_time'] == 15.6
+    view.asked()   # re-planning: the last verdicts stay until the answer
+    assert view.status == PLANNING and len(view.rows) == 2
+    view.answered(PlanCannulation.Response(success=False, message="unknown target 'heart'"))
+    assert view.status == PLANNING_FAILED and view.rows == [] and 'heart' in view.message
+    view.answered(PlanCannulation.Response(verdicts=[above], success=True, message='again'))
+    view.absent()   # the navigator went away
+    assert view.json()['status'] == NO_PLANNER and view.rows == []
+
+
 # -- controls ----------------------------------------------------------------------------
 
 def test_a_click_is_one_known_control_and_anything_else_is_refused():
@@ -301,6 +336,9 @@ def test_a_click_is_one_known_control_and_anything_else_is_refused():
                         (b'{"control": "estop"}', 'binary')]:
         with pytest.raises(controls.ControlError, match=reason):
             controls.parse_control(bad, targets)
+    assert controls.parse_control('{"control": "replan"}', targets) == controls.Control('replan')
+    with pytest.raises(controls.ControlError, match='no target'):
+        controls.parse_control('{"control": "replan", "target": "left_renal"}', targets)
     assert controls.button_id('cannulate', 'left_renal') == 'cannulate_left_renal'
     assert controls.button_id('estop') == 'estop'
 
@@ -367,6 +405,22 @@ def test_the_websocket_sends_the_scene_then_snapshots_and_hands_on_what_a_client
         client.send('garbage')
         wait_until(lambda: len(server.received) == 2, 10, 'two messages handed on')
     assert server.received == ['{"control": "estop"}', 'garbage']
+
+
+def test_a_latched_message_goes_to_every_client_and_to_each_new_one_after_the_scene(server):
+    from websockets.sync.client import connect
+    from catheter_harness.waiting import wait_until
+    url = f'ws://127.0.0.1:{server.port}/ws?token=a-long-secret'
+    server.latch({'type': 'planning', 'status': 'planning'})
+    with connect(url, proxy=None, open_timeout=10) as early:
+        assert json.loads(early.recv(timeout=10)) == {'type': 'scene'}
+        assert json.loads(early.recv(timeout=10)) == {'type': 'planning', 'status': 'planning'}
+        wait_until(lambda: server.clients, 10, 'the client to be registered')
+        server.latch({'type': 'planning', 'status': 'planned'})
+        assert json.loads(early.recv(timeout=10)) == {'type': 'planning', 'status': 'planned'}
+    with connect(url, proxy=None, open_timeout=10) as late:
+        assert json.loads(late.recv(timeout=10)) == {'type': 'scene'}
+        assert json.loads(late.recv(timeout=10)) == {'type': 'planning', 'status': 'planned'}   # the newest only
 
 
 def test_a_taken_port_fails_at_start(server, tmp_path):

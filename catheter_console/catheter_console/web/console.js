@@ -309,6 +309,43 @@ function showDiagnostics(list) {
   badge.className = `badge ${error ? 'bad' : warn ? 'warn' : 'ok'}`;
 }
 
+// The planning query's verdicts (navigator_node's plan_cannulation), sent when they change. Their words
+// come from the planner: set as text, never as HTML.
+function showPlanning(p) {
+  window.consolePlanning = p;
+  const badge = $('planning_status');
+  badge.textContent = p.status;
+  badge.dataset.status = p.status;
+  badge.className = `badge ${p.status === 'planned' ? 'ok' : p.status === 'planning' ? 'warn' : p.status === 'failed' ? 'bad' : ''}`;
+  $('planning_message').textContent = p.message;
+  const table = $('planning');
+  table.dataset.answers = String(p.answers);
+  const body = table.querySelector('tbody');
+  body.innerHTML = '';
+  for (const r of p.rows) {
+    const row = document.createElement('tr');
+    row.id = `plan_${r.target}_${r.access || 'none'}`;
+    row.dataset.reachable = String(r.reachable);
+    row.dataset.recommended = String(r.recommended);
+    if (r.recommended) row.className = 'recommended';
+    const prefix = `${r.target} is out of reach: `;   // the row names the target already
+    const why = r.reason.startsWith(prefix) ? r.reason.slice(prefix.length) : r.reason;
+    const cells = [r.target, `${r.access || '-'}${r.from_above ? ' (from above)' : ''}`, r.reachable ? 'yes' : 'no',
+      r.way_in || '-', r.reachable ? fmt(r.predicted_max_force) : '-', r.reachable ? fmt(r.predicted_time, 1) : '-',
+      r.recommended ? '\u2605 recommended' : '', why];
+    const classes = ['target', 'access', `reachable ${r.reachable ? 'state-ok' : 'state-bad'}`, 'way_in', 'force', 'time',
+      'recommended', 'why'];
+    cells.forEach((text, i) => {
+      const cell = document.createElement('td');
+      cell.className = classes[i];
+      cell.textContent = text;
+      row.appendChild(cell);
+    });
+    row.title = r.reason || `${r.target}: ${r.way_in}`;
+    body.appendChild(row);
+  }
+}
+
 function showControl(c) {
   const el = $('control_result');
   if (!c) return;
@@ -351,10 +388,11 @@ function connect() {
   socket.addEventListener('message', (event) => {
     const message = JSON.parse(event.data);
     if (message.type === 'scene') { if (!sceneInfo) buildScene(message); } else if (message.type === 'state') onState(message);
+    else if (message.type === 'planning') showPlanning(message);
   });
 }
 
-for (const id of ['estop', 'enable', 'clear_fault', 'home', 'cancel_goal']) {
+for (const id of ['estop', 'enable', 'clear_fault', 'home', 'cancel_goal', 'replan']) {
   $(id).addEventListener('click', () => send({ control: id }));
 }
 connect();

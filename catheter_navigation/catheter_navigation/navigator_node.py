@@ -29,14 +29,14 @@ the planning query: every target of the map from every access the file
 allows, reachable or not, by which way in, at what predicted force and time,
 the recommended access marked (:mod:`catheter_navigation.reach_verdicts`).
 It moves nothing. The plans are computed once, on the first call, in a
-thread of their own (seconds on an aneurysm map), so that the control timer
-never waits for them; later calls answer from them at once.
+process of their own at the lowest CPU priority (seconds on an aneurysm
+map: in a thread they would hold this process' GIL that long), so that the
+control timer never waits for them; later calls answer from them at once.
 """
 
-import copy
 import math
-import threading
-import time
+import multiprocessing
+import os
 from dataclasses import asdict
 
 import numpy as np
@@ -60,7 +60,7 @@ from catheter_msgs.msg import BendVelocity, CatheterState, ContactState, ReachVe
 from catheter_msgs.srv import PlanCannulation
 from catheter_navigation.cannulation import CannulationSettings, Cannulator, Outcome, progress
 from catheter_navigation.goal_record import GoalRecord
-from catheter_navigation.reach_verdicts import ReachQuery
+from catheter_navigation.reach_verdicts import ReachQuery, planned_rows
 from catheter_navigation.scene_choice import SceneChoiceError, access_wall_name, load_scene_for
 
 PARAMETERS = {
@@ -89,7 +89,9 @@ PARAMETERS = {
                                  min=0.01, max=10.0),
 }
 DIAGNOSTICS_PERIOD = 1.0   # s
-PLANNING_WATCH_PERIOD = 0.05   # s between looks at the planning thread while it plans
+PLANNING_WATCH_PERIOD = 0.05   # s between looks for the planning process' answer
+PLANNING_JOIN_TIMEOUT = 1.0    # s for the planning process to end once it answered
+PLANNING_NICENESS = 19         # the planning process' nice value: the control processes come first
 
 
 class _Goal:
@@ -125,11 +127,10 @@ class NavigatorNode(Node):
         settings = CannulationSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate)
         self.cannulator = Cannulator(model, self.scene, settings, log=self.get_logger().warning)
         targets = [b.name for b in self.scene.branches if b.target]
-        # the planning thread gets a model of its own: nothing it touches is the control loop's
-        self.reach_query = ReachQuery(copy.deepcopy(model), p.scene, settings, targets)
-        self.reach_thread = None
-        self.reach_computed = Future()   # done once the thread has planned: the calls waiting go on
-        self.reach_watch = None          # the timer that looks for it (the events executor has no guard conditions)
+        self.reach_query = ReachQuery(model, p.scene, settings, targets)
+        self.reach_process = None        # (process, the pipe's end it answers on) once planning
+        self.reach_computed = Future()   # done once planned: the calls waiting go on
+        self.reach_watch = None          # the timer that looks for the answer while it plans
         self.n_segments = model.n_segments
         self.state = None
         self.tip = None            # (4x4 pose, receipt ns, message) of the last good tip pose
@@ -273,19 +274,33 @@ class NavigatorNode(Node):
         return response
 
     def _start_planning(self):
-        if self.reach_thread is not None:
+        if self.reach_process is not None:
             return
         self.get_logger().info('plan_cannulation: planning every target from every access of the map')
-        self.reach_thread = threading.Thread(target=self.reach_query.compute, args=(time.monotonic,),
-                                             name='navigator_planning', daemon=True)
-        self.reach_thread.start()
+        # spawned, not forked: a fork would copy the middleware's threads' state mid-flight
+        context = multiprocessing.get_context('spawn')
+        answers, sender = context.Pipe(duplex=False)
+        query = self.reach_query
+        process = context.Process(target=_plan_in_child, args=(sender, query.model, query.scene_file, query.settings),
+                                  name='navigator_planning', daemon=True)
+        process.start()
+        sender.close()
+        self.reach_process = (process, answers)
         self.reach_watch = self.create_timer(PLANNING_WATCH_PERIOD, self._watch_planning)
 
     def _watch_planning(self):
-        query = self.reach_query
-        if not query.done:
+        process, answers = self.reach_process
+        try:
+            planned = answers.recv() if answers.poll() else None
+        except (EOFError, OSError):   # it died before it answered
+            planned = (None, f'the planning process ended (exit code {process.exitcode}) without an answer', math.nan)
+        if planned is None:
             return
         self.reach_watch.cancel()
+        answers.close()
+        process.join(PLANNING_JOIN_TIMEOUT)
+        query = self.reach_query
+        query.take(planned)
         if query.error is not None:
             self.get_logger().error(f'plan_cannulation: {query.error}')
         else:
@@ -392,6 +407,13 @@ class NavigatorNode(Node):
             self._finish(Outcome.CANCELED, 'navigator_node stopped')
         elif self.moving:
             self._publish_zero()
+
+
+def _plan_in_child(answers, model, scene_file, settings):
+    """The planning process: the verdicts of planned_rows, sent back on the pipe ``answers``."""
+    os.nice(PLANNING_NICENESS)
+    answers.send(planned_rows(model, scene_file, settings))
+    answers.close()
 
 
 def main(args=None):

@@ -4,12 +4,14 @@ No rclpy.
 navigator_node's ``plan_cannulation`` service answers with these rows
 (catheter_msgs/msg/ReachVerdict, field for field). The plans are the
 planner's (:func:`catheter_navigation.approach.planning_query`, which
-:class:`ReachQuery` runs once for every target of the map and keeps), so a
-call only picks rows; :func:`verdict_rows` turns plans into rows, the
+:func:`planned_rows` runs once for every target of the map, anywhere: the
+node runs it in a process of its own), and :class:`ReachQuery` keeps them,
+so a call only picks rows; :func:`verdict_rows` turns plans into rows, the
 recommendation :func:`catheter_navigation.approach.recommended`'s.
 """
 
 import math
+import time
 from dataclasses import dataclass
 
 from catheter_navigation.approach import planning_query, recommended
@@ -47,6 +49,17 @@ def unknown_targets(requested, targets):
     return list(dict.fromkeys(name for name in requested if name not in known))
 
 
+def planned_rows(model, scene_file, settings):
+    """(rows, error, seconds): every VerdictRow of the map ``scene_file`` (a bundled name, a path or a scene
+    dict) for the CatheterModel ``model`` and the CannulationSettings ``settings``, or None and why the
+    planner failed, and the time it took (s). Plain data: it may run in another process."""
+    start = time.monotonic()
+    try:
+        return tuple(verdict_rows(planning_query(model, scene_file, settings))), None, time.monotonic() - start
+    except Exception as exc:  # noqa: BLE001 (a call must get an answer, whatever went wrong)
+        return None, f'the planner failed: {type(exc).__name__}: {exc}', time.monotonic() - start
+
+
 @dataclass(frozen=True)
 class Answer:
     """What a call answers: the rows asked for, or why none."""
@@ -56,12 +69,12 @@ class Answer:
 
 
 class ReachQuery:
-    """The planning query of one map, computed once (:meth:`compute`) and answered from then on.
+    """The planning query of one map, computed once and answered from then on.
 
     ``model``: the CatheterModel; ``scene_file``: the map (a bundled name, a path or a scene dict, as
     ``planning_query`` takes it); ``settings``: the navigator's CannulationSettings; ``targets``: the
-    map's target branches, in its order. :meth:`compute` may run in a thread of its own: it touches
-    nothing but its arguments and sets ``rows`` (or ``error``) last: ``done`` says it has.
+    map's target branches, in its order. :meth:`compute` plans here; :meth:`take` keeps what
+    :func:`planned_rows` gave elsewhere.
     """
 
     def __init__(self, model, scene_file, settings, targets):
@@ -75,16 +88,14 @@ class ReachQuery:
     def done(self):
         return self.rows is not None or self.error is not None
 
-    def compute(self, clock):
-        """Plan every target from every access (``clock()``: s, for ``seconds``)."""
-        start = clock()
-        rows = error = None
-        try:
-            rows = tuple(verdict_rows(planning_query(self.model, self.scene_file, self.settings)))
-        except Exception as exc:  # noqa: BLE001 (a call must get an answer, never wait for a dead thread)
-            error = f'the planner failed: {type(exc).__name__}: {exc}'
-        self.seconds = clock() - start
-        self.rows, self.error = rows, error   # done from here on
+    def compute(self):
+        """Plan every target from every access, here."""
+        self.take(planned_rows(self.model, self.scene_file, self.settings))
+
+    def take(self, planned):
+        """Keep ``planned``, :func:`planned_rows`' (rows, error, seconds)."""
+        rows, error, self.seconds = planned
+        self.rows, self.error = (rows, None) if error is None else (None, error)
 
     def check(self, requested):
         """An Answer of failure when ``requested`` names a target the map does not have, else None."""

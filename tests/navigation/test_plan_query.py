@@ -59,7 +59,7 @@ def test_an_unknown_target_is_named_and_answered_without_planning():
 
 def test_a_planner_that_fails_answers_every_call_with_why():
     query = ReachQuery(None, 'scene_that_does_not_exist.yaml', None, ['left_renal'])
-    query.compute(time.monotonic)
+    query.compute()
     assert query.done and query.rows is None and query.seconds >= 0.0
     answer = query.answer([])
     assert not answer.success and answer.message.startswith('the planner failed: ')

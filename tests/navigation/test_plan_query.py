@@ -1,6 +1,7 @@
 """The planning query: the planner's plans as verdict rows (no ROS), and navigator_node's
 ``plan_cannulation`` service, the real entry point as a process, on the aneurysm map ``aaa`` (two
-accesses: the left iliac from the groin, the aorta from above)."""
+accesses: the left iliac from the groin, the aorta from above): every verdict, the executor free while it
+plans, nothing moved, and its planning process stopped with it."""
 
 import math
 import time
@@ -147,3 +148,29 @@ def test_the_navigator_answers_the_planning_query_on_aaa_and_moves_nothing(graph
     probe.spin_for(0.2)
     assert [len(c.messages) for c in commands] == [0, 0]   # it moved nothing
     graph.check_alive()
+
+
+def _children(pid):
+    """The pids of the processes ``pid`` started (Linux: /proc/<pid>/task/*/children)."""
+    from pathlib import Path
+    return {int(child) for task in Path(f'/proc/{pid}/task').glob('*')
+            for child in (task / 'children').read_text().split()}
+
+
+def _running(pid):
+    """Whether ``pid`` runs (a zombie, or a pid gone, does not)."""
+    from pathlib import Path
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] not in 'ZX'
+    except (FileNotFoundError, IndexError):
+        return False
+
+
+def test_a_navigator_stopped_while_it_plans_stops_its_planning_process_too(graph, probe):
+    navigator = graph.start('navigator_node', params={'scene': 'aaa'})
+    user = PlanUser(probe)
+    user.send()
+    planning = probe.wait_until(lambda: _children(navigator.pid), ANSWERED_WITHIN * 5, 'the planning process')
+    assert all(_running(pid) for pid in planning)
+    assert graph.stop(navigator) == 0
+    probe.wait_until(lambda: not any(_running(pid) for pid in planning), 5.0, 'the planning process to end')

@@ -126,6 +126,7 @@ class NavigatorNode(Node):
                                      'cannulate')
         settings = CannulationSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate)
         self.cannulator = Cannulator(model, self.scene, settings, log=self.get_logger().warning)
+        self.cannulator.plan_all()   # before any goal: a goal's callback must not wait for its plan
         targets = [b.name for b in self.scene.branches if b.target]
         self.reach_query = ReachQuery(model, p.scene, settings, targets)
         self.reach_process = None        # (process, the pipe's end it answers on) once planning

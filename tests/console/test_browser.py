@@ -351,7 +351,7 @@ def test_the_planning_panel_shows_the_navigators_verdicts_and_replans_on_a_click
             assert row['reachable'] == ('false' if from_groin else 'true'), row
             assert row['recommended'] == ('false' if from_groin else 'true'), row   # one per target: from above
             if from_groin:   # the reason on hover and in the row
-                assert 'is out of reach' in row['title'] and 'turn' in row['cells'][-1], row
+                assert 'is out of reach' in row['title'] and 'turn' in row['cells'][3], row
             else:
                 assert 'recommended' in row['cells'][6] and 'from above' in row['cells'][3], row
         assert browser.evaluate("document.getElementById('planning').dataset.answers") == '1'

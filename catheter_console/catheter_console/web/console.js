@@ -330,11 +330,12 @@ function showPlanning(p) {
     if (r.recommended) row.className = 'recommended';
     const prefix = `${r.target} is out of reach: `;   // the row names the target already
     const why = r.reason.startsWith(prefix) ? r.reason.slice(prefix.length) : r.reason;
+    // the way in, or why there is none: one wide column for the long words
     const cells = [r.target, `${r.access || '-'}${r.from_above ? ' (from above)' : ''}`, r.reachable ? 'yes' : 'no',
-      r.way_in || '-', r.reachable ? fmt(r.predicted_max_force) : '-', r.reachable ? fmt(r.predicted_time, 1) : '-',
-      r.recommended ? '\u2605 recommended' : '', why];
-    const classes = ['target', 'access', `reachable ${r.reachable ? 'state-ok' : 'state-bad'}`, 'way_in', 'force', 'time',
-      'recommended', 'why'];
+      r.reachable ? r.way_in : why, r.reachable ? fmt(r.predicted_max_force) : '-',
+      r.reachable ? fmt(r.predicted_time, 1) : '-', r.recommended ? '\u2605 recommended' : ''];
+    const classes = ['target', 'access', `reachable ${r.reachable ? 'state-ok' : 'state-bad'}`,
+      r.reachable ? 'way_in' : 'way_in why', 'force', 'time', 'recommended'];
     cells.forEach((text, i) => {
       const cell = document.createElement('td');
       cell.className = classes[i];

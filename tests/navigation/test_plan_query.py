@@ -14,7 +14,7 @@ from catheter_navigation.reach_verdicts import ReachQuery, VerdictRow, unknown_t
 from catheter_navigation.vessel_map import load_scene
 
 PLANNED_WITHIN = 90.0   # s for the first call (about 5 s on aaa alone; the suite runs two at a time)
-ANSWERED_WITHIN = 2.0   # s for a call the node answers without planning (a few ms when idle)
+ANSWERED_WITHIN = 5.0   # s for a call the node answers without planning (ms; 0.16 s at a load of 7)
 
 
 def _plan(target, access, from_above, force=None, time_s=None, enters=True, reason=''):
@@ -153,8 +153,13 @@ def test_the_navigator_answers_the_planning_query_on_aaa_and_moves_nothing(graph
 def _children(pid):
     """The pids of the processes ``pid`` started (Linux: /proc/<pid>/task/*/children)."""
     from pathlib import Path
-    return {int(child) for task in Path(f'/proc/{pid}/task').glob('*')
-            for child in (task / 'children').read_text().split()}
+    children = set()
+    for task in Path(f'/proc/{pid}/task').glob('*'):
+        try:
+            children.update(int(child) for child in (task / 'children').read_text().split())
+        except FileNotFoundError:   # a thread that ended meanwhile
+            pass
+    return children
 
 
 def _running(pid):
@@ -170,7 +175,7 @@ def test_a_navigator_stopped_while_it_plans_stops_its_planning_process_too(graph
     navigator = graph.start('navigator_node', params={'scene': 'aaa'})
     user = PlanUser(probe)
     user.send()
-    planning = probe.wait_until(lambda: _children(navigator.pid), ANSWERED_WITHIN * 5, 'the planning process')
+    planning = probe.wait_until(lambda: _children(navigator.pid), 25.0, 'the planning process')
     assert all(_running(pid) for pid in planning)
     assert graph.stop(navigator) == 0
     probe.wait_until(lambda: not any(_running(pid) for pid in planning), 5.0, 'the planning process to end')

@@ -149,6 +149,9 @@ class CannulationSettings(SteeringSettings):
     back_off_release: float = 0.25     # N
     back_off_share: float = 0.5
     back_offs_per_phase: int = 2       # more in one phase fail the attempt: this way in presses on a wall
+    # m the tip may lie from the planner's predicted path along the wall before the attempt is aimed again
+    replan_distance: float = 0.015
+    max_replans: int = 2               # per goal; one more fails the attempt
 
 
 class _EntryPath:
@@ -208,6 +211,7 @@ class Cannulator:
         self.depth = 0.0              # m past the ostium the goal asks for (0: the map's entry rule)
         self.attempts = ()            # the goal's ways in (plan)
         self.attempt = 0              # index into attempts
+        self.replans = 0              # times this goal's tip left the plan and was aimed again
         self.outcome = None           # Outcome once the goal ended
         self.message = ''
         self._phase_started = 0.0
@@ -264,7 +268,7 @@ class Cannulator:
         self.depth = max(0.0, float(depth))
         self.timeout, self.max_wall_force = float(timeout), float(max_wall_force)
         self._began, self._inherited_force = time, None
-        self.attempt = 0
+        self.attempt = self.replans = 0
         if self.branch is None or self.branch.name == self.map.access:
             names = sorted(b.name for b in self.map.branches if b.name != self.map.access)
             return self._end(time, Outcome.UNKNOWN_TARGET, f'{target!r} is not a branch of the map {names}')
@@ -424,6 +428,8 @@ class Cannulator:
             self._entry.turn_from = insertion
             self._set(Phase.TURN, time, insertion)
             return np.zeros_like(q), 0.0
+        if self._left_the_plan(time, insertion, tip):
+            return np.zeros_like(q), 0.0
         travel = abs(insertion - self._mark)
         limit = self.map.insertion_limits[1 if upwards else 0]
         if travel > s.slide_travel or elapsed > s.phase_timeout \
@@ -446,6 +452,26 @@ class Cannulator:
         # near the ostium slower: at full speed the tip's nose strikes the ostium's rim
         near = np.linalg.norm(tip - branch.point(branch.ostium)) < s.approach_within
         return bend, s.approach_rate if near else s.max_insertion_rate
+
+    def _left_the_plan(self, time, insertion, tip):
+        """True when the planner's tip has left its predicted path along the wall by more than
+        ``replan_distance`` (a push, a wall the map does not have): the attempt is aimed again from where
+        the stage is (a replan; after ``max_replans`` in a goal the attempt fails)."""
+        s = self.settings
+        plan = self.plans.get(self.branch.name)
+        if not s.planner or plan is None or self.attempt >= len(plan.predictions):
+            return False
+        off = plan.predictions[self.attempt].off_the_path(insertion, tip)
+        if off <= s.replan_distance:
+            return False
+        self.replans += 1
+        if self.replans > s.max_replans:
+            self._fail(time, f'the tip left the planned path by {off * 1e3:.0f} mm {self.replans} times')
+        else:
+            self.log(f'{self.branch.name}: the tip is {off * 1e3:.0f} mm off the planned path in '
+                     f'{self.phase.value}: aiming again ({self.replans} of {s.max_replans})')
+            self._set(Phase.AIM, time, insertion)
+        return True
 
     def _turn(self, time, q, insertion, tip, heading):
         """TURN: the proximal bend on top of the lean (stage held) while the tip stays in the ostium."""
@@ -532,9 +558,14 @@ class Cannulator:
         self._backed_out = True
         # straight but for the lean that keeps the tip on the parent's axis: a catheter that comes
         # up an iliac leans on the far wall, and its tip, moved along that wall, drops into a branch
-        self._steer_lean(branch, tip, on_the_wall=False)
+        # (from above the shaft comes down the vessel's centreline: nothing to lean off, and in a sac the
+        # lean towards a far axis presses the body on the opposite wall)
+        if not (s.planner and self.map.access_from_above):
+            self._steer_lean(branch, tip, on_the_wall=False)
         bend, insertion_rate, arrived = self._towards(q, insertion, self._lean,
                                                       self._start_insertion(branch, attempt))
+        if s.planner:   # to the start at the back-out rate: at full speed the body drags along the wall
+            insertion_rate = float(np.clip(insertion_rate, -s.back_out_rate, s.back_out_rate))
         if arrived or (elapsed > s.phase_timeout and abs(insertion_rate) < 1e-9):
             self._set(Phase.AIM, time, insertion)
         return bend, insertion_rate
@@ -641,20 +672,20 @@ class Cannulator:
         if not s.planner or self._last_rates is None or self.phase is Phase.DWELL:
             return None   # dwelling, nothing moves
         if self.phase is Phase.BACK_OUT:
-            # backing out, the undone motion would go back in: the stage holds and the bends relax (a
-            # hooked tip pulled back drags on the rim), or, straight, the stage pulls back, until the force
-            # falls (a few times, and while the stage has travel: a force that stays is the shaft's rest)
-            pressing = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
-            if pressing and not self._backing_off:
-                self._back_offs += 1
-            self._backing_off = pressing and self._back_offs <= s.back_offs_per_phase \
-                and self._insertion > self.map.insertion_limits[0] + s.insertion_tolerance \
-                and self._mark - self._insertion < s.back_out_travel
+            # backing out, the undone motion would go back in: the stage holds and the bends (the lean
+            # too) relax (a hooked tip pulled back drags on the rim); straight, the stage pulls back, at
+            # most back_out_travel: a force that stays is the shaft's rest
+            self._backing_off = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
             if not self._backing_off:
                 return None
+            self._lean = np.zeros_like(self._lean)
             if np.max(np.abs(self._q)) > s.bend_tolerance:
                 return np.clip(-s.gain * self._q, -s.max_bend_rate, s.max_bend_rate), 0.0
-            return np.zeros(self.model.n_dof), -s.back_out_rate
+            if self._insertion > self.map.insertion_limits[0] + s.insertion_tolerance \
+                    and self._mark - self._insertion < s.back_out_travel:
+                return np.zeros(self.model.n_dof), -s.back_out_rate
+            self._backing_off = False
+            return None
         pressing = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
         if pressing and not self._backing_off:
             self._back_offs += 1

@@ -69,6 +69,8 @@ PARAMETERS = {
     'map': Param('', 'The old name of scene, accepted for one release with a WARN; when set, it is used.'),
     'access': Param('', "The way the catheter comes in: one of the scene's accesses ('' = its first); the "
                         "map is then in that access's catheter_base."),
+    'planner': Param(True, 'true: the planner weighs its ways in with the model and backs off a rising wall '
+                           'force; false: the reactive entry alone, its fixed ways in (the ablation).'),
     'rate': Param(50.0, 'Command rate, Hz.', min=1.0, max=500.0),
     'max_bend_rate': Param(0.5, 'Largest commanded bending rate per component, rad/s.', min=0.01, max=5.0),
     'max_insertion_rate': Param(0.01, 'Largest commanded insertion rate, m/s.', min=1e-4, max=0.1),
@@ -124,7 +126,8 @@ class NavigatorNode(Node):
         if not [b for b in self.scene.branches if b.target]:
             raise ConfigurationError(f"parameter '{scene_parameter}' ({p.scene}): it has no target branch to "
                                      'cannulate')
-        settings = CannulationSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate)
+        settings = CannulationSettings(max_bend_rate=p.max_bend_rate, max_insertion_rate=p.max_insertion_rate,
+                                       planner=p.planner)
         self.cannulator = Cannulator(model, self.scene, settings, log=self.get_logger().warning)
         self.cannulator.plan_all()   # before any goal: a goal's callback must not wait for its plan
         targets = [b.name for b in self.scene.branches if b.target]

@@ -149,8 +149,11 @@ class CannulationSettings(SteeringSettings):
     back_off_release: float = 0.25     # N
     back_off_share: float = 0.5
     back_offs_per_phase: int = 2       # more in one phase fail the attempt: this way in presses on a wall
-    # m the tip may lie from the planner's predicted path along the wall before the attempt is aimed again
-    replan_distance: float = 0.02
+    back_off_time: float = 2.0         # s a force may stay up while backing off before the attempt fails
+    # m the tip may jump off the planner's predicted path along the wall (against its offset's average
+    # over replan_window s) before the attempt is aimed again
+    replan_distance: float = 0.015
+    replan_window: float = 1.0
     max_replans: int = 2               # per goal; one more fails the attempt
 
 
@@ -229,6 +232,7 @@ class Cannulator:
         self._last_rates = None       # (bend rates, stage rate) of the last step that moved on
         self._backing_off = False     # undoing the last rates while the wall force falls
         self._back_offs = 0           # times this phase backed off
+        self._back_off_since = 0.0    # s: when the back-off now began
         self._q = np.zeros(model.n_dof)   # rad: the bends at the last step
         self._plan_offset = None
 
@@ -294,7 +298,7 @@ class Cannulator:
         self.phase, self._phase_started = phase, time
         self._backed_out, self._met_since = False, None
         self._back_offs, self._backing_off = 0, False
-        self._plan_offset = None      # m: the tip less the predicted one when this phase's sweep began
+        self._plan_offset = None      # m: the tip less the predicted one, averaged over replan_window
         if phase in (Phase.BACK_OUT, Phase.AIM):
             # each leans afresh: the last slide's lean is in its _EntryPath, the aim starts from none
             self._lean = np.zeros_like(self._lean)
@@ -456,10 +460,11 @@ class Cannulator:
         return bend, s.approach_rate if near else s.max_insertion_rate
 
     def _left_the_plan(self, time, insertion, tip):
-        """True when the planner's tip has moved off its predicted path along the wall by more than
-        ``replan_distance`` since the sweep began (a push, a wall the map does not have): the attempt is
-        aimed again from where the stage is (a replan; after ``max_replans`` in a goal the attempt fails).
-        The offset the sweep began with is the model's error (the shaft's slack, the walls), not a push."""
+        """True when the planner's tip has jumped off its predicted path along the wall by more than
+        ``replan_distance`` (a push, a wall the map does not have): the attempt is aimed again from where
+        the stage is (a replan; after ``max_replans`` in a goal the attempt fails). What counts is the
+        tip's offset from the path less that offset's average over the last ``replan_window``: the slow
+        drift of the model's error (the shaft's slack, a graft's wall) is no push."""
         s = self.settings
         plan = self.plans.get(self.branch.name)
         if not s.planner or plan is None or self.attempt >= len(plan.predictions):
@@ -467,17 +472,19 @@ class Cannulator:
         expected = plan.predictions[self.attempt].expected_tip(insertion)
         if expected is None:
             return False
+        offset = tip - expected
         if self._plan_offset is None:
-            self._plan_offset = tip - expected
+            self._plan_offset = offset
             return False
-        off = float(np.linalg.norm(tip - expected - self._plan_offset))
+        off = float(np.linalg.norm(offset - self._plan_offset))
+        self._plan_offset = self._plan_offset + min(1.0, self._dt / s.replan_window) * (offset - self._plan_offset)
         if off <= s.replan_distance:
             return False
         self.replans += 1
         if self.replans > s.max_replans:
-            self._fail(time, f'the tip left the planned path by {off * 1e3:.0f} mm {self.replans} times')
+            self._fail(time, f'the tip jumped off the planned path ({off * 1e3:.0f} mm) {self.replans} times')
         else:
-            self.log(f'{self.branch.name}: the tip moved {off * 1e3:.0f} mm off the planned path in '
+            self.log(f'{self.branch.name}: the tip jumped {off * 1e3:.0f} mm off the planned path in '
                      f'{self.phase.value}: aiming again ({self.replans} of {s.max_replans})')
             self._set(Phase.AIM, time, insertion)
         return True
@@ -673,19 +680,28 @@ class Cannulator:
 
         The planner's rule (``settings.planner``): over ``back_off_force`` the
         last rates are reversed (at ``back_off_share``) until the force falls
-        under ``back_off_release``; the phase's own clock runs on meanwhile, so
-        a phase that keeps pressing ends on its bound. The reactive entry
-        alone pushes on to the goal's limit, as it always did.
+        under ``back_off_release``. A phase that backs off more than
+        ``back_offs_per_phase`` times, or whose force stays up for
+        ``back_off_time`` (the motion did not raise it: the way in presses on
+        a wall), fails the attempt. Backing out, the undone motion would go
+        back in: the stage holds and the bends (the lean too) relax (a hooked
+        tip pulled back drags on the rim); straight, the stage pulls back, at
+        most ``back_out_travel``; a force that stays is the shaft's rest, and
+        the back-out goes on. The reactive entry alone pushes on to the goal's
+        limit, as it always did.
         """
         s = self.settings
         if not s.planner or self._last_rates is None or self.phase is Phase.DWELL:
             return None   # dwelling, nothing moves
+        if self._force <= (s.back_off_release if self._backing_off else s.back_off_force):
+            self._backing_off = False
+            return None
+        if not self._backing_off:
+            self._backing_off, self._back_off_since = True, self._time
+            self._back_offs += 1
+        spent = self._back_offs > s.back_offs_per_phase or self._time - self._back_off_since > s.back_off_time
         if self.phase is Phase.BACK_OUT:
-            # backing out, the undone motion would go back in: the stage holds and the bends (the lean
-            # too) relax (a hooked tip pulled back drags on the rim); straight, the stage pulls back, at
-            # most back_out_travel: a force that stays is the shaft's rest
-            self._backing_off = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
-            if not self._backing_off:
+            if spent:
                 return None
             self._lean = np.zeros_like(self._lean)
             if np.max(np.abs(self._q)) > s.bend_tolerance:
@@ -693,18 +709,12 @@ class Cannulator:
             if self._insertion > self.map.insertion_limits[0] + s.insertion_tolerance \
                     and self._mark - self._insertion < s.back_out_travel:
                 return np.zeros(self.model.n_dof), -s.back_out_rate
-            self._backing_off = False
             return None
-        pressing = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
-        if pressing and not self._backing_off:
-            self._back_offs += 1
-            if self._back_offs > s.back_offs_per_phase:
-                self._fail(self._time, f'the wall force rose over {s.back_off_force:.2f} N '
-                                       f'{self._back_offs} times in {self.phase.value}')
-                return np.zeros(self.model.n_dof), 0.0
-        self._backing_off = pressing
-        if not pressing:
-            return None
+        if spent:
+            why = (f'rose over {s.back_off_force:.2f} N {self._back_offs} times' if self._back_offs > s.back_offs_per_phase
+                   else f'stayed over {s.back_off_release:.2f} N for {s.back_off_time:.0f} s backing off')
+            self._fail(self._time, f'the wall force {why} in {self.phase.value}')
+            return np.zeros(self.model.n_dof), 0.0
         bend, stage = self._last_rates
         if not np.any(bend) and not stage:
             return None   # it held still: nothing to undo (the phase's own rule acts)

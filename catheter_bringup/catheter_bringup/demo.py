@@ -53,7 +53,13 @@ from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_harness.observer import PrivateNode
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
+from catheter_kinematics.model import CatheterModel
+from catheter_kinematics.robot import default as default_robot
+from catheter_navigation.approach import planning_query, recommended
+from catheter_navigation.cannulation import CannulationSettings
 from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
+from catheter_bringup.access_plan import (RECOMMENDED, demo_exit_code, largest_session, only_targets, plan_line,
+                                          sessions_by_access)
 from catheter_bringup.figure import save_figure
 from catheter_bringup.graph import (BAG_DIR, CONSOLE, LOG_DIR, Outcome, Process, StatusLine, add_graph_arguments,
                                     recorder_process, run_graph, take_graph)
@@ -151,8 +157,9 @@ class Observer(PrivateNode):
                         self.real_time_factors.append(self.real_time_factor)
 
 
-def graph_processes(args, scene, output):
-    """The processes of the demo's graph, in start order: the recorder first."""
+def graph_processes(args, scene, output, targets=()):
+    """The processes of the demo's graph, in start order: the recorder first. ``targets``: the target
+    branches task_node scores and the scripted clinician steers into (() for every one)."""
     stage_file = config_file('catheter_common', INSERTION_STAGE_FILE)
     stage_file_args = ['--params-file', str(stage_file)]
     # the scene plans within its own insertion limits, so the handle and kinematics keep to them
@@ -162,18 +169,21 @@ def graph_processes(args, scene, output):
         stage_id = yaml.safe_load(stage_file.read_text())['/**']['ros__parameters']['insertion_id']
         processes += emulated_handle(output, [*RACK_IDS, stage_id], scene_stage_parameters, stage_file_args)
     # every node that loads the scene loads it for the same access: all work in its catheter_base
-    scene_parameters = {'scene': args.scene, 'access': args.access}
+    # recommended names no access of a node: a graph runs on one, the scene's first unless one is chosen
+    scene_parameters = {'scene': args.scene, 'access': '' if args.access == RECOMMENDED else args.access}
     if args.hardware != 'emulator':  # the physics builds the scene's walls: sim_node's scene is task_node's
         processes.append(Process('sim_node', params={**scene_stage_parameters, 'backend': args.backend,
                                                      **scene_parameters}, ros_args=stage_file_args))
     processes.append(Process('kinematics_node', params=scene_stage_parameters, ros_args=stage_file_args))
-    processes.append(Process('task_node', params=scene_parameters))
+    # a session of one access (--access recommended) scores and steers into its own targets only
+    session_parameters = {**scene_parameters, 'targets': ','.join(targets)} if targets else scene_parameters
+    processes.append(Process('task_node', params=session_parameters))
     if args.input == 'scripted':
         if uses_navigator(args, scene):
             # the clinician asks the navigator for each branch; unsupervised: nobody holds a deadman here
             processes.append(Process('navigator_node',
                                      params={**scene_parameters, 'require_supervision': False}))
-        processes.append(Process('scripted_operator', params=scene_parameters))
+        processes.append(Process('scripted_operator', params=session_parameters))
     elif args.input == 'gamepad':
         processes.append(Process('joystick_node',
                                  params={'device': args.device, 'insertion_enabled': True}))
@@ -280,9 +290,11 @@ def parse_args(argv):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--scene', default='cranial_phantom',
                         help='cranial_phantom (default), aaa, aaa_fevar, rings, or a scene YAML file')
-    parser.add_argument('--access', default='',
-                        help="the way the catheter comes in: one of the scene's accesses (default: its first), "
-                             'e.g. aorta for an access from above; every node loads the scene for it')
+    parser.add_argument('--access', default=RECOMMENDED,
+                        help=f"the way the catheter comes in: {RECOMMENDED} (default: on a scene with several "
+                             "accesses, each target from the one the navigator's planner recommends, a session "
+                             "per access; else the scene's only one), or one of the scene's accesses, e.g. "
+                             'aorta for an access from above; every node loads the scene for it')
     parser.add_argument('--input', choices=[*INPUTS, 'replay'], default='scripted',
                         metavar='{' + ','.join(INPUTS) + '}',
                         help='scripted: the bundled scripted clinician (default); gamepad or keyboard: you')
@@ -370,8 +382,9 @@ def run_and_observe(args, processes, output):
                    observer.real_time_factors, observer.given_up, observer.goal_results, observer.given_up_why)
 
 
-def summarise(session, scene, output):
-    """The figure, the table and where everything is; 0 only when every target was reached."""
+def report_session(session, scene, output):
+    """A session's figure, table, per-target lines, the physics' real-time factor and where everything
+    is."""
     progress = session.progress
     figure = output / FIGURE_FILE
     save_figure(figure, scene, session.samples, reached_targets(progress), session.backbones, session.contacts)
@@ -384,34 +397,139 @@ def summarise(session, scene, output):
     print(f'figure: {figure}')
     print(f'bag: {output / BAG_DIR} (ros2 bag info / bag_play)')
     print(f'node logs: {output / LOG_DIR}')
-    done = progress is not None and progress.done
     if session.given_up:
         print(f'scripted operator {session.given_up}')
+
+
+def summarise(session, scene, output):
+    """The figure, the table and where everything is; 0 only when every target was reached."""
+    report_session(session, scene, output)
+    done = session.progress is not None and session.progress.done
     print('every target reached' if done else ('interrupted' if session.interrupted
                                                else 'not every target was reached'))
     return 0 if done else 1
 
 
+def recommend_sessions(scene_file):
+    """The planner's pick per target of ``scene_file`` (approach.planning_query with the navigator's default
+    settings and the robot description's default model, as the nodes load it): (sessions, out_of_reach,
+    {target: Plan}); see access_plan.sessions_by_access."""
+    best = recommended(planning_query(CatheterModel(default_robot()), scene_file, CannulationSettings()))
+    accesses = [a.name for a in load_scene_for(scene_file).accesses]
+    return (*sessions_by_access(best, accesses), best)
+
+
+def describe_access(scene):
+    return f'access {scene.access} ({"from above" if scene.access_from_above else "from the groin"})'
+
+
+def overall_lines(runs, out_of_reach, targets):
+    """Per target of the scene (``targets``, in its order), the access it was taken from and entered or why
+    not: ``runs`` is [(AccessSession, Session or None: not run)], ``out_of_reach`` {target: why} of those no
+    access reaches."""
+    lines = []
+    for target in targets:
+        if target in out_of_reach:
+            lines.append(f'{target:<22}{"-":<14}out of reach from every access: {out_of_reach[target]}')
+            continue
+        run = next(((a, s) for a, s in runs if target in a.targets), None)
+        if run is None:   # a ring, or a target of no session
+            continue
+        access, session = run
+        if session is None:
+            words = 'not run (the demo stopped before its session)'
+        else:
+            progress = session.progress
+            reached = dict(zip(progress.targets, zip(progress.reached, progress.reached_after))) if progress \
+                else {}
+            ok, after = reached.get(target, (False, math.nan))
+            words = (f'entered after {after:.1f} s' if ok else
+                     target_verdict(False, session.given_up_why.get(target, ''),
+                                    session.goal_results.get(target, '')))
+        lines.append(f'{target:<22}{access.access:<14}{words}')
+    return lines
+
+
+def run_by_access(args, scene_file, output):
+    """--access recommended on a scene with several accesses: the planner's line per target, then a session
+    per access with its targets (its figure, bag and logs in ``output/<access>``), then one summary over
+    all; the demo's exit code (access_plan.demo_exit_code)."""
+    began = time.monotonic()
+    print("asking the navigator's planner which access to take each target from ...", flush=True)
+    sessions, out_of_reach, best = recommend_sessions(scene_file)
+    for target, plan in best.items():
+        print(f'  {plan_line(target, plan)}')
+    if args.input != 'scripted':   # a person steers one session, every target: from the access most need
+        session = largest_session(sessions)
+        args.access = session.access if session else ''
+        scene = load_scene_for(scene_file, args.access)
+        print(f'you steer, {describe_access(scene)}: the access the planner recommends for the most targets')
+        result = run_and_observe(args, graph_processes(args, scene, output), output)
+        return 1 if result is None else summarise(result, scene, output)
+    runs = [(session, None) for session in sessions]
+    reached = set()
+    factors = []
+    for index, access_session in enumerate(sessions):
+        args.access = access_session.access
+        scene = only_targets(load_scene_for(scene_file, access_session.access), access_session.targets)
+        folder = output / access_session.access
+        folder.mkdir(parents=True, exist_ok=True)
+        print(f'session {index + 1}/{len(sessions)}: {describe_access(scene)}, targets '
+              f'{", ".join(access_session.targets)}; output in {folder}', flush=True)
+        started = time.monotonic()
+        result = run_and_observe(args, graph_processes(args, scene, folder, access_session.targets), folder)
+        if result is None:
+            return 1   # the failure is printed
+        runs[index] = (access_session, result)
+        report_session(result, scene, folder)
+        got = reached_targets(result.progress)
+        reached |= got
+        factors += [f for f in result.real_time_factors if math.isfinite(f)]
+        print(f'session {access_session.access}: {len(got & set(access_session.targets))}/'
+              f'{len(access_session.targets)} targets in {time.monotonic() - started:.0f} s', flush=True)
+        if result.interrupted:
+            break
+    print(f'summary over every access ({len(sessions)} session{"s" if len(sessions) != 1 else ""}, '
+          f'{time.monotonic() - began:.0f} s in all):')
+    print('\n'.join(overall_lines(runs, out_of_reach, load_scene_for(scene_file).targets)))
+    if factors:
+        print(f'physics real-time factor over every session: median {np.median(factors):.1f}x, '
+              f'lowest {min(factors):.1f}x ({len(factors)} reports)')
+    code = demo_exit_code(sessions, reached, out_of_reach)
+    interrupted = any(s is not None and s.interrupted for _, s in runs)
+    print('every target reached that an access reaches' if code == 0 and not out_of_reach else
+          'interrupted' if interrupted else
+          'not every target was reached' + (f' ({len(out_of_reach)} out of reach from every access)'
+                                            if out_of_reach else ''))
+    return code
+
+
 def main(argv=None):
     args = parse_args(argv)
     try:
-        scene = load_scene_for(args.scene, args.access)
+        scene = load_scene_for(args.scene, '' if args.access == RECOMMENDED else args.access)
     except SceneChoiceError as exc:
         print(f'--{exc.field}: {exc}', file=sys.stderr)
         return 2
+    by_access = args.access == RECOMMENDED and len(scene.accesses) > 1
+    if args.access == RECOMMENDED and not by_access:
+        args.access = ''   # one access (or none): the scene's own, as every node's default
     taken = take_graph(args, OUTPUT_ROOT)
     if taken is None:
         return 2
     domain_lock, output = taken   # the domain stays held until main returns (the lock closes then)
     handle = args.hardware if args.hardware == 'emulator' else f'{args.hardware} ({args.backend})'
-    access = f', access {scene.access} ({"from above" if scene.access_from_above else "from the groin"})' \
-        if scene.access else ''
+    access = (f", access {RECOMMENDED} (each target from the planner's)" if by_access else
+              f', {describe_access(scene)}' if scene.access else '')
     print(f'catheter demo: scene {scene.name}{access}, input {args.input}, handle {handle}, '
           f'ROS domain {args.domain_id}; output in {output}')
+    if by_access:
+        return run_by_access(args, args.scene, output)
     session = run_and_observe(args, graph_processes(args, scene, output), output)
     if session is None:
         return 1   # the failure is printed
     return summarise(session, scene, output)
+
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -1,10 +1,15 @@
 """The demo's graph per option, without starting it: the scripted clinician on every backend, navigator_node
-beside it only when it has branches to enter on the physics, and ``--input replay`` as scripted's old name."""
+beside it only when it has branches to enter on the physics, ``--input replay`` as scripted's old name, and
+``--access recommended``: a session per access with its targets (the graph faked), one summary, the exit code."""
 
 import pytest
 
+from catheter_harness import domains
+from catheter_msgs.msg import TaskProgress
 from catheter_navigation.vessel_map import load_scene
-from catheter_bringup.demo import graph_processes, main, parse_args
+from catheter_bringup import demo
+from catheter_bringup.access_plan import AccessSession
+from catheter_bringup.demo import Session, graph_processes, main, parse_args
 
 
 def executables(argv, tmp_path):
@@ -45,3 +50,65 @@ def test_the_access_goes_to_every_node_that_loads_the_scene_and_a_bad_one_exits_
     assert main(['--access', 'aorta', '--no-console']) == 2     # the bundled aorta: from the groin only
     error = capsys.readouterr().err
     assert error.startswith('--access:') and "['left_iliac']" in error
+
+
+def test_a_sessions_targets_go_to_task_node_and_the_scripted_clinician_only(tmp_path):
+    args = parse_args(['--scene', 'aaa', '--access', 'aorta', '--no-console'])
+    scene = load_scene('aaa', 'aorta')
+    processes = {p.executable: p.params for p in graph_processes(args, scene, tmp_path, ('left_renal', 'right_renal'))}
+    assert processes['task_node']['targets'] == processes['scripted_operator']['targets'] == 'left_renal,right_renal'
+    assert 'targets' not in processes['navigator_node'] and 'targets' not in processes['sim_node']
+    assert all('targets' not in p.params for p in graph_processes(args, scene, tmp_path))
+
+
+def fake_run(reached_per_access, calls):
+    """run_and_observe without a graph: each session reaches ``reached_per_access[access]``."""
+    def run(args, processes, output):
+        (task,) = [p for p in processes if p.executable == 'task_node']
+        targets = task.params['targets'].split(',')
+        calls.append((args.access, targets, output.name))
+        reached = [t in reached_per_access.get(args.access, ()) for t in targets]
+        progress = TaskProgress(targets=targets, reached=reached, reached_after=[10.0] * len(targets),
+                                done=all(reached))
+        return Session(progress, [], False, real_time_factors=[2.0])
+    return run
+
+
+def test_recommended_runs_a_session_per_access_with_its_targets_then_one_summary(tmp_path, monkeypatch, capsys):
+    sessions = [AccessSession('left_iliac', False, ('celiac_trunk',)),
+                AccessSession('aorta', True, ('left_renal', 'right_renal'))]
+    monkeypatch.setattr(demo, 'recommend_sessions', lambda scene: (sessions, {}, {}))
+    monkeypatch.setattr(demo, 'save_figure', lambda *a, **k: None)
+    calls = []
+    monkeypatch.setattr(demo, 'run_and_observe', fake_run({'left_iliac': {'celiac_trunk'},
+                                                           'aorta': {'left_renal', 'right_renal'}}, calls))
+    args = parse_args(['--scene', 'aaa', '--no-console'])
+    assert args.access == 'recommended'
+    assert demo.run_by_access(args, 'aaa', tmp_path) == 0
+    assert calls == [('left_iliac', ['celiac_trunk'], 'left_iliac'), ('aorta', ['left_renal', 'right_renal'], 'aorta')]
+    out = capsys.readouterr().out
+    summary = out[out.index('summary over every access'):]
+    assert 'celiac_trunk          left_iliac    entered after 10.0 s' in summary
+    assert 'right_renal           aorta         entered after 10.0 s' in summary
+    assert 'every target reached that an access reaches' in summary
+
+    calls.clear()   # one target short: exit 1; one no access reaches: exit 1 and said why
+    monkeypatch.setattr(demo, 'run_and_observe', fake_run({'left_iliac': {'celiac_trunk'}, 'aorta': {'left_renal'}},
+                                                          calls))
+    assert demo.run_by_access(args, 'aaa', tmp_path) == 1
+    monkeypatch.setattr(demo, 'recommend_sessions',
+                        lambda scene: (sessions, {'inferior_mesenteric': 'its turn is 140 deg'}, {}))
+    monkeypatch.setattr(demo, 'run_and_observe', fake_run({'left_iliac': {'celiac_trunk'},
+                                                           'aorta': {'left_renal', 'right_renal'}}, calls))
+    assert demo.run_by_access(args, 'aaa', tmp_path) == 1
+    out = capsys.readouterr().out
+    assert 'inferior_mesenteric   -             out of reach from every access: its turn is 140 deg' in out
+
+
+def test_recommended_on_a_scene_of_one_access_is_todays_demo(tmp_path, monkeypatch):
+    monkeypatch.setattr(domains, 'DOMAIN_LOCKS', tmp_path / 'locks')   # no other run's domain is touched
+    monkeypatch.setattr(demo, 'recommend_sessions', lambda scene: pytest.fail('no planner for one access'))
+    seen = []
+    monkeypatch.setattr(demo, 'run_and_observe', lambda args, processes, output: seen.append(args.access))
+    assert demo.main(['--no-console', '--output-dir', str(tmp_path / 'out')]) == 1   # no session seen: 1
+    assert seen == ['']

@@ -160,7 +160,7 @@ def test_pure_modules_import_no_rclpy():
                                 'approach.py'],
         'catheter_sim': ['handle/rack_dynamics.py', 'physics/simulation.py', 'physics/walls.py',
                          'physics/engine.py', 'physics/tracker.py'],
-        'catheter_bringup': ['scoring/tasks.py', 'scripted/scripted_operator.py', 'figure.py'],
+        'catheter_bringup': ['scoring/tasks.py', 'scripted/scripted_operator.py', 'figure.py', 'access_plan.py'],
         'catheter_evaluation': [p.name for p in (ROOT / 'catheter_evaluation' / 'catheter_evaluation').glob('*.py')],
         'catheter_bags': ['playback.py', 'recovery.py'],
         'catheter_harness': ['processes.py', 'domains.py', 'waiting.py', 'browser.py'],

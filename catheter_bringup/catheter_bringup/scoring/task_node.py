@@ -42,6 +42,7 @@ from catheter_kinematics.model import pose_from_quaternion
 from catheter_kinematics.robot_parameters import declare_robot_model
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
+from catheter_bringup.access_plan import only_targets, target_names
 from catheter_bringup.scoring.markers import catheter_markers, scene_markers
 from catheter_bringup.scoring.tasks import TaskTracker
 
@@ -49,6 +50,8 @@ PARAMETERS = {
     'scene': Param('cranial_phantom', 'Task scene: a bundled name (cranial_phantom, aaa, aaa_fevar, rings) or a path to a scene YAML file.'),
     'access': Param('', "The way the catheter comes in: one of the scene's accesses ('' = its first); the "
                         "scene is then scored in that access's catheter_base."),
+    'targets': Param('', "The scene's target branches to score, comma-separated ('' = every target; the "
+                         'rings are always scored): the demo runs one session per access with its own.'),
     'rate': Param(20.0, 'Evaluation and marker rate, Hz.', min=1.0, max=200.0),
     'points_per_segment': Param(12, 'Backbone points drawn per segment.', min=1, max=200),
     'diagnostics_period': Param(1.0, 'Period of the diagnostics summary, s.', min=0.1, max=60.0),
@@ -97,9 +100,13 @@ class TaskNode(Node):
         self.model = declare_robot_model(self)
         self.params = declare_parameters(self, PARAMETERS)
         try:
-            self.scene = load_scene_for(self.params.scene, self.params.access)
+            scene = load_scene_for(self.params.scene, self.params.access)
         except SceneChoiceError as exc:
             raise ConfigurationError(f"parameter '{exc.field}': {exc}") from None
+        try:
+            self.scene = only_targets(scene, target_names(self.params.targets))
+        except ValueError as exc:
+            raise ConfigurationError(f'parameter {exc}') from None
         self.tracker = TaskTracker(self.scene)
         self.state = None
         self.backbone = None       # (points m, tip pose) of the last good backbone; None: not physical

@@ -46,6 +46,7 @@ from catheter_msgs.msg import BendVelocity, CatheterState, TaskProgress
 from catheter_navigation.cannulate_client import CannulateClient
 from catheter_navigation.cannulation import Outcome
 from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
+from catheter_bringup.access_plan import only_targets, target_names
 from catheter_bringup.scripted.scripted_operator import (OperatorSettings, Phase, ScriptedOperator,
                                                      plan_session)
 
@@ -53,6 +54,8 @@ PARAMETERS = {
     'scene': Param('cranial_phantom', 'Task scene: a bundled name (cranial_phantom, aaa, aaa_fevar, rings) or a path to a scene YAML file.'),
     'access': Param('', "The way the catheter comes in: one of the scene's accesses ('' = its first); the "
                         "session is planned in that access's catheter_base."),
+    'targets': Param('', "The scene's target branches to steer into, comma-separated ('' = every target; "
+                         'the rings are always threaded): the demo runs one session per access with its own.'),
     'rate': Param(50.0, 'Command rate, Hz (as a gamepad teleop while the deadman is held).',
                   min=1.0, max=500.0),
     'max_bend_rate': Param(0.5, 'Largest commanded bending rate per component, rad/s.', min=0.01, max=5.0),
@@ -86,6 +89,10 @@ class ScriptedOperatorNode(Node):
             scene = load_scene_for(p.scene, p.access)
         except SceneChoiceError as exc:
             raise ConfigurationError(f"parameter '{exc.field}' ({getattr(p, exc.field)}): {exc}") from None
+        try:
+            scene = only_targets(scene, target_names(p.targets))
+        except ValueError as exc:
+            raise ConfigurationError(f'parameter {exc}') from None
         try:
             waypoints = plan_session(model, scene, keep_unplanned_branches=True)
         except ValueError as exc:

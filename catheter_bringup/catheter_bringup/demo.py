@@ -21,6 +21,13 @@ the session ends when every target is reached or it has given the rest up
 (its ``session`` diagnostic says so): the demo then prints the table, each
 target given up and why, and exits 1.
 
+On a scene that allows more than one access (``--access recommended``, the
+default) the demo asks the navigator's planner offline which access to take
+each target from, prints its word per target, and runs the graph once per
+access with that access's targets (:func:`run_by_access`; the grouping and
+the exit code are :mod:`catheter_bringup.access_plan`'s), each session's
+figure, bag and logs in ``<output>/<access>/``, then one summary over all.
+
 The graph runs in its own ROS domain (default 42, or the next free one; the
 first line says which), held for the run (:func:`catheter_bringup.graph.hold_graph_domain`),
 so that a test or a handle on this machine never hears the demo; watch it
@@ -33,7 +40,7 @@ sim_node or driver_node) comes from catheter_common's shared
 The steps of ``main``: :func:`parse_args`; :func:`graph_processes` (what
 runs, with which parameters); :func:`run_and_observe` (start, enable a
 driver, watch until done: :func:`catheter_bringup.graph.run_graph`);
-:func:`summarise` (table, figure, exit code).
+:func:`summarise` (table, figure, exit code); with a session per access, :func:`run_by_access`.
 The figure is :mod:`catheter_bringup.figure`.
 """
 

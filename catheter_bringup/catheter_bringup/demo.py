@@ -59,9 +59,9 @@ from std_srvs.srv import SetBool, Trigger
 from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_harness.observer import PrivateNode
-from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_kinematics.model import CatheterModel
 from catheter_kinematics.robot import default as default_robot
+from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
 from catheter_navigation.approach import planning_query, recommended
 from catheter_navigation.cannulation import CannulationSettings
 from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
@@ -77,6 +77,8 @@ RACK_IDS = (1, 2, 3, 4)        # driver_node's default ids; the stage's is the s
 FIGURE_FILE = 'session.png'
 OUTPUT_ROOT = 'demo_output'
 BACKENDS = ('mujoco', 'kinematic')  # sim_node's 'backend' parameter
+SCRIPTED_TIMEOUT = 150.0            # s: the least a scripted session is given (--timeout's default)
+SCRIPTED_TIMEOUT_PER_TARGET = 40.0  # s per target: a physical cannulation takes 20-35 s of wall time
 INPUTS = ('scripted', 'gamepad', 'keyboard')   # --input ('replay': scripted's old name, for one release)
 # s between two recorded backbones or contact_states: the figure draws a snapshot every
 # 2 s and the tip path from them; keeping each 100 Hz message would only cost memory.
@@ -314,15 +316,17 @@ def parse_args(argv):
                              "(default); kinematic, the racks alone (the model's shape, no walls). "
                              'Ignored with --hardware emulator')
     parser.add_argument('--timeout', type=float, default=None,
-                        help='give up after this many seconds (default 150 scripted, none interactive)')
+                        help=f'give up a session after this many seconds (default, scripted: '
+                             f'{SCRIPTED_TIMEOUT_PER_TARGET:.0f} per target, {SCRIPTED_TIMEOUT:.0f} at least; '
+                             'none when you steer)')
     add_graph_arguments(parser, OUTPUT_ROOT)
     args = parser.parse_args(argv)
     if args.input == 'replay':   # the old name, for one release: "replay" means bag replay everywhere else
         print("catheter_demo: --input replay is deprecated and will be removed: use --input scripted",
               file=sys.stderr)
         args.input = 'scripted'
-    if args.timeout is None:
-        args.timeout = 150.0 if args.input == 'scripted' else math.inf
+    if args.timeout is None and args.input != 'scripted':
+        args.timeout = math.inf   # a person steers until done (Ctrl-C)
     return args
 
 
@@ -341,6 +345,14 @@ class Session:
     given_up_why: dict = field(default_factory=dict)   # target -> why the scripted operator gave it up
 
 
+def session_timeout(args, scene):
+    """s the demo gives a session of ``scene``'s targets: ``--timeout``, or by default (scripted) enough for
+    each target at about a physical cannulation's wall time on a busy machine."""
+    if args.timeout is not None:
+        return args.timeout
+    return max(SCRIPTED_TIMEOUT, SCRIPTED_TIMEOUT_PER_TARGET * len(scene.targets))
+
+
 def observe(observer, graph, status, timeout):
     """Show the status line until the scripted session is done (its last target reached or given
     up), every target is reached (no scripted session), or ``timeout`` s passed."""
@@ -356,7 +368,7 @@ def observe(observer, graph, status, timeout):
             break
 
 
-def run_and_observe(args, processes, output):
+def run_and_observe(args, processes, output, timeout):
     """Start the graph, enable an emulated handle, watch; always stop every process.
 
     Returns the Session, or None when the graph failed (a process died, a wait
@@ -374,7 +386,7 @@ def run_and_observe(args, processes, output):
         try:
             if args.hardware == 'emulator':
                 enable_emulated_handle(observer)
-            observe(observer, graph, status, args.timeout)
+            observe(observer, graph, status, timeout)
         finally:
             status.close()
             observer.close()
@@ -427,6 +439,7 @@ def recommend_sessions(scene_file):
 
 
 def describe_access(scene):
+    """'access aorta (from above)': the access a Scene is built for, in words."""
     return f'access {scene.access} ({"from above" if scene.access_from_above else "from the groin"})'
 
 
@@ -471,7 +484,7 @@ def run_by_access(args, scene_file, output):
         args.access = session.access if session else ''
         scene = load_scene_for(scene_file, args.access)
         print(f'you steer, {describe_access(scene)}: the access the planner recommends for the most targets')
-        result = run_and_observe(args, graph_processes(args, scene, output), output)
+        result = run_and_observe(args, graph_processes(args, scene, output), output, session_timeout(args, scene))
         return 1 if result is None else summarise(result, scene, output)
     runs = [(session, None) for session in sessions]
     reached = set()
@@ -484,7 +497,8 @@ def run_by_access(args, scene_file, output):
         print(f'session {index + 1}/{len(sessions)}: {describe_access(scene)}, targets '
               f'{", ".join(access_session.targets)}; output in {folder}', flush=True)
         started = time.monotonic()
-        result = run_and_observe(args, graph_processes(args, scene, folder, access_session.targets), folder)
+        result = run_and_observe(args, graph_processes(args, scene, folder, access_session.targets), folder,
+                                 session_timeout(args, scene))
         if result is None:
             return 1   # the failure is printed
         runs[index] = (access_session, result)
@@ -532,7 +546,7 @@ def main(argv=None):
           f'ROS domain {args.domain_id}; output in {output}')
     if by_access:
         return run_by_access(args, args.scene, output)
-    session = run_and_observe(args, graph_processes(args, scene, output), output)
+    session = run_and_observe(args, graph_processes(args, scene, output), output, session_timeout(args, scene))
     if session is None:
         return 1   # the failure is printed
     return summarise(session, scene, output)

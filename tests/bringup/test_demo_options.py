@@ -8,7 +8,7 @@ from catheter_harness import domains
 from catheter_msgs.msg import TaskProgress
 from catheter_navigation.vessel_map import load_scene
 from catheter_bringup import demo
-from catheter_bringup.access_plan import AccessSession
+from catheter_bringup.access_plan import AccessSession, only_targets
 from catheter_bringup.demo import Session, graph_processes, main, parse_args
 
 
@@ -36,7 +36,7 @@ def test_the_navigator_goes_unsupervised_on_the_scenes_map(tmp_path):
 
 def test_input_replay_is_scripted_for_one_release_with_a_warning(capsys):
     args = parse_args(['--input', 'replay'])
-    assert args.input == 'scripted' and args.timeout == 150.0
+    assert args.input == 'scripted' and args.timeout is None
     assert '--input scripted' in capsys.readouterr().err
     assert parse_args([]).input == 'scripted'
     assert parse_args(['--input', 'keyboard']).timeout == float('inf')
@@ -63,7 +63,7 @@ def test_a_sessions_targets_go_to_task_node_and_the_scripted_clinician_only(tmp_
 
 def fake_run(reached_per_access, calls):
     """run_and_observe without a graph: each session reaches ``reached_per_access[access]``."""
-    def run(args, processes, output):
+    def run(args, processes, output, timeout):
         (task,) = [p for p in processes if p.executable == 'task_node']
         targets = task.params['targets'].split(',')
         calls.append((args.access, targets, output.name))
@@ -109,6 +109,15 @@ def test_recommended_on_a_scene_of_one_access_is_todays_demo(tmp_path, monkeypat
     monkeypatch.setattr(domains, 'DOMAIN_LOCKS', tmp_path / 'locks')   # no other run's domain is touched
     monkeypatch.setattr(demo, 'recommend_sessions', lambda scene: pytest.fail('no planner for one access'))
     seen = []
-    monkeypatch.setattr(demo, 'run_and_observe', lambda args, processes, output: seen.append(args.access))
+    monkeypatch.setattr(demo, 'run_and_observe', lambda args, processes, output, timeout:
+                        seen.append((args.access, timeout)))
     assert demo.main(['--no-console', '--output-dir', str(tmp_path / 'out')]) == 1   # no session seen: 1
-    assert seen == ['']
+    assert seen == [('', 160.0)]   # four targets, 40 s each
+
+
+def test_a_scripted_session_is_given_time_per_target_unless_timeout_says():
+    scene = load_scene('aaa', 'aorta')
+    assert demo.session_timeout(parse_args([]), load_scene('rings')) == 150.0        # the least
+    assert demo.session_timeout(parse_args([]), scene) == 200.0                       # five targets
+    assert demo.session_timeout(parse_args([]), only_targets(scene, ('left_renal',))) == 150.0
+    assert demo.session_timeout(parse_args(['--timeout', '30']), scene) == 30.0

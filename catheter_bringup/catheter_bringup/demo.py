@@ -78,7 +78,7 @@ FIGURE_FILE = 'session.png'
 OUTPUT_ROOT = 'demo_output'
 BACKENDS = ('mujoco', 'kinematic')  # sim_node's 'backend' parameter
 SCRIPTED_TIMEOUT = 150.0            # s: the least a scripted session is given (--timeout's default)
-SCRIPTED_TIMEOUT_PER_TARGET = 40.0  # s per target: a physical cannulation takes 20-35 s of wall time
+SCRIPTED_TIMEOUT_PER_TARGET = 60.0  # s per target: a physical cannulation takes 20-45 s of wall time, a retry more
 INPUTS = ('scripted', 'gamepad', 'keyboard')   # --input ('replay': scripted's old name, for one release)
 # s between two recorded backbones or contact_states: the figure draws a snapshot every
 # 2 s and the tip path from them; keeping each 100 Hz message would only cost memory.
@@ -317,7 +317,7 @@ def parse_args(argv):
                              'Ignored with --hardware emulator')
     parser.add_argument('--timeout', type=float, default=None,
                         help=f'give up a session after this many seconds (default, scripted: '
-                             f'{SCRIPTED_TIMEOUT_PER_TARGET:.0f} per target, {SCRIPTED_TIMEOUT:.0f} at least; '
+                             f'{SCRIPTED_TIMEOUT_PER_TARGET:.0f} per target branch, {SCRIPTED_TIMEOUT:.0f} at least; '
                              'none when you steer)')
     add_graph_arguments(parser, OUTPUT_ROOT)
     args = parser.parse_args(argv)
@@ -347,10 +347,11 @@ class Session:
 
 def session_timeout(args, scene):
     """s the demo gives a session of ``scene``'s targets: ``--timeout``, or by default (scripted) enough for
-    each target at about a physical cannulation's wall time on a busy machine."""
+    each target branch at about a physical cannulation's wall time on a busy machine (rings are quick)."""
     if args.timeout is not None:
         return args.timeout
-    return max(SCRIPTED_TIMEOUT, SCRIPTED_TIMEOUT_PER_TARGET * len(scene.targets))
+    branches = sum(1 for b in scene.branches if b.target)
+    return max(SCRIPTED_TIMEOUT, SCRIPTED_TIMEOUT_PER_TARGET * branches)
 
 
 def observe(observer, graph, status, timeout):

@@ -112,12 +112,12 @@ def test_recommended_on_a_scene_of_one_access_is_todays_demo(tmp_path, monkeypat
     monkeypatch.setattr(demo, 'run_and_observe', lambda args, processes, output, timeout:
                         seen.append((args.access, timeout)))
     assert demo.main(['--no-console', '--output-dir', str(tmp_path / 'out')]) == 1   # no session seen: 1
-    assert seen == [('', 160.0)]   # four targets, 40 s each
+    assert seen == [('', 240.0)]   # four targets, 60 s each
 
 
 def test_a_scripted_session_is_given_time_per_target_unless_timeout_says():
     scene = load_scene('aaa', 'aorta')
     assert demo.session_timeout(parse_args([]), load_scene('rings')) == 150.0        # the least
-    assert demo.session_timeout(parse_args([]), scene) == 200.0                       # five targets
+    assert demo.session_timeout(parse_args([]), scene) == 300.0                       # five targets
     assert demo.session_timeout(parse_args([]), only_targets(scene, ('left_renal',))) == 150.0
     assert demo.session_timeout(parse_args(['--timeout', '30']), scene) == 30.0

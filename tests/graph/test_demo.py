@@ -45,3 +45,23 @@ def test_demo_reaches_every_target_headless(tmp_path, scene, hardware):
         assert 'wall (N)' in result.stdout          # the summary's largest wall force per target
     for topic in topics:
         assert counts.get(topic, 0) > 100, counts
+
+
+def test_demo_on_a_scene_of_two_accesses_runs_a_session_per_recommended_access(tmp_path):
+    """The aneurysm scene with a graft, on the kinematic backend (quick: no physics): the planner's line per
+    target, a session from the access it recommends (the aorta, from above) with its own folder, the nodes
+    given that session's targets, and the summary over every access with its exit code."""
+    demo = Path(sys.executable).parent / 'catheter_demo'
+    result = subprocess.run([str(demo), '--scene', 'aaa_fevar', '--backend', 'kinematic', '--no-console',
+                             '--output-dir', str(tmp_path), '--timeout', '60'],
+                            capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+    out = result.stdout
+    assert 'left_renal: from above (aorta access)' in out, out[-3000:] + result.stderr[-3000:]
+    assert 'session 1/1: access aorta (from above), targets left_renal, right_renal, superior_mesenteric' in out
+    assert 'summary over every access' in out
+    assert result.returncode == (0 if 'every target reached that an access reaches' in out else 1), out[-3000:]
+    session = tmp_path / 'aorta'
+    assert (session / 'session.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert (session / 'session_bag').is_dir()
+    parameters = (session / 'logs' / 'task_node.params.yaml').read_text()
+    assert 'targets: left_renal,right_renal,superior_mesenteric' in parameters

@@ -121,3 +121,23 @@ def test_a_scripted_session_is_given_time_per_target_unless_timeout_says():
     assert demo.session_timeout(parse_args([]), scene) == 300.0                       # five targets
     assert demo.session_timeout(parse_args([]), only_targets(scene, ('left_renal',))) == 150.0
     assert demo.session_timeout(parse_args(['--timeout', '30']), scene) == 30.0
+
+
+def test_a_person_steers_one_session_of_every_target_from_the_access_most_are_recommended_from(tmp_path,
+                                                                                               monkeypatch):
+    sessions = [AccessSession('left_iliac', False, ('celiac_trunk',)),
+                AccessSession('aorta', True, ('left_renal', 'right_renal'))]
+    monkeypatch.setattr(demo, 'recommend_sessions', lambda scene: (sessions, {}, {}))
+    monkeypatch.setattr(demo, 'save_figure', lambda *a, **k: None)
+    seen = []
+
+    def run(args, processes, output, timeout):
+        seen.append((args.access, [p.executable for p in processes], timeout, output))
+        return Session(None, [], True)
+
+    monkeypatch.setattr(demo, 'run_and_observe', run)
+    assert demo.run_by_access(parse_args(['--scene', 'aaa', '--input', 'keyboard', '--no-console']), 'aaa',
+                              tmp_path) == 1
+    ((access, executables, timeout, output),) = seen
+    assert access == 'aorta' and 'keyboard_node' in executables and 'scripted_operator' not in executables
+    assert timeout == float('inf') and output == tmp_path

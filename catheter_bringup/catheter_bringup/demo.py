@@ -519,7 +519,7 @@ def run_by_access(args, scene_file, output):
               f'lowest {min(factors):.1f}x ({len(factors)} reports)')
     code = demo_exit_code(sessions, reached, out_of_reach)
     interrupted = any(s is not None and s.interrupted for _, s in runs)
-    print('every target reached that an access reaches' if code == 0 and not out_of_reach else
+    print('every target reached that an access reaches' if code == 0 else
           'interrupted' if interrupted else
           'not every target was reached' + (f' ({len(out_of_reach)} out of reach from every access)'
                                             if out_of_reach else ''))

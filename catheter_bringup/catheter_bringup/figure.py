@@ -181,7 +181,10 @@ def save_figure(path, scene, samples, reached=(), backbones=(), contacts=()):
     axes[1].set_title('side view (y-z)')
     legend = ('physical backbone, later snapshots darker' + ('; dots: wall contacts' if len(contacts) else '')
               if physical else 'blue: segment 1, orange: segment 2, later snapshots darker')
-    fig.suptitle(f'{scene.name}: {len(reached)}/{len(scene.targets)} targets reached\n({legend})', fontsize=10)
+    # a scene of several accesses runs a session per access: the title says which
+    access = (f', {scene.access} access' if len(scene.accesses) > 1 else '')
+    fig.suptitle(f'{scene.name}{access}: {len(reached)}/{len(scene.targets)} targets reached\n({legend})',
+                 fontsize=10)
     fig.tight_layout()
     if dots is not None:   # after the layout, which a colorbar shared by both views confuses
         fig.colorbar(dots, ax=list(axes), shrink=0.6, label='wall contact force (N)')

@@ -21,6 +21,13 @@ the session ends when every target is reached or it has given the rest up
 (its ``session`` diagnostic says so): the demo then prints the table, each
 target given up and why, and exits 1.
 
+On a scene that allows more than one access (``--access recommended``, the
+default) the demo asks the navigator's planner offline which access to take
+each target from, prints its word per target, and runs the graph once per
+access with that access's targets (:func:`run_by_access`; the grouping and
+the exit code are :mod:`catheter_bringup.access_plan`'s), each session's
+figure, bag and logs in ``<output>/<access>/``, then one summary over all.
+
 The graph runs in its own ROS domain (default 42, or the next free one; the
 first line says which), held for the run (:func:`catheter_bringup.graph.hold_graph_domain`),
 so that a test or a handle on this machine never hears the demo; watch it
@@ -33,7 +40,7 @@ sim_node or driver_node) comes from catheter_common's shared
 The steps of ``main``: :func:`parse_args`; :func:`graph_processes` (what
 runs, with which parameters); :func:`run_and_observe` (start, enable a
 driver, watch until done: :func:`catheter_bringup.graph.run_graph`);
-:func:`summarise` (table, figure, exit code).
+:func:`summarise` (table, figure, exit code); with a session per access, :func:`run_by_access`.
 The figure is :mod:`catheter_bringup.figure`.
 """
 
@@ -52,8 +59,14 @@ from std_srvs.srv import SetBool, Trigger
 from catheter_common.config_files import INSERTION_STAGE_FILE, config_file
 from catheter_common.qos import DIAGNOSTICS_QOS, STATE_QOS
 from catheter_harness.observer import PrivateNode
+from catheter_kinematics.model import CatheterModel
+from catheter_kinematics.robot import default as default_robot
 from catheter_msgs.msg import CatheterState, ContactState, TaskProgress
+from catheter_navigation.approach import planning_query, recommended
+from catheter_navigation.cannulation import CannulationSettings
 from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
+from catheter_bringup.access_plan import (RECOMMENDED, demo_exit_code, largest_session, only_targets, plan_line,
+                                          sessions_by_access)
 from catheter_bringup.figure import save_figure
 from catheter_bringup.graph import (BAG_DIR, CONSOLE, LOG_DIR, Outcome, Process, StatusLine, add_graph_arguments,
                                     recorder_process, run_graph, take_graph)
@@ -64,6 +77,8 @@ RACK_IDS = (1, 2, 3, 4)        # driver_node's default ids; the stage's is the s
 FIGURE_FILE = 'session.png'
 OUTPUT_ROOT = 'demo_output'
 BACKENDS = ('mujoco', 'kinematic')  # sim_node's 'backend' parameter
+SCRIPTED_TIMEOUT = 150.0            # s: the least a scripted session is given (--timeout's default)
+SCRIPTED_TIMEOUT_PER_TARGET = 60.0  # s per target: a physical cannulation takes 20-45 s of wall time, a retry more
 INPUTS = ('scripted', 'gamepad', 'keyboard')   # --input ('replay': scripted's old name, for one release)
 # s between two recorded backbones or contact_states: the figure draws a snapshot every
 # 2 s and the tip path from them; keeping each 100 Hz message would only cost memory.
@@ -151,8 +166,9 @@ class Observer(PrivateNode):
                         self.real_time_factors.append(self.real_time_factor)
 
 
-def graph_processes(args, scene, output):
-    """The processes of the demo's graph, in start order: the recorder first."""
+def graph_processes(args, scene, output, targets=()):
+    """The processes of the demo's graph, in start order: the recorder first. ``targets``: the target
+    branches task_node scores and the scripted clinician steers into (() for every one)."""
     stage_file = config_file('catheter_common', INSERTION_STAGE_FILE)
     stage_file_args = ['--params-file', str(stage_file)]
     # the scene plans within its own insertion limits, so the handle and kinematics keep to them
@@ -162,18 +178,21 @@ def graph_processes(args, scene, output):
         stage_id = yaml.safe_load(stage_file.read_text())['/**']['ros__parameters']['insertion_id']
         processes += emulated_handle(output, [*RACK_IDS, stage_id], scene_stage_parameters, stage_file_args)
     # every node that loads the scene loads it for the same access: all work in its catheter_base
-    scene_parameters = {'scene': args.scene, 'access': args.access}
+    # recommended names no access of a node: a graph runs on one, the scene's first unless one is chosen
+    scene_parameters = {'scene': args.scene, 'access': '' if args.access == RECOMMENDED else args.access}
     if args.hardware != 'emulator':  # the physics builds the scene's walls: sim_node's scene is task_node's
         processes.append(Process('sim_node', params={**scene_stage_parameters, 'backend': args.backend,
                                                      **scene_parameters}, ros_args=stage_file_args))
     processes.append(Process('kinematics_node', params=scene_stage_parameters, ros_args=stage_file_args))
-    processes.append(Process('task_node', params=scene_parameters))
+    # a session of one access (--access recommended) scores and steers into its own targets only
+    session_parameters = {**scene_parameters, 'targets': ','.join(targets)} if targets else scene_parameters
+    processes.append(Process('task_node', params=session_parameters))
     if args.input == 'scripted':
         if uses_navigator(args, scene):
             # the clinician asks the navigator for each branch; unsupervised: nobody holds a deadman here
             processes.append(Process('navigator_node',
                                      params={**scene_parameters, 'require_supervision': False}))
-        processes.append(Process('scripted_operator', params=scene_parameters))
+        processes.append(Process('scripted_operator', params=session_parameters))
     elif args.input == 'gamepad':
         processes.append(Process('joystick_node',
                                  params={'device': args.device, 'insertion_enabled': True}))
@@ -280,9 +299,11 @@ def parse_args(argv):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--scene', default='cranial_phantom',
                         help='cranial_phantom (default), aaa, aaa_fevar, rings, or a scene YAML file')
-    parser.add_argument('--access', default='',
-                        help="the way the catheter comes in: one of the scene's accesses (default: its first), "
-                             'e.g. aorta for an access from above; every node loads the scene for it')
+    parser.add_argument('--access', default=RECOMMENDED,
+                        help=f"the way the catheter comes in: {RECOMMENDED} (default: on a scene with several "
+                             "accesses, each target from the one the navigator's planner recommends, a session "
+                             "per access; else the scene's only one), or one of the scene's accesses, e.g. "
+                             'aorta for an access from above; every node loads the scene for it')
     parser.add_argument('--input', choices=[*INPUTS, 'replay'], default='scripted',
                         metavar='{' + ','.join(INPUTS) + '}',
                         help='scripted: the bundled scripted clinician (default); gamepad or keyboard: you')
@@ -295,15 +316,17 @@ def parse_args(argv):
                              "(default); kinematic, the racks alone (the model's shape, no walls). "
                              'Ignored with --hardware emulator')
     parser.add_argument('--timeout', type=float, default=None,
-                        help='give up after this many seconds (default 150 scripted, none interactive)')
+                        help=f'give up a session after this many seconds (default, scripted: '
+                             f'{SCRIPTED_TIMEOUT_PER_TARGET:.0f} per target branch, {SCRIPTED_TIMEOUT:.0f} at least; '
+                             'none when you steer)')
     add_graph_arguments(parser, OUTPUT_ROOT)
     args = parser.parse_args(argv)
     if args.input == 'replay':   # the old name, for one release: "replay" means bag replay everywhere else
         print("catheter_demo: --input replay is deprecated and will be removed: use --input scripted",
               file=sys.stderr)
         args.input = 'scripted'
-    if args.timeout is None:
-        args.timeout = 150.0 if args.input == 'scripted' else math.inf
+    if args.timeout is None and args.input != 'scripted':
+        args.timeout = math.inf   # a person steers until done (Ctrl-C)
     return args
 
 
@@ -322,6 +345,15 @@ class Session:
     given_up_why: dict = field(default_factory=dict)   # target -> why the scripted operator gave it up
 
 
+def session_timeout(args, scene):
+    """s the demo gives a session of ``scene``'s targets: ``--timeout``, or by default (scripted) enough for
+    each target branch at about a physical cannulation's wall time on a busy machine (rings are quick)."""
+    if args.timeout is not None:
+        return args.timeout
+    branches = sum(1 for b in scene.branches if b.target)
+    return max(SCRIPTED_TIMEOUT, SCRIPTED_TIMEOUT_PER_TARGET * branches)
+
+
 def observe(observer, graph, status, timeout):
     """Show the status line until the scripted session is done (its last target reached or given
     up), every target is reached (no scripted session), or ``timeout`` s passed."""
@@ -337,7 +369,7 @@ def observe(observer, graph, status, timeout):
             break
 
 
-def run_and_observe(args, processes, output):
+def run_and_observe(args, processes, output, timeout):
     """Start the graph, enable an emulated handle, watch; always stop every process.
 
     Returns the Session, or None when the graph failed (a process died, a wait
@@ -355,7 +387,7 @@ def run_and_observe(args, processes, output):
         try:
             if args.hardware == 'emulator':
                 enable_emulated_handle(observer)
-            observe(observer, graph, status, args.timeout)
+            observe(observer, graph, status, timeout)
         finally:
             status.close()
             observer.close()
@@ -370,8 +402,9 @@ def run_and_observe(args, processes, output):
                    observer.real_time_factors, observer.given_up, observer.goal_results, observer.given_up_why)
 
 
-def summarise(session, scene, output):
-    """The figure, the table and where everything is; 0 only when every target was reached."""
+def report_session(session, scene, output):
+    """A session's figure, table, per-target lines, the physics' real-time factor and where everything
+    is."""
     progress = session.progress
     figure = output / FIGURE_FILE
     save_figure(figure, scene, session.samples, reached_targets(progress), session.backbones, session.contacts)
@@ -384,34 +417,141 @@ def summarise(session, scene, output):
     print(f'figure: {figure}')
     print(f'bag: {output / BAG_DIR} (ros2 bag info / bag_play)')
     print(f'node logs: {output / LOG_DIR}')
-    done = progress is not None and progress.done
     if session.given_up:
         print(f'scripted operator {session.given_up}')
+
+
+def summarise(session, scene, output):
+    """The figure, the table and where everything is; 0 only when every target was reached."""
+    report_session(session, scene, output)
+    done = session.progress is not None and session.progress.done
     print('every target reached' if done else ('interrupted' if session.interrupted
                                                else 'not every target was reached'))
     return 0 if done else 1
 
 
+def recommend_sessions(scene_file):
+    """The planner's pick per target of ``scene_file`` (approach.planning_query with the navigator's default
+    settings and the robot description's default model, as the nodes load it): (sessions, out_of_reach,
+    {target: Plan}); see access_plan.sessions_by_access."""
+    best = recommended(planning_query(CatheterModel(default_robot()), scene_file, CannulationSettings()))
+    accesses = [a.name for a in load_scene_for(scene_file).accesses]
+    return (*sessions_by_access(best, accesses), best)
+
+
+def describe_access(scene):
+    """'access aorta (from above)': the access a Scene is built for, in words."""
+    return f'access {scene.access} ({"from above" if scene.access_from_above else "from the groin"})'
+
+
+def overall_lines(runs, out_of_reach, targets):
+    """Per target of the scene (``targets``, in its order), the access it was taken from and entered or why
+    not: ``runs`` is [(AccessSession, Session or None: not run)], ``out_of_reach`` {target: why} of those no
+    access reaches."""
+    lines = []
+    for target in targets:
+        if target in out_of_reach:
+            lines.append(f'{target:<22}{"-":<14}out of reach from every access: {out_of_reach[target]}')
+            continue
+        run = next(((a, s) for a, s in runs if target in a.targets), None)
+        if run is None:   # a ring, or a target of no session
+            continue
+        access, session = run
+        if session is None:
+            words = 'not run (the demo stopped before its session)'
+        else:
+            progress = session.progress
+            reached = dict(zip(progress.targets, zip(progress.reached, progress.reached_after))) if progress \
+                else {}
+            ok, after = reached.get(target, (False, math.nan))
+            words = (f'entered after {after:.1f} s' if ok else
+                     target_verdict(False, session.given_up_why.get(target, ''),
+                                    session.goal_results.get(target, '')))
+        lines.append(f'{target:<22}{access.access:<14}{words}')
+    return lines
+
+
+def run_by_access(args, scene_file, output):
+    """--access recommended on a scene with several accesses: the planner's line per target, then a session
+    per access with its targets (its figure, bag and logs in ``output/<access>``), then one summary over
+    all; the demo's exit code (access_plan.demo_exit_code)."""
+    began = time.monotonic()
+    print("asking the navigator's planner which access to take each target from ...", flush=True)
+    sessions, out_of_reach, best = recommend_sessions(scene_file)
+    for target, plan in best.items():
+        print(f'  {plan_line(target, plan)}')
+    if args.input != 'scripted':   # a person steers one session, every target: from the access most need
+        session = largest_session(sessions)
+        args.access = session.access if session else ''
+        scene = load_scene_for(scene_file, args.access)
+        print(f'you steer, {describe_access(scene)}: the access the planner recommends for the most targets')
+        result = run_and_observe(args, graph_processes(args, scene, output), output, session_timeout(args, scene))
+        return 1 if result is None else summarise(result, scene, output)
+    runs = [(session, None) for session in sessions]
+    reached = set()
+    factors = []
+    for index, access_session in enumerate(sessions):
+        args.access = access_session.access
+        scene = only_targets(load_scene_for(scene_file, access_session.access), access_session.targets)
+        folder = output / access_session.access
+        folder.mkdir(parents=True, exist_ok=True)
+        print(f'session {index + 1}/{len(sessions)}: {describe_access(scene)}, targets '
+              f'{", ".join(access_session.targets)}; output in {folder}', flush=True)
+        started = time.monotonic()
+        result = run_and_observe(args, graph_processes(args, scene, folder, access_session.targets), folder,
+                                 session_timeout(args, scene))
+        if result is None:
+            return 1   # the failure is printed
+        runs[index] = (access_session, result)
+        report_session(result, scene, folder)
+        got = reached_targets(result.progress)
+        reached |= got
+        factors += [f for f in result.real_time_factors if math.isfinite(f)]
+        print(f'session {access_session.access}: {len(got & set(access_session.targets))}/'
+              f'{len(access_session.targets)} targets in {time.monotonic() - started:.0f} s', flush=True)
+        if result.interrupted:
+            break
+    print(f'summary over every access ({len(sessions)} session{"s" if len(sessions) != 1 else ""}, '
+          f'{time.monotonic() - began:.0f} s in all):')
+    print('\n'.join(overall_lines(runs, out_of_reach, load_scene_for(scene_file).targets)))
+    if factors:
+        print(f'physics real-time factor over every session: median {np.median(factors):.1f}x, '
+              f'lowest {min(factors):.1f}x ({len(factors)} reports)')
+    code = demo_exit_code(sessions, reached, out_of_reach)
+    interrupted = any(s is not None and s.interrupted for _, s in runs)
+    print('every target reached that an access reaches' if code == 0 else
+          'interrupted' if interrupted else
+          'not every target was reached' + (f' ({len(out_of_reach)} out of reach from every access)'
+                                            if out_of_reach else ''))
+    return code
+
+
 def main(argv=None):
     args = parse_args(argv)
     try:
-        scene = load_scene_for(args.scene, args.access)
+        scene = load_scene_for(args.scene, '' if args.access == RECOMMENDED else args.access)
     except SceneChoiceError as exc:
         print(f'--{exc.field}: {exc}', file=sys.stderr)
         return 2
+    by_access = args.access == RECOMMENDED and len(scene.accesses) > 1
+    if args.access == RECOMMENDED and not by_access:
+        args.access = ''   # one access (or none): the scene's own, as every node's default
     taken = take_graph(args, OUTPUT_ROOT)
     if taken is None:
         return 2
     domain_lock, output = taken   # the domain stays held until main returns (the lock closes then)
     handle = args.hardware if args.hardware == 'emulator' else f'{args.hardware} ({args.backend})'
-    access = f', access {scene.access} ({"from above" if scene.access_from_above else "from the groin"})' \
-        if scene.access else ''
+    access = (f", access {RECOMMENDED} (each target from the planner's)" if by_access else
+              f', {describe_access(scene)}' if scene.access else '')
     print(f'catheter demo: scene {scene.name}{access}, input {args.input}, handle {handle}, '
           f'ROS domain {args.domain_id}; output in {output}')
-    session = run_and_observe(args, graph_processes(args, scene, output), output)
+    if by_access:
+        return run_by_access(args, args.scene, output)
+    session = run_and_observe(args, graph_processes(args, scene, output), output, session_timeout(args, scene))
     if session is None:
         return 1   # the failure is printed
     return summarise(session, scene, output)
+
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -40,6 +40,10 @@ class Strategy(enum.Enum):
     FROM_ABOVE = 'from_above'   # start past the ostium, pull back down the wall
 
 
+STRATEGY_WORDS = {Strategy.SLIDE_UP: 'sliding along the wall onto the ostium',
+                  Strategy.FROM_ABOVE: 'pulled back along the wall onto the ostium from past it'}
+
+
 @dataclass(frozen=True)
 class Attempt:
     """One way in: the strategy, where it starts (m along the parent from the ostium centre: the distal
@@ -130,11 +134,11 @@ class Plan:
 
     @property
     def way_in(self):
-        """'from above (the aorta access), slide up', or '' without a plan."""
+        """'from above (the aorta access), sliding along the wall onto the ostium', or '' without a plan."""
         if not self.attempts:
             return ''
-        how = self.attempts[0].strategy.value.replace('_', ' ')
-        return f"{'from above' if self.from_above else 'from the groin'} ({self.access or 'no'} access), {how}"
+        how = STRATEGY_WORDS[self.attempts[0].strategy]
+        return f"{'from above' if self.from_above else 'from the groin'} (the {self.access or 'no'} access), {how}"
 
 
 # the grid the planner searches: per strategy, the starts (m from the ostium centre) and extra turns (rad)

@@ -67,7 +67,7 @@ def test_an_access_no_target_is_recommended_from_has_no_session():
 
 def test_the_planners_line_per_target():
     assert plan_line('left_renal', plan('left_renal', 'aorta')) == \
-        'left_renal: from above (aorta access), slide up; predicted 0.30 N, 12.0 s'
+        'left_renal: from above (the aorta access), sliding along the wall onto the ostium; predicted 0.30 N, 12.0 s'
     assert plan_line('x', plan('x', 'left_iliac', reachable=False)).startswith(
         'x: out of reach from every access: its turn from the left_iliac access is 113 deg')
 

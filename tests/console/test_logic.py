@@ -303,7 +303,7 @@ def test_the_planning_panel_shows_the_verdicts_and_says_when_there_is_no_planner
                          'reach: its turn from the left_iliac access is 113 deg', predicted_max_force=math.nan,
                          predicted_time=math.nan)
     above = ReachVerdict(target='left_renal', access='aorta', from_above=True, reachable=True,
-                         way_in='from above (aorta access), slide up', predicted_max_force=0.07, predicted_time=15.6,
+                         way_in='from above (the aorta access), sliding along the wall onto the ostium', predicted_max_force=0.07, predicted_time=15.6,
                          recommended=True)
     view.answered(PlanCannulation.Response(verdicts=[groin, above], success=True, message='1 target'))
     panel = view.json()

@@ -56,7 +56,7 @@ def test_demo_on_a_scene_of_two_accesses_runs_a_session_per_recommended_access(t
                              '--output-dir', str(tmp_path), '--timeout', '60'],
                             capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
     out = result.stdout
-    assert 'left_renal: from above (aorta access)' in out, out[-3000:] + result.stderr[-3000:]
+    assert 'left_renal: from above (the aorta access)' in out, out[-3000:] + result.stderr[-3000:]
     assert 'session 1/1: access aorta (from above), targets left_renal, right_renal, superior_mesenteric' in out
     assert 'summary over every access' in out
     assert result.returncode == (0 if 'every target reached that an access reaches' in out else 1), out[-3000:]

@@ -40,7 +40,8 @@ def test_the_rows_are_the_plans_with_one_recommended_access_per_target():
     assert groin.reason == 'left_renal is out of reach: its turn from the left_iliac access is 113 deg'
     assert math.isnan(groin.predicted_max_force) and math.isnan(groin.predicted_time)
     above = rows[1]
-    assert above == VerdictRow('left_renal', 'aorta', True, True, 'from above (aorta access), from above', '',
+    assert above == VerdictRow('left_renal', 'aorta', True, True,
+                                'from above (the aorta access), pulled back along the wall onto the ostium from past it', '',
                                0.07, 15.6, True)
     assert [r.recommended for r in rows[2:4]] == [False, True]   # the least predicted force
     assert [r.recommended for r in rows[4:]] == [True, False]    # out of reach from both: the first's reason

@@ -151,9 +151,10 @@ class CannulationSettings(SteeringSettings):
     back_offs_per_phase: int = 2       # more in one phase fail the attempt: this way in presses on a wall
     back_off_time: float = 2.0         # s a force may stay up while backing off before the attempt fails
     # m the tip may jump off the planner's predicted path along the wall (against its offset's average
-    # over replan_window s) before the attempt is aimed again
+    # over replan_window s) before the attempt is aimed again: 15 mm in 0.2 s is 75 mm/s, more than the
+    # stage and the bends move the tip (10 mm/s + 0.5 rad/s over 50 mm): only a push moves it so
     replan_distance: float = 0.015
-    replan_window: float = 1.0
+    replan_window: float = 0.2
     max_replans: int = 2               # per goal; one more fails the attempt
 
 

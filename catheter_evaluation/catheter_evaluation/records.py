@@ -6,12 +6,20 @@ import re
 from catheter_navigation.cannulation import Outcome
 from catheter_evaluation import anatomies
 
-NAVIGATOR, BASELINE = 'navigator', 'baseline'
+# the methods: the navigator with its planner, the reactive entry alone (the ablation), the control attempt of
+# a target the planner calls out of reach, and the kinematic plan without tip feedback
+PLANNER, REACTIVE, CONTROL, BASELINE = 'planner', 'reactive', 'control', 'baseline'
+COLUMNS = (PLANNER, REACTIVE, BASELINE)      # the methods a table compares (the controls count in the planner's)
 PATH_EVERY = 10              # samples (0.1 s) between the stored tip path's points
 
 
 def goal_record(result, anatomy, method, path=(), log=()):
-    """The JSON-able record of one goal: an offline.GoalResult-like ``result`` (outcome an Outcome)."""
+    """The JSON-able record of one goal: an offline.GoalResult-like ``result`` (outcome an Outcome).
+
+    The runner adds where it ran (``family``, ``access``, ``from_above``) and the planning query's answer
+    for its target on that access (``verdict``: 'reachable' or 'out_of_reach', None where the query
+    could not run; ``recommended``: this access is the one the query recommends for the target;
+    ``predicted_max_force`` N, ``predicted_time`` s: the plan's first way in)."""
     def number(x):
         return None if x is None or not math.isfinite(x) else float(x)
     return {'anatomy': int(anatomy), 'method': method, 'target': result.target,

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from catheter_evaluation.records import BASELINE, NAVIGATOR
-from catheter_evaluation.statistics import summarize
+from catheter_evaluation.records import BASELINE, COLUMNS, PLANNER, REACTIVE
+from catheter_evaluation.statistics import recommended_access, summarize
 from catheter_navigation.drawing import circle, drawn_centreline, outline
 
 
@@ -22,47 +22,76 @@ def _groups(summary):
     return list(dict.fromkeys(g for g, _ in summary))
 
 
+METHOD_LABELS = {PLANNER: 'plan', REACTIVE: 'react', BASELINE: 'base'}
+
+
+def _yes_no(value):
+    return '-' if value is None else ('yes' if value else 'NO')
+
+
+def _planner_only(method, text):
+    return text if method == PLANNER else '-'
+
+
+ROWS = (
+    ('N', lambda s, m: str(s['n'])),
+    ('in reach', lambda s, m: str(s['in_reach'])),
+    ('success', lambda s, m: f'{s["successes"]} ({100 * s["success_rate"]:.0f}%)' if s['in_reach'] else '-'),
+    ('  Wilson 95%', lambda s, m: f'{100 * s["wilson95"][0]:.0f}-{100 * s["wilson95"][1]:.0f}%'
+     if s['in_reach'] else '-'),
+    ('out of reach', lambda s, m: str(s['out_of_reach'])),
+    ('  false', lambda s, m: str(s['false_out_of_reach'])),
+    ('verdict match', lambda s, m: _planner_only(
+        m, f'{s["verdicts_matched"]}/{s["verdicts_checked"]}' if m == PLANNER and s['verdicts_checked'] else '-')),
+    ('moved', lambda s, m: str(s['moved'])),
+    ('time med s', lambda s, m: _f(s['time_median'], '.1f')),
+    ('time max s', lambda s, m: _f(s['time_max'], '.1f')),
+    ('Fmax max N', lambda s, m: _f(s['force_max'], '.2f')),
+    ('Fmax med N', lambda s, m: _f(s['force_max_median'], '.2f')),
+    ('Fmax<=0.5N', lambda s, m: _f(s['force_low_share'], '.2f')),
+    ('all <=1.0N', lambda s, m: _yes_no(s['force_all_within_limit'])),
+    ('Fmean N', lambda s, m: _f(s['force_mean'], '.3f')),
+    ('<=2N share', lambda s, m: _f(s['safe_share'], '.3f')),
+    ('path med mm', lambda s, m: _f(1e3 * s['path_median'], '.0f')),
+    ('pred/meas F', lambda s, m: _planner_only(m, _f(s.get('predicted_force_ratio_median'), '.2f'))),
+    ('pred/meas t', lambda s, m: _planner_only(m, _f(s.get('predicted_time_ratio_median'), '.2f'))),
+)
+ROW_LABEL, COLUMN = 14, 10   # characters
+
+
 def format_table(summary):
-    """The table: a row per statistic, a column per (branch type, method)."""
+    """The table: a row per statistic (ROWS), a column per (branch type, method: COLUMNS)."""
     groups = _groups(summary)
-    columns = [(g, m) for g in groups for m in (NAVIGATOR, BASELINE)]
-    width = 13
-    rows = [
-        ('N', lambda s: str(s['n'])),
-        ('success', lambda s: f'{s["successes"]} ({_f(100 * s["success_rate"], ".0f")}%)'),
-        ('  Wilson 95%', lambda s: f'{_f(100 * s["wilson95"][0], ".0f")}-{_f(100 * s["wilson95"][1], ".0f")}%'),
-        ('out of reach', lambda s: str(s['out_of_reach'])),
-        ('moved', lambda s: str(s['moved'])),
-        ('time med s', lambda s: _f(s['time_median'], '.1f')),
-        ('time max s', lambda s: _f(s['time_max'], '.1f')),
-        ('Fmax max N', lambda s: _f(s['force_max'], '.2f')),
-        ('Fmax med N', lambda s: _f(s['force_max_median'], '.2f')),
-        ('Fmean N', lambda s: _f(s['force_mean'], '.3f')),
-        ('<=2N share', lambda s: _f(s['safe_share'], '.3f')),
-        ('path med mm', lambda s: _f(1e3 * s['path_median'], '.0f')),
-    ]
-    label = 14
-    lines = [' ' * label + ''.join(f'{g:<{2 * width}}' for g in groups),
-             ' ' * label + ''.join(f'{"nav" if m == NAVIGATOR else "base":<{width}}' for _, m in columns)]
-    for name, cell in rows:
-        lines.append(f'{name:<{label}}' + ''.join(f'{cell(summary[c]):<{width}}' for c in columns))
+    columns = [(g, m) for g in groups for m in COLUMNS]
+    lines = [' ' * ROW_LABEL + ''.join(f'{g:<{len(COLUMNS) * COLUMN}}' for g in groups),
+             ' ' * ROW_LABEL + ''.join(f'{METHOD_LABELS[m]:<{COLUMN}}' for _, m in columns)]
+    for name, cell in ROWS:
+        lines.append(f'{name:<{ROW_LABEL}}' + ''.join(f'{cell(summary[c], c[1]):<{COLUMN}}' for c in columns))
     return '\n'.join(line.rstrip() for line in lines)
 
 
+def _per_group(summary, method, key):
+    parts = []
+    for group in _groups(summary)[:-1]:
+        reasons = summary[(group, method)][key]
+        if reasons:
+            parts.append(f'{group}: ' + ', '.join(f'{why} {n}' for why, n in reasons.items()))
+    return '; '.join(parts) if parts else 'none'
+
+
 def format_reasons(summary):
-    """Out-of-reach and failure reasons tallied, per method and branch type."""
-    lines = []
-    for method in (NAVIGATOR, BASELINE):
+    """The controls, then out-of-reach and failure reasons tallied, per method and branch type."""
+    every = summary[('all', PLANNER)]
+    lines = [f'controls (the planner\'s OUT_OF_REACH tried without the reach check): {every["controls"]} run, '
+             f'{every["controls_entered"]} entered; false OUT_OF_REACH {every["false_out_of_reach"]} '
+             f'({_per_group(summary, PLANNER, "false_out_of_reach_reasons")}), true '
+             f'{every["true_out_of_reach"]}, unchecked {every["unchecked_out_of_reach"]}']
+    for method in COLUMNS:
         for key, title in (('out_of_reach_reasons', 'out of reach'), ('failure_reasons', 'failed'),
                            ('failed_attempts', 'failed attempts (goals retry: up to 3)')):
             if method == BASELINE and key == 'failed_attempts':
                 continue
-            parts = []
-            for group in _groups(summary)[:-1]:
-                reasons = summary[(group, method)][key]
-                if reasons:
-                    parts.append(f'{group}: ' + ', '.join(f'{why} {n}' for why, n in reasons.items()))
-            lines.append(f'{method} {title}: ' + ('; '.join(parts) if parts else 'none'))
+            lines.append(f'{method} {title}: {_per_group(summary, method, key)}')
     return '\n'.join(lines)
 
 
@@ -71,27 +100,71 @@ def accesses_of(records):
     return list(dict.fromkeys(r.get('access', '') for r in records))
 
 
-def format_by_access(records):
-    """One table and its reasons per access (a row group each): which access, from where, then the table."""
+def families_of(records):
+    """The families of ``records`` (the tables' first key) in the order they first appear."""
+    return list(dict.fromkeys(r.get('family', '') for r in records))
+
+
+def tables_of(records):
+    """[(family, access, its records)] in the order they first appear: one table each."""
+    return [(family, access, [r for r in records if r.get('family', '') == family and r.get('access', '') == access])
+            for family in families_of(records)
+            for access in accesses_of([r for r in records if r.get('family', '') == family])]
+
+
+def format_recommended(family, checked):
+    """The line of a family's recommended access (statistics.recommended_access)."""
+    if not checked['n']:
+        return f'{family or "all"}: recommended access: no target has one (the planning query did not run)'
+    low, high = checked['wilson95']
+    return (f'{family or "all"}: recommended access: {checked["entered"]} of {checked["n"]} targets entered from the '
+            f'access the planning query recommends ({_f(100 * checked["share"], ".0f")}%, Wilson '
+            f'{_f(100 * low, ".0f")}-{_f(100 * high, ".0f")}%); {checked["entered_any_access"]} '
+            f'({_f(100 * checked["share_any_access"], ".0f")}%) from any access')
+
+
+def format_tables(records):
+    """One table and its reasons per family and access, then each family's recommended access."""
     blocks = []
-    for access in accesses_of(records) or ['']:
-        rs = [r for r in records if r.get('access', '') == access]
-        above = any(r.get('from_above') for r in rs)
-        where = 'from above' if above else ('from the groin' if access else 'straight along +z')
-        summary = summarize(rs)
-        blocks.append(f'access: {access or "none"} ({where})\n{format_table(summary)}\n{format_reasons(summary)}')
+    for family in families_of(records) or ['']:
+        rs = [r for r in records if r.get('family', '') == family]
+        for _, access, table in tables_of(rs) or [(family, '', [])]:
+            above = any(r.get('from_above') for r in table)
+            where = 'from above' if above else ('from the groin' if access else 'straight along +z')
+            anatomies = len({r['anatomy'] for r in table})
+            summary = summarize(table)
+            blocks.append(f'{family or "anatomies"}, access: {access or "none"} ({where}), {anatomies} anatomies\n'
+                          f'{format_table(summary)}\n{format_reasons(summary)}')
+        blocks.append(format_recommended(family, recommended_access(rs)))
     return '\n\n'.join(blocks)
 
 
-def results_document(records, params, shafts, seed, n, argv, settings, wall_time=None):
-    """What results.json holds: the summary over every goal, and one per access."""
-    summary = summarize(records)
-    by_access = {access: {f'{g}/{m}': s for (g, m), s in summarize(
-        [r for r in records if r.get('access', '') == access]).items()} for access in accesses_of(records)}
+def format_wall_times(seconds, wall=None):
+    """The wall (and processor) seconds per method, summed over the jobs: where the run's time went."""
+    total = sum(wall_s for wall_s, _ in seconds.values())
+    parts = [f'{name} {wall_s:.0f} s (cpu {cpu_s:.0f})' for name, (wall_s, cpu_s) in
+             sorted(seconds.items(), key=lambda item: -item[1][0])]
+    return (f'wall time per method, summed over the jobs ({total:.0f} s): ' + ', '.join(parts)
+            + ('' if wall is None else f'; the run {wall:.0f} s ({wall / 60:.1f} min)'))
+
+
+def results_document(records, params, shafts, seed, n, argv, settings, wall_time=None, method_seconds=None):
+    """What results.json holds: the summaries (over every goal, per access, per family and access), each
+    family's recommended access, the seconds per method, and every record."""
+    def keyed(summary):
+        return {f'{g}/{m}': s for (g, m), s in summary.items()}
+    by_access = {access: keyed(summarize([r for r in records if r.get('access', '') == access]))
+                 for access in accesses_of(records)}
+    by_table = {f'{family}/{access}': keyed(summarize(table)) for family, access, table in tables_of(records)}
+    recommended = {family: recommended_access([r for r in records if r.get('family', '') == family])
+                   for family in families_of(records)}
     return {'seed': seed, 'n_anatomies': n, 'command_line': list(argv), 'settings': settings,
-            'wall_time_s': wall_time, 'anatomies': [dict(p, shaft_length=shafts.get(p['index'])) for p in params],
-            'summary': {f'{g}/{m}': s for (g, m), s in summary.items()}, 'summary_by_access': by_access,
-            'goals': records}
+            'wall_time_s': wall_time, 'method_seconds': {k: {'wall': w, 'cpu': c}
+                                                         for k, (w, c) in (method_seconds or {}).items()},
+            'anatomies': [dict(p, shaft_length=shafts.get((p.get('family', ''), p['index']), shafts.get(p['index'])))
+                          for p in params],
+            'summary': keyed(summarize(records)), 'summary_by_access': by_access, 'summary_by_table': by_table,
+            'recommended_access': recommended, 'goals': records}
 
 
 def write_json(path, document):
@@ -149,7 +222,7 @@ def anatomy_scene(p):
     return scene_from_dict(scene_data(p))
 
 
-def draw_figures(path, records, params, method=NAVIGATOR):
+def draw_figures(path, records, params, method=PLANNER):
     """A grid of front views (x-z), one per anatomy: the lumens and the tip path of every goal."""
     import matplotlib
     matplotlib.use('Agg')
@@ -172,7 +245,8 @@ def draw_figures(path, records, params, method=NAVIGATOR):
             scene = None
         if scene is not None:
             draw_anatomy(ax, scene, **wall)
-        goals = [g for g in records if g['anatomy'] == p['index'] and g['method'] == method]
+        goals = [g for g in records if g['anatomy'] == p['index'] and g['method'] == method
+                 and g.get('family', '') == p.get('family', '')]
         branches = {b.name: b for b in scene.branches} if scene is not None else {}
         for goal in goals:
             b = branches.get(goal['target'])

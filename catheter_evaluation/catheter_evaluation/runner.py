@@ -1,17 +1,30 @@
-"""One anatomy of ``make eval``: per access, its physical catheter, the navigator's goals, then the baseline. No rclpy.
+"""One anatomy of ``make eval``: the planning query, then per access its physical catheter and the methods. No rclpy.
 
 An anatomy is a scene's data (a generated one, ``anatomies.scene_dict``, or a
-lab's file, ``--scene``) and every access it allows is tried in turn: the
+scene file: a bundled one or a lab's, ``--scene``). First the planning query
+(``approach.planning_query`` and ``recommended``: the verdict per target and
+access, and the access to use), then every access it allows in turn: the
 scene built for that access (``scene_from_dict(data, access=name)``, in that
-access's catheter_base), its physical catheter, then the navigator: the
-Cannulator (default CannulationSettings) cannulates the scene's targets in
-order on one continuous physical session, as in the demo (the catheter stays
-where the last goal left it), each goal through ``offline.run_goal`` (timeout
-60 s, the 1 N wall force limit). A goal runs from its ``begin`` (backing out
-of the last branch included) to its outcome; times are simulated seconds.
-What cannot be run on an access (the scene or its physics refused, or the
-physics failing on the way) is a goal outcome ``NOT_RUN`` per target with
-the reason, not a crash. Tip paths are stored in the scene file's frame.
+access's catheter_base), its physical catheter, and on it, each session from
+the catheter straight at insertion 0 (as built, or reset):
+
+- the planner: the Cannulator (default CannulationSettings) cannulates the
+  scene's targets in order on one continuous session, as in the demo (the
+  catheter stays where the last goal left it), each goal through
+  ``offline.run_goal`` (timeout 60 s, the 1 N wall force limit);
+- a control attempt of each target the planner calls OUT_OF_REACH: the
+  Cannulator with ``reach_check=False`` (every way in the stage reaches),
+  twice the timeout, on a session of its own;
+- the reactive entry alone (``planner=False``, the ablation): the targets on
+  one session as the planner's;
+- the kinematic baseline (``baseline.py``).
+
+A goal runs from its ``begin`` (backing out of the last branch included) to
+its outcome; times are simulated seconds. What cannot be run on an access
+(the scene or its physics refused, or the physics failing on the way) is a
+goal outcome ``NOT_RUN`` per target with the reason, not a crash. Tip paths
+are stored in the scene file's frame. Every record carries the query's
+verdict for its target and access (``with_verdict``).
 
 The physical catheter is the bundled one (config/physics.yaml) but for the
 passive shaft's modelled length: in a wider aorta the iliac's ostium is
@@ -20,20 +33,28 @@ as long as the insertion limits need (``shaft_length_for``: 0.15 m, or up to
 0.16 m for the widest aortas); each anatomy's shaft is in results.json.
 """
 
+import contextlib
 import dataclasses
 import math
 import time as wallclock
+from dataclasses import dataclass
 
 import numpy as np
 import yaml
 
-from catheter_navigation.cannulation import Outcome
+from catheter_navigation.cannulation import CannulationSettings, Outcome
 from catheter_evaluation import anatomies
-from catheter_evaluation.baseline import run_baseline
-from catheter_evaluation.records import BASELINE, NAVIGATOR, PATH_EVERY, goal_record
+from catheter_evaluation.baseline import BASELINE_LEG_LIMIT, BASELINE_SETTLE, run_baseline
+from catheter_evaluation.offline import OfflineLoop, run_goal
+from catheter_evaluation.records import BASELINE, CONTROL, PLANNER, REACTIVE, PATH_EVERY, goal_record
 
 GOAL_TIMEOUT = 60.0          # s per navigator goal
+CONTROL_TIMEOUT_FACTOR = 2.0  # a control attempt has twice the goal's timeout: it tries every way in
 MAX_WALL_FORCE = 1.0         # N: the navigator's goal limit (run_goal's default)
+# the Cannulator's settings per method: the planner ranks its ways in; the reactive entry alone (the
+# ablation) keeps its fixed order; the control has no reach verdict but a covering graft's
+METHOD_SETTINGS = {PLANNER: CannulationSettings(), REACTIVE: CannulationSettings(planner=False),
+                   CONTROL: CannulationSettings(reach_check=False)}
 
 
 def shaft_length_for(scene, properties, step=0.01):
@@ -59,38 +80,56 @@ def physical_catheter(scene):
     return PhysicalCatheter(robot, properties, scene), properties.shaft_length
 
 
-def run_navigator(scene, anatomy, timeout=GOAL_TIMEOUT, physical=None):
-    """The scene's targets on one physical session (``physical``, or a new one of ``scene``); their records."""
+def run_navigator(scene, anatomy, timeout=GOAL_TIMEOUT, physical=None, settings=None, method=PLANNER):
+    """The scene's targets on one physical session (``physical`` as it is, or a new one of ``scene``) with the
+    Cannulator of ``settings`` (default: the planner's); their records, of ``method``."""
     from catheter_navigation.cannulation import Cannulator
-    from catheter_evaluation.offline import OfflineLoop, run_goal
-
-    class RecordingLoop(OfflineLoop):
-        """OfflineLoop keeping the tip's positions."""
-        def __init__(self, physical, vessel_map):
-            self.steps, self.path = 0, []
-            super().__init__(physical, vessel_map)
-
-        def advance(self, bend, insertion_rate):
-            super().advance(bend, insertion_rate)
-            self.steps += 1
-            if self.steps % PATH_EVERY == 0:
-                self.path.append(self.sample.tip_pose[:3, 3].copy())
 
     if physical is None:
         physical, _ = physical_catheter(scene)
     loop = RecordingLoop(physical, scene)
     lines = []
-    cannulator = Cannulator(loop.model, scene, log=lines.append)
+    cannulator = Cannulator(loop.model, scene, settings or METHOD_SETTINGS[PLANNER], log=lines.append)
     records = []
     for target in [b.name for b in scene.branches if b.target]:
-        loop.path, lines[:] = [loop.sample.tip_pose[:3, 3].copy()], []
-        result = run_goal(loop, cannulator, target, timeout=timeout, max_wall_force=MAX_WALL_FORCE)
-        if result.outcome is not Outcome.OUT_OF_REACH:
-            loop.path.append(loop.sample.tip_pose[:3, 3].copy())
-        else:
-            loop.path = []
-        records.append(goal_record(result, anatomy, NAVIGATOR, loop.path, lines))
+        records.append(_goal(loop, cannulator, target, timeout, lines, anatomy, method))
     return records
+
+
+def run_control(scene, anatomy, target, timeout, physical):
+    """The control attempt of ``target``: the Cannulator without the reach check (every way in the stage
+    reaches is tried) for ``timeout`` s, from the catheter straight at insertion 0 on ``physical`` reset."""
+    from catheter_navigation.cannulation import Cannulator
+
+    physical.engine.reset(0.0)
+    loop = RecordingLoop(physical, scene)
+    lines = []
+    cannulator = Cannulator(loop.model, scene, METHOD_SETTINGS[CONTROL], log=lines.append)
+    return _goal(loop, cannulator, target, timeout, lines, anatomy, CONTROL)
+
+
+class RecordingLoop(OfflineLoop):
+    """OfflineLoop keeping the tip's positions."""
+
+    def __init__(self, physical, vessel_map):
+        self.steps, self.path = 0, []
+        super().__init__(physical, vessel_map)
+
+    def advance(self, bend, insertion_rate):
+        super().advance(bend, insertion_rate)
+        self.steps += 1
+        if self.steps % PATH_EVERY == 0:
+            self.path.append(self.sample.tip_pose[:3, 3].copy())
+
+
+def _goal(loop, cannulator, target, timeout, lines, anatomy, method):
+    loop.path, lines[:] = [loop.sample.tip_pose[:3, 3].copy()], []
+    result = run_goal(loop, cannulator, target, timeout=timeout, max_wall_force=MAX_WALL_FORCE)
+    if result.outcome is not Outcome.OUT_OF_REACH:
+        loop.path.append(loop.sample.tip_pose[:3, 3].copy())
+    else:
+        loop.path = []
+    return goal_record(result, anatomy, method, loop.path, lines)
 
 
 def scene_data(anatomy):
@@ -145,55 +184,149 @@ def _in_file_frame(records, scene):
     return records
 
 
-def run_access(data, index, access, leg_limit, settle, timeout):
-    """The navigator's goals and the baseline's on one access of the scene ``data``: (shaft m, records)."""
+@dataclass(frozen=True)
+class RunOptions:
+    """What one anatomy runs: the goal's timeout (s; a control's is CONTROL_TIMEOUT_FACTOR times it), the
+    baseline's leg limit and settle time (s), and the methods (PLANNER always; REACTIVE, CONTROL, BASELINE
+    as given)."""
+    timeout: float = GOAL_TIMEOUT
+    leg_limit: float = BASELINE_LEG_LIMIT
+    settle: float = BASELINE_SETTLE
+    methods: tuple = (PLANNER, REACTIVE, CONTROL, BASELINE)
+
+
+class MethodClock:
+    """Wall and processor seconds per method (and the physics' building, the planning query)."""
+
+    def __init__(self):
+        self.seconds = {}
+
+    @contextlib.contextmanager
+    def timing(self, name):
+        wall, cpu = wallclock.perf_counter(), wallclock.process_time()
+        try:
+            yield
+        finally:
+            spent = self.seconds.setdefault(name, [0.0, 0.0])
+            spent[0] += wallclock.perf_counter() - wall
+            spent[1] += wallclock.process_time() - cpu
+
+
+def run_access(data, index, access, options=RunOptions(), clock=None):
+    """The methods of ``options`` on one access of the scene ``data``: (shaft m, records).
+
+    On one physical catheter: the planner's goals on one session as built; the reactive entry's on the
+    same catheter reset; a control attempt of each target the planner calls out of reach, each from the
+    catheter reset; the baseline, reset."""
     from catheter_navigation.vessel_map import scene_from_dict
+    clock = clock or MethodClock()
+    methods = [m for m in (PLANNER, REACTIVE, BASELINE) if m == PLANNER or m in options.methods]
     try:
         scene = scene_from_dict(data, access=access or None)
     except ValueError as exc:
         targets = [b['name'] for b in data.get('branches') or [] if isinstance(b, dict) and b.get('target', True)]
-        return None, [dict(r, access=access) for m in (NAVIGATOR, BASELINE)
+        return None, [dict(r, access=access) for m in methods
                       for r in not_run(targets, index, m, f'the scene on this access: {exc}')]
+    where = {'access': access, 'from_above': bool(scene.access_from_above)}
     targets = [b.name for b in scene.branches if b.target]
     try:
-        physical, shaft = physical_catheter(scene)
-    except Exception as exc:   # the physics cannot build this access yet: every goal says why
+        with clock.timing('physics build'):
+            physical, shaft = physical_catheter(scene)
+    except Exception as exc:   # the physics cannot build this access: every goal says why
         why = f'the physics on this access: {type(exc).__name__}: {exc}'
-        return None, [dict(r, access=access, from_above=bool(scene.access_from_above))
-                      for m in (NAVIGATOR, BASELINE) for r in not_run(targets, index, m, why)]
+        return None, [dict(r, **where) for m in methods for r in not_run(targets, index, m, why)]
+
+    def planner():
+        return run_navigator(scene, index, options.timeout, physical)
+
+    def reactive():
+        physical.engine.reset(0.0)
+        return run_navigator(scene, index, options.timeout, physical, METHOD_SETTINGS[REACTIVE], REACTIVE)
+
+    def baseline():
+        return run_baseline(scene, index, physical, options.leg_limit, options.settle)
+
     records = []
-    for method, run in ((NAVIGATOR, lambda: run_navigator(scene, index, timeout, physical)),
-                        (BASELINE, lambda: run_baseline(scene, index, physical, leg_limit, settle))):
+    for method, run in ((PLANNER, planner), (REACTIVE, reactive), (BASELINE, baseline)):
+        if method not in methods:
+            continue
         try:
-            records += _in_file_frame(run(), scene)
+            with clock.timing(method):
+                done = run()
         except Exception as exc:   # a physics failure on the way ends this method's goals on this access
-            records += not_run(targets, index, method, f'the {method} failed: {type(exc).__name__}: {exc}')
-    return shaft, [dict(r, access=access, from_above=bool(scene.access_from_above)) for r in records]
+            done = not_run(targets, index, method, f'the {method} failed: {type(exc).__name__}: {exc}')
+        records += _in_file_frame(done, scene)
+        if method == PLANNER and CONTROL in options.methods:
+            for target in [r['target'] for r in done if r['outcome'] == 'OUT_OF_REACH']:
+                try:
+                    with clock.timing(CONTROL):
+                        control = [run_control(scene, index, target, CONTROL_TIMEOUT_FACTOR * options.timeout,
+                                               physical)]
+                except Exception as exc:
+                    control = not_run([target], index, CONTROL, f'the control failed: {type(exc).__name__}: {exc}')
+                records += _in_file_frame(control, scene)
+    return shaft, [dict(r, **where) for r in records]
+
+
+def planning_verdicts(data, targets=None):
+    """The planning query for the scene ``data`` from every access it allows: ({(access, target): Plan},
+    {target: the recommended Plan}); both empty when the query cannot run on it."""
+    from catheter_kinematics.model import CatheterModel
+    from catheter_kinematics.robot import default
+    from catheter_navigation.approach import planning_query, recommended
+    try:
+        plans = planning_query(CatheterModel(default()), data, METHOD_SETTINGS[PLANNER], targets)
+    except ValueError:
+        return {}, {}
+    return {(p.access, p.target): p for p in plans}, recommended(plans)
+
+
+def with_verdict(record, plans, best):
+    """``record`` with the planning query's answer for its target on its access (records.goal_record)."""
+    plan = plans.get((record.get('access', ''), record['target']))
+    chosen = best.get(record['target'])
+
+    recommended = chosen is not None and chosen.access == record.get('access', '')
+    if plan is None:
+        return dict(record, verdict=None, verdict_reason=None, way_in=None, recommended=recommended,
+                    predicted_max_force=None, predicted_time=None)
+
+    def number(x):
+        return float(x) if math.isfinite(x) else None
+    return dict(record, verdict='reachable' if plan.reachable else 'out_of_reach', verdict_reason=plan.reason,
+                way_in=plan.way_in, recommended=recommended, predicted_max_force=number(plan.predicted_max_force),
+                predicted_time=number(plan.predicted_time))
 
 
 def run_anatomy(task):
-    """One anatomy (a pool task): (its description, {access: shaft length}, records, wall seconds).
+    """One anatomy (a pool task): (its description, {access: shaft length}, records, wall seconds,
+    {method: [wall s, processor s]}).
 
-    ``task``: (anatomy, leg limit, settle, timeout); ``anatomy`` a generated one's {'family', 'seed',
-    'index'} or {'scene_file', 'index'}. Every access the scene allows, each: the navigator's goals, then
-    the baseline on the same physical catheter reset to its start.
+    ``task``: (anatomy, RunOptions); ``anatomy`` a generated one's {'family', 'seed', 'index'} or
+    {'scene_file', 'index', 'family'} ('family' then the table it counts in: the bundled scenes', a lab's
+    files'). The planning query first, then every access the scene allows (``run_access``).
     """
-    anatomy, leg_limit, settle, timeout = task
+    anatomy, options = task
     start = wallclock.perf_counter()
+    clock = MethodClock()
     index = anatomy['index']
     if 'scene_file' in anatomy:
         params = {k: v for k, v in anatomy.items() if k != 'targets'}
     else:
         params = anatomies.parameters(anatomy['seed'], index, anatomy.get('family', 'normal'))
+    family = params.get('family', '')
     try:
         data = only_targets(scene_data(params), anatomy.get('targets'))
         accesses = access_names(data)
     except ValueError as exc:
-        return params, {}, not_run([params.get('scene_file', 'scene')], index, NAVIGATOR, str(exc)), \
-            wallclock.perf_counter() - start
+        return params, {}, [dict(r, family=family) for r in not_run([params.get('scene_file', 'scene')], index,
+                                                                      PLANNER, str(exc))], \
+            wallclock.perf_counter() - start, clock.seconds
     params = dict(params, accesses=accesses)
+    with clock.timing('planning query'):
+        plans, best = planning_verdicts(data)
     shafts, records = {}, []
     for access in accesses:
-        shafts[access], done = run_access(data, index, access, leg_limit, settle, timeout)
-        records += done
-    return params, shafts, records, wallclock.perf_counter() - start
+        shafts[access], done = run_access(data, index, access, options, clock)
+        records += [dict(with_verdict(r, plans, best), family=family) for r in done]
+    return params, shafts, records, wallclock.perf_counter() - start, clock.seconds

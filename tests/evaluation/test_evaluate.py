@@ -11,31 +11,104 @@ def test_the_command_line_defaults():
     args = evaluate.parse_args([])
     assert (args.anatomies, args.seed, args.jobs, args.output) == (30, 2026, 2, 'build/eval')
     assert (args.timeout, args.baseline_leg_limit, args.baseline_settle) == (60.0, 10.0, 1.0)
+    assert args.family == ['normal', 'aaa', 'fevar'] and not args.no_bundled and not args.quick
+    assert [args.reactive_anatomies, args.control_anatomies, args.baseline_anatomies] == [
+        evaluate.SUBSETS.get(m) for m in ('reactive', 'control', 'baseline')]
 
 
 def test_no_anatomies_print_an_empty_table_and_write_the_files(tmp_path, capsys):
-    assert evaluate.main(['--anatomies', '0', '--jobs', '1', '--output', str(tmp_path)]) == 0
+    assert evaluate.main(['--anatomies', '0', '--no-bundled', '--jobs', '1', '--output', str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert out.startswith('make eval: 0 normal anatomies of seed 2026, 1 jobs;')
-    assert 'access: none (straight along +z)' in out
-    assert 'N             0            0' in out and 'baseline failed: none' in out
+    assert out.startswith('make eval: 0 anatomies of each of normal, aaa, fevar (seed 2026), 1 jobs;')
+    assert 'anatomies, access: none (straight along +z), 0 anatomies' in out
+    assert 'N             0         0         0' in out and 'baseline failed: none' in out
+    assert 'wall time per method, summed over the jobs (0 s): ; the run' in out
     back = json.loads((tmp_path / 'results.json').read_text())
-    assert back['command_line'] == ['python', '-m', 'catheter_evaluation.evaluate', '--anatomies', '0', '--jobs',
-                                    '1', '--output', str(tmp_path)]
+    assert back['command_line'] == ['python', '-m', 'catheter_evaluation.evaluate', '--anatomies', '0',
+                                    '--no-bundled', '--jobs', '1', '--output', str(tmp_path)]
     assert back['goals'] == [] and back['anatomies'] == [] and back['n_anatomies'] == 0
-    assert (tmp_path / 'figures.png').is_file() and (tmp_path / 'figures_baseline.png').is_file()
 
 
-def test_the_family_scene_and_targets_flags_parse():
-    args = evaluate.parse_args([])
-    assert (args.family, args.scene, args.targets) == ('normal', None, None)
-    args = evaluate.parse_args(['--family', 'fevar', '--anatomies', '2', '--seed', '5'])
-    assert [t['family'] for t in evaluate.anatomy_tasks(args)] == ['fevar', 'fevar']
-    assert [(t['seed'], t['index']) for t in evaluate.anatomy_tasks(args)] == [(5, 0), (5, 1)]
+def test_every_family_in_one_run_and_the_bundled_scenes_unless_told_not_to():
+    args = evaluate.parse_args(['--family', 'fevar', 'normal', '--anatomies', '2', '--seed', '5'])
+    tasks = evaluate.anatomy_tasks(args)
+    assert [(t.get('family'), t['index']) for t in tasks] == [
+        ('fevar', 0), ('fevar', 1), ('normal', 0), ('normal', 1), ('bundled', 0), ('bundled', 1), ('bundled', 2)]
+    assert [t['scene_file'] for t in tasks[4:]] == ['cranial_phantom', 'aaa', 'aaa_fevar']
+    assert all(t['seed'] == 5 for t in tasks[:4])
+    args = evaluate.parse_args(['--family', 'aaa', 'aaa', '--anatomies', '1', '--no-bundled'])
+    assert args.family == ['aaa'] and evaluate.anatomy_tasks(args) == [{'family': 'aaa', 'seed': 2026, 'index': 0}]
+
+
+def test_the_scene_and_targets_flags_parse():
     args = evaluate.parse_args(['--scene', 'aaa', 'lab/phantom.yaml', '--targets', 'left_renal'])
-    assert evaluate.anatomy_tasks(args) == [{'scene_file': 'aaa', 'index': 0},
-                                            {'scene_file': 'lab/phantom.yaml', 'index': 1}]
+    assert evaluate.anatomy_tasks(args) == [{'scene_file': 'aaa', 'index': 0, 'family': 'scenes'},
+                                            {'scene_file': 'lab/phantom.yaml', 'index': 1, 'family': 'scenes'}]
     assert args.targets == ['left_renal']
+
+
+def test_the_costlier_methods_run_on_the_first_anatomies_of_each_family_where_told():
+    args = evaluate.parse_args(['--anatomies', '4', '--control-anatomies', '1', '--baseline-anatomies', '2',
+                                '--reactive-anatomies', '4'])
+    tasks = evaluate.anatomy_tasks(args)
+    methods = {(t['family'], t['index']): evaluate.methods_for(args, t) for t in tasks}
+    assert methods[('normal', 0)] == methods[('fevar', 0)] == ('planner', 'reactive', 'control', 'baseline')
+    assert methods[('aaa', 1)] == ('planner', 'reactive', 'baseline')
+    assert methods[('aaa', 3)] == ('planner', 'reactive')
+    # the bundled scenes run every method
+    assert {methods[('bundled', i)] for i in range(3)} == {('planner', 'reactive', 'control', 'baseline')}
+    assert evaluate._subset_words(args) == ('; control on the first 1 of each family only, baseline on the first '
+                                            '2 of each family only (to fit the time budget)')
+
+
+def test_quick_is_a_few_anatomies_of_each_family_and_the_bundled_scenes_with_every_method():
+    args = evaluate.parse_args(['--quick', '--control-anatomies', '0'])
+    tasks = evaluate.anatomy_tasks(args)
+    assert len(tasks) == 3 * evaluate.QUICK_ANATOMIES + 3
+    assert {evaluate.methods_for(args, t) for t in tasks} == {('planner', 'reactive', 'control', 'baseline')}
+    assert evaluate.parse_args(['--quick', '--anatomies', '1']).anatomies == 1
+
+
+def test_a_run_prints_a_table_per_family_and_access_and_writes_every_record(tmp_path, capsys, monkeypatch):
+    """main() end to end on made-up records in place of the physics: the tables, the recommended access, the
+    wall time per method, and results.json with every record's new fields."""
+    from catheter_evaluation import anatomies
+    from tests.evaluation import made_up
+
+    def made_up_anatomy(task):
+        anatomy, options = task
+        family = anatomy['family']
+        params = dict(anatomies.parameters(2026, anatomy['index'], family) if family != 'bundled' else
+                      {'scene_file': anatomy['scene_file'], 'index': anatomy['index'], 'family': family},
+                      accesses=['left_iliac'])
+        records = [dict(r, family=family, anatomy=anatomy['index']) for r in made_up.records()
+                   if r['anatomy'] == 0 and r['method'] in options.methods]
+        return params, {'left_iliac': 0.15}, records, 1.0, {'planner': [1.0, 0.5], 'control': [2.0, 1.5]}
+
+    monkeypatch.setattr(evaluate, 'run_anatomy', made_up_anatomy)
+    monkeypatch.setattr(evaluate, 'draw_figures', lambda path, records, params, method: path.write_text(method))
+    assert evaluate.main(['--quick', '--family', 'normal', 'aaa', '--jobs', '1', '--output', str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith('make eval --quick: 2 anatomies of each of normal, aaa (seed 2026) and the bundled '
+                          'scenes cranial_phantom, aaa, aaa_fevar, 1 jobs;')
+    assert [line for line in out.split('\n') if ', access: ' in line] == [
+        'normal, access: left_iliac (from the groin), 2 anatomies', 'aaa, access: left_iliac (from the groin), '
+        '2 anatomies', 'bundled, access: left_iliac (from the groin), 3 anatomies']
+    assert out.count('recommended access: ') == 3
+    assert 'wall time per method, summed over the jobs (21 s): control 14 s (cpu 10), planner 7 s (cpu 4)' in out
+    back = json.loads((tmp_path / 'results.json').read_text())
+    assert len(back['goals']) == 7 * 13 and back['n_anatomies'] == 7
+    assert {g['method'] for g in back['goals']} == {'planner', 'reactive', 'control', 'baseline'}
+    assert all({'family', 'access', 'verdict', 'recommended', 'predicted_max_force', 'predicted_time'} <= set(g)
+               for g in back['goals'])
+    assert set(back['summary_by_table']) == {'normal/left_iliac', 'aaa/left_iliac', 'bundled/left_iliac'}
+    assert back['method_seconds']['control'] == {'wall': 14.0, 'cpu': 10.5}
+    assert back['settings']['quick'] and back['settings']['bundled_scenes'] == ['cranial_phantom', 'aaa',
+                                                                                 'aaa_fevar']
+    assert [(a['family'], a['index']) for a in back['anatomies']] == [
+        ('normal', 0), ('normal', 1), ('aaa', 0), ('aaa', 1), ('bundled', 0), ('bundled', 1), ('bundled', 2)]
+    assert sorted(p.name for p in tmp_path.glob('figures_*.png')) == [
+        f'figures_{f}{s}.png' for f in ('aaa', 'bundled', 'normal') for s in ('', '_baseline')]
 
 
 def test_an_unknown_family_exits_2(capsys):
@@ -55,11 +128,16 @@ def test_a_tiny_run_of_a_lab_scene_from_each_access(tmp_path, capsys):
                           '--baseline-leg-limit', '2', '--output', str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert out.startswith('make eval: 1 scene files, 1 jobs;')
-    assert 'access: left_iliac (from the groin)' in out and 'access: aorta (from above)' in out
+    assert 'scenes, access: left_iliac (from the groin), 1 anatomies' in out
+    assert 'scenes, access: aorta (from above), 1 anatomies' in out
     back = json.loads((tmp_path / 'results.json').read_text())
     goals = back['goals']
-    assert {(g['access'], g['method']) for g in goals} == {(a, m) for a in ('left_iliac', 'aorta')
-                                                           for m in ('navigator', 'baseline')}
+    assert {(g['access'], g['method']) for g in goals} >= {(a, m) for a in ('left_iliac', 'aorta')
+                                                           for m in ('planner', 'reactive', 'baseline')}
+    # a control for each of the planner's OUT_OF_REACH, and none else
+    assert sorted(g['access'] for g in goals if g['method'] == 'control') == sorted(
+        g['access'] for g in goals if g['method'] == 'planner' and g['outcome'] == 'OUT_OF_REACH')
+    assert all(g['verdict'] in ('reachable', 'out_of_reach') for g in goals if g['outcome'] != 'NOT_RUN')
     assert all(g['target'] == 'left_renal' for g in goals)
     assert set(back['summary_by_access']) == {'left_iliac', 'aorta'}
     assert back['anatomies'][0]['accesses'] == ['left_iliac', 'aorta']

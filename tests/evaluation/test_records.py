@@ -7,13 +7,13 @@ import numpy as np
 
 from catheter_navigation.cannulation import Outcome
 from catheter_evaluation.offline import GoalResult
-from catheter_evaluation.records import NAVIGATOR, goal_record, reason_kind
+from catheter_evaluation.records import PLANNER, goal_record, reason_kind
 
 
 def test_a_record_is_json_with_numbers_or_none_and_the_path_in_mm():
     result = GoalResult('superior_mesenteric', Outcome.NONE, '', 12.5, 0.2, 0.4, 0.05, 1.0,
                         float('nan'), math.radians(10.0), 2, 0.0)
-    record = goal_record(result, np.int64(4), NAVIGATOR, path=[np.array([0.01234, -0.00005, 0.1])],
+    record = goal_record(result, np.int64(4), PLANNER, path=[np.array([0.01234, -0.00005, 0.1])],
                          log=('a line',))
     assert record['anatomy'] == 4 and record['type'] == 'SMA' and record['outcome'] == 'NONE'
     assert record['success'] and record['reason'] == '' and record['attempts'] == 2
@@ -25,7 +25,7 @@ def test_a_record_is_json_with_numbers_or_none_and_the_path_in_mm():
 def test_a_failed_record_carries_its_reason():
     result = GoalResult('left_renal', Outcome.TIMEOUT, 'not in left_renal after 60 s', 60.0, 0.1, 0.2, 0.05, 1.0,
                         0.0, float('nan'), 3, 0.0)
-    record = goal_record(result, 0, NAVIGATOR)
+    record = goal_record(result, 0, PLANNER)
     assert not record['success'] and record['type'] == 'renal' and record['reason'] == 'timeout'
     assert record['heading_error_deg'] is None and record['path_mm'] == [] and record['log'] == []
 

@@ -42,8 +42,13 @@ from catheter_evaluation.runner import (CONTROL_TIMEOUT_FACTOR, GOAL_TIMEOUT, MA
                                         RunOptions, run_anatomy)
 
 DEFAULT_ANATOMIES = 30    # of each family
-# the first N anatomies of each family the costlier methods run on, to fit the time budget (None: all)
-SUBSETS = {}
+# The first N anatomies of each family that a method beside the planner runs on, to fit 30 minutes on 2 cores
+# (None: all). Per anatomy and access (processor seconds on that machine): a control attempt about 50 s, each
+# OUT_OF_REACH gets one; the reactive entry 13-27 s; the baseline 1-7 s; the planner 7-26 s; the physics' build
+# 4-10 s (the README's "The time it takes").
+SUBSETS = {'reactive': 10, 'control': 2, 'baseline': 10}
+QUICK_SUBSETS = {'control': 0}   # --quick: every method on its anatomies and the bundled scenes, but no control
+_UNSET = -1
 
 
 BUNDLED_SCENES = ('cranial_phantom', 'aaa', 'aaa_fevar')   # in every run but --no-bundled and --scene
@@ -74,9 +79,10 @@ def parse_args(argv):
     for method, what in (('reactive', 'the reactive entry alone (the ablation)'),
                          ('control', 'control attempts of the planner\'s OUT_OF_REACH'),
                          ('baseline', 'the kinematic baseline')):
-        parser.add_argument(f'--{method}-anatomies', type=int, default=SUBSETS.get(method), metavar='N',
-                            help=f'{what} on the first N anatomies of each family only (default: '
-                                 f'{SUBSETS.get(method, "all")}; the bundled scenes and --quick: all)')
+        parser.add_argument(f'--{method}-anatomies', type=int, default=_UNSET, metavar='N',
+                            help=f'{what} on the first N anatomies of each family only (default '
+                                 f'{SUBSETS.get(method, "all")}, the bundled scenes all; --quick: '
+                                 f'{QUICK_SUBSETS.get(method, "all")}, the bundled scenes too)')
     parser.add_argument('--jobs', type=int, default=2, help='processes, one anatomy per task (default 2)')
     parser.add_argument('--output', default='build/eval', help='directory for results.json and the figures')
     parser.add_argument('--baseline-leg-limit', type=float, default=BASELINE_LEG_LIMIT,
@@ -89,6 +95,9 @@ def parse_args(argv):
     args = parser.parse_args(argv)
     if args.anatomies is None:
         args.anatomies = QUICK_ANATOMIES if args.quick else DEFAULT_ANATOMIES
+    for method in ('reactive', 'control', 'baseline'):
+        if getattr(args, f'{method}_anatomies') == _UNSET:
+            setattr(args, f'{method}_anatomies', (QUICK_SUBSETS if args.quick else SUBSETS).get(method))
     subsets = [getattr(args, f'{m}_anatomies') for m in ('reactive', 'control', 'baseline')]
     if args.anatomies < 0 or args.jobs < 1 or any(n is not None and n < 0 for n in subsets):
         parser.error('--anatomies and --*-anatomies must be >= 0 and --jobs >= 1')
@@ -109,10 +118,11 @@ def anatomy_tasks(args):
 
 
 def methods_for(args, anatomy):
-    """The methods ``anatomy`` runs: every one, but those whose --*-anatomies leave out a generated anatomy."""
+    """The methods ``anatomy`` runs: every one, but those whose --*-anatomies leave it out (a scene file's
+    all of them, but with --quick)."""
     methods = [PLANNER]
     for method in (REACTIVE, CONTROL, BASELINE):
-        subset = None if args.quick or 'scene_file' in anatomy else getattr(args, f'{method}_anatomies')
+        subset = None if 'scene_file' in anatomy and not args.quick else getattr(args, f'{method}_anatomies')
         if subset is None or anatomy['index'] < subset:
             methods.append(method)
     return tuple(methods)
@@ -136,9 +146,10 @@ def _subset_words(args):
     parts = []
     for method in ('reactive', 'control', 'baseline'):
         n = getattr(args, f'{method}_anatomies')
-        if n is not None and n < args.anatomies and not args.quick and not args.scene:
-            parts.append(f'{method} on the first {n} of each family only')
-    return ('; ' + ', '.join(parts) + ' (to fit the time budget)') if parts else ''
+        if n is not None and (n < args.anatomies or args.quick) and not args.scene:
+            parts.append(f'{method} on {"none" if n == 0 else f"the first {n}"} of each family'
+                         + (' and the bundled scenes' if args.quick and not args.no_bundled else ''))
+    return ('; ' + ', '.join(parts) + ' only (to fit the time budget)') if parts else ''
 
 
 def main(argv=None):

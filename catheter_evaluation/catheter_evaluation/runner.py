@@ -212,12 +212,43 @@ class MethodClock:
             spent[1] += wallclock.process_time() - cpu
 
 
-def run_access(data, index, access, options=RunOptions(), clock=None):
+def instant_records(scene, anatomy, methods, controls, plans):
+    """The records of ``methods`` on ``scene`` when every goal of each is an OUT_OF_REACH at once (and no
+    control is to run), as the Cannulator's ``begin`` and the baseline's plan give them without a step;
+    None when one would move. ``plans``: {(access, target): Plan} of the planning query (the planner's
+    settings), planned again where one is missing."""
+    from catheter_kinematics.model import CatheterModel
+    from catheter_kinematics.robot import default
+    from catheter_navigation.approach import plan_approach
+    from catheter_evaluation.baseline import baseline_plan
+    from catheter_evaluation.offline import GoalResult
+    model = CatheterModel(default())
+    branches = [b for b in scene.branches if b.target]
+    why = {}
+    for method in methods:
+        if method == BASELINE:
+            waypoints, unreachable = baseline_plan(model, scene)
+            if waypoints:
+                return None
+            why[method] = unreachable
+            continue
+        found = {b.name: (plans.get((scene.access, b.name)) if method == PLANNER else None)
+                 or plan_approach(model, scene, b, METHOD_SETTINGS[method]) for b in branches}
+        if any(plan.reachable for plan in found.values()) or (method == PLANNER and controls and found):
+            return None
+        why[method] = {name: plan.reason for name, plan in found.items()}
+    return [goal_record(GoalResult(b.name, Outcome.OUT_OF_REACH, why[m][b.name], 0.0, 0.0, 0.0, 0.0, 1.0,
+                                   math.nan, math.nan, 0, 0.0), anatomy, m) for m in methods for b in branches]
+
+
+def run_access(data, index, access, options=RunOptions(), clock=None, plans=None):
     """The methods of ``options`` on one access of the scene ``data``: (shaft m, records).
 
     On one physical catheter: the planner's goals on one session as built; the reactive entry's on the
     same catheter reset; a control attempt of each target the planner calls out of reach, each from the
-    catheter reset; the baseline, reset."""
+    catheter reset; the baseline, reset. An access where every goal is an OUT_OF_REACH at once (and no
+    control runs) builds no physics (``instant_records``; its shaft None). ``plans``: the planning query's
+    {(access, target): Plan}."""
     from catheter_navigation.vessel_map import scene_from_dict
     clock = clock or MethodClock()
     methods = [m for m in (PLANNER, REACTIVE, BASELINE) if m == PLANNER or m in options.methods]
@@ -229,6 +260,10 @@ def run_access(data, index, access, options=RunOptions(), clock=None):
                       for r in not_run(targets, index, m, f'the scene on this access: {exc}')]
     where = {'access': access, 'from_above': bool(scene.access_from_above)}
     targets = [b.name for b in scene.branches if b.target]
+    with clock.timing('instant verdicts'):
+        instant = instant_records(scene, index, methods, CONTROL in options.methods, plans or {})
+    if instant is not None:   # nothing to step on this access: its physics is not built
+        return None, [dict(r, **where) for r in instant]
     try:
         with clock.timing('physics build'):
             physical, shaft = physical_catheter(scene)
@@ -327,6 +362,6 @@ def run_anatomy(task):
         plans, best = planning_verdicts(data)
     shafts, records = {}, []
     for access in accesses:
-        shafts[access], done = run_access(data, index, access, options, clock)
+        shafts[access], done = run_access(data, index, access, options, clock, plans)
         records += [dict(with_verdict(r, plans, best), family=family) for r in done]
     return params, shafts, records, wallclock.perf_counter() - start, clock.seconds

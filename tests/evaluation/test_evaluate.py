@@ -14,6 +14,9 @@ def test_the_command_line_defaults():
     assert args.family == ['normal', 'aaa', 'fevar'] and not args.no_bundled and not args.quick
     assert [args.reactive_anatomies, args.control_anatomies, args.baseline_anatomies] == [
         evaluate.SUBSETS.get(m) for m in ('reactive', 'control', 'baseline')]
+    quick = evaluate.parse_args(['--quick'])
+    assert quick.anatomies == evaluate.QUICK_ANATOMIES and quick.control_anatomies == 0
+    assert quick.reactive_anatomies is None and quick.baseline_anatomies is None
 
 
 def test_no_anatomies_print_an_empty_table_and_write_the_files(tmp_path, capsys):
@@ -57,15 +60,24 @@ def test_the_costlier_methods_run_on_the_first_anatomies_of_each_family_where_to
     assert methods[('aaa', 3)] == ('planner', 'reactive')
     # the bundled scenes run every method
     assert {methods[('bundled', i)] for i in range(3)} == {('planner', 'reactive', 'control', 'baseline')}
-    assert evaluate._subset_words(args) == ('; control on the first 1 of each family only, baseline on the first '
-                                            '2 of each family only (to fit the time budget)')
+    assert evaluate._subset_words(args) == ('; control on the first 1 of each family, baseline on the first 2 of '
+                                            'each family only (to fit the time budget)')
+    with pytest.raises(SystemExit):
+        evaluate.parse_args(['--control-anatomies', '-2'])
 
 
 def test_quick_is_a_few_anatomies_of_each_family_and_the_bundled_scenes_with_every_method():
-    args = evaluate.parse_args(['--quick', '--control-anatomies', '0'])
+    args = evaluate.parse_args(['--quick'])
     tasks = evaluate.anatomy_tasks(args)
     assert len(tasks) == 3 * evaluate.QUICK_ANATOMIES + 3
-    assert {evaluate.methods_for(args, t) for t in tasks} == {('planner', 'reactive', 'control', 'baseline')}
+    assert {evaluate.methods_for(args, t) for t in tasks} == {('planner', 'reactive', 'baseline')}
+    assert evaluate._subset_words(args) == ('; control on none of each family and the bundled scenes only (to fit '
+                                            'the time budget)')
+    # --quick's subsets apply to the bundled scenes too; a flag given overrides them
+    args = evaluate.parse_args(['--quick', '--control-anatomies', '1'])
+    with_control = [(t['family'], t['index']) for t in evaluate.anatomy_tasks(args)
+                    if 'control' in evaluate.methods_for(args, t)]
+    assert with_control == [('normal', 0), ('aaa', 0), ('fevar', 0), ('bundled', 0)]
     assert evaluate.parse_args(['--quick', '--anatomies', '1']).anatomies == 1
 
 
@@ -87,7 +99,8 @@ def test_a_run_prints_a_table_per_family_and_access_and_writes_every_record(tmp_
 
     monkeypatch.setattr(evaluate, 'run_anatomy', made_up_anatomy)
     monkeypatch.setattr(evaluate, 'draw_figures', lambda path, records, params, method: path.write_text(method))
-    assert evaluate.main(['--quick', '--family', 'normal', 'aaa', '--jobs', '1', '--output', str(tmp_path)]) == 0
+    assert evaluate.main(['--quick', '--family', 'normal', 'aaa', '--control-anatomies', '3', '--jobs', '1',
+                          '--output', str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert out.startswith('make eval --quick: 2 anatomies of each of normal, aaa (seed 2026) and the bundled '
                           'scenes cranial_phantom, aaa, aaa_fevar, 1 jobs;')

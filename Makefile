@@ -34,11 +34,13 @@ soak: setup
 golden: setup
 	$(VPY) -m tests.replay.record_golden $(GOLDEN_ARGS)
 
-# The navigator against the kinematic baseline on 30 generated aortas (about 10-15 minutes on 2 cores),
-# every target from each access the scene allows (a table per access): EVAL_ARGS="--anatomies 4 --jobs 1"
-# for a short run; --family normal|aaa|fevar (default normal) picks the generated family, --scene FILE...
-# evaluates a lab's own scene files instead, --targets NAME... only those targets.
-# Writes build/eval/results.json and figures.png.
+# The navigator's planner beside its ablation (the reactive entry alone) and the kinematic baseline on 30
+# generated anatomies of each family (normal, aaa, fevar) and the bundled scenes, every target from each
+# access the scene allows, a control attempt for each OUT_OF_REACH (a table per family and access; the
+# costlier methods on the first anatomies only, to fit about 30 minutes on 2 cores): EVAL_ARGS="--quick"
+# for a run of a few minutes; --family F... picks the families, --no-bundled leaves out the bundled scenes,
+# --scene FILE... evaluates a lab's own scene files instead, --targets NAME... only those targets.
+# Writes build/eval/results.json and figures_<family>.png.
 eval: setup
 	$(VPY) -m catheter_evaluation.evaluate $(EVAL_ARGS)
 

@@ -128,6 +128,15 @@ def methods_for(args, anatomy):
     return tuple(methods)
 
 
+def targets_of(anatomy):
+    """The names of the targets of ``anatomy`` (a scene file's, or its family's)."""
+    if 'scene_file' in anatomy:
+        from catheter_evaluation.runner import scene_data
+        return [b.get('name') for b in scene_data(anatomy).get('branches') or []
+                if isinstance(b, dict) and b.get('target', True)]
+    return list(anatomies.FAMILY_TARGETS[anatomy['family']])
+
+
 def check_tasks(args):
     """A ValueError naming the scene file or target that cannot be run, before any anatomy runs."""
     from catheter_evaluation.runner import access_names, only_targets, scene_data
@@ -140,6 +149,16 @@ def check_tasks(args):
         if missing:
             raise ValueError(f'--targets: {missing} are not targets of the {"/".join(args.family)} '
                              f'famil{"ies" if len(args.family) > 1 else "y"} {sorted(known)}')
+
+
+def with_targets(args, anatomy):
+    """``anatomy`` with the --targets it has (a family or bundled scene without any of them: None, not run)."""
+    if not args.targets:
+        return anatomy
+    if args.scene:
+        return dict(anatomy, targets=args.targets)
+    own = [t for t in args.targets if t in targets_of(anatomy)]
+    return dict(anatomy, targets=own) if own else None
 
 
 def _subset_words(args):
@@ -174,9 +193,9 @@ def main(argv=None):
           f'{args.baseline_settle:.0f} s held uncounted at the planned pose{_subset_words(args)}', flush=True)
     output = Path(args.output)
     output.mkdir(parents=True, exist_ok=True)
-    tasks = [(dict(anatomy, targets=args.targets) if args.targets else anatomy,
-              RunOptions(args.timeout, args.baseline_leg_limit, args.baseline_settle, methods_for(args, anatomy)))
-             for anatomy in anatomy_tasks(args)]
+    tasks = [(chosen, RunOptions(args.timeout, args.baseline_leg_limit, args.baseline_settle,
+                                 methods_for(args, anatomy)))
+             for anatomy in anatomy_tasks(args) for chosen in [with_targets(args, anatomy)] if chosen is not None]
     # the costliest first (two accesses, every method), so that no long task is left for the end
     tasks.sort(key=lambda task: (-len(task[1].methods), task[0].get('family') in ('normal', BUNDLED)))
     done = []

@@ -171,3 +171,17 @@ def test_a_bad_scene_file_or_target_exits_2_naming_it(tmp_path, capsys):
     assert evaluate.main(['--family', 'fevar', '--targets', 'inferior_mesenteric', '--output', str(tmp_path)]) == 2
     assert 'not targets of the fevar family' in capsys.readouterr().err
     assert not (tmp_path / 'results.json').exists()
+
+
+def test_targets_apply_to_the_families_and_bundled_scenes_that_have_them():
+    args = evaluate.parse_args(['--family', 'normal', 'fevar', '--targets', 'inferior_mesenteric', 'left_renal'])
+    chosen = [evaluate.with_targets(args, a) for a in evaluate.anatomy_tasks(args)]
+    by_place = {(a['family'], a['index']): a['targets'] for a in chosen if a is not None}
+    assert by_place[('normal', 0)] == ['inferior_mesenteric', 'left_renal']
+    assert by_place[('fevar', 0)] == ['left_renal']                  # the fevar family has no IMA target
+    assert by_place[('bundled', 2)] == ['left_renal']                # nor has aaa_fevar
+    args = evaluate.parse_args(['--family', 'aaa', '--targets', 'celiac_trunk', '--anatomies', '1'])
+    with pytest.raises(ValueError, match='not targets of the aaa family'):
+        evaluate.check_tasks(args)
+    args = evaluate.parse_args(['--targets', 'inferior_mesenteric'])
+    assert evaluate.with_targets(args, {'scene_file': 'aaa_fevar', 'index': 2, 'family': 'bundled'}) is None

@@ -142,6 +142,16 @@ class CannulationSettings(SteeringSettings):
     dwell_timeout: float = 3.0         # s in the branch without meeting the goal's depth
     inherited_force_margin: float = 0.2  # N backing out may add to a force the last goal left
     back_out_force: float = 0.5        # N: above it, the stage backs out while the turn is undone
+    # Backing off: a wall force over ``back_off_force`` (the planner's) undoes the motion that raised it
+    # (the last rates reversed, at ``back_off_share`` of them) until it falls under ``back_off_release``,
+    # then the phase goes on: the force is kept low all the way, rather than pushed through to the limit
+    back_off_force: float = 0.5        # N
+    back_off_release: float = 0.25     # N
+    back_off_share: float = 0.5
+    back_offs_per_phase: int = 2       # more in one phase fail the attempt: this way in presses on a wall
+    # m the tip may lie from the planner's predicted path along the wall before the attempt is aimed again
+    replan_distance: float = 0.015
+    max_replans: int = 2               # per goal; one more fails the attempt
 
 
 class _EntryPath:
@@ -201,6 +211,7 @@ class Cannulator:
         self.depth = 0.0              # m past the ostium the goal asks for (0: the map's entry rule)
         self.attempts = ()            # the goal's ways in (plan)
         self.attempt = 0              # index into attempts
+        self.replans = 0              # times this goal's tip left the plan and was aimed again
         self.outcome = None           # Outcome once the goal ended
         self.message = ''
         self._phase_started = 0.0
@@ -215,6 +226,10 @@ class Cannulator:
         self._dt = 0.0
         self._time = 0.0
         self._force = 0.0             # N: the wall force at the last step (0: not measured)
+        self._last_rates = None       # (bend rates, stage rate) of the last step that moved on
+        self._backing_off = False     # undoing the last rates while the wall force falls
+        self._back_offs = 0           # times this phase backed off
+        self._q = np.zeros(model.n_dof)   # rad: the bends at the last step
 
     # -- goals -----------------------------------------------------------
 
@@ -234,6 +249,12 @@ class Cannulator:
                                                             self._ostium(branch))
         return found.attempts, found.reason.split(': ', 1)[-1]
 
+    def plan_all(self):
+        """Plan every target of the map now (a node does it at start, so that a goal starts at once)."""
+        for branch in self.map.branches:
+            if branch.target and branch.name != self.map.access:
+                self.plan(branch)
+
     def begin(self, time, target, depth=0.0, timeout=math.inf, max_wall_force=math.inf):
         """Start a goal into branch ``target``; ``depth`` m past the ostium (0: the map's entry rule).
 
@@ -247,7 +268,7 @@ class Cannulator:
         self.depth = max(0.0, float(depth))
         self.timeout, self.max_wall_force = float(timeout), float(max_wall_force)
         self._began, self._inherited_force = time, None
-        self.attempt = 0
+        self.attempt = self.replans = 0
         if self.branch is None or self.branch.name == self.map.access:
             names = sorted(b.name for b in self.map.branches if b.name != self.map.access)
             return self._end(time, Outcome.UNKNOWN_TARGET, f'{target!r} is not a branch of the map {names}')
@@ -271,6 +292,7 @@ class Cannulator:
         """Enter ``phase``; its stage travel counts from ``insertion`` (default: the stage now)."""
         self.phase, self._phase_started = phase, time
         self._backed_out, self._met_since = False, None
+        self._back_offs, self._backing_off = 0, False
         if phase in (Phase.BACK_OUT, Phase.AIM):
             # each leans afresh: the last slide's lean is in its _EntryPath, the aim starts from none
             self._lean = np.zeros_like(self._lean)
@@ -406,6 +428,8 @@ class Cannulator:
             self._entry.turn_from = insertion
             self._set(Phase.TURN, time, insertion)
             return np.zeros_like(q), 0.0
+        if self._left_the_plan(time, insertion, tip):
+            return np.zeros_like(q), 0.0
         travel = abs(insertion - self._mark)
         limit = self.map.insertion_limits[1 if upwards else 0]
         if travel > s.slide_travel or elapsed > s.phase_timeout \
@@ -428,6 +452,26 @@ class Cannulator:
         # near the ostium slower: at full speed the tip's nose strikes the ostium's rim
         near = np.linalg.norm(tip - branch.point(branch.ostium)) < s.approach_within
         return bend, s.approach_rate if near else s.max_insertion_rate
+
+    def _left_the_plan(self, time, insertion, tip):
+        """True when the planner's tip has left its predicted path along the wall by more than
+        ``replan_distance`` (a push, a wall the map does not have): the attempt is aimed again from where
+        the stage is (a replan; after ``max_replans`` in a goal the attempt fails)."""
+        s = self.settings
+        plan = self.plans.get(self.branch.name)
+        if not s.planner or plan is None or self.attempt >= len(plan.predictions):
+            return False
+        off = plan.predictions[self.attempt].off_the_path(insertion, tip)
+        if off <= s.replan_distance:
+            return False
+        self.replans += 1
+        if self.replans > s.max_replans:
+            self._fail(time, f'the tip left the planned path by {off * 1e3:.0f} mm {self.replans} times')
+        else:
+            self.log(f'{self.branch.name}: the tip is {off * 1e3:.0f} mm off the planned path in '
+                     f'{self.phase.value}: aiming again ({self.replans} of {s.max_replans})')
+            self._set(Phase.AIM, time, insertion)
+        return True
 
     def _turn(self, time, q, insertion, tip, heading):
         """TURN: the proximal bend on top of the lean (stage held) while the tip stays in the ostium."""
@@ -514,9 +558,14 @@ class Cannulator:
         self._backed_out = True
         # straight but for the lean that keeps the tip on the parent's axis: a catheter that comes
         # up an iliac leans on the far wall, and its tip, moved along that wall, drops into a branch
-        self._steer_lean(branch, tip, on_the_wall=False)
+        # (from above the shaft comes down the vessel's centreline: nothing to lean off, and in a sac the
+        # lean towards a far axis presses the body on the opposite wall)
+        if not (s.planner and self.map.access_from_above):
+            self._steer_lean(branch, tip, on_the_wall=False)
         bend, insertion_rate, arrived = self._towards(q, insertion, self._lean,
                                                       self._start_insertion(branch, attempt))
+        if s.planner:   # to the start at the back-out rate: at full speed the body drags along the wall
+            insertion_rate = float(np.clip(insertion_rate, -s.back_out_rate, s.back_out_rate))
         if arrived or (elapsed > s.phase_timeout and abs(insertion_rate) < 1e-9):
             self._set(Phase.AIM, time, insertion)
         return bend, insertion_rate
@@ -595,7 +644,10 @@ class Cannulator:
         if wall_force is None or not math.isfinite(wall_force):
             return False
         if self._inherited_force is None:
-            self._inherited_force = wall_force if wall_force > self.max_wall_force else 0.0
+            # the planner's back-off relieves a force the last goal left over back_off_force: it may back out
+            pressed = min(self.max_wall_force, self.settings.back_off_force) if self.settings.planner \
+                else self.max_wall_force
+            self._inherited_force = wall_force if wall_force > pressed else 0.0
         limit = self.max_wall_force
         if self.phase is Phase.BACK_OUT and self._inherited_force:
             limit = max(limit, self._inherited_force + self.settings.inherited_force_margin)
@@ -606,6 +658,48 @@ class Cannulator:
                       f'{wall_force:.2f} N on a wall in {self.phase.value} (limit {limit:.2f} N)')
             return True
         return False
+
+    def _back_off(self):
+        """(bend rates, stage rate) that undo the last step's motion while the wall force is high, or None.
+
+        The planner's rule (``settings.planner``): over ``back_off_force`` the
+        last rates are reversed (at ``back_off_share``) until the force falls
+        under ``back_off_release``; the phase's own clock runs on meanwhile, so
+        a phase that keeps pressing ends on its bound. The reactive entry
+        alone pushes on to the goal's limit, as it always did.
+        """
+        s = self.settings
+        if not s.planner or self._last_rates is None or self.phase is Phase.DWELL:
+            return None   # dwelling, nothing moves
+        if self.phase is Phase.BACK_OUT:
+            # backing out, the undone motion would go back in: the stage holds and the bends (the lean
+            # too) relax (a hooked tip pulled back drags on the rim); straight, the stage pulls back, at
+            # most back_out_travel: a force that stays is the shaft's rest
+            self._backing_off = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
+            if not self._backing_off:
+                return None
+            self._lean = np.zeros_like(self._lean)
+            if np.max(np.abs(self._q)) > s.bend_tolerance:
+                return np.clip(-s.gain * self._q, -s.max_bend_rate, s.max_bend_rate), 0.0
+            if self._insertion > self.map.insertion_limits[0] + s.insertion_tolerance \
+                    and self._mark - self._insertion < s.back_out_travel:
+                return np.zeros(self.model.n_dof), -s.back_out_rate
+            self._backing_off = False
+            return None
+        pressing = self._force > (s.back_off_release if self._backing_off else s.back_off_force)
+        if pressing and not self._backing_off:
+            self._back_offs += 1
+            if self._back_offs > s.back_offs_per_phase:
+                self._fail(self._time, f'the wall force rose over {s.back_off_force:.2f} N '
+                                       f'{self._back_offs} times in {self.phase.value}')
+                return np.zeros(self.model.n_dof), 0.0
+        self._backing_off = pressing
+        if not pressing:
+            return None
+        bend, stage = self._last_rates
+        if not np.any(bend) and not stage:
+            return None   # it held still: nothing to undo (the phase's own rule acts)
+        return -s.back_off_share * bend, -s.back_off_share * stage
 
     def step(self, time, q, insertion, tip_pose, wall_force=None):
         """Rates (bend rates rad/s, insertion rate m/s) for this sample.
@@ -618,7 +712,7 @@ class Cannulator:
         zero = (np.zeros_like(q), 0.0)
         self._dt = float(np.clip(time - self._time, 0.0, 0.1)) if self._time else 0.0
         self._time = time
-        self._insertion = float(insertion)
+        self._insertion, self._q = float(insertion), q
         self._force = float(wall_force) if wall_force is not None and math.isfinite(wall_force) else 0.0
         if not self.active or self.over_a_limit(time, wall_force) or not usable_sample(q, insertion, tip_pose):
             return zero
@@ -628,8 +722,12 @@ class Cannulator:
                 and wall_depth(self.map, tip) > self.settings.escape_depth:
             self._fail(time, f'the tip is {wall_depth(self.map, tip) * 1e3:.1f} mm into a wall ({self.phase.value})')
             return zero
+        backed_off = self._back_off()
+        if backed_off is not None:
+            return backed_off
         bend, insertion_rate = self._PHASE_STEPS[self.phase](self, time, q, insertion, tip, heading)
         if not self.active:
             return zero
+        self._last_rates = (np.asarray(bend, dtype=float), float(insertion_rate))
         return np.clip(bend, -self.settings.max_bend_rate, self.settings.max_bend_rate), \
             float(np.clip(insertion_rate, -self.settings.max_insertion_rate, self.settings.max_insertion_rate))

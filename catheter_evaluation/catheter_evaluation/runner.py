@@ -42,15 +42,15 @@ from dataclasses import dataclass
 import numpy as np
 import yaml
 
-from catheter_navigation.cannulation import CannulationSettings, Outcome
+from catheter_navigation.cannulation import Cannulator, CannulationSettings, Outcome
 from catheter_evaluation import anatomies
 from catheter_evaluation.baseline import BASELINE_LEG_LIMIT, BASELINE_SETTLE, run_baseline
 from catheter_evaluation.offline import OfflineLoop, run_goal
 from catheter_evaluation.records import BASELINE, CONTROL, PLANNER, REACTIVE, PATH_EVERY, goal_record
 
-GOAL_TIMEOUT = 60.0          # s per navigator goal
+GOAL_TIMEOUT = 60.0           # s per navigator goal
 CONTROL_TIMEOUT_FACTOR = 2.0  # a control attempt has twice the goal's timeout: it tries every way in
-MAX_WALL_FORCE = 1.0         # N: the navigator's goal limit (run_goal's default)
+MAX_WALL_FORCE = 1.0          # N: the navigator's goal limit (run_goal's default)
 # the Cannulator's settings per method: the planner ranks its ways in; the reactive entry alone (the
 # ablation) keeps its fixed order; the control has no reach verdict but a covering graft's
 METHOD_SETTINGS = {PLANNER: CannulationSettings(), REACTIVE: CannulationSettings(planner=False),
@@ -83,8 +83,6 @@ def physical_catheter(scene):
 def run_navigator(scene, anatomy, timeout=GOAL_TIMEOUT, physical=None, settings=None, method=PLANNER):
     """The scene's targets on one physical session (``physical`` as it is, or a new one of ``scene``) with the
     Cannulator of ``settings`` (default: the planner's); their records, of ``method``."""
-    from catheter_navigation.cannulation import Cannulator
-
     if physical is None:
         physical, _ = physical_catheter(scene)
     loop = RecordingLoop(physical, scene)
@@ -99,8 +97,6 @@ def run_navigator(scene, anatomy, timeout=GOAL_TIMEOUT, physical=None, settings=
 def run_control(scene, anatomy, target, timeout, physical):
     """The control attempt of ``target``: the Cannulator without the reach check (every way in the stage
     reaches is tried) for ``timeout`` s, from the catheter straight at insertion 0 on ``physical`` reset."""
-    from catheter_navigation.cannulation import Cannulator
-
     physical.engine.reset(0.0)
     loop = RecordingLoop(physical, scene)
     lines = []

@@ -1,4 +1,4 @@
-"""The navigator, its ablation and a kinematic baseline on generated aortas and the bundled scenes (``make eval``). No rclpy.
+"""The navigator, its ablation and a kinematic baseline on generated and bundled aortas (``make eval``). No rclpy.
 
 For each of ``--anatomies`` seeded anatomies of every ``--family``
 (``anatomies.py``: normal, aaa and fevar by default; ``--seed``) and each

@@ -47,7 +47,8 @@ def test_a_false_out_of_reach_counts_as_a_failure_and_a_true_one_leaves_the_targ
     assert renal['false_out_of_reach_reasons'] == {'turn beyond the bends': 1}
     assert (renal['controls'], renal['controls_entered'], renal['control_reasons']) == (3, 1, {'timeout': 2})
     # every method's success is over the same targets in reach
-    assert summarize(records)[('renal', REACTIVE)]['in_reach'] == summarize(records)[('renal', BASELINE)]['in_reach'] == 4
+    summary = summarize(records)
+    assert summary[('renal', REACTIVE)]['in_reach'] == summary[('renal', BASELINE)]['in_reach'] == 4
 
 
 def test_an_out_of_reach_without_a_control_is_unchecked_and_one_another_method_entered_is_false():

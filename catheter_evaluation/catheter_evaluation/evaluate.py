@@ -42,11 +42,12 @@ from catheter_evaluation.runner import (CONTROL_TIMEOUT_FACTOR, GOAL_TIMEOUT, MA
                                         RunOptions, run_anatomy)
 
 DEFAULT_ANATOMIES = 30    # of each family
-# The first N anatomies of each family that a method beside the planner runs on, to fit 30 minutes on 2 cores
-# (None: all). Per anatomy and access (processor seconds on that machine): a control attempt about 50 s, each
-# OUT_OF_REACH gets one; the reactive entry 13-27 s; the baseline 1-7 s; the planner 7-26 s; the physics' build
-# 4-10 s (the README's "The time it takes").
-SUBSETS = {'reactive': 10, 'control': 2, 'baseline': 10}
+# The first N anatomies of each family that a method beside the planner runs on, to bring the default run near
+# 30 minutes on 2 cores (None: all). Processor seconds per anatomy and access on that machine: a control about
+# 50 (each OUT_OF_REACH gets one), the reactive entry 13-25, the baseline 1-7, the planner 8-25, the physics'
+# build 4-10 (the README's "The time it takes"): the planner, its builds and the query on all 30 of each
+# family already take about 23 minutes.
+SUBSETS = {'reactive': 5, 'control': 1, 'baseline': 5}
 QUICK_SUBSETS = {'control': 0}   # --quick: every method on its anatomies and the bundled scenes, but no control
 _UNSET = -1
 

@@ -39,6 +39,8 @@ ROWS = (
     ('success', lambda s, m: f'{s["successes"]} ({100 * s["success_rate"]:.0f}%)' if s['in_reach'] else '-'),
     ('  Wilson 95%', lambda s, m: f'{100 * s["wilson95"][0]:.0f}-{100 * s["wilson95"][1]:.0f}%'
      if s['in_reach'] else '-'),
+    ('  planner', lambda s, m: '-' if m == PLANNER or not s['planner_same_targets'] else
+     f'{s["planner_same_successes"]} ({100 * s["planner_same_rate"]:.0f}%)'),
     ('out of reach', lambda s, m: str(s['out_of_reach'])),
     ('  false', lambda s, m: str(s['false_out_of_reach'])),
     ('verdict match', lambda s, m: _planner_only(

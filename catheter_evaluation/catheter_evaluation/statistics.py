@@ -127,6 +127,12 @@ def _method_statistics(rs, status, all_records, method):
         'safe_share': _mean([r['safe_share'] for r in ran]),
         'path_median': _median([r['path_length'] for r in ran]),
     }
+    if method != PLANNER:
+        # the planner on the same targets in reach (a method beside it may run on the first anatomies only)
+        same = {target_key(r) for r in in_reach}
+        entered = sum(r['success'] for r in all_records if r['method'] == PLANNER and target_key(r) in same)
+        result.update({'planner_same_targets': len(same), 'planner_same_successes': entered,
+                       'planner_same_rate': _share(entered, len(same))})
     if method == PLANNER:
         keys = {target_key(r) for r in rs}
         controls = [r for r in all_records if r['method'] == CONTROL and target_key(r) in keys]
@@ -152,7 +158,9 @@ def summarize(records):
     first sample, as a navigator goal does that starts with the last one's wall force over the limit): the
     largest per-goal maximum, the median of per-goal maxima, the share of per-goal maxima at or under
     LOW_FORCE, whether all are at or under FORCE_LIMIT, the mean of per-goal means, the mean of per-goal
-    safe shares. The planner's also: the controls run and entered, the planning query's verdicts checked
+    safe shares. The reactive entry's and the baseline's also: the planner's success on their targets in
+    reach (``planner_same_*``: a paired comparison where they ran on a subset). The planner's also: the
+    controls run and entered, the planning query's verdicts checked
     against the attempts (``verdict_matches``), and the median ratio of the plan's predicted largest force
     and time to the measured ones over its successful goals.
     """

@@ -14,7 +14,7 @@ from catheter_evaluation.statistics import GROUPS, summarize
 from tests.evaluation import made_up
 
 SEED = 1   # not the evaluation's default (2026)
-ROWS = ('N', 'in reach', 'success', '  Wilson 95%', 'out of reach', '  false', 'verdict match', 'moved',
+ROWS = ('N', 'in reach', 'success', '  Wilson 95%', '  planner', 'out of reach', '  false', 'verdict match', 'moved',
         'time med s', 'time max s', 'Fmax max N', 'Fmax med N', 'Fmax<=0.5N', 'all <=1.0N', 'Fmean N',
         '<=2N share', 'path med mm', 'pred/meas F', 'pred/meas t')
 
@@ -40,6 +40,7 @@ def test_the_table_has_a_column_per_branch_type_and_method_and_a_row_per_statist
     assert rows['success'][:3] == ['3 (75%)', '3 (75%)', '2 (50%)'] and rows['success'][9:] == [
         '3 (30%)', '3 (30%)', '6 (60%)']
     assert rows['out of reach'][:3] == ['3', '3', '3'] and rows['  false'][:3] == ['1', '1', '1']
+    assert rows['  planner'][:3] == ['-', '3 (75%)', '3 (75%)']   # the planner on the others' targets
     assert rows['verdict match'] == ['5/6', '-', '-', '0/3', '-', '-', '0/3', '-', '-', '5/12', '-', '-']
     assert rows['time med s'][:3] == ['10.0', '20.0', '20.0']
     assert rows['Fmax max N'][:3] == ['0.30', '0.70', '0.30'] and rows['Fmean N'][0] == '0.050'

@@ -161,3 +161,13 @@ def test_the_target_key_keeps_families_and_accesses_apart():
     r = made_up.records()[0]
     assert target_key(r) == ('normal', 0, 'left_iliac', 'left_renal')
     assert target_key(dict(r, family='aaa')) != target_key(r) != target_key(dict(r, access='aorta'))
+
+
+def test_a_method_on_the_first_anatomies_only_is_compared_with_the_planner_on_the_same_targets():
+    records = [r for r in made_up.records() if r['method'] not in (REACTIVE, BASELINE) or r['anatomy'] == 1]
+    summary = summarize(records)
+    react, base, nav = (summary[('all', m)] for m in (REACTIVE, BASELINE, PLANNER))
+    # anatomy 1: the left renal, the SMA and the IMA in reach; the planner entered the left renal
+    assert (react['in_reach'], react['successes']) == (3, 1) and (base['in_reach'], base['successes']) == (3, 3)
+    assert (react['planner_same_targets'], react['planner_same_successes']) == (3, 1)
+    assert base['planner_same_rate'] == 1 / 3 and nav['in_reach'] == 10 and 'planner_same_rate' not in nav

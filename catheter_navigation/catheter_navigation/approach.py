@@ -40,6 +40,10 @@ class Strategy(enum.Enum):
     FROM_ABOVE = 'from_above'   # start past the ostium, pull back down the wall
 
 
+STRATEGY_WORDS = {Strategy.SLIDE_UP: 'sliding along the wall onto the ostium',
+                  Strategy.FROM_ABOVE: 'pulled back along the wall onto the ostium from past it'}
+
+
 @dataclass(frozen=True)
 class Attempt:
     """One way in: the strategy, where it starts (m along the parent from the ostium centre: the distal
@@ -101,16 +105,15 @@ class Prediction:
     path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), compare=False, repr=False)
     stages: np.ndarray = field(default_factory=lambda: np.zeros(0), compare=False, repr=False)  # m, per point
 
-    def off_the_path(self, insertion, tip):
-        """m the measured ``tip`` lies from the predicted one at the stage ``insertion`` (0 off the sweep)."""
+    def expected_tip(self, insertion):
+        """(3,) m: the predicted tip at the stage ``insertion``, or None off the sweep."""
         if len(self.stages) < 2:
-            return 0.0
+            return None
         low, high = sorted((self.stages[0], self.stages[-1]))
         if not low <= insertion <= high:
-            return 0.0
+            return None
         order = np.argsort(self.stages)
-        expected = np.array([np.interp(insertion, self.stages[order], self.path[order, k]) for k in range(3)])
-        return float(np.linalg.norm(np.asarray(tip, dtype=float) - expected))
+        return np.array([np.interp(insertion, self.stages[order], self.path[order, k]) for k in range(3)])
 
 
 @dataclass(frozen=True)
@@ -131,11 +134,11 @@ class Plan:
 
     @property
     def way_in(self):
-        """'from above (the aorta access), slide up', or '' without a plan."""
+        """'from above (the aorta access), sliding along the wall onto the ostium', or '' without a plan."""
         if not self.attempts:
             return ''
-        how = self.attempts[0].strategy.value.replace('_', ' ')
-        return f"{'from above' if self.from_above else 'from the groin'} ({self.access or 'no'} access), {how}"
+        how = STRATEGY_WORDS[self.attempts[0].strategy]
+        return f"{'from above' if self.from_above else 'from the groin'} (the {self.access or 'no'} access), {how}"
 
 
 # the grid the planner searches: per strategy, the starts (m from the ostium centre) and extra turns (rad)
@@ -319,7 +322,10 @@ def plan_approach(model, scene, branch, settings, ostium=None, predictive=None):
     predictions = [predict(predictive, branch, ostium, a, settings, sweeps) for a in feasible]
     ranked = list(zip(feasible, predictions))
     if settings.planner:
-        ranked.sort(key=lambda pair: (not pair[1].enters, pair[1].contact, pair[1].miss, pair[1].time))
+        # predicted to enter first; then the reactive entry's own order (proven on the physics), then the
+        # grid's: the model's contact depths are too coarse to rank by (the walls shape the real catheter)
+        prior = {a: k for k, a in enumerate(tuple(settings.attempts) + search_grid())}
+        ranked.sort(key=lambda pair: (not pair[1].enters, prior[pair[0]]))
         ranked = _varied(ranked)
     if settings.reach_check:
         ranked = ranked[:settings.max_attempts]

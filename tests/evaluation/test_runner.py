@@ -49,7 +49,7 @@ def test_a_control_to_run_or_a_target_in_reach_needs_the_physics():
     assert instant_records(scene_from_dict(data), 0, (PLANNER,), False, plans) is None
     planned = with_verdict({'target': 'left_renal', 'access': 'left_iliac'}, plans, best)
     assert planned['verdict'] == 'reachable' and planned['recommended'] and planned['predicted_time'] > 0.0
-    assert planned['way_in'].startswith('from the groin (left_iliac access)')
+    assert planned['way_in'] == plans[('left_iliac', 'left_renal')].way_in != ''
     assert with_verdict({'target': 'left_renal', 'access': 'aorta'}, plans, best)['verdict'] is None
 
 

@@ -46,7 +46,7 @@ DEFAULT_ANATOMIES = 30    # of each family
 # 30 minutes on 2 cores (None: all). Processor seconds per anatomy and access on that machine: a control about
 # 50 (each OUT_OF_REACH gets one), the reactive entry 13-25, the baseline 1-7, the planner 8-25, the physics'
 # build 4-10 (the README's "The time it takes"): the planner, its builds and the query on all 30 of each
-# family already take about 23 minutes.
+# family already take about 4000 of them.
 SUBSETS = {'reactive': 5, 'control': 1, 'baseline': 5}
 QUICK_SUBSETS = {'control': 0}   # --quick: every method on its anatomies and the bundled scenes, but no control
 _UNSET = -1

@@ -146,7 +146,7 @@ SEARCH_STARTS = {Strategy.SLIDE_UP: (0.060, 0.070, 0.085), Strategy.FROM_ABOVE: 
 SEARCH_EXTRA_TURNS = (math.radians(5.0), math.radians(12.0), math.radians(-5.0))
 PREDICTION_STEP = 0.002       # m of stage between the predicted poses of a sweep
 TURN_SLACK = math.radians(30.0)   # rad the turn's predicted heading may miss by: the branch's walls turn the rest
-WALL_STIFFNESS = 60.0         # N/m: predicted force per m of the backbone pressed past a wall (see design.md)
+WALL_STIFFNESS = 60.0         # N/m: predicted force per m of the backbone past a wall (a guessed scale: design.md)
 
 
 def search_grid():

@@ -12,9 +12,9 @@ tip on the parent's wall at the branch's azimuth, the tip's sweep along
 that wall over the slide's travel, where it meets the ostium, the turn into
 the branch there, and how far the predicted backbone lies past the walls on
 the way (:class:`Prediction`). The ways in that the model predicts to enter
-come first, the least contact first; those it does not (the walls, not the
-model, decide where a real tip goes) follow, so that the navigator still
-tries them. No way in at all is the verdict OUT_OF_REACH, with its reason:
+come first, in the reactive entry's own order; those it does not (the walls,
+not the model, decide where a real tip goes) follow, so that the navigator
+still tries them; each retry starts somewhere else. No way in at all is the verdict OUT_OF_REACH, with its reason:
 a graft that covers the branch, a turn beyond the bends' sum (and the
 margin the branch's walls give), an ostium the straight tip cannot get
 past, or no start within the stage's travel.
@@ -24,9 +24,9 @@ every access it allows: the question a team asks before choosing the
 access; :func:`recommended` picks, per target, the access to use.
 """
 
+import enum
 import math
 from dataclasses import dataclass, field
-import enum
 
 import numpy as np
 

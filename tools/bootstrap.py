@@ -45,8 +45,8 @@ INTERFACE_PACKAGES = (
     ('messages', ROOT / 'catheter_msgs'),
     ('interfaces-tf2_msgs', ROOT / 'tools' / 'interfaces' / 'tf2_msgs'),
 )
-PYTHON_PACKAGES = ('catheter_common', 'catheter_bags', 'catheter_harness', 'catheter_kinematics', 'catheter_driver',
-                   'catheter_teleop', 'catheter_navigation', 'catheter_console', 'catheter_sim',
+PYTHON_PACKAGES = ('catheter_common', 'catheter_bags', 'catheter_link', 'catheter_harness', 'catheter_kinematics',
+                   'catheter_driver', 'catheter_teleop', 'catheter_navigation', 'catheter_console', 'catheter_sim',
                    'catheter_bringup', 'catheter_evaluation')
 STAMPS = VENV / '.catheter-setup'
 # three.js for catheter_console's page, as the npm registry serves it: version and the tarball's integrity

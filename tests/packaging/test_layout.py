@@ -1,7 +1,7 @@
 """The layering of the packages, read from their code and package.xml files.
 
 catheter_common is node plumbing (no model, no hardware); catheter_driver,
-catheter_teleop and catheter_bags stand on catheter_common and catheter_msgs
+catheter_teleop, catheter_bags and catheter_link (the operator link) stand on catheter_common and catheter_msgs
 only; catheter_harness (processes and a private node) on no other package;
 catheter_kinematics is the model, the controller and its node;
 catheter_navigation (vessel maps, the cannulate action) stands on the model,
@@ -67,7 +67,7 @@ def test_every_package_is_an_ament_package():
         assert (ROOT / package / 'resource' / package).is_file(), package
 
 
-@pytest.mark.parametrize('package', ['catheter_driver', 'catheter_teleop', 'catheter_bags'])
+@pytest.mark.parametrize('package', ['catheter_driver', 'catheter_teleop', 'catheter_bags', 'catheter_link'])
 def test_driver_teleop_and_bags_stand_on_common_and_msgs_only(package):
     assert catheter_imports(package) <= {'catheter_common', 'catheter_msgs'}
     assert 'catheter_kinematics' not in declared_dependencies(package)

@@ -162,11 +162,12 @@ def _utc(now):
 
 
 def _read_bytes(path, name):
+    """The contents of the file at ``path`` and its mode (of the file read: no second lookup)."""
     if path is None or str(path) == '':
         raise TlsMaterialError(f'{name}: not set (expected the path of a PEM file)')
     try:
         with open(path, 'rb') as stream:
-            return stream.read()
+            return stream.read(), os.fstat(stream.fileno()).st_mode
     except FileNotFoundError:
         raise TlsMaterialError(f"{name} '{path}': no such file") from None
     except IsADirectoryError:
@@ -176,7 +177,7 @@ def _read_bytes(path, name):
 
 
 def _load_certificates(path, name):
-    data = _read_bytes(path, name)
+    data, _ = _read_bytes(path, name)
     try:
         certificates = x509.load_pem_x509_certificates(data)
     except ValueError:
@@ -218,12 +219,8 @@ def _read_certificate(path, name, now):
 
 
 def _read_key(path, name):
-    try:
-        mode = os.stat(path).st_mode if path not in (None, '') else None
-    except OSError:
-        mode = None  # _read_bytes says what is wrong
-    data = _read_bytes(path, name)
-    if mode is not None and mode & (stat.S_IRWXG | stat.S_IRWXO):
+    data, mode = _read_bytes(path, name)
+    if mode & (stat.S_IRWXG | stat.S_IRWXO):
         raise TlsMaterialError(f"{name} '{path}': group or others may read or write it "
                                f'(mode {stat.S_IMODE(mode):04o}): chmod 600 {path}')
     try:

@@ -4,8 +4,9 @@ The operator link and the console run TLS 1.3 with mutual authentication.
 A node given a CA, a certificate and a key checks them at start with
 ``check_tls_files`` and refuses to run on anything the handshake would
 reject later, or that should never be used (a key others can read): the
-ValueError's message starts with the setting's name (the node turns it into
-a ConfigurationError, so the process exits 2 naming the parameter). The
+ValueError's message starts with the setting's name (kept apart too, as
+``setting`` and ``detail``; the node turns it into a ConfigurationError, so
+the process exits 2 naming the parameter). The
 parsing and the signature checks are the ``cryptography`` package's; the
 contexts are Python's ``ssl``.
 """
@@ -28,7 +29,12 @@ DEFAULT_NAMES = {role: role for role in ROLES}
 
 
 class TlsMaterialError(ValueError):
-    """A CA, certificate or key file that cannot be used; the message starts with its setting's name."""
+    """A CA, certificate or key file that cannot be used; the message is its setting's name, then ``detail``."""
+
+    def __init__(self, setting, detail):
+        super().__init__(f'{setting}{detail}')
+        self.setting = setting
+        self.detail = detail  # "'<path>': what is wrong" or ": what is wrong"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,11 +70,11 @@ def check_tls_files(ca, certificate, key, names=None, now=None):
     if not any(_issued_by(leaf, issuer) for issuer in ca_certificates):
         subjects = '; '.join(issuer.subject.rfc4514_string() for issuer in ca_certificates)
         raise TlsMaterialError(
-            f"{names['certificate']} '{certificate}': not signed by the CA of {names['ca']} '{ca}' "
+            names['certificate'], f" '{certificate}': not signed by the CA of {names['ca']} '{ca}' "
             f'(issuer {leaf.issuer.rfc4514_string()}, CA {subjects})')
     if _public_bytes(private_key.public_key()) != _public_bytes(leaf.public_key()):
         raise TlsMaterialError(
-            f"{names['key']} '{key}': not the key of {names['certificate']} '{certificate}' "
+            names['key'], f" '{key}': not the key of {names['certificate']} '{certificate}' "
             f'(CN {common_name(leaf)!r}): a key and its certificate come from the same request')
     return identity_of(leaf)
 
@@ -128,7 +134,7 @@ def client_ssl_context(ca, certificate=None, key=None, names=None):
     names = _names(names)
     if (certificate is None) != (key is None):
         missing = 'key' if key is None else 'certificate'
-        raise TlsMaterialError(f'{names[missing]}: not set, and a client certificate needs both '
+        raise TlsMaterialError(names[missing], ': not set, and a client certificate needs both '
                                f"{names['certificate']} and {names['key']}")
     if certificate is None:
         _read_ca(ca, names['ca'], _utc(None))
@@ -164,16 +170,16 @@ def _utc(now):
 def _read_bytes(path, name):
     """The contents of the file at ``path`` and its mode (of the file read: no second lookup)."""
     if path is None or str(path) == '':
-        raise TlsMaterialError(f'{name}: not set (expected the path of a PEM file)')
+        raise TlsMaterialError(name, ': not set (expected the path of a PEM file)')
     try:
         with open(path, 'rb') as stream:
             return stream.read(), os.fstat(stream.fileno()).st_mode
     except FileNotFoundError:
-        raise TlsMaterialError(f"{name} '{path}': no such file") from None
+        raise TlsMaterialError(name, f" '{path}': no such file") from None
     except IsADirectoryError:
-        raise TlsMaterialError(f"{name} '{path}': a directory, not a PEM file") from None
+        raise TlsMaterialError(name, f" '{path}': a directory, not a PEM file") from None
     except OSError as exc:
-        raise TlsMaterialError(f"{name} '{path}': cannot be read ({exc.strerror})") from None
+        raise TlsMaterialError(name, f" '{path}': cannot be read ({exc.strerror})") from None
 
 
 def _load_certificates(path, name):
@@ -183,7 +189,7 @@ def _load_certificates(path, name):
     except ValueError:
         certificates = []
     if not certificates:
-        raise TlsMaterialError(f"{name} '{path}': no PEM certificate in it")
+        raise TlsMaterialError(name, f" '{path}': no PEM certificate in it")
     return certificates
 
 
@@ -191,10 +197,10 @@ def _check_dates(certificate, path, name, now):
     not_before, not_after = certificate.not_valid_before_utc, certificate.not_valid_after_utc
     dates = f'valid from {not_before:%Y-%m-%d %H:%M} to {not_after:%Y-%m-%d %H:%M} UTC'
     if now > not_after:
-        raise TlsMaterialError(f"{name} '{path}': expired ({dates}, now {now:%Y-%m-%d %H:%M} UTC)")
+        raise TlsMaterialError(name, f" '{path}': expired ({dates}, now {now:%Y-%m-%d %H:%M} UTC)")
     if now < not_before:
-        raise TlsMaterialError(f"{name} '{path}': not yet valid ({dates}, now {now:%Y-%m-%d %H:%M} UTC; "
-                               'is this clock right?)')
+        raise TlsMaterialError(name, f" '{path}': not yet valid ({dates}, now {now:%Y-%m-%d %H:%M} UTC; "
+                                     'is this clock right?)')
 
 
 def _read_ca(path, name, now):
@@ -206,7 +212,7 @@ def _read_ca(path, name, now):
             is_ca = False
         if not is_ca:
             raise TlsMaterialError(
-                f"{name} '{path}': {certificate.subject.rfc4514_string()} is not a CA (no basicConstraints "
+                name, f" '{path}': {certificate.subject.rfc4514_string()} is not a CA (no basicConstraints "
                 'CA:true): give the site CA\'s ca.crt')
         _check_dates(certificate, path, name, now)
     return certificates
@@ -221,15 +227,15 @@ def _read_certificate(path, name, now):
 def _read_key(path, name):
     data, mode = _read_bytes(path, name)
     if mode & (stat.S_IRWXG | stat.S_IRWXO):
-        raise TlsMaterialError(f"{name} '{path}': group or others may read or write it "
-                               f'(mode {stat.S_IMODE(mode):04o}): chmod 600 {path}')
+        raise TlsMaterialError(name, f" '{path}': group or others may read or write it "
+                                     f'(mode {stat.S_IMODE(mode):04o}): chmod 600 {path}')
     try:
         return serialization.load_pem_private_key(data, password=None)
     except TypeError:
-        raise TlsMaterialError(f"{name} '{path}': encrypted, and a node starts unattended "
-                               '(a host key is stored unencrypted, mode 0600)') from None
+        raise TlsMaterialError(name, f" '{path}': encrypted, and a node starts unattended "
+                                     '(a host key is stored unencrypted, mode 0600)') from None
     except (ValueError, UnsupportedAlgorithm):
-        raise TlsMaterialError(f"{name} '{path}': no PEM private key in it") from None
+        raise TlsMaterialError(name, f" '{path}': no PEM private key in it") from None
 
 
 def _issued_by(certificate, issuer):

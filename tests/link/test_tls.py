@@ -163,6 +163,14 @@ def test_an_encrypted_key_is_refused(site, tmp_path):
         check(site.hosts['robot'], key=encrypted)
 
 
+def test_the_error_carries_the_setting_apart(site):
+    with pytest.raises(TlsMaterialError) as refused:
+        check(site.hosts['robot'], key=site.hosts['operator'].key)
+    assert refused.value.setting == 'tls_key'
+    assert refused.value.detail.startswith(f" '{site.hosts['operator'].key}': not the key")
+    assert str(refused.value) == refused.value.setting + refused.value.detail
+
+
 def test_the_errors_are_value_errors_and_names_default_to_the_roles(site, tmp_path):
     with pytest.raises(ValueError, match=r"^key '.*': no such file"):
         check_tls_files(site.ca_certificate, site.hosts['robot'].certificate, tmp_path / 'none')

@@ -43,6 +43,8 @@ PRIVATE_SUFFIXES = ('.internal', '.lan', '.local', '.home.arpa')
 #: machine's accepts it at once (the lifetime counts from there).
 BACKDATE = datetime.timedelta(minutes=5)
 CA_KEY, CA_CERTIFICATE = 'ca.key', 'ca.crt'
+#: The CA's name in a site ``make_site`` makes.
+TRIAL_CA_NAME = 'Trial site CA (make_certs site)'
 
 _LABEL = re.compile(r'^[a-z0-9]([a-z0-9-]{0,61}[a-z0-9])?$')
 _COMMON_NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$')
@@ -223,7 +225,7 @@ def sign_request(ca_directory, request_path, out_path, days=HOST_DAYS, role=None
 def describe(certificate, now=None):
     """The lines ``show`` prints: CN, SANs, issuer, dates and days left of an x509.Certificate."""
     identity = identity_of(certificate)
-    left = identity.not_after - _utc(now)
+    days_left = (identity.not_after - _utc(now)).total_seconds() / 86400
     roles = certificate.subject.get_attributes_for_oid(NameOID.ORGANIZATIONAL_UNIT_NAME)
     lines = [f'CN:         {identity.common_name}']
     if roles:
@@ -233,7 +235,7 @@ def describe(certificate, now=None):
         f'issuer:     {certificate.issuer.rfc4514_string()}',
         f'not before: {certificate.not_valid_before_utc:%Y-%m-%d %H:%M} UTC',
         f'not after:  {identity.not_after:%Y-%m-%d %H:%M} UTC',
-        f'days left:  {left.days}' if left.total_seconds() > 0 else f'days left:  0 (expired {-left.days} days ago)',
+        f'days left:  {days_left:.1f}' if days_left > 0 else f'days left:  0 (expired {-days_left:.1f} days ago)',
     ]
     return lines
 
@@ -260,7 +262,7 @@ def make_site(directory, hosts, days=HOST_DAYS, now=None):
     if not hosts:
         raise ValueError('--hosts: at least one host (NAME or NAME=SAN,SAN...)')
     ca_directory = directory / 'ca'
-    ca_key, ca_certificate = make_ca(ca_directory, f'{directory.name or "catheter"} site CA (trial)', now=now)
+    ca_key, ca_certificate = make_ca(ca_directory, TRIAL_CA_NAME, now=now)
     site = {}
     for name, sans in hosts.items():
         sans = [sans] if isinstance(sans, str) else list(sans or ())

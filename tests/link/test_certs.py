@@ -99,10 +99,10 @@ def test_describe_gives_what_renewal_needs(site):
     text = '\n'.join(lines)
     assert 'CN:         robot' in text and 'role:       robot' in text
     assert 'SANs:       robot.lan, 10.0.0.2, 127.0.0.1' in text
-    assert 'issuer:     CN=' in text
+    assert 'issuer:     CN=Trial site CA (make_certs site)' in text
     assert 'not after:  2027-04-04 09:25 UTC' in text
-    assert lines[-1] == 'days left:  59'
-    assert describe(robot, now=NOW + datetime.timedelta(days=100))[-1].startswith('days left:  0 (expired')
+    assert lines[-1] == 'days left:  60.0'
+    assert describe(robot, now=NOW + datetime.timedelta(days=100))[-1] == 'days left:  0 (expired 10.0 days ago)'
 
 
 @pytest.mark.parametrize('san', ['10.1.2.3', '172.16.0.9', '192.168.1.20', '127.0.0.1', '::1', 'fd12::5',

@@ -41,7 +41,7 @@ def test_the_procedure_step_by_step(tmp_path):
                         '--role', 'robot')
     assert signed.returncode == 0, signed.stderr
     assert 'CN:         robot' in signed.stdout and 'SANs:       robot.lan, 10.0.0.2' in signed.stdout
-    assert 'days left:  89' in signed.stdout
+    assert 'days left:  90.0' in signed.stdout
     for path in (offline / 'ca.key', offline / 'ca.crt', robot_host / 'robot.key', robot_host / 'robot.csr',
                  offline / 'robot.crt'):
         assert stat.S_IMODE(path.stat().st_mode) == 0o600, path
@@ -50,7 +50,7 @@ def test_the_procedure_step_by_step(tmp_path):
         ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]
     shown = make_certs('show', offline / 'robot.crt')
     assert shown.returncode == 0, shown.stderr
-    assert 'issuer:     CN=Vascular lab site CA' in shown.stdout and 'days left:  89' in shown.stdout
+    assert 'issuer:     CN=Vascular lab site CA' in shown.stdout and 'days left:  90.0' in shown.stdout
     verified = openssl_verify(offline / 'ca.crt', offline / 'robot.crt')
     assert verified.returncode == 0, verified.stdout + verified.stderr
     assert verified.stdout.strip().endswith(': OK')

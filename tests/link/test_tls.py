@@ -12,7 +12,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from catheter_common import tls
 from catheter_common.tls import (TlsMaterialError, check_tls_files, client_ssl_context, peer_common_name,
                                  server_ssl_context)
-from catheter_link.certs import make_ca, make_request, make_site, sign_request
+from catheter_link.certs import TRIAL_CA_NAME, make_ca, make_request, make_site, sign_request
 
 NAMES = {'ca': 'tls_ca', 'certificate': 'tls_certificate', 'key': 'tls_key'}
 HOSTS = {'robot': ['127.0.0.1', 'robot.lan'], 'operator': ['10.0.0.1'], 'viewer': []}
@@ -134,7 +134,7 @@ def test_a_certificate_of_another_ca_is_refused(site, tmp_path):
 
 def test_a_forged_certificate_with_the_cas_name_is_refused(site, tmp_path):
     # another CA under the very same name: only the signature tells them apart
-    make_ca(tmp_path / 'ca', f'{site.ca_certificate.parent.parent.name} site CA (trial)')
+    make_ca(tmp_path / 'ca', TRIAL_CA_NAME)
     _, request = make_request(tmp_path, 'robot', ['127.0.0.1'])
     sign_request(tmp_path / 'ca', request, tmp_path / 'robot.crt')
     with pytest.raises(TlsMaterialError, match=r"^tls_certificate '.*': not signed by the CA"):

@@ -60,7 +60,8 @@ def check_tls_files(ca, certificate, key, names=None, now=None):
     Raises TlsMaterialError (a ValueError), its message starting with that
     setting's name: a file missing or unreadable, a key that group or others
     may read or write, a certificate out of its dates, one the CA did not sign,
-    a key that is not the certificate's, a CA file that holds no CA.
+    a key that is not the certificate's, a CA file that holds no CA, a CA's
+    certificate given as the host's.
     """
     names = _names(names)
     now = _utc(now)
@@ -203,14 +204,17 @@ def _check_dates(certificate, path, name, now):
                                      'is this clock right?)')
 
 
+def _is_ca(certificate):
+    try:
+        return certificate.extensions.get_extension_for_class(x509.BasicConstraints).value.ca
+    except x509.ExtensionNotFound:
+        return False
+
+
 def _read_ca(path, name, now):
     certificates = _load_certificates(path, name)
     for certificate in certificates:
-        try:
-            is_ca = certificate.extensions.get_extension_for_class(x509.BasicConstraints).value.ca
-        except x509.ExtensionNotFound:
-            is_ca = False
-        if not is_ca:
+        if not _is_ca(certificate):
             raise TlsMaterialError(
                 name, f" '{path}': {certificate.subject.rfc4514_string()} is not a CA (no basicConstraints "
                 'CA:true): give the site CA\'s ca.crt')
@@ -220,6 +224,10 @@ def _read_ca(path, name, now):
 
 def _read_certificate(path, name, now):
     certificate = _load_certificates(path, name)[0]  # the holder's; any that follow are a chain
+    if _is_ca(certificate):
+        # TLS libraries refuse a CA's certificate as a host's (rustls does), so refuse it at start
+        raise TlsMaterialError(name, f" '{path}': a CA's certificate ({certificate.subject.rfc4514_string()}), "
+                                     "not a host's: give the host's <CN>.crt that make_certs sign wrote")
     _check_dates(certificate, path, name, now)
     return certificate
 

@@ -151,6 +151,11 @@ def test_a_ca_file_that_holds_no_ca_is_refused(site):
         check(site.hosts['robot'], ca=site.hosts['operator'].certificate)
 
 
+def test_the_cas_own_certificate_as_a_hosts_is_refused(site):
+    with pytest.raises(TlsMaterialError, match=r"^tls_certificate '.*': a CA's certificate \(CN=.*\), not a host's"):
+        check(site.hosts['robot'], certificate=site.ca_certificate, key=site.ca_key)
+
+
 def test_an_encrypted_key_is_refused(site, tmp_path):
     from cryptography.hazmat.primitives import serialization
     key = ec.generate_private_key(ec.SECP256R1())

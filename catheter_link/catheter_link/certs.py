@@ -30,7 +30,8 @@ from catheter_common.tls import common_name, identity_of
 CA_DAYS = 5 * 365
 #: A host certificate's lifetime by default (renewed before it ends).
 HOST_DAYS = 90
-#: The longest a host certificate may live: the public CAs' limit, which TLS clients apply.
+#: The longest a host certificate may live: the public CAs' limit (the CA/Browser Forum's), so that no host
+#: key serves longer than a web server's may.
 MAX_HOST_DAYS = 397
 #: The roles ``sign --role`` records in the subject's organizational unit (what the holder is for; the
 #: link's access control keys on the common name).
@@ -52,7 +53,7 @@ _COMMON_NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$')
 
 @dataclasses.dataclass(frozen=True)
 class HostFiles:
-    """A host's folder as ``make_site`` leaves it: its key, certificate and the site's ca.crt."""
+    """A host's folder as ``make_site`` leaves it: its key, certificate, request and the site's ca.crt."""
 
     key: Path
     certificate: Path
@@ -144,7 +145,7 @@ def make_ca(directory, name, days=CA_DAYS, now=None, passphrase=None):
         .add_extension(x509.SubjectKeyIdentifier.from_public_key(key.public_key()), critical=False)
         .sign(key, hashes.SHA256())
     )
-    directory.mkdir(parents=True, exist_ok=True)
+    directory.mkdir(mode=0o700, parents=True, exist_ok=True)  # a new folder: its owner alone
     _write_new(key_path, _key_pem(key, passphrase))
     _write_new(certificate_path, certificate.public_bytes(serialization.Encoding.PEM))
     return key_path, certificate_path
@@ -165,7 +166,7 @@ def make_request(directory, name, sans=()):
     if alternatives:
         builder = builder.add_extension(x509.SubjectAlternativeName(alternatives), critical=False)
     request = builder.sign(key, hashes.SHA256())
-    directory.mkdir(parents=True, exist_ok=True)
+    directory.mkdir(mode=0o700, parents=True, exist_ok=True)  # a new folder: its owner alone
     _write_new(key_path, _key_pem(key, None))
     _write_new(request_path, request.public_bytes(serialization.Encoding.PEM))
     return key_path, request_path
@@ -261,11 +262,17 @@ def make_site(directory, hosts, days=HOST_DAYS, now=None):
     directory = Path(directory)
     if not hosts:
         raise ValueError('--hosts: at least one host (NAME or NAME=SAN,SAN...)')
+    hosts = {name: [sans] if isinstance(sans, str) else list(sans or ()) for name, sans in hosts.items()}
+    for name, sans in hosts.items():  # all of them before anything is written: no half-made site
+        check_common_name(name)
+        if name == 'ca':
+            raise ValueError("--hosts 'ca': the CA's folder; name the host otherwise")
+        for san in sans:
+            check_private_san(san)
     ca_directory = directory / 'ca'
     ca_key, ca_certificate = make_ca(ca_directory, TRIAL_CA_NAME, now=now)
     site = {}
     for name, sans in hosts.items():
-        sans = [sans] if isinstance(sans, str) else list(sans or ())
         host_directory = directory / name
         key, request = make_request(host_directory, name, sans)
         certificate = host_directory / f'{name}.crt'

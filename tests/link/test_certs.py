@@ -205,3 +205,11 @@ def test_parse_hosts():
         parse_hosts(['robot=10.0.0.2', 'robot=10.0.0.3'])
     with pytest.raises(ValueError, match=r"^--name ''"):
         parse_hosts(['=10.0.0.2'])
+
+
+def test_a_site_with_a_bad_host_writes_nothing(tmp_path):
+    with pytest.raises(ValueError, match=r"^--san 'robot.example.com'"):
+        make_site(tmp_path, {'operator': ['10.0.0.1'], 'robot': ['robot.example.com']})
+    with pytest.raises(ValueError, match=r"^--hosts 'ca': the CA's folder"):
+        make_site(tmp_path, {'ca': []})
+    assert list(tmp_path.iterdir()) == []

@@ -19,6 +19,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'link_node = catheter_link.link_node:main',
             'make_certs = catheter_link.certs:main',
         ],
     },

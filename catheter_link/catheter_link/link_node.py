@@ -302,7 +302,7 @@ class LinkNode(Node):
     def _report(self):
         with self._lock:
             peer, gate = self.peer, self.gate.counts
-            alive, losses, offset = peer.alive, peer.losses, peer.offset
+            alive, losses, offset, silence = peer.alive, peer.losses, peer.offset, peer.silence
             counts = (gate.relayed, gate.stale, gate.while_lost)
         who = 'operator' if self.robot else 'robot'
         if alive:
@@ -313,6 +313,7 @@ class LinkNode(Node):
         else:
             level, message = DiagnosticStatus.WARN, f'waiting for the {who} ({self.settings.endpoint})'
         values = [('role', self.role), ('endpoint', self.settings.endpoint), ('losses', losses),
+                  ('silent_ms_when_lost', 'never lost' if silence is None else f'{silence * 1000:.1f}'),
                   ('clock_offset_ms', 'unknown' if offset is None else f'{offset * 1000:.1f}')]
         if self.robot:
             values += [('commands_relayed', counts[0]), ('commands_stale', counts[1]),

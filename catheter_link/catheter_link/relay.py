@@ -70,6 +70,7 @@ class PeerWatch:
         self.last_heard = None   # steady s
         self.losses = 0
         self.offset = None       # s, our clock minus its stamp at arrival: skew plus delay
+        self.silence = None      # s without a heartbeat when the last loss was seen
 
     def heard(self, now, stamp_offset=None):
         """A heartbeat arrived; True if that brings the peer back (or for the first time)."""
@@ -83,6 +84,7 @@ class PeerWatch:
         """True once, when the peer has just been lost (no heartbeat within ``timeout``)."""
         if self.alive and now - self.last_heard > self.timeout:
             self.alive = False
+            self.silence = now - self.last_heard
             self.losses += 1
             return True
         return False

@@ -14,6 +14,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 
 from tests.harness import DomainAllocator, Graph, Probe  # noqa: E402 (after the environment)
+from tests.reliability.netns import TwoHosts, cannot_create_namespaces  # noqa: E402
 
 _domains = DomainAllocator()
 
@@ -85,6 +86,19 @@ def graph(request, ros_domain, tmp_path):
         yield graph
     finally:
         graph.close()
+
+
+@pytest.fixture
+def two_hosts():
+    """An operator and a robot network namespace joined by a veth pair (needs root)."""
+    reason = cannot_create_namespaces()
+    if reason:
+        pytest.skip(reason)
+    hosts = TwoHosts().create()
+    try:
+        yield hosts
+    finally:
+        hosts.delete()
 
 
 @pytest.fixture

@@ -168,13 +168,14 @@ def session_settings(settings):
     }
 
 
-def refuse_weakening(read, source):
+def refuse_weakening(read, default, source):
     """Raise ValueError naming the first key of a lab's file that the security rests on.
 
-    ``read(path)`` returns the file's value at ``path`` (None where unset)."""
+    ``read(path)`` returns the file's value at ``path``, ``default(path)`` Zenoh's own default
+    there: a key left at the default is one the lab did not set."""
     for path, required in _GUARDED.items():
         value = read(path)
-        if value is None or value == required:
+        if value is None or value == required or value == default(path):
             continue
         what = (f'is {json.dumps(value)}, the link requires {json.dumps(required)}' if required is not None
                 else 'is set: the link sets it from its own parameters')
@@ -215,7 +216,7 @@ def zenoh_config(settings, lab_file=''):
             config = zenoh.Config.from_file(lab_file)
         except zenoh.ZError as exc:
             raise ValueError(f'zenoh_config: {lab_file}: {exc}') from None
-        refuse_weakening(reader(config), lab_file)
+        refuse_weakening(reader(config), reader(zenoh.Config()), lab_file)
     else:
         config = zenoh.Config()
     for path, value in session_settings(settings).items():

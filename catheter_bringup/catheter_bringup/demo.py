@@ -11,7 +11,8 @@ steers into each target of the scene in order (on the physics it threads
 rings on the tip and asks navigator_node, started unsupervised for it, for
 each branch); or you, on a gamepad or the keyboard; and catheter_console, the
 operator's console in a browser (its URL printed at start; ``--no-console``
-leaves it out, ``--console-port`` moves it). While it runs, one status line
+leaves it out, ``--console-port`` moves it, ``--console-token-file`` gives it a
+token: the URL printed never holds it). While it runs, one status line
 is refreshed in place; at the end it prints a summary table (with the physics: the largest wall force and deepest
 penetration on the way to each target) and writes a figure (backbone
 snapshots, tip path, targets; with the physics: the lumen's outline, the
@@ -68,8 +69,8 @@ from catheter_navigation.scene_choice import SceneChoiceError, load_scene_for
 from catheter_bringup.access_plan import (RECOMMENDED, demo_exit_code, largest_session, only_targets, plan_line,
                                           sessions_by_access)
 from catheter_bringup.figure import save_figure
-from catheter_bringup.graph import (BAG_DIR, CONSOLE, LOG_DIR, Outcome, Process, StatusLine, add_graph_arguments,
-                                    recorder_process, run_graph, take_graph)
+from catheter_bringup.graph import (BAG_DIR, LOG_DIR, Outcome, Process, StatusLine, add_graph_arguments,
+                                    console_process, recorder_process, run_graph, take_graph)
 
 DRIVER_SERVICE_TIMEOUT = 30.0  # s for the driver's services (calibrate, enable) to answer
 DEMO_WATCHDOG_TIMEOUT = 0.5    # s, the emulated servos' Bus Watchdog
@@ -200,7 +201,7 @@ def graph_processes(args, scene, output, targets=()):
         processes.append(Process('keyboard_node', params={'insertion_enabled': True},
                                  stdin=sys.stdin))
     if args.console:   # the operator's page: it acts on a click only, never by itself
-        processes.append(Process(CONSOLE, args=['--port', str(args.console_port)], params=scene_parameters))
+        processes.append(console_process(args.console_port, scene_parameters, args.console_token_file))
     return processes
 
 

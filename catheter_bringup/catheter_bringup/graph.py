@@ -32,6 +32,7 @@ LOG_DIR = 'logs'
 CONSOLE = 'catheter_console'
 CONSOLE_PORT = 8080
 CONSOLE_URL = re.compile(r'console at (\S+)')   # the line catheter_console logs once it serves
+CONSOLE_TOKEN_WORDS = re.compile(r'console at \S+ \((.*)\)')   # and, after the URL, where its token is
 CONSOLE_START_TIMEOUT = 30.0                    # s for the console to serve (a busy 2-core machine)
 RECORDER_READY = 'recording ['   # bag_record's line once it has subscribed every topic
 
@@ -63,9 +64,14 @@ def teleop_process(input_name, device):
     return Process('keyboard_node', params={'insertion_enabled': True}, stdin=sys.stdin)
 
 
-def console_process(port, scene=None):
-    """The operator's page: it acts on a click only, never by itself."""
-    return Process(CONSOLE, args=['--port', str(port)], params={} if scene is None else {'scene': scene})
+def console_process(port, params=None, token_file=None):
+    """The operator's page: it acts on a click only, never by itself. ``params``: its own (the scene's);
+    ``token_file``: the file of its token (the token itself never goes on a command line, nor into the
+    parameter file the output folder keeps)."""
+    params = dict(params or {})
+    if token_file is not None:
+        params['token_file'] = str(Path(token_file).resolve())
+    return Process(CONSOLE, args=['--port', str(port)], params=params)
 
 
 def start_processes(graph, processes):
@@ -110,6 +116,9 @@ def add_graph_arguments(parser, output_root):
                         help="leave out catheter_console, the operator's console in the browser")
     parser.add_argument('--console-port', type=int, default=CONSOLE_PORT,
                         help=f'TCP port of the console on 127.0.0.1 (default {CONSOLE_PORT}; 0: any free port)')
+    parser.add_argument('--console-token-file', type=Path, default=None,
+                        help="a file (mode 0600) whose first line is the token the console's every request "
+                             'must carry (default none: this machine only); the URL printed leaves it out')
     parser.add_argument('--domain-id', type=int, default=None,
                         help=f'ROS domain of the graph, held for the run: exit 2 when another graph on this '
                              f'machine holds it (default {DEFAULT_DOMAIN}, or the next free one)')
@@ -162,7 +171,9 @@ def run_graph(domain_id, processes, log_dir, watch, name):
         start_processes(graph, processes)
         console = next((p for p in graph.processes if p.name == CONSOLE), None)
         if console is not None:
-            print(f'console: {console_url(graph, console)}  (open it in a browser)', flush=True)
+            url = console_url(graph, console)
+            token = (CONSOLE_TOKEN_WORDS.search(console.output()) or [None, ''])[1]
+            print(f'console: {url}  (open it in a browser{"; " + token if token else ""})', flush=True)
         watch(graph)
         return Outcome.DONE
     except AssertionError as exc:

@@ -72,7 +72,7 @@ def handle_processes(args, output):
     processes.append(Process('kinematics_node', ros_args=stage_file_args))
     processes.append(teleop_process(args.input, args.device))
     if args.console:
-        processes.append(console_process(args.console_port))
+        processes.append(console_process(args.console_port, token_file=args.console_token_file))
     return processes
 
 

@@ -1,7 +1,8 @@
 """catheter_console: the operator's console in a browser, a node of the graph.
 
 Serves a page on ``http://127.0.0.1:8080/`` (``--host``, ``--port``; a
-non-loopback host needs ``--token``) that shows, live at ``rate`` Hz over
+non-loopback host needs a token, ``token_file`` or ``--token``, and TLS:
+``tls_certificate``, ``tls_key``, ``tls_ca``, then it serves HTTPS and wss) that shows, live at ``rate`` Hz over
 a websocket, the vessel map with the catheter in it (front and side
 projections as a biplane C-arm shows them, and a 3D view), the wall-force
 gauge, task progress, the teleop's and the handle's state, every node's
@@ -48,7 +49,7 @@ from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_common.qos import ACTION_FEEDBACK_QOS, ACTION_STATUS_QOS, DIAGNOSTICS_QOS, STATE_QOS
 from catheter_console import controls
-from catheter_console.access import AccessError, check_configuration
+from catheter_console.access import AccessError, check_configuration, check_token, read_token_file, tls_context
 from catheter_console.server import ConsoleServer
 from catheter_console.state import ConsoleState, PlanningView
 from catheter_console.views import colours, scene_shapes, views
@@ -79,8 +80,12 @@ PARAMETERS = {
                   check=_name),
     'port': Param(8080, 'TCP port of the page (also --port); 0: any free port (the log says which).',
                   min=0, max=65535),
-    'token': Param('', 'Secret every request must carry (?token=, then a cookie; also --token); '
-                   "'' on loopback only.", ),
+    'token_file': Param('', 'File (mode 0600) whose first line is the secret every request must carry '
+                        "(?token=, then a cookie; also --token-file); '' (and no --token): none, on loopback only."),
+    'tls_certificate': Param('', "PEM certificate to serve HTTPS and wss with (its chain after it); '': HTTP, "
+                             'on loopback only.'),
+    'tls_key': Param('', "PEM private key of tls_certificate, unencrypted, mode 0600."),
+    'tls_ca': Param('', 'PEM certificate of the site CA that signed tls_certificate (the chain is checked at start).'),
     'rate': Param(20.0, 'Snapshots sent to the page per second, Hz.', min=1.0, max=60.0),
     'scene': Param('cranial_phantom', "The vessel map drawn: a bundled scene's name (cranial_phantom, aaa, aaa_fevar, rings) or a scene YAML file; "
                    "task_node's and navigator_node's.", check=_name),
@@ -123,11 +128,21 @@ def three_dir():
 
 
 class ConsoleNode(Node):
-    def __init__(self, parameter_overrides=(), **kwargs):
+    """``token``: the secret from ``--token`` (never a parameter: see catheter_console.access)."""
+
+    def __init__(self, parameter_overrides=(), token='', **kwargs):
         super().__init__('catheter_console', parameter_overrides=list(parameter_overrides), **kwargs)
+        # rclpy has no public view of the overrides; a token given as one would be published on
+        # /parameter_events the moment it were declared, so it is refused before anything is
+        if 'token' in self._parameter_overrides:
+            raise ConfigurationError("parameter 'token': the token is no parameter any more (rclpy publishes "
+                                     "every parameter's value on /parameter_events): give token_file, a file "
+                                     'of mode 0600, or --token')
         self.params = p = declare_parameters(self, PARAMETERS)
         try:
-            check_configuration(p.host, p.token)
+            self.token, self.token_source = self._token(token, p.token_file)
+            ssl_context = tls_context(p.tls_certificate, p.tls_key, p.tls_ca)
+            check_configuration(p.host, self.token, tls=ssl_context is not None)
         except AccessError as exc:
             raise ConfigurationError(str(exc)) from None
         try:
@@ -195,9 +210,10 @@ class ConsoleNode(Node):
                  'keymap': KEYBOARD_HELP.strip('\n'), 'threshold': p.force_threshold, 'colours': colours(),
                  'controls': [controls.button_id(c) for c in controls.CONTROLS if c != controls.CANNULATE]
                  + [controls.button_id(controls.CANNULATE, t) for t in self.targets]}
-        self.server = ConsoleServer(p.host, p.port, p.token, scene, self.three,
+        self.server = ConsoleServer(p.host, p.port, self.token, scene, self.three,
                                     on_message=lambda text: self._post('message', text),
-                                    on_refused=lambda reason: self._post('refused', reason))
+                                    on_refused=lambda reason: self._post('refused', reason),
+                                    ssl_context=ssl_context)
         try:
             self.server.start()
         except OSError as exc:
@@ -207,8 +223,20 @@ class ConsoleNode(Node):
         self.create_timer(p.diagnostics_period, self.publish_diagnostics)
         self.create_timer(PLANNER_WATCH_PERIOD, self.watch_planner)
         self._send_planning()
-        # the URL as one line of its own: the demo and the tests read it from the log
-        self.get_logger().info(f'console at {self.server.url()}')
+        # the URL as one line of its own: the demo and the tests read it from the log; never the token
+        self.get_logger().info(f'console at {self.server.url()} ({self.token_source})')
+
+    @staticmethod
+    def _token(given, token_file):
+        """(the token or '', where it is in words) from ``--token`` or ``token_file`` (one of them)."""
+        if given and token_file:
+            raise AccessError("parameter 'token_file': give the token once, in token_file or --token, not both")
+        if token_file:
+            return read_token_file(token_file), f'its token: the first line of {token_file}; add ?token=<it> once'
+        check_token(given)
+        if given:
+            return given, 'its token: as given by --token; add ?token=<it> once'
+        return '', 'no token: this machine only'
 
     def now(self):
         return self.get_clock().now().nanoseconds * 1e-9
@@ -355,7 +383,7 @@ class ConsoleNode(Node):
 
     def publish_diagnostics(self):
         self.diagnostics.publish([
-            self.diagnostics.status('server', DiagnosticStatus.OK, f'serving {self.server.url(with_token=False)}', [
+            self.diagnostics.status('server', DiagnosticStatus.OK, f'serving {self.server.url()}', [
                 ('clients', len(self.server.clients)), ('snapshots_sent', self.server.sent),
                 ('requests_refused', self.server.refused), ('rate', self.params.rate)]),
             self.page_input.diagnostic_status(), self.refusals.diagnostic_status()])
@@ -367,23 +395,27 @@ class ConsoleNode(Node):
 
 
 def parse_cli(argv):
-    """``--host``, ``--port`` and ``--token`` before ``--ros-args``: parameter overrides; the rest to run()."""
+    """``--host``, ``--port``, ``--token-file`` and ``--token`` before ``--ros-args``: (parameter
+    overrides, the token or '', the rest for run()). The token is kept out of the parameters."""
     ros_start = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
     parser = argparse.ArgumentParser(prog='catheter_console', description=__doc__.splitlines()[0])
     parser.add_argument('--host', help='address to serve on (default 127.0.0.1)')
     parser.add_argument('--port', type=int, help='TCP port (default 8080; 0: any free port)')
-    parser.add_argument('--token', help='secret every request must carry (needed off loopback)')
+    parser.add_argument('--token-file', help='file (mode 0600) whose first line is the secret every request '
+                        'must carry (needed off loopback)')
+    parser.add_argument('--token', default='', help='the secret itself (every user of this machine sees a '
+                        'command line: prefer --token-file)')
     own, rest = parser.parse_known_args(argv[1:ros_start])
     overrides = [Parameter(name, value=value) for name, value in
-                 (('host', own.host), ('port', own.port), ('token', own.token)) if value is not None]
-    return overrides, argv[:1] + rest + argv[ros_start:]
+                 (('host', own.host), ('port', own.port), ('token_file', own.token_file)) if value is not None]
+    return overrides, own.token, argv[:1] + rest + argv[ros_start:]
 
 
 def main(args=None):
-    overrides, argv = parse_cli(list(sys.argv if args is None else args))
+    overrides, token, argv = parse_cli(list(sys.argv if args is None else args))
 
     def factory():
-        return ConsoleNode(overrides)
+        return ConsoleNode(overrides, token=token)
     factory.__name__ = 'catheter_console'
     return run(factory, argv)
 

@@ -1,4 +1,4 @@
-"""The console's web server: the page's files over HTTP and the live data over a websocket (no rclpy).
+"""The console's web server: the page's files over HTTP(S) and the live data over a websocket (no rclpy).
 
 One asyncio loop in a thread of its own (the node's executor keeps the
 main thread), on the ``websockets`` library: its ``process_request`` hook
@@ -11,7 +11,8 @@ slow client skips snapshots rather than queueing them). What changes
 seldom (the planning panel) goes out by :meth:`ConsoleServer.latch`: to
 every client when it changes, and to each new client after the scene. What a client sends
 is handed to ``on_message(text)`` in the server's thread: the node queues it
-and wakes its executor.
+and wakes its executor. Given an ``ssl.SSLContext`` it serves HTTPS and wss
+on the same port (the page opens ``wss:`` when it was loaded over ``https:``).
 """
 
 import asyncio
@@ -25,7 +26,7 @@ from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Response
 
-from catheter_console.access import cookie_header, refusal, request_token
+from catheter_console.access import cookie_header, refusal, request_token, token_ok
 
 WEB = Path(__file__).resolve().parent / 'web'
 WEBSOCKET_PATH = '/ws'
@@ -58,11 +59,14 @@ class ConsoleServer:
 
     ``scene``: the JSON-ready message each client gets first (the vessel map,
     the views, the key map); ``on_message(text)``: called for each message a
-    client sends; ``on_refused(reason)``: for each refused request.
+    client sends; ``on_refused(reason)``: for each refused request;
+    ``ssl_context``: an ``ssl.SSLContext`` to serve HTTPS and wss with (None: HTTP and ws).
     """
 
-    def __init__(self, host, port, token, scene, three_dir, on_message, on_refused=None):
+    def __init__(self, host, port, token, scene, three_dir, on_message, on_refused=None, ssl_context=None):
         self.host, self.requested_port, self.token = host, port, token
+        self.ssl_context = ssl_context
+        self.scheme = 'http' if ssl_context is None else 'https'
         self.scene_text = json.dumps(scene)
         self.latched = {}   # message type -> its newest text (the server's thread reads it)
         self.files = static_files(three_dir)
@@ -89,10 +93,10 @@ class ConsoleServer:
             raise self._error
         return self.port
 
-    def url(self, with_token=True):
+    def url(self):
+        """The page's address, without the token (a credential: the operator adds ``?token=`` once)."""
         host = f'[{self.host}]' if ':' in self.host else self.host
-        query = f'?token={self.token}' if with_token and self.token else ''
-        return f'http://{host}:{self.port}/{query}'
+        return f'{self.scheme}://{host}:{self.port}/'
 
     def publish(self, snapshot):
         """Send ``snapshot`` (JSON-ready) to every client; returns at once."""
@@ -128,7 +132,7 @@ class ConsoleServer:
         self.loop = asyncio.get_running_loop()
         try:
             self._server = await serve(self._handler, self.host, self.requested_port,
-                                       process_request=self._process_request,
+                                       process_request=self._process_request, ssl=self.ssl_context,
                                        max_size=MAX_CLIENT_MESSAGE, write_limit=WRITE_LIMIT,
                                        compression=None, server_header=None)
         except OSError as exc:
@@ -148,7 +152,8 @@ class ConsoleServer:
         path = request.path
         plain = path.split('?', 1)[0]
         websocket = plain == WEBSOCKET_PATH
-        reason = refusal(path, request.headers, self.token, self.host, self.port, websocket=websocket)
+        reason = refusal(path, request.headers, self.token, self.host, self.port, websocket=websocket,
+                         scheme=self.scheme)
         if reason is not None:
             return self._refuse(403, 'Forbidden', f'catheter_console: refused: {reason}\n')
         if websocket:
@@ -164,8 +169,9 @@ class ConsoleServer:
         if file.suffix == '.js':
             content_type = 'text/javascript'
         extra = ()
-        if self.token and request_token(path) == self.token:
-            extra = (('Set-Cookie', cookie_header(self.token)),)   # the page's own requests carry it
+        if self.token and token_ok(self.token, request_token(path)):   # constant time, as every check
+            # the page's own requests carry it; over HTTPS only when served so
+            extra = (('Set-Cookie', cookie_header(self.token, secure=self.ssl_context is not None)),)
         return _response(200, 'OK', body, f'{content_type}; charset=utf-8', extra)
 
     async def _handler(self, connection):

@@ -37,15 +37,59 @@ def test_loopback_addresses(host, loopback):
     assert access.is_loopback(host) == loopback
 
 
-def test_a_network_address_needs_a_token_and_the_error_names_it():
+def test_a_network_address_needs_a_token_then_tls_and_the_error_names_each():
     access.check_configuration('127.0.0.1', '')
-    access.check_configuration('0.0.0.0', 'a-long-secret')
+    access.check_configuration('127.0.0.1', '', tls=True)
+    access.check_configuration('0.0.0.0', 'a-long-secret', tls=True)
     with pytest.raises(access.AccessError, match="parameter 'token'"):
         access.check_configuration('0.0.0.0', '')
+    with pytest.raises(access.AccessError, match="parameter 'tls_certificate'"):
+        access.check_configuration('0.0.0.0', 'a-long-secret')
     with pytest.raises(access.AccessError, match="parameter 'token'.*8 characters"):
         access.check_configuration('127.0.0.1', 'short')
     with pytest.raises(access.AccessError, match="parameter 'host'"):
         access.check_configuration('', '')
+
+
+SECRET = 'the-secret-in-the-file'
+
+
+def _token_file(tmp_path, text, mode=0o600):
+    path = tmp_path / f'token-{len(list(tmp_path.iterdir()))}'
+    path.write_text(text)
+    path.chmod(mode)
+    return path
+
+
+def test_the_token_file_gives_its_first_line_and_is_refused_readable_by_others_or_not_a_token(tmp_path):
+    assert access.read_token_file(_token_file(tmp_path, f'{SECRET}\nignored\n')) == SECRET
+    assert access.read_token_file(_token_file(tmp_path, f'  {SECRET}\r\n', 0o400)) == SECRET
+    refused = {'group or others': _token_file(tmp_path, SECRET, 0o640),
+               'no such file': tmp_path / 'missing',
+               'a directory': tmp_path,
+               'empty': _token_file(tmp_path, '\n'),
+               '8 characters': _token_file(tmp_path, 'short'),
+               'no spaces': _token_file(tmp_path, 'a secret with spaces'),
+               'not ASCII': _token_file(tmp_path, 'geheimnis-\u00e4\u00f6\u00fc')}
+    for why, path in refused.items():
+        content = path.read_bytes() if path.is_file() else b''
+        with pytest.raises(access.AccessError, match=f"parameter 'token_file'.*{why}") as error:
+            access.read_token_file(path)
+        if content.strip():   # the message names the file, never what it holds
+            assert content.strip().decode(errors='replace') not in str(error.value)
+
+
+def test_a_token_is_compared_in_constant_time(monkeypatch):
+    compared = []
+
+    def compare_digest(a, b):
+        compared.append((a, b))
+        return a == b
+    monkeypatch.setattr(access.hmac, 'compare_digest', compare_digest)
+    headers = {'Host': '127.0.0.1:8080'}
+    assert access.refusal('/?token=wrong-token', headers, 'a-long-secret', '127.0.0.1', 8080)
+    assert access.refusal('/?token=a-long-secret', headers, 'a-long-secret', '127.0.0.1', 8080) is None
+    assert compared == [(b'a-long-secret', b'wrong-token'), (b'a-long-secret', b'a-long-secret')]
 
 
 def test_every_request_without_the_token_is_refused():
@@ -70,6 +114,10 @@ def test_another_host_name_or_page_is_refused():
     assert access.refusal('/ws', page, '', '127.0.0.1', 8080, websocket=True) is None
     other = {'Host': '127.0.0.1:8080', 'Origin': 'http://evil.example'}
     assert 'Origin' in access.refusal('/ws', other, '', '127.0.0.1', 8080, websocket=True)
+    # over HTTPS the page's own Origin is https: the same host over http is another page
+    assert access.refusal('/ws', page, '', '127.0.0.1', 8080, websocket=True, scheme='https')
+    secure = {'Host': '127.0.0.1:8080', 'Origin': 'https://127.0.0.1:8080'}
+    assert access.refusal('/ws', secure, '', '127.0.0.1', 8080, websocket=True, scheme='https') is None
 
 
 # -- views ----------------------------------------------------------------------------
@@ -373,8 +421,11 @@ def _get(url, headers=None):
         return error.code, error.read(), error.headers
 
 
-def test_the_server_serves_the_page_with_the_token_and_refuses_without(server):
+def test_the_server_serves_the_page_with_the_token_and_refuses_without(server, monkeypatch):
     base = f'http://127.0.0.1:{server.port}'
+    assert server.url() == f'{base}/'   # never the token
+    compared = []
+    monkeypatch.setattr(access.hmac, 'compare_digest', lambda a, b: compared.append(b) or a == b)
     status, body, headers = _get(f'{base}/?token=a-long-secret')
     assert status == 200 and b'id="estop"' in body
     cookie = headers['Set-Cookie'].split(';')[0]
@@ -385,6 +436,9 @@ def test_the_server_serves_the_page_with_the_token_and_refuses_without(server):
     assert _get(f'{base}/../../etc/passwd', {'Cookie': cookie})[0] == 404
     assert _get(f'{base}/three/build/three.core.js', {'Cookie': cookie})[0] == 404   # not installed here
     assert server.refused == 2
+    # the request's check and the cookie's choice alike: no == on the token anywhere
+    assert compared[:2] == [b'a-long-secret', b'a-long-secret']
+    assert 'Secure' not in headers['Set-Cookie']   # over HTTP a Secure cookie would never come back
 
 
 def test_the_websocket_sends_the_scene_then_snapshots_and_hands_on_what_a_client_sends(server):

@@ -48,7 +48,8 @@ class BrowserError(AssertionError):
 class Browser:
     """One headless Chromium process and its first page; a context manager."""
 
-    def __init__(self, width=1400, height=1000, executable=None):
+    def __init__(self, width=1400, height=1000, executable=None, flags=()):
+        """``flags``: more of Chromium's, such as the one certificate it may trust beside the system's."""
         from websockets.sync.client import connect
         self.executable = executable or chromium_path()
         if self.executable is None:
@@ -56,7 +57,7 @@ class Browser:
         self.profile = tempfile.mkdtemp(prefix='catheter-chromium-')
         self.log = open(Path(self.profile) / 'chromium.log', 'wb')
         self.popen = subprocess.Popen(
-            [self.executable, *FLAGS, f'--user-data-dir={self.profile}', f'--window-size={width},{height}',
+            [self.executable, *FLAGS, *flags, f'--user-data-dir={self.profile}', f'--window-size={width},{height}',
              'about:blank'], stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             start_new_session=True)
         self._ids = itertools.count(1)

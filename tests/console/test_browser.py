@@ -8,10 +8,14 @@ in for task_node), one browser: the page draws the catheter and the lumen
 a wrong token is refused. One more graph, on the physics backend, for the
 physical backbone; and a console alone on a curved scene with a sac and a
 fenestrated graft, for the curved lumens, the graft and its fenestrations; and a console beside
-navigator_node on the aneurysm map, for the planning panel. No display: Chromium renders WebGL on SwiftShader.
+navigator_node on the aneurysm map, for the planning panel; and a console over HTTPS with a throwaway
+site CA's certificate, which a Chromium that trusts that certificate's key alone shows live over wss
+(and one that does not is refused). No display: Chromium renders WebGL on SwiftShader.
 Needs Debian's chromium (tools/install_test_packages.sh installs it).
 """
 
+import base64
+import hashlib
 import io
 import json
 import time
@@ -28,6 +32,7 @@ from catheter_console.views import BACKGROUND, CATHETER, FENESTRATION, LUMEN, he
 from catheter_harness.browser import Browser, chromium_path
 from catheter_msgs.msg import TaskProgress
 from catheter_bringup.graph import console_url
+from catheter_link.certs import make_site
 from catheter_navigation.vessel_map import load_scene
 from tests.console.curved_scene import BOW_X, SAC, aorta_point, curved_scene, curved_scene_dict
 from tests.harness import DomainAllocator, Graph, Probe
@@ -36,7 +41,7 @@ pytestmark = [pytest.mark.processes,
               pytest.mark.skipif(chromium_path() is None,
                                  reason='no chromium: apt-get install chromium (tools/install_test_packages.sh)')]
 
-TOKEN = 'console-test-token'
+TOKEN = 'console-test-token'   # the URL the console logs never holds it: each test adds it
 SHOW_WITHIN = 1.0   # s: the console's bound from a state change to the page
 
 
@@ -52,7 +57,7 @@ class Setup:
             self.graph.start('kinematics_node')
             self.console = self.graph.start('catheter_console', args=['--port', '0', '--token', TOKEN],
                                             params={'scene': 'cranial_phantom'})
-            self.url = console_url(self.graph, self.console, timeout=60.0)
+            self.url = console_url(self.graph, self.console, timeout=60.0) + f'?token={TOKEN}'
             self.probe = Probe(self.domain, self.graph)
             self.diagnostics = self.probe.collect('diagnostics', DiagnosticArray, DIAGNOSTICS_QOS)
             self.browser = Browser()
@@ -262,7 +267,7 @@ def test_a_curved_scene_its_sac_its_graft_and_the_fenestrations_are_drawn_where_
     browser = None
     try:
         console = graph.start('catheter_console', args=['--port', '0', '--token', TOKEN], params={'scene': str(path), 'access': access})
-        url = console_url(graph, console, timeout=60.0)
+        url = console_url(graph, console, timeout=60.0) + f'?token={TOKEN}'
         browser = Browser()
         assert browser.open(url) == 200
         browser.wait_for('window.consoleScene && Number(document.body.dataset.rendered) > 1', 30, 'the page to draw')
@@ -330,7 +335,7 @@ def test_the_planning_panel_shows_the_navigators_verdicts_and_replans_on_a_click
     browser = None
     try:
         console = graph.start('catheter_console', args=['--port', '0', '--token', TOKEN], params={'scene': 'aaa'})
-        url = console_url(graph, console, timeout=60.0)
+        url = console_url(graph, console, timeout=60.0) + f'?token={TOKEN}'
         browser = Browser()
         assert browser.open(url) == 200
         browser.wait_for('window.consoleScene && window.consolePlanning', 30, 'the page and its planning panel')
@@ -362,6 +367,48 @@ def test_the_planning_panel_shows_the_navigators_verdicts_and_replans_on_a_click
         assert browser.evaluate(status) == 'planned'
         assert 'replan: asked plan_cannulation again' in browser.evaluate(
             "document.getElementById('control_result').textContent")
+        graph.check_alive()
+    finally:
+        if browser is not None:
+            browser.close()
+        graph.close()
+        lock.close()
+
+
+def spki_hash(certificate_file):
+    """Chromium's --ignore-certificate-errors-spki-list entry of a certificate: base64 of its key's SHA-256."""
+    from cryptography import x509
+    from cryptography.hazmat.primitives import serialization
+    key = x509.load_pem_x509_certificate(certificate_file.read_bytes()).public_key()
+    der = key.public_bytes(serialization.Encoding.DER, serialization.PublicFormat.SubjectPublicKeyInfo)
+    return base64.b64encode(hashlib.sha256(der).digest()).decode()
+
+
+def test_the_page_over_https_is_live_in_a_browser_that_trusts_that_certificate_alone(tmp_path):
+    """A throwaway site CA's certificate for 127.0.0.1; Chromium trusts its key alone (not the CA, not every
+    certificate), and a Chromium that does not is refused it. Live: the websocket, wss, keeps sending."""
+    console_files = make_site(tmp_path / 'site', {'console': ['127.0.0.1']}).hosts['console']
+    tls = {'tls_certificate': str(console_files.certificate), 'tls_key': str(console_files.key),
+           'tls_ca': str(console_files.ca)}
+    domain, lock = DomainAllocator().acquire()
+    graph = Graph(domain, tmp_path)
+    browser = None
+    try:
+        console = graph.start('catheter_console', args=['--port', '0', '--token', TOKEN], params=tls)
+        url = console_url(graph, console, timeout=60.0) + f'?token={TOKEN}'
+        assert url.startswith('https://127.0.0.1:'), url
+        with Browser(width=800, height=600) as untrusting:
+            navigation = untrusting.call('Page.navigate', url=url)
+            assert 'ERR_CERT_AUTHORITY_INVALID' in navigation.get('errorText', ''), navigation
+        browser = Browser(flags=(f'--ignore-certificate-errors-spki-list={spki_hash(console_files.certificate)}',))
+        assert browser.open(url) == 200
+        browser.wait_for('window.consoleScene && Number(document.body.dataset.rendered) > 1', 30,
+                         'the page to draw its scene')
+        assert browser.evaluate("document.getElementById('connection').textContent") == 'live'
+        assert browser.evaluate('location.protocol') == 'https:'
+        seq = int(browser.wait_for('document.body.dataset.seq', 10, 'a first snapshot'))
+        browser.wait_for(f'Number(document.body.dataset.seq) >= {seq + 10}', 10, 'ten more snapshots over wss')
+        assert TOKEN not in console.output()
         graph.check_alive()
     finally:
         if browser is not None:

@@ -406,8 +406,12 @@ def test_the_page_over_https_is_live_in_a_browser_that_trusts_that_certificate_a
                          'the page to draw its scene')
         assert browser.evaluate("document.getElementById('connection').textContent") == 'live'
         assert browser.evaluate('location.protocol') == 'https:'
+        assert browser.evaluate('location.href') == url.split('?')[0]   # the token off the address bar, once in
         seq = int(browser.wait_for('document.body.dataset.seq', 10, 'a first snapshot'))
         browser.wait_for(f'Number(document.body.dataset.seq) >= {seq + 10}', 10, 'ten more snapshots over wss')
+        assert browser.open(url.split('?')[0]) == 200   # the Secure cookie alone, page and websocket
+        browser.wait_for("document.getElementById('connection').textContent === 'live' && document.body.dataset.seq",
+                         30, 'the page live again on its cookie')
         assert TOKEN not in console.output()
         graph.check_alive()
     finally:

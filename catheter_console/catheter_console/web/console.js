@@ -381,7 +381,11 @@ function send(message) {
 function connect() {
   const scheme = location.protocol === 'https:' ? 'wss' : 'ws';
   socket = new WebSocket(`${scheme}://${location.host}/ws${location.search}`);
-  socket.addEventListener('open', () => { $('connection').textContent = 'live'; $('connection').className = 'badge ok'; });
+  socket.addEventListener('open', () => {
+    $('connection').textContent = 'live'; $('connection').className = 'badge ok';
+    // the token is a credential: once in, the cookie carries it, so it leaves the address bar and the history
+    if (location.search) history.replaceState(null, '', location.pathname);
+  });
   socket.addEventListener('close', () => {
     $('connection').textContent = 'disconnected'; $('connection').className = 'badge bad';
     setTimeout(connect, 1000);

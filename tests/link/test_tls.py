@@ -12,7 +12,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from catheter_common import tls
 from catheter_common.tls import (TlsMaterialError, check_tls_files, client_ssl_context, peer_common_name,
                                  server_ssl_context)
-from catheter_link.certs import make_ca, make_request, make_site, sign_request
+from catheter_link.certs import TRIAL_CA_NAME, make_ca, make_request, make_site, sign_request
 
 NAMES = {'ca': 'tls_ca', 'certificate': 'tls_certificate', 'key': 'tls_key'}
 HOSTS = {'robot': ['127.0.0.1', 'robot.lan'], 'operator': ['10.0.0.1'], 'viewer': []}
@@ -134,7 +134,7 @@ def test_a_certificate_of_another_ca_is_refused(site, tmp_path):
 
 def test_a_forged_certificate_with_the_cas_name_is_refused(site, tmp_path):
     # another CA under the very same name: only the signature tells them apart
-    make_ca(tmp_path / 'ca', f'{site.ca_certificate.parent.parent.name} site CA (trial)')
+    make_ca(tmp_path / 'ca', TRIAL_CA_NAME)
     _, request = make_request(tmp_path, 'robot', ['127.0.0.1'])
     sign_request(tmp_path / 'ca', request, tmp_path / 'robot.crt')
     with pytest.raises(TlsMaterialError, match=r"^tls_certificate '.*': not signed by the CA"):
@@ -151,6 +151,11 @@ def test_a_ca_file_that_holds_no_ca_is_refused(site):
         check(site.hosts['robot'], ca=site.hosts['operator'].certificate)
 
 
+def test_the_cas_own_certificate_as_a_hosts_is_refused(site):
+    with pytest.raises(TlsMaterialError, match=r"^tls_certificate '.*': a CA's certificate \(CN=.*\), not a host's"):
+        check(site.hosts['robot'], certificate=site.ca_certificate, key=site.ca_key)
+
+
 def test_an_encrypted_key_is_refused(site, tmp_path):
     from cryptography.hazmat.primitives import serialization
     key = ec.generate_private_key(ec.SECP256R1())
@@ -161,6 +166,14 @@ def test_an_encrypted_key_is_refused(site, tmp_path):
                                        serialization.BestAvailableEncryption(b'secret')))
     with pytest.raises(TlsMaterialError, match=r"^tls_key '.*': encrypted"):
         check(site.hosts['robot'], key=encrypted)
+
+
+def test_the_error_carries_the_setting_apart(site):
+    with pytest.raises(TlsMaterialError) as refused:
+        check(site.hosts['robot'], key=site.hosts['operator'].key)
+    assert refused.value.setting == 'tls_key'
+    assert refused.value.detail.startswith(f" '{site.hosts['operator'].key}': not the key")
+    assert str(refused.value) == refused.value.setting + refused.value.detail
 
 
 def test_the_errors_are_value_errors_and_names_default_to_the_roles(site, tmp_path):

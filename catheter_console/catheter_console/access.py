@@ -128,9 +128,7 @@ def tls_context(certificate, key, ca):
     try:
         return server_ssl_context(ca, certificate, key, require_client_certificate=False, names=TLS_PARAMETERS)
     except TlsMaterialError as exc:
-        message = str(exc)
-        name = next(n for n in TLS_PARAMETERS.values() if message.startswith(n))
-        raise AccessError(f"parameter '{name}'{message[len(name):]}") from None
+        raise AccessError(f"parameter '{exc.setting}'{exc.detail}") from None
 
 
 def _cookies(header):

@@ -12,6 +12,9 @@ fake pad and an observer of its own. A throwaway site of certificates is made fo
   whose name may do nothing, and a viewer's each deliver 0 commands, while the operator is
   connected (so it is the security that stops them, not a closed gate); a capture on the veth
   holds no copy of a marker the operator's commands carry, which a plain TCP stream shows.
+- The console on the operator's host (tests/link/console_client.py, its websocket from the
+  operator's namespace) shows the robot's state at 20 Hz and the driver's handle, and its
+  e-stop stops the driver on the robot's host.
 """
 
 import json
@@ -208,3 +211,37 @@ def test_no_one_else_steers_and_the_wire_shows_nothing(two_hosts, graph, tmp_pat
         'the marker crossed the link in the clear'
     values = _link_status(robot)[-1][3]
     print(f"robot link: {values['commands_relayed']} commands relayed")
+
+
+def test_the_console_on_the_operators_host_shows_the_robot_and_stops_it(two_hosts, graph, tmp_path):
+    """The console beside the operator's link_node: the robot's state at the page's rate, the
+    driver's handle in its panel, and its e-stop button stops the driver on the robot's host."""
+    from catheter_bringup.graph import console_url
+    site, _ = make_test_site(tmp_path, ROBOT_ADDRESS)
+    robot = _start_robot_side(graph, two_hosts, tmp_path, site)
+    operator = _start_operator_link(graph, two_hosts, tmp_path, site)
+    operator.wait(lambda: operator.records('joint_states'), LINK_TIMEOUT, 'joint_states relayed to the operator')
+    token = 'console-token-across-the-link-5d1e'
+    token_file = tmp_path / 'console.token'
+    token_file.write_text(token + '\n')
+    token_file.chmod(0o600)
+    operator_ns = two_hosts.prefix(two_hosts.operator)
+    console = graph.start('catheter_console', args=['--port', '0', '--token-file', str(token_file)],
+                          name='catheter_console', prefix=operator_ns)
+    url = console_url(graph, console, timeout=60.0)
+    result = subprocess.run([*operator_ns, sys.executable, str(HERE / 'console_client.py'), url, token, '4'],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    seen = json.loads(result.stdout.strip().splitlines()[-1])
+    print(f'\nconsole across the link: {seen}')
+    assert seen['rate'] > 15.0 and seen['insertion'] is not None, seen   # the robot's catheter_state, at 20 Hz
+    assert seen['handle'] == 'enabled', seen                             # driver_node's diagnostics
+    assert seen['answer'] and seen['answer']['ok'] and seen['estop_shown'], seen
+    stopped = [values for _, _, _, values in _driver_status(robot) if values.get('state') == 'estop']
+    assert stopped, "the robot's driver_node never reported the e-stop"
+    assert token not in console.output()
+
+
+def _driver_status(observed):
+    return [(t, level, message, values) for t, statuses in observed.records('diagnostics')
+            for name, level, message, values in statuses if name == 'driver_node: bus']

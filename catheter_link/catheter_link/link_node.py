@@ -88,8 +88,8 @@ def interface_class(name):
 
 
 class LinkNode(Node):
-    def __init__(self):
-        super().__init__('link_node')
+    def __init__(self, **kwargs):
+        super().__init__('link_node', **kwargs)
         p = declare_parameters(self, PARAMS)
         self.settings = LinkSettings(
             role=p.role, endpoint=p.endpoint, tls_ca=p.tls_ca, tls_certificate=p.tls_certificate, tls_key=p.tls_key,

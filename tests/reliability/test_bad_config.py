@@ -24,6 +24,8 @@ from catheter_driver import driver_node
 from catheter_driver.calibration import CalibrationError, load_calibration
 from catheter_kinematics import kinematics_node
 from catheter_kinematics.robot_parameters import ROBOT_PARAMETERS
+from catheter_link import link_node
+from catheter_link.certs import make_site
 from catheter_navigation import navigator_node
 from catheter_sim.handle import sim_node
 from catheter_bringup.scoring import task_node
@@ -65,6 +67,14 @@ def _keyboard(context, overrides, tmp_path):
         os.close(slave)
 
 
+def _link(context, overrides, tmp_path):
+    """An operator's link_node with a valid site's files: only the override is wrong."""
+    operator = make_site(tmp_path / 'site', {'robot': ['127.0.0.1'], 'operator': []}).hosts['operator']
+    base = {'role': 'operator', 'endpoint': 'tls/127.0.0.1:7447', 'tls_ca': str(operator.ca),
+            'tls_certificate': str(operator.certificate), 'tls_key': str(operator.key), **overrides}
+    return link_node.LinkNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in base.items()])
+
+
 NODES = {
     'driver_node': (_driver, driver_node.PARAMETERS),
     'kinematics_node': (_plain(kinematics_node.KinematicsNode), _kinematics_table()),
@@ -78,6 +88,7 @@ NODES = {
     # any free port: a console that is not refused must not need 8080
     'catheter_console': (_plain(console_node.ConsoleNode, {'port': 0}),
                          {**ROBOT_PARAMETERS, **console_node.PARAMETERS}),
+    'link_node': (_link, link_node.PARAMS),
 }
 
 

@@ -13,6 +13,7 @@ graph on this machine, and every entry point takes the domain as a parameter.
 
 import os
 import re
+import socket
 import subprocess
 import sys
 import time
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from catheter_link.certs import make_site
 from tests.harness import DomainAllocator
 from tests.reliability import observer
 from tests.reliability.netns import OPERATOR_ADDRESS, ROBOT_ADDRESS, dds_environment
@@ -165,6 +167,10 @@ def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_docs_say_so(g
                 ready=(link, control))
     primary, secondary = os.openpty()  # keyboard_node reads a terminal
     golden = REPOSITORY / 'tests' / 'replay' / 'golden' / 'tip_mode'
+    operator = make_site(tmp_path / 'site', {'robot': ['127.0.0.1'], 'operator': []}).hosts['operator']
+    with socket.socket() as unused:   # a port no robot listens on
+        unused.bind(('127.0.0.1', 0))
+        no_robot = f'tls/127.0.0.1:{unused.getsockname()[1]}'
     how = {  # entry point: (arguments before --domain-id, parameters, node name)
         'kinematics_node': ([], {}, 'kinematics_node'),
         'driver_node': ([], {'port': link, 'calibration_file': str(tmp_path / 'c.yaml')}, 'driver_node'),
@@ -179,9 +185,13 @@ def test_every_entry_point_takes_the_domain_as_a_parameter_and_the_docs_say_so(g
         'bag_play': ([str(golden), '--start-paused'], {}, 'bag_play'),
         # no tip_pose comes (sim_node's kinematic backend): it waits, and drives nothing
         'calibrate_transmission': (['--timeout', '300'], {}, 'calibrate_transmission'),
+        # an operator's link to a robot that never answers: it waits, and relays nothing
+        'link_node': ([], {'role': 'operator', 'endpoint': no_robot, 'tls_ca': str(operator.ca),
+                           'tls_certificate': str(operator.certificate), 'tls_key': str(operator.key)},
+                      'link_node'),
     }
     # the servos' side of the wire; make eval and the scene importer run no ROS
-    not_ros = {'dxl_emulator', 'catheter_eval', 'import_scene'}
+    not_ros = {'dxl_emulator', 'catheter_eval', 'import_scene', 'make_certs'}
     heavy = {'catheter_demo', 'catheter_handle'}  # start a whole graph: their --help must offer --domain-id
     assert set(scripts) == set(how) | not_ros | heavy, 'a new entry point: say here how to start it'
 

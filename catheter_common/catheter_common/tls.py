@@ -64,7 +64,7 @@ def check_tls_files(ca, certificate, key, names=None, now=None):
     certificate given as the host's.
     """
     names = _names(names)
-    now = _utc(now)
+    now = as_utc(now)
     ca_certificates = _read_ca(ca, names['ca'], now)
     leaf = _read_certificate(certificate, names['certificate'], now)
     private_key = _read_key(key, names['key'])
@@ -138,7 +138,7 @@ def client_ssl_context(ca, certificate=None, key=None, names=None):
         raise TlsMaterialError(names[missing], ': not set, and a client certificate needs both '
                                f"{names['certificate']} and {names['key']}")
     if certificate is None:
-        _read_ca(ca, names['ca'], _utc(None))
+        _read_ca(ca, names['ca'], as_utc(None))
     else:
         check_tls_files(ca, certificate, key, names)
     context = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)  # check_hostname and CERT_REQUIRED by default
@@ -160,7 +160,8 @@ def _names(names):
     return names
 
 
-def _utc(now):
+def as_utc(now):
+    """``now`` (an aware datetime) in UTC; None: the present."""
     if now is None:
         return datetime.datetime.now(datetime.timezone.utc)
     if now.tzinfo is None:

@@ -23,7 +23,7 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from catheter_common.tls import common_name, identity_of
+from catheter_common.tls import as_utc, common_name, identity_of
 
 #: A site CA's lifetime: long enough that re-issuing every host is rare, short enough that a key lost on a
 #: retired offline machine stops mattering in time.
@@ -133,7 +133,7 @@ def make_ca(directory, name, days=CA_DAYS, now=None, passphrase=None):
     _refuse_existing(key_path, certificate_path)
     key = ec.generate_private_key(ec.SECP256R1())
     subject = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, name.strip())])
-    start = _utc(now) - BACKDATE
+    start = as_utc(now) - BACKDATE
     certificate = (
         x509.CertificateBuilder()
         .subject_name(subject).issuer_name(subject)
@@ -193,7 +193,7 @@ def sign_request(ca_directory, request_path, out_path, days=HOST_DAYS, role=None
     except x509.ExtensionNotFound:
         requested = []
     alternatives = [check_private_san(_general_name_text(general)) for general in requested]
-    start = _utc(now) - BACKDATE
+    start = as_utc(now) - BACKDATE
     end = start + datetime.timedelta(days=days)
     if end > ca_certificate.not_valid_after_utc:
         raise ValueError(f'--days {days}: the certificate would outlive the CA (which ends '
@@ -226,7 +226,7 @@ def sign_request(ca_directory, request_path, out_path, days=HOST_DAYS, role=None
 def describe(certificate, now=None):
     """The lines ``show`` prints: CN, SANs, issuer, dates and days left of an x509.Certificate."""
     identity = identity_of(certificate)
-    days_left = (identity.not_after - _utc(now)).total_seconds() / 86400
+    days_left = (identity.not_after - as_utc(now)).total_seconds() / 86400
     roles = certificate.subject.get_attributes_for_oid(NameOID.ORGANIZATIONAL_UNIT_NAME)
     lines = [f'CN:         {identity.common_name}']
     if roles:
@@ -385,14 +385,6 @@ def _run(options):
 
 
 # -- files --------------------------------------------------------------------------------------
-
-
-def _utc(now):
-    if now is None:
-        return datetime.datetime.now(datetime.timezone.utc)
-    if now.tzinfo is None:
-        raise ValueError(f'now: {now} has no time zone (expected an aware datetime)')
-    return now.astimezone(datetime.timezone.utc)
 
 
 def _key_usage(digital_signature=False, key_cert_sign=False, crl_sign=False):

@@ -75,17 +75,19 @@ def check_settings(settings):
         raise ValueError(f"endpoint: {settings.endpoint!r} is not tls/<address>:<port>: the link runs over "
                          'TLS with mutual authentication only')
     host, _, port = address.rpartition(':')
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+    # ASCII digits only: str.isdigit() also takes '²' (which int() refuses) and '٣' (which Zenoh refuses)
+    if not host or not (port.isascii() and port.isdigit()) or not 0 < int(port) < 65536:
         raise ValueError(f'endpoint: {settings.endpoint!r} is not tls/<address>:<port>')
     if settings.role != 'robot' and host.strip('[]') in ('0.0.0.0', '::'):
         raise ValueError(f'endpoint: {settings.endpoint!r}: the {settings.role} connects to the robot\'s address')
     for name in ('tls_ca', 'tls_certificate', 'tls_key'):
         if not getattr(settings, name):
             raise ValueError(f'{name}: not set: the link runs over TLS with mutual authentication only')
-    names = list(settings.operator_names) + list(settings.viewer_names) + [settings.robot_name]
-    for name in names:
+    named = [('robot_name', settings.robot_name)] + [('operator_names', n) for n in settings.operator_names] \
+        + [('viewer_names', n) for n in settings.viewer_names]
+    for setting, name in named:
         if not name or any(c in name for c in '*$#?'):
-            raise ValueError(f'names: {name!r} is not a certificate common name')
+            raise ValueError(f'{setting}: {name!r} is not a certificate common name')
     if settings.role == 'robot' and not settings.operator_names:
         raise ValueError('operator_names: empty: no one could steer')
     both = set(settings.operator_names) & set(settings.viewer_names)

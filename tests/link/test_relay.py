@@ -6,6 +6,8 @@ bound is checked as written, with no tolerance.
 """
 
 import struct
+import subprocess
+import sys
 
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -233,3 +235,10 @@ def test_a_command_while_lost_counts_as_while_lost_however_old():
     gate.operator_lost(1.0)
     assert not gate.admit(1.1, 5.0)
     assert (gate.counts.while_lost, gate.counts.stale) == (1, 0)
+
+
+def test_the_link_s_logic_needs_no_rclpy():
+    # tests/packaging lists each module's own imports; this checks what they pull in, transitively
+    code = ('import sys, catheter_link.relay, catheter_link.session_config, catheter_link.contract, '
+            'catheter_link.certs, catheter_common.tls; sys.exit("rclpy" in sys.modules)')
+    assert subprocess.run([sys.executable, '-c', code], timeout=60).returncode == 0

@@ -148,7 +148,7 @@ def test_no_import_cycle_between_packages():
 def test_pure_modules_import_no_rclpy():
     """The logic the nodes adapt is testable without ROS: these modules never import rclpy."""
     pure = {
-        'catheter_common': ['names.py', 'joint_command.py', 'config_files.py', 'catheter_state.py'],
+        'catheter_common': ['names.py', 'joint_command.py', 'config_files.py', 'catheter_state.py', 'tls.py'],
         'catheter_kinematics': ['model.py', 'control.py', 'loop.py', 'robot.py', 'insertion.py',
                                 'inverse.py', 'frames.py', 'link_quality.py'],
         'catheter_driver': ['control_table.py', 'units.py', 'protocol.py', 'emulator.py',
@@ -165,6 +165,7 @@ def test_pure_modules_import_no_rclpy():
         'catheter_bags': ['playback.py', 'recovery.py'],
         'catheter_harness': ['processes.py', 'domains.py', 'waiting.py', 'browser.py'],
         'catheter_console': ['access.py', 'views.py', 'state.py', 'controls.py', 'server.py'],
+        'catheter_link': ['certs.py', 'relay.py', 'session_config.py', 'contract.py'],
     }
     for package, files in pure.items():
         for name in files:

@@ -8,6 +8,7 @@ bound is checked as written, with no tolerance.
 import struct
 import subprocess
 import sys
+from fractions import Fraction
 
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -105,6 +106,10 @@ def test_the_rate_holds_and_the_last_sample_always_crosses(rate, gaps, poll):
     assert indices == sorted(set(indices))         # each sample at most once, in order
     assert indices[-1] == len(offers) - 1          # the last state before the silence crossed
     assert indices[0] == 0                         # the first went at once
+    # ... and no later than a period after it was offered, to the next poll (exact: in fractions of
+    # a second, which no k/2048 s lies close enough to 1/rate to round across)
+    last_sent = Fraction(round(sent[-1][0] / TICK), 2048)
+    assert last_sent <= Fraction(offers[-1], 2048) + Fraction(1, rate) + Fraction(poll, 2048)
 
 
 # --- PeerWatch ----------------------------------------------------------------------------------

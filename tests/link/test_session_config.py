@@ -260,7 +260,7 @@ def test_the_robot_may_listen_on_every_address():
     ({'robot_name': 'robot*'}, 'robot_name', 'is not a certificate common name'),
     ({'operator_names': ('operator', 'op$1')}, 'operator_names', 'is not a certificate common name'),
     ({'operator_names': ('',)}, 'operator_names', 'is not a certificate common name'),
-    ({'viewer_names': ('v#1',)}, 'viewer_names', 'is not a certificate common name'),
+    ({'viewer_names': ('v#a',)}, 'viewer_names', 'is not a certificate common name'),
     ({'viewer_names': ('who?',)}, 'viewer_names', 'is not a certificate common name'),
     ({'operator_names': ()}, 'operator_names', 'empty: no one could steer'),
     ({'viewer_names': ('operator',)}, 'viewer_names', "['operator'] also in operator_names"),
@@ -300,10 +300,9 @@ def test_any_endpoint_is_taken_or_refused_by_name(endpoint):
 
 @given(st.text(max_size=20), st.sampled_from(['robot_name', 'operator_names', 'viewer_names']))
 def test_any_name_is_taken_or_refused_naming_its_setting(name, setting):
-    value = name if setting == 'robot_name' else (name,)
-    changed = {setting: value}
-    if setting == 'viewer_names':
-        changed['operator_names'] = ('operator-x',) if name != 'operator-x' else ('operator-y',)
+    # no viewers beside the operator's name: an overlap is refused as viewer_names' whichever is tried
+    changed = {'operator_names': ('operator',), 'viewer_names': (),
+               setting: name if setting == 'robot_name' else (name,)}
     try:
         check_settings(settings('robot', **changed))
     except ValueError as refusal:

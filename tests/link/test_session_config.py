@@ -16,7 +16,7 @@ import zenoh
 from hypothesis import given, strategies as st
 
 from catheter_link import session_config
-from catheter_link.contract import (COMMAND_TOPICS, SERVICES, STATE_TOPICS, TOPICS, heartbeat_key)
+from catheter_link.contract import ACTION, COMMAND_TOPICS, SERVICES, STATE_TOPICS, TOPICS, heartbeat_key
 from catheter_link.session_config import (LEASE_MS, LinkSettings, access_control, check_settings,
                                           heartbeat_timeout, refuse_weakening, session_settings, verify_session,
                                           zenoh_config)
@@ -184,6 +184,20 @@ def test_every_key_of_the_allowlist_is_under_one_prefix_of_its_direction():
     assert len(set(keys)) == len(keys)
     for key in keys:
         zenoh.KeyExpr(key)   # each a valid key expression (an invalid one raises)
+
+
+def test_the_allowlist_is_well_formed_and_carries_the_whole_action():
+    for entry in TOPICS + SERVICES:
+        assert not entry.name.startswith('/'), entry        # relative: link_node's namespace applies
+        assert re.fullmatch(r'\w+/(msg|srv|action)/\w+(:\w+)?', entry.type), entry
+    assert all(t.rate is None or t.rate > 0 for t in TOPICS)
+    assert all(s.timeout > 0 for s in SERVICES)
+    # an ActionClient on the operator's host needs all five of the action's parts
+    parts = {t.name for t in STATE_TOPICS} | {s.name for s in SERVICES}
+    for part in ('feedback', 'status', 'send_goal', 'cancel_goal', 'get_result'):
+        assert f'{ACTION}/_action/{part}' in parts, part
+    # the commands are the only topics that go to the robot
+    assert {t.name for t in COMMAND_TOPICS} == {'tip_velocity', 'bend_velocity', 'supervision'}
 
 
 # --- the session's settings ------------------------------------------------------------------------

@@ -262,6 +262,9 @@ class ControlLoop:
     def _accept(self, kind, values, frame, stamp, now):
         command = Command(kind, values, frame, self.command_time(stamp, now))
         moving = bool(np.any(values != 0.0))
+        # A command that timed out since the last step disarms now, before this one is judged:
+        # a stream that resumes just past the timeout, ahead of the next tick, must not go on.
+        self._command_in_force(now)
         if self.homing and moving:
             self.homing = False
             self.events.append(('info', 'homing interrupted by an operator command'))

@@ -123,3 +123,25 @@ def test_event_stepping_steps_once_per_new_command_and_never_without_time_passin
     assert loop.accept_bend_velocity([float('nan'), 0.0], [0.0, 0.0], 0.0, now + 13 * MS,
                                      now + 13 * MS) is not None
     assert loop.step_for_command(now + 13 * MS) is None
+
+
+def test_a_stream_that_resumes_after_the_timeout_before_any_tick_waits_for_a_fresh_press():
+    """The re-arm rule holds even when the first command after a gap arrives before the timer
+    has stepped past the timeout: the command in force is judged at the arrival, not later."""
+    loop = loop_module.build_loop(MODEL, PARAMS)
+    timeout = int(loop.command_timeout * 1e9)
+    now = 1_000 * MS
+    loop.set_measured(np.zeros(N_RACKS), now)
+    loop.step(now)
+    loop.accept_bend_velocity([0.0, 0.0], [0.0, 0.0], 0.0, now, now)        # a press: armed
+    loop.step_for_command(now + 1 * MS)
+    moving = now + 2 * MS
+    loop.accept_bend_velocity([0.5, 0.0], [0.0, 0.0], 0.0, moving, moving)
+    assert loop.step_for_command(moving + 1 * MS).mode == loop_module.MODE_BEND
+    # the stream stops; the next motion arrives just past the timeout, with no step between
+    resumed = moving + timeout + 1 * MS
+    loop.set_measured(np.zeros(N_RACKS), resumed)
+    loop.accept_bend_velocity([0.5, 0.0], [0.0, 0.0], 0.0, resumed, resumed)
+    tick = loop.step(resumed + 1 * MS)
+    assert tick is None or tick.mode == loop_module.MODE_HOLD, 'moved without a fresh press'
+    assert not loop.armed and loop.ignored == 1

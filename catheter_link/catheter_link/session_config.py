@@ -93,6 +93,9 @@ def check_settings(settings):
     both = set(settings.operator_names) & set(settings.viewer_names)
     if both:
         raise ValueError(f'viewer_names: {sorted(both)} also in operator_names')
+    for name in ('operator_names', 'viewer_names'):
+        if settings.robot_name in getattr(settings, name):
+            raise ValueError(f'{name}: {settings.robot_name!r} is robot_name: the robot is no operator or viewer')
 
 
 def _rule(rule_id, messages, flow, keys):

@@ -278,6 +278,8 @@ def test_the_robot_may_listen_on_every_address():
     ({'viewer_names': ('who?',)}, 'viewer_names', 'is not a certificate common name'),
     ({'operator_names': ()}, 'operator_names', 'empty: no one could steer'),
     ({'viewer_names': ('operator',)}, 'viewer_names', "['operator'] also in operator_names"),
+    ({'operator_names': ('operator', 'robot')}, 'operator_names', "'robot' is robot_name"),
+    ({'viewer_names': ('robot',)}, 'viewer_names', "'robot' is robot_name"),
 ])
 def test_each_bad_setting_is_refused_by_name(changed, setting, words):
     with pytest.raises(ValueError) as refused:

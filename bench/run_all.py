@@ -23,7 +23,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 SCRIPTS = ('bench_model.py', 'bench_bus.py', 'bench_graph.py', 'bench_faults.py', 'bench_physics.py',
-           'bench_tip_accuracy.py', 'bench_console.py')
+           'bench_tip_accuracy.py', 'bench_console.py', 'bench_link.py')
 
 
 def machine():
@@ -167,6 +167,32 @@ def table_rows(results):
     rows += physics_rows(results.get('physics'))
     rows += tip_accuracy_rows(results.get('tip_accuracy'))
     rows += console_rows(results.get('console'))
+    rows += link_rows(results.get('link'))
+    return rows
+
+
+def link_rows(link):
+    """command -> rack_command through the operator link and over plain DDS between two namespaces,
+    the difference, and link_node's CPU on each side."""
+    if not link:
+        return []
+    if link.get('skipped'):
+        return [('10 link', f"skipped: {link['skipped']}", '', '', '')]
+    rows = []
+    for variant, what in (('link', 'through the link (link_node each side, DDS on loopback)'),
+                          ('dds', 'plain DDS between the namespaces (SUBNET, static peer)')):
+        rack = link[variant]['latency']['to_rack_command']
+        rows.append(('' if rows else '10 link', f"command -> rack_command {what}, p50 / p99 / max ms "
+                     f"({rack['n']} at {link['rate']:g} Hz)",
+                     f"{_ms(rack['p50'])} / {_ms(rack['p99'])} / {_ms(rack['max'])}", '', ''))
+        rows.append(('', '  late / too late / lost', f"{rack['late']} / {rack['too_late']} / {rack['lost']}",
+                     '0 lost', _yes(rack['lost'] == 0)))
+    added = link['added']
+    rows.append(('', 'added by the link, p50 / p99 ms', f"{_ms(added['p50'])} / {_ms(added['p99'])}", '', ''))
+    cpu = link['link']['cpu']
+    rows.append(('', 'link_node CPU, share of one core, moving / holding: robot; operator',
+                 f"{_pct(cpu['moving']['link_robot'])} / {_pct(cpu['holding']['link_robot'])}; "
+                 f"{_pct(cpu['moving']['link_operator'])} / {_pct(cpu['holding']['link_operator'])}", '', ''))
     return rows
 
 

@@ -18,6 +18,11 @@ def percentiles(values, points=(50, 99)):
     return result
 
 
+def added_latency(through, plain, points=('p50', 'p99')):
+    """What a path adds over another, per percentile: ``through`` - ``plain`` (percentiles() dicts)."""
+    return {point: through[point] - plain[point] for point in points}
+
+
 def lateness_thresholds(period):
     """iRobot ros2-performance's thresholds for a stream of ``period`` s: (late, too late).
 

@@ -143,6 +143,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     count = args.count or (1500 if args.quick else 6000)
     hold_seconds = 5.0 if args.quick else 10.0
+    # the link run's DDS: loopback only in each namespace, whatever this shell says (the dds run
+    # sets its own); each node applies the stack's default itself
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.pop('ROS_STATIC_PEERS', None)
     results = {'load_before': os.getloadavg(), 'rate': RATE, 'count': count, 'hold_s': hold_seconds}
     reason = cannot_create_namespaces()
     hosts = None

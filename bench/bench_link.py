@@ -36,9 +36,8 @@ import time
 from pathlib import Path
 
 from bench import stats
-from bench.bench_graph import CHOSEN, CHOSEN_STEPPING, PINION_TEETH, ZERO_TICKS, analyse_latency, cpu_mark, \
-    cpu_since, emit_results
-from catheter_driver.calibration import Calibration, save_calibration
+from bench.bench_graph import CHOSEN, CHOSEN_STEPPING, PINION_TEETH, analyse_latency, cpu_mark, cpu_since, \
+    emit_results
 from catheter_harness.domains import hold_domain
 from catheter_harness.processes import ProcessGroup
 from tests.link.linked import link_params, make_test_site
@@ -49,7 +48,6 @@ PREFERRED_DOMAIN = 95   # the namespaces keep it off the machine's own network a
 RATE = 100.0
 PORT = 7447
 ENDPOINT = f'tls/{ROBOT_ADDRESS}:{PORT}'
-NAMES = [f'rack_{i + 1}' for i in range(4)]
 START_TIMEOUT = 60.0    # s for a run's graph to be up and the sender's zeros to reach kinematics_node
 SETTLE = 0.3            # s after the last command: its effect on rack_command
 PAST_TIMEOUT = 1.0      # s after the commands before holding is measured: past the command timeout
@@ -57,27 +55,34 @@ VARIANTS = ('link', 'dds')
 
 
 def _status(path):
+    """What the recorder said so far (bench/link_ends.py record): its STATUS lines."""
     try:
-        return [json.loads(line)[0] for line in path.read_text().splitlines() if line.endswith(']')]
+        return [json.loads(line) for line in path.read_text().splitlines() if line.endswith(']')]
     except FileNotFoundError:
         return []
 
 
+def _ready(path):
+    """True once the graph is calibrated, enabled and armed by the sender's zeros; raises on a refusal."""
+    said = _status(path)
+    for line in said:
+        if line[0] == 'refused':
+            raise RuntimeError(f'{line[1]}: {line[2]}')
+    return {'enabled', 'armed'} <= {line[0] for line in said}
+
+
 def start_robot(group, hosts, directory, env):
-    """bench_graph.py's graph in the robot namespace (calibrated at the emulator's straight
-    pose and enabled at start, where bench_graph calls its services); {name: process}."""
+    """bench_graph.py's graph in the robot namespace (the recorder calibrates and enables it,
+    as bench_graph's bench node does); {name: process}."""
     prefix = hosts.prefix(hosts.robot)
     link, control = str(directory / 'ttyDXL'), str(directory / 'ttyDXL.sock')
     calibration = directory / 'calibration.yaml'
-    save_calibration(str(calibration), Calibration({n: ZERO_TICKS for n in NAMES},
-                                                   {n: i + 1 for i, n in enumerate(NAMES)},
-                                                   'current_based_position'))
     group.start('dxl_emulator', args=['--link', link, '--control', control], name='dxl_emulator',
                 prefix=prefix, ready=(link, control), env=env)
     driver = group.start('driver_node', name='driver_node', prefix=prefix, env=env,
                          args=['--executor', CHOSEN['driver_node']],
                          params={'port': link, 'calibration_file': str(calibration), 'pinion_teeth': PINION_TEETH,
-                                 'control_rate': RATE, 'stepping': CHOSEN_STEPPING, 'enable_on_start': True})
+                                 'control_rate': RATE, 'stepping': CHOSEN_STEPPING})
     kinematics = group.start('kinematics_node', name='kinematics_node', prefix=prefix, env=env,
                              args=['--executor', CHOSEN['kinematics_node']],
                              params={'rate': RATE, 'stepping': CHOSEN_STEPPING})
@@ -107,8 +112,8 @@ def run_variant(variant, hosts, directory, domain, count, hold_seconds, site):
                     args=['-m', 'bench.link_ends', 'send', str(published_file), str(go), '--count', str(count),
                           '--rate', str(RATE)])
         started = time.monotonic()
-        group.wait_until(lambda: {'rack_command', 'armed'} <= set(_status(status)), START_TIMEOUT,
-                         "rack_command flowing and the sender's zeros arming kinematics_node")
+        group.wait_until(lambda: _ready(status), START_TIMEOUT,
+                         "the racks calibrated and enabled, and the sender's zeros arming kinematics_node")
         ready = time.monotonic() - started
         moving = cpu_mark(timed)
         go.touch()

@@ -10,9 +10,11 @@
         and publishes nothing more until stopped
     link_ends.py record STATUS OUT
         the robot's side: records every rack_command (header stamp, source and receive
-        times, positions) and writes them to OUT (JSON) when stopped; appends to STATUS
-        ``["rack_command"]`` once rack_command flows and ``["armed"]`` each time
-        kinematics_node's diagnostics say it is armed (the sender's zeros reach it)
+        times, positions) and writes them to OUT (JSON) when stopped. Once rack_command
+        flows it calls ``calibrate`` (the emulator starts straight) and ``enable``, as
+        bench_graph.py's bench node does. Appends to STATUS ``["enabled"]`` when both
+        succeeded (``["refused", service, message]`` when one did not) and ``["armed"]``
+        each time kinematics_node's diagnostics say it is armed (the sender's zeros reach it)
 
 CLOCK_REALTIME is one clock for every namespace of the machine, so the wall times of the
 two ends compare as bench_graph.py's do in one process. Both spin through
@@ -30,6 +32,7 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
 
 from bench import matching
 from bench.bench_graph import BEND_RATE, LISTEN_QOS, Recorder
@@ -39,7 +42,7 @@ from catheter_msgs.msg import BendVelocity
 
 SEGMENTS = 2
 ZERO_FIRST = 50            # the fresh deadman press before the coded commands, as bench_graph's
-READY_RACKS = 20           # rack_commands received before the recorder says it flows
+READY_RACKS = 20           # rack_commands received before the recorder calibrates and enables
 ARMED_STATUS = 'kinematics_node: controller'
 
 
@@ -88,17 +91,37 @@ class RackRecorder(Node):
         self.status = open(status, 'a', encoding='utf-8')
         self.create_subscription(JointState, 'rack_command', self._on_rack, LISTEN_QOS)
         self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics, DIAGNOSTICS_QOS)
+        self.calls = [(self.create_client(Trigger, 'calibrate'), Trigger.Request()),
+                      (self.create_client(SetBool, 'enable'), SetBool.Request(data=True))]
+        self.in_flight = False
 
-    def _say(self, what):
-        self.status.write(json.dumps([what]) + '\n')
+    def _say(self, *what):
+        self.status.write(json.dumps(list(what)) + '\n')
         self.status.flush()
+
+    def _call_next(self):
+        """calibrate, then enable, each once its service is there (the bench's wait bounds it)."""
+        client, request = self.calls[0]
+        if client.service_is_ready():
+            self.in_flight = True
+            client.call_async(request).add_done_callback(self._called)
+
+    def _called(self, future):
+        client, _ = self.calls.pop(0)
+        self.in_flight = False
+        response = future.result()
+        if not response.success:
+            self.calls.clear()
+            self._say('refused', client.srv_name, response.message)
+        elif not self.calls:
+            self._say('enabled')
 
     def _on_rack(self, message, info):
         stamp = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
         self.racks.append([stamp, info.get('source_timestamp', 0), Recorder._received(info),
                            list(message.position)])
-        if len(self.racks) == READY_RACKS:
-            self._say('rack_command')
+        if len(self.racks) >= READY_RACKS and self.calls and not self.in_flight:
+            self._call_next()
 
     def _on_diagnostics(self, message):
         for status in message.status:

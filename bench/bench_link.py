@@ -52,6 +52,7 @@ START_TIMEOUT = 60.0    # s for a run's graph to be up and the sender's zeros to
 SETTLE = 0.3            # s after the last command: its effect on rack_command
 PAST_TIMEOUT = 1.0      # s after the commands before holding is measured: past the command timeout
 VARIANTS = ('link', 'dds')
+LOSS_LINE = ' lost: no heartbeat'   # link_node's log line when the peer's heartbeat stops (1.5 periods)
 
 
 def _status(path):
@@ -115,25 +116,34 @@ def run_variant(variant, hosts, directory, domain, count, hold_seconds, site):
         group.wait_until(lambda: _ready(status), START_TIMEOUT,
                          "the racks calibrated and enabled, and the sender's zeros arming kinematics_node")
         ready = time.monotonic() - started
+        links = {name: timed[name] for name in ('link_robot', 'link_operator') if name in timed}
+        logs = [{name: len(process.output()) for name, process in links.items()}]
         moving = cpu_mark(timed)
         go.touch()
         expected = count / RATE * 1.5 + 30.0   # the stream's length with room for a loaded machine
         group.wait_until(published_file.exists, expected, 'the sender to finish its commands')
         time.sleep(SETTLE)
         moving_cpu, moving_wall = cpu_since(moving, timed)
+        logs.append({name: len(process.output()) for name, process in links.items()})
         time.sleep(PAST_TIMEOUT)
         holding = cpu_mark(timed)
         time.sleep(hold_seconds)
         holding_cpu, holding_wall = cpu_since(holding, timed)
+        outputs = {name: process.output() for name, process in links.items()}
         group.stop(recorder)
         group.wait_until(racks_file.exists, 10.0, "the recorder's rack_commands")
     finally:
         group.close()
     published = [tuple(entry) for entry in json.loads(published_file.read_text())]
-    racks = [tuple(entry) for entry in json.loads(racks_file.read_text())]
+    recorded = json.loads(racks_file.read_text())
+    racks = [tuple(entry) for entry in recorded['racks']]
     latency = analyse_latency({'period': 1.0 / RATE, 'published': published, 'racks': racks,
                                'goals': [], 'offset_ns': 0})
-    return {'ready_s': ready,
+    # each side's peer losses (its heartbeat silent 1.5 periods) while moving and after
+    losses = {window: {name: outputs[name][start[name]:end.get(name)].count(LOSS_LINE) for name in links}
+              for window, start, end in (('moving', logs[0], logs[1]), ('after', logs[1], {}))}
+    counts = {key: int(value) for key, value in recorded['link'].items() if key.startswith('commands_')}
+    return {'ready_s': ready, 'peer_losses': losses, 'robot_link_counts': counts,
             'latency': {key: latency[key] for key in ('commands', 'timed_commands', 'counted', 'superseded',
                                                       'rack_commands', 'rack_commands_decoded', 'to_rack_command')},
             'cpu': {'moving': moving_cpu, 'holding': holding_cpu},
@@ -174,7 +184,9 @@ def main(argv=None):
                 results[variant] = run_variant(variant, hosts, directory, domain, count, hold_seconds, site)
                 rack = results[variant]['latency']['to_rack_command']
                 print(f"  command -> rack_command p50 / p99 / max {rack['p50'] * 1e3:.1f} / "
-                      f"{rack['p99'] * 1e3:.1f} / {rack['max'] * 1e3:.1f} ms, lost {rack['lost']}", flush=True)
+                      f"{rack['p99'] * 1e3:.1f} / {rack['max'] * 1e3:.1f} ms, lost {rack['lost']}"
+                      + (f"; peer losses {results[variant]['peer_losses']}, robot link "
+                         f"{results[variant]['robot_link_counts']}" if variant == 'link' else ''), flush=True)
     finally:
         hosts.delete()
         lock.close()

@@ -10,7 +10,9 @@
         and publishes nothing more until stopped
     link_ends.py record STATUS OUT
         the robot's side: records every rack_command (header stamp, source and receive
-        times, positions) and writes them to OUT (JSON) when stopped. Once rack_command
+        times, positions) and writes them to OUT (JSON) when stopped, with the values of
+        the robot link_node's newest diagnostic (its counts of commands relayed, stale and
+        dropped while the operator was lost; none without a link). Once rack_command
         flows it calls ``calibrate`` (the emulator starts straight) and ``enable``, as
         bench_graph.py's bench node does. Appends to STATUS ``["enabled"]`` when both
         succeeded (``["refused", service, message]`` when one did not) and ``["armed"]``
@@ -44,6 +46,7 @@ SEGMENTS = 2
 ZERO_FIRST = 50            # the fresh deadman press before the coded commands, as bench_graph's
 READY_RACKS = 20           # rack_commands received before the recorder calibrates and enables
 ARMED_STATUS = 'kinematics_node: controller'
+LINK_STATUS = 'link_node: link'
 
 
 def write_json(path, value):
@@ -94,6 +97,7 @@ class RackRecorder(Node):
         self.calls = [(self.create_client(Trigger, 'calibrate'), Trigger.Request()),
                       (self.create_client(SetBool, 'enable'), SetBool.Request(data=True))]
         self.in_flight = False
+        self.link = {}            # the robot link_node's newest diagnostic values
 
     def _say(self, *what):
         self.status.write(json.dumps(list(what)) + '\n')
@@ -125,12 +129,14 @@ class RackRecorder(Node):
 
     def _on_diagnostics(self, message):
         for status in message.status:
+            if status.name == LINK_STATUS:
+                self.link = {kv.key: kv.value for kv in status.values}
             if status.name == ARMED_STATUS and any(kv.key == 'armed' and kv.value == 'True'
                                                    for kv in status.values):
                 self._say('armed')
 
     def on_exit(self):   # run() calls it on SIGINT, before the node goes
-        write_json(self.out, self.racks)
+        write_json(self.out, {'racks': self.racks, 'link': self.link})
         self.status.close()
 
 

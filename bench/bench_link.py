@@ -24,7 +24,9 @@ reflects it (bench/matching.py, as in bench_graph.py); the link's added latency 
 the difference of the two runs' p50 and p99. link_node's CPU on each side (utime +
 stime from /proc over the window, share of one core) while the commands stream
 (moving) and then for a while with nothing sent (holding: only the heartbeats and
-the state relayed robot -> operator). The machine is shared: compare the two runs.
+the state relayed robot -> operator). Beside them, from the link run: each side's
+heartbeat losses (its log) and the robot link's commands dropped stale or while the
+operator was lost (its diagnostic). The machine is shared: compare the two runs.
 """
 
 import argparse

@@ -40,6 +40,7 @@ from pathlib import Path
 from bench import stats
 from bench.bench_graph import CHOSEN, CHOSEN_STEPPING, PINION_TEETH, analyse_latency, cpu_mark, cpu_since, \
     emit_results
+from bench.link_ends import ZERO_FIRST
 from catheter_harness.domains import hold_domain
 from catheter_harness.processes import ProcessGroup
 from tests.link.linked import link_params, make_test_site
@@ -53,6 +54,7 @@ ENDPOINT = f'tls/{ROBOT_ADDRESS}:{PORT}'
 START_TIMEOUT = 60.0    # s for a run's graph to be up and the sender's zeros to reach kinematics_node
 SETTLE = 0.3            # s after the last command: its effect on rack_command
 PAST_TIMEOUT = 1.0      # s after the commands before holding is measured: past the command timeout
+PAUSE = 1.5             # s the sender pauses before its commands (the link run: two of the link's reports)
 VARIANTS = ('link', 'dds')
 LOSS_LINE = ' lost: no heartbeat'   # link_node's log line when the peer's heartbeat stops (1.5 periods)
 
@@ -63,6 +65,11 @@ def _status(path):
         return [json.loads(line) for line in path.read_text().splitlines() if line.endswith(']')]
     except FileNotFoundError:
         return []
+
+
+def _link_counts(path):
+    """The robot link_node's command counts in each of its diagnostics the recorder saw so far."""
+    return [line[1] for line in _status(path) if line[0] == 'link']
 
 
 def _ready(path):
@@ -101,7 +108,7 @@ def run_variant(variant, hosts, directory, domain, count, hold_seconds, site):
     operator_env = dds_environment(ROBOT_ADDRESS) if variant == 'dds' else None
     robot_ns, operator_ns = hosts.prefix(hosts.robot), hosts.prefix(hosts.operator)
     status, racks_file = directory / 'recorder.jsonl', directory / 'racks.json'
-    go, published_file = directory / 'go', directory / 'published.json'
+    quiet, go, published_file = directory / 'quiet', directory / 'go', directory / 'published.json'
     try:
         timed = start_robot(group, hosts, directory, robot_env)
         if variant == 'link':
@@ -112,13 +119,22 @@ def run_variant(variant, hosts, directory, domain, count, hold_seconds, site):
         recorder = group.start(sys.executable, name='recorder', prefix=robot_ns, env=robot_env,
                                args=['-m', 'bench.link_ends', 'record', str(status), str(racks_file)])
         group.start(sys.executable, name='sender', prefix=operator_ns, env=operator_env,
-                    args=['-m', 'bench.link_ends', 'send', str(published_file), str(go), '--count', str(count),
-                          '--rate', str(RATE)])
+                    args=['-m', 'bench.link_ends', 'send', str(published_file), str(quiet), str(go),
+                          '--count', str(count), '--rate', str(RATE)])
         started = time.monotonic()
         group.wait_until(lambda: _ready(status), START_TIMEOUT,
                          "the racks calibrated and enabled, and the sender's zeros arming kinematics_node")
         ready = time.monotonic() - started
         links = {name: timed[name] for name in ('link_robot', 'link_operator') if name in timed}
+        # the sender pauses: the robot link's counts (its diagnostic, 1 Hz) taken two reports later
+        # hold every zero it sent before, and then count this run's commands alone
+        quiet.touch()
+        seen = len(_link_counts(status))
+        if links:
+            group.wait_until(lambda: len(_link_counts(status)) > seen + 1, 5.0, "the robot link_node's diagnostic")
+        else:
+            time.sleep(PAUSE)
+        counts_before = _link_counts(status)[-1] if links else {}
         logs = [{name: len(process.output()) for name, process in links.items()}]
         moving = cpu_mark(timed)
         go.touch()
@@ -132,19 +148,21 @@ def run_variant(variant, hosts, directory, domain, count, hold_seconds, site):
         time.sleep(hold_seconds)
         holding_cpu, holding_wall = cpu_since(holding, timed)
         outputs = {name: process.output() for name, process in links.items()}
+        counts_after = _link_counts(status)[-1] if links else {}
         group.stop(recorder)
         group.wait_until(racks_file.exists, 10.0, "the recorder's rack_commands")
     finally:
         group.close()
     published = [tuple(entry) for entry in json.loads(published_file.read_text())]
-    recorded = json.loads(racks_file.read_text())
-    racks = [tuple(entry) for entry in recorded['racks']]
+    racks = [tuple(entry) for entry in json.loads(racks_file.read_text())]
     latency = analyse_latency({'period': 1.0 / RATE, 'published': published, 'racks': racks,
                                'goals': [], 'offset_ns': 0})
     # each side's peer losses (its heartbeat silent 1.5 periods) while moving and after
     losses = {window: {name: outputs[name][start[name]:end.get(name)].count(LOSS_LINE) for name in links}
               for window, start, end in (('moving', logs[0], logs[1]), ('after', logs[1], {}))}
-    counts = {key: int(value) for key, value in recorded['link'].items() if key.startswith('commands_')}
+    counts = {key: value - counts_before[key] for key, value in counts_after.items()}
+    if counts:   # replaced in the operator link's depth-1 reader before its callback ran, or lost
+        counts['commands_not_relayed'] = count + ZERO_FIRST - sum(counts.values())
     return {'ready_s': ready, 'peer_losses': losses, 'robot_link_counts': counts,
             'latency': {key: latency[key] for key in ('commands', 'timed_commands', 'counted', 'superseded',
                                                       'rack_commands', 'rack_commands_decoded', 'to_rack_command')},

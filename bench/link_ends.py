@@ -1,22 +1,23 @@
 #!/usr/bin/env python3
 """The two ends of bench_link.py, each started as a process inside its network namespace.
 
-    link_ends.py send OUT GO --count N [--rate HZ]
+    link_ends.py send OUT QUIET GO --count N [--rate HZ]
         the operator's side: publishes bend_velocity as bench_graph.py's bench node does
         (coded directions, bench/matching.py; stamped with the wall time just before
         publish()), one per period stretched by one part in N. Zero commands (the deadman
-        held, the stick centred) until the file GO exists, then 50 more zeros (a fresh press)
-        and the N coded ones; then it writes OUT (JSON: [number, wall ns] per coded command)
-        and publishes nothing more until stopped
+        held, the stick centred) until the file QUIET exists, nothing from then until the
+        file GO exists (so that the robot link's counts can be read between), then 50 zeros
+        (a fresh press) and the N coded ones; then it writes OUT (JSON: [number, wall ns] per
+        coded command) and publishes nothing more until stopped
     link_ends.py record STATUS OUT
         the robot's side: records every rack_command (header stamp, source and receive
-        times, positions) and writes them to OUT (JSON) when stopped, with the values of
-        the robot link_node's newest diagnostic (its counts of commands relayed, stale and
-        dropped while the operator was lost; none without a link). Once rack_command
+        times, positions) and writes them to OUT (JSON) when stopped. Once rack_command
         flows it calls ``calibrate`` (the emulator starts straight) and ``enable``, as
         bench_graph.py's bench node does. Appends to STATUS ``["enabled"]`` when both
         succeeded (``["refused", service, message]`` when one did not) and ``["armed"]``
-        each time kinematics_node's diagnostics say it is armed (the sender's zeros reach it)
+        each time kinematics_node's diagnostics say it is armed (the sender's zeros reach it),
+        and ``["link", {count: n}]`` with each diagnostic of the robot's link_node (its counts
+        of commands relayed, stale and dropped while the operator was lost, since its start)
 
 CLOCK_REALTIME is one clock for every namespace of the machine, so the wall times of the
 two ends compare as bench_graph.py's do in one process. Both spin through
@@ -57,17 +58,20 @@ def write_json(path, value):
 
 
 class Sender(Node):
-    def __init__(self, out, go, count, rate):
+    def __init__(self, out, quiet, go, count, rate):
         super().__init__('bench_link_sender')
-        self.out, self.go, self.count = out, go, count
+        self.out, self.quiet, self.go, self.count = out, quiet, go, count
         self.publisher = self.create_publisher(BendVelocity, 'bend_velocity', COMMAND_QOS)
         self.number = None        # None: priming with zeros until the bench says go
         self.published = []       # [number, wall ns]
         self.create_timer((1.0 / rate) * (1.0 + 1.0 / count), self._tick)
 
     def _tick(self):
-        if self.number is None and os.path.exists(self.go):
-            self.number = -ZERO_FIRST
+        if self.number is None:
+            if os.path.exists(self.go):
+                self.number = -ZERO_FIRST
+            elif os.path.exists(self.quiet):
+                return
         number = self.number
         if number is not None and number >= self.count:
             return   # done: holding, nothing sent
@@ -97,7 +101,6 @@ class RackRecorder(Node):
         self.calls = [(self.create_client(Trigger, 'calibrate'), Trigger.Request()),
                       (self.create_client(SetBool, 'enable'), SetBool.Request(data=True))]
         self.in_flight = False
-        self.link = {}            # the robot link_node's newest diagnostic values
 
     def _say(self, *what):
         self.status.write(json.dumps(list(what)) + '\n')
@@ -130,13 +133,13 @@ class RackRecorder(Node):
     def _on_diagnostics(self, message):
         for status in message.status:
             if status.name == LINK_STATUS:
-                self.link = {kv.key: kv.value for kv in status.values}
+                self._say('link', {kv.key: int(kv.value) for kv in status.values if kv.key.startswith('commands_')})
             if status.name == ARMED_STATUS and any(kv.key == 'armed' and kv.value == 'True'
                                                    for kv in status.values):
                 self._say('armed')
 
     def on_exit(self):   # run() calls it on SIGINT, before the node goes
-        write_json(self.out, {'racks': self.racks, 'link': self.link})
+        write_json(self.out, self.racks)
         self.status.close()
 
 
@@ -145,6 +148,7 @@ def main():
     commands = parser.add_subparsers(dest='kind', required=True)
     send = commands.add_parser('send')
     send.add_argument('out')
+    send.add_argument('quiet')
     send.add_argument('go')
     send.add_argument('--count', type=int, required=True)
     send.add_argument('--rate', type=float, default=100.0)
@@ -153,7 +157,7 @@ def main():
     record.add_argument('out')
     own, rest = parser.parse_known_args()
     if own.kind == 'send':
-        return run(lambda: Sender(own.out, own.go, own.count, own.rate), [sys.argv[0]] + rest)
+        return run(lambda: Sender(own.out, own.quiet, own.go, own.count, own.rate), [sys.argv[0]] + rest)
     return run(lambda: RackRecorder(own.status, own.out), [sys.argv[0]] + rest)
 
 

@@ -191,9 +191,9 @@ def link_rows(link):
     rows.append(('', 'added by the link, p50 / p99 ms', f"{_ms(added['p50'])} / {_ms(added['p99'])}", '', ''))
     losses, counts = link['link']['peer_losses']['moving'], link['link']['robot_link_counts']
     rows.append(('', "heartbeat losses while moving, robot's / operator's side; commands the robot's "
-                 'link dropped stale / while lost',
+                 'link dropped stale / while lost / never got',
                  f"{losses['link_robot']} / {losses['link_operator']}; {counts.get('commands_stale', '-')} / "
-                 f"{counts.get('commands_while_lost', '-')}", '', ''))
+                 f"{counts.get('commands_while_lost', '-')} / {counts.get('commands_not_relayed', '-')}", '', ''))
     cpu = link['link']['cpu']
     rows.append(('', 'link_node CPU, share of one core, moving / holding: robot; operator',
                  f"{_pct(cpu['moving']['link_robot'])} / {_pct(cpu['holding']['link_robot'])}; "

@@ -21,14 +21,15 @@ def test_the_table_has_both_paths_the_difference_the_losses_and_each_sides_cpu()
                                                                              'link_operator': 0.02}}
     link = {'rate': 100.0, 'link': {'latency': _latency(0.004, 0.012), 'cpu': cpu,
                                     'peer_losses': {'moving': {'link_robot': 1, 'link_operator': 0}},
-                                    'robot_link_counts': {'commands_stale': 4, 'commands_while_lost': 7}},
+                                    'robot_link_counts': {'commands_stale': 4, 'commands_while_lost': 7,
+                                                          'commands_not_relayed': 2}},
             'dds': {'latency': _latency(0.003, 0.008, lost=2)}, 'added': {'p50': 0.001, 'p99': 0.004}}
     rows = link_rows(link)
     assert rows[0][0] == '10 link' and all(row[0] == '' for row in rows[1:])
     assert [row[2] for row in rows[:4]] == ['4.0 / 12.0 / 24.0', '3 / 1 / 0', '3.0 / 8.0 / 16.0', '3 / 1 / 2']
     assert [row[4] for row in rows[:4]] == ['', 'yes', '', 'NO']
     assert rows[4][2] == '1.0 / 4.0'
-    assert rows[5][2] == '1 / 0; 4 / 7'
+    assert rows[5][2] == '1 / 0; 4 / 7 / 2'
     assert rows[6][2] == '8.0 % / 3.0 %; 5.0 % / 2.0 %'
 
 

@@ -62,7 +62,7 @@ class Sender(Node):
         super().__init__('bench_link_sender')
         self.out, self.quiet, self.go, self.count = out, quiet, go, count
         self.publisher = self.create_publisher(BendVelocity, 'bend_velocity', COMMAND_QOS)
-        self.number = None        # None: priming with zeros until the bench says go
+        self.number = None        # None: zeros until QUIET, then nothing until GO
         self.published = []       # [number, wall ns]
         self.create_timer((1.0 / rate) * (1.0 + 1.0 / count), self._tick)
 

@@ -1,8 +1,11 @@
-"""bench_link's pure parts: the added latency and make bench's table rows, measured or skipped."""
+"""bench_link's pure parts: the added latency, make bench's table rows, and a machine where no
+namespaces can be made (a JSON saying skipped, exit 0: the rest of make bench goes on)."""
+
+import json
 
 import pytest
 
-from bench import stats
+from bench import bench_link, stats
 from bench.run_all import link_rows
 
 
@@ -37,3 +40,11 @@ def test_a_run_without_namespaces_says_why_in_one_row():
     assert link_rows({'skipped': 'network namespaces need root (CI runs as root)'}) == [
         ('10 link', 'skipped: network namespaces need root (CI runs as root)', '', '', '')]
     assert link_rows(None) == []
+
+
+def test_without_namespaces_the_bench_writes_why_and_succeeds(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(bench_link, 'cannot_create_namespaces', lambda: 'network namespaces need root')
+    out = tmp_path / 'link.json'
+    assert bench_link.main(['--quick', '--json', str(out)]) == 0
+    assert json.loads(out.read_text())['skipped'] == 'network namespaces need root'
+    assert 'bench_link skipped: network namespaces need root' in capsys.readouterr().out

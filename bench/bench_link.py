@@ -131,7 +131,7 @@ def run_variant(variant, hosts, directory, domain, count, hold_seconds, site):
         quiet.touch()
         seen = len(_link_counts(status))
         if links:
-            group.wait_until(lambda: len(_link_counts(status)) > seen + 1, 5.0, "the robot link_node's diagnostic")
+            group.wait_until(lambda: len(_link_counts(status)) > seen + 1, 10.0, "two reports of the robot link_node")
         else:
             time.sleep(PAUSE)
         counts_before = _link_counts(status)[-1] if links else {}

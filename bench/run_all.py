@@ -320,7 +320,7 @@ def print_table(rows):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='short runs (about four minutes in all)')
+    parser.add_argument('--quick', action='store_true', help='short runs (about ten minutes in all on 2 cores)')
     parser.add_argument('--profile', action='store_true',
                         help='py-spy the nodes during the 100 Hz run (optional dependency)')
     parser.add_argument('--out', default=str(ROOT / 'build' / 'bench' / 'results.json'))

@@ -161,7 +161,7 @@ def run_variant(variant, hosts, directory, domain, count, hold_seconds, site):
     losses = {window: {name: outputs[name][start[name]:end.get(name)].count(LOSS_LINE) for name in links}
               for window, start, end in (('moving', logs[0], logs[1]), ('after', logs[1], {}))}
     counts = {key: value - counts_before[key] for key, value in counts_after.items()}
-    if counts:   # replaced in the operator link's depth-1 reader before its callback ran, or lost
+    if counts:   # replaced in the operator link's depth-1 reader, or dropped by its Zenoh publisher
         counts['commands_not_relayed'] = count + ZERO_FIRST - sum(counts.values())
     return {'ready_s': ready, 'peer_losses': losses, 'robot_link_counts': counts,
             'latency': {key: latency[key] for key in ('commands', 'timed_commands', 'counted', 'superseded',

@@ -38,7 +38,6 @@ from action_msgs.msg import GoalStatusArray
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMessage
-import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -48,6 +47,7 @@ from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
 from catheter_common.qos import ACTION_FEEDBACK_QOS, ACTION_STATUS_QOS, DIAGNOSTICS_QOS, STATE_QOS
+from catheter_common.sampling import Sampler
 from catheter_console import controls
 from catheter_console.access import AccessError, check_configuration, check_token, read_token_file, tls_context
 from catheter_console.server import ConsoleServer
@@ -65,10 +65,6 @@ THREE_ENV = 'CATHETER_CONSOLE_THREE'   # a three.js package folder, instead of s
 VIEW_ASPECT = 4 / 3                    # width / height of the page's projections
 SAMPLED_DEPTH = 20                     # contact_state samples kept between two ticks (100 Hz / 20 Hz = 5)
 PLANNER_WATCH_PERIOD = 0.5             # s between looks for navigator_node's plan_cannulation service
-
-
-def _ignore(message):
-    """The sampled subscriptions' callback: never called (no executor waits on them)."""
 
 
 def _name(value):
@@ -165,24 +161,18 @@ class ConsoleNode(Node):
         self.seq = 0
 
         # The state topics come at the handle's rate (100 Hz) and the page shows them at 20 Hz: they
-        # are sampled at each tick from subscriptions of a node the executor does not wait on (as
-        # rclpy.wait_for_message takes), the newest of catheter_state, backbone and tip_pose (depth 1:
-        # the middleware drops the older ones) and every contact_state (so the gauge's largest force
-        # on an approach misses none). Woken 400 times a second instead, the executor alone cost more
-        # CPU than everything else the console does.
-        self.sampler = rclpy.create_node('catheter_console_sampler', context=self.context,
-                                         start_parameter_services=False, enable_rosout=False)
+        # are sampled at each tick (catheter_common.sampling), the newest of catheter_state, backbone
+        # and tip_pose (depth 1: the middleware drops the older ones) and every contact_state (so the
+        # gauge's largest force on an approach misses none). Woken 400 times a second instead, the
+        # executor alone cost more CPU than everything else the console does.
+        self.sampler = Sampler(self)
         every = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLED_DEPTH,
                            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.sampled = [
-            (self.sampler.create_subscription(CatheterState, 'catheter_state', _ignore, STATE_QOS),
-             lambda m, now: self.state.on_catheter_state(m), True),
-            (self.sampler.create_subscription(PathMessage, 'backbone', _ignore, STATE_QOS),
-             self.state.on_backbone, True),
-            (self.sampler.create_subscription(PoseStamped, 'tip_pose', _ignore, STATE_QOS),
-             self.state.on_tip_pose, True),
-            (self.sampler.create_subscription(ContactState, 'contact_state', _ignore, every),
-             self.state.on_contacts, False)]
+        self.newest = [(self.sampler.subscribe(CatheterState, 'catheter_state', STATE_QOS),
+                        lambda m, now: self.state.on_catheter_state(m)),
+                       (self.sampler.subscribe(PathMessage, 'backbone', STATE_QOS), self.state.on_backbone),
+                       (self.sampler.subscribe(PoseStamped, 'tip_pose', STATE_QOS), self.state.on_tip_pose)]
+        self.contacts = self.sampler.subscribe(ContactState, 'contact_state', every)
         self.create_subscription(TaskProgress, 'task_progress', self.state.on_progress, STATE_QOS)
         self.create_subscription(DiagnosticArray, 'diagnostics', lambda m: self.state.on_diagnostics(m, self.now()),
                                  DIAGNOSTICS_QOS)
@@ -217,7 +207,7 @@ class ConsoleNode(Node):
         try:
             self.server.start()
         except OSError as exc:
-            self.sampler.destroy_node()
+            self.sampler.destroy()
             raise ConfigurationError(f"parameter 'port' = {p.port} on host {p.host!r}: {exc}") from None
         self.create_timer(1.0 / p.rate, self.on_tick)
         self.create_timer(p.diagnostics_period, self.publish_diagnostics)
@@ -242,20 +232,14 @@ class ConsoleNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _sample(self):
-        """Take what the sampled subscriptions hold: the newest message, or every one."""
+        """Take what the sampled subscriptions hold: the newest of each, every contact_state."""
         now = self.now()
-        for subscription, handler, newest_only in self.sampled:
-            newest = None
-            while True:
-                taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
-                if taken is None:
-                    break
-                if newest_only:
-                    newest = taken[0]
-                else:
-                    handler(taken[0], now)
+        for sampled, handler in self.newest:
+            newest = sampled.newest()
             if newest is not None:
                 handler(newest, now)
+        for contacts in self.contacts.each():
+            self.state.on_contacts(contacts, now)
 
     # -- the page's messages (server thread -> executor) --------------------------------
 
@@ -390,7 +374,7 @@ class ConsoleNode(Node):
 
     def destroy_node(self):
         self.server.stop()
-        self.sampler.destroy_node()
+        self.sampler.destroy()
         super().destroy_node()
 
 

@@ -37,9 +37,10 @@ from catheter_common import qos as contract_qos
 from catheter_common.diagnostics import BadInputReporter, Diagnostics
 from catheter_common.entry import run
 from catheter_common.params import ConfigurationError, Param, declare_parameters
+from catheter_common.sampling import Sampler
 from catheter_common.tls import check_tls_files
 from catheter_link.contract import COMMAND_TOPICS, SERVICES, STATE_TOPICS, CONSOLE_RATE, heartbeat_key
-from catheter_link.relay import CommandGate, PeerWatch, Throttle, envelope, open_envelope
+from catheter_link.relay import CommandGate, PeerWatch, envelope, open_envelope
 from catheter_link.session_config import ROLES, LinkSettings, check_settings, heartbeat_timeout, zenoh_config
 
 QOS = {'command': contract_qos.COMMAND_QOS, 'state': contract_qos.STATE_QOS,
@@ -140,23 +141,30 @@ class LinkNode(Node):
     # -- topics ---------------------------------------------------------------
 
     def _relay_topics(self, state_rate):
-        """Each topic of the allowlist, from this host's graph to Zenoh or from Zenoh into it."""
+        """Each topic of the allowlist, from this host's graph to Zenoh or from Zenoh into it.
+
+        A topic with a rate is sampled: its newest sample taken at that rate (nothing when none
+        came since), so the handle's 100 Hz never wakes this node; the others go sample by sample.
+        """
         outgoing = STATE_TOPICS if self.robot else (COMMAND_TOPICS if self.role == 'operator' else ())
         incoming = COMMAND_TOPICS if self.robot else STATE_TOPICS
-        self.throttles = []
+        self.sampler = Sampler(self)
+        sampled_at = {}   # Hz -> [(Sampled, Zenoh publisher)]
         for topic in outgoing:
             commands = topic.to_robot
             publisher = self.session.declare_publisher(
                 topic.key, express=commands, congestion_control=zenoh.CongestionControl.DROP,
                 priority=zenoh.Priority.INTERACTIVE_HIGH if commands else zenoh.Priority.DATA)
-            rate = None if topic.rate is None else (state_rate if topic.rate == CONSOLE_RATE else topic.rate)
-            throttle = Throttle(rate)
-            self.throttles.append((throttle, publisher))
-            self.create_subscription(interface_class(topic.type), topic.name,
-                                     functools.partial(self._send, throttle, publisher), QOS[topic.qos], raw=True)
-        if any(t.period for t, _ in self.throttles):
-            shortest = min(t.period for t, _ in self.throttles if t.period)
-            self.create_timer(shortest, self._send_due, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            kind, qos = interface_class(topic.type), QOS[topic.qos]
+            if topic.rate is None:
+                self.create_subscription(kind, topic.name, functools.partial(self._send, publisher), qos, raw=True)
+                continue
+            rate = state_rate if topic.rate == CONSOLE_RATE else topic.rate
+            sampled_at.setdefault(rate, []).append((self.sampler.subscribe(kind, topic.name, qos, raw=True),
+                                                    publisher))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        for rate, sampled in sampled_at.items():
+            self.create_timer(1.0 / rate, functools.partial(self._send_newest, sampled), clock=steady)
         for topic in incoming:
             kind = interface_class(topic.type)
             publisher = self.create_publisher(kind, topic.name, QOS[topic.qos])
@@ -167,17 +175,14 @@ class LinkNode(Node):
         self._sequence += 1
         return envelope(self.get_clock().now().nanoseconds, self._sequence)
 
-    def _send(self, throttle, publisher, payload):
-        sample = throttle.offer(payload, time.monotonic())
-        if sample is not None:
-            publisher.put(sample, attachment=self._stamp())
+    def _send(self, publisher, payload):
+        publisher.put(payload, attachment=self._stamp())
 
-    def _send_due(self):
-        now = time.monotonic()
-        for throttle, publisher in self.throttles:
-            sample = throttle.due(now)
-            if sample is not None:
-                publisher.put(sample, attachment=self._stamp())
+    def _send_newest(self, sampled):
+        for subscription, publisher in sampled:
+            newest = subscription.newest()
+            if newest is not None:
+                publisher.put(newest, attachment=self._stamp())
 
     def _decode(self, topic, kind, sample):
         """(payload, age s) of a relayed sample, or None after a visible refusal."""
@@ -325,6 +330,9 @@ class LinkNode(Node):
         session = getattr(self, 'session', None)
         if session is not None:
             session.close()
+        sampler = getattr(self, 'sampler', None)
+        if sampler is not None:
+            sampler.destroy()
         super().destroy_node()
 
 

@@ -1,6 +1,5 @@
-"""The link's decisions, without rclpy or Zenoh: rates, heartbeats and which commands pass.
+"""The link's decisions, without rclpy or Zenoh: heartbeats and which commands pass.
 
-- ``Throttle``: at most ``rate`` samples a second of one topic, always the newest.
 - ``PeerWatch``: the other side's heartbeat; lost after ``timeout`` without one.
 - ``CommandGate``: on the robot's side, the commands that may reach its graph:
   none while the operator is lost, none for a command timeout after a loss
@@ -30,35 +29,6 @@ def open_envelope(data):
     if data is None or len(data) != _ENVELOPE.size:
         raise ValueError(f'an envelope is {_ENVELOPE.size} bytes, got {None if data is None else len(data)}')
     return _ENVELOPE.unpack(data)
-
-
-class Throttle:
-    """The newest sample of one topic at most ``rate`` times a second (None: every sample).
-
-    A sample goes out at once when the last went out a period ago; otherwise
-    it waits (replacing any older one waiting) until ``due`` lets it out, so
-    the last state before the topic falls silent always crosses.
-    """
-
-    def __init__(self, rate=None):
-        self.period = 0.0 if rate is None else 1.0 / rate
-        self._sent = -float('inf')
-        self._waiting = None
-
-    def offer(self, sample, now):
-        """``sample`` if it may go now, else None (it waits)."""
-        if now - self._sent >= self.period:
-            self._sent, self._waiting = now, None
-            return sample
-        self._waiting = sample
-        return None
-
-    def due(self, now):
-        """The waiting sample once its period has passed, else None."""
-        if self._waiting is None or now - self._sent < self.period:
-            return None
-        sample, self._waiting, self._sent = self._waiting, None, now
-        return sample
 
 
 class PeerWatch:

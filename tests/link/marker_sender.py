@@ -2,7 +2,8 @@
 
     marker_sender.py MARKER SECONDS
 
-The operator's link_node relays it to the robot; the test looks for the marker on the wire.
+It starts once the operator's link_node subscribes (at most MATCH_TIMEOUT s; exit 1 if it never
+does), which relays it to the robot; the test looks for the marker on the wire.
 """
 
 import sys
@@ -14,6 +15,8 @@ from geometry_msgs.msg import TwistStamped
 from catheter_common.discovery import apply_discovery_default
 from catheter_common.qos import COMMAND_QOS
 
+MATCH_TIMEOUT = 30.0   # s for DDS to match the link_node (well under 1 s on a quiet machine)
+
 
 def main(argv):
     marker, seconds = argv[1], float(argv[2])
@@ -21,6 +24,12 @@ def main(argv):
     rclpy.init(args=argv)
     node = rclpy.create_node('marker_sender')
     publisher = node.create_publisher(TwistStamped, 'tip_velocity', COMMAND_QOS)
+    deadline = time.monotonic() + MATCH_TIMEOUT
+    while publisher.get_subscription_count() == 0:
+        if time.monotonic() > deadline:
+            print(f'no tip_velocity subscriber within {MATCH_TIMEOUT:g} s', file=sys.stderr)
+            return 1
+        time.sleep(0.05)
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         message = TwistStamped()

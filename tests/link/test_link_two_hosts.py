@@ -150,6 +150,13 @@ def _capture(hosts, path):
     return capture
 
 
+def _wait_captured(path, data, timeout):
+    """Until the capture holds ``data`` (what tcpdump has not written yet would be lost at its stop)."""
+    deadline = time.monotonic() + timeout
+    while data not in path.read_bytes() and time.monotonic() < deadline:
+        time.sleep(0.1)
+
+
 def _plain_stream(hosts, marker):
     """The marker over plain TCP between the namespaces: what a capture shows of an unencrypted stream."""
     server = subprocess.Popen([*hosts.prefix(hosts.robot), sys.executable, '-c', (
@@ -198,9 +205,9 @@ def test_no_one_else_steers_and_the_wire_shows_nothing(two_hosts, graph, tmp_pat
         sent = time.monotonic()
         subprocess.run([*operator_ns, sys.executable, str(HERE / 'marker_sender.py'), marker, '3'],
                        check=True, timeout=60)
-        assert robot.records('tip_velocity', sent), "the operator's commands did not cross"
+        robot.wait(lambda: robot.records('tip_velocity', sent), 10.0, "the operator's commands across")
         _plain_stream(two_hosts, 'PLAIN-' + marker)
-        time.sleep(0.5)
+        _wait_captured(capture_file, b'PLAIN-' + marker.encode(), 10.0)
     finally:
         capture.terminate()
         capture.wait(timeout=10)

@@ -1,4 +1,4 @@
-"""catheter_link.relay without ROS, Zenoh or a clock: the envelope, Throttle, PeerWatch and CommandGate.
+"""catheter_link.relay without ROS, Zenoh or a clock: the envelope, PeerWatch and CommandGate.
 
 Every time is a number the test hands in. Where a property compares sums of times (the heartbeat's
 bound), the times are whole ticks of 1/2048 s, so that every sum is exact in floating point and a
@@ -8,12 +8,11 @@ bound is checked as written, with no tolerance.
 import struct
 import subprocess
 import sys
-from fractions import Fraction
 
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from catheter_link.relay import CommandGate, PeerWatch, Throttle, envelope, open_envelope
+from catheter_link.relay import CommandGate, PeerWatch, envelope, open_envelope
 from catheter_link.session_config import heartbeat_timeout
 
 INT64 = st.integers(-2**63, 2**63 - 1)
@@ -52,64 +51,6 @@ def test_a_missing_attachment_is_refused():
 def test_a_stamp_or_sequence_out_of_range_is_not_packed(stamp_ns, sequence):
     with pytest.raises(struct.error):
         envelope(stamp_ns, sequence)
-
-
-# --- Throttle -----------------------------------------------------------------------------------
-
-def test_without_a_rate_every_sample_goes_at_once():
-    throttle = Throttle()
-    assert [throttle.offer(k, 1.0) for k in range(5)] == [0, 1, 2, 3, 4]
-    assert throttle.due(1.0) is None
-
-
-def test_a_sample_within_the_period_waits_and_the_newest_replaces_it():
-    throttle = Throttle(rate=4.0)   # period 0.25 s
-    assert throttle.offer('a', 10.0) == 'a'
-    assert throttle.offer('b', 10.1) is None
-    assert throttle.offer('c', 10.2) is None
-    assert throttle.due(10.24) is None            # its period has not passed
-    assert throttle.due(10.25) == 'c'             # the newest, never the older one it replaced
-    assert throttle.due(10.9) is None             # delivered once
-
-
-def test_an_offer_a_period_after_the_last_goes_at_once_and_drops_the_waiting_one():
-    throttle = Throttle(rate=4.0)
-    throttle.offer('a', 0.0)
-    throttle.offer('b', 0.1)
-    assert throttle.offer('c', 0.3) == 'c'        # newer than the waiting 'b', which never goes
-    assert throttle.due(1.0) is None
-
-
-@settings(deadline=None)   # a timing is no result of this test (an example takes milliseconds)
-@given(rate=st.integers(1, 64),
-       gaps=st.lists(st.integers(0, 400), min_size=1, max_size=60),
-       poll=st.integers(4, 64))
-def test_the_rate_holds_and_the_last_sample_always_crosses(rate, gaps, poll):
-    # samples offered at arbitrary times, due() polled every ``poll`` ticks, as link_node's timer does
-    throttle = Throttle(rate=float(rate))
-    period = 1.0 / rate
-    offers, t = [], 0
-    for gap in gaps:
-        t += gap
-        offers.append(t)
-    sent = []   # (time, sample index)
-    events = sorted([(tick, 'offer', k) for k, tick in enumerate(offers)]
-                    + [(tick, 'due', None) for tick in range(0, offers[-1] + 4096 + 1, poll)])
-    for tick, kind, k in events:
-        now = tick * TICK
-        out = throttle.offer(k, now) if kind == 'offer' else throttle.due(now)
-        if out is not None:
-            sent.append((now, out))
-    times = [now for now, _ in sent]
-    assert all(later - earlier >= period for earlier, later in zip(times, times[1:]))
-    indices = [k for _, k in sent]
-    assert indices == sorted(set(indices))         # each sample at most once, in order
-    assert indices[-1] == len(offers) - 1          # the last state before the silence crossed
-    assert indices[0] == 0                         # the first went at once
-    # ... and no later than a period after it was offered, to the next poll (exact: in fractions of
-    # a second, which no k/2048 s lies close enough to 1/rate to round across)
-    last_sent = Fraction(round(sent[-1][0] / TICK), 2048)
-    assert last_sent <= Fraction(offers[-1], 2048) + Fraction(1, rate) + Fraction(poll, 2048)
 
 
 # --- PeerWatch ----------------------------------------------------------------------------------

@@ -11,8 +11,8 @@ setup:
 demo: setup
 	$(VPY) -m catheter_bringup.demo $(DEMO_ARGS)
 
-# Every test, two at a time (each on its own ROS domain: about 10 minutes on 2 cores), then the
-# 15 slowest. TEST_JOBS=0 runs them one by one (about 20 minutes).
+# Every test, two at a time (each on its own ROS domain: 15-18 minutes on 2 cores), then the
+# 15 slowest. TEST_JOBS=0 runs them one by one (about twice as long).
 TEST_JOBS ?= 2
 test: setup
 	$(VPY) -m pytest -n $(TEST_JOBS) --dist worksteal --durations=15 $(PYTEST_ARGS)
